@@ -1,0 +1,83 @@
+//! Argument helpers shared by subcommands: vehicle selection and comma-separated vectors.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use tether_plant::Params;
+use tether_plant::vehicle::load_vehicle_file;
+
+/// `--vehicle FILE`: which vehicle to simulate or control.
+#[derive(Debug, Clone, Args)]
+pub struct VehicleArgs {
+    /// Vehicle parameter file (TOML, see plant/vehicles/bluerov2_heavy.toml). Default: the
+    /// embedded BlueROV2 Heavy with the thesis parameters.
+    #[arg(long, value_name = "FILE")]
+    pub vehicle: Option<PathBuf>,
+}
+
+impl VehicleArgs {
+    /// Loads the selected vehicle.
+    pub fn load(&self) -> anyhow::Result<Params> {
+        match &self.vehicle {
+            None => Ok(Params::bluerov2_heavy()),
+            Some(path) => load_vehicle_file(path).context("loading --vehicle"),
+        }
+    }
+}
+
+/// Parses `N` comma-separated finite numbers, e.g. `1,0,-2.5`.
+pub fn parse_fixed<const N: usize>(text: &str) -> Result<[f64; N], String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        return Err(format!("expected {N} comma-separated numbers, got {}", parts.len()));
+    }
+    let mut out = [0.0; N];
+    for (i, (slot, p)) in out.iter_mut().zip(&parts).enumerate() {
+        let v: f64 = p
+            .parse()
+            .map_err(|_| format!("item {} ({p:?}) is not a number", i + 1))?;
+        if !v.is_finite() {
+            return Err(format!("item {} ({p}) is not finite", i + 1));
+        }
+        *slot = v;
+    }
+    Ok(out)
+}
+
+/// `parse_fixed::<3>` for clap.
+pub fn parse3(text: &str) -> Result<[f64; 3], String> {
+    parse_fixed::<3>(text)
+}
+
+/// `parse_fixed::<6>` for clap.
+pub fn parse6(text: &str) -> Result<[f64; 6], String> {
+    parse_fixed::<6>(text)
+}
+
+/// `parse_fixed::<8>` for clap.
+pub fn parse8(text: &str) -> Result<[f64; 8], String> {
+    parse_fixed::<8>(text)
+}
+
+/// Formats numbers with a fixed precision, right-aligned in `width`.
+pub fn row(values: &[f64], width: usize, precision: usize) -> String {
+    values
+        .iter()
+        .map(|v| format!("{v:>width$.precision$}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parse_fixed_reports_count_and_bad_item() {
+        assert_eq!(parse3("1, -2,3.5"), Ok([1.0, -2.0, 3.5]));
+        assert_eq!(parse3("1,2").unwrap_err(), "expected 3 comma-separated numbers, got 2");
+        assert_eq!(parse3("1,x,3").unwrap_err(), "item 2 (\"x\") is not a number");
+        assert_eq!(parse3("1,inf,3").unwrap_err(), "item 2 (inf) is not finite");
+    }
+}

@@ -1,0 +1,149 @@
+//! `tether simulate`: open-loop runs of the plant.
+
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use nalgebra::{Vector3, Vector6};
+use serde_json::json;
+use tether_plant::{Actuation, Environment, State, Vector8, step};
+
+use crate::args::{VehicleArgs, parse3, parse6, parse8, row};
+
+/// Run the plant open loop from a pose, with a constant BODY wrench or constant normalised
+/// thruster commands, in a constant NED current. Prints the final η and ν.
+#[derive(Debug, Args)]
+pub struct SimulateCmd {
+    #[command(flatten)]
+    vehicle: VehicleArgs,
+    /// Simulated duration, s.
+    #[arg(long, value_name = "S")]
+    seconds: f64,
+    /// Plant time step, ms (RK4).
+    #[arg(long, value_name = "D", default_value_t = 1.0)]
+    dt_ms: f64,
+    /// Constant wrench τ in BODY: X,Y,Z (N), K,M,N (N·m), applied directly.
+    #[arg(long, value_name = "X,Y,Z,K,M,N", value_parser = parse6, allow_hyphen_values = true, conflicts_with = "thrust")]
+    wrench: Option<[f64; 6]>,
+    /// Constant thruster commands u1..u8, normalised −1..1, through the thrust curve and T.
+    #[arg(long, value_name = "u1,..,u8", value_parser = parse8, allow_hyphen_values = true)]
+    thrust: Option<[f64; 8]>,
+    /// Constant current in NED, m/s.
+    #[arg(long, value_name = "cx,cy,cz", value_parser = parse3, allow_hyphen_values = true, default_value = "0,0,0")]
+    current: [f64; 3],
+    /// Initial pose η: x,y,z (m, NED) and φ,θ,ψ (rad).
+    #[arg(long, value_name = "x,y,z,phi,theta,psi", value_parser = parse6, allow_hyphen_values = true, default_value = "0,0,10,0,0,0")]
+    eta: [f64; 6],
+    /// Initial body velocity ν: u,v,w (m/s), p,q,r (rad/s).
+    #[arg(long, value_name = "u,v,w,p,q,r", value_parser = parse6, allow_hyphen_values = true, default_value = "0,0,0,0,0,0")]
+    nu: [f64; 6],
+    /// Scale each hydrodynamic parameter by U(1−F, 1+F) (thesis §6.3.1 uses 0.1); needs --seed.
+    #[arg(long, value_name = "F", requires = "seed")]
+    uncertainty: Option<f64>,
+    /// Seed for --uncertainty and --current-noise.
+    #[arg(long, value_name = "S")]
+    seed: Option<u64>,
+    /// Scale the current by (1 + δ), δ ~ U(−F, F) (thesis 6.15 uses 0.1); needs --seed.
+    #[arg(long, value_name = "F", requires = "seed")]
+    current_noise: Option<f64>,
+    /// Print JSON: {"final":{"eta":[6],"nu":[6]},"steps","sim_seconds","wall_seconds",...}.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(cmd: &SimulateCmd) -> anyhow::Result<()> {
+    if !(cmd.seconds.is_finite() && cmd.seconds > 0.0) {
+        bail!("--seconds {}: expected a finite number > 0", cmd.seconds);
+    }
+    if !(cmd.dt_ms.is_finite() && cmd.dt_ms > 0.0 && cmd.dt_ms <= 100.0) {
+        bail!("--dt-ms {}: expected a number in (0, 100]", cmd.dt_ms);
+    }
+    for (flag, v) in [("--uncertainty", cmd.uncertainty), ("--current-noise", cmd.current_noise)] {
+        if let Some(f) = v
+            && !(0.0..1.0).contains(&f)
+        {
+            bail!("{flag} {f}: expected a fraction in [0, 1)");
+        }
+    }
+    if let Some(u) = cmd.thrust
+        && let Some(i) = u.iter().position(|x| x.abs() > 1.0)
+    {
+        bail!("--thrust: u{} = {} is outside −1..1", i + 1, u[i]);
+    }
+    let mut params = cmd.vehicle.load()?;
+    let seed = cmd.seed.unwrap_or(0);
+    if let Some(f) = cmd.uncertainty {
+        params = params.with_uncertainty(f, seed);
+    }
+    let current = Vector3::from(cmd.current);
+    let env = match cmd.current_noise {
+        Some(f) => Environment::with_noisy_current(current, f, seed),
+        None => Environment::with_current(current),
+    };
+    let actuation = match (cmd.wrench, cmd.thrust) {
+        (Some(w), _) => Actuation::BodyWrench(Vector6::from(w)),
+        (None, Some(u)) => Actuation::Thrusters(Vector8::from(u)),
+        (None, None) => Actuation::NONE,
+    };
+    let dt_s = cmd.dt_ms / 1000.0;
+    let steps = (cmd.seconds / dt_s).round() as u64;
+    let start = State::from_eta(&Vector6::from(cmd.eta), &Vector6::from(cmd.nu));
+
+    let bar = if steps >= 2_000_000 && !cmd.json {
+        let b = ProgressBar::new(steps);
+        b.set_style(
+            ProgressStyle::with_template("{bar:40} {percent:>3}% simulated {msg} ETA {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let wall = Instant::now();
+    let mut s = start;
+    let chunk = 100_000;
+    for i in 0..steps {
+        s = step(&s, &actuation, &params, &env, dt_s)
+            .with_context(|| format!("at t = {:.3} s (step {i})", i as f64 * dt_s))?;
+        if i % chunk == chunk - 1 {
+            bar.set_position(i + 1);
+        }
+    }
+    bar.finish_and_clear();
+    let wall_seconds = wall.elapsed().as_secs_f64();
+    let sim_seconds = steps as f64 * dt_s;
+    let eta = s.eta();
+    let tau = actuation.tau(&params);
+    if cmd.json {
+        let doc = json!({
+            "vehicle": params.name(),
+            "dt_s": dt_s,
+            "steps": steps,
+            "sim_seconds": sim_seconds,
+            "wall_seconds": wall_seconds,
+            "tau": tau.as_slice(),
+            "current_ned_m_s": env.current_ned_m_s.as_slice(),
+            "initial": {"eta": cmd.eta, "nu": cmd.nu},
+            "final": {
+                "eta": eta.as_slice(),
+                "nu": s.nu.as_slice(),
+                "quaternion_wxyz": [s.ned_from_body.w, s.ned_from_body.i, s.ned_from_body.j, s.ned_from_body.k],
+            },
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{}: {steps} RK4 steps of {} ms = {sim_seconds:.3} s simulated in {wall_seconds:.3} s",
+            params.name(),
+            cmd.dt_ms
+        );
+        println!("  tau [X Y Z K M N]     {}", row(tau.as_slice(), 9, 3));
+        println!("  current NED (m/s)     {}", row(env.current_ned_m_s.as_slice(), 9, 3));
+        println!("  final position (m)    {}", row(&eta.as_slice()[..3], 9, 4));
+        let deg: Vec<f64> = eta.as_slice()[3..].iter().map(|a| a.to_degrees()).collect();
+        println!("  final attitude (deg)  {}", row(&deg, 9, 3));
+        println!("  final nu              {}", row(s.nu.as_slice(), 9, 4));
+    }
+    Ok(())
+}

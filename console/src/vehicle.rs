@@ -1,0 +1,122 @@
+//! `tether vehicle`: parameters and derived matrices.
+
+use clap::Args;
+use nalgebra::{Dim, Matrix, RawStorage};
+use serde_json::json;
+use tether_plant::Params;
+
+use crate::args::VehicleArgs;
+
+/// Show the vehicle: Table 5.1–5.3 parameters, thrusters, and M = M_RB + M_A, T (4.57, computed
+/// from the thruster geometry) and T⁺ (4.64).
+#[derive(Debug, Args)]
+pub struct VehicleCmd {
+    #[command(flatten)]
+    vehicle: VehicleArgs,
+    /// Print JSON (keys: name, mass_kg, weight_n, buoyancy_n, r_g_m, r_b_m, inertia_kg_m2,
+    /// added_mass, linear_damping, quadratic_damping, thrust_curve, thrusters, M_RB, M_A, M, T,
+    /// T_pinv; matrices as row-major lists of rows).
+    #[arg(long)]
+    json: bool,
+}
+
+fn rows<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(m: &Matrix<f64, R, C, S>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
+}
+
+/// The JSON document of `tether vehicle --json`.
+pub fn vehicle_json(p: &Params) -> serde_json::Value {
+    let f = p.file();
+    let curve = p.thrust_curve();
+    let thrusters: Vec<_> = f
+        .thrusters
+        .iter()
+        .map(|t| {
+            json!({
+                "name": t.name,
+                "position_m": t.position_m,
+                "direction": t.direction,
+                "curve": curve.kind,
+            })
+        })
+        .collect();
+    json!({
+        "name": f.name,
+        "mass_kg": f.rigid_body.mass_kg,
+        "weight_n": f.rigid_body.weight_n,
+        "buoyancy_n": f.rigid_body.buoyancy_n,
+        "r_g_m": f.rigid_body.r_g_m,
+        "r_b_m": f.rigid_body.r_b_m,
+        "inertia_kg_m2": f.rigid_body.inertia_kg_m2,
+        "added_mass": f.added_mass,
+        "linear_damping": f.linear_damping,
+        "quadratic_damping": f.quadratic_damping,
+        "thrust_curve": curve,
+        "thrusters": thrusters,
+        "M_RB": rows(p.m_rb()),
+        "M_A": rows(p.m_a()),
+        "M": rows(&p.m()),
+        "T": rows(p.t()),
+        "T_pinv": rows(p.t_pinv()),
+    })
+}
+
+fn print_matrix<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(title: &str, m: &Matrix<f64, R, C, S>) {
+    println!("{title}");
+    for r in rows(m) {
+        let cells: Vec<String> = r.iter().map(|v| format!("{v:>9.4}")).collect();
+        println!("  {}", cells.join(" "));
+    }
+}
+
+pub fn run(cmd: &VehicleCmd) -> anyhow::Result<()> {
+    let p = cmd.vehicle.load()?;
+    if cmd.json {
+        println!("{}", serde_json::to_string_pretty(&vehicle_json(&p))?);
+        return Ok(());
+    }
+    let f = p.file();
+    let rb = &f.rigid_body;
+    println!("{}", f.name);
+    println!(
+        "  mass {} kg   weight {} N   buoyancy {} N   net buoyancy {:.3} N",
+        rb.mass_kg,
+        rb.weight_n,
+        rb.buoyancy_n,
+        rb.buoyancy_n - rb.weight_n
+    );
+    println!(
+        "  r_g {:?} m   r_b {:?} m   I_x,I_y,I_z {:?} kg m^2",
+        rb.r_g_m, rb.r_b_m, rb.inertia_kg_m2
+    );
+    let a = f.added_mass_vector();
+    let l = f.linear_damping_vector();
+    let q = f.quadratic_damping_vector();
+    println!("  {:<6} {:>10} {:>10} {:>10}", "DoF", "added", "linear", "quadratic");
+    for d in tether_plant::Dof::ALL {
+        let i = d.index();
+        println!("  {:<6} {:>10.3} {:>10.3} {:>10.3}", d.name(), a[i], l[i], q[i]);
+    }
+    let c = p.thrust_curve();
+    println!(
+        "  thrust curve {:?}: {:.1} N forward / {:.1} N reverse per thruster",
+        c.kind,
+        c.max_positive_n(),
+        c.max_negative_n()
+    );
+    println!("  {:<4} {:>24} {:>24}", "", "position (m)", "direction");
+    for t in &f.thrusters {
+        println!(
+            "  {:<4} {:>24} {:>24}",
+            t.name,
+            format!("{:?}", t.position_m),
+            format!("[{:.3}, {:.3}, {:.3}]", t.direction[0], t.direction[1], t.direction[2])
+        );
+    }
+    print_matrix("M = M_RB + M_A", &p.m());
+    print_matrix("T (thrust configuration, 4.57)", p.t());
+    print_matrix("T+ (pseudo-inverse, 4.64)", p.t_pinv());
+    Ok(())
+}

@@ -1,0 +1,40 @@
+//! Criterion benchmarks of the plant derivative and RK4 step.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{Vector3, Vector6};
+use tether_plant::sim::derivative;
+use tether_plant::{Actuation, Environment, Params, State, Vector8, step};
+
+fn benches(c: &mut Criterion) {
+    let params = Params::bluerov2_heavy();
+    let env = Environment::with_current(Vector3::new(0.2, -0.1, 0.05));
+    let s = State::from_eta(
+        &Vector6::new(0.0, 0.0, 10.0, 0.1, -0.2, 0.3),
+        &Vector6::new(0.3, 0.1, -0.05, 0.2, -0.1, 0.3),
+    );
+    let act = Actuation::Thrusters(Vector8::from([0.6, -0.3, 0.2, -0.5, 0.4, 0.1, -0.2, 0.3]));
+    let tau = act.tau(&params);
+    c.bench_function("plant/derivative", |b| {
+        b.iter(|| {
+            derivative(
+                black_box(s.ned_from_body.quaternion()),
+                black_box(&s.nu),
+                black_box(&tau),
+                &params,
+                &env,
+            )
+        })
+    });
+    c.bench_function("plant/rk4_step_thrusters", |b| {
+        b.iter(|| step(black_box(&s), black_box(&act), &params, &env, 0.001))
+    });
+    let wrench = Actuation::BodyWrench(tau);
+    c.bench_function("plant/rk4_step_wrench", |b| {
+        b.iter(|| step(black_box(&s), black_box(&wrench), &params, &env, 0.001))
+    });
+}
+
+criterion_group!(plant, benches);
+criterion_main!(plant);

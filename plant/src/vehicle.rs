@@ -1,0 +1,613 @@
+//! Vehicle parameters: the TOML vehicle file (thesis Tables 4.2, 5.1–5.3, eq. 5.20), its
+//! validation, and the derived matrices the simulator and controllers use.
+
+use std::path::Path;
+
+use nalgebra::{Matrix6, Vector3, Vector6};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::model::{self, Hydrostatics};
+use crate::thrusters::{self, CurveKind, ThrustCurve};
+use crate::{Matrix6x8, Matrix8x6, THRUSTER_COUNT};
+
+/// The embedded default vehicle file (`plant/vehicles/bluerov2_heavy.toml`).
+pub const BLUEROV2_HEAVY_TOML: &str = include_str!("../vehicles/bluerov2_heavy.toml");
+
+/// Name shown for the embedded vehicle file in messages.
+pub const EMBEDDED_NAME: &str = "<embedded bluerov2_heavy.toml>";
+
+/// Errors loading or validating a vehicle file. Each names the file, the key and the problem.
+#[derive(Debug, thiserror::Error)]
+pub enum VehicleError {
+    /// The file could not be read.
+    #[error("{file}: cannot read vehicle file: {source}")]
+    Io {
+        /// File path.
+        file: String,
+        /// Underlying error.
+        source: std::io::Error,
+    },
+    /// TOML syntax error, or a key with the wrong type, missing or unknown.
+    #[error("{file}: {key}: {message}")]
+    Parse {
+        /// File path.
+        file: String,
+        /// Dotted key path (`rigid_body.mass_kg`, `thrusters[2].direction`), or `(file)`.
+        key: String,
+        /// What was wrong and what was expected.
+        message: String,
+    },
+    /// A value of the right type but physically invalid.
+    #[error("{file}: {key} = {value}: {expected}")]
+    Invalid {
+        /// File path.
+        file: String,
+        /// Dotted key path.
+        key: String,
+        /// The offending value as written.
+        value: String,
+        /// What was expected instead.
+        expected: String,
+    },
+}
+
+/// Table 5.1 — rigid-body and hydrostatic parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigidBody {
+    /// m, kg.
+    pub mass_kg: f64,
+    /// W = m g, N (5.16).
+    pub weight_n: f64,
+    /// B, N (5.17).
+    pub buoyancy_n: f64,
+    /// Centre of gravity r_g in BODY, m.
+    pub r_g_m: [f64; 3],
+    /// Centre of buoyancy r_b in BODY, m.
+    pub r_b_m: [f64; 3],
+    /// [I_x, I_y, I_z], kg·m².
+    pub inertia_kg_m2: [f64; 3],
+}
+
+/// Table 5.2 — added-mass derivatives (SNAME, negative).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+pub struct AddedMass {
+    /// X_u̇, kg.
+    pub X_udot: f64,
+    /// Y_v̇, kg.
+    pub Y_vdot: f64,
+    /// Z_ẇ, kg.
+    pub Z_wdot: f64,
+    /// K_ṗ, kg·m²/rad.
+    pub K_pdot: f64,
+    /// M_q̇, kg·m²/rad.
+    pub M_qdot: f64,
+    /// N_ṙ, kg·m²/rad.
+    pub N_rdot: f64,
+}
+
+/// Table 5.3 — linear damping derivatives (SNAME, negative).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+pub struct LinearDamping {
+    /// X_u, N·s/m.
+    pub X_u: f64,
+    /// Y_v, N·s/m.
+    pub Y_v: f64,
+    /// Z_w, N·s/m.
+    pub Z_w: f64,
+    /// K_p, N·m·s/rad.
+    pub K_p: f64,
+    /// M_q, N·m·s/rad.
+    pub M_q: f64,
+    /// N_r, N·m·s/rad.
+    pub N_r: f64,
+}
+
+/// Table 5.3 — quadratic damping derivatives X_u|u| … (SNAME, negative).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+pub struct QuadraticDamping {
+    /// X_u|u|, N·s²/m².
+    pub X_uu: f64,
+    /// Y_v|v|, N·s²/m².
+    pub Y_vv: f64,
+    /// Z_w|w|, N·s²/m².
+    pub Z_ww: f64,
+    /// K_p|p|, N·m·s²/rad².
+    pub K_pp: f64,
+    /// M_q|q|, N·m·s²/rad².
+    pub M_qq: f64,
+    /// N_r|r|, N·m·s²/rad².
+    pub N_rr: f64,
+}
+
+/// One thruster: where it is and which way positive thrust pushes (Table 4.2, eq. 4.62).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ThrusterSpec {
+    /// Display name (`T1` … `T8`).
+    pub name: String,
+    /// Position in BODY, m.
+    pub position_m: [f64; 3],
+    /// Unit direction of positive thrust in BODY.
+    pub direction: [f64; 3],
+}
+
+/// A vehicle file as written on disk. Unknown keys are errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleFile {
+    /// Human-readable vehicle name.
+    pub name: String,
+    /// Table 5.1.
+    pub rigid_body: RigidBody,
+    /// Table 5.2.
+    pub added_mass: AddedMass,
+    /// Table 5.3, linear part.
+    pub linear_damping: LinearDamping,
+    /// Table 5.3, quadratic part.
+    pub quadratic_damping: QuadraticDamping,
+    /// Thrust curve (4.55 / §3.2).
+    pub thrust_curve: ThrustCurve,
+    /// Exactly eight thrusters.
+    pub thrusters: Vec<ThrusterSpec>,
+}
+
+impl VehicleFile {
+    /// Parses TOML text; `file` names the source in errors.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, VehicleError> {
+        let value: toml::Value = text.parse::<toml::Table>().map(toml::Value::Table).map_err(|e| {
+            VehicleError::Parse {
+                file: file.to_owned(),
+                key: "(file)".to_owned(),
+                message: e.to_string().trim().replace('\n', " "),
+            }
+        })?;
+        serde_path_to_error::deserialize(value).map_err(|e| {
+            let key = e.path().to_string();
+            VehicleError::Parse {
+                file: file.to_owned(),
+                key: if key == "." { "(top level)".to_owned() } else { key },
+                message: e.into_inner().to_string(),
+            }
+        })
+    }
+
+    /// Serialises back to TOML (used to write identified vehicles).
+    pub fn to_toml_string(&self) -> String {
+        // Serialising plain structs of numbers and strings cannot fail.
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Added-mass derivatives in DoF order.
+    pub fn added_mass_vector(&self) -> Vector6<f64> {
+        let a = &self.added_mass;
+        Vector6::new(a.X_udot, a.Y_vdot, a.Z_wdot, a.K_pdot, a.M_qdot, a.N_rdot)
+    }
+
+    /// Linear damping derivatives in DoF order.
+    pub fn linear_damping_vector(&self) -> Vector6<f64> {
+        let d = &self.linear_damping;
+        Vector6::new(d.X_u, d.Y_v, d.Z_w, d.K_p, d.M_q, d.N_r)
+    }
+
+    /// Quadratic damping derivatives in DoF order.
+    pub fn quadratic_damping_vector(&self) -> Vector6<f64> {
+        let d = &self.quadratic_damping;
+        Vector6::new(d.X_uu, d.Y_vv, d.Z_ww, d.K_pp, d.M_qq, d.N_rr)
+    }
+
+    /// Sets the three hydrodynamic vectors (DoF order) from nalgebra vectors.
+    pub fn set_hydrodynamics(&mut self, added: &Vector6<f64>, linear: &Vector6<f64>, quadratic: &Vector6<f64>) {
+        self.added_mass = AddedMass {
+            X_udot: added[0],
+            Y_vdot: added[1],
+            Z_wdot: added[2],
+            K_pdot: added[3],
+            M_qdot: added[4],
+            N_rdot: added[5],
+        };
+        self.linear_damping = LinearDamping {
+            X_u: linear[0],
+            Y_v: linear[1],
+            Z_w: linear[2],
+            K_p: linear[3],
+            M_q: linear[4],
+            N_r: linear[5],
+        };
+        self.quadratic_damping = QuadraticDamping {
+            X_uu: quadratic[0],
+            Y_vv: quadratic[1],
+            Z_ww: quadratic[2],
+            K_pp: quadratic[3],
+            M_qq: quadratic[4],
+            N_rr: quadratic[5],
+        };
+    }
+}
+
+/// SNAME key names of the added mass, linear and quadratic damping, in DoF order.
+pub const ADDED_MASS_KEYS: [&str; 6] = ["X_udot", "Y_vdot", "Z_wdot", "K_pdot", "M_qdot", "N_rdot"];
+/// See [`ADDED_MASS_KEYS`].
+pub const LINEAR_DAMPING_KEYS: [&str; 6] = ["X_u", "Y_v", "Z_w", "K_p", "M_q", "N_r"];
+/// See [`ADDED_MASS_KEYS`].
+pub const QUADRATIC_DAMPING_KEYS: [&str; 6] = ["X_uu", "Y_vv", "Z_ww", "K_pp", "M_qq", "N_rr"];
+
+/// Reads and validates a vehicle file from disk.
+pub fn load_vehicle_file(path: &Path) -> Result<Params, VehicleError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| VehicleError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    Params::new(VehicleFile::from_toml_str(&text, &file)?, &file)
+}
+
+/// Validated vehicle parameters with the derived matrices precomputed. Immutable: build a new
+/// one (e.g. [`Params::with_uncertainty`]) to change a parameter, so derived terms never go stale.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    file: VehicleFile,
+    m_rb: Matrix6<f64>,
+    m_a: Matrix6<f64>,
+    m_inv: Matrix6<f64>,
+    linear_damping: Vector6<f64>,
+    quadratic_damping: Vector6<f64>,
+    hydrostatics: Hydrostatics,
+    t: Matrix6x8,
+    t_pinv: Matrix8x6,
+}
+
+fn invalid(file: &str, key: impl Into<String>, value: impl std::fmt::Display, expected: &str) -> VehicleError {
+    VehicleError::Invalid {
+        file: file.to_owned(),
+        key: key.into(),
+        value: value.to_string(),
+        expected: expected.to_owned(),
+    }
+}
+
+fn fmt_vec(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
+    format!("[{}]", items.join(", "))
+}
+
+impl Params {
+    /// The embedded thesis BlueROV2 Heavy.
+    pub fn bluerov2_heavy() -> Params {
+        // The embedded file is tested; failure here is a build defect, not user input.
+        #[allow(clippy::expect_used)]
+        Params::new(
+            VehicleFile::from_toml_str(BLUEROV2_HEAVY_TOML, EMBEDDED_NAME).expect("embedded vehicle parses"),
+            EMBEDDED_NAME,
+        )
+        .expect("embedded vehicle is valid")
+    }
+
+    /// Validates a vehicle file and derives M_RB, M_A, M⁻¹, T and T⁺. `file` names it in errors.
+    pub fn new(vf: VehicleFile, file: &str) -> Result<Params, VehicleError> {
+        let rb = &vf.rigid_body;
+        let pos = |key: &str, v: f64| -> Result<(), VehicleError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(file, key, v, "expected a finite number > 0"))
+            }
+        };
+        pos("rigid_body.mass_kg", rb.mass_kg)?;
+        pos("rigid_body.weight_n", rb.weight_n)?;
+        pos("rigid_body.buoyancy_n", rb.buoyancy_n)?;
+        for (i, v) in rb.inertia_kg_m2.iter().enumerate() {
+            pos(&format!("rigid_body.inertia_kg_m2[{i}]"), *v)?;
+        }
+        for (key, v) in [("rigid_body.r_g_m", &rb.r_g_m), ("rigid_body.r_b_m", &rb.r_b_m)] {
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(invalid(file, key, fmt_vec(v), "expected three finite numbers (m)"));
+            }
+        }
+        let nonpositive = |section: &str, keys: &[&str; 6], v: &Vector6<f64>| -> Result<(), VehicleError> {
+            for (k, x) in keys.iter().zip(v.iter()) {
+                if !x.is_finite() || *x > 0.0 {
+                    return Err(invalid(
+                        file,
+                        format!("{section}.{k}"),
+                        x,
+                        "expected a finite number <= 0 (SNAME sign: a positive value would feed energy in)",
+                    ));
+                }
+            }
+            Ok(())
+        };
+        let added = vf.added_mass_vector();
+        let linear = vf.linear_damping_vector();
+        let quadratic = vf.quadratic_damping_vector();
+        nonpositive("added_mass", &ADDED_MASS_KEYS, &added)?;
+        nonpositive("linear_damping", &LINEAR_DAMPING_KEYS, &linear)?;
+        nonpositive("quadratic_damping", &QUADRATIC_DAMPING_KEYS, &quadratic)?;
+
+        let tc = &vf.thrust_curve;
+        for (key, v) in [
+            ("thrust_curve.k_n", tc.k_n),
+            ("thrust_curve.max_forward_n", tc.max_forward_n),
+            ("thrust_curve.max_reverse_n", tc.max_reverse_n),
+        ] {
+            pos(key, v)?;
+        }
+        if !(tc.pwm_min_us < tc.pwm_neutral_us && tc.pwm_neutral_us < tc.pwm_max_us) {
+            return Err(invalid(
+                file,
+                "thrust_curve.pwm_neutral_us",
+                tc.pwm_neutral_us,
+                &format!(
+                    "expected pwm_min_us ({}) < pwm_neutral_us < pwm_max_us ({})",
+                    tc.pwm_min_us, tc.pwm_max_us
+                ),
+            ));
+        }
+        let half_range = (tc.pwm_max_us - tc.pwm_neutral_us).min(tc.pwm_neutral_us - tc.pwm_min_us);
+        if !(tc.dead_zone_us >= 0.0 && tc.dead_zone_us < half_range) {
+            return Err(invalid(
+                file,
+                "thrust_curve.dead_zone_us",
+                tc.dead_zone_us,
+                &format!("expected 0 <= dead_zone_us < {half_range} (half the PWM range)"),
+            ));
+        }
+
+        if vf.thrusters.len() != THRUSTER_COUNT {
+            return Err(invalid(
+                file,
+                "thrusters",
+                format!("{} entries", vf.thrusters.len()),
+                "expected exactly 8 [[thrusters]] tables (BlueROV2 Heavy)",
+            ));
+        }
+        let mut positions = [Vector3::zeros(); THRUSTER_COUNT];
+        let mut directions = [Vector3::zeros(); THRUSTER_COUNT];
+        for (i, th) in vf.thrusters.iter().enumerate() {
+            let p = Vector3::from(th.position_m);
+            if p.iter().any(|x| !x.is_finite()) {
+                return Err(invalid(
+                    file,
+                    format!("thrusters[{i}].position_m"),
+                    fmt_vec(&th.position_m),
+                    "expected three finite numbers (m)",
+                ));
+            }
+            let d = Vector3::from(th.direction);
+            let n = d.norm();
+            if !n.is_finite() || (n - 1.0).abs() > 1e-6 {
+                return Err(invalid(
+                    file,
+                    format!("thrusters[{i}].direction"),
+                    fmt_vec(&th.direction),
+                    &format!("expected a unit vector (its norm is {n})"),
+                ));
+            }
+            positions[i] = p;
+            directions[i] = d / n;
+        }
+        let t = thrusters::configuration_matrix(&positions, &directions);
+        let t_pinv = thrusters::pseudo_inverse(&t).ok_or_else(|| {
+            invalid(
+                file,
+                "thrusters",
+                "the given geometry",
+                "expected thrusters that can push in all six DoFs (T has rank < 6)",
+            )
+        })?;
+
+        let r_g = Vector3::from(rb.r_g_m);
+        let m_rb = model::rigid_body_mass(rb.mass_kg, &r_g, &Vector3::from(rb.inertia_kg_m2));
+        let m_a = model::added_mass(&added);
+        let m = m_rb + m_a;
+        if m.cholesky().is_none() {
+            return Err(invalid(
+                file,
+                "rigid_body",
+                "mass and inertia",
+                "expected M = M_RB + M_A positive definite (CG too far from the origin for the inertia?)",
+            ));
+        }
+        let m_inv = m
+            .try_inverse()
+            .ok_or_else(|| invalid(file, "rigid_body", "mass and inertia", "expected an invertible M"))?;
+
+        Ok(Params {
+            hydrostatics: Hydrostatics {
+                weight_n: rb.weight_n,
+                buoyancy_n: rb.buoyancy_n,
+                r_g_m: r_g,
+                r_b_m: Vector3::from(rb.r_b_m),
+            },
+            m_rb,
+            m_a,
+            m_inv,
+            linear_damping: linear,
+            quadratic_damping: quadratic,
+            t,
+            t_pinv,
+            file: vf,
+        })
+    }
+
+    /// A copy with each of the 18 hydrodynamic parameters (added mass, linear and quadratic
+    /// damping) scaled by an independent U(1 − `fraction`, 1 + `fraction`) factor drawn from a
+    /// ChaCha8 generator seeded with `seed` (thesis §6.3.1 uses `fraction` = 0.1).
+    pub fn with_uncertainty(&self, fraction: f64, seed: u64) -> Params {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut draw = |v: Vector6<f64>| v.map(|x| x * rng.random_range(1.0 - fraction..=1.0 + fraction));
+        let added = draw(self.file.added_mass_vector());
+        let linear = draw(self.file.linear_damping_vector());
+        let quadratic = draw(self.file.quadratic_damping_vector());
+        let mut vf = self.file.clone();
+        vf.set_hydrodynamics(&added, &linear, &quadratic);
+        vf.name = format!("{} (±{:.0} % hydrodynamics, seed {seed})", self.file.name, fraction * 100.0);
+        // Scaling by a positive factor keeps every validated property: M stays positive definite
+        // for fraction < 1 and signs are unchanged.
+        #[allow(clippy::expect_used)]
+        Params::new(vf, "<perturbed>").expect("perturbation keeps a valid vehicle")
+    }
+
+    /// The vehicle file these parameters came from.
+    pub fn file(&self) -> &VehicleFile {
+        &self.file
+    }
+    /// Vehicle name.
+    pub fn name(&self) -> &str {
+        &self.file.name
+    }
+    /// m, kg.
+    pub fn mass_kg(&self) -> f64 {
+        self.file.rigid_body.mass_kg
+    }
+    /// M_RB (4.39).
+    pub fn m_rb(&self) -> &Matrix6<f64> {
+        &self.m_rb
+    }
+    /// M_A (4.43).
+    pub fn m_a(&self) -> &Matrix6<f64> {
+        &self.m_a
+    }
+    /// M = M_RB + M_A.
+    pub fn m(&self) -> Matrix6<f64> {
+        self.m_rb + self.m_a
+    }
+    /// M⁻¹, precomputed.
+    pub fn m_inv(&self) -> &Matrix6<f64> {
+        &self.m_inv
+    }
+    /// SNAME linear damping derivatives [X_u … N_r] (negative).
+    pub fn linear_damping(&self) -> &Vector6<f64> {
+        &self.linear_damping
+    }
+    /// SNAME quadratic damping derivatives [X_u|u| … N_r|r|] (negative).
+    pub fn quadratic_damping(&self) -> &Vector6<f64> {
+        &self.quadratic_damping
+    }
+    /// Weight, buoyancy, CG and CB.
+    pub fn hydrostatics(&self) -> &Hydrostatics {
+        &self.hydrostatics
+    }
+    /// Thrust configuration matrix T (4.58), computed from geometry.
+    pub fn t(&self) -> &Matrix6x8 {
+        &self.t
+    }
+    /// T⁺ = Tᵀ(TTᵀ)⁻¹ (4.64), precomputed.
+    pub fn t_pinv(&self) -> &Matrix8x6 {
+        &self.t_pinv
+    }
+    /// Thrust curve.
+    pub fn thrust_curve(&self) -> &ThrustCurve {
+        &self.file.thrust_curve
+    }
+    /// Thruster specs (8).
+    pub fn thrusters(&self) -> &[ThrusterSpec] {
+        &self.file.thrusters
+    }
+    /// True if the T200 curve is selected.
+    pub fn uses_t200(&self) -> bool {
+        self.file.thrust_curve.kind == CurveKind::T200
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn embedded() -> VehicleFile {
+        VehicleFile::from_toml_str(BLUEROV2_HEAVY_TOML, EMBEDDED_NAME).unwrap()
+    }
+
+    #[test]
+    fn embedded_file_has_thesis_values() {
+        let p = Params::bluerov2_heavy();
+        assert_eq!(p.mass_kg(), 11.5);
+        assert!((p.hydrostatics().buoyancy_n - p.hydrostatics().weight_n - 2.0).abs() < 1e-12);
+        assert_eq!(p.m_a()[(2, 2)], 14.57);
+        assert_eq!(p.linear_damping()[0], -4.03);
+        assert_eq!(p.quadratic_damping()[2], -36.99);
+        assert_eq!(p.thrust_curve().k_n, 40.0);
+    }
+
+    #[test]
+    fn serialised_file_parses_back_identically() {
+        let vf = embedded();
+        let again = VehicleFile::from_toml_str(&vf.to_toml_string(), "round-trip").unwrap();
+        assert_eq!(vf, again);
+    }
+
+    #[test]
+    fn wrong_type_names_file_and_key() {
+        let text = BLUEROV2_HEAVY_TOML.replace("mass_kg = 11.5", "mass_kg = \"heavy\"");
+        let err = VehicleFile::from_toml_str(&text, "v.toml").unwrap_err().to_string();
+        assert!(err.starts_with("v.toml: rigid_body.mass_kg: "), "{err}");
+        assert!(err.contains("expected f64"), "{err}");
+    }
+
+    #[test]
+    fn unknown_and_missing_keys_are_errors() {
+        let text = BLUEROV2_HEAVY_TOML.replace("X_u = -4.03", "X_u = -4.03\nX_q = 1.0");
+        let err = VehicleFile::from_toml_str(&text, "v.toml").unwrap_err().to_string();
+        assert!(err.contains("linear_damping") && err.contains("unknown field `X_q`"), "{err}");
+        let text = BLUEROV2_HEAVY_TOML.replace("Z_ww = -36.99", "");
+        let err = VehicleFile::from_toml_str(&text, "v.toml").unwrap_err().to_string();
+        assert!(err.contains("quadratic_damping") && err.contains("missing field `Z_ww`"), "{err}");
+        let err = VehicleFile::from_toml_str("name = [", "v.toml").unwrap_err().to_string();
+        assert!(err.starts_with("v.toml: (file): "), "{err}");
+    }
+
+    #[test]
+    fn invalid_values_name_key_and_value() {
+        let mut vf = embedded();
+        vf.linear_damping.Y_v = 6.22;
+        let err = Params::new(vf, "v.toml").unwrap_err().to_string();
+        assert!(err.starts_with("v.toml: linear_damping.Y_v = 6.22: expected a finite number <= 0"), "{err}");
+
+        let mut vf = embedded();
+        vf.thrusters[3].direction = [1.0, 1.0, 0.0];
+        let err = Params::new(vf, "v.toml").unwrap_err().to_string();
+        assert!(err.starts_with("v.toml: thrusters[3].direction = [1, 1, 0]: expected a unit vector"), "{err}");
+
+        let mut vf = embedded();
+        vf.thrusters.pop();
+        let err = Params::new(vf, "v.toml").unwrap_err().to_string();
+        assert!(err.contains("thrusters = 7 entries"), "{err}");
+
+        let mut vf = embedded();
+        vf.rigid_body.mass_kg = f64::NAN;
+        let err = Params::new(vf, "v.toml").unwrap_err().to_string();
+        assert!(err.contains("rigid_body.mass_kg = NaN"), "{err}");
+
+        let mut vf = embedded();
+        for th in &mut vf.thrusters[4..] {
+            th.direction = [1.0, 0.0, 0.0];
+        }
+        let err = Params::new(vf, "v.toml").unwrap_err().to_string();
+        assert!(err.contains("rank < 6"), "{err}");
+    }
+
+    #[test]
+    fn uncertainty_scales_within_bounds_and_is_seeded() {
+        let p = Params::bluerov2_heavy();
+        let a = p.with_uncertainty(0.1, 7);
+        let b = p.with_uncertainty(0.1, 7);
+        let c = p.with_uncertainty(0.1, 8);
+        assert_eq!(a, b);
+        assert_ne!(a.linear_damping(), c.linear_damping());
+        for (x, x0) in a.linear_damping().iter().zip(p.linear_damping().iter()) {
+            let r = x / x0;
+            assert!((0.9..=1.1).contains(&r), "ratio {r}");
+        }
+        // Rigid body untouched.
+        assert_eq!(a.m_rb(), p.m_rb());
+        assert_ne!(a.m_a(), p.m_a());
+    }
+}
