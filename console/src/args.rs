@@ -30,7 +30,10 @@ impl VehicleArgs {
 pub fn parse_fixed<const N: usize>(text: &str) -> Result<[f64; N], String> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     if parts.len() != N {
-        return Err(format!("expected {N} comma-separated numbers, got {}", parts.len()));
+        return Err(format!(
+            "expected {N} comma-separated numbers, got {}",
+            parts.len()
+        ));
     }
     let mut out = [0.0; N];
     for (i, (slot, p)) in out.iter_mut().zip(&parts).enumerate() {
@@ -76,8 +79,14 @@ mod tests {
     #[test]
     fn parse_fixed_reports_count_and_bad_item() {
         assert_eq!(parse3("1, -2,3.5"), Ok([1.0, -2.0, 3.5]));
-        assert_eq!(parse3("1,2").unwrap_err(), "expected 3 comma-separated numbers, got 2");
-        assert_eq!(parse3("1,x,3").unwrap_err(), "item 2 (\"x\") is not a number");
+        assert_eq!(
+            parse3("1,2").unwrap_err(),
+            "expected 3 comma-separated numbers, got 2"
+        );
+        assert_eq!(
+            parse3("1,x,3").unwrap_err(),
+            "item 2 (\"x\") is not a number"
+        );
         assert_eq!(parse3("1,inf,3").unwrap_err(), "item 2 (inf) is not finite");
     }
 }

@@ -98,7 +98,10 @@ fn plant(b: &PlantBench) -> anyhow::Result<()> {
             b.runs,
             b.steps
         );
-        println!("       = {:.0}x real time at the 1 kHz plant rate", med * dt_s);
+        println!(
+            "       = {:.0}x real time at the 1 kHz plant rate",
+            med * dt_s
+        );
     }
     Ok(())
 }

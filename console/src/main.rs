@@ -13,7 +13,12 @@ use clap::{Parser, Subcommand};
 /// Operated Vehicle" (Adelaide 2018). Units are SI; angles are radians unless a flag says `_deg`.
 /// η = [x y z φ θ ψ] in NED (z is depth), ν and τ in BODY (x forward, y starboard, z down).
 #[derive(Debug, Parser)]
-#[command(name = "tether", version, propagate_version = true, max_term_width = 100)]
+#[command(
+    name = "tether",
+    version,
+    propagate_version = true,
+    max_term_width = 100
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -24,7 +29,7 @@ enum Command {
     /// Show the vehicle parameters and derived matrices (M, T, T⁺).
     Vehicle(vehicle::VehicleCmd),
     /// Run the plant open loop with a constant wrench or constant thruster commands.
-    Simulate(simulate::SimulateCmd),
+    Simulate(Box<simulate::SimulateCmd>),
     /// Measure performance (plant steps per second).
     Bench(bench::BenchCmd),
 }

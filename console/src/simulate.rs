@@ -18,7 +18,7 @@ pub struct SimulateCmd {
     #[command(flatten)]
     vehicle: VehicleArgs,
     /// Simulated duration, s.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     seconds: f64,
     /// Plant time step, ms (RK4).
     #[arg(long, value_name = "D", default_value_t = 1.0)]
@@ -59,7 +59,10 @@ pub fn run(cmd: &SimulateCmd) -> anyhow::Result<()> {
     if !(cmd.dt_ms.is_finite() && cmd.dt_ms > 0.0 && cmd.dt_ms <= 100.0) {
         bail!("--dt-ms {}: expected a number in (0, 100]", cmd.dt_ms);
     }
-    for (flag, v) in [("--uncertainty", cmd.uncertainty), ("--current-noise", cmd.current_noise)] {
+    for (flag, v) in [
+        ("--uncertainty", cmd.uncertainty),
+        ("--current-noise", cmd.current_noise),
+    ] {
         if let Some(f) = v
             && !(0.0..1.0).contains(&f)
         {
@@ -139,8 +142,14 @@ pub fn run(cmd: &SimulateCmd) -> anyhow::Result<()> {
             cmd.dt_ms
         );
         println!("  tau [X Y Z K M N]     {}", row(tau.as_slice(), 9, 3));
-        println!("  current NED (m/s)     {}", row(env.current_ned_m_s.as_slice(), 9, 3));
-        println!("  final position (m)    {}", row(&eta.as_slice()[..3], 9, 4));
+        println!(
+            "  current NED (m/s)     {}",
+            row(env.current_ned_m_s.as_slice(), 9, 3)
+        );
+        println!(
+            "  final position (m)    {}",
+            row(&eta.as_slice()[..3], 9, 4)
+        );
         let deg: Vec<f64> = eta.as_slice()[3..].iter().map(|a| a.to_degrees()).collect();
         println!("  final attitude (deg)  {}", row(&deg, 9, 3));
         println!("  final nu              {}", row(s.nu.as_slice(), 9, 4));

@@ -94,10 +94,19 @@ pub fn run(cmd: &VehicleCmd) -> anyhow::Result<()> {
     let a = f.added_mass_vector();
     let l = f.linear_damping_vector();
     let q = f.quadratic_damping_vector();
-    println!("  {:<6} {:>10} {:>10} {:>10}", "DoF", "added", "linear", "quadratic");
+    println!(
+        "  {:<6} {:>10} {:>10} {:>10}",
+        "DoF", "added", "linear", "quadratic"
+    );
     for d in tether_plant::Dof::ALL {
         let i = d.index();
-        println!("  {:<6} {:>10.3} {:>10.3} {:>10.3}", d.name(), a[i], l[i], q[i]);
+        println!(
+            "  {:<6} {:>10.3} {:>10.3} {:>10.3}",
+            d.name(),
+            a[i],
+            l[i],
+            q[i]
+        );
     }
     let c = p.thrust_curve();
     println!(
@@ -112,7 +121,10 @@ pub fn run(cmd: &VehicleCmd) -> anyhow::Result<()> {
             "  {:<4} {:>24} {:>24}",
             t.name,
             format!("{:?}", t.position_m),
-            format!("[{:.3}, {:.3}, {:.3}]", t.direction[0], t.direction[1], t.direction[2])
+            format!(
+                "[{:.3}, {:.3}, {:.3}]",
+                t.direction[0], t.direction[1], t.direction[2]
+            )
         );
     }
     print_matrix("M = M_RB + M_A", &p.m());

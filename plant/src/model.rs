@@ -9,7 +9,11 @@ use crate::kinematics::skew;
 /// Rigid-body inertia M_RB (thesis 4.38) for a CG at `r_g_m` and principal moments
 /// `inertia_kg_m2` = [I_x, I_y, I_z] (products of inertia zero). With x_g = y_g = 0 this is the
 /// thesis's simplified 4.39. Units: kg, kg·m, kg·m².
-pub fn rigid_body_mass(mass_kg: f64, r_g_m: &Vector3<f64>, inertia_kg_m2: &Vector3<f64>) -> Matrix6<f64> {
+pub fn rigid_body_mass(
+    mass_kg: f64,
+    r_g_m: &Vector3<f64>,
+    inertia_kg_m2: &Vector3<f64>,
+) -> Matrix6<f64> {
     let mut m = Matrix6::zeros();
     let s = skew(r_g_m) * mass_kg;
     m.fixed_view_mut::<3, 3>(0, 0)
@@ -59,7 +63,10 @@ pub fn coriolis_force(m: &Matrix6<f64>, nu: &Vector6<f64>) -> Vector6<f64> {
 #[inline]
 fn momentum_halves(m: &Matrix6<f64>, nu: &Vector6<f64>) -> (Vector3<f64>, Vector3<f64>) {
     let p = m * nu;
-    (p.fixed_rows::<3>(0).into_owned(), p.fixed_rows::<3>(3).into_owned())
+    (
+        p.fixed_rows::<3>(0).into_owned(),
+        p.fixed_rows::<3>(3).into_owned(),
+    )
 }
 
 /// Damping D(ν) = −diag(X_u + X_u|u||u|, …, N_r + N_r|r||r|) (thesis 4.45–4.48), from the SNAME
@@ -70,12 +77,20 @@ pub fn damping(linear: &Vector6<f64>, quadratic: &Vector6<f64>, nu: &Vector6<f64
 
 /// D(ν)ν, the damping force and moment (N, N·m) of [`damping`] without forming the matrix.
 #[inline]
-pub fn damping_force(linear: &Vector6<f64>, quadratic: &Vector6<f64>, nu: &Vector6<f64>) -> Vector6<f64> {
+pub fn damping_force(
+    linear: &Vector6<f64>,
+    quadratic: &Vector6<f64>,
+    nu: &Vector6<f64>,
+) -> Vector6<f64> {
     damping_diagonal(linear, quadratic, nu).component_mul(nu)
 }
 
 #[inline]
-fn damping_diagonal(linear: &Vector6<f64>, quadratic: &Vector6<f64>, nu: &Vector6<f64>) -> Vector6<f64> {
+fn damping_diagonal(
+    linear: &Vector6<f64>,
+    quadratic: &Vector6<f64>,
+    nu: &Vector6<f64>,
+) -> Vector6<f64> {
     -(linear + quadratic.component_mul(&nu.abs()))
 }
 
@@ -134,7 +149,11 @@ mod tests {
     use proptest::prelude::*;
 
     fn thesis_m_rb() -> Matrix6<f64> {
-        rigid_body_mass(11.5, &Vector3::new(0.0, 0.0, 0.02), &Vector3::new(0.16, 0.16, 0.16))
+        rigid_body_mass(
+            11.5,
+            &Vector3::new(0.0, 0.0, 0.02),
+            &Vector3::new(0.16, 0.16, 0.16),
+        )
     }
 
     fn thesis_m_a() -> Matrix6<f64> {
@@ -197,7 +216,10 @@ mod tests {
             r_b_m: Vector3::zeros(),
         };
         let g = h.restoring(&Rotation3::identity());
-        assert!((g - Vector6::new(0.0, 0.0, 2.0, 0.0, 0.0, 0.0)).amax() < 1e-12, "{g}");
+        assert!(
+            (g - Vector6::new(0.0, 0.0, 2.0, 0.0, 0.0, 0.0)).amax() < 1e-12,
+            "{g}"
+        );
         // Pitch up by θ: restoring moment z_g W sin θ (4.53).
         let g = h.restoring_euler(0.0, 0.3);
         assert!((g[4] - 0.02 * 112.8 * 0.3f64.sin()).abs() < 1e-12);

@@ -78,7 +78,11 @@ impl Environment {
     /// The current of thesis 6.15: the nominal current scaled by (1 + δ), one δ ~ U(−f, f) per
     /// trial from a ChaCha8 generator seeded with `seed` (for [c c c] this is [c+ε, c+ε, c+ε]
     /// with ε ~ U(−f c, f c)).
-    pub fn with_noisy_current(nominal_ned_m_s: Vector3<f64>, fraction: f64, seed: u64) -> Environment {
+    pub fn with_noisy_current(
+        nominal_ned_m_s: Vector3<f64>,
+        fraction: f64,
+        seed: u64,
+    ) -> Environment {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6375_7272_656e_7421);
         let delta = if fraction > 0.0 {
             rng.random_range(-fraction..=fraction)
@@ -218,13 +222,34 @@ fn rk4(s: &State, tau: &Vector6<f64>, params: &Params, env: &Environment, h: f64
     let q0 = *s.ned_from_body.quaternion();
     let nu0 = s.nu;
     let k1 = derivative(&q0, &nu0, tau, params, env);
-    let k2 = derivative(&(q0 + k1.attitude * (h / 2.0)), &(nu0 + k1.nu * (h / 2.0)), tau, params, env);
-    let k3 = derivative(&(q0 + k2.attitude * (h / 2.0)), &(nu0 + k2.nu * (h / 2.0)), tau, params, env);
-    let k4 = derivative(&(q0 + k3.attitude * h), &(nu0 + k3.nu * h), tau, params, env);
+    let k2 = derivative(
+        &(q0 + k1.attitude * (h / 2.0)),
+        &(nu0 + k1.nu * (h / 2.0)),
+        tau,
+        params,
+        env,
+    );
+    let k3 = derivative(
+        &(q0 + k2.attitude * (h / 2.0)),
+        &(nu0 + k2.nu * (h / 2.0)),
+        tau,
+        params,
+        env,
+    );
+    let k4 = derivative(
+        &(q0 + k3.attitude * h),
+        &(nu0 + k3.nu * h),
+        tau,
+        params,
+        env,
+    );
     let w = h / 6.0;
     State {
         position_ned_m: p0
-            + (k1.position_ned_m_s + (k2.position_ned_m_s + k3.position_ned_m_s) * 2.0 + k4.position_ned_m_s) * w,
+            + (k1.position_ned_m_s
+                + (k2.position_ned_m_s + k3.position_ned_m_s) * 2.0
+                + k4.position_ned_m_s)
+                * w,
         ned_from_body: UnitQuaternion::new_normalize(
             q0 + (k1.attitude + (k2.attitude + k3.attitude) * 2.0 + k4.attitude) * w,
         ),
@@ -234,7 +259,9 @@ fn rk4(s: &State, tau: &Vector6<f64>, params: &Params, env: &Environment, h: f64
 
 /// Relative velocity ν_r = ν − ν_c (4.37) of a state in the given water, BODY.
 pub fn relative_velocity(state: &State, env: &Environment) -> Vector6<f64> {
-    let vc_b = state.ned_from_body.inverse_transform_vector(&env.current_ned_m_s);
+    let vc_b = state
+        .ned_from_body
+        .inverse_transform_vector(&env.current_ned_m_s);
     state.nu - Vector6::new(vc_b.x, vc_b.y, vc_b.z, 0.0, 0.0, 0.0)
 }
 
@@ -292,7 +319,13 @@ mod tests {
     fn at_rest_the_vehicle_starts_rising_at_net_buoyancy_over_heave_inertia() {
         let p = Params::bluerov2_heavy();
         let s = State::at_rest(&eta0());
-        let d = derivative(s.ned_from_body.quaternion(), &s.nu, &Vector6::zeros(), &p, &Environment::still());
+        let d = derivative(
+            s.ned_from_body.quaternion(),
+            &s.nu,
+            &Vector6::zeros(),
+            &p,
+            &Environment::still(),
+        );
         // ẇ = −2 N / (m + m_A,heave) with the z_g coupling absent in heave.
         assert!((d.nu[2] + 2.0 / (11.5 + 14.57)).abs() < 1e-3, "{}", d.nu);
     }

@@ -130,7 +130,10 @@ impl ThrustCurve {
 
 /// Thrust configuration matrix T = [t₁ … t₈], tᵢ = [dᵢ; rᵢ × dᵢ] (thesis 4.57–4.58), from the
 /// thruster positions `r` (m, BODY) and unit directions `d` (BODY). τ = T F with F in N.
-pub fn configuration_matrix(positions_m: &[Vector3<f64>; 8], directions: &[Vector3<f64>; 8]) -> Matrix6x8 {
+pub fn configuration_matrix(
+    positions_m: &[Vector3<f64>; 8],
+    directions: &[Vector3<f64>; 8],
+) -> Matrix6x8 {
     let mut t = Matrix6x8::zeros();
     for (i, (r, d)) in positions_m.iter().zip(directions).enumerate() {
         let m = r.cross(d);

@@ -163,18 +163,23 @@ pub struct VehicleFile {
 impl VehicleFile {
     /// Parses TOML text; `file` names the source in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, VehicleError> {
-        let value: toml::Value = text.parse::<toml::Table>().map(toml::Value::Table).map_err(|e| {
-            VehicleError::Parse {
+        let value: toml::Value = text
+            .parse::<toml::Table>()
+            .map(toml::Value::Table)
+            .map_err(|e| VehicleError::Parse {
                 file: file.to_owned(),
                 key: "(file)".to_owned(),
                 message: e.to_string().trim().replace('\n', " "),
-            }
-        })?;
+            })?;
         serde_path_to_error::deserialize(value).map_err(|e| {
             let key = e.path().to_string();
             VehicleError::Parse {
                 file: file.to_owned(),
-                key: if key == "." { "(top level)".to_owned() } else { key },
+                key: if key == "." {
+                    "(top level)".to_owned()
+                } else {
+                    key
+                },
                 message: e.into_inner().to_string(),
             }
         })
@@ -205,7 +210,12 @@ impl VehicleFile {
     }
 
     /// Sets the three hydrodynamic vectors (DoF order) from nalgebra vectors.
-    pub fn set_hydrodynamics(&mut self, added: &Vector6<f64>, linear: &Vector6<f64>, quadratic: &Vector6<f64>) {
+    pub fn set_hydrodynamics(
+        &mut self,
+        added: &Vector6<f64>,
+        linear: &Vector6<f64>,
+        quadratic: &Vector6<f64>,
+    ) {
         self.added_mass = AddedMass {
             X_udot: added[0],
             Y_vdot: added[1],
@@ -265,7 +275,12 @@ pub struct Params {
     t_pinv: Matrix8x6,
 }
 
-fn invalid(file: &str, key: impl Into<String>, value: impl std::fmt::Display, expected: &str) -> VehicleError {
+fn invalid(
+    file: &str,
+    key: impl Into<String>,
+    value: impl std::fmt::Display,
+    expected: &str,
+) -> VehicleError {
     VehicleError::Invalid {
         file: file.to_owned(),
         key: key.into(),
@@ -285,7 +300,8 @@ impl Params {
         // The embedded file is tested; failure here is a build defect, not user input.
         #[allow(clippy::expect_used)]
         Params::new(
-            VehicleFile::from_toml_str(BLUEROV2_HEAVY_TOML, EMBEDDED_NAME).expect("embedded vehicle parses"),
+            VehicleFile::from_toml_str(BLUEROV2_HEAVY_TOML, EMBEDDED_NAME)
+                .expect("embedded vehicle parses"),
             EMBEDDED_NAME,
         )
         .expect("embedded vehicle is valid")
@@ -307,12 +323,23 @@ impl Params {
         for (i, v) in rb.inertia_kg_m2.iter().enumerate() {
             pos(&format!("rigid_body.inertia_kg_m2[{i}]"), *v)?;
         }
-        for (key, v) in [("rigid_body.r_g_m", &rb.r_g_m), ("rigid_body.r_b_m", &rb.r_b_m)] {
+        for (key, v) in [
+            ("rigid_body.r_g_m", &rb.r_g_m),
+            ("rigid_body.r_b_m", &rb.r_b_m),
+        ] {
             if v.iter().any(|x| !x.is_finite()) {
-                return Err(invalid(file, key, fmt_vec(v), "expected three finite numbers (m)"));
+                return Err(invalid(
+                    file,
+                    key,
+                    fmt_vec(v),
+                    "expected three finite numbers (m)",
+                ));
             }
         }
-        let nonpositive = |section: &str, keys: &[&str; 6], v: &Vector6<f64>| -> Result<(), VehicleError> {
+        let nonpositive = |section: &str,
+                           keys: &[&str; 6],
+                           v: &Vector6<f64>|
+         -> Result<(), VehicleError> {
             for (k, x) in keys.iter().zip(v.iter()) {
                 if !x.is_finite() || *x > 0.0 {
                     return Err(invalid(
@@ -416,9 +443,14 @@ impl Params {
                 "expected M = M_RB + M_A positive definite (CG too far from the origin for the inertia?)",
             ));
         }
-        let m_inv = m
-            .try_inverse()
-            .ok_or_else(|| invalid(file, "rigid_body", "mass and inertia", "expected an invertible M"))?;
+        let m_inv = m.try_inverse().ok_or_else(|| {
+            invalid(
+                file,
+                "rigid_body",
+                "mass and inertia",
+                "expected an invertible M",
+            )
+        })?;
 
         Ok(Params {
             hydrostatics: Hydrostatics {
@@ -443,13 +475,18 @@ impl Params {
     /// ChaCha8 generator seeded with `seed` (thesis §6.3.1 uses `fraction` = 0.1).
     pub fn with_uncertainty(&self, fraction: f64, seed: u64) -> Params {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut draw = |v: Vector6<f64>| v.map(|x| x * rng.random_range(1.0 - fraction..=1.0 + fraction));
+        let mut draw =
+            |v: Vector6<f64>| v.map(|x| x * rng.random_range(1.0 - fraction..=1.0 + fraction));
         let added = draw(self.file.added_mass_vector());
         let linear = draw(self.file.linear_damping_vector());
         let quadratic = draw(self.file.quadratic_damping_vector());
         let mut vf = self.file.clone();
         vf.set_hydrodynamics(&added, &linear, &quadratic);
-        vf.name = format!("{} (±{:.0} % hydrodynamics, seed {seed})", self.file.name, fraction * 100.0);
+        vf.name = format!(
+            "{} (±{:.0} % hydrodynamics, seed {seed})",
+            self.file.name,
+            fraction * 100.0
+        );
         // Scaling by a positive factor keeps every validated property: M stays positive definite
         // for fraction < 1 and signs are unchanged.
         #[allow(clippy::expect_used)]
@@ -547,7 +584,9 @@ mod tests {
     #[test]
     fn wrong_type_names_file_and_key() {
         let text = BLUEROV2_HEAVY_TOML.replace("mass_kg = 11.5", "mass_kg = \"heavy\"");
-        let err = VehicleFile::from_toml_str(&text, "v.toml").unwrap_err().to_string();
+        let err = VehicleFile::from_toml_str(&text, "v.toml")
+            .unwrap_err()
+            .to_string();
         assert!(err.starts_with("v.toml: rigid_body.mass_kg: "), "{err}");
         assert!(err.contains("expected f64"), "{err}");
     }
@@ -555,12 +594,24 @@ mod tests {
     #[test]
     fn unknown_and_missing_keys_are_errors() {
         let text = BLUEROV2_HEAVY_TOML.replace("X_u = -4.03", "X_u = -4.03\nX_q = 1.0");
-        let err = VehicleFile::from_toml_str(&text, "v.toml").unwrap_err().to_string();
-        assert!(err.contains("linear_damping") && err.contains("unknown field `X_q`"), "{err}");
+        let err = VehicleFile::from_toml_str(&text, "v.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("linear_damping") && err.contains("unknown field `X_q`"),
+            "{err}"
+        );
         let text = BLUEROV2_HEAVY_TOML.replace("Z_ww = -36.99", "");
-        let err = VehicleFile::from_toml_str(&text, "v.toml").unwrap_err().to_string();
-        assert!(err.contains("quadratic_damping") && err.contains("missing field `Z_ww`"), "{err}");
-        let err = VehicleFile::from_toml_str("name = [", "v.toml").unwrap_err().to_string();
+        let err = VehicleFile::from_toml_str(&text, "v.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("quadratic_damping") && err.contains("missing field `Z_ww`"),
+            "{err}"
+        );
+        let err = VehicleFile::from_toml_str("name = [", "v.toml")
+            .unwrap_err()
+            .to_string();
         assert!(err.starts_with("v.toml: (file): "), "{err}");
     }
 
@@ -569,12 +620,18 @@ mod tests {
         let mut vf = embedded();
         vf.linear_damping.Y_v = 6.22;
         let err = Params::new(vf, "v.toml").unwrap_err().to_string();
-        assert!(err.starts_with("v.toml: linear_damping.Y_v = 6.22: expected a finite number <= 0"), "{err}");
+        assert!(
+            err.starts_with("v.toml: linear_damping.Y_v = 6.22: expected a finite number <= 0"),
+            "{err}"
+        );
 
         let mut vf = embedded();
         vf.thrusters[3].direction = [1.0, 1.0, 0.0];
         let err = Params::new(vf, "v.toml").unwrap_err().to_string();
-        assert!(err.starts_with("v.toml: thrusters[3].direction = [1, 1, 0]: expected a unit vector"), "{err}");
+        assert!(
+            err.starts_with("v.toml: thrusters[3].direction = [1, 1, 0]: expected a unit vector"),
+            "{err}"
+        );
 
         let mut vf = embedded();
         vf.thrusters.pop();

@@ -1,0 +1,139 @@
+//! The `tether` binary end to end: JSON outputs and error messages.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use std::process::Command;
+
+use serde_json::Value;
+
+fn tether(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tether"))
+        .args(args)
+        .output()
+        .expect("tether runs")
+}
+
+fn json_of(args: &[&str]) -> Value {
+    let out = tether(args);
+    assert!(
+        out.status.success(),
+        "tether {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("valid JSON")
+}
+
+#[test]
+fn vehicle_json_has_matrices_and_thesis_values() {
+    let v = json_of(&["vehicle", "--json"]);
+    assert_eq!(v["mass_kg"], 11.5);
+    assert_eq!(v["weight_n"], 112.8);
+    assert_eq!(v["buoyancy_n"], 114.8);
+    let t = v["T"].as_array().unwrap();
+    assert_eq!(t.len(), 6);
+    assert_eq!(t[0].as_array().unwrap().len(), 8);
+    // Row N (yaw), column T1: −0.1888 (4.62).
+    assert!((t[5][0].as_f64().unwrap() + 0.1888).abs() < 1e-3);
+    let pinv = v["T_pinv"].as_array().unwrap();
+    assert_eq!((pinv.len(), pinv[0].as_array().unwrap().len()), (8, 6));
+    assert!((v["M"][2][2].as_f64().unwrap() - 26.07).abs() < 1e-12);
+    let th = v["thrusters"].as_array().unwrap();
+    assert_eq!(th.len(), 8);
+    assert_eq!(th[4]["position_m"][1], 0.218);
+    assert_eq!(th[4]["curve"], "linear");
+}
+
+#[test]
+fn simulate_json_reports_final_state_and_counts() {
+    let v = json_of(&["simulate", "--seconds", "20", "--json"]);
+    assert_eq!(v["steps"], 20_000);
+    assert!((v["sim_seconds"].as_f64().unwrap() - 20.0).abs() < 1e-9);
+    assert!(v["wall_seconds"].as_f64().unwrap() > 0.0);
+    let eta = v["final"]["eta"].as_array().unwrap();
+    let nu = v["final"]["nu"].as_array().unwrap();
+    assert_eq!((eta.len(), nu.len()), (6, 6));
+    // Rising at the terminal heave speed of 2 N net buoyancy.
+    assert!((nu[2].as_f64().unwrap() + 0.17283).abs() < 1e-4, "{nu:?}");
+    assert!(eta[2].as_f64().unwrap() < 7.0);
+}
+
+#[test]
+fn simulate_accepts_negative_vectors_and_thrust_commands() {
+    let v = json_of(&[
+        "simulate",
+        "--seconds",
+        "1",
+        "--dt-ms",
+        "2",
+        "--thrust",
+        "-0.5,-0.5,0.5,0.5,0,0,0,0",
+        "--eta",
+        "1,-2,5,0,0,-1.5",
+        "--json",
+    ]);
+    assert_eq!(v["steps"], 500);
+    // Commands −0.5 on T1/T2 and +0.5 on T3/T4 push backwards: X = −4 · 20 N · 0.707.
+    assert!(
+        (v["tau"][0].as_f64().unwrap() + 4.0 * 20.0 * std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-9
+    );
+    assert!(v["final"]["nu"][0].as_f64().unwrap() < -0.1);
+}
+
+#[test]
+fn bad_vehicle_file_error_names_file_key_and_expectation() {
+    let dir = std::env::temp_dir().join(format!("tether-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    let text = include_str!("../../plant/vehicles/bluerov2_heavy.toml")
+        .replace("Z_w = -5.18", "Z_w = \"soft\"");
+    std::fs::write(&path, text).unwrap();
+    let out = tether(&["vehicle", "--vehicle", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml: linear_damping.Z_w"), "{err}");
+    assert!(err.contains("expected f64"), "{err}");
+    let out = tether(&[
+        "vehicle",
+        "--vehicle",
+        dir.join("missing.toml").to_str().unwrap(),
+    ]);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("missing.toml: cannot read vehicle file")
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_numbers_on_the_command_line_are_named() {
+    let out = tether(&["simulate", "--seconds", "1", "--wrench", "1,2,x,0,0,0"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--wrench") && err.contains("item 3 (\"x\") is not a number"),
+        "{err}"
+    );
+    let out = tether(&[
+        "simulate",
+        "--seconds",
+        "1",
+        "--thrust",
+        "0,0,0,1.5,0,0,0,0",
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("u4 = 1.5 is outside"));
+    let out = tether(&["simulate", "--seconds", "-3"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--seconds -3"));
+}
+
+#[test]
+fn bench_plant_json_has_the_documented_keys() {
+    let v = json_of(&["bench", "plant", "--steps", "2000", "--runs", "3", "--json"]);
+    let runs = v["runs_steps_per_s"].as_array().unwrap();
+    assert_eq!(runs.len(), 3);
+    let mut r: Vec<f64> = runs.iter().map(|x| x.as_f64().unwrap()).collect();
+    r.sort_by(f64::total_cmp);
+    assert_eq!(
+        v["plant_steps_per_s"].as_f64().unwrap(),
+        r[1],
+        "median of the runs"
+    );
+    assert!((v["ns_per_step"].as_f64().unwrap() * r[1] - 1e9).abs() < 1.0);
+}
