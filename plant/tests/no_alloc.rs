@@ -33,7 +33,10 @@ fn plant_step_does_not_allocate() {
     let params = Params::bluerov2_heavy();
     let env = Environment::with_current(Vector3::new(0.2, 0.1, 0.0));
     let act = Actuation::Thrusters(Vector8::from([0.5, -0.2, 0.1, 0.3, -0.4, 0.2, 0.1, -0.3]));
-    let mut s = State::from_eta(&Vector6::new(0.0, 0.0, 10.0, 0.1, 0.2, 0.3), &Vector6::zeros());
+    let mut s = State::from_eta(
+        &Vector6::new(0.0, 0.0, 10.0, 0.1, 0.2, 0.3),
+        &Vector6::zeros(),
+    );
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     for _ in 0..10_000 {
         s = step(&s, &act, &params, &env, 0.001).unwrap();
@@ -42,6 +45,6 @@ fn plant_step_does_not_allocate() {
     assert_eq!(after - before, 0, "heap allocations in 10 000 steps");
     // The run did something, and the counter works: this Vec allocates.
     assert!(s.nu.norm() > 0.01);
-    let v = vec![s.nu[0]; 4];
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > after && v.len() == 4);
+    let v: Vec<f64> = s.nu.iter().copied().collect();
+    assert!(ALLOCATIONS.load(Ordering::SeqCst) > after && v.len() == 6);
 }
