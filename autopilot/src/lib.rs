@@ -1,7 +1,20 @@
-//! Autopilot: controllers (linear PID, model-based PID), control allocation, references and
-//! goals, modes, step-response metrics and system identification (thesis chapter 6).
+//! Autopilot (thesis chapter 6): the linear and the nonlinear model-based PID behind one
+//! [`Controller`] trait, control allocation with explicit saturation, references and goals,
+//! step-response metrics, and a lock-step closed-loop runner for headless experiments.
 //!
-//! Pure library like `tether-plant`: no threads, no I/O, no clocks. Built by issue #3; this
-//! skeleton only fixes the crate's place in the dependency graph (`plant` ← `autopilot`).
+//! Pure library like `tether-plant`: no threads, no I/O, no clocks. Everything takes `dt_s`
+//! and state and returns new values, so every experiment is deterministic.
 
+pub mod allocation;
+pub mod closed_loop;
+pub mod controller;
+pub mod experiments;
+pub mod metrics;
+pub mod reference;
+
+pub use allocation::{Allocation, AllocationMethod, Allocator};
+pub use closed_loop::{ClosedLoop, LoopConfig};
+pub use controller::{ControlInput, Controller, ControllerKind, ControllerSpec, Derivative, PidGains};
+pub use metrics::StepMetrics;
+pub use reference::{HoldMask, Reference};
 pub use tether_plant as plant;

@@ -1,0 +1,268 @@
+//! Control allocation (thesis 4.63–4.65): thruster commands for a desired BODY wrench, with
+//! explicit saturation and the achieved wrench reported beside the commanded one.
+
+use std::fmt;
+use std::str::FromStr;
+
+use nalgebra::{SMatrix, Vector6};
+use serde::{Deserialize, Serialize};
+use tether_plant::{Matrix6x8, Matrix8x6, Params, ThrustCurve, Vector8};
+
+/// How thruster forces are chosen for a wrench.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AllocationMethod {
+    /// Thesis (4.65): u = K⁻¹T⁺τ, then each command clipped to [−1, 1] on its own (the
+    /// achieved wrench can point elsewhere than the commanded one when a thruster saturates).
+    Pinv,
+    /// Direction-preserving: the pseudo-inverse forces scaled down together until the most
+    /// loaded thruster is at its limit; the achieved wrench is parallel to the commanded one.
+    Scaled,
+    /// Null-space redistribution (redistributed pseudo-inverse): saturated thrusters are fixed at
+    /// their limit and the remainder of the wrench is re-solved over the free ones, repeatedly.
+    Redistributed,
+}
+
+impl AllocationMethod {
+    /// All methods.
+    pub const ALL: [AllocationMethod; 3] = [
+        AllocationMethod::Pinv,
+        AllocationMethod::Scaled,
+        AllocationMethod::Redistributed,
+    ];
+
+    /// Command-line name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            AllocationMethod::Pinv => "pinv",
+            AllocationMethod::Scaled => "scaled",
+            AllocationMethod::Redistributed => "redistributed",
+        }
+    }
+}
+
+impl fmt::Display for AllocationMethod {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Error of [`AllocationMethod::from_str`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown allocation {0:?} (expected pinv, scaled or redistributed)")]
+pub struct UnknownAllocation(pub String);
+
+impl FromStr for AllocationMethod {
+    type Err = UnknownAllocation;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        AllocationMethod::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| UnknownAllocation(s.to_owned()))
+    }
+}
+
+/// Result of one allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Allocation {
+    /// Normalised thruster commands, each in [−1, 1].
+    pub u: Vector8,
+    /// Thruster forces those commands produce, N.
+    pub forces_n: Vector8,
+    /// The wrench asked for, BODY.
+    pub tau_commanded: Vector6<f64>,
+    /// The wrench the thrusters produce, T·F(u), BODY.
+    pub tau_achieved: Vector6<f64>,
+    /// Number of thrusters at their limit.
+    pub saturated: u8,
+}
+
+impl Allocation {
+    /// True when any thruster is at its limit.
+    pub fn is_saturated(&self) -> bool {
+        self.saturated > 0
+    }
+}
+
+/// The allocator: T, T⁺ precomputed once, the thrust curve and the method.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Allocator {
+    t: Matrix6x8,
+    t_pinv: Matrix8x6,
+    curve: ThrustCurve,
+    method: AllocationMethod,
+}
+
+const SATURATION_EPS: f64 = 1e-9;
+
+impl Allocator {
+    /// Allocator for a vehicle (its T, T⁺ and thrust curve).
+    pub fn new(params: &Params, method: AllocationMethod) -> Allocator {
+        Allocator {
+            t: *params.t(),
+            t_pinv: *params.t_pinv(),
+            curve: *params.thrust_curve(),
+            method,
+        }
+    }
+
+    /// The method.
+    pub fn method(&self) -> AllocationMethod {
+        self.method
+    }
+
+    fn limits(&self) -> (f64, f64) {
+        (self.curve.max_negative_n(), self.curve.max_positive_n())
+    }
+
+    /// Thruster commands for `tau` (BODY, N and N·m).
+    pub fn allocate(&self, tau: &Vector6<f64>) -> Allocation {
+        let (neg, pos) = self.limits();
+        let f = self.t_pinv * tau;
+        let forces = match self.method {
+            AllocationMethod::Pinv => f.map(|x| x.clamp(-neg, pos)),
+            AllocationMethod::Scaled => {
+                let mut worst: f64 = 1.0;
+                for x in f.iter() {
+                    let ratio = if *x > 0.0 { x / pos } else { -x / neg };
+                    worst = worst.max(ratio);
+                }
+                f / worst
+            }
+            AllocationMethod::Redistributed => self.redistribute(tau, f),
+        };
+        let u = forces.map(|x| self.curve.command_for_force(x));
+        let achieved = self.curve.forces_n(&u);
+        let saturated = achieved
+            .iter()
+            .filter(|x| **x >= pos - SATURATION_EPS || **x <= -neg + SATURATION_EPS)
+            .count() as u8;
+        Allocation {
+            u,
+            forces_n: achieved,
+            tau_commanded: *tau,
+            tau_achieved: self.t * achieved,
+            saturated,
+        }
+    }
+
+    /// Redistributed pseudo-inverse: at most 8 passes; each pass clips the free thrusters that
+    /// exceed their limit, fixes them, and re-solves τ − T_fixed F_fixed over the free columns
+    /// with the SVD pseudo-inverse of T with the fixed columns zeroed.
+    fn redistribute(&self, tau: &Vector6<f64>, mut f: Vector8) -> Vector8 {
+        let (neg, pos) = self.limits();
+        let mut fixed = [false; 8];
+        for _ in 0..8 {
+            let mut changed = false;
+            for i in 0..8 {
+                if !fixed[i] && (f[i] > pos || f[i] < -neg) {
+                    f[i] = f[i].clamp(-neg, pos);
+                    fixed[i] = true;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+            let mut t_free: Matrix6x8 = self.t;
+            let mut f_fixed = Vector8::zeros();
+            for i in 0..8 {
+                if fixed[i] {
+                    t_free.set_column(i, &Vector6::zeros());
+                    f_fixed[i] = f[i];
+                }
+            }
+            let residual = tau - self.t * f_fixed;
+            let Ok(pinv) = t_free.pseudo_inverse(1e-9) else {
+                break;
+            };
+            let pinv: SMatrix<f64, 8, 6> = pinv;
+            let f_free = pinv * residual;
+            for i in 0..8 {
+                if !fixed[i] {
+                    f[i] = f_free[i];
+                }
+            }
+            if fixed.iter().all(|x| *x) {
+                break;
+            }
+        }
+        f.map(|x| x.clamp(-neg, pos))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> Params {
+        Params::bluerov2_heavy()
+    }
+
+    #[test]
+    fn unsaturated_allocation_is_the_thesis_pseudo_inverse() {
+        let p = params();
+        let a = Allocator::new(&p, AllocationMethod::Pinv);
+        let tau = Vector6::new(10.0, -5.0, 8.0, 0.5, -0.3, 1.0);
+        let r = a.allocate(&tau);
+        let expected_u = p.t_pinv() * tau / 40.0;
+        assert!((r.u - expected_u).amax() < 1e-12);
+        assert!((r.tau_achieved - tau).amax() < 1e-9);
+        assert_eq!(r.saturated, 0);
+        for m in AllocationMethod::ALL {
+            let r2 = Allocator::new(&p, m).allocate(&tau);
+            assert!((r2.u - r.u).amax() < 1e-9, "{m} differs when unsaturated");
+        }
+    }
+
+    #[test]
+    fn saturation_is_explicit_and_reported() {
+        let p = params();
+        // 200 N forward is beyond 4 × 40 N × 0.707 = 113 N.
+        let tau = Vector6::new(200.0, 0.0, 30.0, 0.0, 0.0, 0.0);
+        let pinv = Allocator::new(&p, AllocationMethod::Pinv).allocate(&tau);
+        assert!(pinv.u.iter().all(|x| x.abs() <= 1.0));
+        assert_eq!(pinv.saturated, 4);
+        assert!((pinv.tau_achieved[0] - 4.0 * 40.0 * std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-9);
+        let scaled = Allocator::new(&p, AllocationMethod::Scaled).allocate(&tau);
+        // Direction preserved: achieved ∥ commanded.
+        let k = scaled.tau_achieved[0] / 200.0;
+        assert!((scaled.tau_achieved - tau * k).amax() < 1e-9, "{}", scaled.tau_achieved);
+        assert!(scaled.is_saturated());
+    }
+
+    #[test]
+    fn redistribution_recovers_wrench_the_clipped_pinv_loses() {
+        let p = params();
+        // Surge plus yaw: with T⁺ the horizontal thrusters saturate unevenly.
+        let tau = Vector6::new(90.0, 0.0, 0.0, 0.0, 0.0, 6.0);
+        let pinv = Allocator::new(&p, AllocationMethod::Pinv).allocate(&tau);
+        let red = Allocator::new(&p, AllocationMethod::Redistributed).allocate(&tau);
+        let err = |a: &Allocation| (a.tau_achieved - tau).norm();
+        assert!(pinv.is_saturated());
+        assert!(err(&red) <= err(&pinv) + 1e-9, "{} vs {}", err(&red), err(&pinv));
+        assert!(red.u.iter().all(|x| x.abs() <= 1.0 + 1e-12));
+    }
+
+    #[test]
+    fn t200_allocation_inverts_dead_zone_and_asymmetry() {
+        let mut vf = params().file().clone();
+        vf.thrust_curve.kind = tether_plant::CurveKind::T200;
+        let p = Params::new(vf, "t200").unwrap();
+        let a = Allocator::new(&p, AllocationMethod::Pinv);
+        let tau = Vector6::new(20.0, 0.0, -10.0, 0.0, 0.0, 0.0);
+        let r = a.allocate(&tau);
+        assert!((r.tau_achieved - tau).amax() < 1e-9, "{}", r.tau_achieved);
+        // Reverse thrust: the −40 N limit applies, forward +50 N.
+        let big = a.allocate(&Vector6::new(0.0, 0.0, 400.0, 0.0, 0.0, 0.0));
+        let max = big.forces_n.amax();
+        assert!((max - 50.0).abs() < 1e-9 || (max - 40.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn method_names_parse() {
+        for m in AllocationMethod::ALL {
+            assert_eq!(m.name().parse::<AllocationMethod>(), Ok(m));
+        }
+    }
+}

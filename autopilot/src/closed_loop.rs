@@ -1,0 +1,183 @@
+//! Lock-step closed loop on simulated time: controller at its rate, plant at 1 kHz, in one
+//! thread, so the same inputs always give the same bits.
+
+use nalgebra::{Vector3, Vector6};
+use tether_plant::{Actuation, Environment, Params, SimError, State, step};
+
+use crate::allocation::{Allocation, AllocationMethod, Allocator};
+use crate::controller::{ControlInput, Controller, ControllerSpec};
+use crate::reference::{HoldMask, Reference};
+
+/// Rates and allocation of a closed loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopConfig {
+    /// Plant step, s (default 1 ms).
+    pub plant_dt_s: f64,
+    /// Controller rate, Hz (default 100); must divide the plant rate.
+    pub controller_rate_hz: f64,
+    /// Allocation method (default: the thesis pseudo-inverse).
+    pub allocation: AllocationMethod,
+}
+
+impl Default for LoopConfig {
+    fn default() -> Self {
+        LoopConfig {
+            plant_dt_s: tether_plant::sim::DEFAULT_DT_S,
+            controller_rate_hz: 100.0,
+            allocation: AllocationMethod::Pinv,
+        }
+    }
+}
+
+/// Invalid loop configuration.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LoopError {
+    /// The controller rate is not a whole fraction of the plant rate (or out of range).
+    #[error(
+        "controller rate {rate_hz} Hz: expected a rate that divides the plant rate {plant_hz} Hz (e.g. 10, 50, 100, 500)"
+    )]
+    Rate {
+        /// Requested controller rate.
+        rate_hz: f64,
+        /// Plant rate.
+        plant_hz: f64,
+    },
+}
+
+impl LoopConfig {
+    /// Plant steps per controller tick.
+    pub fn substeps(&self) -> Result<usize, LoopError> {
+        let plant_hz = 1.0 / self.plant_dt_s;
+        let err = LoopError::Rate {
+            rate_hz: self.controller_rate_hz,
+            plant_hz,
+        };
+        if !(self.controller_rate_hz.is_finite() && self.controller_rate_hz > 0.0 && self.plant_dt_s > 0.0) {
+            return Err(err);
+        }
+        let n = (plant_hz / self.controller_rate_hz).round();
+        if n < 1.0 || (n * self.controller_rate_hz - plant_hz).abs() > 1e-6 * plant_hz {
+            return Err(err);
+        }
+        Ok(n as usize)
+    }
+
+    /// Controller period, s.
+    pub fn controller_dt_s(&self) -> f64 {
+        1.0 / self.controller_rate_hz
+    }
+}
+
+/// The plant, a controller and the allocator, stepped together.
+#[derive(Debug)]
+pub struct ClosedLoop {
+    plant: Params,
+    env: Environment,
+    state: State,
+    controller: Box<dyn Controller>,
+    allocator: Allocator,
+    substeps: usize,
+    plant_dt_s: f64,
+    controller_dt_s: f64,
+    ticks: u64,
+    current_estimate_ned_m_s: Vector3<f64>,
+    last: Allocation,
+}
+
+impl ClosedLoop {
+    /// A loop around `plant` in `env`, starting at `state`, with a fresh controller from `spec`.
+    /// The controller is told the current `current_estimate_ned_m_s` (the thesis feeds the true
+    /// nominal current to the model-based PID).
+    pub fn new(
+        plant: Params,
+        env: Environment,
+        state: State,
+        spec: &ControllerSpec,
+        cfg: &LoopConfig,
+        current_estimate_ned_m_s: Vector3<f64>,
+    ) -> Result<ClosedLoop, LoopError> {
+        let substeps = cfg.substeps()?;
+        let allocator = Allocator::new(&spec.model, cfg.allocation);
+        let last = allocator.allocate(&Vector6::zeros());
+        Ok(ClosedLoop {
+            plant,
+            env,
+            state,
+            controller: spec.build(),
+            allocator,
+            substeps,
+            plant_dt_s: cfg.plant_dt_s,
+            controller_dt_s: cfg.controller_dt_s(),
+            ticks: 0,
+            current_estimate_ned_m_s,
+            last,
+        })
+    }
+
+    /// One controller tick: measure, compute τ (+ `extra_tau` in BODY, e.g. the pilot's wrench in
+    /// free DoFs), allocate, then hold the commands for the tick's plant steps.
+    pub fn tick(&mut self, reference: &Reference, mask: &HoldMask, extra_tau: &Vector6<f64>) -> Result<&Allocation, SimError> {
+        let input = ControlInput {
+            eta: self.state.eta(),
+            nu: self.state.nu,
+            reference: *reference,
+            current_ned_m_s: self.current_estimate_ned_m_s,
+            mask: *mask,
+        };
+        let tau = self.controller.update(self.controller_dt_s, &input) + extra_tau;
+        if !tau.iter().all(|x| x.is_finite()) {
+            return Err(SimError::NonFinite("controller output"));
+        }
+        self.last = self.allocator.allocate(&tau);
+        let act = Actuation::Thrusters(self.last.u);
+        for _ in 0..self.substeps {
+            self.state = step(&self.state, &act, &self.plant, &self.env, self.plant_dt_s)?;
+        }
+        self.ticks += 1;
+        Ok(&self.last)
+    }
+
+    /// Plant state now.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+    /// Simulated time, s.
+    pub fn t_s(&self) -> f64 {
+        self.ticks as f64 * self.controller_dt_s
+    }
+    /// Controller ticks done.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+    /// Controller period, s.
+    pub fn controller_dt_s(&self) -> f64 {
+        self.controller_dt_s
+    }
+    /// The last allocation.
+    pub fn last_allocation(&self) -> &Allocation {
+        &self.last
+    }
+    /// The controller.
+    pub fn controller_mut(&mut self) -> &mut dyn Controller {
+        self.controller.as_mut()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rates_must_divide_the_plant_rate() {
+        let mut c = LoopConfig::default();
+        assert_eq!(c.substeps(), Ok(10));
+        c.controller_rate_hz = 1000.0;
+        assert_eq!(c.substeps(), Ok(1));
+        c.controller_rate_hz = 300.0;
+        assert!(c.substeps().is_err());
+        c.controller_rate_hz = 2000.0;
+        assert!(c.substeps().is_err());
+        c.controller_rate_hz = f64::NAN;
+        assert!(c.substeps().is_err());
+    }
+}

@@ -1,0 +1,453 @@
+//! Controllers (thesis §6.1): the linear PID (6.1–6.3) and the nonlinear model-based PID
+//! (6.4–6.11), both producing a BODY wrench τ from the pose error.
+
+use std::fmt;
+use std::str::FromStr;
+
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+use tether_plant::kinematics::{j_euler, wrap_angle};
+use tether_plant::model::coriolis_force;
+use tether_plant::{Dof, Params};
+
+use crate::reference::{HoldMask, Reference};
+
+/// Everything a controller sees on one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlInput {
+    /// Measured pose η = [x y z φ θ ψ] (NED, m and rad).
+    pub eta: Vector6<f64>,
+    /// Measured body velocity ν (m/s, rad/s).
+    pub nu: Vector6<f64>,
+    /// Desired pose and its rates.
+    pub reference: Reference,
+    /// Current estimate ν_c in NED, m/s (the model-based PID uses it, thesis Fig. 6.4).
+    pub current_ned_m_s: Vector3<f64>,
+    /// DoFs under control; the others get zero error, zero output and a reset integrator.
+    pub mask: HoldMask,
+}
+
+/// A controller: explicit, resettable state, one `update` per control tick.
+pub trait Controller: Send + fmt::Debug {
+    /// Name as selected on the command line.
+    fn name(&self) -> &'static str;
+    /// One tick of length `dt_s`: the BODY wrench τ (N, N·m) to allocate.
+    fn update(&mut self, dt_s: f64, input: &ControlInput) -> Vector6<f64>;
+    /// Forgets integrators and derivative memory.
+    fn reset(&mut self);
+    /// Sets the integrators so that, at `input`, the output equals `tau` (bumpless transfer
+    /// when switching controllers or entering a hold).
+    fn preload(&mut self, input: &ControlInput, tau: &Vector6<f64>);
+}
+
+/// PID gains per DoF (thesis Tables 6.1 and 6.2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PidGains {
+    /// K_P per DoF (N/m, N·m/rad).
+    pub kp: [f64; 6],
+    /// K_I per DoF (N/(m·s), N·m/(rad·s)).
+    pub ki: [f64; 6],
+    /// K_D per DoF (N·s/m, N·m·s/rad).
+    pub kd: [f64; 6],
+}
+
+impl PidGains {
+    /// Table 6.1: the linear PID.
+    pub const THESIS_LINEAR: PidGains = PidGains {
+        kp: [3.0, 3.0, 3.0, 4.0, 4.0, 2.0],
+        ki: [0.2, 0.2, 0.2, 0.3, 0.3, 0.1],
+        kd: [2.5, 2.5, 0.5, 0.5, 1.0, 0.5],
+    };
+    /// Table 6.2: the PID part of the model-based controller.
+    pub const THESIS_MODEL_BASED: PidGains = PidGains {
+        kp: [1.0, 1.0, 1.2, 0.3, 0.3, 0.3],
+        ki: [0.001; 6],
+        kd: [0.0, 0.0, 0.0, 0.3, 0.3, 0.3],
+    };
+}
+
+/// How K_D·de_b/dt is formed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum Derivative {
+    /// From the measured velocity: ė_b = Jᵀ(η)(η̇_d − J(η)ν). No derivative kick on steps.
+    Velocity,
+    /// Of the error signal, discretely differentiated through a first-order filter with
+    /// coefficient `n` (1/s), like Simulink's PID block (default N = 100): a step in the goal
+    /// gives a derivative kick.
+    FilteredError {
+        /// Filter coefficient N, 1/s.
+        n: f64,
+    },
+}
+
+/// Which controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// Thesis linear PID (6.1–6.3), Table 6.1 gains.
+    Linear,
+    /// Thesis nonlinear model-based PID (6.4–6.11), Table 6.2 gains.
+    ModelBased,
+}
+
+impl ControllerKind {
+    /// Both, in the order of the thesis.
+    pub const ALL: [ControllerKind; 2] = [ControllerKind::Linear, ControllerKind::ModelBased];
+
+    /// Command-line name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Linear => "linear",
+            ControllerKind::ModelBased => "model-based",
+        }
+    }
+}
+
+impl fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Error of [`ControllerKind::from_str`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown controller {0:?} (expected linear or model-based)")]
+pub struct UnknownController(pub String);
+
+impl FromStr for ControllerKind {
+    type Err = UnknownController;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "linear" => Ok(ControllerKind::Linear),
+            "model-based" | "model_based" | "modelbased" => Ok(ControllerKind::ModelBased),
+            _ => Err(UnknownController(s.to_owned())),
+        }
+    }
+}
+
+/// The default bandwidth λ of the model-based PID, 1/s (not given by the thesis; chosen from the
+/// step-response table in the README, "Choosing λ").
+pub const DEFAULT_LAMBDA: f64 = 1.0;
+
+/// Everything needed to build a controller.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerSpec {
+    /// Which controller.
+    pub kind: ControllerKind,
+    /// PID gains.
+    pub gains: PidGains,
+    /// Derivative form.
+    pub derivative: Derivative,
+    /// λ of the model-based PID, 1/s (ignored by the linear PID).
+    pub lambda: f64,
+    /// The model-based controller's own copy of the vehicle model.
+    pub model: Params,
+}
+
+impl ControllerSpec {
+    /// The thesis configuration of `kind`: its gain table, velocity derivative, λ = 1 and the
+    /// nominal thesis vehicle as the model.
+    pub fn thesis(kind: ControllerKind) -> ControllerSpec {
+        ControllerSpec {
+            kind,
+            gains: match kind {
+                ControllerKind::Linear => PidGains::THESIS_LINEAR,
+                ControllerKind::ModelBased => PidGains::THESIS_MODEL_BASED,
+            },
+            derivative: Derivative::Velocity,
+            lambda: DEFAULT_LAMBDA,
+            model: Params::bluerov2_heavy(),
+        }
+    }
+
+    /// Builds the controller.
+    pub fn build(&self) -> Box<dyn Controller> {
+        let pid = Pid::new(self.gains, self.derivative);
+        match self.kind {
+            ControllerKind::Linear => Box::new(LinearPid { pid }),
+            ControllerKind::ModelBased => Box::new(ModelBasedPid {
+                pid,
+                lambda: self.lambda,
+                model: self.model.clone(),
+            }),
+        }
+    }
+}
+
+/// Pose error e = η_d − η (6.1) with angles wrapped to [−π, π), zeroed outside the mask.
+pub fn pose_error(eta_d: &Vector6<f64>, eta: &Vector6<f64>, mask: &HoldMask) -> Vector6<f64> {
+    let mut e = eta_d - eta;
+    for i in 3..6 {
+        e[i] = wrap_angle(e[i]);
+    }
+    mask.apply(&e)
+}
+
+/// The six uncoupled PIDs of (6.2) acting on the BODY error e_b.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pid {
+    gains: PidGains,
+    derivative: Derivative,
+    integral: Vector6<f64>,
+    prev_error: Option<Vector6<f64>>,
+    filtered_rate: Vector6<f64>,
+}
+
+impl Pid {
+    /// Fresh PID.
+    pub fn new(gains: PidGains, derivative: Derivative) -> Pid {
+        Pid {
+            gains,
+            derivative,
+            integral: Vector6::zeros(),
+            prev_error: None,
+            filtered_rate: Vector6::zeros(),
+        }
+    }
+
+    /// τ_PID = K_P e_b + K_I ∫e_b + K_D ė_b (6.2). `e_b_rate_velocity` is ė_b from measured
+    /// velocities (used with [`Derivative::Velocity`]). Integrators outside `mask` are reset.
+    pub fn update(
+        &mut self,
+        dt_s: f64,
+        e_b: &Vector6<f64>,
+        e_b_rate_velocity: &Vector6<f64>,
+        mask: &HoldMask,
+    ) -> Vector6<f64> {
+        self.integral += e_b * dt_s;
+        self.integral = mask.apply(&self.integral);
+        let rate = match self.derivative {
+            Derivative::Velocity => *e_b_rate_velocity,
+            Derivative::FilteredError { n } => {
+                let prev = self.prev_error.unwrap_or(*e_b);
+                // Backward-Euler discretisation of N s / (s + N).
+                self.filtered_rate = (self.filtered_rate + (e_b - prev) * n) / (1.0 + n * dt_s);
+                self.filtered_rate
+            }
+        };
+        self.prev_error = Some(*e_b);
+        let g = &self.gains;
+        let mut tau = Vector6::zeros();
+        for i in 0..6 {
+            tau[i] = g.kp[i] * e_b[i] + g.ki[i] * self.integral[i] + g.kd[i] * rate[i];
+        }
+        mask.apply(&tau)
+    }
+
+    /// Forgets the integral and derivative memory.
+    pub fn reset(&mut self) {
+        self.integral = Vector6::zeros();
+        self.prev_error = None;
+        self.filtered_rate = Vector6::zeros();
+    }
+
+    /// Sets the integral so the output of the PID alone would be `tau_pid` at (e_b, ė_b), for
+    /// DoFs with K_I > 0 (bumpless transfer).
+    pub fn preload(&mut self, e_b: &Vector6<f64>, e_b_rate: &Vector6<f64>, tau_pid: &Vector6<f64>) {
+        let g = &self.gains;
+        for i in 0..6 {
+            if g.ki[i] > 0.0 {
+                self.integral[i] = (tau_pid[i] - g.kp[i] * e_b[i] - g.kd[i] * e_b_rate[i]) / g.ki[i];
+            }
+        }
+        self.prev_error = Some(*e_b);
+        self.filtered_rate = *e_b_rate;
+    }
+
+    /// The integral state ∫e_b dt.
+    pub fn integral(&self) -> &Vector6<f64> {
+        &self.integral
+    }
+}
+
+/// BODY error e_b = Jᵀ(η) e (6.3) and its rate from measured velocities,
+/// ė_b ≈ Jᵀ(η)(η̇_d − J(η)ν) with η̇_d = J(η_d)ν_d (the J̇ term is neglected).
+fn body_error(input: &ControlInput) -> (Vector6<f64>, Vector6<f64>) {
+    let e = pose_error(&input.reference.eta_d, &input.eta, &input.mask);
+    let j = j_euler(&input.eta);
+    let jt = j.transpose();
+    let eta_dot = j * input.nu;
+    let eta_d_dot = j_euler(&input.reference.eta_d) * input.reference.nu_d;
+    let e_b = jt * e;
+    let e_b_rate = input.mask.apply(&(jt * (eta_d_dot - eta_dot)));
+    (e_b, e_b_rate)
+}
+
+/// Thesis linear PID: τ = K_P e_b + K_I ∫e_b + K_D ė_b with e_b = Jᵀ(η)(η_d − η) (6.1–6.3).
+#[derive(Debug, Clone)]
+pub struct LinearPid {
+    pid: Pid,
+}
+
+impl Controller for LinearPid {
+    fn name(&self) -> &'static str {
+        ControllerKind::Linear.name()
+    }
+
+    fn update(&mut self, dt_s: f64, input: &ControlInput) -> Vector6<f64> {
+        let (e_b, rate) = body_error(input);
+        self.pid.update(dt_s, &e_b, &rate, &input.mask)
+    }
+
+    fn reset(&mut self) {
+        self.pid.reset();
+    }
+
+    fn preload(&mut self, input: &ControlInput, tau: &Vector6<f64>) {
+        let (e_b, rate) = body_error(input);
+        self.pid.preload(&e_b, &rate, tau);
+    }
+}
+
+/// Thesis nonlinear model-based PID (6.11):
+///
+/// τ = M(ν̇_d + λ(ν_d − ν)) + C_RB(ν)ν + C_A(ν_w)ν_w + D(ν_w)(ν_d + λe_b − ν_c) + g(η) + τ_PID
+///
+/// with ν_w = ν − ν_c (the relative velocity, the thesis's ν_w), the controller's own model
+/// (M, C, D, g), bandwidth λ (1/s) and the NED current estimate rotated into BODY.
+#[derive(Debug, Clone)]
+pub struct ModelBasedPid {
+    pid: Pid,
+    lambda: f64,
+    model: Params,
+}
+
+impl ModelBasedPid {
+    /// The predictive force τ_M of (6.9), outside the mask zeroed.
+    fn predictive(&self, input: &ControlInput, e_b: &Vector6<f64>) -> Vector6<f64> {
+        let m = &self.model;
+        let eta = &input.eta;
+        let nu = &input.nu;
+        let r = &input.reference;
+        let q = UnitQuaternion::from_euler_angles(eta[3], eta[4], eta[5]);
+        let rot = q.to_rotation_matrix();
+        let vc_b = rot.inverse_transform_vector(&input.current_ned_m_s);
+        let nu_c = Vector6::new(vc_b.x, vc_b.y, vc_b.z, 0.0, 0.0, 0.0);
+        let nu_w = nu - nu_c;
+        let nu_r_dot = r.nu_d_dot + (r.nu_d - nu) * self.lambda;
+        let nu_wr = r.nu_d + e_b * self.lambda - nu_c;
+        let d_diag = -(m.linear_damping() + m.quadratic_damping().component_mul(&nu_w.abs()));
+        let tau_m = m.m() * nu_r_dot
+            + coriolis_force(m.m_rb(), nu)
+            + coriolis_force(m.m_a(), &nu_w)
+            + d_diag.component_mul(&nu_wr)
+            + m.hydrostatics().restoring(&rot);
+        input.mask.apply(&tau_m)
+    }
+}
+
+impl Controller for ModelBasedPid {
+    fn name(&self) -> &'static str {
+        ControllerKind::ModelBased.name()
+    }
+
+    fn update(&mut self, dt_s: f64, input: &ControlInput) -> Vector6<f64> {
+        let (e_b, rate) = body_error(input);
+        let tau_m = self.predictive(input, &e_b);
+        tau_m + self.pid.update(dt_s, &e_b, &rate, &input.mask)
+    }
+
+    fn reset(&mut self) {
+        self.pid.reset();
+    }
+
+    fn preload(&mut self, input: &ControlInput, tau: &Vector6<f64>) {
+        let (e_b, rate) = body_error(input);
+        let tau_m = self.predictive(input, &e_b);
+        self.pid.preload(&e_b, &rate, &(tau - tau_m));
+    }
+}
+
+/// The DoF names in order, for tables.
+pub fn dof_names() -> [&'static str; 6] {
+    Dof::ALL.map(Dof::name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn input_at(eta: Vector6<f64>, goal: Vector6<f64>) -> ControlInput {
+        ControlInput {
+            eta,
+            nu: Vector6::zeros(),
+            reference: Reference::hold(goal),
+            current_ned_m_s: Vector3::zeros(),
+            mask: HoldMask::ALL,
+        }
+    }
+
+    #[test]
+    fn linear_pid_first_tick_is_kp_times_body_error() {
+        let mut c = ControllerSpec::thesis(ControllerKind::Linear).build();
+        // Heading 90°: a goal 1 m north is 1 m to port in BODY (−y).
+        let eta = Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        let goal = Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        let tau = c.update(0.01, &input_at(eta, goal));
+        assert!(tau[0].abs() < 1e-12, "{tau}");
+        assert!((tau[1] - (-3.0 - 0.2 * 0.01)).abs() < 1e-9, "{tau}");
+    }
+
+    #[test]
+    fn angle_errors_are_wrapped() {
+        let e = pose_error(
+            &Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 3.0),
+            &Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, -3.0),
+            &HoldMask::ALL,
+        );
+        assert!((e[5] - (6.0 - std::f64::consts::TAU)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn model_based_at_rest_on_goal_cancels_net_buoyancy() {
+        let mut c = ControllerSpec::thesis(ControllerKind::ModelBased).build();
+        let eta = Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0);
+        let tau = c.update(0.01, &input_at(eta, eta));
+        // g(η) of the controller's model: +2 N in Z (pushes down against 2 N net buoyancy).
+        assert!((tau - Vector6::new(0.0, 0.0, 2.0, 0.0, 0.0, 0.0)).amax() < 1e-12, "{tau}");
+    }
+
+    #[test]
+    fn mask_zeroes_free_dofs_and_their_integrators() {
+        let mut c = ControllerSpec::thesis(ControllerKind::Linear).build();
+        let eta = Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0);
+        let goal = Vector6::new(1.0, 1.0, 11.0, 0.0, 0.0, 0.5);
+        let mut input = input_at(eta, goal);
+        input.mask = HoldMask::DEPTH;
+        let tau = c.update(0.01, &input);
+        assert_eq!(tau[0], 0.0);
+        assert_eq!(tau[5], 0.0);
+        assert!(tau[2] > 2.9);
+    }
+
+    #[test]
+    fn preload_gives_bumpless_output() {
+        for kind in ControllerKind::ALL {
+            let mut c = ControllerSpec::thesis(kind).build();
+            let mut input = input_at(
+                Vector6::new(0.2, -0.1, 10.3, 0.05, -0.02, 0.3),
+                Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0),
+            );
+            input.nu = Vector6::new(0.1, 0.0, -0.05, 0.0, 0.01, 0.02);
+            let wanted = Vector6::new(5.0, -3.0, 2.0, 0.1, -0.2, 0.3);
+            c.preload(&input, &wanted);
+            // The next update integrates one more dt of error: allow K_I·e·dt.
+            let tau = c.update(0.0, &input);
+            for i in 0..6 {
+                let ki = ControllerSpec::thesis(kind).gains.ki[i];
+                if ki > 0.0 {
+                    assert!((tau[i] - wanted[i]).abs() < 1e-9, "{kind} dof {i}: {tau}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn controller_names_parse() {
+        for k in ControllerKind::ALL {
+            assert_eq!(k.name().parse::<ControllerKind>(), Ok(k));
+        }
+        assert!("pid".parse::<ControllerKind>().is_err());
+    }
+}
