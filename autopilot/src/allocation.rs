@@ -218,16 +218,21 @@ mod tests {
     #[test]
     fn saturation_is_explicit_and_reported() {
         let p = params();
-        // 200 N forward is beyond 4 × 40 N × 0.707 = 113 N.
-        let tau = Vector6::new(200.0, 0.0, 30.0, 0.0, 0.0, 0.0);
+        // 150 N forward is beyond 4 × 40 N × 0.707 = 113 N. (The vertical thrusters also work:
+        // they cancel the pitch moment of the horizontal ones, 8.5 cm below the origin.)
+        let tau = Vector6::new(150.0, 0.0, 30.0, 0.0, 0.0, 0.0);
         let pinv = Allocator::new(&p, AllocationMethod::Pinv).allocate(&tau);
         assert!(pinv.u.iter().all(|x| x.abs() <= 1.0));
         assert_eq!(pinv.saturated, 4);
         assert!((pinv.tau_achieved[0] - 4.0 * 40.0 * std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-9);
         let scaled = Allocator::new(&p, AllocationMethod::Scaled).allocate(&tau);
         // Direction preserved: achieved ∥ commanded.
-        let k = scaled.tau_achieved[0] / 200.0;
-        assert!((scaled.tau_achieved - tau * k).amax() < 1e-9, "{}", scaled.tau_achieved);
+        let k = scaled.tau_achieved[0] / 150.0;
+        assert!(
+            (scaled.tau_achieved - tau * k).amax() < 1e-9,
+            "{}",
+            scaled.tau_achieved
+        );
         assert!(scaled.is_saturated());
     }
 
@@ -235,12 +240,17 @@ mod tests {
     fn redistribution_recovers_wrench_the_clipped_pinv_loses() {
         let p = params();
         // Surge plus yaw: with T⁺ the horizontal thrusters saturate unevenly.
-        let tau = Vector6::new(90.0, 0.0, 0.0, 0.0, 0.0, 6.0);
+        let tau = Vector6::new(90.0, 0.0, 0.0, 0.0, 0.0, 10.0);
         let pinv = Allocator::new(&p, AllocationMethod::Pinv).allocate(&tau);
         let red = Allocator::new(&p, AllocationMethod::Redistributed).allocate(&tau);
         let err = |a: &Allocation| (a.tau_achieved - tau).norm();
         assert!(pinv.is_saturated());
-        assert!(err(&red) <= err(&pinv) + 1e-9, "{} vs {}", err(&red), err(&pinv));
+        assert!(
+            err(&red) <= err(&pinv) + 1e-9,
+            "{} vs {}",
+            err(&red),
+            err(&pinv)
+        );
         assert!(red.u.iter().all(|x| x.abs() <= 1.0 + 1e-12));
     }
 

@@ -52,7 +52,10 @@ impl LoopConfig {
             rate_hz: self.controller_rate_hz,
             plant_hz,
         };
-        if !(self.controller_rate_hz.is_finite() && self.controller_rate_hz > 0.0 && self.plant_dt_s > 0.0) {
+        if !(self.controller_rate_hz.is_finite()
+            && self.controller_rate_hz > 0.0
+            && self.plant_dt_s > 0.0)
+        {
             return Err(err);
         }
         let n = (plant_hz / self.controller_rate_hz).round();
@@ -116,7 +119,12 @@ impl ClosedLoop {
 
     /// One controller tick: measure, compute τ (+ `extra_tau` in BODY, e.g. the pilot's wrench in
     /// free DoFs), allocate, then hold the commands for the tick's plant steps.
-    pub fn tick(&mut self, reference: &Reference, mask: &HoldMask, extra_tau: &Vector6<f64>) -> Result<&Allocation, SimError> {
+    pub fn tick(
+        &mut self,
+        reference: &Reference,
+        mask: &HoldMask,
+        extra_tau: &Vector6<f64>,
+    ) -> Result<&Allocation, SimError> {
         let input = ControlInput {
             eta: self.state.eta(),
             nu: self.state.nu,

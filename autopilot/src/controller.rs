@@ -248,7 +248,8 @@ impl Pid {
         let g = &self.gains;
         for i in 0..6 {
             if g.ki[i] > 0.0 {
-                self.integral[i] = (tau_pid[i] - g.kp[i] * e_b[i] - g.kd[i] * e_b_rate[i]) / g.ki[i];
+                self.integral[i] =
+                    (tau_pid[i] - g.kp[i] * e_b[i] - g.kd[i] * e_b_rate[i]) / g.ki[i];
             }
         }
         self.prev_error = Some(*e_b);
@@ -405,7 +406,10 @@ mod tests {
         let eta = Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0);
         let tau = c.update(0.01, &input_at(eta, eta));
         // g(η) of the controller's model: +2 N in Z (pushes down against 2 N net buoyancy).
-        assert!((tau - Vector6::new(0.0, 0.0, 2.0, 0.0, 0.0, 0.0)).amax() < 1e-12, "{tau}");
+        assert!(
+            (tau - Vector6::new(0.0, 0.0, 2.0, 0.0, 0.0, 0.0)).amax() < 1e-12,
+            "{tau}"
+        );
     }
 
     #[test]

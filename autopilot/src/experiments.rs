@@ -20,9 +20,11 @@ pub fn thesis_step_size(dof: Dof) -> f64 {
     if dof.is_rotation() { 0.5 } else { 1.0 }
 }
 
-/// Thesis Table 6.3: (settling time s, overshoot %) of the linear and the model-based PID per
-/// DoF; `None` where the thesis prints "--" (no overshoot).
-pub const THESIS_TABLE_6_3: [(Dof, (f64, Option<f64>), (f64, Option<f64>)); 6] = [
+/// One Table 6.3 cell: settling time (s) and overshoot (%), `None` where the thesis prints "--".
+pub type ThesisEntry = (f64, Option<f64>);
+
+/// Thesis Table 6.3: (DoF, linear PID, model-based PID).
+pub const THESIS_TABLE_6_3: [(Dof, ThesisEntry, ThesisEntry); 6] = [
     (Dof::Surge, (36.0, Some(28.69)), (21.0, Some(5.49))),
     (Dof::Sway, (41.0, Some(30.68)), (22.0, Some(5.33))),
     (Dof::Heave, (49.0, None), (23.0, Some(6.68))),
@@ -86,18 +88,47 @@ pub struct StepRun {
     pub values: Vec<f64>,
 }
 
-/// Steps `dof` by `size` from η0, holding the other DoFs, for `seconds`; records the response
-/// at the controller rate. With `trace`, the samples are returned too.
+/// A step goal: from rest at `eta0`, move `dof` by `size` (m or rad) and watch for `seconds`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepGoal {
+    /// Initial pose (at rest).
+    pub eta0: Vector6<f64>,
+    /// The DoF stepped; the others hold η0.
+    pub dof: Dof,
+    /// Step size, m or rad.
+    pub size: f64,
+    /// Simulated duration, s.
+    pub seconds: f64,
+}
+
+impl StepGoal {
+    /// The thesis step of `dof` (1 m or 0.5 rad from 6.12).
+    pub fn thesis(dof: Dof, seconds: f64) -> StepGoal {
+        StepGoal {
+            eta0: thesis_eta0(),
+            dof,
+            size: thesis_step_size(dof),
+            seconds,
+        }
+    }
+}
+
+/// Runs a step goal, holding the other DoFs; records the stepped coordinate at the controller
+/// rate. With `trace`, the samples are returned too.
 pub fn step_response(
     spec: &ControllerSpec,
     cfg: &LoopConfig,
     scenario: &Scenario,
-    eta0: &Vector6<f64>,
-    dof: Dof,
-    size: f64,
-    seconds: f64,
+    goal_spec: &StepGoal,
     trace: bool,
 ) -> Result<StepRun, ExperimentError> {
+    let StepGoal {
+        eta0,
+        dof,
+        size,
+        seconds,
+    } = *goal_spec;
+    let eta0 = &eta0;
     let mut goal = *eta0;
     goal[dof.index()] += size;
     let reference = Reference::hold(goal);
@@ -118,7 +149,10 @@ pub fn step_response(
     let mut saturated_ticks = 0usize;
     let mut unwrapped = 0.0;
     for _ in 0..ticks {
-        if lp.tick(&reference, &HoldMask::ALL, &Vector6::zeros())?.is_saturated() {
+        if lp
+            .tick(&reference, &HoldMask::ALL, &Vector6::zeros())?
+            .is_saturated()
+        {
             saturated_ticks += 1;
         }
         let eta = lp.state().eta();
@@ -134,7 +168,11 @@ pub fn step_response(
         values.push(v);
     }
     let metrics = step_metrics(&times, &values, 0.0, size, SETTLING_BAND);
-    let (times_s, values) = if trace { (times, values) } else { (Vec::new(), Vec::new()) };
+    let (times_s, values) = if trace {
+        (times, values)
+    } else {
+        (Vec::new(), Vec::new())
+    };
     Ok(StepRun {
         dof: dof.name().to_owned(),
         size,
@@ -155,7 +193,7 @@ pub fn six_steps(
 ) -> Result<Vec<StepRun>, ExperimentError> {
     Dof::ALL
         .iter()
-        .map(|&d| step_response(spec, cfg, scenario, &thesis_eta0(), d, thesis_step_size(d), seconds, trace))
+        .map(|&d| step_response(spec, cfg, scenario, &StepGoal::thesis(d, seconds), trace))
         .collect()
 }
 
@@ -203,7 +241,10 @@ pub fn path_following(
     let mut trace = Vec::with_capacity(ticks / decimate + 1);
     for k in 0..ticks {
         let r = path.at(lp.t_s());
-        if lp.tick(&r, &HoldMask::ALL, &Vector6::zeros())?.is_saturated() {
+        if lp
+            .tick(&r, &HoldMask::ALL, &Vector6::zeros())?
+            .is_saturated()
+        {
             sat += 1;
         }
         let p = lp.state().position_ned_m;
@@ -234,8 +275,7 @@ pub enum McScenario {
     /// §6.3.1: ±10 % on every hydrodynamic parameter of the plant (the controller keeps the
     /// nominal model).
     Uncertainty,
-    /// §6.3.2: current [c+ε c+ε c+ε], c = 0.25 m/s, ε ~ U(−0.1c, 0.1c); the controller is told
-    /// the nominal 0.25 m/s.
+    /// §6.3.2: current [c+ε c+ε c+ε], c = 0.25 m/s, ε ~ U(−0.1c, 0.1c).
     Current,
     /// §6.3.3: both.
     Both,
@@ -271,8 +311,26 @@ pub fn trial_seed(seed: u64, trial: u64) -> u64 {
     splitmix64(seed ^ splitmix64(trial))
 }
 
+/// What the model-based PID is told of the current in a Monte Carlo trial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CurrentEstimate {
+    /// The trial's actual current, noise included: the thesis feeds the disturbance into the
+    /// controller (Fig. 6.4), so this is the default.
+    True,
+    /// Only the nominal 0.25 m/s: shows how the model-based PID copes with an estimate that is
+    /// up to 10 % off (its tiny K_I leaves the mismatch as a steady-state error).
+    Nominal,
+}
+
 /// The scenario of one Monte Carlo trial.
-pub fn mc_trial_scenario(nominal: &Params, scenario: McScenario, seed: u64, trial: u64) -> Scenario {
+pub fn mc_trial_scenario(
+    nominal: &Params,
+    scenario: McScenario,
+    estimate: CurrentEstimate,
+    seed: u64,
+    trial: u64,
+) -> Scenario {
     let s = trial_seed(seed, trial);
     let plant = match scenario {
         McScenario::Uncertainty | McScenario::Both => nominal.with_uncertainty(MC_SPREAD, s),
@@ -281,11 +339,18 @@ pub fn mc_trial_scenario(nominal: &Params, scenario: McScenario, seed: u64, tria
     let c = Vector3::repeat(MC_CURRENT_M_S);
     match scenario {
         McScenario::Uncertainty => Scenario::in_current(plant, Vector3::zeros()),
-        McScenario::Current | McScenario::Both => Scenario {
-            plant,
-            env: Environment::with_noisy_current(c, MC_SPREAD, s),
-            current_estimate_ned_m_s: c,
-        },
+        McScenario::Current | McScenario::Both => {
+            let env = Environment::with_noisy_current(c, MC_SPREAD, s);
+            let current_estimate_ned_m_s = match estimate {
+                CurrentEstimate::True => env.current_ned_m_s,
+                CurrentEstimate::Nominal => c,
+            };
+            Scenario {
+                plant,
+                env,
+                current_estimate_ned_m_s,
+            }
+        }
     }
 }
 
@@ -312,10 +377,7 @@ mod tests {
             &spec,
             &LoopConfig::default(),
             &Scenario::nominal(),
-            &thesis_eta0(),
-            Dof::Yaw,
-            0.5,
-            30.0,
+            &StepGoal::thesis(Dof::Yaw, 30.0),
             true,
         )
         .unwrap();

@@ -14,7 +14,9 @@ pub mod reference;
 
 pub use allocation::{Allocation, AllocationMethod, Allocator};
 pub use closed_loop::{ClosedLoop, LoopConfig};
-pub use controller::{ControlInput, Controller, ControllerKind, ControllerSpec, Derivative, PidGains};
+pub use controller::{
+    ControlInput, Controller, ControllerKind, ControllerSpec, Derivative, PidGains,
+};
 pub use metrics::StepMetrics;
 pub use reference::{HoldMask, Reference};
 pub use tether_plant as plant;

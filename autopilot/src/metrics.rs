@@ -27,7 +27,13 @@ impl StepMetrics {
 
 /// Metrics of the response `values` sampled at `times_s` (s since the step) for a step from
 /// `initial` to `target`. `band` is the settling band as a fraction of |target − initial|.
-pub fn step_metrics(times_s: &[f64], values: &[f64], initial: f64, target: f64, band: f64) -> StepMetrics {
+pub fn step_metrics(
+    times_s: &[f64],
+    values: &[f64],
+    initial: f64,
+    target: f64,
+    band: f64,
+) -> StepMetrics {
     let size = (target - initial).abs();
     let dir = (target - initial).signum();
     let tol = band * size;
@@ -37,9 +43,15 @@ pub fn step_metrics(times_s: &[f64], values: &[f64], initial: f64, target: f64, 
         Some(i) if i + 1 < values.len() => Some(times_s[i + 1]),
         Some(_) => None,
     };
-    let peak = values.iter().map(|y| dir * (y - target)).fold(0.0, f64::max);
+    let peak = values
+        .iter()
+        .map(|y| dir * (y - target))
+        .fold(0.0, f64::max);
     let overshoot_pct = if size > 0.0 { 100.0 * peak / size } else { 0.0 };
-    let steady_state_error = values.last().map(|y| (target - y).abs()).unwrap_or(f64::NAN);
+    let steady_state_error = values
+        .last()
+        .map(|y| (target - y).abs())
+        .unwrap_or(f64::NAN);
     StepMetrics {
         settling_time_s,
         overshoot_pct,
@@ -63,7 +75,11 @@ impl MeanStd {
     pub fn of(values: &[f64]) -> MeanStd {
         let n = values.len();
         if n == 0 {
-            return MeanStd { mean: f64::NAN, std: 0.0, n };
+            return MeanStd {
+                mean: f64::NAN,
+                std: 0.0,
+                n,
+            };
         }
         let mean = values.iter().sum::<f64>() / n as f64;
         let std = if n > 1 {
@@ -128,6 +144,9 @@ mod tests {
         let s = MeanStd::of(&[1.0, 2.0, 3.0, 4.0]);
         assert_eq!(s.mean, 2.5);
         assert!((s.std - 1.2909944487358056).abs() < 1e-12);
-        assert_eq!(five_numbers(&[4.0, 1.0, 3.0, 2.0, 5.0]), Some([1.0, 2.0, 3.0, 4.0, 5.0]));
+        assert_eq!(
+            five_numbers(&[4.0, 1.0, 3.0, 2.0, 5.0]),
+            Some([1.0, 2.0, 3.0, 4.0, 5.0])
+        );
     }
 }

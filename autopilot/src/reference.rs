@@ -95,7 +95,9 @@ impl PathReference {
         let mut leg_start_s = vec![0.0];
         for w in waypoints.windows(2) {
             let d = (w[1].fixed_rows::<3>(0) - w[0].fixed_rows::<3>(0)).norm();
-            let a = (0..3).map(|i| wrap_angle(w[1][3 + i] - w[0][3 + i]).abs()).fold(0.0, f64::max);
+            let a = (0..3)
+                .map(|i| wrap_angle(w[1][3 + i] - w[0][3 + i]).abs())
+                .fold(0.0, f64::max);
             let last = leg_start_s.last().copied().unwrap_or(0.0);
             leg_start_s.push(last + d.max(a) / speed_m_s);
         }
@@ -125,7 +127,11 @@ impl PathReference {
         if n == 1 || t_s >= self.arrival_s() {
             return Reference::hold(*last);
         }
-        let leg = self.leg_start_s.windows(2).position(|w| t_s < w[1]).unwrap_or(n - 2);
+        let leg = self
+            .leg_start_s
+            .windows(2)
+            .position(|w| t_s < w[1])
+            .unwrap_or(n - 2);
         let (a, b) = (self.waypoints[leg], self.waypoints[leg + 1]);
         let (t0, t1) = (self.leg_start_s[leg], self.leg_start_s[leg + 1]);
         let duration = t1 - t0;
@@ -136,7 +142,11 @@ impl PathReference {
         let mut eta_d = a;
         let mut rates = Vector6::zeros();
         for i in 0..6 {
-            let delta = if i < 3 { b[i] - a[i] } else { wrap_angle(b[i] - a[i]) };
+            let delta = if i < 3 {
+                b[i] - a[i]
+            } else {
+                wrap_angle(b[i] - a[i])
+            };
             eta_d[i] = a[i] + s * delta;
             rates[i] = delta / duration;
         }
@@ -158,7 +168,11 @@ impl PathReference {
 
     /// Horizontal-and-vertical distance from `p` to the polyline of the path, m (cross-track).
     pub fn cross_track_m(&self, p: &Vector3<f64>) -> f64 {
-        let pts: Vec<Vector3<f64>> = self.waypoints.iter().map(|w| w.fixed_rows::<3>(0).into_owned()).collect();
+        let pts: Vec<Vector3<f64>> = self
+            .waypoints
+            .iter()
+            .map(|w| w.fixed_rows::<3>(0).into_owned())
+            .collect();
         if pts.len() == 1 {
             return (p - pts[0]).norm();
         }
@@ -167,7 +181,11 @@ impl PathReference {
                 let (a, b) = (w[0], w[1]);
                 let ab = b - a;
                 let len2 = ab.norm_squared();
-                let s = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+                let s = if len2 > 0.0 {
+                    ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 (p - (a + ab * s)).norm()
             })
             .fold(f64::INFINITY, f64::min)

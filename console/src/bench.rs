@@ -21,6 +21,8 @@ pub struct BenchCmd {
 enum BenchTarget {
     /// RK4 plant steps per second on one core (median of several runs), tumbling in a current.
     Plant(PlantBench),
+    /// Nanoseconds per iteration of the linear PID, the model-based PID and allocation.
+    Controller(ControllerBench),
 }
 
 #[derive(Debug, Args)]
@@ -38,10 +40,12 @@ struct PlantBench {
     json: bool,
 }
 
-pub fn run(cmd: &BenchCmd) -> anyhow::Result<()> {
+pub fn run(cmd: &BenchCmd) -> anyhow::Result<std::process::ExitCode> {
     match &cmd.target {
-        BenchTarget::Plant(b) => plant(b),
+        BenchTarget::Plant(b) => plant(b)?,
+        BenchTarget::Controller(b) => controller(b)?,
     }
+    Ok(std::process::ExitCode::SUCCESS)
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -101,6 +105,115 @@ fn plant(b: &PlantBench) -> anyhow::Result<()> {
         println!(
             "       = {:.0}x real time at the 1 kHz plant rate",
             med * dt_s
+        );
+    }
+    Ok(())
+}
+
+#[derive(Debug, Args)]
+struct ControllerBench {
+    /// Iterations per run.
+    #[arg(long, default_value_t = 1_000_000)]
+    iterations: u64,
+    /// Number of runs; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Print JSON: {"linear_step_ns", "model_based_step_ns", "allocation_ns", ...}.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Thesis Table 6.3: computation time per iteration in Simulink, ms.
+const THESIS_LINEAR_MS: f64 = 0.656;
+const THESIS_MODEL_BASED_MS: f64 = 1.563;
+
+fn time_ns(iterations: u64, runs: usize, mut f: impl FnMut(u64)) -> f64 {
+    let mut per = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let t0 = Instant::now();
+        for i in 0..iterations {
+            f(i);
+        }
+        per.push(t0.elapsed().as_secs_f64() * 1e9 / iterations as f64);
+    }
+    median(&mut per)
+}
+
+fn controller(b: &ControllerBench) -> anyhow::Result<()> {
+    use tether_autopilot::{
+        AllocationMethod, Allocator, ControlInput, ControllerKind, ControllerSpec, HoldMask,
+        Reference,
+    };
+    anyhow::ensure!(
+        b.iterations > 0 && b.runs > 0,
+        "--iterations and --runs must be > 0"
+    );
+    let params = tether_plant::Params::bluerov2_heavy();
+    let input = ControlInput {
+        eta: Vector6::new(0.3, -0.2, 10.4, 0.05, -0.03, 0.2),
+        nu: Vector6::new(0.1, 0.05, -0.02, 0.01, 0.02, -0.03),
+        reference: Reference::hold(Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.5)),
+        current_ned_m_s: Vector3::new(0.2, 0.2, 0.0),
+        mask: HoldMask::ALL,
+    };
+    let mut results = Vec::new();
+    for kind in ControllerKind::ALL {
+        let mut c = ControllerSpec::thesis(kind).build();
+        let ns = time_ns(b.iterations, b.runs, |i| {
+            let mut inp = input;
+            inp.eta[0] += (i & 7) as f64 * 1e-3;
+            black_box(c.update(0.01, black_box(&inp)));
+        });
+        results.push(ns);
+    }
+    let mut alloc = Vec::new();
+    for m in AllocationMethod::ALL {
+        let a = Allocator::new(&params, m);
+        let ns = time_ns(b.iterations, b.runs, |i| {
+            let tau = Vector6::new(30.0 + (i & 7) as f64, -10.0, 15.0, 0.5, -0.4, 3.0);
+            black_box(a.allocate(black_box(&tau)));
+        });
+        alloc.push(ns);
+    }
+    // Saturating wrench: the redistribution iterates.
+    let red = Allocator::new(&params, AllocationMethod::Redistributed);
+    let red_sat = time_ns(b.iterations / 10 + 1, b.runs, |i| {
+        let tau = Vector6::new(90.0 + (i & 7) as f64, 0.0, 0.0, 0.0, 0.0, 10.0);
+        black_box(red.allocate(black_box(&tau)));
+    });
+    if b.json {
+        let doc = json!({
+            "linear_step_ns": results[0],
+            "model_based_step_ns": results[1],
+            "allocation_ns": alloc[0],
+            "allocation_scaled_ns": alloc[1],
+            "allocation_redistributed_ns": alloc[2],
+            "allocation_redistributed_saturated_ns": red_sat,
+            "thesis_linear_ms": THESIS_LINEAR_MS,
+            "thesis_model_based_ms": THESIS_MODEL_BASED_MS,
+            "iterations": b.iterations,
+            "runs": b.runs,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{:<34} {:>12} {:>22}",
+            "per iteration (median)", "tether", "thesis (Simulink)"
+        );
+        println!(
+            "{:<34} {:>9.0} ns {:>19.3} ms",
+            "linear PID", results[0], THESIS_LINEAR_MS
+        );
+        println!(
+            "{:<34} {:>9.0} ns {:>19.3} ms",
+            "model-based PID", results[1], THESIS_MODEL_BASED_MS
+        );
+        println!("{:<34} {:>9.0} ns", "allocation pinv (thesis)", alloc[0]);
+        println!("{:<34} {:>9.0} ns", "allocation scaled", alloc[1]);
+        println!("{:<34} {:>9.0} ns", "allocation redistributed", alloc[2]);
+        println!(
+            "{:<34} {:>9.0} ns",
+            "allocation redistributed, saturated", red_sat
         );
     }
     Ok(())

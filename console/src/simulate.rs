@@ -52,7 +52,7 @@ pub struct SimulateCmd {
     json: bool,
 }
 
-pub fn run(cmd: &SimulateCmd) -> anyhow::Result<()> {
+pub fn run(cmd: &SimulateCmd) -> anyhow::Result<std::process::ExitCode> {
     if !(cmd.seconds.is_finite() && cmd.seconds > 0.0) {
         bail!("--seconds {}: expected a finite number > 0", cmd.seconds);
     }
@@ -154,5 +154,5 @@ pub fn run(cmd: &SimulateCmd) -> anyhow::Result<()> {
         println!("  final attitude (deg)  {}", row(&deg, 9, 3));
         println!("  final nu              {}", row(s.nu.as_slice(), 9, 4));
     }
-    Ok(())
+    Ok(std::process::ExitCode::SUCCESS)
 }

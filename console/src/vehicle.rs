@@ -71,11 +71,11 @@ fn print_matrix<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(title: &str, m: &Matri
     }
 }
 
-pub fn run(cmd: &VehicleCmd) -> anyhow::Result<()> {
+pub fn run(cmd: &VehicleCmd) -> anyhow::Result<std::process::ExitCode> {
     let p = cmd.vehicle.load()?;
     if cmd.json {
         println!("{}", serde_json::to_string_pretty(&vehicle_json(&p))?);
-        return Ok(());
+        return Ok(std::process::ExitCode::SUCCESS);
     }
     let f = p.file();
     let rb = &f.rigid_body;
@@ -130,5 +130,5 @@ pub fn run(cmd: &VehicleCmd) -> anyhow::Result<()> {
     print_matrix("M = M_RB + M_A", &p.m());
     print_matrix("T (thrust configuration, 4.57)", p.t());
     print_matrix("T+ (pseudo-inverse, 4.64)", p.t_pinv());
-    Ok(())
+    Ok(std::process::ExitCode::SUCCESS)
 }

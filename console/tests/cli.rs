@@ -137,3 +137,100 @@ fn bench_plant_json_has_the_documented_keys() {
     );
     assert!((v["ns_per_step"].as_f64().unwrap() * r[1] - 1e9).abs() < 1.0);
 }
+
+#[test]
+fn experiment_step_json_has_the_documented_shape() {
+    let v = json_of(&[
+        "experiment",
+        "step",
+        "--controller",
+        "linear",
+        "--dof",
+        "surge,yaw",
+        "--json",
+    ]);
+    assert_eq!(v["controller"], "linear");
+    let dofs = v["dofs"].as_object().unwrap();
+    assert_eq!(dofs.len(), 2);
+    let surge = &v["dofs"]["surge"];
+    let ts = surge["settling_time_s"].as_f64().unwrap();
+    assert!((ts - 36.0).abs() < 0.15 * 36.0, "surge settling {ts}");
+    assert!((surge["overshoot_pct"].as_f64().unwrap() - 28.69).abs() < 3.0);
+    assert!(surge["steady_state_error"].as_f64().unwrap() < 0.02);
+    assert_eq!(surge["thesis_settling_time_s"], 36.0);
+}
+
+#[test]
+fn experiment_montecarlo_and_sweep_json() {
+    let v = json_of(&[
+        "experiment",
+        "montecarlo",
+        "--controller",
+        "model-based",
+        "--scenario",
+        "both",
+        "--trials",
+        "4",
+        "--seed",
+        "3",
+        "--seconds",
+        "20",
+        "--json",
+    ]);
+    assert_eq!(v["trials"], 4);
+    let heave = &v["dofs"]["heave"];
+    assert_eq!(
+        heave["settling_time_s"]["n"].as_u64().unwrap() + heave["unsettled"].as_u64().unwrap(),
+        4
+    );
+    assert!(heave["overshoot_pct"]["std"].as_f64().unwrap() >= 0.0);
+    let v = json_of(&["experiment", "sweep", "--controller", "linear", "--json"]);
+    let limit = v["limit_m_s"].as_f64().unwrap();
+    assert!((0.2..=0.5).contains(&limit), "linear sweep limit {limit}");
+    let last = v["levels"].as_array().unwrap().last().unwrap();
+    assert_eq!(last["settled"], false);
+}
+
+#[test]
+fn experiment_path_reports_cross_track() {
+    let v = json_of(&[
+        "experiment",
+        "path",
+        "--controller",
+        "model-based",
+        "--current",
+        "0.1,0.1,0",
+        "--json",
+    ]);
+    let rms = v["rms_cross_track_m"].as_f64().unwrap();
+    assert!(rms > 0.0 && rms < 0.2, "rms {rms}");
+    assert!(v["final_error_m"].as_f64().unwrap() < 0.05);
+}
+
+#[test]
+fn experiment_options_are_validated() {
+    let out = tether(&["experiment", "step", "--controller", "pid"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown controller \"pid\""));
+    let out = tether(&["experiment", "step", "--rate-hz", "300"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("controller rate 300 Hz"));
+    let out = tether(&["experiment", "step", "--dof", "twist"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown degree of freedom \"twist\""));
+}
+
+#[test]
+fn bench_controller_json_has_the_documented_keys() {
+    let v = json_of(&[
+        "bench",
+        "controller",
+        "--iterations",
+        "1000",
+        "--runs",
+        "1",
+        "--json",
+    ]);
+    for k in ["linear_step_ns", "model_based_step_ns", "allocation_ns"] {
+        assert!(v[k].as_f64().unwrap() > 0.0, "{k}");
+    }
+    assert_eq!(v["thesis_model_based_ms"], 1.563);
+}

@@ -1,0 +1,53 @@
+//! The clap command line of `tether`.
+
+use clap::{Parser, Subcommand};
+
+use crate::{bench, experiment, simulate, vehicle};
+
+/// tether — topside console, autopilot and simulator for the BlueROV2 Heavy ROV.
+///
+/// The vehicle is the 6-DoF Fossen model of the thesis "6-DoF Modelling and Control of a Remotely
+/// Operated Vehicle" (Adelaide 2018). Units are SI; angles are radians unless a flag says `_deg`.
+/// η = [x y z φ θ ψ] in NED (z is depth), ν and τ in BODY (x forward, y starboard, z down).
+#[derive(Debug, Parser)]
+#[command(
+    name = "tether",
+    version,
+    propagate_version = true,
+    max_term_width = 100
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Show the vehicle parameters and derived matrices (M, T, T⁺).
+    Vehicle(vehicle::VehicleCmd),
+    /// Run the plant open loop with a constant wrench or constant thruster commands.
+    Simulate(Box<simulate::SimulateCmd>),
+    /// Reproduce the thesis experiments headless: step responses, path following, Monte Carlo,
+    /// current sweep, and a side-by-side report of both controllers.
+    Experiment(Box<experiment::ExperimentCmd>),
+    /// Measure performance (plant steps per second, controller iteration time).
+    Bench(bench::BenchCmd),
+}
+
+/// Parses the command line, runs the command, maps errors to exit code 2.
+pub fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Vehicle(c) => vehicle::run(&c),
+        Command::Simulate(c) => simulate::run(&c),
+        Command::Experiment(c) => experiment::run(&c),
+        Command::Bench(c) => bench::run(&c),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,12 @@
+//! The `tether` console: command line, experiment runners (parallel Monte Carlo), reports.
+//! The binary (`src/main.rs`) is a thin wrapper around [`cli::main`].
+
+pub mod args;
+pub mod bench;
+pub mod cli;
+pub mod experiment;
+pub mod parallel;
+pub mod report;
+pub mod simulate;
+pub mod svg;
+pub mod vehicle;
