@@ -15,10 +15,21 @@ struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // Only the test's own thread is counted: the harness's threads may allocate meanwhile.
+    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+fn counting(on: bool) {
+    COUNTING.with(|c| c.set(on));
+}
+
 // SAFETY: forwards every call to the system allocator unchanged; only counts.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        if COUNTING.try_with(std::cell::Cell::get).unwrap_or(false) {
+            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        }
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -49,6 +60,7 @@ fn controller_iterations_and_allocation_do_not_allocate() {
         current_ned_m_s: Vector3::new(0.2, 0.2, 0.0),
         mask: HoldMask::ALL,
     };
+    counting(true);
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut sum = 0.0;
     for i in 0..2_000 {
@@ -62,6 +74,7 @@ fn controller_iterations_and_allocation_do_not_allocate() {
         }
     }
     let after = ALLOCATIONS.load(Ordering::SeqCst);
+    counting(false);
     assert_eq!(
         after - before,
         0,

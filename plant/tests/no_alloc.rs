@@ -12,10 +12,21 @@ struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // Only the test's own thread is counted: the harness's threads may allocate meanwhile.
+    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+fn counting(on: bool) {
+    COUNTING.with(|c| c.set(on));
+}
+
 // SAFETY: forwards every call to the system allocator unchanged; only counts.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        if COUNTING.try_with(std::cell::Cell::get).unwrap_or(false) {
+            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        }
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -37,14 +48,18 @@ fn plant_step_does_not_allocate() {
         &Vector6::new(0.0, 0.0, 10.0, 0.1, 0.2, 0.3),
         &Vector6::zeros(),
     );
+    counting(true);
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     for _ in 0..10_000 {
         s = step(&s, &act, &params, &env, 0.001).unwrap();
     }
     let after = ALLOCATIONS.load(Ordering::SeqCst);
+    counting(false);
     assert_eq!(after - before, 0, "heap allocations in 10 000 steps");
     // The run did something, and the counter works: this Vec allocates.
     assert!(s.nu.norm() > 0.01);
+    counting(true);
     let v: Vec<f64> = s.nu.iter().copied().collect();
+    counting(false);
     assert!(ALLOCATIONS.load(Ordering::SeqCst) > after && v.len() == 6);
 }
