@@ -597,11 +597,14 @@ pub fn print_mc(r: &McResult) {
         "DoF", "settling (s)", "overshoot (%)", "ss error", "unsettled"
     );
     for (name, st) in &r.dofs {
+        let settling = if st.settling_time_s.n == 0 {
+            format!("{:>20}", "none settled")
+        } else {
+            format!("{:>10.2} ± {:<7.2}", st.settling_time_s.mean, st.settling_time_s.std)
+        };
         println!(
-            "  {:<6} {:>10.2} ± {:<7.2} {:>10.2} ± {:<7.2} {:>10.2e} ± {:<9.1e} {:>10}",
+            "  {:<6} {settling} {:>10.2} ± {:<7.2} {:>10.2e} ± {:<9.1e} {:>10}",
             name,
-            st.settling_time_s.mean,
-            st.settling_time_s.std,
             st.overshoot_pct.mean,
             st.overshoot_pct.std,
             st.steady_state_error.mean,

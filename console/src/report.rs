@@ -35,8 +35,9 @@ pub struct CompareArgs {
     /// Monte Carlo seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Simulated seconds per Monte Carlo step response.
-    #[arg(long, default_value_t = 60.0)]
+    /// Simulated seconds per Monte Carlo step response (120: the linear PID needs more than
+    /// 60 s to settle in current).
+    #[arg(long, default_value_t = 120.0)]
     mc_seconds: f64,
     /// Simulated seconds per nominal step response.
     #[arg(long, default_value_t = 120.0)]
@@ -201,6 +202,7 @@ fn write_plots(a: &CompareArgs, all: &[ControllerResults]) -> anyhow::Result<()>
                     })
                     .collect(),
                 band: Some((size * 0.98, size * 1.02)),
+                legend_bottom: true,
             }
         })
         .collect();
@@ -265,6 +267,7 @@ fn write_plots(a: &CompareArgs, all: &[ControllerResults]) -> anyhow::Result<()>
                 y_label: "north x (m)",
                 series,
                 band: None,
+                legend_bottom: false,
             }
         })
         .collect();
@@ -346,11 +349,14 @@ fn markdown(a: &CompareArgs, all: &[ControllerResults], wall: f64) -> String {
                 } else {
                     String::new()
                 };
+                let settling = if st.settling_time_s.n == 0 {
+                    "–".to_owned()
+                } else {
+                    format!("{:.2} ± {:.2}", st.settling_time_s.mean, st.settling_time_s.std)
+                };
                 let _ = write!(
                     row,
-                    " {:.2} ± {:.2}{uns} | {:.2} ± {:.2} | {:.1e} ± {:.1e} |",
-                    st.settling_time_s.mean,
-                    st.settling_time_s.std,
+                    " {settling}{uns} | {:.2} ± {:.2} | {:.1e} ± {:.1e} |",
                     st.overshoot_pct.mean,
                     st.overshoot_pct.std,
                     st.steady_state_error.mean,
@@ -359,7 +365,11 @@ fn markdown(a: &CompareArgs, all: &[ControllerResults], wall: f64) -> String {
             }
             let _ = writeln!(md, "{row}");
         }
-        let _ = writeln!(md, "\n![settling times](mc_{}_settling.svg)\n", sc.scenario);
+        let _ = writeln!(
+            md,
+            "\nSettling time: mean ± standard deviation over the trials that settled within {} s.\n\n![settling times](mc_{}_settling.svg)\n",
+            sc.seconds, sc.scenario
+        );
     }
     let _ = writeln!(md, "## Path following (6.13), reference at 0.2 m/s\n");
     let _ = writeln!(

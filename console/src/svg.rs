@@ -28,6 +28,8 @@ pub struct Panel<'a> {
     pub series: Vec<Series<'a>>,
     /// Horizontal band (y0, y1) shaded (settling band).
     pub band: Option<(f64, f64)>,
+    /// Draw the legend in the lower right corner instead of the upper right.
+    pub legend_bottom: bool,
 }
 
 fn esc(s: &str) -> String {
@@ -245,7 +247,11 @@ pub fn line_panels(title: &str, panels: &[Panel<'_>], cols: usize) -> String {
                 r##"<path d="{d}" fill="none" stroke="{}" stroke-width="1.5"{dash}/>"##,
                 s.color
             );
-            let ly = f.y0 + 12.0 + 13.0 * si as f64;
+            let ly = if p.legend_bottom {
+                f.y0 + f.h - 12.0 - 13.0 * (p.series.len() - 1 - si) as f64
+            } else {
+                f.y0 + 12.0 + 13.0 * si as f64
+            };
             let _ = writeln!(
                 out,
                 r##"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{}" stroke-width="2"{dash}/><text x="{:.1}" y="{:.1}" font-size="10">{}</text>"##,
@@ -385,6 +391,7 @@ mod tests {
                 dashed: false,
             }],
             band: Some((0.98, 1.02)),
+            legend_bottom: false,
         };
         let svg = line_panels("T", &[p], 1);
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
@@ -393,6 +400,8 @@ mod tests {
         assert!(svg.contains("#d8f0d8"));
         assert_eq!(tick_step(10.0), 2.0);
         assert_eq!(tick_step(0.5), 0.1);
+        assert_eq!(fmt_tick(-0.0001, 0.2), "0.0");
+        assert_eq!(fmt_tick(-0.4, 0.2), "-0.4");
     }
 
     #[test]
