@@ -26,5 +26,6 @@ unit:
 
 ## bench: criterion benchmarks and tether bench (release)
 bench:
-	$(CARGO) bench -p tether-plant
+	$(CARGO) bench -p tether-plant -p tether-autopilot
+	$(CARGO) run --release --quiet --bin tether -- bench controller
 	$(CARGO) run --release --quiet --bin tether -- bench plant

@@ -600,7 +600,10 @@ pub fn print_mc(r: &McResult) {
         let settling = if st.settling_time_s.n == 0 {
             format!("{:>20}", "none settled")
         } else {
-            format!("{:>10.2} ± {:<7.2}", st.settling_time_s.mean, st.settling_time_s.std)
+            format!(
+                "{:>10.2} ± {:<7.2}",
+                st.settling_time_s.mean, st.settling_time_s.std
+            )
         };
         println!(
             "  {:<6} {settling} {:>10.2} ± {:<7.2} {:>10.2e} ± {:<9.1e} {:>10}",

@@ -352,7 +352,10 @@ fn markdown(a: &CompareArgs, all: &[ControllerResults], wall: f64) -> String {
                 let settling = if st.settling_time_s.n == 0 {
                     "–".to_owned()
                 } else {
-                    format!("{:.2} ± {:.2}", st.settling_time_s.mean, st.settling_time_s.std)
+                    format!(
+                        "{:.2} ± {:.2}",
+                        st.settling_time_s.mean, st.settling_time_s.std
+                    )
                 };
                 let _ = write!(
                     row,

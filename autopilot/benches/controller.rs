@@ -1,0 +1,41 @@
+//! Criterion benchmarks of one controller iteration and one allocation.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{Vector3, Vector6};
+use tether_autopilot::{
+    AllocationMethod, Allocator, ControlInput, ControllerKind, ControllerSpec, HoldMask, Reference,
+};
+use tether_plant::Params;
+
+fn benches(c: &mut Criterion) {
+    let input = ControlInput {
+        eta: Vector6::new(0.3, -0.2, 10.4, 0.05, -0.03, 0.2),
+        nu: Vector6::new(0.1, 0.05, -0.02, 0.01, 0.02, -0.03),
+        reference: Reference::hold(Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.5)),
+        current_ned_m_s: Vector3::new(0.2, 0.2, 0.0),
+        mask: HoldMask::ALL,
+    };
+    for kind in ControllerKind::ALL {
+        let mut ctl = ControllerSpec::thesis(kind).build();
+        c.bench_function(&format!("controller/{kind}"), |b| {
+            b.iter(|| ctl.update(0.01, black_box(&input)))
+        });
+    }
+    let params = Params::bluerov2_heavy();
+    for m in AllocationMethod::ALL {
+        let a = Allocator::new(&params, m);
+        let tau = Vector6::new(30.0, -10.0, 15.0, 0.5, -0.4, 3.0);
+        c.bench_function(&format!("allocation/{m}"), |b| {
+            b.iter(|| a.allocate(black_box(&tau)))
+        });
+        let saturating = Vector6::new(90.0, 0.0, 0.0, 0.0, 0.0, 10.0);
+        c.bench_function(&format!("allocation/{m}/saturated"), |b| {
+            b.iter(|| a.allocate(black_box(&saturating)))
+        });
+    }
+}
+
+criterion_group!(controller, benches);
+criterion_main!(controller);
