@@ -1,34 +1,38 @@
-//! Controller iterations and allocation allocate nothing on the heap.
+//! The hot paths allocate nothing on the heap: the plant's RK4 step, controller iterations and
+//! allocation (fixed-size nalgebra only).
 #![allow(unsafe_code)] // a counting global allocator needs `unsafe impl GlobalAlloc`
 #![allow(clippy::unwrap_used)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use nalgebra::{Vector3, Vector6};
 use tether_autopilot::{
     AllocationMethod, Allocator, ControlInput, ControllerKind, ControllerSpec, HoldMask, Reference,
 };
-use tether_plant::Params;
+use tether_plant::{Actuation, Environment, Params, State, Vector8, step};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
 thread_local! {
-    // Only the test's own thread is counted: the harness's threads may allocate meanwhile.
-    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    // Per-thread switch and count: tests run in parallel and the harness allocates meanwhile.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
 }
 
 fn counting(on: bool) {
     COUNTING.with(|c| c.set(on));
 }
 
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
 // SAFETY: forwards every call to the system allocator unchanged; only counts.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.try_with(std::cell::Cell::get).unwrap_or(false) {
-            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        if COUNTING.try_with(Cell::get).unwrap_or(false) {
+            let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
         }
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
@@ -41,6 +45,31 @@ unsafe impl GlobalAlloc for Counting {
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
+
+#[test]
+fn plant_step_does_not_allocate() {
+    let params = Params::bluerov2_heavy();
+    let env = Environment::with_current(Vector3::new(0.2, 0.1, 0.0));
+    let act = Actuation::Thrusters(Vector8::from([0.5, -0.2, 0.1, 0.3, -0.4, 0.2, 0.1, -0.3]));
+    let mut s = State::from_eta(
+        &Vector6::new(0.0, 0.0, 10.0, 0.1, 0.2, 0.3),
+        &Vector6::zeros(),
+    );
+    counting(true);
+    let before = allocations();
+    for _ in 0..10_000 {
+        s = step(&s, &act, &params, &env, 0.001).unwrap();
+    }
+    let after = allocations();
+    counting(false);
+    assert_eq!(after - before, 0, "heap allocations in 10 000 steps");
+    // The run did something, and the counter works: this Vec allocates.
+    assert!(s.nu.norm() > 0.01);
+    counting(true);
+    let v: Vec<f64> = s.nu.iter().copied().collect();
+    counting(false);
+    assert!(allocations() > after && v.len() == 6);
+}
 
 #[test]
 fn controller_iterations_and_allocation_do_not_allocate() {
@@ -61,7 +90,7 @@ fn controller_iterations_and_allocation_do_not_allocate() {
         mask: HoldMask::ALL,
     };
     counting(true);
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocations();
     let mut sum = 0.0;
     for i in 0..2_000 {
         input.eta[0] = 0.3 + i as f64 * 1e-4;
@@ -73,7 +102,7 @@ fn controller_iterations_and_allocation_do_not_allocate() {
             }
         }
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = allocations();
     counting(false);
     assert_eq!(
         after - before,
