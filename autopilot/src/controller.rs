@@ -263,13 +263,19 @@ impl Pid {
 }
 
 /// BODY error e_b = Jᵀ(η) e (6.3) and its rate from measured velocities,
-/// ė_b ≈ Jᵀ(η)(η̇_d − J(η)ν) with η̇_d = J(η_d)ν_d (the J̇ term is neglected).
+/// ė_b ≈ Jᵀ(η)(η̇_d − J(η)ν) with η̇_d = J(η_d)ν_d (the J̇ term is neglected). In DoFs outside the
+/// mask the desired rate is the measured one, so free motion (the pilot's) leaves no error rate.
 fn body_error(input: &ControlInput) -> (Vector6<f64>, Vector6<f64>) {
     let e = pose_error(&input.reference.eta_d, &input.eta, &input.mask);
     let j = j_euler(&input.eta);
     let jt = j.transpose();
     let eta_dot = j * input.nu;
-    let eta_d_dot = j_euler(&input.reference.eta_d) * input.reference.nu_d;
+    let mut eta_d_dot = j_euler(&input.reference.eta_d) * input.reference.nu_d;
+    for (i, held) in input.mask.0.iter().enumerate() {
+        if !held {
+            eta_d_dot[i] = eta_dot[i];
+        }
+    }
     let e_b = jt * e;
     let e_b_rate = input.mask.apply(&(jt * (eta_d_dot - eta_dot)));
     (e_b, e_b_rate)
@@ -326,8 +332,18 @@ impl ModelBasedPid {
         let vc_b = rot.inverse_transform_vector(&input.current_ned_m_s);
         let nu_c = Vector6::new(vc_b.x, vc_b.y, vc_b.z, 0.0, 0.0, 0.0);
         let nu_w = nu - nu_c;
-        let nu_r_dot = r.nu_d_dot + (r.nu_d - nu) * self.lambda;
-        let nu_wr = r.nu_d + e_b * self.lambda - nu_c;
+        // Free DoFs: the desired velocity is the measured one (no virtual-reference pull on the
+        // pilot's motion, and no coupling of it through M's off-diagonal into held DoFs).
+        let mut nu_d = r.nu_d;
+        let mut nu_d_dot = r.nu_d_dot;
+        for (i, held) in input.mask.0.iter().enumerate() {
+            if !held {
+                nu_d[i] = nu[i];
+                nu_d_dot[i] = 0.0;
+            }
+        }
+        let nu_r_dot = nu_d_dot + (nu_d - nu) * self.lambda;
+        let nu_wr = nu_d + e_b * self.lambda - nu_c;
         let d_diag = -(m.linear_damping() + m.quadratic_damping().component_mul(&nu_w.abs()));
         let tau_m = m.m() * nu_r_dot
             + coriolis_force(m.m_rb(), nu)

@@ -64,7 +64,17 @@ fn fmt_tick(v: f64, step: f64) -> String {
     } else {
         (-step.log10().floor()) as usize
     };
-    format!("{v:.decimals$}")
+    let text = format!("{v:.decimals$}");
+    // No "-0" / "-0.0" labels.
+    if text
+        .trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        text.trim_start_matches('-').to_owned()
+    } else {
+        text
+    }
 }
 
 struct Frame {
