@@ -86,6 +86,8 @@ pub struct StepRun {
     pub times_s: Vec<f64>,
     /// The stepped coordinate of η relative to its initial value (empty unless asked for).
     pub values: Vec<f64>,
+    /// Pose η at the end of the run.
+    pub final_eta: [f64; 6],
 }
 
 /// A step goal: from rest at `eta0`, move `dof` by `size` (m or rad) and watch for `seconds`.
@@ -113,6 +115,32 @@ impl StepGoal {
     }
 }
 
+/// What an observer of a closed-loop run sees after each sample (and once at t = 0).
+#[derive(Debug, Clone, Copy)]
+pub struct TickView<'a> {
+    /// Controller ticks done (0 for the initial sample).
+    pub tick: u64,
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Plant state.
+    pub state: &'a State,
+    /// The reference in force.
+    pub reference: &'a Reference,
+    /// The last allocation (zero wrench before the first tick).
+    pub allocation: &'a crate::Allocation,
+    /// The water.
+    pub env: &'a Environment,
+}
+
+/// Whether an observed run goes on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    /// Keep going.
+    Continue,
+    /// Stop now (e.g. Ctrl-C); the metrics cover the samples so far.
+    Stop,
+}
+
 /// Runs a step goal, holding the other DoFs; records the stepped coordinate at the controller
 /// rate. With `trace`, the samples are returned too.
 pub fn step_response(
@@ -121,6 +149,21 @@ pub fn step_response(
     scenario: &Scenario,
     goal_spec: &StepGoal,
     trace: bool,
+) -> Result<StepRun, ExperimentError> {
+    step_response_observed(spec, cfg, scenario, goal_spec, trace, &mut |_| {
+        Flow::Continue
+    })
+}
+
+/// [`step_response`] calling `observer` at t = 0 and after every controller tick (recording,
+/// progress, cancellation).
+pub fn step_response_observed(
+    spec: &ControllerSpec,
+    cfg: &LoopConfig,
+    scenario: &Scenario,
+    goal_spec: &StepGoal,
+    trace: bool,
+    observer: &mut dyn FnMut(&TickView<'_>) -> Flow,
 ) -> Result<StepRun, ExperimentError> {
     let StepGoal {
         eta0,
@@ -148,24 +191,43 @@ pub fn step_response(
     let i = dof.index();
     let mut saturated_ticks = 0usize;
     let mut unwrapped = 0.0;
-    for _ in 0..ticks {
-        if lp
-            .tick(&reference, &HoldMask::ALL, &Vector6::zeros())?
-            .is_saturated()
-        {
-            saturated_ticks += 1;
+    fn view<'a>(
+        lp: &'a ClosedLoop,
+        reference: &'a Reference,
+        env: &'a Environment,
+    ) -> TickView<'a> {
+        TickView {
+            tick: lp.ticks(),
+            t_s: lp.t_s(),
+            state: lp.state(),
+            reference,
+            allocation: lp.last_allocation(),
+            env,
         }
-        let eta = lp.state().eta();
-        let v = if dof.is_rotation() {
-            // Unwrap relative to the previous sample so a yaw of 0.5 rad never jumps by 2π.
-            let prev: f64 = unwrapped;
-            unwrapped = prev + tether_plant::kinematics::wrap_angle(eta[i] - eta0[i] - prev);
-            unwrapped
-        } else {
-            eta[i] - eta0[i]
-        };
-        times.push(lp.t_s());
-        values.push(v);
+    }
+    if observer(&view(&lp, &reference, &scenario.env)) == Flow::Continue {
+        for _ in 0..ticks {
+            if lp
+                .tick(&reference, &HoldMask::ALL, &Vector6::zeros())?
+                .is_saturated()
+            {
+                saturated_ticks += 1;
+            }
+            let eta = lp.state().eta();
+            let v = if dof.is_rotation() {
+                // Unwrap relative to the previous sample so a yaw of 0.5 rad never jumps by 2π.
+                let prev: f64 = unwrapped;
+                unwrapped = prev + tether_plant::kinematics::wrap_angle(eta[i] - eta0[i] - prev);
+                unwrapped
+            } else {
+                eta[i] - eta0[i]
+            };
+            times.push(lp.t_s());
+            values.push(v);
+            if observer(&view(&lp, &reference, &scenario.env)) == Flow::Stop {
+                break;
+            }
+        }
     }
     let metrics = step_metrics(&times, &values, 0.0, size, SETTLING_BAND);
     let (times_s, values) = if trace {
@@ -180,6 +242,7 @@ pub fn step_response(
         saturated_s: saturated_ticks as f64 / cfg.controller_rate_hz,
         times_s,
         values,
+        final_eta: lp.state().eta().into(),
     })
 }
 

@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
-use crate::{bench, experiment, simulate, vehicle};
+use crate::{bench, experiment, record, review, simulate, vehicle};
 
 /// tether — topside console, autopilot and simulator for the BlueROV2 Heavy ROV.
 ///
@@ -30,6 +30,8 @@ enum Command {
     /// Reproduce the thesis experiments headless: step responses, path following, Monte Carlo,
     /// current sweep, and a side-by-side report of both controllers.
     Experiment(Box<experiment::ExperimentCmd>),
+    /// Read a recording (.rrd) back: duration, entities, events, step metrics recomputed.
+    Review(review::ReviewCmd),
     /// Measure performance (plant steps per second, controller iteration time).
     Bench(bench::BenchCmd),
 }
@@ -37,10 +39,12 @@ enum Command {
 /// Parses the command line, runs the command, maps errors to exit code 2.
 pub fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    record::install_signal_handler();
     let result = match cli.command {
         Command::Vehicle(c) => vehicle::run(&c),
         Command::Simulate(c) => simulate::run(&c),
         Command::Experiment(c) => experiment::run(&c),
+        Command::Review(c) => review::run(&c),
         Command::Bench(c) => bench::run(&c),
     };
     match result {

@@ -23,6 +23,9 @@ use tether_plant::{Dof, Params};
 
 use crate::args::{VehicleArgs, parse3};
 use crate::parallel::{default_threads, map_indexed};
+use crate::record::{RecordArgs, stop_requested};
+use tether_autopilot::experiments::Flow;
+use tether_recordings::{Event, Level, Recorder};
 
 /// Reproduce the thesis experiments (chapter 6) on the embedded simulator, deterministic and
 /// fast: the plant at 1 kHz (RK4), the controller at 100 Hz, in lock-step on simulated time.
@@ -183,10 +186,133 @@ struct StepArgs {
     /// Include the sampled responses (`times_s`, `values`) in the JSON.
     #[arg(long)]
     trace: bool,
+    #[command(flatten)]
+    record: RecordArgs,
     /// Print JSON: {"controller":..,"dofs":{"surge":{"settling_time_s":..,"overshoot_pct":..,
     /// "steady_state_error":..},...}}.
     #[arg(long)]
     json: bool,
+}
+
+/// Gap between consecutive step runs in one recording, s (so each goal step has its own window).
+pub const RUN_GAP_S: f64 = 1.0;
+
+/// Runs the step responses one after the other into `recorder`: run k is shifted to start at
+/// k·(seconds + 1 s) on `sim_time`, so `tether review` finds one goal step per run. Stops early on
+/// Ctrl-C (the metrics then cover the samples so far). Returns the runs and whether it stopped.
+pub fn run_steps_recorded(
+    s: &Setup,
+    scenario: &Scenario,
+    dofs: &[Dof],
+    size: Option<f64>,
+    seconds: f64,
+    trace: bool,
+    recorder: &mut Recorder,
+    bar: &ProgressBar,
+) -> anyhow::Result<(Vec<StepRun>, bool)> {
+    let curve = *s.plant.thrust_curve();
+    let ticks_per_run = (seconds * s.cfg.controller_rate_hz).round() as u64 + 1;
+    let mut runs = Vec::new();
+    let mut stopped = false;
+    let mut failure: Option<tether_recordings::RecordingError> = None;
+    for (k, d) in dofs.iter().enumerate() {
+        let mut goal = StepGoal::thesis(*d, seconds);
+        if let Some(sz) = size {
+            goal.size = sz;
+        }
+        let t_off = k as f64 * (seconds + RUN_GAP_S);
+        let tick_off = k as u64 * (ticks_per_run + (RUN_GAP_S * s.cfg.controller_rate_hz) as u64);
+        let unit = if d.is_rotation() { "rad" } else { "m" };
+        recorder.log_event(&Event {
+            tick: tick_off,
+            t_s: t_off,
+            level: Level::Info,
+            text: format!(
+                "run {}/{}: {} steps {} by {} {unit} ({} controller)",
+                k + 1,
+                dofs.len(),
+                s.spec.kind,
+                d.name(),
+                goal.size,
+                s.spec.kind
+            ),
+        })?;
+        let mut saturated_before = 0u8;
+        let run = experiments::step_response_observed(
+            &s.spec,
+            &s.cfg,
+            scenario,
+            &goal,
+            trace,
+            &mut |v| {
+                let f = crate::record::frame_of(v, &curve, t_off, tick_off);
+                let mut res = recorder.log_frame(&f);
+                if res.is_ok() && (f.saturated > 0) != (saturated_before > 0) {
+                    let (level, text) = if f.saturated > 0 {
+                        (
+                            Level::Warn,
+                            format!("saturation: {} thrusters at their limit", f.saturated),
+                        )
+                    } else {
+                        (Level::Info, "saturation cleared".to_owned())
+                    };
+                    res = recorder.log_event(&Event {
+                        tick: f.tick,
+                        t_s: f.t_s,
+                        level,
+                        text,
+                    });
+                }
+                saturated_before = f.saturated;
+                if let Err(e) = res {
+                    failure = Some(e);
+                    return Flow::Stop;
+                }
+                if stop_requested() {
+                    Flow::Stop
+                } else {
+                    Flow::Continue
+                }
+            },
+        )?;
+        if let Some(e) = failure.take() {
+            return Err(e.into());
+        }
+        let end_t = t_off + run.times_s.last().copied().unwrap_or(seconds).min(seconds);
+        let (level, text) = match run.metrics.settling_time_s {
+            Some(ts) => (
+                Level::Info,
+                format!(
+                    "{} settled after {ts:.2} s, overshoot {:.2} %",
+                    d.name(),
+                    run.metrics.overshoot_pct
+                ),
+            ),
+            None => (
+                Level::Warn,
+                format!("{} did not settle within ±2 %", d.name()),
+            ),
+        };
+        recorder.log_event(&Event {
+            tick: tick_off,
+            t_s: end_t,
+            level,
+            text,
+        })?;
+        bar.inc(1);
+        runs.push(run);
+        if stop_requested() {
+            stopped = true;
+            recorder.log_event(&Event {
+                tick: tick_off,
+                t_s: end_t,
+                level: Level::Warn,
+                text: "stopped by signal (SIGINT/SIGTERM): recording closed cleanly".to_owned(),
+            })?;
+            break;
+        }
+    }
+    Ok((runs, stopped))
 }
 
 fn parse_dofs(text: &str) -> anyhow::Result<Vec<Dof>> {
@@ -219,6 +345,7 @@ pub fn metrics_json(r: &StepRun) -> serde_json::Value {
         "settled": r.metrics.settled(),
         "step_size": r.size,
         "saturated_s": r.saturated_s,
+        "final_eta": r.final_eta,
     })
 }
 
@@ -273,7 +400,28 @@ fn step(a: &StepArgs) -> anyhow::Result<ExitCode> {
     let scenario = Scenario::in_current(s.plant.clone(), Vector3::from(a.current));
     let bar = progress(dofs.len() as u64, "steps", a.json);
     let t0 = Instant::now();
-    let runs = run_steps(&s, &scenario, &dofs, a.size, a.seconds, a.trace, &bar)?;
+    let recorder = a
+        .control
+        .vehicle
+        .vehicle
+        .as_ref()
+        .map_or_else(|| "BlueROV2 Heavy".to_owned(), |p| p.display().to_string());
+    let mut stopped = false;
+    let runs = match a
+        .record
+        .start(&format!("step {} ({recorder})", s.spec.kind), &s.plant)?
+    {
+        None => run_steps(&s, &scenario, &dofs, a.size, a.seconds, a.trace, &bar)?,
+        Some(mut rec) => {
+            // With a recording, trace so the recorded samples and the printed metrics agree.
+            let (runs, st) = run_steps_recorded(
+                &s, &scenario, &dofs, a.size, a.seconds, a.trace, &mut rec, &bar,
+            )?;
+            stopped = st;
+            rec.finish().context("closing the recording")?;
+            runs
+        }
+    };
     bar.finish_and_clear();
     let kind = s.spec.kind;
     if a.json {
@@ -299,6 +447,8 @@ fn step(a: &StepArgs) -> anyhow::Result<ExitCode> {
             "seconds": a.seconds,
             "current_ned_m_s": a.current,
             "wall_seconds": t0.elapsed().as_secs_f64(),
+            "stopped_by_signal": stopped,
+            "recording": a.record.rrd.as_ref().map(|p| p.display().to_string()),
             "dofs": map,
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
@@ -335,6 +485,10 @@ fn step(a: &StepArgs) -> anyhow::Result<ExitCode> {
                 os.map_or("--".to_owned(), |o| format!("{o:.2}%"))
             );
         }
+    }
+    if stopped {
+        eprintln!("stopped by signal; the recording is complete up to here");
+        return Ok(ExitCode::from(130));
     }
     Ok(ExitCode::SUCCESS)
 }

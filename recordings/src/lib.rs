@@ -1,6 +1,17 @@
-//! Rerun recordings: the entity layout (one module of constants), the logging sink (live viewer
-//! or `.rrd`, never blocking the control tick) and reading `.rrd` files back for review.
-//! Built by issue #4; this skeleton fixes the crate's place (`plant` + `autopilot` ←
-//! `recordings` ← `console`).
+//! Rerun recordings of tether runs: the entity layout ([`layout`]), what is logged ([`Frame`],
+//! [`Event`]), the sinks ([`Recorder`]: live viewer and/or `.rrd` file), a logger thread that
+//! never blocks the control tick ([`Logger`]), and reading a recording back ([`review`]).
+//!
+//! Only this crate and the console know rerun; the rest of the workspace sees [`Frame`] and
+//! [`Event`].
 
-pub use tether_autopilot as autopilot;
+pub mod frame;
+pub mod layout;
+pub mod logger;
+pub mod recorder;
+pub mod review;
+
+pub use frame::{Event, Frame, Level};
+pub use logger::{Logger, LoggerStats};
+pub use recorder::{Recorder, RecordingError, SinkSpec};
+pub use review::{Review, ReviewError, review_file};

@@ -1,0 +1,113 @@
+//! Recording options shared by every command that runs the vehicle (`--rerun`, `--rrd`), the
+//! conversion of a closed-loop tick into a [`Frame`], and Ctrl-C handling.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use tether_autopilot::experiments::TickView;
+use tether_plant::{Params, ThrustCurve};
+use tether_recordings::recorder::{SeriesMode, parse_rerun_arg};
+use tether_recordings::{Frame, Recorder, SinkSpec};
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Installs the SIGINT/SIGTERM handler: the first signal asks running loops to stop (they finish
+/// their recordings cleanly); a second one exits at once.
+pub fn install_signal_handler() {
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    });
+}
+
+/// True once SIGINT or SIGTERM arrived.
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
+
+/// How time series go into a recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SeriesArg {
+    /// One log call per series per tick.
+    Rows,
+    /// Batched columns (faster for headless runs; see README "Rerun").
+    Columns,
+}
+
+/// `--rerun` and `--rrd`.
+#[derive(Debug, Clone, Args)]
+pub struct RecordArgs {
+    /// Live viewer: `spawn` (start `rerun` from PATH) or `connect[=URL]` (default
+    /// rerun+http://127.0.0.1:9876/proxy). Can be combined with --rrd.
+    #[arg(long, value_name = "spawn|connect[=URL]", value_parser = parse_rerun_arg)]
+    pub rerun: Option<SinkSpec>,
+    /// Save the run to this .rrd file (complete even after Ctrl-C).
+    #[arg(long, value_name = "PATH")]
+    pub rrd: Option<PathBuf>,
+    /// How time series are logged (default: rows with a live viewer, columns otherwise).
+    #[arg(long, value_enum)]
+    pub series: Option<SeriesArg>,
+}
+
+impl RecordArgs {
+    /// True if any sink is asked for.
+    pub fn enabled(&self) -> bool {
+        self.rerun.is_some() || self.rrd.is_some()
+    }
+
+    /// Starts the recording, or `None` with no sink.
+    pub fn start(&self, name: &str, vehicle: &Params) -> anyhow::Result<Option<Recorder>> {
+        let mut sinks = Vec::new();
+        if let Some(s) = &self.rerun {
+            sinks.push(s.clone());
+        }
+        if let Some(p) = &self.rrd {
+            sinks.push(SinkSpec::Rrd(p.clone()));
+        }
+        if sinks.is_empty() {
+            return Ok(None);
+        }
+        let mode = match self.series {
+            Some(SeriesArg::Rows) => SeriesMode::Rows,
+            Some(SeriesArg::Columns) => SeriesMode::Columns,
+            None if self.rerun.is_some() => SeriesMode::Rows,
+            None => SeriesMode::Columns,
+        };
+        Ok(Some(
+            Recorder::start(&sinks, name, vehicle, mode).context("starting the recording")?,
+        ))
+    }
+}
+
+/// The frame of a closed-loop tick, with the clock shifted by `t_offset_s`.
+pub fn frame_of(
+    view: &TickView<'_>,
+    curve: &ThrustCurve,
+    t_offset_s: f64,
+    tick_offset: u64,
+) -> Frame {
+    let eta = view.state.eta();
+    let q = view.state.ned_from_body.coords;
+    let a = view.allocation;
+    let mut pwm = [0.0; 8];
+    for (k, p) in pwm.iter_mut().enumerate() {
+        *p = curve.pwm_us(a.u[k]);
+    }
+    let c = view.env.current_ned_m_s;
+    Frame {
+        tick: view.tick + tick_offset,
+        t_s: view.t_s + t_offset_s,
+        eta: eta.into(),
+        quaternion_xyzw: [q[0], q[1], q[2], q[3]],
+        goal: Some(view.reference.eta_d.into()),
+        tau_commanded: a.tau_commanded.into(),
+        tau_achieved: a.tau_achieved.into(),
+        thrust_n: a.forces_n.into(),
+        pwm_us: pwm,
+        saturated: a.saturated,
+        current_ned_m_s: [c.x, c.y, c.z],
+    }
+}

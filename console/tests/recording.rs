@@ -1,0 +1,356 @@
+//! Rerun recordings end to end: files checked with Rerun's own CLI (`rerun rrd verify`) and an
+//! independent reader (rerun-sdk's Python `RrdReader`), `tether review` against the live numbers,
+//! and what Ctrl-C and `kill -9` leave behind.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+fn venv_bin(name: &str) -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../.venv/bin")
+        .join(name);
+    assert!(
+        p.exists(),
+        "{} missing: run scripts/setup.sh (make test does)",
+        p.display()
+    );
+    p
+}
+
+fn tether(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tether"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn ok_json(out: &Output) -> Value {
+    assert!(
+        out.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tether-rec-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn rrd_verify(path: &Path) -> Output {
+    Command::new(venv_bin("rerun"))
+        .args(["rrd", "verify"])
+        .arg(path)
+        .output()
+        .unwrap()
+}
+
+fn python_read(path: &Path, entities: &[&str]) -> Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/rrd_check.py");
+    let out = Command::new(venv_bin("python"))
+        .arg(script)
+        .arg(path)
+        .args(entities)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "rrd_check.py: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn step_recording_verifies_and_an_independent_reader_sees_the_simulated_depth() {
+    let dir = temp_dir("step");
+    let rrd = dir.join("step.rrd");
+    let live = ok_json(&tether(&[
+        "experiment",
+        "step",
+        "--controller",
+        "linear",
+        "--seconds",
+        "30",
+        "--rrd",
+        rrd.to_str().unwrap(),
+        "--json",
+    ]));
+    let v = rrd_verify(&rrd);
+    assert!(
+        v.status.success(),
+        "rerun rrd verify: {}{}",
+        String::from_utf8_lossy(&v.stdout),
+        String::from_utf8_lossy(&v.stderr)
+    );
+    let py = python_read(&rrd, &["/pose/z", "/pose/yaw"]);
+    let entities: Vec<&str> = py["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e.as_str().unwrap())
+        .collect();
+    for e in [
+        "/world",
+        "/world/vehicle",
+        "/world/vehicle/hull",
+        "/world/vehicle/thrusters",
+        "/world/goal",
+        "/world/trail",
+        "/world/current",
+        "/pose/x",
+        "/pose/yaw",
+        "/goal/z",
+        "/error/roll",
+        "/tau/commanded/X",
+        "/tau/achieved/N",
+        "/thrust/T1",
+        "/pwm/T8",
+        "/saturation/thrusters",
+        "/events",
+    ] {
+        assert!(entities.contains(&e), "{e} missing from {entities:?}");
+    }
+    // The last recorded depth is the final depth the simulator reported for the last run (yaw).
+    let final_depth = live["dofs"]["yaw"]["final_eta"][2].as_f64().unwrap();
+    let recorded = py["final"]["/pose/z"].as_f64().unwrap();
+    assert!(
+        (recorded - final_depth).abs() < 1e-12,
+        "recorded {recorded} vs simulated {final_depth}"
+    );
+    // 6 runs × (30 s × 100 Hz + the initial sample).
+    assert_eq!(py["rows"]["/pose/z"], 6 * 3001);
+
+    // tether review recomputes the live metrics from the recording.
+    let review = ok_json(&tether(&["review", rrd.to_str().unwrap(), "--json"]));
+    assert_eq!(review["complete"], true);
+    let steps = review["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 6);
+    for (step, dof) in steps
+        .iter()
+        .zip(["surge", "sway", "heave", "roll", "pitch", "yaw"])
+    {
+        let l = &live["dofs"][dof];
+        let (ls, rs) = (
+            l["settling_time_s"].as_f64(),
+            step["settling_time_s"].as_f64(),
+        );
+        match (ls, rs) {
+            (Some(a), Some(b)) => assert!((a - b).abs() < 1e-6, "{dof}: settling {a} vs {b}"),
+            (None, None) => {}
+            other => panic!("{dof}: settled live/review {other:?}"),
+        }
+        let (lo, ro) = (
+            l["overshoot_pct"].as_f64().unwrap(),
+            step["overshoot_pct"].as_f64().unwrap(),
+        );
+        assert!((lo - ro).abs() < 1e-9, "{dof}: overshoot {lo} vs {ro}");
+        let (le, re) = (
+            l["steady_state_error"].as_f64().unwrap(),
+            step["steady_state_error"].as_f64().unwrap(),
+        );
+        assert!((le - re).abs() < 1e-12, "{dof}: sse {le} vs {re}");
+    }
+    assert!(review["duration_s"].as_f64().unwrap() > 180.0);
+    let events = review["events"].as_array().unwrap();
+    assert!(
+        events
+            .iter()
+            .any(|e| e["text"].as_str().unwrap().contains("run 6/6"))
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn wait_for_size(path: &Path, bytes: u64, limit: Duration) {
+    let t0 = Instant::now();
+    while std::fs::metadata(path).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            t0.elapsed() < limit,
+            "{} never reached {bytes} bytes",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn long_step_run(rrd: &Path) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_tether"))
+        .args([
+            "experiment",
+            "step",
+            "--controller",
+            "linear",
+            "--seconds",
+            "20000",
+            "--rrd",
+        ])
+        .arg(rrd)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_with_timeout(child: &mut std::process::Child, limit: Duration) -> std::process::ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            panic!("tether did not exit within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn sigint_mid_run_finishes_a_verifiable_recording() {
+    let dir = temp_dir("sigint");
+    let rrd = dir.join("int.rrd");
+    let mut child = long_step_run(&rrd);
+    wait_for_size(&rrd, 1_000_000, Duration::from_secs(60));
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let status = wait_with_timeout(&mut child, Duration::from_secs(30));
+    assert_eq!(status.code(), Some(130), "exit status {status:?}");
+    let v = rrd_verify(&rrd);
+    assert!(
+        v.status.success(),
+        "rerun rrd verify: {}",
+        String::from_utf8_lossy(&v.stderr)
+    );
+    let review = ok_json(&tether(&["review", rrd.to_str().unwrap(), "--json"]));
+    assert_eq!(review["complete"], true);
+    assert!(
+        review["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|e| e["text"].as_str().unwrap().contains("stopped by signal"))
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn kill_9_leaves_a_file_readable_up_to_the_last_flush() {
+    let dir = temp_dir("kill9");
+    let rrd = dir.join("k9.rrd");
+    let mut child = long_step_run(&rrd);
+    wait_for_size(&rrd, 2_000_000, Duration::from_secs(60));
+    child.kill().unwrap(); // SIGKILL: no handler runs, no footer is written
+    child.wait().unwrap();
+    // Rerun's verifier rejects it (no footer), tether review says so clearly...
+    assert!(!rrd_verify(&rrd).status.success());
+    let out = tether(&["review", rrd.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("truncated") && err.contains("--partial"),
+        "{err}"
+    );
+    // ...and everything flushed before the kill is still there, for tether and for rerun-sdk.
+    let partial = ok_json(&tether(&[
+        "review",
+        "--partial",
+        rrd.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(partial["complete"], false);
+    let duration = partial["duration_s"].as_f64().unwrap();
+    assert!(duration > 10.0, "only {duration} s readable");
+    let py = python_read(&rrd, &["/pose/z"]);
+    let rows = py["rows"]["/pose/z"].as_u64().unwrap();
+    assert!(
+        rows as f64 >= duration * 100.0 * 0.9,
+        "python read {rows} rows of {duration} s"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn review_rejects_non_recordings_truncations_and_other_apps_clearly() {
+    let dir = temp_dir("bad");
+    let text = dir.join("notes.rrd");
+    std::fs::write(&text, "this is not a recording\n").unwrap();
+    let out = tether(&["review", text.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("notes.rrd: not a Rerun recording"));
+
+    let good = dir.join("good.rrd");
+    ok_json(&tether(&[
+        "experiment",
+        "step",
+        "--dof",
+        "yaw",
+        "--seconds",
+        "10",
+        "--rrd",
+        good.to_str().unwrap(),
+        "--json",
+    ]));
+    let bytes = std::fs::read(&good).unwrap();
+    let cut = dir.join("cut.rrd");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = tether(&["review", cut.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("cut.rrd: truncated"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let other = dir.join("other.rrd");
+    let py = format!(
+        "import rerun as rr\nrr.init('someone_else')\nrr.save({:?})\nrr.log('x', rr.Scalars(1.0))\nrr.disconnect()\n",
+        other.to_str().unwrap()
+    );
+    let st = Command::new(venv_bin("python"))
+        .args(["-c", &py])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = tether(&["review", other.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("application \"someone_else\", not of tether"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn spawn_without_a_viewer_says_how_to_install_one() {
+    let out = Command::new(env!("CARGO_BIN_EXE_tether"))
+        .args([
+            "experiment",
+            "step",
+            "--dof",
+            "yaw",
+            "--seconds",
+            "1",
+            "--rerun",
+            "spawn",
+        ])
+        .env("PATH", "/nonexistent")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cannot start the Rerun viewer")
+            && err.contains("pip install rerun-sdk==0.36.3"),
+        "{err}"
+    );
+}

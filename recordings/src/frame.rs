@@ -1,0 +1,63 @@
+//! What is logged: one [`Frame`] per controller tick and [`Event`]s. Plain data, no rerun types.
+
+/// Everything logged for one controller tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Frame {
+    /// Controller tick.
+    pub tick: u64,
+    /// Simulated (or vehicle) time, s.
+    pub t_s: f64,
+    /// Pose η = [x y z φ θ ψ] (NED, m, rad).
+    pub eta: [f64; 6],
+    /// Attitude quaternion BODY → NED as [x, y, z, w].
+    pub quaternion_xyzw: [f64; 4],
+    /// Goal pose, if the autopilot has one.
+    pub goal: Option<[f64; 6]>,
+    /// Commanded wrench τ (BODY, N, N·m).
+    pub tau_commanded: [f64; 6],
+    /// Achieved wrench T·F(u).
+    pub tau_achieved: [f64; 6],
+    /// Thruster forces, N.
+    pub thrust_n: [f64; 8],
+    /// Thruster PWM, µs.
+    pub pwm_us: [f64; 8],
+    /// Saturated thrusters.
+    pub saturated: u8,
+    /// Current in NED, m/s.
+    pub current_ned_m_s: [f64; 3],
+}
+
+/// Severity of an event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Level {
+    /// Routine (mode change, arming).
+    Info,
+    /// Needs attention (saturation, stale input).
+    Warn,
+    /// A failsafe or failure.
+    Error,
+}
+
+impl Level {
+    /// Rerun's level name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Level::Info => "INFO",
+            Level::Warn => "WARN",
+            Level::Error => "ERROR",
+        }
+    }
+}
+
+/// A discrete event (mode changes, arming, failsafes, saturation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// Controller tick.
+    pub tick: u64,
+    /// Time, s.
+    pub t_s: f64,
+    /// Severity.
+    pub level: Level,
+    /// Text.
+    pub text: String,
+}

@@ -1,0 +1,88 @@
+//! The entity layout of a tether recording: every path and timeline in one place.
+//!
+//! `world` carries NED view coordinates (x north, y east, z down = "FRD"); the vehicle, its hull,
+//! its eight thrust arrows, the goal, a decimated trail and the current live under it. Time series
+//! are one scalar entity each so the viewer plots and names them individually.
+
+/// Rerun application id of every tether recording.
+pub const APP_ID: &str = "tether";
+
+/// Simulated (or vehicle) time, a duration in seconds.
+pub const TIMELINE_SIM: &str = "sim_time";
+/// Controller tick counter.
+pub const TIMELINE_TICK: &str = "tick";
+
+/// NED world frame.
+pub const WORLD: &str = "world";
+/// Vehicle pose (Transform3D, BODY → NED).
+pub const VEHICLE: &str = "world/vehicle";
+/// Hull box, BlueROV2 Heavy ≈ 0.457 × 0.575 × 0.254 m.
+pub const HULL: &str = "world/vehicle/hull";
+/// Eight thrust arrows at the thruster positions (BODY), length ∝ force.
+pub const THRUSTERS: &str = "world/vehicle/thrusters";
+/// Goal pose (Transform3D) with a ghost hull.
+pub const GOAL: &str = "world/goal";
+/// Decimated trail of positions.
+pub const TRAIL: &str = "world/trail";
+/// Current arrow at the vehicle.
+pub const CURRENT: &str = "world/current";
+/// Text log of mode changes, arming, failsafes, saturation.
+pub const EVENTS: &str = "events";
+/// Number of saturated thrusters per tick.
+pub const SATURATION: &str = "saturation/thrusters";
+
+/// Hull size (length, beam, height), m.
+pub const HULL_SIZE_M: [f32; 3] = [0.457, 0.575, 0.254];
+/// Thrust arrow length per newton, m/N.
+pub const ARROW_M_PER_N: f32 = 0.01;
+
+/// Names of the six pose coordinates (NED, m and rad) used under `pose/`, `goal/`, `error/`.
+pub const ETA_NAMES: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+/// Names of the six wrench components used under `tau/commanded/` and `tau/achieved/`.
+pub const TAU_NAMES: [&str; 6] = ["X", "Y", "Z", "K", "M", "N"];
+/// Thruster names used under `thrust/` and `pwm/`.
+pub const THRUSTER_NAMES: [&str; 8] = ["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8"];
+
+/// `pose/<name>` for η component `i`.
+pub fn pose(i: usize) -> String {
+    format!("pose/{}", ETA_NAMES[i])
+}
+/// `goal/<name>`.
+pub fn goal(i: usize) -> String {
+    format!("goal/{}", ETA_NAMES[i])
+}
+/// `error/<name>` (goal − pose, angles wrapped).
+pub fn error(i: usize) -> String {
+    format!("error/{}", ETA_NAMES[i])
+}
+/// `tau/commanded/<name>`.
+pub fn tau_commanded(i: usize) -> String {
+    format!("tau/commanded/{}", TAU_NAMES[i])
+}
+/// `tau/achieved/<name>`.
+pub fn tau_achieved(i: usize) -> String {
+    format!("tau/achieved/{}", TAU_NAMES[i])
+}
+/// `thrust/T<k>` (N).
+pub fn thrust(k: usize) -> String {
+    format!("thrust/{}", THRUSTER_NAMES[k])
+}
+/// `pwm/T<k>` (µs).
+pub fn pwm(k: usize) -> String {
+    format!("pwm/{}", THRUSTER_NAMES[k])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_follow_the_design() {
+        assert_eq!(pose(2), "pose/z");
+        assert_eq!(error(5), "error/yaw");
+        assert_eq!(tau_achieved(3), "tau/achieved/K");
+        assert_eq!(thrust(7), "thrust/T8");
+        assert_eq!(pwm(0), "pwm/T1");
+        assert!(HULL.starts_with(VEHICLE) && VEHICLE.starts_with(WORLD));
+    }
+}

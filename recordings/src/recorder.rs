@@ -1,0 +1,525 @@
+//! The sinks: a live viewer (spawned or connected) and/or an `.rrd` file, behind one
+//! [`Recorder`] that logs [`Frame`]s and [`Event`]s in the [`layout`](crate::layout).
+
+use std::path::PathBuf;
+
+use rerun::blueprint::{
+    Blueprint, Horizontal, Spatial3DView, Tabs, TextLogView, TimeSeriesView, Vertical,
+};
+use rerun::external::re_uri::ProxyUri;
+use rerun::sink::{FileSink, GrpcSink, LogSink};
+use rerun::{
+    Arrows3D, Boxes3D, Color, LineStrips3D, Quaternion, RecordingStream, RecordingStreamBuilder,
+    Scalars, SeriesLines, TextLog, TextLogLevel, Transform3D, ViewCoordinates,
+};
+use tether_plant::Params;
+
+use crate::frame::{Event, Frame, Level};
+use crate::layout::{self, ETA_NAMES, TAU_NAMES, THRUSTER_NAMES};
+
+/// Default viewer address (Rerun's default gRPC proxy port).
+pub const DEFAULT_VIEWER_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
+
+/// Where a recording goes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SinkSpec {
+    /// Start a `rerun` viewer from PATH and stream to it.
+    Spawn,
+    /// Stream to a running viewer at this URL (`rerun+http://HOST:PORT/proxy`).
+    Connect(String),
+    /// Save to an `.rrd` file.
+    Rrd(PathBuf),
+}
+
+/// Why a recording could not start or finish.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// No `rerun` executable on PATH (or it failed to start).
+    #[error(
+        "cannot start the Rerun viewer: {0}\n  install it with `pip install rerun-sdk==0.36.3` (the Quick start's \
+         `make` targets put ./.venv/bin/rerun on PATH), or use --rrd FILE and open it later"
+    )]
+    Spawn(String),
+    /// Bad viewer URL.
+    #[error(
+        "--rerun connect={url}: not a Rerun viewer URL ({reason}); expected e.g. {DEFAULT_VIEWER_URL}"
+    )]
+    Url {
+        /// The URL given.
+        url: String,
+        /// Parser message.
+        reason: String,
+    },
+    /// The `.rrd` file could not be created.
+    #[error("{path}: cannot create the recording: {reason}")]
+    File {
+        /// Path.
+        path: String,
+        /// Reason.
+        reason: String,
+    },
+    /// The Rerun SDK refused (a bug or a resource problem).
+    #[error("rerun: {0}")]
+    Sdk(String),
+}
+
+/// How per-tick time series are sent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SeriesMode {
+    /// One `log` call per entity per tick (needed for live viewing).
+    Rows,
+    /// Buffered and sent with `send_columns` every `COLUMN_BATCH` ticks (headless lock-step runs).
+    Columns,
+}
+
+/// Ticks buffered per `send_columns` batch.
+pub const COLUMN_BATCH: usize = 1000;
+
+/// Scalar series logged per frame, in a fixed order: pose 6, goal 6, error 6, τ commanded 6,
+/// τ achieved 6, thrust 8, pwm 8, saturation 1.
+const SERIES: usize = 47;
+
+fn series_paths() -> Vec<String> {
+    let mut p = Vec::with_capacity(SERIES);
+    p.extend((0..6).map(layout::pose));
+    p.extend((0..6).map(layout::goal));
+    p.extend((0..6).map(layout::error));
+    p.extend((0..6).map(layout::tau_commanded));
+    p.extend((0..6).map(layout::tau_achieved));
+    p.extend((0..8).map(layout::thrust));
+    p.extend((0..8).map(layout::pwm));
+    p.push(layout::SATURATION.to_owned());
+    p
+}
+
+fn series_values(f: &Frame) -> [Option<f64>; SERIES] {
+    let mut v = [None; SERIES];
+    for i in 0..6 {
+        v[i] = Some(f.eta[i]);
+        if let Some(g) = f.goal {
+            v[6 + i] = Some(g[i]);
+            let mut e = g[i] - f.eta[i];
+            if i >= 3 {
+                e = tether_plant::kinematics::wrap_angle(e);
+            }
+            v[12 + i] = Some(e);
+        }
+        v[18 + i] = Some(f.tau_commanded[i]);
+        v[24 + i] = Some(f.tau_achieved[i]);
+    }
+    for k in 0..8 {
+        v[30 + k] = Some(f.thrust_n[k]);
+        v[38 + k] = Some(f.pwm_us[k]);
+    }
+    v[46] = Some(f64::from(f.saturated));
+    v
+}
+
+fn sdk<E: std::fmt::Display>(e: E) -> RecordingError {
+    RecordingError::Sdk(e.to_string())
+}
+
+/// The default blueprint: the 3D view beside tabs of pose/goal, error, thrust and events.
+pub fn blueprint() -> Blueprint {
+    let pose_goal = TimeSeriesView::new("pose & goal").with_contents(["/pose/**", "/goal/**"]);
+    let error = TimeSeriesView::new("error").with_origin("/error");
+    let thrust = TimeSeriesView::new("thrust (N)").with_origin("/thrust");
+    let tau = TimeSeriesView::new("tau").with_origin("/tau");
+    let pwm = TimeSeriesView::new("pwm (µs)").with_contents(["/pwm/**", "/saturation/**"]);
+    let events = TextLogView::new("events").with_origin("/events");
+    Blueprint::new(Horizontal::new([
+        Spatial3DView::new("vehicle (NED)")
+            .with_origin("/world")
+            .into(),
+        Vertical::new([
+            Tabs::new([
+                pose_goal.into(),
+                error.into(),
+                thrust.into(),
+                tau.into(),
+                pwm.into(),
+            ])
+            .into(),
+            events.into(),
+        ])
+        .with_row_shares([3.0, 1.0])
+        .into(),
+    ]))
+}
+
+/// A recording in progress.
+pub struct Recorder {
+    rec: RecordingStream,
+    mode: SeriesMode,
+    paths: Vec<String>,
+    thruster_pos_m: [[f32; 3]; 8],
+    thruster_dir: [[f32; 3]; 8],
+    trail: Vec<[f32; 3]>,
+    last_trail_t_s: f64,
+    last_arrows_t_s: f64,
+    last_goal: Option<[f64; 6]>,
+    last_current: Option<[f64; 3]>,
+    buffer: Vec<Frame>,
+    frames: u64,
+    events: u64,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("mode", &self.mode)
+            .field("frames", &self.frames)
+            .field("events", &self.events)
+            .finish_non_exhaustive()
+    }
+}
+
+fn f32x3(v: [f64; 3]) -> [f32; 3] {
+    [v[0] as f32, v[1] as f32, v[2] as f32]
+}
+
+impl Recorder {
+    /// Starts a recording named `name` to `sinks` (at least one), with the default blueprint and
+    /// the static parts of the scene (view coordinates, hull, series names).
+    pub fn start(
+        sinks: &[SinkSpec],
+        name: &str,
+        vehicle: &Params,
+        mode: SeriesMode,
+    ) -> Result<Recorder, RecordingError> {
+        let mut boxed: Vec<Box<dyn LogSink>> = Vec::new();
+        for s in sinks {
+            match s {
+                SinkSpec::Spawn => {
+                    let info = rerun::spawn(&rerun::SpawnOptions::default())
+                        .map_err(|e| RecordingError::Spawn(e.to_string()))?;
+                    let url = format!("rerun+http://127.0.0.1:{}/proxy", info.port);
+                    boxed.push(Box::new(GrpcSink::new(parse_url(&url)?)));
+                }
+                SinkSpec::Connect(url) => boxed.push(Box::new(GrpcSink::new(parse_url(url)?))),
+                SinkSpec::Rrd(path) => {
+                    let sink = FileSink::new(path.clone()).map_err(|e| RecordingError::File {
+                        path: path.display().to_string(),
+                        reason: e.to_string(),
+                    })?;
+                    boxed.push(Box::new(sink));
+                }
+            }
+        }
+        let rec = RecordingStreamBuilder::new(layout::APP_ID)
+            .recording_name(name)
+            .with_blueprint(blueprint())
+            .set_sinks(boxed)
+            .map_err(sdk)?;
+        let mut thruster_pos_m = [[0.0f32; 3]; 8];
+        let mut thruster_dir = [[0.0f32; 3]; 8];
+        for (k, t) in vehicle.thrusters().iter().enumerate().take(8) {
+            thruster_pos_m[k] = f32x3(t.position_m);
+            thruster_dir[k] = f32x3(t.direction);
+        }
+        let r = Recorder {
+            rec,
+            mode,
+            paths: series_paths(),
+            thruster_pos_m,
+            thruster_dir,
+            trail: Vec::new(),
+            last_trail_t_s: f64::NEG_INFINITY,
+            last_arrows_t_s: f64::NEG_INFINITY,
+            last_goal: None,
+            last_current: None,
+            buffer: Vec::new(),
+            frames: 0,
+            events: 0,
+        };
+        r.log_static(vehicle)?;
+        Ok(r)
+    }
+
+    fn log_static(&self, vehicle: &Params) -> Result<(), RecordingError> {
+        let rec = &self.rec;
+        rec.log_static(layout::WORLD, &ViewCoordinates::FRD())
+            .map_err(sdk)?;
+        let [l, b, h] = layout::HULL_SIZE_M;
+        rec.log_static(
+            layout::HULL,
+            &Boxes3D::from_half_sizes([[l / 2.0, b / 2.0, h / 2.0]])
+                .with_colors([Color::from_rgb(240, 200, 40)])
+                .with_labels([vehicle.name()]),
+        )
+        .map_err(sdk)?;
+        let names = |prefix: &str, names: &[&str]| -> Vec<(String, String)> {
+            names
+                .iter()
+                .map(|n| (format!("{prefix}/{n}"), (*n).to_owned()))
+                .collect()
+        };
+        let mut all = Vec::new();
+        all.extend(names("pose", &ETA_NAMES));
+        all.extend(
+            names("goal", &ETA_NAMES)
+                .into_iter()
+                .map(|(p, n)| (p, format!("goal {n}"))),
+        );
+        all.extend(names("error", &ETA_NAMES));
+        all.extend(
+            names("tau/commanded", &TAU_NAMES)
+                .into_iter()
+                .map(|(p, n)| (p, format!("{n} commanded"))),
+        );
+        all.extend(
+            names("tau/achieved", &TAU_NAMES)
+                .into_iter()
+                .map(|(p, n)| (p, format!("{n} achieved"))),
+        );
+        all.extend(names("thrust", &THRUSTER_NAMES));
+        all.extend(names("pwm", &THRUSTER_NAMES));
+        all.push((
+            layout::SATURATION.to_owned(),
+            "saturated thrusters".to_owned(),
+        ));
+        for (path, name) in all {
+            rec.log_static(path, &SeriesLines::new().with_names([name]))
+                .map_err(sdk)?;
+        }
+        Ok(())
+    }
+
+    /// Logs one tick: pose, goal, error, τ, thrust, PWM, saturation; the 3D scene decimated
+    /// (thrust arrows at 10 Hz, trail at 2 Hz).
+    pub fn log_frame(&mut self, f: &Frame) -> Result<(), RecordingError> {
+        self.frames += 1;
+        let rec = &self.rec;
+        rec.set_duration_secs(layout::TIMELINE_SIM, f.t_s);
+        rec.set_time_sequence(layout::TIMELINE_TICK, f.tick as i64);
+        let pos = f32x3([f.eta[0], f.eta[1], f.eta[2]]);
+        let q = f.quaternion_xyzw;
+        rec.log(
+            layout::VEHICLE,
+            &Transform3D::from_translation_rotation(
+                pos,
+                Quaternion::from_xyzw([q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32]),
+            ),
+        )
+        .map_err(sdk)?;
+        if f.t_s - self.last_arrows_t_s >= 0.1 - 1e-9 {
+            self.last_arrows_t_s = f.t_s;
+            let vectors: Vec<[f32; 3]> = (0..8)
+                .map(|k| {
+                    let s = f.thrust_n[k] as f32 * layout::ARROW_M_PER_N;
+                    [
+                        self.thruster_dir[k][0] * s,
+                        self.thruster_dir[k][1] * s,
+                        self.thruster_dir[k][2] * s,
+                    ]
+                })
+                .collect();
+            let colors: Vec<Color> = (0..8)
+                .map(|k| {
+                    if f.thrust_n[k] >= 0.0 {
+                        Color::from_rgb(40, 160, 255)
+                    } else {
+                        Color::from_rgb(255, 90, 40)
+                    }
+                })
+                .collect();
+            rec.log(
+                layout::THRUSTERS,
+                &Arrows3D::from_vectors(vectors)
+                    .with_origins(self.thruster_pos_m)
+                    .with_colors(colors),
+            )
+            .map_err(sdk)?;
+        }
+        if f.t_s - self.last_trail_t_s >= 0.5 - 1e-9 {
+            self.last_trail_t_s = f.t_s;
+            if self.trail.len() >= 4000 {
+                self.trail.drain(..2000);
+            }
+            self.trail.push(pos);
+            rec.log(layout::TRAIL, &LineStrips3D::new([self.trail.clone()]))
+                .map_err(sdk)?;
+        }
+        if f.goal != self.last_goal {
+            self.last_goal = f.goal;
+            if let Some(g) = f.goal {
+                let qg = nalgebra::UnitQuaternion::from_euler_angles(g[3], g[4], g[5]);
+                rec.log(
+                    layout::GOAL,
+                    &Transform3D::from_translation_rotation(
+                        f32x3([g[0], g[1], g[2]]),
+                        Quaternion::from_xyzw([qg.i as f32, qg.j as f32, qg.k as f32, qg.w as f32]),
+                    ),
+                )
+                .map_err(sdk)?;
+                let [l, b, h] = layout::HULL_SIZE_M;
+                rec.log(
+                    format!("{}/ghost", layout::GOAL),
+                    &Boxes3D::from_half_sizes([[l / 2.0, b / 2.0, h / 2.0]])
+                        .with_colors([Color::from_unmultiplied_rgba(80, 220, 80, 90)]),
+                )
+                .map_err(sdk)?;
+            }
+        }
+        if Some(f.current_ned_m_s) != self.last_current {
+            self.last_current = Some(f.current_ned_m_s);
+            rec.log(
+                layout::CURRENT,
+                &Arrows3D::from_vectors([f32x3(f.current_ned_m_s)])
+                    .with_origins([pos])
+                    .with_colors([Color::from_rgb(255, 140, 0)]),
+            )
+            .map_err(sdk)?;
+        }
+        match self.mode {
+            SeriesMode::Rows => {
+                for (path, v) in self.paths.iter().zip(series_values(f)) {
+                    if let Some(v) = v {
+                        rec.log(path.as_str(), &Scalars::single(v)).map_err(sdk)?;
+                    }
+                }
+            }
+            SeriesMode::Columns => {
+                self.buffer.push(*f);
+                if self.buffer.len() >= COLUMN_BATCH {
+                    self.flush_columns()?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn flush_columns(&mut self) -> Result<(), RecordingError> {
+        if self.buffer.is_empty() {
+            return Ok(());
+        }
+        let rows: Vec<[Option<f64>; SERIES]> = self.buffer.iter().map(series_values).collect();
+        for (j, path) in self.paths.iter().enumerate() {
+            let (mut ts, mut ticks, mut vs) = (Vec::new(), Vec::new(), Vec::new());
+            for (f, row) in self.buffer.iter().zip(&rows) {
+                if let Some(v) = row[j] {
+                    ts.push(f.t_s);
+                    ticks.push(f.tick as i64);
+                    vs.push(v);
+                }
+            }
+            if vs.is_empty() {
+                continue;
+            }
+            let columns = Scalars::new(vs).columns_of_unit_batches().map_err(sdk)?;
+            self.rec
+                .send_columns(
+                    path.as_str(),
+                    [
+                        rerun::TimeColumn::new_duration_secs(layout::TIMELINE_SIM, ts),
+                        rerun::TimeColumn::new_sequence(layout::TIMELINE_TICK, ticks),
+                    ],
+                    columns,
+                )
+                .map_err(sdk)?;
+        }
+        self.buffer.clear();
+        Ok(())
+    }
+
+    /// Logs an event to `events` at its time.
+    pub fn log_event(&mut self, e: &Event) -> Result<(), RecordingError> {
+        self.events += 1;
+        self.rec.set_duration_secs(layout::TIMELINE_SIM, e.t_s);
+        self.rec
+            .set_time_sequence(layout::TIMELINE_TICK, e.tick as i64);
+        let level = match e.level {
+            Level::Info => TextLogLevel::INFO,
+            Level::Warn => TextLogLevel::WARN,
+            Level::Error => TextLogLevel::ERROR,
+        };
+        self.rec
+            .log(
+                layout::EVENTS,
+                &TextLog::new(e.text.as_str()).with_level(level),
+            )
+            .map_err(sdk)
+    }
+
+    /// Frames logged so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Events logged so far.
+    pub fn events(&self) -> u64 {
+        self.events
+    }
+
+    /// Sends what is buffered to the sinks now (the file stays valid up to here even if the
+    /// process is then killed).
+    pub fn flush(&mut self) -> Result<(), RecordingError> {
+        self.flush_columns()?;
+        self.rec.flush_blocking().map_err(sdk)
+    }
+
+    /// Flushes and closes every sink; an `.rrd` gets its footer.
+    pub fn finish(mut self) -> Result<(), RecordingError> {
+        self.flush()?;
+        self.rec.disconnect();
+        Ok(())
+    }
+}
+
+fn parse_url(url: &str) -> Result<ProxyUri, RecordingError> {
+    url.parse::<ProxyUri>().map_err(|e| RecordingError::Url {
+        url: url.to_owned(),
+        reason: e.to_string(),
+    })
+}
+
+/// Parses `spawn`, `connect` or `connect=URL` (the `--rerun` option).
+pub fn parse_rerun_arg(text: &str) -> Result<SinkSpec, String> {
+    match text {
+        "spawn" => Ok(SinkSpec::Spawn),
+        "connect" => Ok(SinkSpec::Connect(DEFAULT_VIEWER_URL.to_owned())),
+        t => match t.strip_prefix("connect=") {
+            Some(url) if !url.is_empty() => Ok(SinkSpec::Connect(url.to_owned())),
+            _ => Err(format!("expected spawn, connect or connect=URL, got {t:?}")),
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rerun_arg_parses() {
+        assert_eq!(parse_rerun_arg("spawn"), Ok(SinkSpec::Spawn));
+        assert_eq!(
+            parse_rerun_arg("connect"),
+            Ok(SinkSpec::Connect(DEFAULT_VIEWER_URL.into()))
+        );
+        assert_eq!(
+            parse_rerun_arg("connect=rerun+http://127.0.0.1:9000/proxy"),
+            Ok(SinkSpec::Connect(
+                "rerun+http://127.0.0.1:9000/proxy".into()
+            ))
+        );
+        assert!(parse_rerun_arg("viewer").is_err());
+        assert!(parse_url("not a url").is_err());
+        assert!(parse_url(DEFAULT_VIEWER_URL).is_ok());
+    }
+
+    #[test]
+    fn series_cover_the_layout() {
+        let p = series_paths();
+        assert_eq!(p.len(), SERIES);
+        assert_eq!(p[2], "pose/z");
+        assert_eq!(p[46], layout::SATURATION);
+        let f = Frame {
+            goal: Some([1.0, 0.0, 10.0, 0.0, 0.0, 3.0]),
+            eta: [0.0, 0.0, 10.0, 0.0, 0.0, -3.0],
+            ..Frame::default()
+        };
+        let v = series_values(&f);
+        assert_eq!(v[12], Some(1.0));
+        assert!((v[17].unwrap() - (6.0 - std::f64::consts::TAU)).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,342 @@
+//! Reading a tether `.rrd` back (rerun's `rrd` decoder): duration, entities, the event timeline,
+//! and for every goal step found the step metrics recomputed from the logged series.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::BufReader;
+use std::path::Path;
+
+use rerun::external::re_log_encoding::DecoderApp;
+use rerun::log::{Chunk, LogMsg};
+use rerun::{Scalars, StoreKind, TextLog, TimelineName};
+use serde::Serialize;
+use tether_autopilot::metrics::{SETTLING_BAND, StepMetrics, step_metrics};
+
+use crate::layout::{self, ETA_NAMES};
+
+/// Why a file could not be reviewed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReviewError {
+    /// The file could not be opened.
+    #[error("{file}: cannot open: {source}")]
+    Io {
+        /// Path.
+        file: String,
+        /// Error.
+        source: std::io::Error,
+    },
+    /// Not a Rerun recording at all.
+    #[error("{file}: not a Rerun recording (.rrd): {reason}")]
+    NotRrd {
+        /// Path.
+        file: String,
+        /// Decoder message.
+        reason: String,
+    },
+    /// A recording of another application.
+    #[error("{file}: a recording of application {app:?}, not of tether")]
+    OtherApp {
+        /// Path.
+        file: String,
+        /// Its application id.
+        app: String,
+    },
+    /// The file ends before the recording does.
+    #[error(
+        "{file}: truncated after {messages} messages ({reason}); the writer did not finish (killed?). \
+         `tether review --partial` reads what is there"
+    )]
+    Truncated {
+        /// Path.
+        file: String,
+        /// Messages decoded.
+        messages: usize,
+        /// Decoder message.
+        reason: String,
+    },
+    /// A chunk could not be decoded.
+    #[error("{file}: corrupt chunk: {reason}")]
+    Corrupt {
+        /// Path.
+        file: String,
+        /// Reason.
+        reason: String,
+    },
+}
+
+/// One event of the recording.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReviewEvent {
+    /// Time, s.
+    pub t_s: f64,
+    /// Level (`INFO`, `WARN`, `ERROR`, ...).
+    pub level: String,
+    /// Text.
+    pub text: String,
+}
+
+/// One goal step found in the recording, with metrics recomputed from `pose/*`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReviewStep {
+    /// When the goal changed, s.
+    pub t_s: f64,
+    /// The stepped coordinate (`x`, `y`, `z`, `roll`, `pitch`, `yaw`).
+    pub dof: String,
+    /// Pose at the step.
+    pub from: f64,
+    /// Goal.
+    pub to: f64,
+    /// Until the next goal change (or the end), s.
+    pub duration_s: f64,
+    /// Metrics over that window (±2 % band of the step size).
+    #[serde(flatten)]
+    pub metrics: StepMetrics,
+}
+
+/// What `tether review` reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Review {
+    /// File reviewed.
+    pub file: String,
+    /// Recording application id.
+    pub application_id: String,
+    /// Messages decoded.
+    pub messages: usize,
+    /// False if the file ended early (read with `partial`).
+    pub complete: bool,
+    /// Last `sim_time`, s.
+    pub duration_s: f64,
+    /// Entity paths seen.
+    pub entities: Vec<String>,
+    /// Event timeline.
+    pub events: Vec<ReviewEvent>,
+    /// Goal steps with metrics.
+    pub steps: Vec<ReviewStep>,
+    /// Seconds with at least one saturated thruster.
+    pub saturated_s: f64,
+    /// Events that report a failsafe.
+    pub failsafes: Vec<ReviewEvent>,
+    /// Last logged pose.
+    pub final_eta: Option<[f64; 6]>,
+}
+
+type Series = BTreeMap<i64, f64>;
+
+/// Reads and analyses a recording. With `partial`, a file that ends early (the writer was killed)
+/// is reviewed up to its last complete message instead of being an error.
+pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
+    let file = path.display().to_string();
+    let f = std::fs::File::open(path).map_err(|source| ReviewError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    let mut it = DecoderApp::decode_eager(BufReader::new(f)).map_err(|e| ReviewError::NotRrd {
+        file: file.clone(),
+        reason: e.to_string(),
+    })?;
+    let sim = TimelineName::from(layout::TIMELINE_SIM);
+    let scalar = Scalars::descriptor_scalars().component;
+    let text = TextLog::descriptor_text().component;
+    let level = TextLog::descriptor_level().component;
+    let mut series: BTreeMap<String, Series> = BTreeMap::new();
+    let mut entities = BTreeSet::new();
+    let mut events = Vec::new();
+    let mut app: Option<String> = None;
+    let mut messages = 0usize;
+    let mut complete = true;
+    for msg in it.by_ref() {
+        let msg = match msg {
+            Ok(m) => m,
+            Err(e) => {
+                if partial && messages > 0 {
+                    complete = false;
+                    break;
+                }
+                return Err(if messages == 0 {
+                    ReviewError::NotRrd {
+                        file,
+                        reason: e.to_string(),
+                    }
+                } else {
+                    ReviewError::Truncated {
+                        file,
+                        messages,
+                        reason: e.to_string(),
+                    }
+                });
+            }
+        };
+        messages += 1;
+        match msg {
+            LogMsg::SetStoreInfo(info) if info.info.store_id.kind() == StoreKind::Recording => {
+                let id = info.info.store_id.application_id().to_string();
+                if id != layout::APP_ID {
+                    return Err(ReviewError::OtherApp { file, app: id });
+                }
+                app = Some(id);
+            }
+            LogMsg::ArrowMsg(store, am) if store.kind() == StoreKind::Recording => {
+                let chunk = Chunk::from_arrow_msg(&am).map_err(|e| ReviewError::Corrupt {
+                    file: file.clone(),
+                    reason: e.to_string(),
+                })?;
+                let path = chunk.entity_path().to_string();
+                let path = path.trim_start_matches('/').to_owned();
+                if path.starts_with("__") {
+                    continue;
+                }
+                entities.insert(path.clone());
+                let Some(times) = chunk.timelines().get(&sim) else {
+                    continue;
+                };
+                let times: Vec<i64> = times.times().map(|t| t.as_i64()).collect();
+                if path == layout::EVENTS {
+                    let texts: Vec<_> = chunk.iter_slices::<String>(text).collect();
+                    let levels: Vec<_> = chunk.iter_slices::<String>(level).collect();
+                    for (k, t) in texts.iter().enumerate() {
+                        if let (Some(s), Some(ns)) = (t.first(), times.get(k)) {
+                            let lv = levels
+                                .get(k)
+                                .and_then(|l| l.first())
+                                .map_or("INFO".to_owned(), |l| l.to_string());
+                            events.push(ReviewEvent {
+                                t_s: *ns as f64 * 1e-9,
+                                level: lv,
+                                text: s.to_string(),
+                            });
+                        }
+                    }
+                    continue;
+                }
+                let s = series.entry(path).or_default();
+                for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(scalar)) {
+                    if let Some(x) = v.first() {
+                        s.insert(*ns, *x);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    if complete && it.rrd_manifests().map(|m| m.is_empty()).unwrap_or(true) {
+        // No footer: the stream ended without being closed.
+        if !partial {
+            return Err(ReviewError::Truncated {
+                file,
+                messages,
+                reason: "no footer".to_owned(),
+            });
+        }
+        complete = false;
+    }
+    let Some(application_id) = app else {
+        return Err(ReviewError::NotRrd {
+            file,
+            reason: "no recording in the file".to_owned(),
+        });
+    };
+    events.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let duration_s = series
+        .values()
+        .filter_map(|s| s.keys().next_back())
+        .max()
+        .map_or(0.0, |ns| *ns as f64 * 1e-9);
+    let steps = find_steps(&series);
+    let saturated_s = saturation_time(series.get(layout::SATURATION));
+    let final_eta = (0..6)
+        .map(|i| {
+            series
+                .get(&layout::pose(i))
+                .and_then(|s| s.values().next_back().copied())
+        })
+        .collect::<Option<Vec<f64>>>()
+        .and_then(|v| <[f64; 6]>::try_from(v).ok());
+    let failsafes = events
+        .iter()
+        .filter(|e| e.text.to_ascii_lowercase().contains("failsafe"))
+        .cloned()
+        .collect();
+    Ok(Review {
+        file,
+        application_id,
+        messages,
+        complete,
+        duration_s,
+        entities: entities.into_iter().collect(),
+        events,
+        steps,
+        saturated_s,
+        failsafes,
+        final_eta,
+    })
+}
+
+fn saturation_time(s: Option<&Series>) -> f64 {
+    let Some(s) = s else { return 0.0 };
+    let v: Vec<(i64, f64)> = s.iter().map(|(k, v)| (*k, *v)).collect();
+    v.windows(2)
+        .filter(|w| w[1].1 > 0.0)
+        .map(|w| (w[1].0 - w[0].0) as f64 * 1e-9)
+        .sum::<f64>()
+        .max(0.0)
+}
+
+/// Goal steps: times where some `goal/*` value changes (or first appears); the stepped DoFs are
+/// those whose goal differs from the pose at that instant by more than 1e-9. The window runs to
+/// the next goal change.
+fn find_steps(series: &BTreeMap<String, Series>) -> Vec<ReviewStep> {
+    let goals: Vec<Option<&Series>> = (0..6).map(|i| series.get(&layout::goal(i))).collect();
+    let poses: Vec<Option<&Series>> = (0..6).map(|i| series.get(&layout::pose(i))).collect();
+    let mut change_times = BTreeSet::new();
+    for g in goals.iter().flatten() {
+        let mut prev: Option<f64> = None;
+        for (t, v) in g.iter() {
+            if prev.is_none_or(|p| (p - v).abs() > 1e-12) {
+                change_times.insert(*t);
+            }
+            prev = Some(*v);
+        }
+    }
+    let changes: Vec<i64> = change_times.into_iter().collect();
+    let mut steps = Vec::new();
+    for (k, t0) in changes.iter().enumerate() {
+        let t_end = changes.get(k + 1).copied().unwrap_or(i64::MAX);
+        for i in 0..6 {
+            let (Some(g), Some(p)) = (goals[i], poses[i]) else {
+                continue;
+            };
+            let (Some(to), Some(from)) = (g.get(t0), p.get(t0)) else {
+                continue;
+            };
+            let size = if i >= 3 {
+                tether_plant::kinematics::wrap_angle(to - from)
+            } else {
+                to - from
+            };
+            if size.abs() <= 1e-9 {
+                continue;
+            }
+            let (mut times, mut values) = (Vec::new(), Vec::new());
+            let mut unwrapped = 0.0;
+            for (t, y) in p.range(*t0..t_end) {
+                let v = if i >= 3 {
+                    unwrapped += tether_plant::kinematics::wrap_angle(y - from - unwrapped);
+                    unwrapped
+                } else {
+                    y - from
+                };
+                times.push((t - t0) as f64 * 1e-9);
+                values.push(v);
+            }
+            let metrics = step_metrics(&times, &values, 0.0, size, SETTLING_BAND);
+            steps.push(ReviewStep {
+                t_s: *t0 as f64 * 1e-9,
+                dof: ETA_NAMES[i].to_owned(),
+                from: *from,
+                to: *to,
+                duration_s: times.last().copied().unwrap_or(0.0),
+                metrics,
+            });
+        }
+    }
+    steps
+}
