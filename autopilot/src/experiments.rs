@@ -288,6 +288,20 @@ pub fn path_following(
     speed_m_s: f64,
     settle_s: f64,
 ) -> Result<PathRun, ExperimentError> {
+    path_following_observed(spec, cfg, scenario, speed_m_s, settle_s, &mut |_| {
+        Flow::Continue
+    })
+}
+
+/// [`path_following`] calling `observer` after every controller tick.
+pub fn path_following_observed(
+    spec: &ControllerSpec,
+    cfg: &LoopConfig,
+    scenario: &Scenario,
+    speed_m_s: f64,
+    settle_s: f64,
+    observer: &mut dyn FnMut(&TickView<'_>) -> Flow,
+) -> Result<PathRun, ExperimentError> {
     let path = PathReference::new(thesis_path(), speed_m_s);
     let seconds = path.arrival_s() + settle_s;
     let mut lp = ClosedLoop::new(
@@ -317,15 +331,26 @@ pub fn path_following(
         if k % decimate == 0 {
             trace.push([lp.t_s(), p.x, p.y, p.z]);
         }
+        let view = TickView {
+            tick: lp.ticks(),
+            t_s: lp.t_s(),
+            state: lp.state(),
+            reference: &r,
+            allocation: lp.last_allocation(),
+            env: &scenario.env,
+        };
+        if observer(&view) == Flow::Stop {
+            break;
+        }
     }
     let last = thesis_path()[3];
     let p = lp.state().position_ned_m;
     Ok(PathRun {
-        rms_cross_track_m: (sum2 / ticks.max(1) as f64).sqrt(),
+        rms_cross_track_m: (sum2 / (lp.ticks().max(1)) as f64).sqrt(),
         max_cross_track_m: max,
         final_error_m: (p - last.fixed_rows::<3>(0)).norm(),
         reference_arrival_s: path.arrival_s(),
-        seconds,
+        seconds: lp.t_s(),
         saturated_s: sat as f64 / cfg.controller_rate_hz,
         trace,
     })

@@ -36,8 +36,19 @@ enum Command {
     Bench(bench::BenchCmd),
 }
 
+/// Restores the default SIGPIPE action, so `tether ... | head` ends quietly like other Unix tools
+/// instead of failing on a closed stdout (Rust ignores SIGPIPE by default).
+#[allow(unsafe_code)]
+fn default_sigpipe() {
+    // SAFETY: signal(2) with SIG_DFL for SIGPIPE, before any thread is started; no handler code.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 /// Parses the command line, runs the command, maps errors to exit code 2.
 pub fn main() -> std::process::ExitCode {
+    default_sigpipe();
     let cli = Cli::parse();
     record::install_signal_handler();
     let result = match cli.command {

@@ -206,7 +206,6 @@ pub fn run_steps_recorded(
     dofs: &[Dof],
     size: Option<f64>,
     seconds: f64,
-    trace: bool,
     recorder: &mut Recorder,
     bar: &ProgressBar,
 ) -> anyhow::Result<(Vec<StepRun>, bool)> {
@@ -243,7 +242,7 @@ pub fn run_steps_recorded(
             &s.cfg,
             scenario,
             &goal,
-            trace,
+            true,
             &mut |v| {
                 let f = crate::record::frame_of(v, &curve, t_off, tick_off);
                 let mut res = recorder.log_frame(&f);
@@ -414,9 +413,8 @@ fn step(a: &StepArgs) -> anyhow::Result<ExitCode> {
         None => run_steps(&s, &scenario, &dofs, a.size, a.seconds, a.trace, &bar)?,
         Some(mut rec) => {
             // With a recording, trace so the recorded samples and the printed metrics agree.
-            let (runs, st) = run_steps_recorded(
-                &s, &scenario, &dofs, a.size, a.seconds, a.trace, &mut rec, &bar,
-            )?;
+            let (runs, st) =
+                run_steps_recorded(&s, &scenario, &dofs, a.size, a.seconds, &mut rec, &bar)?;
             stopped = st;
             rec.finish().context("closing the recording")?;
             runs
@@ -509,6 +507,8 @@ struct PathArgs {
     /// Include the (t, x, y, z) trace at 10 Hz in the JSON.
     #[arg(long)]
     trace: bool,
+    #[command(flatten)]
+    record: RecordArgs,
     /// Print JSON: {"rms_cross_track_m","max_cross_track_m","final_error_m",...}.
     #[arg(long)]
     json: bool,
@@ -536,7 +536,37 @@ fn path(a: &PathArgs) -> anyhow::Result<ExitCode> {
     }
     let s = a.control.setup()?;
     let bar = progress(1, "path", a.json);
-    let r = run_path(&s, a.current, a.speed, a.settle_s)?;
+    let r = match a.record.start(&format!("path {}", s.spec.kind), &s.plant)? {
+        None => run_path(&s, a.current, a.speed, a.settle_s)?,
+        Some(mut rec) => {
+            let scenario = Scenario::in_current(s.plant.clone(), Vector3::from(a.current));
+            let curve = *s.plant.thrust_curve();
+            let mut failure = None;
+            let r = experiments::path_following_observed(
+                &s.spec,
+                &s.cfg,
+                &scenario,
+                a.speed,
+                a.settle_s,
+                &mut |v| {
+                    if let Err(e) = rec.log_frame(&crate::record::frame_of(v, &curve, 0.0, 0)) {
+                        failure = Some(e);
+                        return Flow::Stop;
+                    }
+                    if stop_requested() {
+                        Flow::Stop
+                    } else {
+                        Flow::Continue
+                    }
+                },
+            )?;
+            if let Some(e) = failure {
+                return Err(e.into());
+            }
+            rec.finish().context("closing the recording")?;
+            r
+        }
+    };
     bar.finish_and_clear();
     if a.json {
         let mut doc = json!({

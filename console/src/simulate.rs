@@ -47,9 +47,45 @@ pub struct SimulateCmd {
     /// Scale the current by (1 + δ), δ ~ U(−F, F) (thesis 6.15 uses 0.1); needs --seed.
     #[arg(long, value_name = "F", requires = "seed")]
     current_noise: Option<f64>,
+    #[command(flatten)]
+    record: crate::record::RecordArgs,
     /// Print JSON: {"final":{"eta":[6],"nu":[6]},"steps","sim_seconds","wall_seconds",...}.
     #[arg(long)]
     json: bool,
+}
+
+/// Logging period of `simulate --rrd`, s (100 Hz, like the controller).
+const RECORD_PERIOD_S: f64 = 0.01;
+
+fn frame(
+    s: &State,
+    t_s: f64,
+    tick: u64,
+    actuation: &Actuation,
+    params: &tether_plant::Params,
+    env: &Environment,
+) -> tether_recordings::Frame {
+    let tau = actuation.tau(params);
+    let curve = params.thrust_curve();
+    let (forces, pwm) = match actuation {
+        Actuation::Thrusters(u) => (curve.forces_n(u), u.map(|x| curve.pwm_us(x))),
+        Actuation::BodyWrench(_) => (Vector8::zeros(), Vector8::repeat(curve.pwm_neutral_us)),
+    };
+    let q = s.ned_from_body.coords;
+    let c = env.current_ned_m_s;
+    tether_recordings::Frame {
+        tick,
+        t_s,
+        eta: s.eta().into(),
+        quaternion_xyzw: [q[0], q[1], q[2], q[3]],
+        goal: None,
+        tau_commanded: tau.into(),
+        tau_achieved: tau.into(),
+        thrust_n: forces.into(),
+        pwm_us: pwm.into(),
+        saturated: 0,
+        current_ned_m_s: [c.x, c.y, c.z],
+    }
 }
 
 pub fn run(cmd: &SimulateCmd) -> anyhow::Result<std::process::ExitCode> {
@@ -103,17 +139,44 @@ pub fn run(cmd: &SimulateCmd) -> anyhow::Result<std::process::ExitCode> {
     } else {
         ProgressBar::hidden()
     };
+    let mut recorder = cmd.record.start("simulate", &params)?;
+    let every = ((RECORD_PERIOD_S / dt_s).round() as u64).max(1);
     let wall = Instant::now();
     let mut s = start;
     let chunk = 100_000;
+    let mut done = 0;
+    if let Some(r) = recorder.as_mut() {
+        r.log_frame(&frame(&s, 0.0, 0, &actuation, &params, &env))?;
+    }
     for i in 0..steps {
         s = step(&s, &actuation, &params, &env, dt_s)
             .with_context(|| format!("at t = {:.3} s (step {i})", i as f64 * dt_s))?;
+        done = i + 1;
+        if let Some(r) = recorder.as_mut()
+            && done % every == 0
+        {
+            r.log_frame(&frame(
+                &s,
+                done as f64 * dt_s,
+                done / every,
+                &actuation,
+                &params,
+                &env,
+            ))?;
+        }
         if i % chunk == chunk - 1 {
             bar.set_position(i + 1);
+            if crate::record::stop_requested() {
+                break;
+            }
         }
     }
     bar.finish_and_clear();
+    let stopped = done < steps;
+    if let Some(r) = recorder {
+        r.finish()?;
+    }
+    let steps = done;
     let wall_seconds = wall.elapsed().as_secs_f64();
     let sim_seconds = steps as f64 * dt_s;
     let eta = s.eta();
@@ -153,6 +216,13 @@ pub fn run(cmd: &SimulateCmd) -> anyhow::Result<std::process::ExitCode> {
         let deg: Vec<f64> = eta.as_slice()[3..].iter().map(|a| a.to_degrees()).collect();
         println!("  final attitude (deg)  {}", row(&deg, 9, 3));
         println!("  final nu              {}", row(s.nu.as_slice(), 9, 4));
+    }
+    if stopped {
+        eprintln!(
+            "stopped by signal after {:.3} s simulated",
+            steps as f64 * dt_s
+        );
+        return Ok(std::process::ExitCode::from(130));
     }
     Ok(std::process::ExitCode::SUCCESS)
 }

@@ -160,3 +160,53 @@ impl Logger {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Level;
+    use crate::recorder::{SeriesMode, SinkSpec};
+
+    #[test]
+    fn a_full_queue_drops_the_oldest_frames_and_never_blocks_the_producer() {
+        let dir = std::env::temp_dir().join(format!("tether-logger-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("logger.rrd");
+        let params = tether_plant::Params::bluerov2_heavy();
+        let rec = Recorder::start(
+            &[SinkSpec::Rrd(path.clone())],
+            "logger test",
+            &params,
+            SeriesMode::Rows,
+        )
+        .unwrap();
+        let logger = Logger::spawn(rec, 8).unwrap();
+        let n = 20_000u64;
+        for i in 0..n {
+            logger.frame(Frame {
+                tick: i,
+                t_s: i as f64 * 0.01,
+                ..Frame::default()
+            });
+        }
+        logger.event(Event {
+            tick: n,
+            t_s: n as f64 * 0.01,
+            level: Level::Warn,
+            text: "failsafe: test".into(),
+        });
+        let stats = logger.shutdown().unwrap();
+        assert_eq!(stats.frames + stats.dropped_frames, n, "{stats:?}");
+        // Drops prove the producer did not wait for the writer.
+        assert!(
+            stats.dropped_frames > 0,
+            "a queue of 8 cannot keep up with a tight loop: {stats:?}"
+        );
+        assert_eq!((stats.events, stats.dropped_events), (1, 0));
+        // The file is complete and holds the frames that were written, and the event.
+        let review = crate::review_file(&path, false).unwrap();
+        assert!(review.complete);
+        assert_eq!(review.failsafes.len(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
