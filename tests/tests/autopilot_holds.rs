@@ -75,8 +75,13 @@ fn depth_hold_keeps_depth_while_the_pilot_flies_surge_and_yaw() {
     let hold = Reference::hold(thesis_eta0());
     // Pilot wrench in the free DoFs: 3 N forward, 0.2 N·m of yaw.
     let pilot = Vector6::new(3.0, 0.0, 0.0, 0.0, 0.0, 0.2);
+    let mut travelled = 0.0;
+    let mut heading_turned = 0.0;
     for _ in 0..6_000 {
+        let (p0, psi0) = (lp.state().position_ned_m, lp.state().eta()[5]);
         lp.tick(&hold, &HoldMask::DEPTH, &pilot).unwrap();
+        travelled += (lp.state().position_ned_m - p0).norm();
+        heading_turned += tether_plant::kinematics::wrap_angle(lp.state().eta()[5] - psi0);
     }
     let eta = lp.state().eta();
     assert!((eta[2] - 10.0).abs() < 0.005, "depth {}", eta[2]);
@@ -86,10 +91,9 @@ fn depth_hold_keeps_depth_while_the_pilot_flies_surge_and_yaw() {
         eta[3],
         eta[4]
     );
-    // Surge and yaw were flown, not held: the vehicle moved away and turned.
-    let moved = (eta[0].powi(2) + eta[1].powi(2)).sqrt();
-    assert!(moved > 5.0, "moved {moved} m");
-    assert!(lp.state().nu[5] > 0.05, "yaw rate {}", lp.state().nu[5]);
+    // Surge and yaw were flown, not held: the vehicle circles (≈0.17 m/s, ≈0.47 rad/s).
+    assert!(travelled > 5.0, "travelled {travelled} m");
+    assert!(heading_turned > 20.0, "turned {heading_turned} rad");
     // The controller leaves the free DoFs to the pilot: commanded τ there is the pilot's.
     let tau = lp.last_allocation().tau_commanded;
     assert!(
