@@ -23,6 +23,9 @@ enum BenchTarget {
     Plant(PlantBench),
     /// Nanoseconds per iteration of the linear PID, the model-based PID and allocation.
     Controller(ControllerBench),
+    /// Cost of recording: a 60 s step experiment with no sink vs --rrd (rows and columns),
+    /// frames and events per second, bytes per simulated minute.
+    Recording(RecordingBench),
 }
 
 #[derive(Debug, Args)]
@@ -44,6 +47,7 @@ pub fn run(cmd: &BenchCmd) -> anyhow::Result<std::process::ExitCode> {
     match &cmd.target {
         BenchTarget::Plant(b) => plant(b)?,
         BenchTarget::Controller(b) => controller(b)?,
+        BenchTarget::Recording(b) => recording(b)?,
     }
     Ok(std::process::ExitCode::SUCCESS)
 }
@@ -215,6 +219,133 @@ fn controller(b: &ControllerBench) -> anyhow::Result<()> {
             "{:<34} {:>9.0} ns",
             "allocation redistributed, saturated", red_sat
         );
+    }
+    Ok(())
+}
+
+#[derive(Debug, Args)]
+struct RecordingBench {
+    /// Simulated seconds per step response (six responses, as `tether experiment step`).
+    #[arg(long, default_value_t = 60.0)]
+    seconds: f64,
+    /// Events to log for the events-per-second figure.
+    #[arg(long, default_value_t = 20_000)]
+    events: u64,
+    /// Print JSON: {"no_sink_s", "rrd_columns_s", "rrd_rows_s", "ratio_columns", "ratio_rows",
+    /// "events_per_s", "bytes_per_sim_minute_columns", "bytes_per_sim_minute_rows"}.
+    #[arg(long)]
+    json: bool,
+}
+
+fn recording(b: &RecordingBench) -> anyhow::Result<()> {
+    use tether_autopilot::experiments::Scenario;
+    use tether_autopilot::{ControllerKind, ControllerSpec, LoopConfig};
+    use tether_plant::Dof;
+    use tether_recordings::recorder::SeriesMode;
+    use tether_recordings::{Event, Level, Recorder, SinkSpec};
+
+    use crate::experiment::{Setup, run_steps, run_steps_recorded};
+
+    anyhow::ensure!(
+        b.seconds > 0.0 && b.events > 0,
+        "--seconds and --events must be > 0"
+    );
+    let dir = std::env::temp_dir().join(format!("tether-bench-recording-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let setup = Setup {
+        plant: tether_plant::Params::bluerov2_heavy(),
+        spec: ControllerSpec::thesis(ControllerKind::Linear),
+        cfg: LoopConfig::default(),
+        threads: 1,
+    };
+    let scenario = Scenario::nominal();
+    let bar = indicatif::ProgressBar::hidden();
+    let t0 = Instant::now();
+    black_box(run_steps(
+        &setup,
+        &scenario,
+        &Dof::ALL,
+        None,
+        b.seconds,
+        false,
+        &bar,
+    )?);
+    let no_sink_s = t0.elapsed().as_secs_f64();
+    let timed = |mode: SeriesMode, name: &str| -> anyhow::Result<(f64, u64)> {
+        let path = dir.join(name);
+        let mut rec = Recorder::start(&[SinkSpec::Rrd(path.clone())], "bench", &setup.plant, mode)?;
+        let t0 = Instant::now();
+        black_box(run_steps_recorded(
+            &setup,
+            &scenario,
+            &Dof::ALL,
+            None,
+            b.seconds,
+            &mut rec,
+            &bar,
+        )?);
+        rec.finish()?;
+        Ok((t0.elapsed().as_secs_f64(), std::fs::metadata(&path)?.len()))
+    };
+    let (columns_s, columns_bytes) = timed(SeriesMode::Columns, "columns.rrd")?;
+    let (rows_s, rows_bytes) = timed(SeriesMode::Rows, "rows.rrd")?;
+    let path = dir.join("events.rrd");
+    let mut rec = Recorder::start(
+        &[SinkSpec::Rrd(path)],
+        "bench events",
+        &setup.plant,
+        SeriesMode::Columns,
+    )?;
+    let t0 = Instant::now();
+    for i in 0..b.events {
+        rec.log_event(&Event {
+            tick: i,
+            t_s: i as f64 * 0.01,
+            level: if i % 10 == 0 {
+                Level::Warn
+            } else {
+                Level::Info
+            },
+            text: format!("event {i}: mode change"),
+        })?;
+    }
+    rec.finish()?;
+    let events_per_s = b.events as f64 / t0.elapsed().as_secs_f64();
+    std::fs::remove_dir_all(&dir)?;
+    let sim_minutes = 6.0 * b.seconds / 60.0;
+    let doc = json!({
+        "seconds_per_response": b.seconds,
+        "no_sink_s": no_sink_s,
+        "rrd_columns_s": columns_s,
+        "rrd_rows_s": rows_s,
+        "ratio_columns": columns_s / no_sink_s,
+        "ratio_rows": rows_s / no_sink_s,
+        "events_per_s": events_per_s,
+        "bytes_per_sim_minute_columns": columns_bytes as f64 / sim_minutes,
+        "bytes_per_sim_minute_rows": rows_bytes as f64 / sim_minutes,
+    });
+    if b.json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "6 step responses of {} s (linear PID), wall time:",
+            b.seconds
+        );
+        println!("  no sink            {no_sink_s:>8.3} s");
+        println!(
+            "  --rrd (columns)    {columns_s:>8.3} s  ({:.1}x)",
+            columns_s / no_sink_s
+        );
+        println!(
+            "  --rrd --series rows {rows_s:>7.3} s  ({:.1}x)",
+            rows_s / no_sink_s
+        );
+        println!(
+            "  file size per simulated minute: columns {:.2} MB, rows {:.2} MB",
+            columns_bytes as f64 / sim_minutes / 1e6,
+            rows_bytes as f64 / sim_minutes / 1e6
+        );
+        println!("  events logged: {events_per_s:.0} per second");
     }
     Ok(())
 }
