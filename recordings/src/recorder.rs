@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use rerun::blueprint::{
-    Blueprint, Horizontal, Spatial3DView, Tabs, TextLogView, TimeSeriesView, Vertical,
+    Blueprint, Horizontal, Spatial3DView, Tabs, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::external::re_uri::ProxyUri;
 use rerun::sink::{FileSink, GrpcSink, LogSink};
@@ -119,21 +119,36 @@ fn sdk<E: std::fmt::Display>(e: E) -> RecordingError {
     RecordingError::Sdk(e.to_string())
 }
 
-/// The default blueprint: the 3D view beside tabs of pose/goal, error, thrust and events.
+/// The default blueprint: the 3D view beside tabs of pose/goal (position and attitude), error,
+/// thrust, τ and PWM over the event log; the time panel on `sim_time`.
 pub fn blueprint() -> Blueprint {
-    let pose_goal = TimeSeriesView::new("pose & goal").with_contents(["/pose/**", "/goal/**"]);
+    let position = TimeSeriesView::new("position & goal (m)").with_contents([
+        "/pose/x", "/pose/y", "/pose/z", "/goal/x", "/goal/y", "/goal/z",
+    ]);
+    let attitude = TimeSeriesView::new("attitude & goal (rad)").with_contents([
+        "/pose/roll",
+        "/pose/pitch",
+        "/pose/yaw",
+        "/goal/roll",
+        "/goal/pitch",
+        "/goal/yaw",
+    ]);
     let error = TimeSeriesView::new("error").with_origin("/error");
     let thrust = TimeSeriesView::new("thrust (N)").with_origin("/thrust");
     let tau = TimeSeriesView::new("tau").with_origin("/tau");
     let pwm = TimeSeriesView::new("pwm (µs)").with_contents(["/pwm/**", "/saturation/**"]);
     let events = TextLogView::new("events").with_origin("/events");
     Blueprint::new(Horizontal::new([
+        // Centred on the vehicle (the camera follows it), showing the whole NED world around it.
         Spatial3DView::new("vehicle (NED)")
-            .with_origin("/world")
+            .with_origin("/world/vehicle")
+            .with_contents(["/world/**"])
             .into(),
         Vertical::new([
             Tabs::new([
-                pose_goal.into(),
+                Vertical::new([position.into(), attitude.into()])
+                    .with_name("pose & goal")
+                    .into(),
                 error.into(),
                 thrust.into(),
                 tau.into(),
@@ -145,6 +160,7 @@ pub fn blueprint() -> Blueprint {
         .with_row_shares([3.0, 1.0])
         .into(),
     ]))
+    .with_time_panel(TimePanel::new().with_timeline(layout::TIMELINE_SIM))
 }
 
 /// A recording in progress.
