@@ -11,6 +11,7 @@ pub mod controller;
 pub mod experiments;
 pub mod metrics;
 pub mod reference;
+pub mod sysid;
 
 pub use allocation::{Allocation, AllocationMethod, Allocator};
 pub use closed_loop::{ClosedLoop, LoopConfig};
