@@ -23,8 +23,7 @@ use tether_plant::{Dof, Params};
 
 use crate::args::{VehicleArgs, parse3};
 use crate::parallel::{default_threads, map_indexed};
-use crate::record::{RecordArgs, stop_requested};
-use tether_autopilot::experiments::Flow;
+use crate::record::{RecordArgs, log_or_stop, stop_requested};
 use tether_recordings::{Event, Level, Recorder};
 
 /// Reproduce the thesis experiments (chapter 6) on the embedded simulator, deterministic and
@@ -263,15 +262,7 @@ pub fn run_steps_recorded(
                     });
                 }
                 saturated_before = f.saturated;
-                if let Err(e) = res {
-                    failure = Some(e);
-                    return Flow::Stop;
-                }
-                if stop_requested() {
-                    Flow::Stop
-                } else {
-                    Flow::Continue
-                }
+                log_or_stop(res, &mut failure)
             },
         )?;
         if let Some(e) = failure.take() {
@@ -549,15 +540,10 @@ fn path(a: &PathArgs) -> anyhow::Result<ExitCode> {
                 a.speed,
                 a.settle_s,
                 &mut |v| {
-                    if let Err(e) = rec.log_frame(&crate::record::frame_of(v, &curve, 0.0, 0)) {
-                        failure = Some(e);
-                        return Flow::Stop;
-                    }
-                    if stop_requested() {
-                        Flow::Stop
-                    } else {
-                        Flow::Continue
-                    }
+                    log_or_stop(
+                        rec.log_frame(&crate::record::frame_of(v, &curve, 0.0, 0)),
+                        &mut failure,
+                    )
                 },
             )?;
             if let Some(e) = failure {

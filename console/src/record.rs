@@ -28,6 +28,24 @@ pub fn stop_requested() -> bool {
     STOP.load(Ordering::Relaxed)
 }
 
+/// The flow after logging during an observed run: stop (keeping the error) if logging failed,
+/// stop on Ctrl-C, else continue.
+pub fn log_or_stop(
+    res: Result<(), tether_recordings::RecordingError>,
+    failure: &mut Option<tether_recordings::RecordingError>,
+) -> tether_autopilot::experiments::Flow {
+    use tether_autopilot::experiments::Flow;
+    if let Err(e) = res {
+        *failure = Some(e);
+        return Flow::Stop;
+    }
+    if stop_requested() {
+        Flow::Stop
+    } else {
+        Flow::Continue
+    }
+}
+
 /// How time series go into a recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum SeriesArg {

@@ -15,47 +15,32 @@ fn setup(kind: ControllerKind, threads: usize) -> Setup {
     }
 }
 
+fn mc(scenario: McScenario, threads: usize, seed: u64) -> tether_console::experiment::McResult {
+    let s = setup(ControllerKind::ModelBased, threads);
+    run_montecarlo(
+        &s,
+        scenario,
+        CurrentEstimate::True,
+        6,
+        seed,
+        20.0,
+        &Bar::hidden(),
+    )
+    .unwrap()
+}
+
 #[test]
 fn monte_carlo_statistics_do_not_depend_on_the_thread_count() {
     for scenario in [McScenario::Both, McScenario::Current] {
-        let one = run_montecarlo(
-            &setup(ControllerKind::ModelBased, 1),
-            scenario,
-            CurrentEstimate::True,
-            6,
-            42,
-            20.0,
-            &Bar::hidden(),
-        )
-        .unwrap();
-        let two = run_montecarlo(
-            &setup(ControllerKind::ModelBased, 2),
-            scenario,
-            CurrentEstimate::True,
-            6,
-            42,
-            20.0,
-            &Bar::hidden(),
-        )
-        .unwrap();
-        assert_eq!(mc_json(&one, 0.0), mc_json(&two, 0.0));
+        let one = mc(scenario, 1, 42);
+        assert_eq!(mc_json(&one, 0.0), mc_json(&mc(scenario, 2, 42), 0.0));
         // And the trials really differ from each other (the seed reaches the plant).
         let surge = &one.dofs[0].1;
         assert!(
             surge.overshoot_pct.std > 0.0 || surge.steady_state_error.std > 0.0,
             "{surge:?}"
         );
-        let other = run_montecarlo(
-            &setup(ControllerKind::ModelBased, 2),
-            scenario,
-            CurrentEstimate::True,
-            6,
-            43,
-            20.0,
-            &Bar::hidden(),
-        )
-        .unwrap();
-        assert_ne!(mc_json(&one, 0.0), mc_json(&other, 0.0));
+        assert_ne!(mc_json(&one, 0.0), mc_json(&mc(scenario, 2, 43), 0.0));
     }
 }
 
