@@ -354,3 +354,72 @@ fn spawn_without_a_viewer_says_how_to_install_one() {
         "{err}"
     );
 }
+
+#[test]
+fn connect_streams_to_a_real_rerun_server_and_fails_fast_without_one() {
+    // No viewer: a clear error at once (rerun's client would otherwise block for ever).
+    let free_port = || {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    };
+    let port = free_port();
+    let url = format!("connect=rerun+http://127.0.0.1:{port}/proxy");
+    let out = tether(&[
+        "experiment",
+        "step",
+        "--dof",
+        "yaw",
+        "--seconds",
+        "1",
+        "--rerun",
+        &url,
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no Rerun viewer is listening there"));
+
+    // A real gRPC server from rerun-sdk on loopback: live stream and file together.
+    let mut server = Command::new(venv_bin("rerun"))
+        .args([
+            "--serve-grpc",
+            "--bind",
+            "127.0.0.1",
+            "--port",
+            &port.to_string(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "rerun --serve-grpc did not start"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let dir = temp_dir("connect");
+    let rrd = dir.join("both.rrd");
+    let out = tether(&[
+        "experiment",
+        "step",
+        "--dof",
+        "yaw",
+        "--seconds",
+        "20",
+        "--rerun",
+        &url,
+        "--rrd",
+        rrd.to_str().unwrap(),
+        "--json",
+    ]);
+    server.kill().unwrap();
+    server.wait().unwrap();
+    let v = ok_json(&out);
+    assert!(v["dofs"]["yaw"]["settled"].as_bool().unwrap());
+    assert!(rrd_verify(&rrd).status.success());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

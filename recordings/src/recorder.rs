@@ -40,6 +40,16 @@ pub enum RecordingError {
          `make` targets put ./.venv/bin/rerun on PATH), or use --rrd FILE and open it later"
     )]
     Spawn(String),
+    /// Nothing listens at the viewer URL.
+    #[error(
+        "--rerun connect={url}: no Rerun viewer is listening there ({reason}); start one with `rerun` or use --rerun spawn"
+    )]
+    Unreachable {
+        /// The URL given.
+        url: String,
+        /// Connection error.
+        reason: String,
+    },
     /// Bad viewer URL.
     #[error(
         "--rerun connect={url}: not a Rerun viewer URL ({reason}); expected e.g. {DEFAULT_VIEWER_URL}"
@@ -212,7 +222,11 @@ impl Recorder {
                     let url = format!("rerun+http://127.0.0.1:{}/proxy", info.port);
                     boxed.push(Box::new(GrpcSink::new(parse_url(&url)?)));
                 }
-                SinkSpec::Connect(url) => boxed.push(Box::new(GrpcSink::new(parse_url(url)?))),
+                SinkSpec::Connect(url) => {
+                    let uri = parse_url(url)?;
+                    check_reachable(url, &uri)?;
+                    boxed.push(Box::new(GrpcSink::new(uri)));
+                }
                 SinkSpec::Rrd(path) => {
                     let sink = FileSink::new(path.clone()).map_err(|e| RecordingError::File {
                         path: path.display().to_string(),
@@ -480,6 +494,29 @@ impl Recorder {
         self.rec.disconnect();
         Ok(())
     }
+}
+
+/// Fails fast when no viewer listens at `uri`: rerun's gRPC client would otherwise queue
+/// messages until its bounded queue is full and then block the recording for ever.
+fn check_reachable(url: &str, uri: &ProxyUri) -> Result<(), RecordingError> {
+    use std::net::ToSocketAddrs;
+    let unreachable = |reason: String| RecordingError::Unreachable {
+        url: url.to_owned(),
+        reason,
+    };
+    let host_port = format!("{}:{}", uri.origin.host, uri.origin.port);
+    let addrs: Vec<_> = host_port
+        .to_socket_addrs()
+        .map_err(|e| unreachable(e.to_string()))?
+        .collect();
+    let mut last = String::from("no address");
+    for a in addrs {
+        match std::net::TcpStream::connect_timeout(&a, std::time::Duration::from_secs(2)) {
+            Ok(_) => return Ok(()),
+            Err(e) => last = e.to_string(),
+        }
+    }
+    Err(unreachable(last))
 }
 
 fn parse_url(url: &str) -> Result<ProxyUri, RecordingError> {
