@@ -7,6 +7,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# Two `make` runs at once (e.g. `make pilot` while `make test` runs) must not rebuild the venv
+# under each other: serialise on a lock file.
+exec 9>.setup.lock
+flock 9
+
 command -v cargo >/dev/null || {
   echo "setup: cargo not found; install the Rust toolchain with rustup first" >&2
   exit 1
