@@ -350,7 +350,8 @@ pub fn thesis_entry(kind: ControllerKind, dof: Dof) -> ThesisEntry {
         })
 }
 
-fn fmt_opt_s(v: Option<f64>) -> String {
+/// `12.3 s`, or `not settled`.
+pub fn fmt_opt_s(v: Option<f64>) -> String {
     v.map_or("not settled".to_owned(), |s| format!("{s:.1} s"))
 }
 

@@ -284,10 +284,6 @@ fn write(a: &CompareArgs, name: &str, text: &str) -> anyhow::Result<()> {
     std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
 }
 
-fn opt_s(v: Option<f64>) -> String {
-    v.map_or("not settled".to_owned(), |s| format!("{s:.1} s"))
-}
-
 fn markdown(a: &CompareArgs, all: &[ControllerResults], wall: f64) -> String {
     let mut md = String::new();
     let _ = writeln!(
@@ -320,7 +316,7 @@ fn markdown(a: &CompareArgs, all: &[ControllerResults], wall: f64) -> String {
             let _ = write!(
                 row,
                 " {} | {:.2} % | {} s, {} |",
-                opt_s(r.metrics.settling_time_s),
+                crate::experiment::fmt_opt_s(r.metrics.settling_time_s),
                 r.metrics.overshoot_pct,
                 ts,
                 os.map_or("--".to_owned(), |o| format!("{o} %"))

@@ -1,12 +1,9 @@
 //! Shared helpers for tether's cross-crate integration tests (`tests/tests/*.rs`).
 
-use nalgebra::Vector6;
 use tether_plant::{Actuation, Environment, Params, SimError, State, step};
 
 /// Initial pose of every thesis simulation (6.12): 10 m deep, level, heading north.
-pub fn thesis_eta0() -> Vector6<f64> {
-    Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
-}
+pub use tether_autopilot::experiments::thesis_eta0;
 
 /// Runs the plant open loop for `seconds` with a constant actuation; returns the final state.
 pub fn run_open_loop(
