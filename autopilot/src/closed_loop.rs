@@ -165,10 +165,6 @@ impl ClosedLoop {
     pub fn last_allocation(&self) -> &Allocation {
         &self.last
     }
-    /// The controller.
-    pub fn controller_mut(&mut self) -> &mut dyn Controller {
-        self.controller.as_mut()
-    }
 }
 
 #[cfg(test)]

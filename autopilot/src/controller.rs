@@ -6,9 +6,9 @@ use std::str::FromStr;
 
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
+use tether_plant::Params;
 use tether_plant::kinematics::{j_euler, wrap_angle};
 use tether_plant::model::coriolis_force;
-use tether_plant::{Dof, Params};
 
 use crate::reference::{HoldMask, Reference};
 
@@ -374,11 +374,6 @@ impl Controller for ModelBasedPid {
         let tau_m = self.predictive(input, &e_b);
         self.pid.preload(&e_b, &rate, &(tau - tau_m));
     }
-}
-
-/// The DoF names in order, for tables.
-pub fn dof_names() -> [&'static str; 6] {
-    Dof::ALL.map(Dof::name)
 }
 
 #[cfg(test)]

@@ -226,13 +226,12 @@ pub fn run_steps_recorded(
             t_s: t_off,
             level: Level::Info,
             text: format!(
-                "run {}/{}: {} steps {} by {} {unit} ({} controller)",
+                "run {}/{}: {} PID steps {} by {} {unit}",
                 k + 1,
                 dofs.len(),
                 s.spec.kind,
                 d.name(),
-                goal.size,
-                s.spec.kind
+                goal.size
             ),
         })?;
         let mut saturated_before = 0u8;
@@ -391,7 +390,7 @@ fn step(a: &StepArgs) -> anyhow::Result<ExitCode> {
     let scenario = Scenario::in_current(s.plant.clone(), Vector3::from(a.current));
     let bar = progress(dofs.len() as u64, "steps", a.json);
     let t0 = Instant::now();
-    let recorder = a
+    let vehicle_name = a
         .control
         .vehicle
         .vehicle
@@ -400,7 +399,7 @@ fn step(a: &StepArgs) -> anyhow::Result<ExitCode> {
     let mut stopped = false;
     let runs = match a
         .record
-        .start(&format!("step {} ({recorder})", s.spec.kind), &s.plant)?
+        .start(&format!("step {} ({vehicle_name})", s.spec.kind), &s.plant)?
     {
         None => run_steps(&s, &scenario, &dofs, a.size, a.seconds, a.trace, &bar)?,
         Some(mut rec) => {

@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::model::{self, Hydrostatics};
-use crate::thrusters::{self, CurveKind, ThrustCurve};
+use crate::thrusters::{self, ThrustCurve};
 use crate::{Matrix6x8, Matrix8x6, THRUSTER_COUNT};
 
 /// The embedded default vehicle file (`plant/vehicles/bluerov2_heavy.toml`).
@@ -548,10 +548,6 @@ impl Params {
     /// Thruster specs (8).
     pub fn thrusters(&self) -> &[ThrusterSpec] {
         &self.file.thrusters
-    }
-    /// True if the T200 curve is selected.
-    pub fn uses_t200(&self) -> bool {
-        self.file.thrust_curve.kind == CurveKind::T200
     }
 }
 
