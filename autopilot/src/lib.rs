@@ -10,6 +10,8 @@ pub mod closed_loop;
 pub mod controller;
 pub mod experiments;
 pub mod metrics;
+pub mod modes;
+pub mod pilot;
 pub mod reference;
 pub mod sysid;
 
@@ -19,5 +21,7 @@ pub use controller::{
     ControlInput, Controller, ControllerKind, ControllerSpec, Derivative, PidGains,
 };
 pub use metrics::StepMetrics;
+pub use modes::{Failsafe, Mode, ModeEvent};
+pub use pilot::{Autopilot, Goal, Measurement};
 pub use reference::{HoldMask, Reference};
 pub use tether_plant as plant;

@@ -1,0 +1,222 @@
+//! Vehicle modes (DESIGN.md "Modes") and their pure transition function.
+//!
+//! `Disarmed` (thrusters neutral) · `Manual` (open loop, ArduSub MANUAL: sticks → normalised
+//! wrench → allocation) · `StationKeep` (hold the pose captured on entry) · `Hold` (a per-DoF mask:
+//! the autopilot holds the masked DoFs at their values on entry, the pilot flies the rest) ·
+//! `Goal` (go to a pose, or follow waypoints).
+//!
+//! [`transition`] is a pure function of (mode, event): the console, the mission runner and the
+//! tests all go through it, so what a button, a script step or a failsafe does is decided in one
+//! place.
+
+use std::fmt;
+
+use tether_plant::Dof;
+
+use crate::reference::HoldMask;
+
+/// A vehicle mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Thrusters neutral; the only mode in which the vehicle is not armed.
+    Disarmed,
+    /// Open loop: the pilot's normalised wrench is allocated directly.
+    Manual,
+    /// All six DoFs held at the pose captured on entry.
+    StationKeep,
+    /// The masked DoFs held at their values on entry; the pilot flies the others.
+    Hold(HoldMask),
+    /// Going to the goal pose (or along the waypoints) set with the mode.
+    Goal,
+}
+
+impl Mode {
+    /// True in every mode but `Disarmed`.
+    pub const fn armed(self) -> bool {
+        !matches!(self, Mode::Disarmed)
+    }
+
+    /// The DoFs under closed-loop control in this mode.
+    pub const fn mask(self) -> HoldMask {
+        match self {
+            Mode::Disarmed | Mode::Manual => HoldMask::NONE,
+            Mode::StationKeep | Mode::Goal => HoldMask::ALL,
+            Mode::Hold(m) => m,
+        }
+    }
+
+    /// Short name for displays, events and JSON: `disarmed`, `manual`, `station-keep`,
+    /// `depth-hold`, `stabilise`, `hold(heave,yaw)`, `goal`.
+    pub fn name(self) -> String {
+        match self {
+            Mode::Disarmed => "disarmed".into(),
+            Mode::Manual => "manual".into(),
+            Mode::StationKeep => "station-keep".into(),
+            Mode::Goal => "goal".into(),
+            Mode::Hold(m) if m == HoldMask::DEPTH => "depth-hold".into(),
+            Mode::Hold(m) if m == HoldMask::STABILISE => "stabilise".into(),
+            Mode::Hold(m) => {
+                let dofs: Vec<&str> = Dof::ALL
+                    .iter()
+                    .filter(|d| m.holds(**d))
+                    .map(|d| d.name())
+                    .collect();
+                format!("hold({})", dofs.join(","))
+            }
+        }
+    }
+}
+
+impl fmt::Display for Mode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
+/// A failsafe condition detected by the console.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Failsafe {
+    /// The last gamepad went away; `telemetry_ok` says whether the autopilot can still hold.
+    GamepadLost {
+        /// Telemetry is fresh enough to close the loop.
+        telemetry_ok: bool,
+    },
+    /// No telemetry from the vehicle for longer than the link timeout.
+    LinkLost,
+}
+
+/// What can change the mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModeEvent {
+    /// Arm: from `Disarmed` into `Manual` (ArduSub arms in MANUAL).
+    Arm,
+    /// Disarm from any mode.
+    Disarm,
+    /// Select an armed mode (refused while disarmed; `Disarmed` itself is reached by `Disarm`).
+    Select(Mode),
+    /// A failsafe.
+    Failsafe(Failsafe),
+}
+
+/// Why an event did not change the mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum Refusal {
+    /// A mode other than `Disarmed` was selected while disarmed.
+    #[error("arm first: {0} needs an armed vehicle")]
+    NotArmed(Mode),
+    /// `Select(Disarmed)`: use `Disarm`.
+    #[error("select disarmed with the disarm command")]
+    SelectDisarmed,
+    /// `Hold` with an empty mask.
+    #[error("a hold needs at least one degree of freedom")]
+    EmptyHold,
+}
+
+/// The mode after `event` in `mode`, or why the event is refused. Failsafes are never refused:
+///
+/// | event | result |
+/// |---|---|
+/// | `Arm` | `Disarmed` → `Manual`; armed modes unchanged |
+/// | `Disarm` | `Disarmed` |
+/// | `Select(m)` | `m` when armed; refused when disarmed |
+/// | `GamepadLost{telemetry_ok: true}` | armed → `StationKeep` |
+/// | `GamepadLost{telemetry_ok: false}` | armed → `Manual` (the console zeroes the sticks: neutral) |
+/// | `LinkLost` | `Disarmed` (stop commanding; re-arm deliberately after reconnecting) |
+pub fn transition(mode: Mode, event: ModeEvent) -> Result<Mode, Refusal> {
+    match event {
+        ModeEvent::Arm => Ok(if mode.armed() { mode } else { Mode::Manual }),
+        ModeEvent::Disarm => Ok(Mode::Disarmed),
+        ModeEvent::Select(Mode::Disarmed) => Err(Refusal::SelectDisarmed),
+        ModeEvent::Select(Mode::Hold(m)) if m == HoldMask::NONE => Err(Refusal::EmptyHold),
+        ModeEvent::Select(m) if !mode.armed() => Err(Refusal::NotArmed(m)),
+        ModeEvent::Select(m) => Ok(m),
+        ModeEvent::Failsafe(Failsafe::GamepadLost { telemetry_ok }) => Ok(match mode {
+            Mode::Disarmed => Mode::Disarmed,
+            _ if telemetry_ok => Mode::StationKeep,
+            _ => Mode::Manual,
+        }),
+        ModeEvent::Failsafe(Failsafe::LinkLost) => Ok(Mode::Disarmed),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ALL_MODES: [Mode; 6] = [
+        Mode::Disarmed,
+        Mode::Manual,
+        Mode::StationKeep,
+        Mode::Hold(HoldMask::DEPTH),
+        Mode::Hold(HoldMask::STABILISE),
+        Mode::Goal,
+    ];
+
+    #[test]
+    fn arming_enters_manual_and_disarm_always_wins() {
+        assert_eq!(transition(Mode::Disarmed, ModeEvent::Arm), Ok(Mode::Manual));
+        for m in ALL_MODES {
+            assert_eq!(transition(m, ModeEvent::Disarm), Ok(Mode::Disarmed));
+            if m.armed() {
+                assert_eq!(transition(m, ModeEvent::Arm), Ok(m), "arm keeps {m}");
+            }
+        }
+    }
+
+    #[test]
+    fn selecting_needs_an_armed_vehicle() {
+        assert_eq!(
+            transition(Mode::Disarmed, ModeEvent::Select(Mode::StationKeep)),
+            Err(Refusal::NotArmed(Mode::StationKeep))
+        );
+        assert_eq!(
+            transition(Mode::Manual, ModeEvent::Select(Mode::Hold(HoldMask::DEPTH))),
+            Ok(Mode::Hold(HoldMask::DEPTH))
+        );
+        assert_eq!(
+            transition(Mode::Manual, ModeEvent::Select(Mode::Disarmed)),
+            Err(Refusal::SelectDisarmed)
+        );
+        assert_eq!(
+            transition(Mode::Manual, ModeEvent::Select(Mode::Hold(HoldMask::NONE))),
+            Err(Refusal::EmptyHold)
+        );
+    }
+
+    #[test]
+    fn failsafes_force_a_safe_mode_from_every_mode() {
+        for m in ALL_MODES {
+            let ok = ModeEvent::Failsafe(Failsafe::GamepadLost { telemetry_ok: true });
+            let blind = ModeEvent::Failsafe(Failsafe::GamepadLost {
+                telemetry_ok: false,
+            });
+            let lost = ModeEvent::Failsafe(Failsafe::LinkLost);
+            let want_ok = if m.armed() {
+                Mode::StationKeep
+            } else {
+                Mode::Disarmed
+            };
+            let want_blind = if m.armed() {
+                Mode::Manual
+            } else {
+                Mode::Disarmed
+            };
+            assert_eq!(transition(m, ok), Ok(want_ok));
+            assert_eq!(transition(m, blind), Ok(want_blind));
+            assert_eq!(transition(m, lost), Ok(Mode::Disarmed));
+        }
+    }
+
+    #[test]
+    fn names_and_masks() {
+        assert_eq!(Mode::Hold(HoldMask::DEPTH).name(), "depth-hold");
+        assert_eq!(Mode::Hold(HoldMask::STABILISE).name(), "stabilise");
+        assert_eq!(
+            Mode::Hold(HoldMask::of(&[Dof::Heave, Dof::Yaw])).name(),
+            "hold(heave,yaw)"
+        );
+        assert_eq!(Mode::Manual.mask(), HoldMask::NONE);
+        assert_eq!(Mode::StationKeep.mask(), HoldMask::ALL);
+        assert!(!Mode::Disarmed.armed());
+    }
+}

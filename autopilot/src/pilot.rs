@@ -1,0 +1,441 @@
+//! The topside autopilot of the console and the mission runner: the mode (see [`crate::modes`]),
+//! the targets it captured, a set of controllers to switch between bumplessly, and the
+//! allocation. It never sees the plant: it is fed measurements (from a link's telemetry) and a
+//! normalised pilot wrench, and returns thruster commands.
+
+use nalgebra::{Vector3, Vector6};
+use tether_plant::Params;
+
+use crate::allocation::{Allocation, AllocationMethod, Allocator};
+use crate::controller::{ControlInput, Controller, ControllerSpec};
+use crate::modes::{Mode, ModeEvent, Refusal, transition};
+use crate::reference::{HoldMask, PathReference, Reference};
+
+/// What the autopilot measures each tick (from telemetry).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// Vehicle time, s.
+    pub t_s: f64,
+    /// Pose η (NED, m, rad).
+    pub eta: Vector6<f64>,
+    /// Body velocity ν (m/s, rad/s).
+    pub nu: Vector6<f64>,
+}
+
+/// A goal for `Goal` mode.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Goal {
+    /// Step to this pose (as the thesis's step responses).
+    Pose(Vector6<f64>),
+    /// Follow straight legs from the pose on entry through these waypoints at `speed_m_s`
+    /// (thesis path 6.13 style), then hold the last one.
+    Waypoints {
+        /// Waypoints η (NED, m, rad).
+        waypoints: Vec<Vector6<f64>>,
+        /// Speed along the legs, m/s.
+        speed_m_s: f64,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Target {
+    None,
+    Hold(Vector6<f64>),
+    Path { path: PathReference, t0_s: f64 },
+}
+
+/// Why the autopilot refused a request.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AutopilotError {
+    /// The mode transition was refused.
+    #[error(transparent)]
+    Refused(#[from] Refusal),
+    /// A hold or goal needs the vehicle's pose and there is no telemetry.
+    #[error("{0} needs telemetry (the vehicle's pose) and there is none")]
+    NoTelemetry(Mode),
+    /// `Select(Goal)` without a goal: use [`Autopilot::set_goal`].
+    #[error("goal mode needs a goal (a pose or waypoints)")]
+    NoGoal,
+    /// A goal or speed that is not finite (or a non-positive speed).
+    #[error("invalid goal: {0}")]
+    InvalidGoal(&'static str),
+    /// No controller with that index.
+    #[error("no controller number {0}")]
+    NoController(usize),
+}
+
+/// Mode, targets, controllers and allocation.
+#[derive(Debug)]
+pub struct Autopilot {
+    controllers: Vec<Box<dyn Controller>>,
+    active: usize,
+    allocator: Allocator,
+    mode: Mode,
+    target: Target,
+    /// Largest pure wrench per DoF the thrusters can give (full stick in Manual), N / N·m.
+    wrench_max: Vector6<f64>,
+    current_estimate_ned_m_s: Vector3<f64>,
+    last_input: Option<ControlInput>,
+    /// The controller's last output (held between ticks for the pilot's fast path).
+    controller_tau: Vector6<f64>,
+    pilot_tau: Vector6<f64>,
+    last: Allocation,
+}
+
+impl Autopilot {
+    /// An autopilot for the vehicle `model` (T, T⁺, thrust curve) with `specs` to switch between
+    /// (the first is active; at least one is required).
+    pub fn new(
+        model: &Params,
+        specs: &[ControllerSpec],
+        method: AllocationMethod,
+    ) -> Result<Autopilot, AutopilotError> {
+        if specs.is_empty() {
+            return Err(AutopilotError::NoController(0));
+        }
+        let allocator = Allocator::new(model, method);
+        let last = allocator.allocate(&Vector6::zeros());
+        Ok(Autopilot {
+            controllers: specs.iter().map(ControllerSpec::build).collect(),
+            active: 0,
+            allocator,
+            mode: Mode::Disarmed,
+            target: Target::None,
+            wrench_max: max_pure_wrench(model),
+            current_estimate_ned_m_s: Vector3::zeros(),
+            last_input: None,
+            controller_tau: Vector6::zeros(),
+            pilot_tau: Vector6::zeros(),
+            last,
+        })
+    }
+
+    /// The mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Name of the active controller.
+    pub fn controller_name(&self) -> &'static str {
+        self.controllers[self.active].name()
+    }
+
+    /// Index of the active controller.
+    pub fn active_controller(&self) -> usize {
+        self.active
+    }
+
+    /// Number of controllers to choose from.
+    pub fn controller_count(&self) -> usize {
+        self.controllers.len()
+    }
+
+    /// The wrench of full stick per DoF (N, N·m): the largest pure wrench in that DoF whose
+    /// pseudo-inverse allocation keeps every thruster within its limits.
+    pub fn wrench_max(&self) -> &Vector6<f64> {
+        &self.wrench_max
+    }
+
+    /// The current estimate given to the model-based PID (NED, m/s).
+    pub fn set_current_estimate(&mut self, current_ned_m_s: Vector3<f64>) {
+        self.current_estimate_ned_m_s = current_ned_m_s;
+    }
+
+    /// Applies a mode event: the pure [`transition`], then the effects of entering the new mode
+    /// (a hold or station keep captures the measured pose and starts its controller afresh).
+    /// Returns (old, new) mode.
+    pub fn handle(
+        &mut self,
+        event: ModeEvent,
+        m: Option<&Measurement>,
+    ) -> Result<(Mode, Mode), AutopilotError> {
+        if event == ModeEvent::Select(Mode::Goal) {
+            return Err(AutopilotError::NoGoal);
+        }
+        let old = self.mode;
+        let new = transition(old, event)?;
+        if new == old {
+            return Ok((old, new));
+        }
+        match new {
+            Mode::StationKeep | Mode::Hold(_) => {
+                let m = m.ok_or(AutopilotError::NoTelemetry(new))?;
+                self.target = Target::Hold(m.eta);
+            }
+            Mode::Goal => {}
+            Mode::Disarmed | Mode::Manual => self.target = Target::None,
+        }
+        self.enter(new);
+        Ok((old, new))
+    }
+
+    /// Sets a goal and enters `Goal` mode (armed only). The path of `Goal::Waypoints` starts at
+    /// the measured pose.
+    pub fn set_goal(&mut self, goal: Goal, m: &Measurement) -> Result<(Mode, Mode), AutopilotError> {
+        let old = self.mode;
+        let new = transition(old, ModeEvent::Select(Mode::Goal))?;
+        self.target = match goal {
+            Goal::Pose(eta) => {
+                if !eta.iter().all(|x| x.is_finite()) {
+                    return Err(AutopilotError::InvalidGoal("pose is not finite"));
+                }
+                Target::Hold(eta)
+            }
+            Goal::Waypoints {
+                waypoints,
+                speed_m_s,
+            } => {
+                if !(speed_m_s.is_finite() && speed_m_s > 0.0) {
+                    return Err(AutopilotError::InvalidGoal("speed must be > 0 m/s"));
+                }
+                if waypoints.is_empty() || waypoints.iter().flatten().any(|x| !x.is_finite()) {
+                    return Err(AutopilotError::InvalidGoal(
+                        "waypoints must be finite and at least one",
+                    ));
+                }
+                let mut all = vec![m.eta];
+                all.extend(waypoints);
+                Target::Path {
+                    path: PathReference::new(all, speed_m_s),
+                    t0_s: m.t_s,
+                }
+            }
+        };
+        self.enter(new);
+        Ok((old, new))
+    }
+
+    fn enter(&mut self, new: Mode) {
+        self.mode = new;
+        for c in &mut self.controllers {
+            c.reset();
+        }
+        self.controller_tau = Vector6::zeros();
+        self.last_input = None;
+    }
+
+    /// Switches to controller `index`. Bumpless: the new controller is preloaded so that its
+    /// output at the last measurement equals the old controller's last output.
+    pub fn select_controller(&mut self, index: usize) -> Result<(), AutopilotError> {
+        if index >= self.controllers.len() {
+            return Err(AutopilotError::NoController(index));
+        }
+        if index == self.active {
+            return Ok(());
+        }
+        let c = &mut self.controllers[index];
+        c.reset();
+        if let Some(input) = &self.last_input {
+            c.preload(input, &self.controller_tau);
+        }
+        self.active = index;
+        Ok(())
+    }
+
+    /// The reference at vehicle time `t_s`, if the mode has one.
+    pub fn reference(&self, t_s: f64) -> Option<Reference> {
+        match &self.target {
+            Target::None => None,
+            Target::Hold(eta) => Some(Reference::hold(*eta)),
+            Target::Path { path, t0_s } => Some(path.at(t_s - t0_s)),
+        }
+    }
+
+    /// One control tick of length `dt_s` at measurement `m`, with the pilot's normalised wrench
+    /// `pilot` (each entry in −1..1, already scaled by the pilot gain): τ = controller output in
+    /// the held DoFs + pilot wrench × [`Self::wrench_max`] in the free ones; then allocation.
+    pub fn update(&mut self, dt_s: f64, m: &Measurement, pilot: &Vector6<f64>) -> &Allocation {
+        let mask = self.mode.mask();
+        self.controller_tau = match self.reference(m.t_s) {
+            Some(reference) if self.mode.armed() && mask != HoldMask::NONE => {
+                let input = ControlInput {
+                    eta: m.eta,
+                    nu: m.nu,
+                    reference,
+                    current_ned_m_s: self.current_estimate_ned_m_s,
+                    mask,
+                };
+                let tau = self.controllers[self.active].update(dt_s, &input);
+                self.last_input = Some(input);
+                if tau.iter().all(|x| x.is_finite()) {
+                    tau
+                } else {
+                    Vector6::zeros()
+                }
+            }
+            _ => Vector6::zeros(),
+        };
+        self.reallocate(pilot)
+    }
+
+    /// The pilot's fast path between ticks: the controller's last output held, the new pilot
+    /// wrench added, allocated again. Non-finite pilot entries count as zero.
+    pub fn reallocate(&mut self, pilot: &Vector6<f64>) -> &Allocation {
+        let free = self.pilot_dofs();
+        self.pilot_tau = Vector6::from_fn(|i, _| {
+            let p = pilot[i];
+            if free.0[i] && p.is_finite() {
+                p.clamp(-1.0, 1.0) * self.wrench_max[i]
+            } else {
+                0.0
+            }
+        });
+        self.last = if self.mode.armed() {
+            self.allocator.allocate(&(self.controller_tau + self.pilot_tau))
+        } else {
+            self.allocator.allocate(&Vector6::zeros())
+        };
+        &self.last
+    }
+
+    /// DoFs the pilot flies in this mode (the complement of the held ones; none when disarmed,
+    /// station keeping or going to a goal).
+    pub fn pilot_dofs(&self) -> HoldMask {
+        match self.mode {
+            Mode::Manual => HoldMask::ALL,
+            Mode::Hold(m) => HoldMask(std::array::from_fn(|i| !m.0[i])),
+            Mode::Disarmed | Mode::StationKeep | Mode::Goal => HoldMask::NONE,
+        }
+    }
+
+    /// The last allocation (neutral when disarmed).
+    pub fn last_allocation(&self) -> &Allocation {
+        &self.last
+    }
+
+    /// The pilot's part of the last commanded wrench (BODY, N, N·m).
+    pub fn pilot_tau(&self) -> &Vector6<f64> {
+        &self.pilot_tau
+    }
+}
+
+/// Per DoF i, the largest s with |T⁺ s eᵢ| within each thruster's force limits (the smaller of
+/// forward and reverse, so full stick never saturates in one DoF alone).
+pub fn max_pure_wrench(model: &Params) -> Vector6<f64> {
+    let curve = model.thrust_curve();
+    let f_max = curve.max_positive_n().min(curve.max_negative_n());
+    let t_pinv = model.t_pinv();
+    Vector6::from_fn(|i, _| {
+        let worst = (0..8).map(|j| t_pinv[(j, i)].abs()).fold(0.0, f64::max);
+        if worst > 0.0 { f_max / worst } else { 0.0 }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::ControllerKind;
+
+    fn autopilot() -> Autopilot {
+        Autopilot::new(
+            &Params::bluerov2_heavy(),
+            &[
+                ControllerSpec::thesis(ControllerKind::Linear),
+                ControllerSpec::thesis(ControllerKind::ModelBased),
+            ],
+            AllocationMethod::Pinv,
+        )
+        .unwrap()
+    }
+
+    fn at(eta: [f64; 6]) -> Measurement {
+        Measurement {
+            t_s: 0.0,
+            eta: Vector6::from(eta),
+            nu: Vector6::zeros(),
+        }
+    }
+
+    #[test]
+    fn full_stick_surge_uses_the_thrusters_to_their_limit_without_saturating() {
+        let mut ap = autopilot();
+        ap.handle(ModeEvent::Arm, None).unwrap();
+        let w = *ap.wrench_max();
+        // Four horizontal thrusters at 45°: 4 · 40 N · cos 45° = 113.1 N in surge.
+        assert!((w[0] - 160.0 * std::f64::consts::FRAC_1_SQRT_2).abs() < 0.5, "{w}");
+        // Four vertical thrusters: 160 N in heave.
+        assert!((w[2] - 160.0).abs() < 0.5, "{w}");
+        let a = ap.reallocate(&Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0)).clone();
+        assert!((a.tau_achieved[0] - w[0]).abs() < 1e-6);
+        let top = a.u.iter().fold(0.0_f64, |m, u| m.max(u.abs()));
+        assert!((top - 1.0).abs() < 1e-9, "the worst thruster is at its limit: {top}");
+        assert_eq!(a.saturated as usize, a.u.iter().filter(|u| u.abs() >= 1.0 - 1e-9).count());
+    }
+
+    #[test]
+    fn disarmed_is_neutral_whatever_the_sticks() {
+        let mut ap = autopilot();
+        let a = ap.reallocate(&Vector6::repeat(1.0));
+        assert!(a.u.iter().all(|u| *u == 0.0));
+        let a = ap.update(0.01, &at([0.0; 6]), &Vector6::repeat(1.0));
+        assert!(a.u.iter().all(|u| *u == 0.0));
+    }
+
+    #[test]
+    fn depth_hold_lets_the_pilot_fly_surge_and_yaw_only() {
+        let mut ap = autopilot();
+        ap.handle(ModeEvent::Arm, None).unwrap();
+        let m = at([0.0, 0.0, 10.0, 0.0, 0.0, 0.0]);
+        ap.handle(ModeEvent::Select(Mode::Hold(HoldMask::DEPTH)), Some(&m))
+            .unwrap();
+        ap.update(0.01, &m, &Vector6::new(0.5, 0.0, 1.0, 1.0, 1.0, -0.5));
+        let p = ap.pilot_tau();
+        assert!(p[0] > 0.0 && p[5] < 0.0);
+        assert_eq!([p[2], p[3], p[4]], [0.0; 3], "held DoFs ignore the sticks");
+    }
+
+    #[test]
+    fn hold_without_telemetry_is_refused_and_keeps_the_mode() {
+        let mut ap = autopilot();
+        ap.handle(ModeEvent::Arm, None).unwrap();
+        assert_eq!(
+            ap.handle(ModeEvent::Select(Mode::StationKeep), None),
+            Err(AutopilotError::NoTelemetry(Mode::StationKeep))
+        );
+        assert_eq!(ap.mode(), Mode::Manual);
+    }
+
+    #[test]
+    fn switching_controllers_while_holding_is_bumpless() {
+        let mut ap = autopilot();
+        ap.handle(ModeEvent::Arm, None).unwrap();
+        let m0 = at([0.0, 0.0, 10.0, 0.0, 0.0, 0.0]);
+        ap.handle(ModeEvent::Select(Mode::StationKeep), Some(&m0))
+            .unwrap();
+        // Displaced from the captured pose: the linear PID pushes back.
+        let mut m = at([0.3, -0.2, 10.1, 0.02, -0.01, 0.1]);
+        m.nu = Vector6::new(0.05, 0.0, 0.02, 0.0, 0.0, 0.01);
+        let mut before = Vector6::zeros();
+        for _ in 0..50 {
+            before = ap.update(0.01, &m, &Vector6::zeros()).tau_commanded;
+        }
+        ap.select_controller(1).unwrap();
+        assert_eq!(ap.controller_name(), "model-based");
+        let after = ap.update(0.01, &m, &Vector6::zeros()).tau_commanded;
+        // Only one tick of integration of the new controller's own K_I·e·dt may differ.
+        assert!((after - before).norm() < 0.05, "{before} → {after}");
+    }
+
+    #[test]
+    fn waypoints_start_at_the_measured_pose() {
+        let mut ap = autopilot();
+        ap.handle(ModeEvent::Arm, None).unwrap();
+        let m = at([1.0, 2.0, 10.0, 0.0, 0.0, 0.0]);
+        ap.set_goal(
+            Goal::Waypoints {
+                waypoints: vec![Vector6::new(3.0, 2.0, 10.0, 0.0, 0.0, 0.0)],
+                speed_m_s: 0.5,
+            },
+            &m,
+        )
+        .unwrap();
+        assert_eq!(ap.mode(), Mode::Goal);
+        let r = ap.reference(2.0).unwrap();
+        assert!((r.eta_d[0] - 2.0).abs() < 1e-12 && (r.nu_d[0] - 0.5).abs() < 1e-12);
+        assert_eq!(ap.reference(10.0).unwrap().eta_d[0], 3.0);
+        assert_eq!(
+            ap.handle(ModeEvent::Select(Mode::Goal), Some(&m)),
+            Err(AutopilotError::NoGoal)
+        );
+    }
+}
