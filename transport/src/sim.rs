@@ -1,0 +1,507 @@
+//! The embedded simulator as a [`Link`]: the plant of `tether-plant` behind the same trait as a
+//! real vehicle, either in lock-step (each `recv` advances one period: headless, deterministic)
+//! or in real time on its own named thread (`tether-sim`) for the pilot console.
+//!
+//! Like ArduSub, the simulated vehicle has its own failsafe: armed, and no command for
+//! [`SimConfig::command_timeout_s`], it disarms (thrusters neutral) and says so in telemetry.
+
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
+use nalgebra::Vector3;
+use tether_plant::{Actuation, Environment, Params, State, Vector8, step};
+
+use crate::link::{Command, Link, LinkClock, LinkError, SimControl, Telemetry};
+
+/// The simulated vehicle's set-up.
+#[derive(Debug, Clone)]
+pub struct SimConfig {
+    /// The plant's parameters (the nominal vehicle; uncertainty is applied on top).
+    pub plant: Params,
+    /// Environment (current).
+    pub env: Environment,
+    /// Initial state.
+    pub initial: State,
+    /// RK4 step, s (default 1 ms).
+    pub plant_dt_s: f64,
+    /// Telemetry period, s (default 10 ms = 100 Hz); must be a whole number of plant steps.
+    pub period_s: f64,
+    /// Armed and no command for this long → the vehicle disarms itself, s (default 1 s).
+    pub command_timeout_s: f64,
+}
+
+impl SimConfig {
+    /// The thesis vehicle at rest at `eta0`, in still water, 1 kHz plant, 100 Hz telemetry.
+    pub fn new(plant: Params, initial: State) -> SimConfig {
+        SimConfig {
+            plant,
+            env: Environment::still(),
+            initial,
+            plant_dt_s: tether_plant::sim::DEFAULT_DT_S,
+            period_s: 0.01,
+            command_timeout_s: 1.0,
+        }
+    }
+
+    fn substeps(&self) -> Result<usize, LinkError> {
+        let bad = |why: String| LinkError::Invalid {
+            what: "simulator config",
+            why,
+        };
+        if !(self.plant_dt_s.is_finite() && self.plant_dt_s > 0.0) {
+            return Err(bad(format!("plant_dt_s = {} must be > 0", self.plant_dt_s)));
+        }
+        let n = self.period_s / self.plant_dt_s;
+        if !(n.is_finite() && n >= 1.0 && (n - n.round()).abs() < 1e-6) {
+            return Err(bad(format!(
+                "period_s = {} must be a whole number of plant steps of {} s",
+                self.period_s, self.plant_dt_s
+            )));
+        }
+        if !(self.command_timeout_s.is_finite() && self.command_timeout_s > 0.0) {
+            return Err(bad(format!(
+                "command_timeout_s = {} must be > 0",
+                self.command_timeout_s
+            )));
+        }
+        Ok(n.round() as usize)
+    }
+}
+
+/// The simulated vehicle: pure stepping, no clock of its own.
+#[derive(Debug)]
+struct Vehicle {
+    nominal: Params,
+    plant: Params,
+    env: Environment,
+    state: State,
+    plant_dt_s: f64,
+    substeps: usize,
+    steps: u64,
+    seq: u64,
+    armed: bool,
+    u: Vector8,
+    last_command_t_s: f64,
+    command_timeout_s: f64,
+    timed_out: bool,
+    outage_until_s: f64,
+}
+
+impl Vehicle {
+    fn new(cfg: &SimConfig) -> Result<Vehicle, LinkError> {
+        Ok(Vehicle {
+            nominal: cfg.plant.clone(),
+            plant: cfg.plant.clone(),
+            env: cfg.env,
+            state: cfg.initial,
+            plant_dt_s: cfg.plant_dt_s,
+            substeps: cfg.substeps()?,
+            steps: 0,
+            seq: 0,
+            armed: false,
+            u: Vector8::zeros(),
+            last_command_t_s: 0.0,
+            command_timeout_s: cfg.command_timeout_s,
+            timed_out: false,
+            outage_until_s: f64::NEG_INFINITY,
+        })
+    }
+
+    fn t_s(&self) -> f64 {
+        self.steps as f64 * self.plant_dt_s
+    }
+
+    fn apply(&mut self, cmd: &Command) -> Result<(), LinkError> {
+        if !cmd.u.iter().all(|x| x.is_finite()) {
+            return Err(LinkError::Invalid {
+                what: "command",
+                why: format!("thruster commands must be finite, got {:?}", cmd.u.as_slice()),
+            });
+        }
+        self.armed = cmd.armed;
+        self.u = if cmd.armed {
+            cmd.u.map(|x| x.clamp(-1.0, 1.0))
+        } else {
+            Vector8::zeros()
+        };
+        self.last_command_t_s = self.t_s();
+        if cmd.armed {
+            self.timed_out = false;
+        }
+        Ok(())
+    }
+
+    fn control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {
+        let bad = |why: String| {
+            Err(LinkError::Invalid {
+                what: "simulator control",
+                why,
+            })
+        };
+        match *ctl {
+            SimControl::SetCurrent(c) => {
+                if !c.iter().all(|x| x.is_finite()) {
+                    return bad(format!("current must be finite, got {c:?}"));
+                }
+                self.env.current_ned_m_s = c;
+            }
+            SimControl::SetUncertainty { fraction, seed } => {
+                if !(0.0..1.0).contains(&fraction) {
+                    return bad(format!("uncertainty = {fraction} must be in 0..1"));
+                }
+                self.plant = self.nominal.with_uncertainty(fraction, seed);
+            }
+            SimControl::Outage { duration_s } => {
+                if !(duration_s.is_finite() && duration_s >= 0.0) {
+                    return bad(format!("outage = {duration_s} s must be >= 0"));
+                }
+                self.outage_until_s = self.t_s() + duration_s;
+            }
+        }
+        Ok(())
+    }
+
+    /// One telemetry period: the vehicle's failsafe, the plant steps, the telemetry (none
+    /// during an outage).
+    fn advance(&mut self) -> Result<Option<Telemetry>, LinkError> {
+        if self.armed && self.t_s() - self.last_command_t_s > self.command_timeout_s {
+            self.armed = false;
+            self.u = Vector8::zeros();
+            self.timed_out = true;
+        }
+        let act = Actuation::Thrusters(self.u);
+        for _ in 0..self.substeps {
+            self.state = step(&self.state, &act, &self.plant, &self.env, self.plant_dt_s)
+                .map_err(|e| LinkError::Vehicle(e.to_string()))?;
+            self.steps += 1;
+        }
+        if self.t_s() < self.outage_until_s {
+            return Ok(None);
+        }
+        self.seq += 1;
+        let q = self.state.ned_from_body.coords;
+        Ok(Some(Telemetry {
+            t_s: self.t_s(),
+            seq: self.seq,
+            eta: self.state.eta(),
+            quaternion_xyzw: [q[0], q[1], q[2], q[3]],
+            nu: self.state.nu,
+            armed: self.armed,
+            u: self.u,
+            command_timeout: self.timed_out,
+            current_ned_m_s: Some(self.env.current_ned_m_s),
+        }))
+    }
+}
+
+enum ToVehicle {
+    Command(Command),
+    Control(SimControl),
+}
+
+struct Realtime {
+    to_vehicle: Sender<ToVehicle>,
+    telemetry: Receiver<Telemetry>,
+    errors: Receiver<LinkError>,
+    thread: Option<JoinHandle<()>>,
+}
+
+enum Inner {
+    Lockstep(Box<Vehicle>),
+    Realtime(Realtime),
+}
+
+/// The embedded simulator link (`sim`).
+pub struct EmbeddedSim {
+    inner: Inner,
+}
+
+impl std::fmt::Debug for EmbeddedSim {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("EmbeddedSim")
+            .field("clock", &self.clock())
+            .finish()
+    }
+}
+
+impl EmbeddedSim {
+    /// A lock-step simulator: every `recv` advances one period of simulated time.
+    pub fn lockstep(cfg: &SimConfig) -> Result<EmbeddedSim, LinkError> {
+        Ok(EmbeddedSim {
+            inner: Inner::Lockstep(Box::new(Vehicle::new(cfg)?)),
+        })
+    }
+
+    /// A real-time simulator on its own thread `tether-sim`, one period per wall-clock period.
+    /// The thread ends when the link is dropped.
+    pub fn realtime(cfg: &SimConfig) -> Result<EmbeddedSim, LinkError> {
+        let mut vehicle = Vehicle::new(cfg)?;
+        let period = Duration::from_secs_f64(cfg.period_s);
+        let (to_vehicle, from_topside) = bounded::<ToVehicle>(256);
+        let (tel_tx, telemetry) = bounded::<Telemetry>(8);
+        let (err_tx, errors) = bounded::<LinkError>(1);
+        let drain = telemetry.clone();
+        let thread = std::thread::Builder::new()
+            .name("tether-sim".into())
+            .spawn(move || {
+                let start = Instant::now();
+                let mut k: u32 = 0;
+                loop {
+                    loop {
+                        match from_topside.try_recv() {
+                            Ok(ToVehicle::Command(c)) => {
+                                if let Err(e) = vehicle.apply(&c) {
+                                    let _ = err_tx.try_send(e);
+                                }
+                            }
+                            Ok(ToVehicle::Control(c)) => {
+                                if let Err(e) = vehicle.control(&c) {
+                                    let _ = err_tx.try_send(e);
+                                }
+                            }
+                            Err(TryRecvError::Empty) => break,
+                            Err(TryRecvError::Disconnected) => return,
+                        }
+                    }
+                    match vehicle.advance() {
+                        Ok(Some(t)) => {
+                            // Drop-oldest: the topside wants the newest telemetry.
+                            let mut t = t;
+                            loop {
+                                match tel_tx.try_send(t) {
+                                    Ok(()) => break,
+                                    Err(TrySendError::Full(back)) => {
+                                        let _ = drain.try_recv();
+                                        t = back;
+                                    }
+                                    Err(TrySendError::Disconnected(_)) => return,
+                                }
+                            }
+                        }
+                        Ok(None) => {}
+                        Err(e) => {
+                            let _ = err_tx.try_send(e);
+                            return;
+                        }
+                    }
+                    k = k.saturating_add(1);
+                    let next = start + period * k;
+                    let now = Instant::now();
+                    if next > now {
+                        std::thread::sleep(next - now);
+                    }
+                }
+            })
+            .map_err(|e| LinkError::Closed(format!("cannot start the simulator thread: {e}")))?;
+        Ok(EmbeddedSim {
+            inner: Inner::Realtime(Realtime {
+                to_vehicle,
+                telemetry,
+                errors,
+                thread: Some(thread),
+            }),
+        })
+    }
+
+    fn realtime_error(rt: &Realtime) -> LinkError {
+        rt.errors
+            .try_recv()
+            .unwrap_or_else(|_| LinkError::Closed("the simulator thread ended".into()))
+    }
+}
+
+impl Drop for EmbeddedSim {
+    fn drop(&mut self) {
+        if let Inner::Realtime(rt) = &mut self.inner {
+            // Closing the command channel ends the thread at its next period.
+            let (dead, _) = bounded(0);
+            rt.to_vehicle = dead;
+            if let Some(t) = rt.thread.take() {
+                let _ = t.join();
+            }
+        }
+    }
+}
+
+impl Link for EmbeddedSim {
+    fn describe(&self) -> String {
+        "sim".into()
+    }
+
+    fn clock(&self) -> LinkClock {
+        match self.inner {
+            Inner::Lockstep(_) => LinkClock::Lockstep,
+            Inner::Realtime(_) => LinkClock::Realtime,
+        }
+    }
+
+    fn send(&mut self, cmd: &Command) -> Result<(), LinkError> {
+        match &mut self.inner {
+            Inner::Lockstep(v) => v.apply(cmd),
+            Inner::Realtime(rt) => {
+                if let Ok(e) = rt.errors.try_recv() {
+                    return Err(e);
+                }
+                rt.to_vehicle
+                    .try_send(ToVehicle::Command(*cmd))
+                    .map_err(|e| match e {
+                        TrySendError::Full(_) => LinkError::Closed("simulator not keeping up".into()),
+                        TrySendError::Disconnected(_) => Self::realtime_error(rt),
+                    })
+            }
+        }
+    }
+
+    fn recv(&mut self, timeout: Duration) -> Result<Option<Telemetry>, LinkError> {
+        match &mut self.inner {
+            Inner::Lockstep(v) => v.advance(),
+            Inner::Realtime(rt) => {
+                let mut newest = None;
+                loop {
+                    match rt.telemetry.try_recv() {
+                        Ok(t) => newest = Some(t),
+                        Err(TryRecvError::Empty) => break,
+                        Err(TryRecvError::Disconnected) => return Err(Self::realtime_error(rt)),
+                    }
+                }
+                if newest.is_none() && !timeout.is_zero() {
+                    match rt.telemetry.recv_timeout(timeout) {
+                        Ok(t) => newest = Some(t),
+                        Err(crossbeam_channel::RecvTimeoutError::Timeout) => {}
+                        Err(crossbeam_channel::RecvTimeoutError::Disconnected) => {
+                            return Err(Self::realtime_error(rt));
+                        }
+                    }
+                }
+                Ok(newest)
+            }
+        }
+    }
+
+    fn sim_control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {
+        match &mut self.inner {
+            Inner::Lockstep(v) => v.control(ctl),
+            Inner::Realtime(rt) => rt
+                .to_vehicle
+                .try_send(ToVehicle::Control(*ctl))
+                .map_err(|_| Self::realtime_error(rt)),
+        }
+    }
+}
+
+/// The NED current of `SimControl::SetCurrent` from three numbers.
+pub fn current(x: f64, y: f64, z: f64) -> SimControl {
+    SimControl::SetCurrent(Vector3::new(x, y, z))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector6;
+
+    fn cfg() -> SimConfig {
+        SimConfig::new(
+            Params::bluerov2_heavy(),
+            State::at_rest(&Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)),
+        )
+    }
+
+    fn vertical_down() -> Command {
+        // T5..T8 are the vertical thrusters; the sign that pushes down is the one whose
+        // column of T has Z > 0.
+        let t = *Params::bluerov2_heavy().t();
+        let mut u = Vector8::zeros();
+        for j in 4..8 {
+            u[j] = 0.5 * t[(2, j)].signum();
+        }
+        Command { armed: true, u }
+    }
+
+    #[test]
+    fn lockstep_advances_one_period_per_recv_and_follows_commands() {
+        let mut link = EmbeddedSim::lockstep(&cfg()).unwrap();
+        assert_eq!(link.clock(), LinkClock::Lockstep);
+        link.send(&vertical_down()).unwrap();
+        let mut last = None;
+        for _ in 0..100 {
+            last = link.recv(Duration::ZERO).unwrap();
+        }
+        let t = last.unwrap();
+        assert!((t.t_s - 1.0).abs() < 1e-9 && t.seq == 100);
+        assert!(t.armed && t.nu[2] > 0.05, "diving: w = {}", t.nu[2]);
+        assert!(t.eta[2] > 10.0);
+    }
+
+    #[test]
+    fn the_vehicle_disarms_itself_when_commands_stop() {
+        let mut link = EmbeddedSim::lockstep(&cfg()).unwrap();
+        link.send(&vertical_down()).unwrap();
+        // 1 s timeout: still armed after 100 periods (1.00 s), disarmed on the 101st.
+        let mut armed_until = 0.0;
+        for _ in 0..150 {
+            let t = link.recv(Duration::ZERO).unwrap().unwrap();
+            if t.armed {
+                armed_until = t.t_s;
+            } else {
+                assert!(t.command_timeout && t.u.iter().all(|x| *x == 0.0));
+            }
+        }
+        assert!((armed_until - 1.0).abs() < 0.011, "{armed_until}");
+        // A new armed command re-arms and clears the flag.
+        link.send(&vertical_down()).unwrap();
+        let t = link.recv(Duration::ZERO).unwrap().unwrap();
+        assert!(t.armed && !t.command_timeout);
+    }
+
+    #[test]
+    fn outage_drops_telemetry_for_its_duration_only() {
+        let mut link = EmbeddedSim::lockstep(&cfg()).unwrap();
+        link.sim_control(&SimControl::Outage { duration_s: 0.5 })
+            .unwrap();
+        let silent = (0..100)
+            .filter(|_| link.recv(Duration::ZERO).unwrap().is_none())
+            .count();
+        assert_eq!(silent, 49, "0.01..0.49 s silent, telemetry again at 0.50 s");
+    }
+
+    #[test]
+    fn invalid_commands_and_controls_are_errors() {
+        let mut link = EmbeddedSim::lockstep(&cfg()).unwrap();
+        let mut c = vertical_down();
+        c.u[3] = f64::NAN;
+        assert!(matches!(link.send(&c), Err(LinkError::Invalid { .. })));
+        assert!(link.sim_control(&current(f64::INFINITY, 0.0, 0.0)).is_err());
+        assert!(
+            link.sim_control(&SimControl::SetUncertainty {
+                fraction: 1.5,
+                seed: 1
+            })
+            .is_err()
+        );
+        let mut bad = cfg();
+        bad.period_s = 0.0105;
+        assert!(EmbeddedSim::lockstep(&bad).is_err());
+    }
+
+    #[test]
+    fn realtime_thread_streams_the_newest_telemetry_and_stops_on_drop() {
+        let mut link = EmbeddedSim::realtime(&cfg()).unwrap();
+        link.send(&vertical_down()).unwrap();
+        let first = link.recv(Duration::from_secs(1)).unwrap().unwrap();
+        let mut newest = first;
+        // Ten telemetry periods of wall time.
+        let until = Instant::now() + Duration::from_millis(100);
+        while Instant::now() < until {
+            link.send(&vertical_down()).unwrap();
+            if let Some(t) = link.recv(Duration::from_millis(20)).unwrap() {
+                assert!(t.seq > newest.seq, "sequence grows");
+                newest = t;
+            }
+        }
+        assert!(newest.seq >= first.seq + 5, "{} → {}", first.seq, newest.seq);
+        assert!(newest.armed);
+        // Dropping joins the simulator thread (the test would hang if it did not end).
+        drop(link);
+    }
+}
