@@ -142,7 +142,8 @@ impl Autopilot {
     }
 
     /// Applies a mode event: the pure [`transition`], then the effects of entering the new mode
-    /// (a hold or station keep captures the measured pose and starts its controller afresh).
+    /// (a hold or station keep captures the measured position and heading with level roll and
+    /// pitch, see [`level`], and starts its controller afresh).
     /// Returns (old, new) mode.
     pub fn handle(
         &mut self,
@@ -160,7 +161,7 @@ impl Autopilot {
         match new {
             Mode::StationKeep | Mode::Hold(_) => {
                 let m = m.ok_or(AutopilotError::NoTelemetry(new))?;
-                self.target = Target::Hold(m.eta);
+                self.target = Target::Hold(level(&m.eta));
             }
             Mode::Goal => {}
             Mode::Disarmed | Mode::Manual => self.target = Target::None,
@@ -307,6 +308,12 @@ impl Autopilot {
     pub fn pilot_tau(&self) -> &Vector6<f64> {
         &self.pilot_tau
     }
+}
+
+/// The pose a hold captures: position and heading as measured, roll and pitch level (as
+/// ArduSub's stabilised modes: a hold entered while pitched over rights the vehicle).
+pub fn level(eta: &Vector6<f64>) -> Vector6<f64> {
+    Vector6::new(eta[0], eta[1], eta[2], 0.0, 0.0, eta[5])
 }
 
 /// Per DoF i, the largest s with |T⁺ s eᵢ| within each thruster's force limits (the smaller of

@@ -6,6 +6,7 @@ pub mod bench;
 pub mod cli;
 pub mod experiment;
 pub mod parallel;
+pub mod pilot;
 pub mod record;
 pub mod report;
 pub mod review;

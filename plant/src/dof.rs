@@ -4,7 +4,10 @@ use std::fmt;
 use std::str::FromStr;
 
 /// One degree of freedom, in the SNAME order of η, ν and τ (thesis Table 4.1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
 pub enum Dof {
     /// x / u / X
     Surge,

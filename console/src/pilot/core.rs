@@ -1,0 +1,533 @@
+//! The console's core, single-threaded and clock-free: pilot input in, telemetry in, thruster
+//! commands, events, recording frames and a UI snapshot out. The live console runs it on the
+//! `tether-tick` thread; replays and missions run it in lock-step on simulated time, so both
+//! go through exactly the same decisions.
+
+use std::collections::VecDeque;
+
+use nalgebra::Vector6;
+use tether_autopilot::modes::{Failsafe, Mode, ModeEvent};
+use tether_autopilot::pilot::{Autopilot, Goal, Measurement};
+use tether_autopilot::plant::kinematics::wrap_angle;
+use tether_autopilot::plant::{Dof, ThrustCurve};
+use tether_recordings::{Event, Frame, Level};
+use tether_transport::{Command, Telemetry};
+
+use super::input::{Action, InputEvent, InputOutcome, InputState};
+
+/// Core settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoreConfig {
+    /// Controller period, s.
+    pub controller_dt_s: f64,
+    /// No telemetry for this long → LINK LOST, s.
+    pub link_timeout_s: f64,
+    /// Speed of waypoint goals, m/s.
+    pub path_speed_m_s: f64,
+}
+
+impl Default for CoreConfig {
+    fn default() -> Self {
+        CoreConfig {
+            controller_dt_s: 0.01,
+            link_timeout_s: 0.5,
+            path_speed_m_s: 0.25,
+        }
+    }
+}
+
+/// Counters for the summary and the UI.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct CoreStats {
+    /// Control ticks.
+    pub ticks: u64,
+    /// Ticks with no command sent (link lost).
+    pub silent_ticks: u64,
+    /// Input events handled.
+    pub inputs: u64,
+    /// Stale-input trips.
+    pub stale_trips: u64,
+    /// Non-finite inputs ignored.
+    pub rejected_inputs: u64,
+    /// Failsafes (gamepad lost, link lost, vehicle timeout).
+    pub failsafes: u64,
+    /// Requests refused (e.g. a mode while disarmed).
+    pub refusals: u64,
+}
+
+/// What the terminal UI shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snapshot {
+    /// Mode name.
+    pub mode: String,
+    /// Armed.
+    pub armed: bool,
+    /// Active controller.
+    pub controller: String,
+    /// Link description.
+    pub link: String,
+    /// LINK LOST shown.
+    pub link_lost: bool,
+    /// Age of the newest telemetry, s (None before the first).
+    pub telemetry_age_s: Option<f64>,
+    /// Vehicle time, s.
+    pub t_s: f64,
+    /// Pose.
+    pub eta: [f64; 6],
+    /// Body velocity.
+    pub nu: [f64; 6],
+    /// Error η_d − η per DoF (angles wrapped), None outside closed-loop modes.
+    pub error: Option<[f64; 6]>,
+    /// Thruster commands (−1..1).
+    pub u: [f64; 8],
+    /// Saturated thrusters.
+    pub saturated: u8,
+    /// Pilot gain (fraction).
+    pub gain: f64,
+    /// Pilot normalised wrench.
+    pub pilot: [f64; 6],
+    /// Connected gamepads.
+    pub pads: Vec<String>,
+    /// Newest events (oldest first).
+    pub events: Vec<String>,
+    /// Counters.
+    pub stats: CoreStats,
+}
+
+/// The core.
+#[derive(Debug)]
+pub struct PilotCore {
+    autopilot: Autopilot,
+    input: InputState,
+    cfg: CoreConfig,
+    curve: ThrustCurve,
+    link_name: String,
+    telemetry: Option<Telemetry>,
+    last_telemetry_s: Option<f64>,
+    started_s: Option<f64>,
+    link_lost: bool,
+    vehicle_timeout_seen: bool,
+    now_s: f64,
+    events: Vec<Event>,
+    recent: VecDeque<String>,
+    stats: CoreStats,
+}
+
+const RECENT: usize = 8;
+
+impl PilotCore {
+    /// A core around `autopilot` (disarmed) with `input`, for a link called `link_name`.
+    pub fn new(
+        autopilot: Autopilot,
+        input: InputState,
+        cfg: CoreConfig,
+        curve: ThrustCurve,
+        link_name: String,
+    ) -> PilotCore {
+        PilotCore {
+            autopilot,
+            input,
+            cfg,
+            curve,
+            link_name,
+            telemetry: None,
+            last_telemetry_s: None,
+            started_s: None,
+            link_lost: false,
+            vehicle_timeout_seen: false,
+            now_s: 0.0,
+            events: Vec::new(),
+            recent: VecDeque::with_capacity(RECENT),
+            stats: CoreStats::default(),
+        }
+    }
+
+    /// The autopilot (mode, controller, last allocation).
+    pub fn autopilot(&self) -> &Autopilot {
+        &self.autopilot
+    }
+
+    /// The autopilot, mutable (missions set the current estimate).
+    pub fn autopilot_mut(&mut self) -> &mut Autopilot {
+        &mut self.autopilot
+    }
+
+    /// The input state.
+    pub fn input(&self) -> &InputState {
+        &self.input
+    }
+
+    /// The newest telemetry.
+    pub fn telemetry(&self) -> Option<&Telemetry> {
+        self.telemetry.as_ref()
+    }
+
+    /// True while LINK LOST.
+    pub fn link_lost(&self) -> bool {
+        self.link_lost
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> CoreStats {
+        let mut s = self.stats;
+        s.stale_trips = self.input.stale_trips;
+        s.rejected_inputs = self.input.rejected;
+        s
+    }
+
+    /// Events since the last call (for the recording).
+    pub fn drain_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    fn event(&mut self, level: Level, text: String) {
+        if self.recent.len() == RECENT {
+            self.recent.pop_front();
+        }
+        self.recent
+            .push_back(format!("{:7.2} {:<5} {text}", self.now_s, level.name()));
+        self.events.push(Event {
+            tick: self.stats.ticks,
+            t_s: self.now_s,
+            level,
+            text,
+        });
+    }
+
+    fn measurement(&self) -> Option<Measurement> {
+        if self.link_lost {
+            return None;
+        }
+        self.telemetry.map(|t| Measurement {
+            t_s: t.t_s,
+            eta: t.eta,
+            nu: t.nu,
+        })
+    }
+
+    fn telemetry_ok(&self) -> bool {
+        match self.last_telemetry_s {
+            Some(t) => !self.link_lost && self.now_s - t <= self.cfg.link_timeout_s,
+            None => false,
+        }
+    }
+
+    fn mode_event(&mut self, ev: ModeEvent, why: &str) {
+        let m = self.measurement();
+        match self.autopilot.handle(ev, m.as_ref()) {
+            Ok((old, new)) if old != new => {
+                let level = if matches!(ev, ModeEvent::Failsafe(_)) {
+                    Level::Error
+                } else {
+                    Level::Info
+                };
+                self.event(level, format!("mode {old} → {new}{why}"));
+            }
+            Ok(_) => {}
+            Err(e) => {
+                self.stats.refusals += 1;
+                self.event(Level::Warn, format!("refused: {e}"));
+            }
+        }
+    }
+
+    fn goal(&mut self, goal: Goal, text: String) {
+        let Some(m) = self.measurement() else {
+            self.stats.refusals += 1;
+            self.event(Level::Warn, "refused: a goal needs telemetry".into());
+            return;
+        };
+        match self.autopilot.set_goal(goal, &m) {
+            Ok((old, new)) => self.event(Level::Info, format!("mode {old} → {new}: {text}")),
+            Err(e) => {
+                self.stats.refusals += 1;
+                self.event(Level::Warn, format!("refused: {e}"));
+            }
+        }
+    }
+
+    /// Sets a goal (missions): a pose or waypoints.
+    pub fn set_goal(&mut self, goal: Goal, now_s: f64) {
+        self.now_s = now_s;
+        let text = match &goal {
+            Goal::Pose(eta) => format!("goal {}", fmt_pose(eta)),
+            Goal::Waypoints { waypoints, .. } => format!("{} waypoints", waypoints.len()),
+        };
+        self.goal(goal, text);
+    }
+
+    /// Selects a mode directly (missions; the console's buttons go through [`Action`]s).
+    pub fn select(&mut self, ev: ModeEvent, now_s: f64) {
+        self.now_s = now_s;
+        self.mode_event(ev, "");
+    }
+
+    /// One input event at `now_s`. Returns true when the thruster command changed and should go
+    /// out at once (the fast path: [`Self::fast_command`]).
+    pub fn on_input(&mut self, ev: &InputEvent, now_s: f64) -> bool {
+        self.now_s = now_s;
+        self.stats.inputs += 1;
+        match self.input.apply(ev, now_s) {
+            InputOutcome::Sticks => true,
+            InputOutcome::Action(a) => {
+                self.act(a);
+                true
+            }
+            InputOutcome::GamepadLost => {
+                self.stats.failsafes += 1;
+                let telemetry_ok = self.telemetry_ok();
+                let before = self.autopilot.mode();
+                self.mode_event(
+                    ModeEvent::Failsafe(Failsafe::GamepadLost { telemetry_ok }),
+                    ": gamepad lost",
+                );
+                if before == self.autopilot.mode() {
+                    self.event(Level::Error, "gamepad lost: sticks neutral".into());
+                }
+                true
+            }
+            InputOutcome::GamepadConnected(name) => {
+                self.event(Level::Info, format!("gamepad connected: {name}"));
+                false
+            }
+            InputOutcome::Rejected(what) => {
+                let n = self.input.rejected;
+                self.event(
+                    Level::Warn,
+                    format!("non-finite input ignored: {what} ({n} so far)"),
+                );
+                false
+            }
+        }
+    }
+
+    fn act(&mut self, a: Action) {
+        use tether_autopilot::reference::HoldMask;
+        match a {
+            Action::Arm => self.mode_event(ModeEvent::Arm, ""),
+            Action::Disarm => self.mode_event(ModeEvent::Disarm, ""),
+            Action::Manual => self.mode_event(ModeEvent::Select(Mode::Manual), ""),
+            Action::StationKeep => self.mode_event(ModeEvent::Select(Mode::StationKeep), ""),
+            Action::DepthHold => {
+                self.mode_event(ModeEvent::Select(Mode::Hold(HoldMask::DEPTH)), "")
+            }
+            Action::Stabilise => {
+                self.mode_event(ModeEvent::Select(Mode::Hold(HoldMask::STABILISE)), "")
+            }
+            Action::GainUp | Action::GainDown => {
+                let g = self.input.gain() * 100.0;
+                self.event(Level::Info, format!("pilot gain {g:.0} %"));
+            }
+            Action::NextController => {
+                let next = (self.autopilot.active_controller() + 1) % self.autopilot.controller_count();
+                let old = self.autopilot.controller_name();
+                if self.autopilot.select_controller(next).is_ok() && next_differs(old, &self.autopilot) {
+                    let new = self.autopilot.controller_name();
+                    self.event(Level::Info, format!("controller {old} → {new} (bumpless)"));
+                }
+            }
+            Action::Neutral | Action::Nudge { .. } => {}
+            Action::Goal { eta } => {
+                let eta = Vector6::from(eta);
+                self.goal(Goal::Pose(eta), format!("goal {}", fmt_pose(&eta)));
+            }
+            Action::Move { delta } => {
+                let Some(m) = self.measurement() else {
+                    self.stats.refusals += 1;
+                    self.event(Level::Warn, "refused: a move needs telemetry".into());
+                    return;
+                };
+                let eta = moved(&m.eta, &delta);
+                self.goal(Goal::Pose(eta), format!("move {delta:?} → {}", fmt_pose(&eta)));
+            }
+        }
+    }
+
+    /// New telemetry, received at `now_s`.
+    pub fn on_telemetry(&mut self, t: Telemetry, now_s: f64) {
+        self.now_s = now_s;
+        if self.link_lost {
+            self.link_lost = false;
+            self.event(
+                Level::Warn,
+                "link restored: telemetry again (still disarmed; arm to fly)".into(),
+            );
+        }
+        self.last_telemetry_s = Some(now_s);
+        self.telemetry = Some(t);
+        if t.command_timeout && !self.vehicle_timeout_seen {
+            self.vehicle_timeout_seen = true;
+            self.stats.failsafes += 1;
+            self.event(
+                Level::Error,
+                "vehicle disarmed itself: commands stopped (its command timeout)".into(),
+            );
+            if self.autopilot.mode().armed() {
+                self.mode_event(ModeEvent::Disarm, ": the vehicle's failsafe");
+            }
+        }
+        if !t.command_timeout {
+            self.vehicle_timeout_seen = false;
+        }
+    }
+
+    /// One control tick at `now_s`: safety checks, the controller, allocation. Returns the
+    /// command to send, or `None` while the link is lost (stop commanding).
+    pub fn tick(&mut self, now_s: f64) -> Option<Command> {
+        self.now_s = now_s;
+        self.stats.ticks += 1;
+        let started = *self.started_s.get_or_insert(now_s);
+        if let Some(why) = self.input.check_stale(now_s) {
+            self.event(Level::Warn, why);
+        }
+        let last = self.last_telemetry_s.unwrap_or(started);
+        if now_s - last > self.cfg.link_timeout_s {
+            if !self.link_lost {
+                self.link_lost = true;
+                self.stats.failsafes += 1;
+                self.event(
+                    Level::Error,
+                    format!(
+                        "LINK LOST: no telemetry for {:.2} s; commands stopped",
+                        now_s - last
+                    ),
+                );
+                self.mode_event(ModeEvent::Failsafe(Failsafe::LinkLost), ": link lost");
+            }
+            self.stats.silent_ticks += 1;
+            return None;
+        }
+        let pilot = Vector6::from(self.input.wrench());
+        match self.measurement() {
+            Some(m) => {
+                self.autopilot.update(self.cfg.controller_dt_s, &m, &pilot);
+            }
+            None => {
+                self.autopilot.reallocate(&pilot);
+            }
+        }
+        Some(self.command())
+    }
+
+    /// The command after an input event, between ticks: the controller's output held, the new
+    /// pilot wrench allocated (None while the link is lost).
+    pub fn fast_command(&mut self) -> Option<Command> {
+        if self.link_lost {
+            return None;
+        }
+        let pilot = Vector6::from(self.input.wrench());
+        self.autopilot.reallocate(&pilot);
+        Some(self.command())
+    }
+
+    fn command(&self) -> Command {
+        Command {
+            armed: self.autopilot.mode().armed(),
+            u: self.autopilot.last_allocation().u,
+        }
+    }
+
+    /// The recording frame of the newest telemetry and the last allocation.
+    pub fn frame(&self) -> Option<Frame> {
+        let t = self.telemetry?;
+        let a = self.autopilot.last_allocation();
+        let c = t.current_ned_m_s.unwrap_or_default();
+        Some(Frame {
+            tick: self.stats.ticks,
+            t_s: t.t_s,
+            eta: t.eta.into(),
+            quaternion_xyzw: t.quaternion_xyzw,
+            goal: self.autopilot.reference(t.t_s).map(|r| r.eta_d.into()),
+            tau_commanded: a.tau_commanded.into(),
+            tau_achieved: a.tau_achieved.into(),
+            thrust_n: a.forces_n.into(),
+            pwm_us: std::array::from_fn(|k| self.curve.pwm_us(a.u[k])),
+            saturated: a.saturated,
+            current_ned_m_s: [c.x, c.y, c.z],
+        })
+    }
+
+    /// What the UI shows now.
+    pub fn snapshot(&self) -> Snapshot {
+        let t = self.telemetry;
+        let a = self.autopilot.last_allocation();
+        let mode = self.autopilot.mode();
+        let error = t.and_then(|t| {
+            let r = self.autopilot.reference(t.t_s)?;
+            let mask = mode.mask();
+            Some(std::array::from_fn(|i| {
+                if !mask.0[i] {
+                    0.0
+                } else if Dof::ALL[i].is_rotation() {
+                    wrap_angle(r.eta_d[i] - t.eta[i])
+                } else {
+                    r.eta_d[i] - t.eta[i]
+                }
+            }))
+        });
+        Snapshot {
+            mode: mode.name(),
+            armed: mode.armed(),
+            controller: self.autopilot.controller_name().into(),
+            link: self.link_name.clone(),
+            link_lost: self.link_lost,
+            telemetry_age_s: self.last_telemetry_s.map(|s| self.now_s - s),
+            t_s: t.map_or(0.0, |t| t.t_s),
+            eta: t.map_or([0.0; 6], |t| t.eta.into()),
+            nu: t.map_or([0.0; 6], |t| t.nu.into()),
+            error,
+            u: a.u.into(),
+            saturated: a.saturated,
+            gain: self.input.gain(),
+            pilot: self.input.wrench(),
+            pads: self.input.pads(),
+            events: self.recent.iter().cloned().collect(),
+            stats: self.stats(),
+        }
+    }
+}
+
+fn next_differs(old: &str, ap: &Autopilot) -> bool {
+    old != ap.controller_name()
+}
+
+/// η moved by [forward, right, down] in the heading frame and by angle increments.
+pub fn moved(eta: &Vector6<f64>, delta: &[f64; 6]) -> Vector6<f64> {
+    let (s, c) = eta[5].sin_cos();
+    let mut out = *eta;
+    out[0] += delta[0] * c - delta[1] * s;
+    out[1] += delta[0] * s + delta[1] * c;
+    out[2] += delta[2];
+    for i in 3..6 {
+        out[i] = wrap_angle(eta[i] + delta[i]);
+    }
+    out
+}
+
+/// "x y z m, φ θ ψ deg".
+pub fn fmt_pose(eta: &Vector6<f64>) -> String {
+    format!(
+        "({:.2}, {:.2}, {:.2}) m, ({:.1}, {:.1}, {:.1})°",
+        eta[0],
+        eta[1],
+        eta[2],
+        eta[3].to_degrees(),
+        eta[4].to_degrees(),
+        eta[5].to_degrees()
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moves_are_in_the_heading_frame() {
+        let eta = Vector6::new(1.0, 1.0, 10.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        let m = moved(&eta, &[2.0, 1.0, 0.5, 0.0, 0.0, std::f64::consts::PI]);
+        // Facing east: forward is +y, right is −x.
+        assert!((m[0] - 0.0).abs() < 1e-12 && (m[1] - 3.0).abs() < 1e-12);
+        assert!((m[2] - 10.5).abs() < 1e-12);
+        assert!((m[5] + std::f64::consts::FRAC_PI_2).abs() < 1e-12, "wrapped: {}", m[5]);
+    }
+}

@@ -1,0 +1,332 @@
+//! The live console's threads (DESIGN.md "Threads"): `tether-gamepad` (gilrs) and the UI (main
+//! thread) and `tether-script` (an `--input` replay) send stamped input on one bounded channel
+//! to `tether-tick`, which owns the link and the core and ticks at a fixed rate; the logger
+//! (`tether-logger`) and the UI get frames, events and snapshots without ever blocking it.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use crossbeam_channel::{Receiver, Sender, bounded, select};
+use tether_recordings::{Logger, LoggerStats};
+use tether_transport::{Command, Link};
+
+use super::core::{CoreStats, PilotCore, Snapshot};
+use super::gamepad::{self, Stamped};
+use super::script::{ScriptWriter, TimedEvent};
+use super::tui;
+
+/// Percentiles of a sample, µs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Percentiles {
+    /// Samples.
+    pub n: usize,
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
+
+impl Percentiles {
+    /// Of `samples` (µs).
+    pub fn of(mut samples: Vec<f64>) -> Percentiles {
+        if samples.is_empty() {
+            return Percentiles::default();
+        }
+        samples.sort_by(f64::total_cmp);
+        let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+        Percentiles {
+            n: samples.len(),
+            p50_us: at(0.5),
+            p99_us: at(0.99),
+            max_us: at(1.0),
+        }
+    }
+}
+
+/// How the live session runs.
+#[derive(Debug, Clone)]
+pub struct LiveConfig {
+    /// Control period.
+    pub period: Duration,
+    /// Events to replay at their times (`--input`).
+    pub script: Vec<TimedEvent>,
+    /// Save the pilot's input here (`--record-input`).
+    pub record_input: Option<PathBuf>,
+    /// End after this long (s); without it, a headless session ends 2 s after its script.
+    pub duration_s: Option<f64>,
+    /// Read gamepads with gilrs.
+    pub gamepad: bool,
+    /// Run the terminal UI on this thread.
+    pub tui: Option<tui::UiInfo>,
+}
+
+/// What a live session measured.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LiveReport {
+    /// Core counters.
+    pub stats: CoreStats,
+    /// Input event read → thruster command sent, inside the console.
+    pub input_to_command: Percentiles,
+    /// |tick interval − period|.
+    pub tick_jitter: Percentiles,
+    /// Mode at the end.
+    pub final_mode: String,
+    /// Pose at the end.
+    pub final_eta: [f64; 6],
+    /// Input events written by `--record-input`.
+    pub input_recorded: u64,
+    /// What the logger did.
+    #[serde(skip)]
+    pub logger: Option<LoggerStats>,
+    /// Wall-clock seconds.
+    pub wall_s: f64,
+}
+
+struct TickOut {
+    core: PilotCore,
+    latencies_us: Vec<f64>,
+    jitter_us: Vec<f64>,
+}
+
+fn tick_thread(
+    mut link: Box<dyn Link>,
+    mut core: PilotCore,
+    input: Receiver<Stamped>,
+    stop: Receiver<()>,
+    period: Duration,
+    start: Instant,
+    logger: Option<Arc<Logger>>,
+    record: Option<Sender<TimedEvent>>,
+    snapshot: Arc<Mutex<Option<Snapshot>>>,
+) -> anyhow::Result<TickOut> {
+    let ticker = crossbeam_channel::tick(period);
+    let mut latencies_us = Vec::with_capacity(4096);
+    let mut jitter_us = Vec::with_capacity(1 << 16);
+    let mut last_tick: Option<Instant> = None;
+    let mut n: u64 = 0;
+    let secs = |at: Instant| at.saturating_duration_since(start).as_secs_f64();
+    loop {
+        select! {
+            recv(input) -> msg => {
+                let Ok(st) = msg else { continue };
+                let t_s = secs(st.at);
+                if let Some(r) = &record {
+                    let _ = r.try_send(TimedEvent { t_s, event: st.event.clone() });
+                }
+                if core.on_input(&st.event, secs(Instant::now())) {
+                    if let Some(c) = core.fast_command() {
+                        link.send(&c).context("sending a command")?;
+                        if latencies_us.len() < 1_000_000 {
+                            latencies_us.push(st.at.elapsed().as_secs_f64() * 1e6);
+                        }
+                    }
+                }
+            }
+            recv(ticker) -> msg => {
+                let Ok(at) = msg else { continue };
+                if let Some(prev) = last_tick {
+                    let dev = at.saturating_duration_since(prev).as_secs_f64() - period.as_secs_f64();
+                    if jitter_us.len() < 10_000_000 {
+                        jitter_us.push(dev.abs() * 1e6);
+                    }
+                }
+                last_tick = Some(at);
+                let now = secs(Instant::now());
+                if let Some(t) = link.recv(Duration::ZERO).context("receiving telemetry")? {
+                    core.on_telemetry(t, now);
+                }
+                if let Some(c) = core.tick(now) {
+                    link.send(&c).context("sending a command")?;
+                }
+                for e in core.drain_events() {
+                    if let Some(l) = &logger {
+                        l.event(e);
+                    }
+                }
+                if let (Some(l), Some(f)) = (&logger, core.frame()) {
+                    l.frame(f);
+                }
+                n += 1;
+                if n % 5 == 0 {
+                    if let Ok(mut g) = snapshot.try_lock() {
+                        *g = Some(core.snapshot());
+                    }
+                }
+            }
+            recv(stop) -> _ => break,
+        }
+    }
+    // Leave the vehicle disarmed.
+    let _ = link.send(&Command::NEUTRAL);
+    for e in core.drain_events() {
+        if let Some(l) = &logger {
+            l.event(e);
+        }
+    }
+    Ok(TickOut {
+        core,
+        latencies_us,
+        jitter_us,
+    })
+}
+
+/// Runs a live session until the UI quits, `--duration` passes, the script ends (headless) or
+/// SIGINT/SIGTERM arrives.
+pub fn run(
+    link: Box<dyn Link>,
+    core: PilotCore,
+    logger: Option<Logger>,
+    cfg: LiveConfig,
+) -> anyhow::Result<LiveReport> {
+    let start = Instant::now();
+    let (input_tx, input_rx) = bounded::<Stamped>(1024);
+    let (stop_tx, stop_rx) = bounded::<()>(1);
+    let snapshot = Arc::new(Mutex::new(None));
+    let logger = logger.map(Arc::new);
+    let stop_flag = Arc::new(AtomicBool::new(false));
+
+    let (rec_tx, rec_thread) = match &cfg.record_input {
+        Some(path) => {
+            let mut w = ScriptWriter::create(path)?;
+            let (tx, rx) = bounded::<TimedEvent>(65_536);
+            let h = std::thread::Builder::new()
+                .name("tether-input-log".into())
+                .spawn(move || -> anyhow::Result<u64> {
+                    for ev in rx {
+                        w.write(&ev)?;
+                    }
+                    w.finish()
+                })?;
+            (Some(tx), Some(h))
+        }
+        None => (None, None),
+    };
+
+    let tick = {
+        let (snapshot, logger, period) = (snapshot.clone(), logger.clone(), cfg.period);
+        std::thread::Builder::new()
+            .name("tether-tick".into())
+            .spawn(move || {
+                tick_thread(
+                    link, core, input_rx, stop_rx, period, start, logger, rec_tx, snapshot,
+                )
+            })?
+    };
+
+    let pad = if cfg.gamepad {
+        let (h, status) = gamepad::spawn(input_tx.clone(), stop_flag.clone())?;
+        Some((h, status))
+    } else {
+        None
+    };
+
+    let script_done = Arc::new(AtomicBool::new(cfg.script.is_empty()));
+    let script_end_s = cfg.script.last().map_or(0.0, |e| e.t_s);
+    let script = if cfg.script.is_empty() {
+        None
+    } else {
+        let (tx, events, done, stop) = (
+            input_tx.clone(),
+            cfg.script.clone(),
+            script_done.clone(),
+            stop_flag.clone(),
+        );
+        Some(
+            std::thread::Builder::new()
+                .name("tether-script".into())
+                .spawn(move || {
+                    for ev in events {
+                        let due = start + Duration::from_secs_f64(ev.t_s);
+                        while Instant::now() < due {
+                            if stop.load(Ordering::Relaxed) {
+                                return;
+                            }
+                            std::thread::sleep((due - Instant::now()).min(Duration::from_millis(20)));
+                        }
+                        let st = Stamped {
+                            at: Instant::now(),
+                            event: ev.event,
+                        };
+                        if tx.send(st).is_err() {
+                            return;
+                        }
+                    }
+                    done.store(true, Ordering::Relaxed);
+                })?,
+        )
+    };
+
+    let duration = cfg.duration_s;
+    let headless_end = script_end_s + 2.0;
+    let has_script = !cfg.script.is_empty();
+    let should_stop = || {
+        let t = start.elapsed().as_secs_f64();
+        crate::record::stop_requested()
+            || tick.is_finished()
+            || duration.is_some_and(|d| t >= d)
+    };
+    let ui_result = match cfg.tui {
+        Some(info) => {
+            let status = pad.as_ref().map(|(_, s)| s.clone());
+            tui::run(snapshot.clone(), input_tx.clone(), info, status, &should_stop)
+        }
+        None => {
+            while !should_stop() {
+                let t = start.elapsed().as_secs_f64();
+                if duration.is_none()
+                    && (!has_script || (script_done.load(Ordering::Relaxed) && t >= headless_end))
+                {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            Ok(())
+        }
+    };
+
+    stop_flag.store(true, Ordering::Relaxed);
+    let _ = stop_tx.try_send(());
+    let out = tick
+        .join()
+        .map_err(|_| anyhow::anyhow!("the tick thread panicked"))?;
+    drop(input_tx);
+    if let Some((h, _)) = pad {
+        let _ = h.join();
+    }
+    if let Some(h) = script {
+        let _ = h.join();
+    }
+    let out = out?;
+    ui_result?;
+    let input_recorded = match rec_thread {
+        Some(h) => h
+            .join()
+            .map_err(|_| anyhow::anyhow!("the input recorder panicked"))??,
+        None => 0,
+    };
+    let logger = match logger {
+        Some(l) => Some(
+            Arc::try_unwrap(l)
+                .map_err(|_| anyhow::anyhow!("logger still shared at shutdown"))?
+                .shutdown()
+                .context("finishing the recording")?,
+        ),
+        None => None,
+    };
+    let snap = out.core.snapshot();
+    Ok(LiveReport {
+        stats: out.core.stats(),
+        input_to_command: Percentiles::of(out.latencies_us),
+        tick_jitter: Percentiles::of(out.jitter_us),
+        final_mode: snap.mode,
+        final_eta: snap.eta,
+        input_recorded,
+        logger,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}

@@ -1,0 +1,320 @@
+//! `tether pilot`: the pilot console. Gamepad (gilrs) or keyboard, open-loop manual flying,
+//! station keeping, holds and goals, a terminal UI, on the embedded simulator through the
+//! [`tether_transport::Link`] trait; live in Rerun and/or saved to `.rrd`.
+//!
+//! Modules: [`input`] (events after gilrs, mapping, shaping, safety), [`core`] (the decisions,
+//! clock-free), [`session`] (building it; lock-step replay), [`live`] (threads), [`tui`],
+//! [`gamepad`] (gilrs), [`script`] (`--input` / `--record-input`).
+
+pub mod core;
+pub mod gamepad;
+pub mod input;
+pub mod live;
+pub mod script;
+pub mod session;
+pub mod tui;
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use clap::Args;
+use nalgebra::Vector6;
+use tether_autopilot::experiments::thesis_eta0;
+use tether_autopilot::modes::Mode;
+use tether_autopilot::plant::State;
+use tether_recordings::{Logger, SinkSpec};
+use tether_transport::{EmbeddedSim, SimConfig};
+
+use crate::args::parse6;
+use crate::experiment::ControlArgs;
+use crate::record::RecordArgs;
+use input::Mapping;
+
+/// `tether pilot`.
+#[derive(Debug, Args)]
+#[command(after_long_help = PILOT_HELP)]
+pub struct PilotCmd {
+    #[command(flatten)]
+    control: ControlArgs,
+    /// Initial pose x,y,z,roll,pitch,yaw (NED, m and rad). Default: thesis 6.12, 10 m deep.
+    #[arg(long, value_parser = parse6, value_name = "x,y,z,φ,θ,ψ")]
+    eta0: Option<[f64; 6]>,
+    /// The vehicle link. Only `sim` (the embedded simulator) exists so far.
+    #[arg(long, default_value = "sim")]
+    link: String,
+    /// Gamepad mapping (TOML; print the default with --print-mapping).
+    #[arg(long, value_name = "FILE")]
+    mapping: Option<PathBuf>,
+    /// Print the gamepad mapping in force (TOML) and exit.
+    #[arg(long)]
+    print_mapping: bool,
+    /// Replay timed pilot events from this file (JSON lines, as written by --record-input).
+    #[arg(long, value_name = "FILE")]
+    input: Option<PathBuf>,
+    /// Save everything the pilot did (gamepad and keys) to this file, for an exact replay.
+    #[arg(long, value_name = "FILE")]
+    record_input: Option<PathBuf>,
+    /// No terminal UI. With --input, runs in lock-step on simulated time (as fast as the
+    /// machine allows, deterministic) unless --realtime.
+    #[arg(long)]
+    headless: bool,
+    /// With --headless: run the live threads in real time (measures latency and tick jitter).
+    #[arg(long)]
+    realtime: bool,
+    /// End the session after this many seconds (default: interactive until quit; headless:
+    /// 2 s after the last scripted event).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Do not read gamepads (keyboard and scripts only).
+    #[arg(long)]
+    no_gamepad: bool,
+    /// Do not start a Rerun viewer (by default one is spawned when `rerun` is on PATH and a
+    /// display is available).
+    #[arg(long)]
+    no_viewer: bool,
+    #[command(flatten)]
+    record: RecordArgs,
+    /// Print the session summary as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+const PILOT_HELP: &str = "\
+Gamepad (ArduSub/QGroundControl habits; see --print-mapping): left stick heave/yaw, right
+stick surge/sway, hold the right shoulder for pitch/roll; Start arm, Back disarm, A manual,
+B stabilise, X depth hold, Y station keep, D-pad up/down pilot gain, left shoulder next
+controller.
+
+Keys: Enter arm, Esc/Space disarm, 1 manual, 2 station keep, 3 depth hold, 4 stabilise,
+w/s surge, d/a sway, r/f heave up/down, e/q yaw, i/k pitch, l/j roll (25 % per press,
+latched), x neutral, +/- gain, c controller, g goal, m relative move, ? help, Ctrl-C quit.
+
+Safety: sticks off neutral with no gamepad event for 2 s go neutral (stale input); losing
+the gamepad station-keeps (or goes neutral without telemetry); no telemetry for 0.5 s is
+LINK LOST (disarm, stop commanding); the simulated vehicle disarms itself 1 s after
+commands stop. Every such event is in the recording's `events`.";
+
+fn default_viewer(record: &RecordArgs, cmd: &PilotCmd) -> Option<SinkSpec> {
+    if record.rerun.is_some() || cmd.no_viewer || cmd.headless {
+        return None;
+    }
+    let display = std::env::var_os("DISPLAY").is_some()
+        || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    let on_path = std::env::var_os("PATH").is_some_and(|p| {
+        std::env::split_paths(&p).any(|d| d.join("rerun").is_file())
+    });
+    (display && on_path).then_some(SinkSpec::Spawn)
+}
+
+/// Runs `tether pilot`.
+pub fn run(cmd: &PilotCmd) -> anyhow::Result<ExitCode> {
+    let mapping = match &cmd.mapping {
+        Some(p) => Mapping::load(p)?,
+        None => Mapping::default(),
+    };
+    if cmd.print_mapping {
+        print!("{}", mapping.to_toml());
+        return Ok(ExitCode::SUCCESS);
+    }
+    if cmd.link != "sim" {
+        bail!(
+            "--link {}: only `sim` (the embedded simulator) is available in this build; the Zenoh and MAVLink links are not implemented yet",
+            cmd.link
+        );
+    }
+    if let Some(d) = cmd.duration {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--duration {d}: expected seconds > 0");
+        }
+    }
+    let setup = cmd.control.setup()?;
+    let script = match &cmd.input {
+        Some(p) => script::load(p)?,
+        None => Vec::new(),
+    };
+    let eta0 = cmd.eta0.map_or_else(thesis_eta0, Vector6::from);
+    let sim_cfg = SimConfig {
+        period_s: setup.cfg.controller_dt_s(),
+        plant_dt_s: setup.cfg.plant_dt_s,
+        ..SimConfig::new(setup.plant.clone(), State::at_rest(&eta0))
+    };
+    let core = session::build_core(
+        &setup.spec.model,
+        &setup.spec,
+        &setup.cfg,
+        mapping,
+        cmd.link.clone(),
+    )?;
+
+    if cmd.headless && !cmd.realtime {
+        if script.is_empty() {
+            bail!("--headless without --realtime replays a script: give --input FILE (or add --realtime --duration S)");
+        }
+        return run_lockstep(cmd, core, &sim_cfg, &script, &setup);
+    }
+    if !cmd.headless && !(std::io::stdin().is_terminal() && std::io::stdout().is_terminal()) {
+        bail!(
+            "tether pilot's terminal UI needs a terminal (stdin and stdout are not one); run it in a terminal, or use --headless with --input FILE"
+        );
+    }
+
+    let mut record = cmd.record.clone();
+    if let Some(v) = default_viewer(&record, cmd) {
+        record.rerun = Some(v);
+    }
+    let recording = describe_recording(&record);
+    let logger = match record.start("tether pilot", &setup.plant)? {
+        Some(r) => Some(Logger::spawn(r, 4096).context("starting the logger thread")?),
+        None => None,
+    };
+    let link = EmbeddedSim::realtime(&sim_cfg)?;
+    let cfg = live::LiveConfig {
+        period: Duration::from_secs_f64(setup.cfg.controller_dt_s()),
+        script,
+        record_input: cmd.record_input.clone(),
+        duration_s: cmd.duration,
+        gamepad: !cmd.no_gamepad,
+        tui: (!cmd.headless).then(|| tui::UiInfo {
+            recording: recording.clone(),
+            vehicle: setup.plant.name().to_owned(),
+        }),
+    };
+    let report = live::run(Box::new(link), core, logger, cfg)?;
+    if cmd.json {
+        let mut j = serde_json::to_value(&report)?;
+        j["recording"] = serde_json::json!(recording);
+        j["controller_rate_hz"] = serde_json::json!(setup.cfg.controller_rate_hz);
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    } else {
+        print_live(&report, &recording, setup.cfg.controller_rate_hz);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn describe_recording(r: &RecordArgs) -> String {
+    let mut parts = Vec::new();
+    match &r.rerun {
+        Some(SinkSpec::Spawn) => parts.push("viewer".to_string()),
+        Some(SinkSpec::Connect(u)) => parts.push(format!("viewer {u}")),
+        _ => {}
+    }
+    if let Some(p) = &r.rrd {
+        parts.push(p.display().to_string());
+    }
+    if parts.is_empty() {
+        "none".into()
+    } else {
+        parts.join(" + ")
+    }
+}
+
+fn print_live(r: &live::LiveReport, recording: &str, rate_hz: f64) {
+    let l = &r.input_to_command;
+    let j = &r.tick_jitter;
+    println!(
+        "session {:.1} s: {} ticks at {rate_hz} Hz, {} inputs, final mode {}, final pose {}",
+        r.wall_s,
+        r.stats.ticks,
+        r.stats.inputs,
+        r.final_mode,
+        core::fmt_pose(&Vector6::from(r.final_eta))
+    );
+    println!(
+        "input → thruster command: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} samples)",
+        l.p50_us, l.p99_us, l.max_us, l.n
+    );
+    println!(
+        "tick jitter |Δt − period|: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+        j.p50_us, j.p99_us, j.max_us
+    );
+    println!(
+        "failsafes {}, stale-input trips {}, non-finite inputs ignored {}, refused {}",
+        r.stats.failsafes, r.stats.stale_trips, r.stats.rejected_inputs, r.stats.refusals
+    );
+    if let Some(s) = &r.logger {
+        println!(
+            "recording {recording}: {} frames, {} events, {} frames dropped",
+            s.frames, s.events, s.dropped_frames
+        );
+    }
+    if r.input_recorded > 0 {
+        println!("input recorded: {} events", r.input_recorded);
+    }
+}
+
+fn run_lockstep(
+    cmd: &PilotCmd,
+    mut core: core::PilotCore,
+    sim_cfg: &SimConfig,
+    script: &[script::TimedEvent],
+    setup: &crate::experiment::Setup,
+) -> anyhow::Result<ExitCode> {
+    let wall = Instant::now();
+    let duration_s = cmd
+        .duration
+        .unwrap_or_else(|| script.last().map_or(0.0, |e| e.t_s) + 2.0);
+    let mut link = EmbeddedSim::lockstep(sim_cfg)?;
+    let mut recorder = cmd.record.start("tether pilot", &setup.plant)?;
+    let mut modes: Vec<(f64, Mode)> = Vec::new();
+    let mut last = None;
+    let events = session::run_lockstep(
+        &mut link,
+        &mut core,
+        script,
+        duration_s,
+        setup.cfg.controller_dt_s(),
+        recorder.as_mut(),
+        |r| {
+            if modes.last().map(|(_, m)| *m) != Some(r.mode) {
+                modes.push((r.t_s, r.mode));
+            }
+            last = Some(*r);
+        },
+    )?;
+    if let Some(r) = recorder {
+        r.finish().context("finishing the recording")?;
+    }
+    if let Some(p) = &cmd.record_input {
+        let mut w = script::ScriptWriter::create(p)?;
+        for e in script {
+            w.write(e)?;
+        }
+        w.finish()?;
+    }
+    let last = last.context("the session had no tick")?;
+    let stats = core.stats();
+    if cmd.json {
+        let j = serde_json::json!({
+            "clock": "lockstep",
+            "sim_seconds": last.t_s,
+            "wall_seconds": wall.elapsed().as_secs_f64(),
+            "mode_sequence": modes.iter().map(|(t, m)| serde_json::json!({"t_s": t, "mode": m.name(), "armed": m.armed()})).collect::<Vec<_>>(),
+            "final": {"eta": last.eta.as_slice(), "nu": last.nu.as_slice(), "mode": last.mode.name()},
+            "stats": stats,
+            "events": events.iter().map(|e| serde_json::json!({"t_s": e.t_s, "level": e.level.name(), "text": e.text})).collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    } else {
+        println!(
+            "replayed {} events over {:.2} s of simulated time in {:.2} s",
+            script.len(),
+            last.t_s,
+            wall.elapsed().as_secs_f64()
+        );
+        for (t, m) in &modes {
+            println!("  {t:8.2} s  {m}");
+        }
+        for e in &events {
+            println!("  {:8.2} s  {:<5} {}", e.t_s, e.level.name(), e.text);
+        }
+        println!("final pose {}", core::fmt_pose(&last.eta));
+        println!(
+            "failsafes {}, stale-input trips {}, non-finite inputs ignored {}, refused {}",
+            stats.failsafes, stats.stale_trips, stats.rejected_inputs, stats.refusals
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

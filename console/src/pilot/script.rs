@@ -1,0 +1,135 @@
+//! Input scripts: timed pilot events as JSON lines, the format of `--input` and
+//! `--record-input`. One event per line: `{"t_s": 1.5, "kind": "axis", "pad": 0, "axis":
+//! "right-stick-y", "value": 0.8}`; blank lines and lines starting with `#` are skipped.
+
+use std::io::{BufRead, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use serde::{Deserialize, Serialize};
+
+use super::input::InputEvent;
+
+/// One scripted event at `t_s` seconds after the start of the session.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TimedEvent {
+    /// Seconds since the session started (non-decreasing through a file).
+    pub t_s: f64,
+    /// The event.
+    #[serde(flatten)]
+    pub event: InputEvent,
+}
+
+/// Reads a script; errors name the file, the line and the reason.
+pub fn load(path: &Path) -> anyhow::Result<Vec<TimedEvent>> {
+    let f = std::fs::File::open(path)
+        .with_context(|| format!("opening the input script {}", path.display()))?;
+    parse(std::io::BufReader::new(f), &path.display().to_string())
+}
+
+/// Parses a script from `reader` (named `file` in errors).
+pub fn parse(reader: impl BufRead, file: &str) -> anyhow::Result<Vec<TimedEvent>> {
+    let mut out: Vec<TimedEvent> = Vec::new();
+    for (i, line) in reader.lines().enumerate() {
+        let n = i + 1;
+        let line = line.with_context(|| format!("{file}:{n}: reading"))?;
+        let text = line.trim();
+        if text.is_empty() || text.starts_with('#') {
+            continue;
+        }
+        let ev: TimedEvent =
+            serde_json::from_str(text).with_context(|| format!("{file}:{n}: not an input event"))?;
+        if !(ev.t_s.is_finite() && ev.t_s >= 0.0) {
+            bail!("{file}:{n}: t_s = {}: expected a time >= 0 s", ev.t_s);
+        }
+        if let Some(prev) = out.last() {
+            if ev.t_s < prev.t_s {
+                bail!(
+                    "{file}:{n}: t_s = {} goes back in time (previous event at {} s)",
+                    ev.t_s,
+                    prev.t_s
+                );
+            }
+        }
+        out.push(ev);
+    }
+    Ok(out)
+}
+
+/// Appends events to a script file as they happen (`--record-input`).
+#[derive(Debug)]
+pub struct ScriptWriter {
+    path: PathBuf,
+    out: BufWriter<std::fs::File>,
+    written: u64,
+}
+
+impl ScriptWriter {
+    /// Creates (truncates) `path`.
+    pub fn create(path: &Path) -> anyhow::Result<ScriptWriter> {
+        let f = std::fs::File::create(path)
+            .with_context(|| format!("creating the input record {}", path.display()))?;
+        let mut out = BufWriter::new(f);
+        writeln!(out, "# tether pilot input record (JSON lines; replay with --input)")?;
+        Ok(ScriptWriter {
+            path: path.to_owned(),
+            out,
+            written: 0,
+        })
+    }
+
+    /// Writes one event.
+    pub fn write(&mut self, ev: &TimedEvent) -> anyhow::Result<()> {
+        let line = serde_json::to_string(ev)?;
+        writeln!(self.out, "{line}")
+            .with_context(|| format!("writing {}", self.path.display()))?;
+        self.written += 1;
+        Ok(())
+    }
+
+    /// Flushes and closes; returns the number of events written.
+    pub fn finish(mut self) -> anyhow::Result<u64> {
+        self.out
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))?;
+        Ok(self.written)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pilot::input::{Action, PadAxis};
+
+    #[test]
+    fn scripts_round_trip_and_errors_name_the_line() {
+        let events = vec![
+            TimedEvent {
+                t_s: 0.0,
+                event: InputEvent::Action {
+                    action: Action::Arm,
+                },
+            },
+            TimedEvent {
+                t_s: 0.5,
+                event: InputEvent::Axis {
+                    pad: 0,
+                    axis: PadAxis::RightStickY,
+                    value: 0.8,
+                },
+            },
+        ];
+        let text: String = events
+            .iter()
+            .map(|e| serde_json::to_string(e).unwrap() + "\n")
+            .collect();
+        let text = format!("# comment\n\n{text}");
+        assert_eq!(parse(text.as_bytes(), "s.jsonl").unwrap(), events);
+        let bad = format!("{text}{{\"t_s\": 0.1, \"kind\": \"action\", \"action\": \"arm\"}}\n");
+        let e = parse(bad.as_bytes(), "s.jsonl").unwrap_err().to_string();
+        assert!(e.contains("s.jsonl:5") && e.contains("back in time"), "{e}");
+        let bad = "{\"t_s\": 1, \"kind\": \"warp\"}\n";
+        let e = format!("{:#}", parse(bad.as_bytes(), "s.jsonl").unwrap_err());
+        assert!(e.contains("s.jsonl:1") && e.contains("warp"), "{e}");
+    }
+}

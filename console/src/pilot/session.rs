@@ -1,0 +1,143 @@
+//! Building a pilot session (autopilot + input + core) and running it in lock-step on
+//! simulated time: what `tether pilot --input FILE --headless` does and what the tests check.
+
+use nalgebra::Vector6;
+use tether_autopilot::controller::{ControllerKind, ControllerSpec, PidGains};
+use tether_autopilot::modes::Mode;
+use tether_autopilot::pilot::Autopilot;
+use tether_autopilot::LoopConfig;
+use tether_autopilot::plant::{Params, Vector8};
+use tether_recordings::{Event, Recorder};
+use tether_transport::{Command, Link};
+
+use super::core::{CoreConfig, PilotCore};
+use super::input::{InputState, Mapping};
+use super::script::TimedEvent;
+
+/// Both thesis controllers, `first` active, sharing derivative form, λ and model of `spec`.
+pub fn controller_set(spec: &ControllerSpec) -> Vec<ControllerSpec> {
+    let mut other = spec.clone();
+    other.kind = match spec.kind {
+        ControllerKind::Linear => ControllerKind::ModelBased,
+        ControllerKind::ModelBased => ControllerKind::Linear,
+    };
+    other.gains = match other.kind {
+        ControllerKind::Linear => PidGains::THESIS_LINEAR,
+        ControllerKind::ModelBased => PidGains::THESIS_MODEL_BASED,
+    };
+    vec![spec.clone(), other]
+}
+
+/// A core for `model` (the topside's vehicle model: T, T⁺, thrust curve).
+pub fn build_core(
+    model: &Params,
+    spec: &ControllerSpec,
+    cfg: &LoopConfig,
+    mapping: Mapping,
+    link_name: String,
+) -> anyhow::Result<PilotCore> {
+    let ap = Autopilot::new(model, &controller_set(spec), cfg.allocation)?;
+    let core_cfg = CoreConfig {
+        controller_dt_s: cfg.controller_dt_s(),
+        ..CoreConfig::default()
+    };
+    Ok(PilotCore::new(
+        ap,
+        InputState::new(mapping),
+        core_cfg,
+        *model.thrust_curve(),
+        link_name,
+    ))
+}
+
+/// One tick of a lock-step run, for observers and tests.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickRecord {
+    /// Time of the tick (the telemetry it used), s.
+    pub t_s: f64,
+    /// Mode after the tick.
+    pub mode: Mode,
+    /// The command sent (None: link lost, nothing sent).
+    pub command: Option<Command>,
+    /// Commanded wrench.
+    pub tau_commanded: Vector6<f64>,
+    /// Pose measured.
+    pub eta: Vector6<f64>,
+    /// Velocity measured.
+    pub nu: Vector6<f64>,
+}
+
+impl TickRecord {
+    /// Thruster commands (zero when nothing was sent).
+    pub fn u(&self) -> Vector8 {
+        self.command.map_or(Vector8::zeros(), |c| c.u)
+    }
+}
+
+/// Runs `core` against a lock-step `link` until `duration_s` of simulated time, feeding
+/// `script` at its times (an event at t_s is handled before the first tick at or after t_s).
+/// A core that already ran continues from its telemetry's time (script times are absolute). Events and
+/// frames go to `recorder` if given; `observe` sees every tick. Returns all events.
+pub fn run_lockstep(
+    link: &mut dyn Link,
+    core: &mut PilotCore,
+    script: &[TimedEvent],
+    duration_s: f64,
+    dt_s: f64,
+    mut recorder: Option<&mut Recorder>,
+    mut observe: impl FnMut(&TickRecord),
+) -> anyhow::Result<Vec<Event>> {
+    let mut events = Vec::new();
+    let mut now_s = core.telemetry().map_or(0.0, |t| t.t_s);
+    let ticks = ((duration_s - now_s) / dt_s).round().max(0.0) as u64;
+    let mut next = script.partition_point(|e| e.t_s < now_s - 1e-9);
+    for k in 0..=ticks {
+        while let Some(ev) = script.get(next) {
+            if ev.t_s > now_s + 1e-9 {
+                break;
+            }
+            if core.on_input(&ev.event, now_s) {
+                if let Some(c) = core.fast_command() {
+                    link.send(&c)?;
+                }
+            }
+            next += 1;
+        }
+        let command = core.tick(now_s);
+        if let Some(c) = &command {
+            link.send(c)?;
+        }
+        let t = core.telemetry().copied();
+        let a = core.autopilot().last_allocation();
+        observe(&TickRecord {
+            t_s: now_s,
+            mode: core.autopilot().mode(),
+            command,
+            tau_commanded: a.tau_commanded,
+            eta: t.map_or(Vector6::zeros(), |t| t.eta),
+            nu: t.map_or(Vector6::zeros(), |t| t.nu),
+        });
+        let new_events = core.drain_events();
+        if let Some(r) = recorder.as_deref_mut() {
+            if let Some(f) = core.frame() {
+                r.log_frame(&f)?;
+            }
+            for e in &new_events {
+                r.log_event(e)?;
+            }
+        }
+        events.extend(new_events);
+        if k == ticks {
+            break;
+        }
+        match link.recv(std::time::Duration::ZERO) {
+            Ok(Some(t)) => {
+                now_s = t.t_s;
+                core.on_telemetry(t, now_s);
+            }
+            Ok(None) => now_s += dt_s,
+            Err(e) => return Err(e.into()),
+        }
+    }
+    Ok(events)
+}
