@@ -5,11 +5,10 @@ export PATH := $(CURDIR)/.venv/bin:$(PATH)
 
 .PHONY: pilot test setup lint unit bench
 
-## pilot: build tether (release) and run it on the embedded simulator
-## (until the interactive console lands, an open-loop dive: the vehicle and 60 s of gentle surge)
+## pilot: build tether (release) and fly the embedded simulator from the terminal UI
+## (gamepad if one is connected, keyboard otherwise; Rerun viewer when there is a display)
 pilot: setup
-	$(CARGO) run --release --quiet --bin tether -- vehicle
-	$(CARGO) run --release --quiet --bin tether -- simulate --seconds 60 --wrench 3,0,2,0,0,0.05
+	$(CARGO) run --release --quiet --bin tether -- pilot $(ARGS)
 
 ## test: the whole suite — formatting, clippy (-D warnings), every crate's tests
 test: setup lint unit

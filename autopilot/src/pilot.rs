@@ -172,7 +172,11 @@ impl Autopilot {
 
     /// Sets a goal and enters `Goal` mode (armed only). The path of `Goal::Waypoints` starts at
     /// the measured pose.
-    pub fn set_goal(&mut self, goal: Goal, m: &Measurement) -> Result<(Mode, Mode), AutopilotError> {
+    pub fn set_goal(
+        &mut self,
+        goal: Goal,
+        m: &Measurement,
+    ) -> Result<(Mode, Mode), AutopilotError> {
         let old = self.mode;
         let new = transition(old, ModeEvent::Select(Mode::Goal))?;
         self.target = match goal {
@@ -282,7 +286,8 @@ impl Autopilot {
             }
         });
         self.last = if self.mode.armed() {
-            self.allocator.allocate(&(self.controller_tau + self.pilot_tau))
+            self.allocator
+                .allocate(&(self.controller_tau + self.pilot_tau))
         } else {
             self.allocator.allocate(&Vector6::zeros())
         };
@@ -359,14 +364,23 @@ mod tests {
         ap.handle(ModeEvent::Arm, None).unwrap();
         let w = *ap.wrench_max();
         // Four horizontal thrusters at 45°: 4 · 40 N · cos 45° = 113.1 N in surge.
-        assert!((w[0] - 160.0 * std::f64::consts::FRAC_1_SQRT_2).abs() < 0.5, "{w}");
+        assert!(
+            (w[0] - 160.0 * std::f64::consts::FRAC_1_SQRT_2).abs() < 0.5,
+            "{w}"
+        );
         // Four vertical thrusters: 160 N in heave.
         assert!((w[2] - 160.0).abs() < 0.5, "{w}");
-        let a = ap.reallocate(&Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0)).clone();
+        let a = *ap.reallocate(&Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0));
         assert!((a.tau_achieved[0] - w[0]).abs() < 1e-6);
         let top = a.u.iter().fold(0.0_f64, |m, u| m.max(u.abs()));
-        assert!((top - 1.0).abs() < 1e-9, "the worst thruster is at its limit: {top}");
-        assert_eq!(a.saturated as usize, a.u.iter().filter(|u| u.abs() >= 1.0 - 1e-9).count());
+        assert!(
+            (top - 1.0).abs() < 1e-9,
+            "the worst thruster is at its limit: {top}"
+        );
+        assert_eq!(
+            a.saturated as usize,
+            a.u.iter().filter(|u| u.abs() >= 1.0 - 1e-9).count()
+        );
     }
 
     #[test]

@@ -116,7 +116,10 @@ impl Vehicle {
         if !cmd.u.iter().all(|x| x.is_finite()) {
             return Err(LinkError::Invalid {
                 what: "command",
-                why: format!("thruster commands must be finite, got {:?}", cmd.u.as_slice()),
+                why: format!(
+                    "thruster commands must be finite, got {:?}",
+                    cmd.u.as_slice()
+                ),
             });
         }
         self.armed = cmd.armed;
@@ -346,7 +349,9 @@ impl Link for EmbeddedSim {
                 rt.to_vehicle
                     .try_send(ToVehicle::Command(*cmd))
                     .map_err(|e| match e {
-                        TrySendError::Full(_) => LinkError::Closed("simulator not keeping up".into()),
+                        TrySendError::Full(_) => {
+                            LinkError::Closed("simulator not keeping up".into())
+                        }
                         TrySendError::Disconnected(_) => Self::realtime_error(rt),
                     })
             }
@@ -499,7 +504,12 @@ mod tests {
                 newest = t;
             }
         }
-        assert!(newest.seq >= first.seq + 5, "{} → {}", first.seq, newest.seq);
+        assert!(
+            newest.seq >= first.seq + 5,
+            "{} → {}",
+            first.seq,
+            newest.seq
+        );
         assert!(newest.armed);
         // Dropping joins the simulator thread (the test would hang if it did not end).
         drop(link);

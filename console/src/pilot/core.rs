@@ -319,9 +319,12 @@ impl PilotCore {
                 self.event(Level::Info, format!("pilot gain {g:.0} %"));
             }
             Action::NextController => {
-                let next = (self.autopilot.active_controller() + 1) % self.autopilot.controller_count();
+                let next =
+                    (self.autopilot.active_controller() + 1) % self.autopilot.controller_count();
                 let old = self.autopilot.controller_name();
-                if self.autopilot.select_controller(next).is_ok() && next_differs(old, &self.autopilot) {
+                if self.autopilot.select_controller(next).is_ok()
+                    && next_differs(old, &self.autopilot)
+                {
                     let new = self.autopilot.controller_name();
                     self.event(Level::Info, format!("controller {old} → {new} (bumpless)"));
                 }
@@ -338,7 +341,10 @@ impl PilotCore {
                     return;
                 };
                 let eta = moved(&m.eta, &delta);
-                self.goal(Goal::Pose(eta), format!("move {delta:?} → {}", fmt_pose(&eta)));
+                self.goal(
+                    Goal::Pose(eta),
+                    format!("move {delta:?} → {}", fmt_pose(&eta)),
+                );
             }
         }
     }
@@ -528,6 +534,10 @@ mod tests {
         // Facing east: forward is +y, right is −x.
         assert!((m[0] - 0.0).abs() < 1e-12 && (m[1] - 3.0).abs() < 1e-12);
         assert!((m[2] - 10.5).abs() < 1e-12);
-        assert!((m[5] + std::f64::consts::FRAC_PI_2).abs() < 1e-12, "wrapped: {}", m[5]);
+        assert!(
+            (m[5] + std::f64::consts::FRAC_PI_2).abs() < 1e-12,
+            "wrapped: {}",
+            m[5]
+        );
     }
 }

@@ -297,9 +297,8 @@ impl Mapping {
     /// Parses and validates a mapping.
     pub fn from_toml(text: &str, file: &str) -> anyhow::Result<Mapping> {
         let de = toml::Deserializer::parse(text).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
-        let m: Mapping = serde_path_to_error::deserialize(de).map_err(|e| {
-            anyhow::anyhow!("{file}: {}: {}", e.path(), e.inner().message())
-        })?;
+        let m: Mapping = serde_path_to_error::deserialize(de)
+            .map_err(|e| anyhow::anyhow!("{file}: {}: {}", e.path(), e.inner().message()))?;
         m.validate().map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
         Ok(m)
     }
@@ -723,7 +722,10 @@ mod tests {
         assert_eq!(Mapping::from_toml(&text, "m.toml").unwrap(), m);
         let bad = text.replace("dead_zone = 0.1", "dead_zone = 0.9");
         let e = Mapping::from_toml(&bad, "m.toml").unwrap_err().to_string();
-        assert!(e.contains("m.toml") && e.contains("shaping.dead_zone = 0.9"), "{e}");
+        assert!(
+            e.contains("m.toml") && e.contains("shaping.dead_zone = 0.9"),
+            "{e}"
+        );
         let bad = text.replace("expo = 0.3", "expo = 0.3\nexpoo = 1");
         let e = Mapping::from_toml(&bad, "m.toml").unwrap_err().to_string();
         assert!(e.contains("expoo"), "{e}");
@@ -743,10 +745,14 @@ mod tests {
             pressed: true,
         };
         let j = serde_json::to_string(&e).unwrap();
-        assert_eq!(j, r#"{"kind":"button","pad":0,"button":"start","pressed":true}"#);
-        let a: InputEvent =
-            serde_json::from_str(r#"{"kind":"action","action":{"nudge":{"dof":"surge","step":0.25}}}"#)
-                .unwrap();
+        assert_eq!(
+            j,
+            r#"{"kind":"button","pad":0,"button":"start","pressed":true}"#
+        );
+        let a: InputEvent = serde_json::from_str(
+            r#"{"kind":"action","action":{"nudge":{"dof":"surge","step":0.25}}}"#,
+        )
+        .unwrap();
         assert_eq!(
             a,
             InputEvent::Action {

@@ -93,9 +93,10 @@ struct TickOut {
     jitter_us: Vec<f64>,
 }
 
-fn tick_thread(
-    mut link: Box<dyn Link>,
-    mut core: PilotCore,
+/// What `tether-tick` owns and talks to.
+struct TickCtx {
+    link: Box<dyn Link>,
+    core: PilotCore,
     input: Receiver<Stamped>,
     stop: Receiver<()>,
     period: Duration,
@@ -103,7 +104,20 @@ fn tick_thread(
     logger: Option<Arc<Logger>>,
     record: Option<Sender<TimedEvent>>,
     snapshot: Arc<Mutex<Option<Snapshot>>>,
-) -> anyhow::Result<TickOut> {
+}
+
+fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
+    let TickCtx {
+        mut link,
+        mut core,
+        input,
+        stop,
+        period,
+        start,
+        logger,
+        record,
+        snapshot,
+    } = ctx;
     let ticker = crossbeam_channel::tick(period);
     let mut latencies_us = Vec::with_capacity(4096);
     let mut jitter_us = Vec::with_capacity(1 << 16);
@@ -118,12 +132,12 @@ fn tick_thread(
                 if let Some(r) = &record {
                     let _ = r.try_send(TimedEvent { t_s, event: st.event.clone() });
                 }
-                if core.on_input(&st.event, secs(Instant::now())) {
-                    if let Some(c) = core.fast_command() {
-                        link.send(&c).context("sending a command")?;
-                        if latencies_us.len() < 1_000_000 {
-                            latencies_us.push(st.at.elapsed().as_secs_f64() * 1e6);
-                        }
+                if core.on_input(&st.event, secs(Instant::now()))
+                    && let Some(c) = core.fast_command()
+                {
+                    link.send(&c).context("sending a command")?;
+                    if latencies_us.len() < 1_000_000 {
+                        latencies_us.push(st.at.elapsed().as_secs_f64() * 1e6);
                     }
                 }
             }
@@ -152,10 +166,10 @@ fn tick_thread(
                     l.frame(f);
                 }
                 n += 1;
-                if n % 5 == 0 {
-                    if let Ok(mut g) = snapshot.try_lock() {
-                        *g = Some(core.snapshot());
-                    }
+                if n.is_multiple_of(5)
+                    && let Ok(mut g) = snapshot.try_lock()
+                {
+                    *g = Some(core.snapshot());
                 }
             }
             recv(stop) -> _ => break,
@@ -212,9 +226,17 @@ pub fn run(
         std::thread::Builder::new()
             .name("tether-tick".into())
             .spawn(move || {
-                tick_thread(
-                    link, core, input_rx, stop_rx, period, start, logger, rec_tx, snapshot,
-                )
+                tick_thread(TickCtx {
+                    link,
+                    core,
+                    input: input_rx,
+                    stop: stop_rx,
+                    period,
+                    start,
+                    logger,
+                    record: rec_tx,
+                    snapshot,
+                })
             })?
     };
 
@@ -246,7 +268,9 @@ pub fn run(
                             if stop.load(Ordering::Relaxed) {
                                 return;
                             }
-                            std::thread::sleep((due - Instant::now()).min(Duration::from_millis(20)));
+                            std::thread::sleep(
+                                (due - Instant::now()).min(Duration::from_millis(20)),
+                            );
                         }
                         let st = Stamped {
                             at: Instant::now(),
@@ -266,14 +290,18 @@ pub fn run(
     let has_script = !cfg.script.is_empty();
     let should_stop = || {
         let t = start.elapsed().as_secs_f64();
-        crate::record::stop_requested()
-            || tick.is_finished()
-            || duration.is_some_and(|d| t >= d)
+        crate::record::stop_requested() || tick.is_finished() || duration.is_some_and(|d| t >= d)
     };
     let ui_result = match cfg.tui {
         Some(info) => {
             let status = pad.as_ref().map(|(_, s)| s.clone());
-            tui::run(snapshot.clone(), input_tx.clone(), info, status, &should_stop)
+            tui::run(
+                snapshot.clone(),
+                input_tx.clone(),
+                info,
+                status,
+                &should_stop,
+            )
         }
         None => {
             while !should_stop() {

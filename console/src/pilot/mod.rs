@@ -101,11 +101,10 @@ fn default_viewer(record: &RecordArgs, cmd: &PilotCmd) -> Option<SinkSpec> {
     if record.rerun.is_some() || cmd.no_viewer || cmd.headless {
         return None;
     }
-    let display = std::env::var_os("DISPLAY").is_some()
-        || std::env::var_os("WAYLAND_DISPLAY").is_some();
-    let on_path = std::env::var_os("PATH").is_some_and(|p| {
-        std::env::split_paths(&p).any(|d| d.join("rerun").is_file())
-    });
+    let display =
+        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    let on_path = std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("rerun").is_file()));
     (display && on_path).then_some(SinkSpec::Spawn)
 }
 
@@ -125,10 +124,10 @@ pub fn run(cmd: &PilotCmd) -> anyhow::Result<ExitCode> {
             cmd.link
         );
     }
-    if let Some(d) = cmd.duration {
-        if !(d.is_finite() && d > 0.0) {
-            bail!("--duration {d}: expected seconds > 0");
-        }
+    if let Some(d) = cmd.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration {d}: expected seconds > 0");
     }
     let setup = cmd.control.setup()?;
     let script = match &cmd.input {
@@ -151,11 +150,14 @@ pub fn run(cmd: &PilotCmd) -> anyhow::Result<ExitCode> {
 
     if cmd.headless && !cmd.realtime {
         if script.is_empty() {
-            bail!("--headless without --realtime replays a script: give --input FILE (or add --realtime --duration S)");
+            bail!(
+                "--headless without --realtime replays a script: give --input FILE (or add --realtime --duration S)"
+            );
         }
         return run_lockstep(cmd, core, &sim_cfg, &script, &setup);
     }
-    if !cmd.headless && !(std::io::stdin().is_terminal() && std::io::stdout().is_terminal()) {
+    let terminal = std::io::stdin().is_terminal() && std::io::stdout().is_terminal();
+    if !cmd.headless && !terminal {
         bail!(
             "tether pilot's terminal UI needs a terminal (stdin and stdout are not one); run it in a terminal, or use --headless with --input FILE"
         );

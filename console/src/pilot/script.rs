@@ -37,19 +37,19 @@ pub fn parse(reader: impl BufRead, file: &str) -> anyhow::Result<Vec<TimedEvent>
         if text.is_empty() || text.starts_with('#') {
             continue;
         }
-        let ev: TimedEvent =
-            serde_json::from_str(text).with_context(|| format!("{file}:{n}: not an input event"))?;
+        let ev: TimedEvent = serde_json::from_str(text)
+            .with_context(|| format!("{file}:{n}: not an input event"))?;
         if !(ev.t_s.is_finite() && ev.t_s >= 0.0) {
             bail!("{file}:{n}: t_s = {}: expected a time >= 0 s", ev.t_s);
         }
-        if let Some(prev) = out.last() {
-            if ev.t_s < prev.t_s {
-                bail!(
-                    "{file}:{n}: t_s = {} goes back in time (previous event at {} s)",
-                    ev.t_s,
-                    prev.t_s
-                );
-            }
+        if let Some(prev) = out.last()
+            && ev.t_s < prev.t_s
+        {
+            bail!(
+                "{file}:{n}: t_s = {} goes back in time (previous event at {} s)",
+                ev.t_s,
+                prev.t_s
+            );
         }
         out.push(ev);
     }
@@ -70,7 +70,10 @@ impl ScriptWriter {
         let f = std::fs::File::create(path)
             .with_context(|| format!("creating the input record {}", path.display()))?;
         let mut out = BufWriter::new(f);
-        writeln!(out, "# tether pilot input record (JSON lines; replay with --input)")?;
+        writeln!(
+            out,
+            "# tether pilot input record (JSON lines; replay with --input)"
+        )?;
         Ok(ScriptWriter {
             path: path.to_owned(),
             out,
@@ -81,8 +84,7 @@ impl ScriptWriter {
     /// Writes one event.
     pub fn write(&mut self, ev: &TimedEvent) -> anyhow::Result<()> {
         let line = serde_json::to_string(ev)?;
-        writeln!(self.out, "{line}")
-            .with_context(|| format!("writing {}", self.path.display()))?;
+        writeln!(self.out, "{line}").with_context(|| format!("writing {}", self.path.display()))?;
         self.written += 1;
         Ok(())
     }

@@ -2,10 +2,10 @@
 //! simulated time: what `tether pilot --input FILE --headless` does and what the tests check.
 
 use nalgebra::Vector6;
+use tether_autopilot::LoopConfig;
 use tether_autopilot::controller::{ControllerKind, ControllerSpec, PidGains};
 use tether_autopilot::modes::Mode;
 use tether_autopilot::pilot::Autopilot;
-use tether_autopilot::LoopConfig;
 use tether_autopilot::plant::{Params, Vector8};
 use tether_recordings::{Event, Recorder};
 use tether_transport::{Command, Link};
@@ -96,10 +96,10 @@ pub fn run_lockstep(
             if ev.t_s > now_s + 1e-9 {
                 break;
             }
-            if core.on_input(&ev.event, now_s) {
-                if let Some(c) = core.fast_command() {
-                    link.send(&c)?;
-                }
+            if core.on_input(&ev.event, now_s)
+                && let Some(c) = core.fast_command()
+            {
+                link.send(&c)?;
             }
             next += 1;
         }

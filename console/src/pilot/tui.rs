@@ -36,7 +36,10 @@ pub const HELP: &[(&str, &str)] = &[
     ("Enter", "arm (enters manual)"),
     ("Esc / Space", "disarm (Esc closes a prompt first)"),
     ("1 2 3 4", "manual · station keep · depth hold · stabilise"),
-    ("w / s", "surge forward / back (+/− 25 % per press, latched)"),
+    (
+        "w / s",
+        "surge forward / back (+/− 25 % per press, latched)",
+    ),
     ("d / a", "sway right / left"),
     ("r / f", "heave up / down"),
     ("e / q", "yaw right / left"),
@@ -130,7 +133,14 @@ pub fn parse_prompt(kind: PromptKind, text: &str, heading_rad: f64) -> Result<Ac
     let yaw = nums.get(3).map(|d| d.to_radians());
     Ok(match kind {
         PromptKind::Goal => Action::Goal {
-            eta: [nums[0], nums[1], nums[2], 0.0, 0.0, yaw.unwrap_or(heading_rad)],
+            eta: [
+                nums[0],
+                nums[1],
+                nums[2],
+                0.0,
+                0.0,
+                yaw.unwrap_or(heading_rad),
+            ],
         },
         PromptKind::Move => Action::Move {
             delta: [nums[0], nums[1], nums[2], 0.0, 0.0, yaw.unwrap_or(0.0)],
@@ -176,50 +186,50 @@ pub fn run(
                 ui.status.push(s);
             }
         }
-        if event::poll(Duration::from_millis(20))? {
-            if let Event::Key(k) = event::read()? {
-                if k.kind == KeyEventKind::Release {
-                    continue;
+        if event::poll(Duration::from_millis(20))?
+            && let Event::Key(k) = event::read()?
+        {
+            if k.kind == KeyEventKind::Release {
+                continue;
+            }
+            let send = |a: Action| {
+                let _ = tx.send(Stamped {
+                    at: Instant::now(),
+                    event: InputEvent::Action { action: a },
+                });
+            };
+            if let Some((kind, text)) = &mut ui.prompt {
+                match k.code {
+                    KeyCode::Esc => ui.prompt = None,
+                    KeyCode::Enter => {
+                        let heading = snap.as_ref().map_or(0.0, |s| s.eta[5]);
+                        match parse_prompt(*kind, text, heading) {
+                            Ok(a) => send(a),
+                            Err(e) => ui.status.push(format!("not sent: {e}")),
+                        }
+                        ui.prompt = None;
+                    }
+                    KeyCode::Backspace => {
+                        text.pop();
+                    }
+                    KeyCode::Char(c) => text.push(c),
+                    _ => {}
                 }
-                let send = |a: Action| {
-                    let _ = tx.send(Stamped {
-                        at: Instant::now(),
-                        event: InputEvent::Action { action: a },
-                    });
-                };
-                if let Some((kind, text)) = &mut ui.prompt {
-                    match k.code {
-                        KeyCode::Esc => ui.prompt = None,
-                        KeyCode::Enter => {
-                            let heading = snap.as_ref().map_or(0.0, |s| s.eta[5]);
-                            match parse_prompt(*kind, text, heading) {
-                                Ok(a) => send(a),
-                                Err(e) => ui.status.push(format!("not sent: {e}")),
-                            }
-                            ui.prompt = None;
-                        }
-                        KeyCode::Backspace => {
-                            text.pop();
-                        }
-                        KeyCode::Char(c) => text.push(c),
-                        _ => {}
-                    }
-                } else {
-                    match key_outcome(k.code, k.modifiers) {
-                        KeyOutcome::Action(a) => send(a),
-                        KeyOutcome::Prompt(p) => ui.prompt = Some((p, String::new())),
-                        KeyOutcome::Help => ui.help = !ui.help,
-                        KeyOutcome::Quit => break,
-                        KeyOutcome::None => {}
-                    }
+            } else {
+                match key_outcome(k.code, k.modifiers) {
+                    KeyOutcome::Action(a) => send(a),
+                    KeyOutcome::Prompt(p) => ui.prompt = Some((p, String::new())),
+                    KeyOutcome::Help => ui.help = !ui.help,
+                    KeyOutcome::Quit => break,
+                    KeyOutcome::None => {}
                 }
             }
         }
         if last_draw.elapsed() >= Duration::from_millis(50) {
-            if let Ok(g) = snapshot.try_lock() {
-                if g.is_some() {
-                    snap.clone_from(&g);
-                }
+            if let Ok(g) = snapshot.try_lock()
+                && g.is_some()
+            {
+                snap.clone_from(&g);
             }
             terminal.draw(|f| draw(f, &ui, snap.as_ref()))?;
             last_draw = Instant::now();
@@ -232,7 +242,11 @@ fn bar(u: f64, half: usize) -> String {
     let n = ((u.abs().min(1.0) * half as f64).round()) as usize;
     let mut s = String::with_capacity(2 * half + 1);
     for i in 0..half {
-        s.push(if u < 0.0 && half - i <= n { '█' } else { '·' });
+        s.push(if u < 0.0 && half - i <= n {
+            '█'
+        } else {
+            '·'
+        });
     }
     s.push('|');
     for i in 0..half {
@@ -265,10 +279,15 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
     let link = if s.link_lost {
         Span::styled(
             format!(" LINK LOST ({})", s.link),
-            Style::new().fg(Color::White).bg(Color::Red).add_modifier(Modifier::BOLD),
+            Style::new()
+                .fg(Color::White)
+                .bg(Color::Red)
+                .add_modifier(Modifier::BOLD),
         )
     } else {
-        let age = s.telemetry_age_s.map_or("-".into(), |a| format!("{:.0} ms", a * 1e3));
+        let age = s
+            .telemetry_age_s
+            .map_or("-".into(), |a| format!("{:.0} ms", a * 1e3));
         Span::raw(format!(" link {} ok, age {age}", s.link))
     };
     let head = Line::from(vec![
@@ -279,7 +298,8 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
         Span::raw(format!(" │ rec {} │ t {:.1} s", ui.info.recording, s.t_s)),
     ]);
     f.render_widget(
-        Paragraph::new(head).block(Block::bordered().title(format!(" tether · {} ", ui.info.vehicle))),
+        Paragraph::new(head)
+            .block(Block::bordered().title(format!(" tether · {} ", ui.info.vehicle))),
         top,
     );
 
@@ -287,19 +307,29 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
         Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(mid);
     let e = s.eta;
     let mut lines = vec![
-        Line::from(format!("depth   {:8.2} m      heading {:7.1}°", e[2], e[5].to_degrees())),
+        Line::from(format!(
+            "depth   {:8.2} m      heading {:7.1}°",
+            e[2],
+            e[5].to_degrees()
+        )),
         Line::from(format!(
             "roll    {:8.1}°      pitch   {:7.1}°",
             e[3].to_degrees(),
             e[4].to_degrees()
         )),
-        Line::from(format!("north   {:8.2} m      east    {:7.2} m", e[0], e[1])),
+        Line::from(format!(
+            "north   {:8.2} m      east    {:7.2} m",
+            e[0], e[1]
+        )),
         Line::from(format!(
             "u v w   {:6.2} {:6.2} {:6.2} m/s",
             s.nu[0], s.nu[1], s.nu[2]
         )),
         Line::from(""),
-        Line::from(Span::styled("error (goal − pose)", Style::new().add_modifier(Modifier::BOLD))),
+        Line::from(Span::styled(
+            "error (goal − pose)",
+            Style::new().add_modifier(Modifier::BOLD),
+        )),
     ];
     match s.error {
         Some(err) => {
@@ -340,7 +370,11 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
     tl.push(Line::from(format!(
         "pilot gain {:.0} %   pilot {}",
         s.gain * 100.0,
-        s.pilot.iter().map(|x| format!("{x:+.2}")).collect::<Vec<_>>().join(" ")
+        s.pilot
+            .iter()
+            .map(|x| format!("{x:+.2}"))
+            .collect::<Vec<_>>()
+            .join(" ")
     )));
     tl.push(Line::from(if s.pads.is_empty() {
         "gamepad: none (keyboard)".to_string()
@@ -352,7 +386,13 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
         right,
     );
 
-    let mut ev: Vec<Line> = ui.status.iter().rev().take(2).map(|x| Line::from(x.clone())).collect();
+    let mut ev: Vec<Line> = ui
+        .status
+        .iter()
+        .rev()
+        .take(2)
+        .map(|x| Line::from(x.clone()))
+        .collect();
     ev.extend(s.events.iter().map(|x| Line::from(x.clone())));
     f.render_widget(
         Paragraph::new(ev)
@@ -413,7 +453,8 @@ mod tests {
         let none = KeyModifiers::NONE;
         let mut seen = [false; 6];
         for c in "wsdarfeqikljx".chars() {
-            if let KeyOutcome::Action(Action::Nudge { dof, .. }) = key_outcome(KeyCode::Char(c), none)
+            if let KeyOutcome::Action(Action::Nudge { dof, .. }) =
+                key_outcome(KeyCode::Char(c), none)
             {
                 seen[dof.index()] = true;
             }
