@@ -615,7 +615,7 @@ fn tui_in_tmux_shows_mode_and_depth_takes_keys_and_restores_the_terminal() {
         "sh",
     ]);
     let cmd = format!(
-        "{} pilot --no-gamepad --no-viewer; echo EXIT=$?; stty -a | tr ' ' '\\n' | grep -x -e icanon -e -icanon -e echo -e -echo | tr '\\n' ' '; echo DONE-$((40+2))",
+        "{} pilot --no-gamepad --no-viewer; echo EXIT=$?; echo RAW=$(stty -a | grep -c -w -e -icanon -e -echo); echo DONE-$((40+2))",
         env!("CARGO_BIN_EXE_tether")
     );
     tmux(&["send-keys", "-t", "t", &cmd, "Enter"]);
@@ -654,9 +654,7 @@ fn tui_in_tmux_shows_mode_and_depth_takes_keys_and_restores_the_terminal() {
     tmux(&["send-keys", "-t", "t", "C-c"]);
     let s = wait_for(&|s| s.contains("DONE-42"), "the shell after quitting");
     assert!(s.contains("EXIT=0"), "{s}");
-    assert!(
-        s.contains("icanon echo") && !s.contains("-icanon"),
-        "terminal restored:\n{s}"
-    );
+    // `stty -a` lists -icanon / -echo only while the terminal is still raw.
+    assert!(s.contains("RAW=0"), "terminal restored:\n{s}");
     assert!(!s.contains("thrusters"), "alternate screen left:\n{s}");
 }
