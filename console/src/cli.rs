@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
-use crate::{bench, experiment, pilot, record, review, simulate, vehicle};
+use crate::{bench, experiment, mission, pilot, record, review, simulate, vehicle};
 
 /// tether — topside console, autopilot and simulator for the BlueROV2 Heavy ROV.
 ///
@@ -26,6 +26,8 @@ enum Command {
     /// The pilot console: fly the vehicle with a gamepad or the keyboard (manual, station keep,
     /// depth hold, stabilise, goals) in a terminal UI, live in Rerun; or replay an input script.
     Pilot(Box<pilot::PilotCmd>),
+    /// Run a scripted headless mission (TOML): pass/fail table, JSON report, recording.
+    Run(Box<mission::RunCmd>),
     /// Show the vehicle parameters and derived matrices (M, T, T⁺).
     Vehicle(vehicle::VehicleCmd),
     /// Run the plant open loop with a constant wrench or constant thruster commands.
@@ -56,6 +58,7 @@ pub fn main() -> std::process::ExitCode {
     record::install_signal_handler();
     let result = match cli.command {
         Command::Pilot(c) => pilot::run(&c),
+        Command::Run(c) => mission::run(&c),
         Command::Vehicle(c) => vehicle::run(&c),
         Command::Simulate(c) => simulate::run(&c),
         Command::Experiment(c) => experiment::run(&c),

@@ -5,6 +5,7 @@ pub mod args;
 pub mod bench;
 pub mod cli;
 pub mod experiment;
+pub mod mission;
 pub mod parallel;
 pub mod pilot;
 pub mod record;

@@ -111,6 +111,7 @@ pub struct PilotCore {
     events: Vec<Event>,
     recent: VecDeque<String>,
     stats: CoreStats,
+    pilot_override: Option<[f64; 6]>,
 }
 
 const RECENT: usize = 8;
@@ -139,6 +140,7 @@ impl PilotCore {
             events: Vec::new(),
             recent: VecDeque::with_capacity(RECENT),
             stats: CoreStats::default(),
+            pilot_override: None,
         }
     }
 
@@ -254,6 +256,16 @@ impl PilotCore {
             Goal::Waypoints { waypoints, .. } => format!("{} waypoints", waypoints.len()),
         };
         self.goal(goal, text);
+    }
+
+    /// Replaces the pilot's wrench (gamepad + keys × gain) by `w` (normalised, −1..1 per DoF)
+    /// until called with `None`: missions fly "manual" this way.
+    pub fn set_pilot_override(&mut self, w: Option<[f64; 6]>) {
+        self.pilot_override = w;
+    }
+
+    fn pilot_wrench(&self) -> Vector6<f64> {
+        Vector6::from(self.pilot_override.unwrap_or_else(|| self.input.wrench()))
     }
 
     /// Selects a mode directly (missions; the console's buttons go through [`Action`]s).
@@ -403,7 +415,7 @@ impl PilotCore {
             self.stats.silent_ticks += 1;
             return None;
         }
-        let pilot = Vector6::from(self.input.wrench());
+        let pilot = self.pilot_wrench();
         match self.measurement() {
             Some(m) => {
                 self.autopilot.update(self.cfg.controller_dt_s, &m, &pilot);
@@ -421,7 +433,7 @@ impl PilotCore {
         if self.link_lost {
             return None;
         }
-        let pilot = Vector6::from(self.input.wrench());
+        let pilot = self.pilot_wrench();
         self.autopilot.reallocate(&pilot);
         Some(self.command())
     }

@@ -1,0 +1,291 @@
+//! `tether run MISSION.toml`: scripted headless missions with a pass/fail answer, a report and
+//! a recording. Schema in [`file`] and the README ("Missions"); the run in [`runner`].
+
+pub mod file;
+pub mod runner;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use nalgebra::Vector6;
+use tether_autopilot::plant::{Params, State};
+use tether_recordings::recorder::SeriesMode;
+use tether_recordings::{Recorder, SinkSpec};
+use tether_transport::{EmbeddedSim, Link, SimConfig};
+
+use file::Mission;
+use runner::MissionRun;
+
+/// `tether run`.
+#[derive(Debug, Args)]
+#[command(after_long_help = RUN_HELP)]
+pub struct RunCmd {
+    /// The mission file (TOML; see missions/ and the README "Missions").
+    #[arg(required_unless_present = "all", conflicts_with = "all")]
+    mission: Option<PathBuf>,
+    /// Run every *.toml in this folder (sorted) and print one summary line per mission.
+    #[arg(long, value_name = "DIR")]
+    all: Option<PathBuf>,
+    /// Override the mission's link: sim (embedded simulator). zenoh:<id> and mavlink:<address>
+    /// are reserved for the link issues and refused for now.
+    #[arg(long)]
+    link: Option<String>,
+    /// Save the run to this .rrd (with --all: a folder, one <mission>.rrd each).
+    #[arg(long, value_name = "PATH")]
+    rrd: Option<PathBuf>,
+    /// Write the JSON report here (with --all: an array of reports).
+    #[arg(long, value_name = "PATH.json")]
+    report: Option<PathBuf>,
+    /// Run in real time (the simulator on its own thread) instead of lock-step simulated time.
+    #[arg(long)]
+    realtime: bool,
+    /// Print the report as JSON on stdout instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+const RUN_HELP: &str = "\
+Exit codes: 0 every expectation passed, 1 an expectation failed, 2 the mission is invalid
+(the file, line, key and reason are named) or could not run.
+
+Lock-step by default: the embedded simulator advances one 10 ms control period per tick, as
+fast as the machine allows, and the same seed gives the same report. --realtime runs the
+simulator on its own thread at wall-clock speed.";
+
+enum Outcome {
+    Ran(Box<MissionRun>, serde_json::Value),
+    Invalid(String),
+}
+
+fn resolve_link(m: &Mission, cli: Option<&str>) -> Result<String, String> {
+    let link = cli.unwrap_or(&m.link).to_owned();
+    if link == "sim" {
+        return Ok(link);
+    }
+    if link.starts_with("zenoh:") || link.starts_with("mavlink:") {
+        return Err(format!(
+            "link {link:?}: the Zenoh and MAVLink links are not implemented yet; use sim{}",
+            if m.needs_simulator {
+                " (this mission sets the current or the uncertainty: it needs a simulator link anyway)"
+            } else {
+                ""
+            }
+        ));
+    }
+    Err(format!(
+        "link {link:?}: expected sim, zenoh:<id> or mavlink:<address>"
+    ))
+}
+
+fn run_one(
+    path: &Path,
+    cmd: &RunCmd,
+    rrd: Option<&Path>,
+    show_progress: bool,
+) -> anyhow::Result<Outcome> {
+    let m = match file::load(path) {
+        Ok(m) => m,
+        Err(e) => return Ok(Outcome::Invalid(e.to_string())),
+    };
+    let link_name = match resolve_link(&m, cmd.link.as_deref()) {
+        Ok(l) => l,
+        Err(e) => return Ok(Outcome::Invalid(format!("{}: {e}", path.display()))),
+    };
+    let plant = match &m.vehicle {
+        Some(v) => match tether_autopilot::plant::vehicle::load_vehicle_file(v) {
+            Ok(p) => p,
+            Err(e) => {
+                return Ok(Outcome::Invalid(format!(
+                    "{}: vehicle: {e}",
+                    path.display()
+                )));
+            }
+        },
+        None => Params::bluerov2_heavy(),
+    };
+    let sim = SimConfig::new(plant.clone(), State::at_rest(&Vector6::from(m.eta0)));
+    let mut link: Box<dyn Link> = if cmd.realtime {
+        Box::new(EmbeddedSim::realtime(&sim)?)
+    } else {
+        Box::new(EmbeddedSim::lockstep(&sim)?)
+    };
+    let mut recorder = match rrd {
+        Some(p) => Some(
+            Recorder::start(
+                &[SinkSpec::Rrd(p.to_owned())],
+                &format!("tether run {}", m.name),
+                &plant,
+                SeriesMode::Columns,
+            )
+            .context("starting the recording")?,
+        ),
+        None => None,
+    };
+    let bar = crate::experiment::progress(m.duration_s.ceil() as u64, &m.name, !show_progress);
+    let run = runner::run(&m, &plant, link.as_mut(), recorder.as_mut(), |t| {
+        bar.set_position(t as u64)
+    })?;
+    bar.finish_and_clear();
+    if let Some(r) = recorder {
+        r.finish().context("finishing the recording")?;
+    }
+    let rec = rrd.map(|p| p.display().to_string());
+    let j = runner::report_json(&m, &run, &link_name, rec.as_deref());
+    Ok(Outcome::Ran(Box::new(run), j))
+}
+
+fn print_table(j: &serde_json::Value, run: &MissionRun, wall_s: f64) {
+    println!(
+        "mission {} ({}, seed {}, link {}): {:.1} s simulated in {:.2} s",
+        j["mission"].as_str().unwrap_or("?"),
+        j["controller"].as_str().unwrap_or("?"),
+        j["seed"],
+        j["link"].as_str().unwrap_or("?"),
+        run.samples.last().map_or(0.0, |s| s.t_s),
+        wall_s
+    );
+    println!(
+        "  {:<32} {:>5}  {:<13} {:<44} {:<40} {:<30} result",
+        "expectation", "line", "when", "expected", "got", "error"
+    );
+    for c in &run.checks {
+        let when = match c.window {
+            file::Window::At(t) => format!("at {t} s"),
+            file::Window::Between(a, b) => format!("{a}–{b} s"),
+        };
+        println!(
+            "  {:<32} {:>5}  {:<13} {:<44} {:<40} {:<30} {}",
+            c.key,
+            c.line.map_or("-".into(), |l| l.to_string()),
+            when,
+            c.expected,
+            c.got,
+            c.error,
+            if c.pass { "pass" } else { "FAIL" }
+        );
+    }
+    let n_fail = run.checks.iter().filter(|c| !c.pass).count();
+    let alarms = runner::alarms(run);
+    println!(
+        "{}: {}/{} expectations passed{}",
+        if n_fail == 0 { "PASS" } else { "FAIL" },
+        run.checks.len() - n_fail,
+        run.checks.len(),
+        if alarms > 0 {
+            format!(", {alarms} error event(s) (failsafes) in the log")
+        } else {
+            String::new()
+        }
+    );
+}
+
+fn write_report(path: &Path, v: &serde_json::Value) -> anyhow::Result<()> {
+    std::fs::write(path, serde_json::to_string_pretty(v)? + "\n")
+        .with_context(|| format!("writing the report {}", path.display()))
+}
+
+/// Runs `tether run`.
+pub fn run(cmd: &RunCmd) -> anyhow::Result<ExitCode> {
+    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    if let Some(dir) = &cmd.all {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+            .with_context(|| format!("reading the mission folder {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        if files.is_empty() {
+            bail!("{}: no *.toml missions", dir.display());
+        }
+        if let Some(d) = &cmd.rrd {
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("creating the recording folder {}", d.display()))?;
+        }
+        let (mut failed, mut invalid) = (0, 0);
+        let mut reports = Vec::new();
+        for f in &files {
+            let rrd = cmd.rrd.as_ref().map(|d| {
+                d.join(f.file_stem().unwrap_or_default())
+                    .with_extension("rrd")
+            });
+            let wall = Instant::now();
+            match run_one(f, cmd, rrd.as_deref(), tty && !cmd.json)? {
+                Outcome::Ran(run, j) => {
+                    let n = run.checks.len();
+                    let ok = run.checks.iter().filter(|c| c.pass).count();
+                    if !run.passed() {
+                        failed += 1;
+                    }
+                    let first_fail = run
+                        .checks
+                        .iter()
+                        .find(|c| !c.pass)
+                        .map(|c| format!("  first failure {}: got {}", c.key, c.got))
+                        .unwrap_or_default();
+                    if !cmd.json {
+                        println!(
+                            "{} {:<40} {ok}/{n} expectations  {:.0} s simulated in {:.2} s{first_fail}",
+                            if run.passed() { "PASS" } else { "FAIL" },
+                            j["mission"].as_str().unwrap_or("?"),
+                            run.samples.last().map_or(0.0, |s| s.t_s),
+                            wall.elapsed().as_secs_f64()
+                        );
+                    }
+                    reports.push(j);
+                }
+                Outcome::Invalid(e) => {
+                    invalid += 1;
+                    if !cmd.json {
+                        println!("INVALID {e}");
+                    }
+                    reports
+                        .push(serde_json::json!({"file": f.display().to_string(), "invalid": e}));
+                }
+            }
+        }
+        let all = serde_json::Value::Array(reports);
+        if cmd.json {
+            println!("{}", serde_json::to_string_pretty(&all)?);
+        } else {
+            println!(
+                "{} missions: {} passed, {failed} failed, {invalid} invalid",
+                files.len(),
+                files.len() - failed - invalid
+            );
+        }
+        if let Some(p) = &cmd.report {
+            write_report(p, &all)?;
+        }
+        return Ok(ExitCode::from(if invalid > 0 {
+            2
+        } else if failed > 0 {
+            1
+        } else {
+            0
+        }));
+    }
+    let Some(path) = &cmd.mission else {
+        bail!("give a MISSION.toml or --all DIR");
+    };
+    let wall = Instant::now();
+    match run_one(path, cmd, cmd.rrd.as_deref(), tty && !cmd.json)? {
+        Outcome::Invalid(e) => {
+            eprintln!("error: invalid mission: {e}");
+            Ok(ExitCode::from(2))
+        }
+        Outcome::Ran(run, j) => {
+            if cmd.json {
+                println!("{}", serde_json::to_string_pretty(&j)?);
+            } else {
+                print_table(&j, &run, wall.elapsed().as_secs_f64());
+            }
+            if let Some(p) = &cmd.report {
+                write_report(p, &j)?;
+            }
+            Ok(ExitCode::from(if run.passed() { 0 } else { 1 }))
+        }
+    }
+}

@@ -1,0 +1,576 @@
+//! Running a mission through the [`Link`] trait with the console's core, then checking its
+//! expectations. Lock-step on simulated time by default (same seed → identical report); real
+//! time on a real-time link.
+
+use std::time::Duration;
+
+use anyhow::Context;
+use nalgebra::{Vector3, Vector6};
+use serde_json::{Value, json};
+use tether_autopilot::LoopConfig;
+use tether_autopilot::controller::ControllerSpec;
+use tether_autopilot::metrics::step_metrics;
+use tether_autopilot::modes::{Mode, ModeEvent};
+use tether_autopilot::pilot::Goal;
+use tether_autopilot::plant::kinematics::wrap_angle;
+use tether_autopilot::plant::{Dof, Params};
+use tether_autopilot::reference::PathReference;
+use tether_recordings::{Event, Level, Recorder};
+use tether_transport::{Link, LinkClock, SimControl};
+
+use super::file::{Mission, Step, StepMode, Window};
+use crate::pilot::core::PilotCore;
+use crate::pilot::input::Mapping;
+use crate::pilot::session::build_core;
+
+/// One tick's record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Vehicle time, s.
+    pub t_s: f64,
+    /// Pose.
+    pub eta: [f64; 6],
+    /// Autopilot mode.
+    pub mode: Mode,
+    /// The vehicle's arming state (telemetry).
+    pub vehicle_armed: bool,
+    /// Thrusters saturated.
+    pub saturated: u8,
+}
+
+/// The result of one check.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckResult {
+    /// `expect[i].key`.
+    pub key: String,
+    /// Line of the `[[expect]]`.
+    pub line: Option<usize>,
+    /// When.
+    pub window: Window,
+    /// Expected, as text.
+    pub expected: String,
+    /// Got, as text.
+    pub got: String,
+    /// Error, as text.
+    pub error: String,
+    /// JSON form of expected / got / error.
+    pub json: Value,
+    /// Passed.
+    pub pass: bool,
+}
+
+/// What a mission run produced.
+#[derive(Debug, Clone)]
+pub struct MissionRun {
+    /// Per-tick samples.
+    pub samples: Vec<Sample>,
+    /// Events.
+    pub events: Vec<Event>,
+    /// Check results.
+    pub checks: Vec<CheckResult>,
+    /// Metrics (JSON).
+    pub metrics: Value,
+}
+
+impl MissionRun {
+    /// True if every check passed.
+    pub fn passed(&self) -> bool {
+        self.checks.iter().all(|c| c.pass)
+    }
+}
+
+struct PathSeg {
+    at_s: f64,
+    path: PathReference,
+}
+
+/// Runs `m` over `link` (vehicle `plant` as the topside's model), logging to `recorder`, with
+/// `progress(t_s)` called every simulated second.
+pub fn run(
+    m: &Mission,
+    plant: &Params,
+    link: &mut dyn Link,
+    mut recorder: Option<&mut Recorder>,
+    mut progress: impl FnMut(f64),
+) -> anyhow::Result<MissionRun> {
+    let cfg = LoopConfig::default();
+    let dt = cfg.controller_dt_s();
+    let mut spec = ControllerSpec::thesis(m.controller);
+    spec.model = plant.clone();
+    let mut core = build_core(plant, &spec, &cfg, Mapping::default(), link.describe())?;
+    let realtime = link.clock() == LinkClock::Realtime;
+    let wait = if realtime {
+        Duration::from_millis(50)
+    } else {
+        Duration::ZERO
+    };
+    // First telemetry (one period in lock-step).
+    let mut now = 0.0;
+    for _ in 0..100 {
+        if let Some(t) = link.recv(wait).context("waiting for the first telemetry")? {
+            now = t.t_s;
+            core.on_telemetry(t, now);
+            break;
+        }
+    }
+    anyhow::ensure!(
+        core.telemetry().is_some(),
+        "no telemetry from {}",
+        link.describe()
+    );
+    let start = now;
+    let mut commands_on = true;
+    let mut next = 0;
+    let mut samples = Vec::with_capacity((m.duration_s / dt) as usize + 2);
+    let mut events = Vec::new();
+    let mut paths: Vec<PathSeg> = Vec::new();
+    let mut goals: Vec<(f64, [f64; 6], [f64; 6])> = Vec::new();
+    let mut last_progress = 0.0;
+    loop {
+        while let Some(step) = m.steps.get(next) {
+            if step.at_s > now - start + 1e-9 {
+                break;
+            }
+            apply(
+                step,
+                m,
+                &mut core,
+                link,
+                now,
+                &mut commands_on,
+                &mut paths,
+                &mut goals,
+            )?;
+            next += 1;
+        }
+        let cmd = core.tick(now);
+        if let (true, Some(c)) = (commands_on, cmd) {
+            link.send(&c).context("sending a command")?;
+        }
+        let t = core.telemetry().copied();
+        let a = core.autopilot().last_allocation();
+        samples.push(Sample {
+            t_s: now - start,
+            eta: t.map_or([0.0; 6], |t| t.eta.into()),
+            mode: core.autopilot().mode(),
+            vehicle_armed: t.is_some_and(|t| t.armed),
+            saturated: if core.autopilot().mode().armed() {
+                a.saturated
+            } else {
+                0
+            },
+        });
+        let new_events = core.drain_events();
+        if let Some(r) = recorder.as_deref_mut() {
+            if let Some(f) = core.frame() {
+                r.log_frame(&f)?;
+            }
+            for e in &new_events {
+                r.log_event(e)?;
+            }
+        }
+        events.extend(new_events);
+        if now - start - last_progress >= 1.0 {
+            last_progress = now - start;
+            progress(last_progress);
+        }
+        if now - start >= m.duration_s - 1e-9 || crate::record::stop_requested() {
+            break;
+        }
+        match link.recv(wait).context("receiving telemetry")? {
+            Some(t) => {
+                now = t.t_s;
+                core.on_telemetry(t, now);
+            }
+            None => now += dt,
+        }
+    }
+    let checks = check_all(m, &samples, &paths, dt);
+    let metrics = metrics(&samples, &goals, &paths, dt);
+    Ok(MissionRun {
+        samples,
+        events,
+        checks,
+        metrics,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn apply(
+    step: &Step,
+    m: &Mission,
+    core: &mut PilotCore,
+    link: &mut dyn Link,
+    now: f64,
+    commands_on: &mut bool,
+    paths: &mut Vec<PathSeg>,
+    goals: &mut Vec<(f64, [f64; 6], [f64; 6])>,
+) -> anyhow::Result<()> {
+    let t = step.at_s;
+    if let Some(c) = step.current {
+        link.sim_control(&SimControl::SetCurrent(Vector3::from(c)))
+            .with_context(|| format!("step at {t} s: current"))?;
+        if m.current_known {
+            core.autopilot_mut().set_current_estimate(Vector3::from(c));
+        }
+    }
+    if let Some(f) = step.uncertainty {
+        link.sim_control(&SimControl::SetUncertainty {
+            fraction: f,
+            seed: m.seed,
+        })
+        .with_context(|| format!("step at {t} s: uncertainty"))?;
+    }
+    if let Some(on) = step.commands {
+        *commands_on = on;
+    }
+    if let Some(w) = step.manual {
+        core.set_pilot_override(Some(w));
+    }
+    let Some(mode) = step.mode else {
+        return Ok(());
+    };
+    if mode != StepMode::Disarm && !core.autopilot().mode().armed() {
+        core.select(ModeEvent::Arm, now);
+    }
+    let eta_now: [f64; 6] = core.telemetry().map_or(m.eta0, |t| t.eta.into());
+    match mode {
+        StepMode::Disarm => core.select(ModeEvent::Disarm, now),
+        StepMode::Manual => core.select(ModeEvent::Select(Mode::Manual), now),
+        StepMode::StationKeep => core.select(ModeEvent::Select(Mode::StationKeep), now),
+        StepMode::Hold(mask) => core.select(ModeEvent::Select(Mode::Hold(mask)), now),
+        StepMode::Goal => {
+            if let Some(g) = step.goal {
+                goals.push((t, eta_now, g));
+                core.set_goal(Goal::Pose(Vector6::from(g)), now);
+            } else if let Some(w) = &step.waypoints {
+                let wps: Vec<Vector6<f64>> = w.iter().map(|p| Vector6::from(*p)).collect();
+                let mut all = vec![Vector6::from(eta_now)];
+                all.extend(wps.iter().copied());
+                paths.push(PathSeg {
+                    at_s: t,
+                    path: PathReference::new(all, step.speed_m_s),
+                });
+                core.set_goal(
+                    Goal::Waypoints {
+                        waypoints: wps,
+                        speed_m_s: step.speed_m_s,
+                    },
+                    now,
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+const DOF_TOL_DEFAULT: [f64; 6] = [0.02, 0.02, 0.02, 0.01, 0.01, 0.01];
+
+fn err6(a: &[f64; 6], b: &[f64; 6]) -> [f64; 6] {
+    std::array::from_fn(|i| {
+        if Dof::ALL[i].is_rotation() {
+            wrap_angle(a[i] - b[i])
+        } else {
+            a[i] - b[i]
+        }
+    })
+}
+
+fn fmt6(v: &[f64; 6]) -> String {
+    format!(
+        "[{}]",
+        v.iter()
+            .map(|x| format!("{x:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
+}
+
+fn window_samples(w: Window, samples: &[Sample]) -> &[Sample] {
+    let eps = 1e-9;
+    match w {
+        Window::At(t) => {
+            let i = samples
+                .iter()
+                .position(|s| s.t_s >= t - eps)
+                .unwrap_or(samples.len().saturating_sub(1));
+            &samples[i..(i + 1).min(samples.len())]
+        }
+        Window::Between(a, b) => {
+            let i = samples.partition_point(|s| s.t_s < a - eps);
+            let j = samples.partition_point(|s| s.t_s <= b + eps);
+            &samples[i..j.max(i)]
+        }
+    }
+}
+
+fn mode_matches(want: &str, m: Mode) -> bool {
+    want == m.name() || (want == "hold" && matches!(m, Mode::Hold(_)))
+}
+
+fn check_all(m: &Mission, samples: &[Sample], paths: &[PathSeg], dt: f64) -> Vec<CheckResult> {
+    let mut out = Vec::new();
+    for (i, x) in m.expects.iter().enumerate() {
+        let w = window_samples(x.window, samples);
+        let mk =
+            |key: &str, expected: String, got: String, error: String, json: Value, pass: bool| {
+                CheckResult {
+                    key: format!("expect[{i}].{key}"),
+                    line: x.line,
+                    window: x.window,
+                    expected,
+                    got,
+                    error,
+                    json,
+                    pass,
+                }
+            };
+        if w.is_empty() {
+            out.push(mk(
+                "window",
+                "samples".into(),
+                "none".into(),
+                "-".into(),
+                json!(null),
+                false,
+            ));
+            continue;
+        }
+        if let Some((eta, tol)) = &x.eta {
+            // The worst sample: largest error as a fraction of its tolerance.
+            let mut worst = (f64::NEG_INFINITY, w[0]);
+            for s in w {
+                let e = err6(&s.eta, eta);
+                let r = (0..6)
+                    .map(|k| {
+                        if tol[k] > 0.0 {
+                            e[k].abs() / tol[k]
+                        } else if e[k] == 0.0 {
+                            0.0
+                        } else {
+                            f64::INFINITY
+                        }
+                    })
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if r > worst.0 {
+                    worst = (r, *s);
+                }
+            }
+            let e = err6(&worst.1.eta, eta);
+            let pass = (0..6).all(|k| e[k].abs() <= tol[k]);
+            out.push(mk(
+                "eta",
+                format!("{} ± {}", fmt6(eta), fmt6(tol)),
+                format!("{} at {:.2} s", fmt6(&worst.1.eta), worst.1.t_s),
+                fmt6(&e),
+                json!({"expected": eta, "tolerance": tol, "got": worst.1.eta, "t_s": worst.1.t_s, "error": e}),
+                pass,
+            ));
+        }
+        if let Some(want) = &x.mode {
+            let bad = w.iter().find(|s| !mode_matches(want, s.mode));
+            let got = bad.unwrap_or(&w[w.len() - 1]);
+            out.push(mk(
+                "mode",
+                want.clone(),
+                format!("{} at {:.2} s", got.mode.name(), got.t_s),
+                if bad.is_some() {
+                    "differs".into()
+                } else {
+                    "-".into()
+                },
+                json!({"expected": want, "got": got.mode.name(), "t_s": got.t_s}),
+                bad.is_none(),
+            ));
+        }
+        if let Some(want) = x.armed {
+            let bad = w.iter().find(|s| s.vehicle_armed != want);
+            let got = bad.unwrap_or(&w[w.len() - 1]);
+            out.push(mk(
+                "armed",
+                want.to_string(),
+                format!("{} at {:.2} s", got.vehicle_armed, got.t_s),
+                if bad.is_some() {
+                    "differs".into()
+                } else {
+                    "-".into()
+                },
+                json!({"expected": want, "got": got.vehicle_armed, "t_s": got.t_s}),
+                bad.is_none(),
+            ));
+        }
+        if let Some(max) = x.max_thrust_saturation_s {
+            let (from, to) = match x.window {
+                Window::At(t) => (0.0, t),
+                Window::Between(a, b) => (a, b),
+            };
+            let sat = samples
+                .iter()
+                .filter(|s| s.t_s >= from - 1e-9 && s.t_s <= to + 1e-9 && s.saturated > 0)
+                .count() as f64
+                * dt;
+            out.push(mk(
+                "max_thrust_saturation_s",
+                format!("≤ {max:.2} s"),
+                format!("{sat:.2} s"),
+                format!("{:+.2} s", sat - max),
+                json!({"expected_max_s": max, "got_s": sat}),
+                sat <= max + 1e-9,
+            ));
+        }
+        if let Some(want) = x.settled {
+            let ws = match x.window {
+                Window::At(t) => window_samples(Window::Between((t - 5.0).max(0.0), t), samples),
+                Window::Between(..) => w,
+            };
+            let tol = x.eta.map_or(DOF_TOL_DEFAULT, |(_, t)| t);
+            let mut span = [0.0_f64; 6];
+            for s in ws {
+                let e = err6(&s.eta, &ws[0].eta);
+                for k in 0..6 {
+                    span[k] = span[k].max(e[k].abs());
+                }
+            }
+            let is = (0..6).all(|k| span[k] <= tol[k]);
+            out.push(mk(
+                "settled",
+                format!("{want} (moves ≤ {})", fmt6(&tol)),
+                format!("{is} (moved {})", fmt6(&span)),
+                "-".into(),
+                json!({"expected": want, "got": is, "moved": span, "tolerance": tol}),
+                is == want,
+            ));
+        }
+        if let Some(max) = x.max_cross_track_m {
+            let t0 = w[0].t_s;
+            let seg = paths.iter().rev().find(|p| p.at_s <= t0 + 1e-9);
+            match seg {
+                Some(p) => {
+                    let got = w
+                        .iter()
+                        .map(|s| {
+                            p.path
+                                .cross_track_m(&Vector3::new(s.eta[0], s.eta[1], s.eta[2]))
+                        })
+                        .fold(0.0, f64::max);
+                    out.push(mk(
+                        "max_cross_track_m",
+                        format!("≤ {max:.3} m"),
+                        format!("{got:.3} m"),
+                        format!("{:+.3} m", got - max),
+                        json!({"expected_max_m": max, "got_m": got}),
+                        got <= max,
+                    ));
+                }
+                None => out.push(mk(
+                    "max_cross_track_m",
+                    format!("≤ {max:.3} m"),
+                    "no waypoints before the window".into(),
+                    "-".into(),
+                    json!(null),
+                    false,
+                )),
+            }
+        }
+    }
+    out
+}
+
+fn metrics(
+    samples: &[Sample],
+    goals: &[(f64, [f64; 6], [f64; 6])],
+    paths: &[PathSeg],
+    dt: f64,
+) -> Value {
+    let mut steps = Vec::new();
+    for (k, (at, from, to)) in goals.iter().enumerate() {
+        let end = goals.get(k + 1).map_or(f64::INFINITY, |g| g.0);
+        let seg: Vec<&Sample> = samples
+            .iter()
+            .filter(|s| s.t_s >= *at - 1e-9 && s.t_s < end)
+            .collect();
+        let times: Vec<f64> = seg.iter().map(|s| s.t_s - at).collect();
+        for d in Dof::ALL {
+            let i = d.index();
+            let size = if d.is_rotation() {
+                wrap_angle(to[i] - from[i])
+            } else {
+                to[i] - from[i]
+            };
+            if size.abs() < 1e-6 {
+                continue;
+            }
+            let target = from[i] + size;
+            let values: Vec<f64> = seg
+                .iter()
+                .map(|s| {
+                    if d.is_rotation() {
+                        from[i] + wrap_angle(s.eta[i] - from[i])
+                    } else {
+                        s.eta[i]
+                    }
+                })
+                .collect();
+            let sm = step_metrics(&times, &values, from[i], target, 0.02);
+            steps.push(json!({
+                "at_s": at, "dof": d.name(), "from": from[i], "to": target,
+                "settling_time_s": sm.settling_time_s, "overshoot_pct": sm.overshoot_pct,
+                "steady_state_error": sm.steady_state_error,
+            }));
+        }
+    }
+    let sat_s = samples.iter().filter(|s| s.saturated > 0).count() as f64 * dt;
+    let max_sat = samples.iter().map(|s| s.saturated).max().unwrap_or(0);
+    let cross: Vec<Value> = paths
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let end = paths.get(k + 1).map_or(f64::INFINITY, |q| q.at_s);
+            let max = samples
+                .iter()
+                .filter(|s| s.t_s >= p.at_s && s.t_s < end)
+                .map(|s| p.path.cross_track_m(&Vector3::new(s.eta[0], s.eta[1], s.eta[2])))
+                .fold(0.0, f64::max);
+            json!({"at_s": p.at_s, "max_cross_track_m": max, "arrival_s": p.at_s + p.path.arrival_s()})
+        })
+        .collect();
+    json!({
+        "steps": steps,
+        "thrust_saturation_s": sat_s,
+        "max_saturated_thrusters": max_sat,
+        "paths": cross,
+    })
+}
+
+/// The JSON report of a run (no wall-clock figures: two runs of the same seed on the embedded
+/// simulator give identical reports).
+pub fn report_json(m: &Mission, run: &MissionRun, link: &str, recording: Option<&str>) -> Value {
+    json!({
+        "mission": m.name,
+        "file": m.file.display().to_string(),
+        "seed": m.seed,
+        "controller": m.controller.to_string(),
+        "link": link,
+        "duration_s": m.duration_s,
+        "passed": run.passed(),
+        "expectations": run.checks.iter().map(|c| {
+            let window = match c.window {
+                Window::At(t) => json!({"at_s": t}),
+                Window::Between(a, b) => json!({"from_s": a, "to_s": b}),
+            };
+            json!({"key": c.key, "line": c.line, "window": window, "pass": c.pass, "result": c.json})
+        }).collect::<Vec<_>>(),
+        "metrics": run.metrics,
+        "events": run.events.iter().map(|e| json!({"t_s": e.t_s, "level": e.level.name(), "text": e.text})).collect::<Vec<_>>(),
+        "final_eta": run.samples.last().map(|s| s.eta),
+        "recording": recording,
+    })
+}
+
+/// Errors and failsafes in the events, for the summary.
+pub fn alarms(run: &MissionRun) -> usize {
+    run.events
+        .iter()
+        .filter(|e| e.level == Level::Error)
+        .count()
+}

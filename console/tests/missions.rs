@@ -1,0 +1,323 @@
+//! `tether run`: every shipped mission passes on the embedded simulator (one test each), a
+//! mission that cannot pass exits 1 naming the failing expectation, a malformed one exits 2
+//! naming the key, and reports of the same seed are identical.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+use tether_autopilot::plant::{Params, State};
+use tether_console::mission::{file, runner};
+use tether_transport::{EmbeddedSim, SimConfig};
+
+fn missions_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../missions")
+}
+
+fn tether(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tether"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tether-missions-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs a shipped mission through the library (lock-step, embedded simulator) and asserts
+/// every expectation passed, printing the failing ones.
+fn passes(name: &str) -> runner::MissionRun {
+    let m = file::load(&missions_dir().join(name)).unwrap();
+    let plant = Params::bluerov2_heavy();
+    let mut link = EmbeddedSim::lockstep(&SimConfig::new(
+        plant.clone(),
+        State::at_rest(&nalgebra::Vector6::from(m.eta0)),
+    ))
+    .unwrap();
+    let run = runner::run(&m, &plant, &mut link, None, |_| {}).unwrap();
+    let failed: Vec<String> = run
+        .checks
+        .iter()
+        .filter(|c| !c.pass)
+        .map(|c| {
+            format!(
+                "{}: expected {}, got {} (error {})",
+                c.key, c.expected, c.got, c.error
+            )
+        })
+        .collect();
+    assert!(failed.is_empty(), "{name}:\n{}", failed.join("\n"));
+    assert!(!run.checks.is_empty());
+    let last = run.samples.last().unwrap().t_s;
+    assert!(
+        (last - m.duration_s).abs() < 0.011,
+        "ran to {last} s of {}",
+        m.duration_s
+    );
+    run
+}
+
+#[test]
+fn mission_station_keeping_in_current_passes() {
+    passes("station-keeping-in-current.toml");
+}
+
+#[test]
+fn mission_thesis_path_linear_passes() {
+    let run = passes("thesis-path-linear.toml");
+    // The linear PID lags the moving reference: tens of cm off the path (thesis Fig. 6.9).
+    let xt = run.metrics["paths"][0]["max_cross_track_m"]
+        .as_f64()
+        .unwrap();
+    assert!((0.3..0.8).contains(&xt), "{xt}");
+}
+
+#[test]
+fn mission_thesis_path_linear_current_passes() {
+    passes("thesis-path-linear-current.toml");
+}
+
+#[test]
+fn mission_thesis_path_model_based_passes() {
+    let run = passes("thesis-path-model-based.toml");
+    let xt = run.metrics["paths"][0]["max_cross_track_m"]
+        .as_f64()
+        .unwrap();
+    assert!(xt < 0.15, "the model-based PID tracks within 15 cm: {xt}");
+}
+
+#[test]
+fn mission_thesis_path_model_based_current_passes() {
+    passes("thesis-path-model-based-current.toml");
+}
+
+#[test]
+fn mission_depth_hold_manual_surge_yaw_passes() {
+    let run = passes("depth-hold-manual-surge-yaw.toml");
+    // The pilot's surge and yaw moved and turned the vehicle while depth was held.
+    let end = run.samples.last().unwrap().eta;
+    assert!(end[0].hypot(end[1]) > 0.5, "{end:?}");
+}
+
+#[test]
+fn mission_uncertainty_step_passes() {
+    let run = passes("uncertainty-step.toml");
+    let steps = run.metrics["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 4, "surge, sway, heave and yaw steps");
+    for s in steps {
+        assert!(s["settling_time_s"].as_f64().unwrap() < 30.0, "{s}");
+    }
+}
+
+#[test]
+fn mission_failsafe_commands_stop_passes() {
+    let run = passes("failsafe-commands-stop.toml");
+    assert!(
+        run.events
+            .iter()
+            .any(|e| e.text.starts_with("vehicle disarmed itself")),
+        "{:?}",
+        run.events
+    );
+}
+
+#[test]
+fn run_all_prints_a_line_per_mission_and_exits_0() {
+    let dir = missions_dir();
+    let out = tether(&["run", "--all", dir.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}");
+    let n = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "toml")
+        })
+        .count();
+    assert!(n >= 8, "{n} missions");
+    assert_eq!(
+        stdout.lines().filter(|l| l.starts_with("PASS ")).count(),
+        n,
+        "{stdout}"
+    );
+    assert!(stdout.contains(&format!("{n} missions: {n} passed, 0 failed, 0 invalid")));
+}
+
+const IMPOSSIBLE: &str = r#"
+name = "impossible"
+controller = "linear"
+seed = 3
+duration_s = 5.0
+
+[[step]]
+at_s = 0.0
+goal = [1.0, 0.0, 10.0, 0.0, 0.0, 0.0]
+
+[[expect]]
+at_s = 5.0
+eta = [1.0, 0.0, 10.0, 0.0, 0.0, 0.0]
+tolerance = [1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6]
+"#;
+
+#[test]
+fn a_mission_that_cannot_pass_exits_1_naming_the_expectation() {
+    let d = temp_dir("impossible");
+    let p = d.join("impossible.toml");
+    std::fs::write(&p, IMPOSSIBLE).unwrap();
+    let out = tether(&["run", p.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let row = stdout
+        .lines()
+        .find(|l| l.contains("expect[0].eta"))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert!(
+        row.ends_with("FAIL") && row.contains(" 11 "),
+        "named with its line: {row}"
+    );
+    assert!(stdout.contains("FAIL: 0/1 expectations passed"), "{stdout}");
+}
+
+#[test]
+fn a_malformed_mission_exits_2_naming_file_line_and_key() {
+    let d = temp_dir("malformed");
+    let cases = [
+        (
+            IMPOSSIBLE.replace("goal = [1.0", "goal_deg = [1.0, 2.0]\ngoal = [1.0"),
+            "step[0]",
+        ),
+        (
+            IMPOSSIBLE.replace("seed = 3", "seed = 3\nsped = 1"),
+            "unknown field `sped`",
+        ),
+        (
+            IMPOSSIBLE.replace("at_s = 5.0\neta", "at_s = 9.0\neta"),
+            "expect[0].at_s",
+        ),
+        (
+            IMPOSSIBLE.replace("controller = \"linear\"", "controller = \"pd\""),
+            "controller",
+        ),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let p = d.join(format!("bad{i}.toml"));
+        std::fs::write(&p, text).unwrap();
+        let out = tether(&["run", p.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "case {i}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(&format!("bad{i}.toml:")) && err.contains(want),
+            "case {i}: {err}"
+        );
+    }
+    let good = d.join("good.toml");
+    std::fs::write(&good, IMPOSSIBLE).unwrap();
+    let out = tether(&["run", good.to_str().unwrap(), "--link", "zenoh:rov1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not implemented yet"));
+}
+
+#[test]
+fn reports_of_the_same_seed_are_identical_and_complete() {
+    let d = temp_dir("reports");
+    let m = missions_dir().join("uncertainty-step.toml");
+    let (a, b) = (d.join("a.json"), d.join("b.json"));
+    let rrd = d.join("run.rrd");
+    for (report, with_rrd) in [(&a, true), (&b, false)] {
+        let mut args = vec![
+            "run",
+            m.to_str().unwrap(),
+            "--report",
+            report.to_str().unwrap(),
+        ];
+        if with_rrd {
+            args.extend(["--rrd", rrd.to_str().unwrap()]);
+        }
+        let out = tether(&args);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let ja: Value = serde_json::from_str(&std::fs::read_to_string(&a).unwrap()).unwrap();
+    let mut jb: Value = serde_json::from_str(&std::fs::read_to_string(&b).unwrap()).unwrap();
+    assert_eq!(ja["recording"], rrd.to_str().unwrap());
+    jb["recording"] = ja["recording"].clone();
+    assert_eq!(ja, jb, "same seed, same report");
+    assert_eq!(ja["mission"], "uncertainty-step");
+    assert_eq!(ja["seed"], 7);
+    assert_eq!(ja["controller"], "model-based");
+    assert_eq!(ja["link"], "sim");
+    assert_eq!(ja["expectations"].as_array().unwrap().len(), 3);
+    assert!(
+        ja["metrics"]["steps"][0]["settling_time_s"]
+            .as_f64()
+            .is_some()
+    );
+    // The recording is a complete Rerun file with the mission's frames and events.
+    let review = tether(&["review", rrd.to_str().unwrap(), "--json"]);
+    assert!(
+        review.status.success(),
+        "{}",
+        String::from_utf8_lossy(&review.stderr)
+    );
+    let r: Value = serde_json::from_slice(&review.stdout).unwrap();
+    assert!(r["duration_s"].as_f64().unwrap() > 59.0, "{r}");
+    // A different seed gives a different trial.
+    let other = d.join("other.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(&m)
+            .unwrap()
+            .replace("seed = 7", "seed = 8"),
+    )
+    .unwrap();
+    let out = tether(&["run", other.to_str().unwrap(), "--json"]);
+    let jc: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_ne!(jc["final_eta"], ja["final_eta"]);
+}
+
+#[test]
+fn realtime_mission_runs_through_the_simulator_thread() {
+    let d = temp_dir("realtime");
+    let p = d.join("rt.toml");
+    std::fs::write(
+        &p,
+        r#"
+name = "rt"
+controller = "model-based"
+seed = 1
+duration_s = 1.0
+[[step]]
+at_s = 0.0
+mode = "station-keep"
+[[expect]]
+from_s = 0.1
+to_s = 1.0
+eta = [0.0, 0.0, 10.0, 0.0, 0.0, 0.0]
+tolerance = [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
+armed = true
+"#,
+    )
+    .unwrap();
+    let t0 = std::time::Instant::now();
+    let out = tether(&["run", p.to_str().unwrap(), "--realtime", "--json"]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    // Real time: at least the mission's second of wall clock.
+    assert!(t0.elapsed().as_secs_f64() >= 1.0);
+}
