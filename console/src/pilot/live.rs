@@ -72,8 +72,10 @@ pub struct LiveReport {
     pub stats: CoreStats,
     /// Input event read → thruster command sent, inside the console.
     pub input_to_command: Percentiles,
-    /// |tick interval − period|.
+    /// Lateness of each tick behind its fixed-rate deadline (start + k·period).
     pub tick_jitter: Percentiles,
+    /// Deadlines skipped because a tick was more than a period late.
+    pub missed_ticks: u64,
     /// Mode at the end.
     pub final_mode: String,
     /// Pose at the end.
@@ -88,6 +90,7 @@ pub struct LiveReport {
 }
 
 struct TickOut {
+    missed: u64,
     core: PilotCore,
     latencies_us: Vec<f64>,
     jitter_us: Vec<f64>,
@@ -118,61 +121,70 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         record,
         snapshot,
     } = ctx;
-    let ticker = crossbeam_channel::tick(period);
     let mut latencies_us = Vec::with_capacity(4096);
     let mut jitter_us = Vec::with_capacity(1 << 16);
-    let mut last_tick: Option<Instant> = None;
     let mut n: u64 = 0;
+    let mut missed: u64 = 0;
     let secs = |at: Instant| at.saturating_duration_since(start).as_secs_f64();
+    // Fixed-rate schedule: tick k is due at tick0 + k·period (no drift from wake-up latency).
+    let tick0 = Instant::now();
+    let mut k: u32 = 1;
     loop {
+        let deadline = tick0 + period * k;
+        let wait = deadline.saturating_duration_since(Instant::now());
         select! {
             recv(input) -> msg => {
-                let Ok(st) = msg else { continue };
-                let t_s = secs(st.at);
-                if let Some(r) = &record {
-                    let _ = r.try_send(TimedEvent { t_s, event: st.event.clone() });
-                }
-                if core.on_input(&st.event, secs(Instant::now()))
-                    && let Some(c) = core.fast_command()
-                {
-                    link.send(&c).context("sending a command")?;
-                    if latencies_us.len() < 1_000_000 {
-                        latencies_us.push(st.at.elapsed().as_secs_f64() * 1e6);
+                if let Ok(st) = msg {
+                    let t_s = secs(st.at);
+                    if let Some(r) = &record {
+                        let _ = r.try_send(TimedEvent { t_s, event: st.event.clone() });
                     }
-                }
-            }
-            recv(ticker) -> msg => {
-                let Ok(at) = msg else { continue };
-                if let Some(prev) = last_tick {
-                    let dev = at.saturating_duration_since(prev).as_secs_f64() - period.as_secs_f64();
-                    if jitter_us.len() < 10_000_000 {
-                        jitter_us.push(dev.abs() * 1e6);
+                    if core.on_input(&st.event, secs(Instant::now()))
+                        && let Some(c) = core.fast_command()
+                    {
+                        link.send(&c).context("sending a command")?;
+                        if latencies_us.len() < 1_000_000 {
+                            latencies_us.push(st.at.elapsed().as_secs_f64() * 1e6);
+                        }
                     }
-                }
-                last_tick = Some(at);
-                let now = secs(Instant::now());
-                if let Some(t) = link.recv(Duration::ZERO).context("receiving telemetry")? {
-                    core.on_telemetry(t, now);
-                }
-                if let Some(c) = core.tick(now) {
-                    link.send(&c).context("sending a command")?;
-                }
-                for e in core.drain_events() {
-                    if let Some(l) = &logger {
-                        l.event(e);
-                    }
-                }
-                if let (Some(l), Some(f)) = (&logger, core.frame()) {
-                    l.frame(f);
-                }
-                n += 1;
-                if n.is_multiple_of(5)
-                    && let Ok(mut g) = snapshot.try_lock()
-                {
-                    *g = Some(core.snapshot());
                 }
             }
             recv(stop) -> _ => break,
+            default(wait) => {}
+        }
+        let at = Instant::now();
+        if at < deadline {
+            continue;
+        }
+        {
+            let late = at.saturating_duration_since(deadline);
+            if jitter_us.len() < 10_000_000 {
+                jitter_us.push(late.as_secs_f64() * 1e6);
+            }
+            let behind = (late.as_secs_f64() / period.as_secs_f64()).floor() as u32;
+            missed += u64::from(behind);
+            k += 1 + behind;
+            let now = secs(Instant::now());
+            if let Some(t) = link.recv(Duration::ZERO).context("receiving telemetry")? {
+                core.on_telemetry(t, now);
+            }
+            if let Some(c) = core.tick(now) {
+                link.send(&c).context("sending a command")?;
+            }
+            for e in core.drain_events() {
+                if let Some(l) = &logger {
+                    l.event(e);
+                }
+            }
+            if let (Some(l), Some(f)) = (&logger, core.frame()) {
+                l.frame(f);
+            }
+            n += 1;
+            if n.is_multiple_of(5)
+                && let Ok(mut g) = snapshot.try_lock()
+            {
+                *g = Some(core.snapshot());
+            }
         }
     }
     // Leave the vehicle disarmed.
@@ -183,6 +195,7 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         }
     }
     Ok(TickOut {
+        missed,
         core,
         latencies_us,
         jitter_us,
@@ -351,6 +364,7 @@ pub fn run(
         stats: out.core.stats(),
         input_to_command: Percentiles::of(out.latencies_us),
         tick_jitter: Percentiles::of(out.jitter_us),
+        missed_ticks: out.missed,
         final_mode: snap.mode,
         final_eta: snap.eta,
         input_recorded,

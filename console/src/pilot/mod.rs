@@ -229,8 +229,8 @@ fn print_live(r: &live::LiveReport, recording: &str, rate_hz: f64) {
         l.p50_us, l.p99_us, l.max_us, l.n
     );
     println!(
-        "tick jitter |Δt − period|: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
-        j.p50_us, j.p99_us, j.max_us
+        "tick lateness behind the {rate_hz} Hz schedule: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; {} ticks missed",
+        j.p50_us, j.p99_us, j.max_us, r.missed_ticks
     );
     println!(
         "failsafes {}, stale-input trips {}, non-finite inputs ignored {}, refused {}",
