@@ -492,6 +492,8 @@ fn cli_realtime_replay_measures_latency_and_records_input() {
         .arg(&script)
         .arg("--record-input")
         .arg(&rec)
+        .arg("--rrd")
+        .arg(dir.join("live.rrd"))
         .output()
         .unwrap();
     assert!(
@@ -509,6 +511,27 @@ fn cli_realtime_replay_measures_latency_and_records_input() {
     assert!(lat["p50_us"].as_f64().unwrap() < 10_000.0, "{lat}");
     assert_eq!(j["final_mode"], "station-keep");
     assert_eq!(j["input_recorded"], 6);
+    // The logger thread wrote frames and the mode events to the recording.
+    let review = tether()
+        .args(["review", "--json"])
+        .arg(dir.join("live.rrd"))
+        .output()
+        .unwrap();
+    assert!(
+        review.status.success(),
+        "{}",
+        String::from_utf8_lossy(&review.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&review.stdout).unwrap();
+    let texts: Vec<&str> = r["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["text"].as_str().unwrap())
+        .collect();
+    assert!(texts.contains(&"mode disarmed → manual"), "{texts:?}");
+    assert!(texts.contains(&"mode manual → station-keep"), "{texts:?}");
+    assert!(r["duration_s"].as_f64().unwrap() > 1.0, "{r}");
     let recorded = script::load(&rec).unwrap();
     let original = script::load(&script).unwrap();
     assert_eq!(recorded.len(), original.len());
@@ -516,6 +539,57 @@ fn cli_realtime_replay_measures_latency_and_records_input() {
         assert_eq!(r.event, o.event);
         assert!((r.t_s - o.t_s).abs() < 0.05, "{} vs {}", r.t_s, o.t_s);
     }
+}
+
+#[test]
+fn failsafe_events_go_to_the_recording() {
+    let dir = tempdir("failsafe-rrd");
+    let script = dir.join("stale.jsonl");
+    std::fs::write(
+        &script,
+        concat!(
+            "{\"t_s\":0.0,\"kind\":\"connected\",\"pad\":0,\"name\":\"p\"}\n",
+            "{\"t_s\":0.1,\"kind\":\"button\",\"pad\":0,\"button\":\"start\",\"pressed\":true}\n",
+            "{\"t_s\":0.5,\"kind\":\"axis\",\"pad\":0,\"axis\":\"left-stick-x\",\"value\":0.5}\n",
+            "{\"t_s\":3.0,\"kind\":\"disconnected\",\"pad\":0}\n",
+        ),
+    )
+    .unwrap();
+    let rrd = dir.join("f.rrd");
+    let out = tether()
+        .args(["pilot", "--headless", "--input"])
+        .arg(&script)
+        .arg("--rrd")
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let review = tether()
+        .args(["review", "--json"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    let r: serde_json::Value = serde_json::from_slice(&review.stdout).unwrap();
+    let events = r["events"].as_array().unwrap();
+    let find = |prefix: &str| {
+        events
+            .iter()
+            .find(|e| e["text"].as_str().unwrap().starts_with(prefix))
+            .unwrap_or_else(|| panic!("no {prefix:?} in {events:?}"))
+            .clone()
+    };
+    let stale = find("stale gamepad input");
+    assert_eq!(stale["level"], "WARN");
+    assert!(
+        (stale["t_s"].as_f64().unwrap() - 2.5).abs() < 0.011,
+        "{stale}"
+    );
+    let lost = find("mode manual → station-keep: gamepad lost");
+    assert_eq!(lost["level"], "ERROR");
 }
 
 #[test]
