@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
-use crate::{bench, experiment, mission, pilot, record, review, simulate, vehicle};
+use crate::{bench, experiment, mission, pilot, record, review, simulate, sysid, vehicle};
 
 /// tether — topside console, autopilot and simulator for the BlueROV2 Heavy ROV.
 ///
@@ -35,6 +35,9 @@ enum Command {
     /// Reproduce the thesis experiments headless: step responses, path following, Monte Carlo,
     /// current sweep, and a side-by-side report of both controllers.
     Experiment(Box<experiment::ExperimentCmd>),
+    /// System identification (thesis chapter 5): static and dynamic experiments per DoF, bollard
+    /// pull, least squares with σ and ς; or estimation from logged data; --write-vehicle.
+    Sysid(Box<sysid::SysidCmd>),
     /// Read a recording (.rrd) back: duration, entities, events, step metrics recomputed.
     Review(review::ReviewCmd),
     /// Measure performance (plant steps per second, controller iteration time).
@@ -63,6 +66,7 @@ pub fn main() -> std::process::ExitCode {
         Command::Simulate(c) => simulate::run(&c),
         Command::Experiment(c) => experiment::run(&c),
         Command::Review(c) => review::run(&c),
+        Command::Sysid(c) => sysid::run(&c),
         Command::Bench(c) => bench::run(&c),
     };
     match result {

@@ -13,4 +13,5 @@ pub mod report;
 pub mod review;
 pub mod simulate;
 pub mod svg;
+pub mod sysid;
 pub mod vehicle;

@@ -117,6 +117,9 @@ pub struct Review {
     pub failsafes: Vec<ReviewEvent>,
     /// Last logged pose.
     pub final_eta: Option<[f64; 6]>,
+    /// Every scalar series by entity path (`pose/x`, `tau/achieved/X`, ...): (sim_time s, value).
+    #[serde(skip)]
+    pub series: BTreeMap<String, Vec<(f64, f64)>>,
 }
 
 type Series = BTreeMap<i64, f64>;
@@ -267,6 +270,15 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
         saturated_s,
         failsafes,
         final_eta,
+        series: series
+            .into_iter()
+            .map(|(k, s)| {
+                (
+                    k,
+                    s.into_iter().map(|(ns, v)| (ns as f64 * 1e-9, v)).collect(),
+                )
+            })
+            .collect(),
     })
 }
 

@@ -1,0 +1,378 @@
+//! `tether sysid`: the thesis's chapter 5 experiments run on the simulator (static and dynamic
+//! per DoF, bollard pull for the thrusters), or estimation from logged data (`--from`), with a
+//! table of parameter, truth, estimate, σ, ς and error, and `--write-vehicle`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use serde_json::json;
+use tether_autopilot::plant::{Dof, Params};
+use tether_autopilot::sysid::{self, LOAD_CELL_NOISE_N, LoggedDof, Parameter, Rig, SensorNoise};
+
+use crate::args::VehicleArgs;
+
+/// `tether sysid`.
+#[derive(Debug, Args)]
+#[command(after_long_help = SYSID_HELP)]
+pub struct SysidCmd {
+    /// DoFs to identify: `all` or a comma-separated list (surge,sway,heave,roll,pitch,yaw).
+    #[arg(long, default_value = "all")]
+    dof: String,
+    /// `restrained` (the thesis's rig: the vehicle restrained to the DoF) or `held` (free
+    /// vehicle, the other DoFs held by the linear PID).
+    #[arg(long, default_value = "restrained")]
+    rig: Rig,
+    /// Add realistic sensor noise (DVL 5 mm/s, gyro 0.005 rad/s, accelerometer 0.02 m/s²,
+    /// angular acceleration 0.02 rad/s², load cell 0.1 N), seeded.
+    #[arg(long)]
+    noise: bool,
+    /// Seed of the noise (and of --uncertainty).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Identify a plant whose 18 hydrodynamic parameters are scaled by U(1 − F, 1 + F) (seeded
+    /// by --seed) instead of the nominal one: the true values are then the perturbed ones.
+    #[arg(long, value_name = "F")]
+    uncertainty: Option<f64>,
+    /// Also identify the thrusters (simulated bollard pull, §5.3).
+    #[arg(long)]
+    thrusters: bool,
+    /// Estimate from logged data instead: a CSV (header t_s,X,Y,Z,K,M,N,u,v,w,p,q,r; forces
+    /// with gravity/buoyancy removed) or an .rrd recorded by tether (ν from the logged pose,
+    /// τ = tau/achieved − g(η)).
+    #[arg(long, value_name = "FILE")]
+    from: Option<PathBuf>,
+    /// Write a vehicle file with the identified values (the rest from the plant).
+    #[arg(long, value_name = "OUT.toml")]
+    write_vehicle: Option<PathBuf>,
+    #[command(flatten)]
+    vehicle: VehicleArgs,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// JSON on stdout: {"parameters": [{name, dof, true, estimate, sigma, rel_error, ...}], ...}.
+    #[arg(long)]
+    json: bool,
+}
+
+const SYSID_HELP: &str = "\
+Static experiments (§5.1.2): ±{2, 5, 10, 20} N (±{0.1, 0.25, 0.5, 1} N·m) for 40 s, the
+steady velocity averaged over the next 10 s at 10 Hz; least squares (5.3) for d_ξ and d_ξ|ξ|
+(5.7–5.10). Dynamic experiments (§5.1.3): 15 sin(1.5 t) N (0.3 sin(3 t) N·m) for 70 s,
+acceleration by central differences at 100 Hz; m_ξ (5.11–5.14) and the added mass
+m_A = m̂ − m_RB (5.15). σ is 5.4 with σ̂² of 5.5; ς = σ/|θ̂| (5.6).";
+
+fn parse_dofs(text: &str) -> anyhow::Result<Vec<Dof>> {
+    if text == "all" {
+        return Ok(Dof::ALL.to_vec());
+    }
+    text.split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<Dof>()
+                .map_err(|e| anyhow::anyhow!("--dof: {e}"))
+        })
+        .collect()
+}
+
+/// Reads the documented CSV: `t_s,X,Y,Z,K,M,N,u,v,w,p,q,r` (any column order, all required).
+pub fn read_csv(path: &Path) -> anyhow::Result<Vec<LoggedDof>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let file = path.display();
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
+    let Some((_, header)) = lines.next() else {
+        bail!("{file}: empty (expected a header t_s,X,Y,Z,K,M,N,u,v,w,p,q,r)");
+    };
+    const COLS: [&str; 13] = [
+        "t_s", "X", "Y", "Z", "K", "M", "N", "u", "v", "w", "p", "q", "r",
+    ];
+    let names: Vec<&str> = header.split(',').map(str::trim).collect();
+    for n in &names {
+        if !COLS.contains(n) {
+            bail!(
+                "{file}:1: unknown column {n:?} (expected {})",
+                COLS.join(",")
+            );
+        }
+    }
+    let idx: Vec<usize> = COLS
+        .iter()
+        .map(|c| {
+            names
+                .iter()
+                .position(|n| n == c)
+                .ok_or_else(|| anyhow::anyhow!("{file}:1: missing column {c:?}"))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let mut rows: Vec<[f64; 13]> = Vec::new();
+    for (i, line) in lines {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        if cells.len() != names.len() {
+            bail!(
+                "{file}:{}: {} values, the header has {}",
+                i + 1,
+                cells.len(),
+                names.len()
+            );
+        }
+        let mut row = [0.0; 13];
+        for (c, k) in idx.iter().enumerate() {
+            row[c] = cells[*k]
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "{file}:{}: column {}: {:?} is not a finite number",
+                        i + 1,
+                        COLS[c],
+                        cells[*k]
+                    )
+                })?;
+        }
+        if let Some(prev) = rows.last()
+            && row[0] <= prev[0]
+        {
+            bail!("{file}:{}: t_s = {} does not increase", i + 1, row[0]);
+        }
+        rows.push(row);
+    }
+    if rows.len() < 10 {
+        bail!("{file}: {} rows; need at least 10", rows.len());
+    }
+    Ok(Dof::ALL
+        .iter()
+        .map(|d| LoggedDof {
+            dof: *d,
+            t_s: rows.iter().map(|r| r[0]).collect(),
+            tau: rows.iter().map(|r| r[1 + d.index()]).collect(),
+            nu: rows.iter().map(|r| r[7 + d.index()]).collect(),
+        })
+        .collect())
+}
+
+/// Reads a tether recording: ν = J(η)⁻¹ η̇ from the logged pose (central differences), τ from
+/// `tau/achieved/*` minus the restoring forces g(η) of `plant`.
+pub fn read_rrd(path: &Path, plant: &Params) -> anyhow::Result<Vec<LoggedDof>> {
+    use tether_autopilot::plant::kinematics::{j_euler, wrap_angle};
+    use tether_recordings::layout;
+    let r = tether_recordings::review_file(path, false)
+        .with_context(|| format!("reading {}", path.display()))?;
+    let get = |name: &str| {
+        r.series
+            .get(name)
+            .ok_or_else(|| anyhow::anyhow!("{}: no {name} series in the recording", path.display()))
+    };
+    let pose: Vec<_> = (0..6)
+        .map(|i| get(&layout::pose(i)))
+        .collect::<anyhow::Result<_>>()?;
+    let tau: Vec<_> = (0..6)
+        .map(|i| get(&layout::tau_achieved(i)))
+        .collect::<anyhow::Result<_>>()?;
+    let n = pose[0].len();
+    anyhow::ensure!(
+        n >= 10,
+        "{}: {n} pose samples; need at least 10",
+        path.display()
+    );
+    let t: Vec<f64> = pose[0].iter().map(|(t, _)| *t).collect();
+    let eta_at = |k: usize| -> nalgebra::Vector6<f64> {
+        nalgebra::Vector6::from_fn(|i, _| pose[i].get(k).map_or(f64::NAN, |p| p.1))
+    };
+    let mut logs: Vec<LoggedDof> = Dof::ALL
+        .iter()
+        .map(|d| LoggedDof {
+            dof: *d,
+            t_s: vec![],
+            tau: vec![],
+            nu: vec![],
+        })
+        .collect();
+    for k in 1..n - 1 {
+        let dt = t[k + 1] - t[k - 1];
+        if dt <= 0.0 {
+            continue;
+        }
+        let (a, b, e) = (eta_at(k - 1), eta_at(k + 1), eta_at(k));
+        let eta_dot = nalgebra::Vector6::from_fn(|i, _| {
+            let d = if i >= 3 {
+                wrap_angle(b[i] - a[i])
+            } else {
+                b[i] - a[i]
+            };
+            d / dt
+        });
+        let Some(j_inv) = j_euler(&e).try_inverse() else {
+            continue;
+        };
+        let nu = j_inv * eta_dot;
+        let rot = nalgebra::Rotation3::from_euler_angles(e[3], e[4], e[5]);
+        let g = plant.hydrostatics().restoring(&rot);
+        let Some(tk) = tau[0].iter().position(|(ts, _)| (*ts - t[k]).abs() < 1e-9) else {
+            continue;
+        };
+        for (i, log) in logs.iter_mut().enumerate() {
+            let Some(&(_, f)) = tau[i].get(tk) else {
+                continue;
+            };
+            log.t_s.push(t[k]);
+            log.tau.push(f - g[i]);
+            log.nu.push(nu[i]);
+        }
+    }
+    Ok(logs)
+}
+
+fn print_table(params: &[Parameter]) {
+    println!(
+        "{:<16} {:<6} {:>12} {:>12} {:>10} {:>9} {:>9}  unit",
+        "parameter", "dof", "true", "estimate", "σ", "ς", "error %"
+    );
+    for p in params {
+        let truth = p.truth.map_or("-".into(), |t| format!("{t:.4}"));
+        let err = p.truth.map_or("-".into(), |t| {
+            format!("{:+.3}", 100.0 * (p.estimate - t) / t.abs())
+        });
+        println!(
+            "{:<16} {:<6} {:>12} {:>12.4} {:>10.5} {:>9.5} {:>9}  {}",
+            p.name, p.dof, truth, p.estimate, p.sigma, p.rel_error, err, p.unit
+        );
+    }
+}
+
+/// Runs `tether sysid`.
+pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
+    let wall = Instant::now();
+    let dofs = parse_dofs(&cmd.dof)?;
+    let nominal = cmd.vehicle.load()?;
+    let plant = match cmd.uncertainty {
+        Some(f) if (0.0..1.0).contains(&f) => nominal.with_uncertainty(f, cmd.seed),
+        Some(f) => bail!("--uncertainty {f}: expected a fraction in 0..1"),
+        None => nominal.clone(),
+    };
+    let threads = match cmd.threads {
+        Some(0) => bail!("--threads 0: expected at least 1"),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let mut params: Vec<Parameter> = Vec::new();
+    let mut skipped: Vec<String> = Vec::new();
+    let source;
+    if let Some(from) = &cmd.from {
+        let logs = if from.extension().is_some_and(|e| e == "rrd") {
+            source = format!("recording {}", from.display());
+            read_rrd(from, &plant)?
+        } else {
+            source = format!("CSV {}", from.display());
+            read_csv(from)?
+        };
+        for log in logs.iter().filter(|l| dofs.contains(&l.dof)) {
+            let excited =
+                log.tau.iter().any(|f| f.abs() > 1e-9) && log.nu.iter().any(|v| v.abs() > 1e-9);
+            if !excited {
+                skipped.push(log.dof.name().into());
+                continue;
+            }
+            params.extend(
+                sysid::identify_logged(log)
+                    .with_context(|| format!("{}: {}", from.display(), log.dof))?,
+            );
+        }
+        if params.is_empty() {
+            bail!(
+                "{}: no DoF of --dof {} is excited (force and velocity both non-zero)",
+                from.display(),
+                cmd.dof
+            );
+        }
+    } else {
+        source = format!(
+            "simulated {} rig",
+            match cmd.rig {
+                Rig::Restrained => "restrained",
+                Rig::Held => "held",
+            }
+        );
+        let noise = if cmd.noise {
+            SensorNoise::REALISTIC
+        } else {
+            SensorNoise::NONE
+        };
+        let bar = crate::experiment::progress(dofs.len() as u64, "identifying", cmd.json);
+        let results = crate::parallel::map_indexed(
+            dofs.len(),
+            threads,
+            |k| sysid::identify_dof(&plant, dofs[k], cmd.rig, &noise, cmd.seed),
+            || bar.inc(1),
+        )?;
+        bar.finish_and_clear();
+        for e in &results {
+            params.extend(sysid::parameters(&plant, e));
+        }
+        if cmd.thrusters {
+            let n = if cmd.noise { LOAD_CELL_NOISE_N } else { 0.0 };
+            params.extend(sysid::bollard_pull(&plant, n, cmd.seed)?);
+        }
+    }
+    let written = match &cmd.write_vehicle {
+        Some(out) => {
+            let vf = sysid::identified_vehicle(&plant, &params);
+            let text = format!(
+                "# Identified by `tether sysid` ({source}, seed {}, noise {}).\n# Parameters not identified are the plant's a priori values.\n{}",
+                cmd.seed,
+                cmd.noise,
+                vf.to_toml_string()
+            );
+            // Every other command must accept it: validate before writing.
+            tether_autopilot::plant::VehicleFile::from_toml_str(&text, &out.display().to_string())
+                .and_then(|v| Params::new(v, &out.display().to_string()))
+                .context("the identified vehicle is not valid")?;
+            std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
+            Some(out.display().to_string())
+        }
+        None => None,
+    };
+    if cmd.json {
+        let j = json!({
+            "source": source,
+            "rig": match cmd.rig { Rig::Restrained => "restrained", Rig::Held => "held" },
+            "noise": if cmd.noise { serde_json::to_value(SensorNoise::REALISTIC)? } else { json!(null) },
+            "load_cell_noise_n": if cmd.noise && cmd.thrusters { json!(LOAD_CELL_NOISE_N) } else { json!(null) },
+            "seed": cmd.seed,
+            "uncertainty": cmd.uncertainty,
+            "parameters": params.iter().map(|p| {
+                let mut v = serde_json::to_value(p).unwrap_or_default();
+                v["error_pct"] = json!(p.truth.map(|t| 100.0 * (p.estimate - t) / t.abs()));
+                v
+            }).collect::<Vec<_>>(),
+            "skipped_dofs": skipped,
+            "vehicle_written": written,
+            "wall_seconds": wall.elapsed().as_secs_f64(),
+        });
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    } else {
+        println!(
+            "system identification from the {source}{}",
+            if cmd.noise {
+                ", realistic sensor noise"
+            } else {
+                ""
+            }
+        );
+        print_table(&params);
+        if !skipped.is_empty() {
+            println!("not excited in the data: {}", skipped.join(", "));
+        }
+        if let Some(w) = written {
+            println!("vehicle file written: {w}");
+        }
+        eprintln!("({:.1} s)", wall.elapsed().as_secs_f64());
+    }
+    Ok(ExitCode::SUCCESS)
+}
