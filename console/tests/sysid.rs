@@ -180,6 +180,7 @@ fn round_trip_identified_model_controls_closer_to_the_perfect_model() {
     };
     let (perfect, identified, thesis) = (settling(&pf), settling(&idf), settling(&nf));
     let gap = |v: &[f64]| -> f64 { v.iter().zip(&perfect).map(|(a, b)| (a - b).abs()).sum() };
+    eprintln!("settling s: perfect {perfect:?}\nidentified {identified:?}\nthesis {thesis:?}");
     assert!(
         gap(&identified) < gap(&thesis),
         "identified {identified:?} vs thesis {thesis:?} around perfect {perfect:?}"
