@@ -304,7 +304,8 @@ pub fn run_steps_recorded(
     Ok((runs, stopped))
 }
 
-fn parse_dofs(text: &str) -> anyhow::Result<Vec<Dof>> {
+/// `all` or a comma-separated list of DoF names (`--dof`).
+pub fn parse_dofs(text: &str) -> anyhow::Result<Vec<Dof>> {
     if text == "all" {
         return Ok(Dof::ALL.to_vec());
     }

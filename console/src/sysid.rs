@@ -58,24 +58,12 @@ pub struct SysidCmd {
 }
 
 const SYSID_HELP: &str = "\
-Static experiments (§5.1.2): ±{2, 5, 10, 20} N (±{0.1, 0.25, 0.5, 1} N·m) for 40 s, the
-steady velocity averaged over the next 10 s at 10 Hz; least squares (5.3) for d_ξ and d_ξ|ξ|
-(5.7–5.10). Dynamic experiments (§5.1.3): 15 sin(1.5 t) N (0.3 sin(3 t) N·m) for 70 s,
-acceleration by central differences at 100 Hz; m_ξ (5.11–5.14) and the added mass
-m_A = m̂ − m_RB (5.15). σ is 5.4 with σ̂² of 5.5; ς = σ/|θ̂| (5.6).";
-
-fn parse_dofs(text: &str) -> anyhow::Result<Vec<Dof>> {
-    if text == "all" {
-        return Ok(Dof::ALL.to_vec());
-    }
-    text.split(',')
-        .map(|s| {
-            s.trim()
-                .parse::<Dof>()
-                .map_err(|e| anyhow::anyhow!("--dof: {e}"))
-        })
-        .collect()
-}
+Static experiments (§5.1.2): ±{0.5, 1, 2, 5, 10, 20} N (±{0.02, 0.05, 0.1, 0.25, 0.5, 1} N·m)
+for 40 s each, the steady velocity the mean of the next 10 s at 10 Hz; least squares (5.3) for
+d_ξ and d_ξ|ξ| (5.7–5.10). Dynamic experiments (§5.1.3): 40 sin(1.5 t) N (0.3 sin(3 t) N·m)
+for 70 s, acceleration by central differences at 100 Hz; m_ξ (5.11–5.14) and the added mass
+m_A = m̂ − m_RB (5.15). σ as 5.4–5.5, ς = σ/|θ̂| (5.6); with --noise the static σ propagates
+each level's measured scatter and m̂ is corrected for the accelerometer noise (README).";
 
 /// Reads the documented CSV: `t_s,X,Y,Z,K,M,N,u,v,w,p,q,r` (any column order, all required).
 pub fn read_csv(path: &Path) -> anyhow::Result<Vec<LoggedDof>> {
@@ -249,7 +237,7 @@ fn print_table(params: &[Parameter]) {
 /// Runs `tether sysid`.
 pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
     let wall = Instant::now();
-    let dofs = parse_dofs(&cmd.dof)?;
+    let dofs = crate::experiment::parse_dofs(&cmd.dof)?;
     let nominal = cmd.vehicle.load()?;
     let plant = match cmd.uncertainty {
         Some(f) if (0.0..1.0).contains(&f) => nominal.with_uncertainty(f, cmd.seed),

@@ -3,8 +3,11 @@
 //! naming the key, and reports of the same seed are identical.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+
+use common::{review, temp_dir, tether};
 
 use serde_json::Value;
 use tether_autopilot::plant::{Params, State};
@@ -13,20 +16,6 @@ use tether_transport::{EmbeddedSim, SimConfig};
 
 fn missions_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../missions")
-}
-
-fn tether(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tether"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tether-missions-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// Runs a shipped mission through the library (lock-step, embedded simulator) and asserts
@@ -265,13 +254,7 @@ fn reports_of_the_same_seed_are_identical_and_complete() {
             .is_some()
     );
     // The recording is a complete Rerun file with the mission's frames and events.
-    let review = tether(&["review", rrd.to_str().unwrap(), "--json"]);
-    assert!(
-        review.status.success(),
-        "{}",
-        String::from_utf8_lossy(&review.stderr)
-    );
-    let r: Value = serde_json::from_slice(&review.stdout).unwrap();
+    let r = review(&rrd);
     assert!(r["duration_s"].as_f64().unwrap() > 59.0, "{r}");
     // A different seed gives a different trial.
     let other = d.join("other.toml");

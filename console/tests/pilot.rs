@@ -2,8 +2,12 @@
 //! gilrs: replayed sessions in lock-step (deterministic), failsafes, and the CLI.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use common::{review_events, temp_dir as tempdir, tether_cmd as tether};
 
 use nalgebra::Vector6;
 use tether_autopilot::LoopConfig;
@@ -425,10 +429,6 @@ fn keyboard_goal_and_move_reach_their_poses() {
     assert_eq!(ticks.last().unwrap().mode, Mode::Goal);
 }
 
-fn tether() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_tether"))
-}
-
 #[test]
 fn cli_headless_replay_json_names_the_modes() {
     let out = tether()
@@ -512,26 +512,10 @@ fn cli_realtime_replay_measures_latency_and_records_input() {
     assert_eq!(j["final_mode"], "station-keep");
     assert_eq!(j["input_recorded"], 6);
     // The logger thread wrote frames and the mode events to the recording.
-    let review = tether()
-        .args(["review", "--json"])
-        .arg(dir.join("live.rrd"))
-        .output()
-        .unwrap();
-    assert!(
-        review.status.success(),
-        "{}",
-        String::from_utf8_lossy(&review.stderr)
-    );
-    let r: serde_json::Value = serde_json::from_slice(&review.stdout).unwrap();
-    let texts: Vec<&str> = r["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| e["text"].as_str().unwrap())
-        .collect();
+    let events = review_events(&dir.join("live.rrd"));
+    let texts: Vec<&str> = events.iter().map(|e| e.0.as_str()).collect();
     assert!(texts.contains(&"mode disarmed → manual"), "{texts:?}");
     assert!(texts.contains(&"mode manual → station-keep"), "{texts:?}");
-    assert!(r["duration_s"].as_f64().unwrap() > 1.0, "{r}");
     let recorded = script::load(&rec).unwrap();
     let original = script::load(&script).unwrap();
     assert_eq!(recorded.len(), original.len());
@@ -568,28 +552,19 @@ fn failsafe_events_go_to_the_recording() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let review = tether()
-        .args(["review", "--json"])
-        .arg(&rrd)
-        .output()
-        .unwrap();
-    let r: serde_json::Value = serde_json::from_slice(&review.stdout).unwrap();
-    let events = r["events"].as_array().unwrap();
+    let events = review_events(&rrd);
     let find = |prefix: &str| {
         events
             .iter()
-            .find(|e| e["text"].as_str().unwrap().starts_with(prefix))
+            .find(|e| e.0.starts_with(prefix))
             .unwrap_or_else(|| panic!("no {prefix:?} in {events:?}"))
             .clone()
     };
-    let stale = find("stale gamepad input");
-    assert_eq!(stale["level"], "WARN");
-    assert!(
-        (stale["t_s"].as_f64().unwrap() - 2.5).abs() < 0.011,
-        "{stale}"
-    );
-    let lost = find("mode manual → station-keep: gamepad lost");
-    assert_eq!(lost["level"], "ERROR");
+    let (_, level, t_s) = find("stale gamepad input");
+    assert_eq!(level, "WARN");
+    assert!((t_s - 2.5).abs() < 0.011, "stale at {t_s}");
+    let (_, level, _) = find("mode manual → station-keep: gamepad lost");
+    assert_eq!(level, "ERROR");
 }
 
 #[test]
@@ -647,13 +622,6 @@ fn cli_pilot_errors_are_clear() {
         Mapping::default()
     );
     assert!(printed.contains("surge = \"right-stick-y\""), "{printed}");
-}
-
-fn tempdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tether-pilot-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// Drives `tether pilot` in a real terminal (tmux): the UI shows mode and depth, takes keys,

@@ -160,16 +160,7 @@ pub fn run(
                 0
             },
         });
-        let new_events = core.drain_events();
-        if let Some(r) = recorder.as_deref_mut() {
-            if let Some(f) = core.frame() {
-                r.log_frame(&f)?;
-            }
-            for e in &new_events {
-                r.log_event(e)?;
-            }
-        }
-        events.extend(new_events);
+        crate::pilot::session::log_tick(&mut core, recorder.as_deref_mut(), &mut events)?;
         if now - start - last_progress >= 1.0 {
             last_progress = now - start;
             progress(last_progress);

@@ -117,16 +117,7 @@ pub fn run_lockstep(
             eta: t.map_or(Vector6::zeros(), |t| t.eta),
             nu: t.map_or(Vector6::zeros(), |t| t.nu),
         });
-        let new_events = core.drain_events();
-        if let Some(r) = recorder.as_deref_mut() {
-            if let Some(f) = core.frame() {
-                r.log_frame(&f)?;
-            }
-            for e in &new_events {
-                r.log_event(e)?;
-            }
-        }
-        events.extend(new_events);
+        log_tick(core, recorder.as_deref_mut(), &mut events)?;
         if k == ticks {
             break;
         }
@@ -140,4 +131,24 @@ pub fn run_lockstep(
         }
     }
     Ok(events)
+}
+
+/// After a lock-step tick: the core's frame and new events to `recorder` (if any), the events
+/// kept in `events`.
+pub fn log_tick(
+    core: &mut PilotCore,
+    recorder: Option<&mut Recorder>,
+    events: &mut Vec<Event>,
+) -> anyhow::Result<()> {
+    let new_events = core.drain_events();
+    if let Some(r) = recorder {
+        if let Some(f) = core.frame() {
+            r.log_frame(&f)?;
+        }
+        for e in &new_events {
+            r.log_event(e)?;
+        }
+    }
+    events.extend(new_events);
+    Ok(())
 }
