@@ -28,3 +28,4 @@ bench:
 	$(CARGO) bench -p tether-plant -p tether-autopilot
 	$(CARGO) run --release --quiet --bin tether -- bench controller
 	$(CARGO) run --release --quiet --bin tether -- bench plant
+	$(CARGO) run --release --quiet --bin tether -- bench pilot

@@ -26,6 +26,26 @@ enum BenchTarget {
     /// Cost of recording: a 60 s step experiment with no sink vs --rrd (rows and columns),
     /// frames and events per second, bytes per simulated minute.
     Recording(RecordingBench),
+    /// The pilot console's live threads in real time: pilot input → thruster command latency
+    /// and 100 Hz tick lateness, with a scripted stick sweep (20 events/s) and optional sinks.
+    Pilot(PilotBench),
+}
+
+#[derive(Debug, Args)]
+struct PilotBench {
+    /// Seconds of wall clock.
+    #[arg(long, default_value_t = 20.0)]
+    seconds: f64,
+    /// Also record to this .rrd (the logger thread on).
+    #[arg(long, value_name = "PATH")]
+    rrd: Option<std::path::PathBuf>,
+    /// Also stream to a viewer: `spawn` or `connect[=URL]`.
+    #[arg(long, value_name = "spawn|connect[=URL]", value_parser = tether_recordings::recorder::parse_rerun_arg)]
+    rerun: Option<tether_recordings::SinkSpec>,
+    /// Print JSON: {"input_to_command": {"p50_us", "p99_us", "max_us", "n"}, "tick_jitter": {..},
+    /// "missed_ticks", ...}.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -48,6 +68,7 @@ pub fn run(cmd: &BenchCmd) -> anyhow::Result<std::process::ExitCode> {
         BenchTarget::Plant(b) => plant(b)?,
         BenchTarget::Controller(b) => controller(b)?,
         BenchTarget::Recording(b) => recording(b)?,
+        BenchTarget::Pilot(b) => pilot(b)?,
     }
     Ok(std::process::ExitCode::SUCCESS)
 }
@@ -346,6 +367,120 @@ fn recording(b: &RecordingBench) -> anyhow::Result<()> {
             rows_bytes as f64 / sim_minutes / 1e6
         );
         println!("  events logged: {events_per_s:.0} per second");
+    }
+    Ok(())
+}
+
+/// A stick sweep: arm, then both sticks moving sinusoidally at 20 events/s, then depth hold.
+fn pilot_script(seconds: f64) -> Vec<crate::pilot::script::TimedEvent> {
+    use crate::pilot::input::{InputEvent, PadAxis, PadButton};
+    use crate::pilot::script::TimedEvent;
+    let mut ev = vec![
+        TimedEvent {
+            t_s: 0.0,
+            event: InputEvent::Connected {
+                pad: 0,
+                name: "bench pad".into(),
+            },
+        },
+        TimedEvent {
+            t_s: 0.2,
+            event: InputEvent::Button {
+                pad: 0,
+                button: PadButton::Start,
+                pressed: true,
+            },
+        },
+    ];
+    let mut k = 0u32;
+    loop {
+        let t = 0.5 + f64::from(k) * 0.05;
+        if t > seconds - 1.0 {
+            break;
+        }
+        let (axis, value) = if k.is_multiple_of(2) {
+            (PadAxis::LeftStickX, 0.3 * t.sin())
+        } else {
+            (PadAxis::RightStickY, 0.2 * t.cos())
+        };
+        ev.push(TimedEvent {
+            t_s: t,
+            event: InputEvent::Axis {
+                pad: 0,
+                axis,
+                value: value as f32,
+            },
+        });
+        k += 1;
+    }
+    ev
+}
+
+fn pilot(b: &PilotBench) -> anyhow::Result<()> {
+    use crate::pilot::{input::Mapping, live, session};
+    use tether_autopilot::LoopConfig;
+    use tether_autopilot::controller::{ControllerKind, ControllerSpec};
+    use tether_transport::{EmbeddedSim, SimConfig};
+    if !(b.seconds.is_finite() && b.seconds >= 2.0) {
+        anyhow::bail!("--seconds {}: expected at least 2", b.seconds);
+    }
+    let plant = tether_plant::Params::bluerov2_heavy();
+    let spec = ControllerSpec::thesis(ControllerKind::ModelBased);
+    let cfg = LoopConfig::default();
+    let core = session::build_core(&plant, &spec, &cfg, Mapping::default(), "sim".into())?;
+    let record = crate::record::RecordArgs {
+        rerun: b.rerun.clone(),
+        rrd: b.rrd.clone(),
+        series: None,
+    };
+    let logger = match record.start("tether bench pilot", &plant)? {
+        Some(r) => Some(tether_recordings::Logger::spawn(r, 4096)?),
+        None => None,
+    };
+    let link = EmbeddedSim::realtime(&SimConfig::new(
+        plant.clone(),
+        State::at_rest(&tether_autopilot::experiments::thesis_eta0()),
+    ))?;
+    let script = pilot_script(b.seconds);
+    let events = script.len();
+    let report = live::run(
+        Box::new(link),
+        core,
+        logger,
+        live::LiveConfig {
+            period: std::time::Duration::from_secs_f64(cfg.controller_dt_s()),
+            script,
+            record_input: None,
+            duration_s: Some(b.seconds),
+            gamepad: false,
+            tui: None,
+        },
+    )?;
+    let (l, j) = (&report.input_to_command, &report.tick_jitter);
+    if b.json {
+        let mut v = serde_json::to_value(&report)?;
+        v["scripted_events"] = json!(events);
+        v["sinks"] = json!({"rrd": b.rrd.as_ref().map(|p| p.display().to_string()), "viewer": b.rerun.is_some()});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{:.1} s, {} ticks at 100 Hz, {events} scripted input events{}",
+            report.wall_s,
+            report.stats.ticks,
+            if b.rrd.is_some() || b.rerun.is_some() {
+                ", recording on"
+            } else {
+                ""
+            }
+        );
+        println!(
+            "input → thruster command: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+            l.p50_us, l.p99_us, l.max_us
+        );
+        println!(
+            "tick lateness: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs, {} ticks missed",
+            j.p50_us, j.p99_us, j.max_us, report.missed_ticks
+        );
     }
     Ok(())
 }

@@ -700,3 +700,28 @@ fn tui_in_tmux_shows_mode_and_depth_takes_keys_and_restores_the_terminal() {
     assert!(s.contains("RAW=0"), "terminal restored:\n{s}");
     assert!(!s.contains("thrusters"), "alternate screen left:\n{s}");
 }
+
+#[test]
+fn bench_pilot_reports_latency_and_tick_lateness() {
+    let out = tether()
+        .args(["bench", "pilot", "--seconds", "2", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let ticks = j["stats"]["ticks"].as_u64().unwrap();
+    assert!((170..=210).contains(&ticks), "{ticks}");
+    // 0.5..1.0 s of sticks at 20 events/s plus connect and arm.
+    let n = j["input_to_command"]["n"].as_u64().unwrap();
+    assert!(n >= 10, "{j}");
+    let p50 = j["input_to_command"]["p50_us"].as_f64().unwrap();
+    assert!(p50 > 0.0 && p50 < 10_000.0, "{p50}");
+    assert!(
+        j["tick_jitter"]["p99_us"].as_f64().unwrap()
+            >= j["tick_jitter"]["p50_us"].as_f64().unwrap()
+    );
+}
