@@ -177,6 +177,7 @@ impl Vehicle {
         for _ in 0..self.substeps {
             self.state = step(&self.state, &act, &self.plant, &self.env, self.plant_dt_s)
                 .map_err(|e| LinkError::Vehicle(e.to_string()))?;
+            at_surface(&mut self.state);
             self.steps += 1;
         }
         if self.t_s() < self.outage_until_s {
@@ -195,6 +196,27 @@ impl Vehicle {
             command_timeout: self.timed_out,
             current_ned_m_s: Some(self.env.current_ned_m_s),
         }))
+    }
+}
+
+/// The water surface (z = 0 in NED), which the thesis model does not have: a vehicle rising
+/// through it is stopped there (position z = 0, upward NED velocity removed) and floats. Crude —
+/// no waves, no loss of buoyancy when breaching — but a disarmed, positively buoyant ROV ends at
+/// the surface instead of flying above it.
+fn at_surface(state: &mut State) {
+    if state.position_ned_m.z >= 0.0 {
+        return;
+    }
+    state.position_ned_m.z = 0.0;
+    let r = state.ned_from_body;
+    let v_body = nalgebra::Vector3::new(state.nu[0], state.nu[1], state.nu[2]);
+    let mut v_ned = r * v_body;
+    if v_ned.z < 0.0 {
+        v_ned.z = 0.0;
+        let v = r.inverse() * v_ned;
+        state.nu[0] = v.x;
+        state.nu[1] = v.y;
+        state.nu[2] = v.z;
     }
 }
 
@@ -457,6 +479,36 @@ mod tests {
         link.send(&vertical_down()).unwrap();
         let t = link.recv(Duration::ZERO).unwrap().unwrap();
         assert!(t.armed && !t.command_timeout);
+    }
+
+    #[test]
+    fn a_disarmed_vehicle_floats_up_to_the_surface_and_stays_there() {
+        let mut c = cfg();
+        c.initial = State::at_rest(&Vector6::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0));
+        let mut link = EmbeddedSim::lockstep(&c).unwrap();
+        // Rising at 0.17 m/s: at the surface after ≈6 s; 20 s in all.
+        let mut first_at_surface = None;
+        for _ in 0..2000 {
+            let t = link.recv(Duration::ZERO).unwrap().unwrap();
+            assert!(
+                t.eta[2] >= 0.0,
+                "above the water at {} s: z = {}",
+                t.t_s,
+                t.eta[2]
+            );
+            if t.eta[2] == 0.0 && first_at_surface.is_none() {
+                first_at_surface = Some(t.t_s);
+            }
+        }
+        let t = first_at_surface.unwrap();
+        assert!((5.0..8.0).contains(&t), "surfaced at {t} s");
+        let last = link.recv(Duration::ZERO).unwrap().unwrap();
+        assert_eq!(last.eta[2], 0.0);
+        assert!(
+            last.nu[2].abs() < 1e-9,
+            "no vertical speed left: {}",
+            last.nu[2]
+        );
     }
 
     #[test]
