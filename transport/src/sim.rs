@@ -209,7 +209,7 @@ fn at_surface(state: &mut State) {
     }
     state.position_ned_m.z = 0.0;
     let r = state.ned_from_body;
-    let v_body = nalgebra::Vector3::new(state.nu[0], state.nu[1], state.nu[2]);
+    let v_body = Vector3::new(state.nu[0], state.nu[1], state.nu[2]);
     let mut v_ned = r * v_body;
     if v_ned.z < 0.0 {
         v_ned.z = 0.0;
