@@ -417,11 +417,6 @@ impl Link for EmbeddedSim {
     }
 }
 
-/// The NED current of `SimControl::SetCurrent` from three numbers.
-pub fn current(x: f64, y: f64, z: f64) -> SimControl {
-    SimControl::SetCurrent(Vector3::new(x, y, z))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -528,7 +523,14 @@ mod tests {
         let mut c = vertical_down();
         c.u[3] = f64::NAN;
         assert!(matches!(link.send(&c), Err(LinkError::Invalid { .. })));
-        assert!(link.sim_control(&current(f64::INFINITY, 0.0, 0.0)).is_err());
+        assert!(
+            link.sim_control(&SimControl::SetCurrent(Vector3::new(
+                f64::INFINITY,
+                0.0,
+                0.0
+            )))
+            .is_err()
+        );
         assert!(
             link.sim_control(&SimControl::SetUncertainty {
                 fraction: 1.5,

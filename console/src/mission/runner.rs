@@ -8,13 +8,13 @@ use anyhow::Context;
 use nalgebra::{Vector3, Vector6};
 use serde_json::{Value, json};
 use tether_autopilot::LoopConfig;
-use tether_autopilot::controller::ControllerSpec;
+use tether_autopilot::controller::{ControllerSpec, pose_error};
 use tether_autopilot::metrics::step_metrics;
 use tether_autopilot::modes::{Mode, ModeEvent};
 use tether_autopilot::pilot::Goal;
 use tether_autopilot::plant::kinematics::wrap_angle;
 use tether_autopilot::plant::{Dof, Params};
-use tether_autopilot::reference::PathReference;
+use tether_autopilot::reference::{HoldMask, PathReference};
 use tether_recordings::{Event, Level, Recorder};
 use tether_transport::{Link, LinkClock, SimControl};
 
@@ -257,14 +257,9 @@ fn apply(
 
 const DOF_TOL_DEFAULT: [f64; 6] = [0.02, 0.02, 0.02, 0.01, 0.01, 0.01];
 
+/// a − b per DoF, angles wrapped.
 fn err6(a: &[f64; 6], b: &[f64; 6]) -> [f64; 6] {
-    std::array::from_fn(|i| {
-        if Dof::ALL[i].is_rotation() {
-            wrap_angle(a[i] - b[i])
-        } else {
-            a[i] - b[i]
-        }
-    })
+    pose_error(&Vector6::from(*a), &Vector6::from(*b), &HoldMask::ALL).into()
 }
 
 fn fmt6(v: &[f64; 6]) -> String {

@@ -6,10 +6,11 @@
 use std::collections::VecDeque;
 
 use nalgebra::Vector6;
+use tether_autopilot::controller::pose_error;
 use tether_autopilot::modes::{Failsafe, Mode, ModeEvent};
 use tether_autopilot::pilot::{Autopilot, Goal, Measurement};
+use tether_autopilot::plant::ThrustCurve;
 use tether_autopilot::plant::kinematics::wrap_angle;
-use tether_autopilot::plant::{Dof, ThrustCurve};
 use tether_recordings::{Event, Frame, Level};
 use tether_transport::{Command, Telemetry};
 
@@ -335,7 +336,7 @@ impl PilotCore {
                     (self.autopilot.active_controller() + 1) % self.autopilot.controller_count();
                 let old = self.autopilot.controller_name();
                 if self.autopilot.select_controller(next).is_ok()
-                    && next_differs(old, &self.autopilot)
+                    && old != self.autopilot.controller_name()
                 {
                     let new = self.autopilot.controller_name();
                     self.event(Level::Info, format!("controller {old} → {new} (bumpless)"));
@@ -472,16 +473,7 @@ impl PilotCore {
         let mode = self.autopilot.mode();
         let error = t.and_then(|t| {
             let r = self.autopilot.reference(t.t_s)?;
-            let mask = mode.mask();
-            Some(std::array::from_fn(|i| {
-                if !mask.0[i] {
-                    0.0
-                } else if Dof::ALL[i].is_rotation() {
-                    wrap_angle(r.eta_d[i] - t.eta[i])
-                } else {
-                    r.eta_d[i] - t.eta[i]
-                }
-            }))
+            Some(pose_error(&r.eta_d, &t.eta, &mode.mask()).into())
         });
         Snapshot {
             mode: mode.name(),
@@ -503,10 +495,6 @@ impl PilotCore {
             stats: self.stats(),
         }
     }
-}
-
-fn next_differs(old: &str, ap: &Autopilot) -> bool {
-    old != ap.controller_name()
 }
 
 /// η moved by [forward, right, down] in the heading frame and by angle increments.

@@ -3,7 +3,7 @@
 //! shaping (radial dead zone, expo), pilot gain, and the input safety checks (stale input,
 //! non-finite values, disconnection).
 
-use std::collections::BTreeSet;
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::Context;
@@ -383,8 +383,9 @@ pub struct InputState {
     mapping: Mapping,
     raw: [f32; PadAxis::COUNT],
     shift: bool,
-    pads: BTreeSet<usize>,
-    pad_names: Vec<(usize, String)>,
+    /// Connected gamepads by gilrs id, with their names (a pad heard from without a
+    /// `Connected` event is named `pad <id>`).
+    pads: BTreeMap<usize, String>,
     last_pad_event_s: f64,
     keys: [f64; 6],
     gain: f64,
@@ -402,8 +403,7 @@ impl InputState {
             mapping,
             raw: [0.0; PadAxis::COUNT],
             shift: false,
-            pads: BTreeSet::new(),
-            pad_names: Vec::new(),
+            pads: BTreeMap::new(),
             last_pad_event_s: 0.0,
             keys: [0.0; 6],
             gain,
@@ -424,7 +424,11 @@ impl InputState {
 
     /// Names of the connected gamepads.
     pub fn pads(&self) -> Vec<String> {
-        self.pad_names.iter().map(|(_, n)| n.clone()).collect()
+        self.pads.values().cloned().collect()
+    }
+
+    fn heard_from(&mut self, pad: usize) {
+        self.pads.entry(pad).or_insert_with(|| format!("pad {pad}"));
     }
 
     /// Applies one event at time `now_s`.
@@ -434,14 +438,11 @@ impl InputState {
         }
         match ev {
             InputEvent::Connected { pad, name } => {
-                self.pads.insert(*pad);
-                self.pad_names.retain(|(p, _)| p != pad);
-                self.pad_names.push((*pad, name.clone()));
+                self.pads.insert(*pad, name.clone());
                 InputOutcome::GamepadConnected(name.clone())
             }
             InputEvent::Disconnected { pad } => {
                 self.pads.remove(pad);
-                self.pad_names.retain(|(p, _)| p != pad);
                 if self.pads.is_empty() {
                     self.raw = [0.0; PadAxis::COUNT];
                     self.shift = false;
@@ -451,7 +452,7 @@ impl InputState {
                 }
             }
             InputEvent::Axis { pad, axis, value } => {
-                self.pads.insert(*pad);
+                self.heard_from(*pad);
                 if !value.is_finite() {
                     self.rejected += 1;
                     return InputOutcome::Rejected(format!("{axis:?} = {value}"));
@@ -464,7 +465,7 @@ impl InputState {
                 button,
                 pressed,
             } => {
-                self.pads.insert(*pad);
+                self.heard_from(*pad);
                 if *button == self.mapping.buttons.shift {
                     self.shift = *pressed;
                     return InputOutcome::Sticks;

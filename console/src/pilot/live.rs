@@ -96,6 +96,20 @@ struct TickOut {
     jitter_us: Vec<f64>,
 }
 
+/// The core's new events (and, with `frame`, its frame) to the logger; without a logger the
+/// events are dropped (nothing else reads them) and no frame is built.
+fn forward(core: &mut PilotCore, logger: Option<&Logger>, frame: bool) {
+    let events = core.drain_events();
+    if let Some(l) = logger {
+        for e in events {
+            l.event(e);
+        }
+        if frame && let Some(f) = core.frame() {
+            l.frame(f);
+        }
+    }
+}
+
 /// What `tether-tick` owns and talks to.
 struct TickCtx {
     link: Box<dyn Link>,
@@ -156,44 +170,31 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         if at < deadline {
             continue;
         }
+        let late = at.saturating_duration_since(deadline);
+        if jitter_us.len() < 10_000_000 {
+            jitter_us.push(late.as_secs_f64() * 1e6);
+        }
+        let behind = (late.as_secs_f64() / period.as_secs_f64()).floor() as u32;
+        missed += u64::from(behind);
+        k += 1 + behind;
+        let now = secs(Instant::now());
+        if let Some(t) = link.recv(Duration::ZERO).context("receiving telemetry")? {
+            core.on_telemetry(t, now);
+        }
+        if let Some(c) = core.tick(now) {
+            link.send(&c).context("sending a command")?;
+        }
+        forward(&mut core, logger.as_deref(), true);
+        n += 1;
+        if n.is_multiple_of(5)
+            && let Ok(mut g) = snapshot.try_lock()
         {
-            let late = at.saturating_duration_since(deadline);
-            if jitter_us.len() < 10_000_000 {
-                jitter_us.push(late.as_secs_f64() * 1e6);
-            }
-            let behind = (late.as_secs_f64() / period.as_secs_f64()).floor() as u32;
-            missed += u64::from(behind);
-            k += 1 + behind;
-            let now = secs(Instant::now());
-            if let Some(t) = link.recv(Duration::ZERO).context("receiving telemetry")? {
-                core.on_telemetry(t, now);
-            }
-            if let Some(c) = core.tick(now) {
-                link.send(&c).context("sending a command")?;
-            }
-            for e in core.drain_events() {
-                if let Some(l) = &logger {
-                    l.event(e);
-                }
-            }
-            if let (Some(l), Some(f)) = (&logger, core.frame()) {
-                l.frame(f);
-            }
-            n += 1;
-            if n.is_multiple_of(5)
-                && let Ok(mut g) = snapshot.try_lock()
-            {
-                *g = Some(core.snapshot());
-            }
+            *g = Some(core.snapshot());
         }
     }
     // Leave the vehicle disarmed.
     let _ = link.send(&Command::NEUTRAL);
-    for e in core.drain_events() {
-        if let Some(l) = &logger {
-            l.event(e);
-        }
-    }
+    forward(&mut core, logger.as_deref(), false);
     Ok(TickOut {
         missed,
         core,
