@@ -187,6 +187,14 @@ pub fn read_rrd(path: &Path, plant: &Params) -> anyhow::Result<Vec<LoggedDof>> {
         if dt <= 0.0 {
             continue;
         }
+        // The τ sample logged at the same tick (series are time-sorted: binary search).
+        let tk = tau[0].partition_point(|(ts, _)| *ts < t[k] - 1e-9);
+        if tau[0]
+            .get(tk)
+            .is_none_or(|(ts, _)| (*ts - t[k]).abs() >= 1e-9)
+        {
+            continue;
+        }
         let (a, b, e) = (eta_at(k - 1), eta_at(k + 1), eta_at(k));
         let eta_dot = nalgebra::Vector6::from_fn(|i, _| {
             let d = if i >= 3 {
@@ -202,9 +210,6 @@ pub fn read_rrd(path: &Path, plant: &Params) -> anyhow::Result<Vec<LoggedDof>> {
         let nu = j_inv * eta_dot;
         let rot = nalgebra::Rotation3::from_euler_angles(e[3], e[4], e[5]);
         let g = plant.hydrostatics().restoring(&rot);
-        let Some(tk) = tau[0].iter().position(|(ts, _)| (*ts - t[k]).abs() < 1e-9) else {
-            continue;
-        };
         for (i, log) in logs.iter_mut().enumerate() {
             let Some(&(_, f)) = tau[i].get(tk) else {
                 continue;
