@@ -7,7 +7,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{review_events, temp_dir as tempdir, tether_cmd as tether};
+use common::{ok_json, review_events, temp_dir as tempdir, tether_cmd as tether};
 
 use nalgebra::Vector6;
 use tether_autopilot::LoopConfig;
@@ -436,12 +436,7 @@ fn cli_headless_replay_json_names_the_modes() {
         .arg(data("session.jsonl"))
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let j = ok_json(&out);
     let modes: Vec<&str> = j["mode_sequence"]
         .as_array()
         .unwrap()
@@ -496,12 +491,7 @@ fn cli_realtime_replay_measures_latency_and_records_input() {
         .arg(dir.join("live.rrd"))
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let j = ok_json(&out);
     // 1.5 s at 100 Hz.
     let ticks = j["stats"]["ticks"].as_u64().unwrap();
     assert!((120..=160).contains(&ticks), "{ticks} ticks");
@@ -707,12 +697,7 @@ fn bench_pilot_reports_latency_and_tick_lateness() {
         .args(["bench", "pilot", "--seconds", "2", "--json"])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let j = ok_json(&out);
     let ticks = j["stats"]["ticks"].as_u64().unwrap();
     assert!((170..=210).contains(&ticks), "{ticks}");
     // 0.5..1.0 s of sticks at 20 events/s plus connect and arm.
