@@ -421,8 +421,8 @@ fn pilot(b: &PilotBench) -> anyhow::Result<()> {
     use tether_autopilot::LoopConfig;
     use tether_autopilot::controller::{ControllerKind, ControllerSpec};
     use tether_transport::{EmbeddedSim, SimConfig};
-    if !(b.seconds.is_finite() && b.seconds >= 2.0) {
-        anyhow::bail!("--seconds {}: expected at least 2", b.seconds);
+    if !(b.seconds.is_finite() && (2.0..=3600.0).contains(&b.seconds)) {
+        anyhow::bail!("--seconds {}: expected 2..3600", b.seconds);
     }
     let plant = tether_plant::Params::bluerov2_heavy();
     let spec = ControllerSpec::thesis(ControllerKind::ModelBased);

@@ -284,10 +284,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
             .map_err(|e: tether_autopilot::controller::UnknownController| {
                 top("controller", e.to_string())
             })?;
-    if !(raw.duration_s.is_finite() && raw.duration_s > 0.0) {
+    // Samples are kept per 10 ms tick: bound the duration so a typo cannot exhaust memory.
+    if !(raw.duration_s.is_finite() && raw.duration_s > 0.0 && raw.duration_s <= 86_400.0) {
         return Err(top(
             "duration_s",
-            format!("{} must be a time > 0 s", raw.duration_s),
+            format!("{} must be a time in (0, 86400] s", raw.duration_s),
         ));
     }
     let eta0 = match (raw.eta0, raw.eta0_deg) {
@@ -650,5 +651,12 @@ tolerance = [0.05, 0.05, 0.05, 0.02, 0.02, 0.02]
         let e = parse_str(&GOOD.replace("controller = \"model-based\"", "controller = \"fuzzy\""))
             .unwrap_err();
         assert_eq!((e.key.as_str(), e.line), ("controller", Some(3)));
+
+        // A huge duration is refused, not allocated for.
+        let e = parse_str(&GOOD.replace("duration_s = 60.0", "duration_s = 1e12")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml:5: duration_s: 1000000000000 must be a time in (0, 86400] s"
+        );
     }
 }
