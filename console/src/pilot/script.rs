@@ -10,6 +10,9 @@ use serde::{Deserialize, Serialize};
 
 use super::input::InputEvent;
 
+/// Latest event time a script may hold (24 h), s.
+pub const MAX_T_S: f64 = 86_400.0;
+
 /// One scripted event at `t_s` seconds after the start of the session.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TimedEvent {
@@ -39,8 +42,11 @@ pub fn parse(reader: impl BufRead, file: &str) -> anyhow::Result<Vec<TimedEvent>
         }
         let ev: TimedEvent = serde_json::from_str(text)
             .with_context(|| format!("{file}:{n}: not an input event"))?;
-        if !(ev.t_s.is_finite() && ev.t_s >= 0.0) {
-            bail!("{file}:{n}: t_s = {}: expected a time >= 0 s", ev.t_s);
+        if !(ev.t_s.is_finite() && (0.0..=MAX_T_S).contains(&ev.t_s)) {
+            bail!(
+                "{file}:{n}: t_s = {}: expected a time in 0..{MAX_T_S} s",
+                ev.t_s
+            );
         }
         if let Some(prev) = out.last()
             && ev.t_s < prev.t_s
@@ -130,6 +136,12 @@ mod tests {
         let bad = format!("{text}{{\"t_s\": 0.1, \"kind\": \"action\", \"action\": \"arm\"}}\n");
         let e = parse(bad.as_bytes(), "s.jsonl").unwrap_err().to_string();
         assert!(e.contains("s.jsonl:5") && e.contains("back in time"), "{e}");
+        let late = "{\"t_s\": 1e6, \"kind\": \"action\", \"action\": \"arm\"}\n";
+        let e = parse(late.as_bytes(), "s.jsonl").unwrap_err().to_string();
+        assert!(
+            e.contains("s.jsonl:1: t_s = 1000000: expected a time in 0..86400 s"),
+            "{e}"
+        );
         let bad = "{\"t_s\": 1, \"kind\": \"warp\"}\n";
         let e = format!("{:#}", parse(bad.as_bytes(), "s.jsonl").unwrap_err());
         assert!(e.contains("s.jsonl:1") && e.contains("warp"), "{e}");
