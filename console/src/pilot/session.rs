@@ -76,7 +76,8 @@ impl TickRecord {
 
 /// Runs `core` against a lock-step `link` until `duration_s` of simulated time, feeding
 /// `script` at its times (an event at t_s is handled before the first tick at or after t_s).
-/// A core that already ran continues from its telemetry's time (script times are absolute). Events and
+/// A core that already ran continues from its telemetry's time (script times are absolute).
+/// SIGINT/SIGTERM end the run at the next tick (the recording is then closed by the caller). Events and
 /// frames go to `recorder` if given; `observe` sees every tick. Returns all events.
 pub fn run_lockstep(
     link: &mut dyn Link,
@@ -118,7 +119,7 @@ pub fn run_lockstep(
             nu: t.map_or(Vector6::zeros(), |t| t.nu),
         });
         log_tick(core, recorder.as_deref_mut(), &mut events)?;
-        if k == ticks {
+        if k == ticks || crate::record::stop_requested() {
             break;
         }
         match link.recv(std::time::Duration::ZERO) {
