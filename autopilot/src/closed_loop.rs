@@ -2,7 +2,7 @@
 //! thread, so the same inputs always give the same bits.
 
 use nalgebra::{Vector3, Vector6};
-use tether_plant::{Actuation, Environment, Params, SimError, State, step};
+use tether_plant::{Actuation, Environment, Params, SimError, Simulator, State};
 
 use crate::allocation::{Allocation, AllocationMethod, Allocator};
 use crate::controller::{ControlInput, Controller, ControllerSpec};
@@ -32,6 +32,9 @@ impl Default for LoopConfig {
 /// Invalid loop configuration.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LoopError {
+    /// The plant refused the set-up (dt, initial state).
+    #[error(transparent)]
+    Sim(#[from] SimError),
     /// The controller rate is not a whole fraction of the plant rate (or out of range).
     #[error(
         "controller rate {rate_hz} Hz: expected a rate that divides the plant rate {plant_hz} Hz (e.g. 10, 50, 100, 500)"
@@ -74,13 +77,10 @@ impl LoopConfig {
 /// The plant, a controller and the allocator, stepped together.
 #[derive(Debug)]
 pub struct ClosedLoop {
-    plant: Params,
-    env: Environment,
-    state: State,
+    sim: Simulator,
     controller: Box<dyn Controller>,
     allocator: Allocator,
     substeps: usize,
-    plant_dt_s: f64,
     controller_dt_s: f64,
     ticks: u64,
     current_estimate_ned_m_s: Vector3<f64>,
@@ -103,13 +103,10 @@ impl ClosedLoop {
         let allocator = Allocator::new(&spec.model, cfg.allocation);
         let last = allocator.allocate(&Vector6::zeros());
         Ok(ClosedLoop {
-            plant,
-            env,
-            state,
+            sim: Simulator::new(plant, env, state, cfg.plant_dt_s)?,
             controller: spec.build(),
             allocator,
             substeps,
-            plant_dt_s: cfg.plant_dt_s,
             controller_dt_s: cfg.controller_dt_s(),
             ticks: 0,
             current_estimate_ned_m_s,
@@ -125,9 +122,10 @@ impl ClosedLoop {
         mask: &HoldMask,
         extra_tau: &Vector6<f64>,
     ) -> Result<&Allocation, SimError> {
+        let state = self.sim.state();
         let input = ControlInput {
-            eta: self.state.eta(),
-            nu: self.state.nu,
+            eta: state.eta(),
+            nu: state.nu,
             reference: *reference,
             current_ned_m_s: self.current_estimate_ned_m_s,
             mask: *mask,
@@ -137,17 +135,19 @@ impl ClosedLoop {
             return Err(SimError::NonFinite("controller output"));
         }
         self.last = self.allocator.allocate(&tau);
-        let act = Actuation::Thrusters(self.last.u);
-        for _ in 0..self.substeps {
-            self.state = step(&self.state, &act, &self.plant, &self.env, self.plant_dt_s)?;
-        }
+        self.sim
+            .advance(&Actuation::Thrusters(self.last.u), self.substeps)?;
         self.ticks += 1;
         Ok(&self.last)
     }
 
     /// Plant state now.
     pub fn state(&self) -> &State {
-        &self.state
+        self.sim.state()
+    }
+    /// The water.
+    pub fn env(&self) -> &Environment {
+        self.sim.env()
     }
     /// Simulated time, s.
     pub fn t_s(&self) -> f64 {

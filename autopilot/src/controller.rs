@@ -329,8 +329,7 @@ impl ModelBasedPid {
         let r = &input.reference;
         let q = UnitQuaternion::from_euler_angles(eta[3], eta[4], eta[5]);
         let rot = q.to_rotation_matrix();
-        let vc_b = rot.inverse_transform_vector(&input.current_ned_m_s);
-        let nu_c = Vector6::new(vc_b.x, vc_b.y, vc_b.z, 0.0, 0.0, 0.0);
+        let nu_c = tether_plant::current_in_body(&rot, &input.current_ned_m_s);
         let nu_w = nu - nu_c;
         // Free DoFs: the desired velocity is the measured one (no virtual-reference pull on the
         // pilot's motion, and no coupling of it through M's off-diagonal into held DoFs).

@@ -24,4 +24,3 @@ pub use metrics::StepMetrics;
 pub use modes::{Failsafe, Mode, ModeEvent};
 pub use pilot::{Autopilot, Goal, Measurement};
 pub use reference::{HoldMask, Reference};
-pub use tether_plant as plant;

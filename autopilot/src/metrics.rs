@@ -1,6 +1,8 @@
 //! Step-response and robustness metrics (thesis §6.2.3, §6.3).
 
 use serde::{Deserialize, Serialize};
+use tether_plant::kinematics::wrap_angle;
+use tether_plant::{Dof, Eta};
 
 /// Settling band: ±2 % of the step size (thesis §6.2.3).
 pub const SETTLING_BAND: f64 = 0.02;
@@ -91,6 +93,93 @@ impl MeanStd {
     }
 }
 
+/// A pose sample of a run or a recording.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseSample {
+    /// Time, s.
+    pub t_s: f64,
+    /// Pose η (NED, m, rad).
+    pub eta: Eta,
+}
+
+/// A new goal: at `t_s` the vehicle was at `from` and was told to go to `to`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoalChange {
+    /// When, s.
+    pub t_s: f64,
+    /// The pose then.
+    pub from: Eta,
+    /// The goal (NaN in a DoF whose goal is unknown).
+    pub to: Eta,
+}
+
+/// The response of one DoF to one goal change.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GoalStep {
+    /// When the goal changed, s.
+    pub t_s: f64,
+    /// The stepped DoF.
+    pub dof: Dof,
+    /// Its coordinate at the change (m or rad).
+    pub from: f64,
+    /// Its goal.
+    pub to: f64,
+    /// Until the next goal change (or the last sample), s.
+    pub duration_s: f64,
+    /// Metrics over that window (±2 % band of the step size).
+    #[serde(flatten)]
+    pub metrics: StepMetrics,
+}
+
+/// Step metrics of every DoF that a goal change moves by more than 1e-9 (m or rad), each over
+/// the samples from the change to the next one (`samples` sorted by time). Angles: the step is
+/// the wrapped difference, and the response is unwrapped sample to sample, so a yaw step across
+/// ±π is measured as the short turn it is. The one implementation behind `tether review` and
+/// the mission runner's metrics.
+pub fn goal_steps(samples: &[PoseSample], changes: &[GoalChange]) -> Vec<GoalStep> {
+    let mut steps = Vec::new();
+    for (k, ch) in changes.iter().enumerate() {
+        let t_end = changes.get(k + 1).map_or(f64::INFINITY, |c| c.t_s);
+        let lo = samples.partition_point(|s| s.t_s < ch.t_s - 1e-9);
+        let hi = samples.partition_point(|s| s.t_s < t_end - 1e-9);
+        let window = &samples[lo..hi.max(lo)];
+        for d in Dof::ALL {
+            let i = d.index();
+            let (from, to) = (ch.from[i], ch.to[i]);
+            let size = if d.is_rotation() {
+                wrap_angle(to - from)
+            } else {
+                to - from
+            };
+            // Skips NaN (unknown goal) too.
+            if size.is_nan() || size.abs() <= 1e-9 {
+                continue;
+            }
+            let (mut times, mut values) = (Vec::new(), Vec::new());
+            let mut unwrapped = 0.0;
+            for s in window {
+                let v = if d.is_rotation() {
+                    unwrapped += wrap_angle(s.eta[i] - from - unwrapped);
+                    unwrapped
+                } else {
+                    s.eta[i] - from
+                };
+                times.push(s.t_s - ch.t_s);
+                values.push(v);
+            }
+            steps.push(GoalStep {
+                t_s: ch.t_s,
+                dof: d,
+                from,
+                to,
+                duration_s: times.last().copied().unwrap_or(0.0),
+                metrics: step_metrics(&times, &values, 0.0, size, SETTLING_BAND),
+            });
+        }
+    }
+    steps
+}
+
 /// Quartiles and whiskers for a box plot: (min, q1, median, q3, max), linear interpolation.
 pub fn five_numbers(values: &[f64]) -> Option<[f64; 5]> {
     if values.is_empty() {
@@ -109,6 +198,50 @@ pub fn five_numbers(values: &[f64]) -> Option<[f64; 5]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn goal_steps_measure_each_moved_dof_until_the_next_goal() {
+        // x steps 0 → 1 at t = 0 (first-order response, τ = 1 s); yaw steps across ±π at 10 s.
+        let mut samples = Vec::new();
+        for k in 0..=2000 {
+            let t = f64::from(k) * 0.01;
+            let x = if t < 10.0 { 1.0 - (-t).exp() } else { 1.0 };
+            let yaw = if t < 10.0 {
+                3.0
+            } else {
+                wrap_angle(3.0 + 0.5 * (1.0 - (-(t - 10.0)).exp()))
+            };
+            samples.push(PoseSample {
+                t_s: t,
+                eta: Eta::new(x, 0.0, 10.0, 0.0, 0.0, yaw),
+            });
+        }
+        let changes = [
+            GoalChange {
+                t_s: 0.0,
+                from: Eta::new(0.0, 0.0, 10.0, 0.0, 0.0, 3.0),
+                to: Eta::new(1.0, 0.0, 10.0, 0.0, 0.0, 3.0),
+            },
+            GoalChange {
+                t_s: 10.0,
+                from: samples[1000].eta,
+                to: Eta::new(1.0, 0.0, 10.0, 0.0, 0.0, wrap_angle(3.5)),
+            },
+        ];
+        let steps = goal_steps(&samples, &changes);
+        assert_eq!(steps.len(), 2, "{steps:?}");
+        let (x, yaw) = (&steps[0], &steps[1]);
+        assert_eq!((x.dof, yaw.dof), (Dof::Surge, Dof::Yaw));
+        // 2 % band of 1 − e^(−t): t = ln 50 = 3.912 s (sampled at 10 ms).
+        let ts = x.metrics.settling_time_s.unwrap();
+        assert!((ts - 50f64.ln()).abs() < 0.011, "{ts}");
+        assert!((x.duration_s - 9.99).abs() < 1e-9);
+        assert!((yaw.metrics.settling_time_s.unwrap() - 50f64.ln()).abs() < 0.011);
+        assert!(
+            yaw.metrics.overshoot_pct.abs() < 1e-9,
+            "the short turn, no wrap jump"
+        );
+    }
 
     #[test]
     fn settling_is_last_entry_into_band() {

@@ -6,7 +6,9 @@ use std::time::Instant;
 use clap::{Args, Subcommand};
 use nalgebra::{Vector3, Vector6};
 use serde_json::json;
-use tether_plant::{Actuation, Environment, State, Vector8, step};
+use tether_plant::{Actuation, Environment, Simulator, State, Vector8};
+
+use tether_transport::CancelToken;
 
 use crate::args::VehicleArgs;
 
@@ -63,12 +65,13 @@ struct PlantBench {
     json: bool,
 }
 
-pub fn run(cmd: &BenchCmd) -> anyhow::Result<std::process::ExitCode> {
+/// Runs `tether bench`.
+pub fn run(cmd: &BenchCmd, cancel: &CancelToken) -> anyhow::Result<std::process::ExitCode> {
     match &cmd.target {
         BenchTarget::Plant(b) => plant(b)?,
         BenchTarget::Controller(b) => controller(b)?,
-        BenchTarget::Recording(b) => recording(b)?,
-        BenchTarget::Pilot(b) => pilot(b)?,
+        BenchTarget::Recording(b) => recording(b, cancel)?,
+        BenchTarget::Pilot(b) => pilot(b, cancel)?,
     }
     Ok(std::process::ExitCode::SUCCESS)
 }
@@ -98,13 +101,14 @@ fn plant(b: &PlantBench) -> anyhow::Result<()> {
     let dt_s = 0.001;
     let mut rates = Vec::with_capacity(b.runs);
     for _ in 0..b.runs {
-        let mut s = start;
+        // The one plant runner every command uses (RK4 step plus the surface).
+        let mut sim = Simulator::new(params.clone(), env, start, dt_s)?;
         let t0 = Instant::now();
         for _ in 0..b.steps {
-            s = step(black_box(&s), black_box(&actuation), &params, &env, dt_s)?;
+            black_box(sim.step(black_box(&actuation))?);
         }
         let elapsed = t0.elapsed().as_secs_f64();
-        black_box(s);
+        black_box(sim.state());
         rates.push(b.steps as f64 / elapsed);
     }
     let runs = rates.clone();
@@ -258,7 +262,7 @@ struct RecordingBench {
     json: bool,
 }
 
-fn recording(b: &RecordingBench) -> anyhow::Result<()> {
+fn recording(b: &RecordingBench, cancel: &CancelToken) -> anyhow::Result<()> {
     use tether_autopilot::experiments::Scenario;
     use tether_autopilot::{ControllerKind, ControllerSpec, LoopConfig};
     use tether_plant::Dof;
@@ -278,6 +282,7 @@ fn recording(b: &RecordingBench) -> anyhow::Result<()> {
         spec: ControllerSpec::thesis(ControllerKind::Linear),
         cfg: LoopConfig::default(),
         threads: 1,
+        cancel: cancel.clone(),
     };
     let scenario = Scenario::nominal();
     let bar = indicatif::ProgressBar::hidden();
@@ -416,7 +421,7 @@ fn pilot_script(seconds: f64) -> Vec<crate::pilot::script::TimedEvent> {
     ev
 }
 
-fn pilot(b: &PilotBench) -> anyhow::Result<()> {
+fn pilot(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
     use crate::pilot::{input::Mapping, live, session};
     use tether_autopilot::LoopConfig;
     use tether_autopilot::controller::{ControllerKind, ControllerSpec};
@@ -427,7 +432,14 @@ fn pilot(b: &PilotBench) -> anyhow::Result<()> {
     let plant = tether_plant::Params::bluerov2_heavy();
     let spec = ControllerSpec::thesis(ControllerKind::ModelBased);
     let cfg = LoopConfig::default();
-    let core = session::build_core(&plant, &spec, &cfg, Mapping::default(), "sim".into())?;
+    let core = session::build_core(
+        &plant,
+        &spec,
+        &cfg,
+        Mapping::default(),
+        "sim".into(),
+        tether_transport::Capabilities::SIMULATOR,
+    )?;
     let record = crate::record::RecordArgs {
         rerun: b.rerun.clone(),
         rrd: b.rrd.clone(),
@@ -454,6 +466,7 @@ fn pilot(b: &PilotBench) -> anyhow::Result<()> {
             duration_s: Some(b.seconds),
             gamepad: false,
             tui: None,
+            cancel: cancel.clone(),
         },
     )?;
     let (l, j) = (&report.input_to_command, &report.tick_jitter);

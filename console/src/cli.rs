@@ -1,6 +1,7 @@
 //! The clap command line of `tether`.
 
 use clap::{Parser, Subcommand};
+use tether_transport::CancelToken;
 
 use crate::{bench, experiment, mission, pilot, record, review, simulate, sysid, vehicle};
 
@@ -58,16 +59,20 @@ fn default_sigpipe() {
 pub fn main() -> std::process::ExitCode {
     default_sigpipe();
     let cli = Cli::parse();
-    record::install_signal_handler();
+    let cancel = CancelToken::new();
+    if let Err(e) = record::install_signal_handler(&cancel) {
+        eprintln!("error: {e:#}");
+        return std::process::ExitCode::from(2);
+    }
     let result = match cli.command {
-        Command::Pilot(c) => pilot::run(&c),
-        Command::Run(c) => mission::run(&c),
+        Command::Pilot(c) => pilot::run(&c, &cancel),
+        Command::Run(c) => mission::run(&c, &cancel),
         Command::Vehicle(c) => vehicle::run(&c),
-        Command::Simulate(c) => simulate::run(&c),
-        Command::Experiment(c) => experiment::run(&c),
+        Command::Simulate(c) => simulate::run(&c, &cancel),
+        Command::Experiment(c) => experiment::run(&c, &cancel),
         Command::Review(c) => review::run(&c),
         Command::Sysid(c) => sysid::run(&c),
-        Command::Bench(c) => bench::run(&c),
+        Command::Bench(c) => bench::run(&c, &cancel),
     };
     match result {
         Ok(code) => code,

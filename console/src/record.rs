@@ -2,7 +2,6 @@
 //! conversion of a closed-loop tick into a [`Frame`], and Ctrl-C handling.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
@@ -10,36 +9,47 @@ use tether_autopilot::experiments::TickView;
 use tether_plant::{Params, ThrustCurve};
 use tether_recordings::recorder::{SeriesMode, parse_rerun_arg};
 use tether_recordings::{Frame, Recorder, SinkSpec};
+use tether_transport::{CancelToken, StopReason};
 
-static STOP: AtomicBool = AtomicBool::new(false);
-
-/// Installs the SIGINT/SIGTERM handler: the first signal asks running loops to stop (they finish
-/// their recordings cleanly); a second one exits at once.
-pub fn install_signal_handler() {
-    let _ = ctrlc::set_handler(|| {
-        if STOP.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-    });
-}
-
-/// True once SIGINT or SIGTERM arrived.
-pub fn stop_requested() -> bool {
-    STOP.load(Ordering::Relaxed)
+/// Installs the handler of SIGINT, SIGTERM and SIGHUP on the named thread `tether-signals`:
+/// the first signal cancels `cancel` (SIGHUP with [`StopReason::HangUp`]) and the running loop
+/// finishes cleanly (recording closed, vehicle disarmed); a second one exits at once (130).
+pub fn install_signal_handler(cancel: &CancelToken) -> anyhow::Result<()> {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP])
+        .context("installing the SIGINT/SIGTERM/SIGHUP handler")?;
+    let token = cancel.clone();
+    std::thread::Builder::new()
+        .name("tether-signals".into())
+        .spawn(move || {
+            for sig in signals.forever() {
+                let reason = if sig == SIGHUP {
+                    StopReason::HangUp
+                } else {
+                    StopReason::Signal
+                };
+                if token.cancel(reason) {
+                    std::process::exit(130);
+                }
+            }
+        })
+        .context("starting the signal thread")?;
+    Ok(())
 }
 
 /// The flow after logging during an observed run: stop (keeping the error) if logging failed,
-/// stop on Ctrl-C, else continue.
+/// stop when cancelled, else continue.
 pub fn log_or_stop(
     res: Result<(), tether_recordings::RecordingError>,
     failure: &mut Option<tether_recordings::RecordingError>,
+    cancel: &CancelToken,
 ) -> tether_autopilot::experiments::Flow {
     use tether_autopilot::experiments::Flow;
     if let Err(e) = res {
         *failure = Some(e);
         return Flow::Stop;
     }
-    if stop_requested() {
+    if cancel.is_cancelled() {
         Flow::Stop
     } else {
         Flow::Continue
@@ -118,9 +128,10 @@ pub fn frame_of(
     Frame {
         tick: view.tick + tick_offset,
         t_s: view.t_s + t_offset_s,
-        eta: eta.into(),
+        eta,
+        nu: view.state.nu,
         quaternion_xyzw: [q[0], q[1], q[2], q[3]],
-        goal: Some(view.reference.eta_d.into()),
+        goal: Some(view.reference.eta_d),
         tau_commanded: a.tau_commanded.into(),
         tau_achieved: a.tau_achieved.into(),
         thrust_n: a.forces_n.into(),

@@ -76,7 +76,7 @@ pub fn run(cmd: &ReviewCmd) -> anyhow::Result<ExitCode> {
             println!(
                 "  {:>9.2}  {:<6} {:>9.3} {:>9.3} {:>13} {:>10.2}% {:>12.1e}",
                 s.t_s,
-                s.dof,
+                s.dof.name(),
                 s.from,
                 s.to,
                 s.metrics

@@ -7,7 +7,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::{Vector3, Vector6};
 use serde_json::json;
-use tether_plant::{Actuation, Environment, State, Vector8, step};
+use tether_plant::{Actuation, Environment, Simulator, State, Vector8};
+use tether_transport::CancelToken;
 
 use crate::args::{VehicleArgs, parse3, parse6, parse8, row};
 
@@ -47,6 +48,9 @@ pub struct SimulateCmd {
     /// Scale the current by (1 + δ), δ ~ U(−F, F) (thesis 6.15 uses 0.1); needs --seed.
     #[arg(long, value_name = "F", requires = "seed")]
     current_noise: Option<f64>,
+    /// No water surface: a rising vehicle goes through z = 0 (the thesis's unbounded water).
+    #[arg(long)]
+    no_surface: bool,
     #[command(flatten)]
     record: crate::record::RecordArgs,
     /// Print JSON: {"final":{"eta":[6],"nu":[6]},"steps","sim_seconds","wall_seconds",...}.
@@ -76,7 +80,8 @@ fn frame(
     tether_recordings::Frame {
         tick,
         t_s,
-        eta: s.eta().into(),
+        eta: s.eta(),
+        nu: s.nu,
         quaternion_xyzw: [q[0], q[1], q[2], q[3]],
         goal: None,
         tau_commanded: tau.into(),
@@ -88,7 +93,8 @@ fn frame(
     }
 }
 
-pub fn run(cmd: &SimulateCmd) -> anyhow::Result<std::process::ExitCode> {
+/// Runs `tether simulate`; `cancel` stops it early (exit 130, recording complete).
+pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::process::ExitCode> {
     if !(cmd.seconds.is_finite() && cmd.seconds > 0.0) {
         bail!("--seconds {}: expected a finite number > 0", cmd.seconds);
     }
@@ -116,10 +122,13 @@ pub fn run(cmd: &SimulateCmd) -> anyhow::Result<std::process::ExitCode> {
         params = params.with_uncertainty(f, seed);
     }
     let current = Vector3::from(cmd.current);
-    let env = match cmd.current_noise {
+    let mut env = match cmd.current_noise {
         Some(f) => Environment::with_noisy_current(current, f, seed),
         None => Environment::with_current(current),
     };
+    if cmd.no_surface {
+        env = env.without_surface();
+    }
     let actuation = match (cmd.wrench, cmd.thrust) {
         (Some(w), _) => Actuation::BodyWrench(Vector6::from(w)),
         (None, Some(u)) => Actuation::Thrusters(Vector8::from(u)),
@@ -142,21 +151,21 @@ pub fn run(cmd: &SimulateCmd) -> anyhow::Result<std::process::ExitCode> {
     let mut recorder = cmd.record.start("simulate", &params)?;
     let every = ((RECORD_PERIOD_S / dt_s).round() as u64).max(1);
     let wall = Instant::now();
-    let mut s = start;
+    let mut sim = Simulator::new(params.clone(), env, start, dt_s)?;
     let chunk = 100_000;
     let mut done = 0;
     if let Some(r) = recorder.as_mut() {
-        r.log_frame(&frame(&s, 0.0, 0, &actuation, &params, &env))?;
+        r.log_frame(&frame(sim.state(), 0.0, 0, &actuation, &params, &env))?;
     }
     for i in 0..steps {
-        s = step(&s, &actuation, &params, &env, dt_s)
+        sim.step(&actuation)
             .with_context(|| format!("at t = {:.3} s (step {i})", i as f64 * dt_s))?;
         done = i + 1;
         if let Some(r) = recorder.as_mut()
             && done % every == 0
         {
             r.log_frame(&frame(
-                &s,
+                sim.state(),
                 done as f64 * dt_s,
                 done / every,
                 &actuation,
@@ -166,11 +175,12 @@ pub fn run(cmd: &SimulateCmd) -> anyhow::Result<std::process::ExitCode> {
         }
         if i % chunk == chunk - 1 {
             bar.set_position(i + 1);
-            if crate::record::stop_requested() {
+            if cancel.is_cancelled() {
                 break;
             }
         }
     }
+    let s = *sim.state();
     bar.finish_and_clear();
     let stopped = done < steps;
     if let Some(r) = recorder {
@@ -190,6 +200,7 @@ pub fn run(cmd: &SimulateCmd) -> anyhow::Result<std::process::ExitCode> {
             "wall_seconds": wall_seconds,
             "tau": tau.as_slice(),
             "current_ned_m_s": env.current_ned_m_s.as_slice(),
+            "surface": env.surface,
             "initial": {"eta": cmd.eta, "nu": cmd.nu},
             "final": {
                 "eta": eta.as_slice(),

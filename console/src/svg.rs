@@ -95,17 +95,23 @@ impl Frame {
     fn py(&self, y: f64) -> f64 {
         self.y0 + self.h - (y - self.ymin) / (self.ymax - self.ymin) * self.h
     }
-    fn axes(&self, out: &mut String, x_label: &str, y_label: &str, x_ticks: bool) {
-        let _ = writeln!(
+    fn axes(
+        &self,
+        out: &mut String,
+        x_label: &str,
+        y_label: &str,
+        x_ticks: bool,
+    ) -> std::fmt::Result {
+        writeln!(
             out,
             r##"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="none" stroke="#888"/>"##,
             self.x0, self.y0, self.w, self.h
-        );
+        )?;
         let ys = tick_step(self.ymax - self.ymin);
         let mut v = (self.ymin / ys).ceil() * ys;
         while v <= self.ymax + 1e-12 {
             let y = self.py(v);
-            let _ = writeln!(
+            writeln!(
                 out,
                 r##"<line x1="{:.1}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#eee"/><text x="{:.1}" y="{:.1}" font-size="10" text-anchor="end">{}</text>"##,
                 self.x0,
@@ -113,7 +119,7 @@ impl Frame {
                 self.x0 - 4.0,
                 y + 3.0,
                 fmt_tick(v, ys)
-            );
+            )?;
             v += ys;
         }
         if x_ticks {
@@ -121,29 +127,30 @@ impl Frame {
             let mut v = (self.xmin / xs).ceil() * xs;
             while v <= self.xmax + 1e-12 {
                 let x = self.px(v);
-                let _ = writeln!(
+                writeln!(
                     out,
                     r##"<text x="{x:.1}" y="{:.1}" font-size="10" text-anchor="middle">{}</text>"##,
                     self.y0 + self.h + 13.0,
                     fmt_tick(v, xs)
-                );
+                )?;
                 v += xs;
             }
         }
-        let _ = writeln!(
+        writeln!(
             out,
             r##"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="middle">{}</text>"##,
             self.x0 + self.w / 2.0,
             self.y0 + self.h + 27.0,
             esc(x_label)
-        );
-        let _ = writeln!(
+        )?;
+        writeln!(
             out,
             r##"<text transform="translate({:.1},{:.1}) rotate(-90)" font-size="11" text-anchor="middle">{}</text>"##,
             self.x0 - 36.0,
             self.y0 + self.h / 2.0,
             esc(y_label)
-        );
+        )?;
+        Ok(())
     }
 }
 
@@ -155,7 +162,11 @@ const MARGIN_B: f64 = 44.0;
 const MARGIN_R: f64 = 16.0;
 
 /// A grid of line-plot panels (`cols` wide) as one SVG document.
-pub fn line_panels(title: &str, panels: &[Panel<'_>], cols: usize) -> String {
+pub fn line_panels(
+    title: &str,
+    panels: &[Panel<'_>],
+    cols: usize,
+) -> Result<String, std::fmt::Error> {
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols);
     let cell_w = MARGIN_L + PANEL_W + MARGIN_R;
@@ -163,17 +174,17 @@ pub fn line_panels(title: &str, panels: &[Panel<'_>], cols: usize) -> String {
     let width = cell_w * cols as f64;
     let height = 40.0 + cell_h * rows as f64;
     let mut out = String::new();
-    let _ = writeln!(
+    writeln!(
         out,
         r##"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" viewBox="0 0 {width:.0} {height:.0}" font-family="sans-serif">"##
-    );
-    let _ = writeln!(out, r##"<rect width="100%" height="100%" fill="white"/>"##);
-    let _ = writeln!(
+    )?;
+    writeln!(out, r##"<rect width="100%" height="100%" fill="white"/>"##)?;
+    writeln!(
         out,
         r##"<text x="{:.1}" y="24" font-size="16" text-anchor="middle">{}</text>"##,
         width / 2.0,
         esc(title)
-    );
+    )?;
     for (k, p) in panels.iter().enumerate() {
         let (c, r) = (k % cols, k / cols);
         let pts = p.series.iter().flat_map(|s| s.points.iter());
@@ -214,23 +225,23 @@ pub fn line_panels(title: &str, panels: &[Panel<'_>], cols: usize) -> String {
             ymax: ymax + pad,
         };
         if let Some((b0, b1)) = p.band {
-            let _ = writeln!(
+            writeln!(
                 out,
                 r##"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="#d8f0d8"/>"##,
                 f.x0,
                 f.py(b1),
                 f.w,
                 (f.py(b0) - f.py(b1)).max(0.5)
-            );
+            )?;
         }
-        f.axes(&mut out, p.x_label, p.y_label, true);
-        let _ = writeln!(
+        f.axes(&mut out, p.x_label, p.y_label, true)?;
+        writeln!(
             out,
             r##"<text x="{:.1}" y="{:.1}" font-size="13" text-anchor="middle">{}</text>"##,
             f.x0 + f.w / 2.0,
             f.y0 - 8.0,
             esc(&p.title)
-        );
+        )?;
         for (si, s) in p.series.iter().enumerate() {
             let mut d = String::new();
             for (i, (x, y)) in s
@@ -239,30 +250,30 @@ pub fn line_panels(title: &str, panels: &[Panel<'_>], cols: usize) -> String {
                 .filter(|(x, y)| x.is_finite() && y.is_finite())
                 .enumerate()
             {
-                let _ = write!(
+                write!(
                     d,
                     "{}{:.1},{:.1}",
                     if i == 0 { "M" } else { " L" },
                     f.px(*x),
                     f.py(*y)
-                );
+                )?;
             }
             let dash = if s.dashed {
                 r#" stroke-dasharray="5,3""#
             } else {
                 ""
             };
-            let _ = writeln!(
+            writeln!(
                 out,
                 r##"<path d="{d}" fill="none" stroke="{}" stroke-width="1.5"{dash}/>"##,
                 s.color
-            );
+            )?;
             let ly = if p.legend_bottom {
                 f.y0 + f.h - 12.0 - 13.0 * (p.series.len() - 1 - si) as f64
             } else {
                 f.y0 + 12.0 + 13.0 * si as f64
             };
-            let _ = writeln!(
+            writeln!(
                 out,
                 r##"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{}" stroke-width="2"{dash}/><text x="{:.1}" y="{:.1}" font-size="10">{}</text>"##,
                 f.x0 + f.w - 110.0,
@@ -271,11 +282,11 @@ pub fn line_panels(title: &str, panels: &[Panel<'_>], cols: usize) -> String {
                 f.x0 + f.w - 88.0,
                 ly + 3.5,
                 esc(s.label)
-            );
+            )?;
         }
     }
     out.push_str("</svg>\n");
-    out
+    Ok(out)
 }
 
 /// One group of a box plot (one DoF): a five-number summary per controller.
@@ -293,7 +304,7 @@ pub fn box_plot(
     y_label: &str,
     legend: &[(&str, &str)],
     groups: &[BoxGroup],
-) -> String {
+) -> Result<String, std::fmt::Error> {
     let width = 720.0;
     let height = 320.0;
     let f0 = (70.0, 50.0, width - 90.0, height - 100.0);
@@ -323,27 +334,27 @@ pub fn box_plot(
         ymax: ymax + pad,
     };
     let mut out = String::new();
-    let _ = writeln!(
+    writeln!(
         out,
         r##"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" viewBox="0 0 {width:.0} {height:.0}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/>"##
-    );
-    let _ = writeln!(
+    )?;
+    writeln!(
         out,
         r##"<text x="{:.1}" y="24" font-size="15" text-anchor="middle">{}</text>"##,
         width / 2.0,
         esc(title)
-    );
-    f.axes(&mut out, "", y_label, false);
+    )?;
+    f.axes(&mut out, "", y_label, false)?;
     let nb = legend.len().max(1) as f64;
     for (gi, g) in groups.iter().enumerate() {
         let gx = gi as f64;
-        let _ = writeln!(
+        writeln!(
             out,
             r##"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="middle">{}</text>"##,
             f.px(gx + 0.5),
             f.y0 + f.h + 15.0,
             esc(&g.label)
-        );
+        )?;
         for (bi, b) in g.boxes.iter().enumerate() {
             let Some([lo, q1, med, q3, hi]) = b else {
                 continue;
@@ -352,7 +363,7 @@ pub fn box_plot(
             let slot = 0.8 / nb;
             let cx = f.px(gx + 0.1 + slot * (bi as f64 + 0.5));
             let half = (f.px(slot * 0.35) - f.px(0.0)).max(3.0);
-            let _ = writeln!(
+            writeln!(
                 out,
                 r##"<line x1="{cx:.1}" y1="{:.1}" x2="{cx:.1}" y2="{:.1}" stroke="{color}"/><rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="{color}" fill-opacity="0.25" stroke="{color}"/><line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{color}" stroke-width="2"/>"##,
                 f.py(*lo),
@@ -365,23 +376,23 @@ pub fn box_plot(
                 f.py(*med),
                 cx + half,
                 f.py(*med)
-            );
+            )?;
         }
     }
     for (i, (label, color)) in legend.iter().enumerate() {
         let y = 38.0;
         let x = f.x0 + 10.0 + 150.0 * i as f64;
-        let _ = writeln!(
+        writeln!(
             out,
             r##"<rect x="{x:.1}" y="{:.1}" width="12" height="8" fill="{color}"/><text x="{:.1}" y="{:.1}" font-size="11">{}</text>"##,
             y - 8.0,
             x + 16.0,
             y,
             esc(label)
-        );
+        )?;
     }
     out.push_str("</svg>\n");
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -403,7 +414,7 @@ mod tests {
             band: Some((0.98, 1.02)),
             legend_bottom: false,
         };
-        let svg = line_panels("T", &[p], 1);
+        let svg = line_panels("T", &[p], 1).unwrap();
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
         // x = 0 maps to the left edge of the panel (56 px).
         assert!(svg.contains(r#"d="M56.0,"#), "{svg}");
@@ -420,7 +431,7 @@ mod tests {
             label: "surge".into(),
             boxes: vec![Some([1.0, 2.0, 3.0, 4.0, 5.0]), None],
         };
-        let svg = box_plot("B", "s", &[("lin", "red"), ("mb", "blue")], &[g]);
+        let svg = box_plot("B", "s", &[("lin", "red"), ("mb", "blue")], &[g]).unwrap();
         assert_eq!(svg.matches("fill-opacity").count(), 1);
     }
 }

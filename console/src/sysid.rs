@@ -8,9 +8,12 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::Args;
+use nalgebra::Vector6;
 use serde_json::json;
-use tether_autopilot::plant::{Dof, Params};
-use tether_autopilot::sysid::{self, LOAD_CELL_NOISE_N, LoggedDof, Parameter, Rig, SensorNoise};
+use tether_autopilot::sysid::{
+    self, LOAD_CELL_NOISE_N, LoggedDof, LoggedSample, Parameter, Rig, SensorNoise,
+};
+use tether_plant::{Dof, Params};
 
 use crate::args::VehicleArgs;
 
@@ -145,10 +148,10 @@ pub fn read_csv(path: &Path) -> anyhow::Result<Vec<LoggedDof>> {
         .collect())
 }
 
-/// Reads a tether recording: ν = J(η)⁻¹ η̇ from the logged pose (central differences), τ from
-/// `tau/achieved/*` minus the restoring forces g(η) of `plant`.
+/// Reads a tether recording: the logged pose, `tau/achieved/*` and, when recorded, `nu/*`
+/// (ν as the vehicle measured it); without `nu/*` (older recordings) ν is reconstructed from the
+/// pose by `autopilot::sysid::logged_from_pose`. τ − g(η) of `plant` in both cases.
 pub fn read_rrd(path: &Path, plant: &Params) -> anyhow::Result<Vec<LoggedDof>> {
-    use tether_autopilot::plant::kinematics::{j_euler, wrap_angle};
     use tether_recordings::layout;
     let r = tether_recordings::review_file(path, false)
         .with_context(|| format!("reading {}", path.display()))?;
@@ -157,69 +160,46 @@ pub fn read_rrd(path: &Path, plant: &Params) -> anyhow::Result<Vec<LoggedDof>> {
             .get(name)
             .ok_or_else(|| anyhow::anyhow!("{}: no {name} series in the recording", path.display()))
     };
-    let pose: Vec<_> = (0..6)
-        .map(|i| get(&layout::pose(i)))
-        .collect::<anyhow::Result<_>>()?;
     let tau: Vec<_> = (0..6)
         .map(|i| get(&layout::tau_achieved(i)))
         .collect::<anyhow::Result<_>>()?;
-    let n = pose[0].len();
+    let nu: Option<Vec<_>> = (0..6).map(|i| r.series.get(&layout::nu(i))).collect();
+    let n = r.poses.len();
     anyhow::ensure!(
         n >= 10,
         "{}: {n} pose samples; need at least 10",
         path.display()
     );
-    let t: Vec<f64> = pose[0].iter().map(|(t, _)| *t).collect();
-    let eta_at = |k: usize| -> nalgebra::Vector6<f64> {
-        nalgebra::Vector6::from_fn(|i, _| pose[i].get(k).map_or(f64::NAN, |p| p.1))
+    // The τ (and ν) sample logged at the same tick (series are time-sorted: binary search).
+    let at = |series: &[(f64, f64)], t: f64| {
+        let k = series.partition_point(|(ts, _)| *ts < t - 1e-9);
+        series
+            .get(k)
+            .filter(|(ts, _)| (*ts - t).abs() < 1e-9)
+            .map(|(_, v)| *v)
     };
-    let mut logs: Vec<LoggedDof> = Dof::ALL
+    let samples: Vec<LoggedSample> = r
+        .poses
         .iter()
-        .map(|d| LoggedDof {
-            dof: *d,
-            t_s: vec![],
-            tau: vec![],
-            nu: vec![],
+        .filter_map(|p| {
+            let tau: Option<Vec<f64>> = tau.iter().map(|s| at(s, p.t_s)).collect();
+            let nu = nu.as_ref().and_then(|nu| {
+                let v: Option<Vec<f64>> = nu.iter().map(|s| at(s, p.t_s)).collect();
+                v.map(|v| Vector6::from_column_slice(&v))
+            });
+            tau.map(|tau| LoggedSample {
+                t_s: p.t_s,
+                eta: p.eta,
+                tau: Vector6::from_column_slice(&tau),
+                nu,
+            })
         })
         .collect();
-    for k in 1..n - 1 {
-        let dt = t[k + 1] - t[k - 1];
-        if dt <= 0.0 {
-            continue;
-        }
-        // The τ sample logged at the same tick (series are time-sorted: binary search).
-        let tk = tau[0].partition_point(|(ts, _)| *ts < t[k] - 1e-9);
-        if tau[0]
-            .get(tk)
-            .is_none_or(|(ts, _)| (*ts - t[k]).abs() >= 1e-9)
-        {
-            continue;
-        }
-        let (a, b, e) = (eta_at(k - 1), eta_at(k + 1), eta_at(k));
-        let eta_dot = nalgebra::Vector6::from_fn(|i, _| {
-            let d = if i >= 3 {
-                wrap_angle(b[i] - a[i])
-            } else {
-                b[i] - a[i]
-            };
-            d / dt
-        });
-        let Some(j_inv) = j_euler(&e).try_inverse() else {
-            continue;
-        };
-        let nu = j_inv * eta_dot;
-        let rot = nalgebra::Rotation3::from_euler_angles(e[3], e[4], e[5]);
-        let g = plant.hydrostatics().restoring(&rot);
-        for (i, log) in logs.iter_mut().enumerate() {
-            let Some(&(_, f)) = tau[i].get(tk) else {
-                continue;
-            };
-            log.t_s.push(t[k]);
-            log.tau.push(f - g[i]);
-            log.nu.push(nu[i]);
-        }
-    }
-    Ok(logs)
+    Ok(if samples.iter().all(|s| s.nu.is_some()) {
+        sysid::logged_from_nu(&samples, plant)
+    } else {
+        sysid::logged_from_pose(&samples, plant)
+    })
 }
 
 fn print_table(params: &[Parameter]) {
@@ -234,7 +214,14 @@ fn print_table(params: &[Parameter]) {
         });
         println!(
             "{:<16} {:<6} {:>12} {:>12.4} {:>10.5} {:>9.5} {:>9}  {}",
-            p.name, p.dof, truth, p.estimate, p.sigma, p.rel_error, err, p.unit
+            p.name(),
+            p.id.subject(),
+            truth,
+            p.estimate,
+            p.sigma,
+            p.rel_error,
+            err,
+            p.unit()
         );
     }
 }
@@ -323,7 +310,7 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
                 vf.to_toml_string()
             );
             // Every other command must accept it: validate before writing.
-            tether_autopilot::plant::VehicleFile::from_toml_str(&text, &out.display().to_string())
+            tether_plant::VehicleFile::from_toml_str(&text, &out.display().to_string())
                 .and_then(|v| Params::new(v, &out.display().to_string()))
                 .context("the identified vehicle is not valid")?;
             std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;

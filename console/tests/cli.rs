@@ -162,28 +162,48 @@ fn experiment_step_json_has_the_documented_shape() {
 
 #[test]
 fn experiment_montecarlo_and_sweep_json() {
+    // §6.3.1: ±10 % hydrodynamics moves the model-based PID's nominal settling times
+    // (9.9–10.7 s translations, 4.4–4.5 s rotations) by a few tenths of a second.
     let v = json_of(&[
         "experiment",
         "montecarlo",
         "--controller",
         "model-based",
         "--scenario",
-        "both",
+        "uncertainty",
         "--trials",
-        "4",
+        "6",
         "--seed",
         "3",
         "--seconds",
-        "20",
+        "30",
         "--json",
     ]);
-    assert_eq!(v["trials"], 4);
-    let heave = &v["dofs"]["heave"];
-    assert_eq!(
-        heave["settling_time_s"]["n"].as_u64().unwrap() + heave["unsettled"].as_u64().unwrap(),
-        4
-    );
-    assert!(heave["overshoot_pct"]["std"].as_f64().unwrap() >= 0.0);
+    assert_eq!(v["trials"], 6);
+    for (dof, nominal) in [
+        ("surge", 9.9),
+        ("sway", 10.7),
+        ("heave", 10.0),
+        ("roll", 4.4),
+        ("pitch", 4.5),
+        ("yaw", 4.4),
+    ] {
+        let d = &v["dofs"][dof];
+        assert_eq!(d["unsettled"], 0, "{dof}: {d}");
+        assert_eq!(d["settling_time_s"]["n"], 6, "{dof}");
+        let mean = d["settling_time_s"]["mean"].as_f64().unwrap();
+        let std = d["settling_time_s"]["std"].as_f64().unwrap();
+        assert!(
+            (mean - nominal).abs() < 0.1 * nominal,
+            "{dof}: mean {mean} s"
+        );
+        assert!(
+            std > 0.01 && std < 0.1 * nominal,
+            "{dof}: std {std} s (the trials differ, a little)"
+        );
+        let os = d["overshoot_pct"]["mean"].as_f64().unwrap();
+        assert!((0.0..1.0).contains(&os), "{dof}: overshoot {os} %");
+    }
     let v = json_of(&["experiment", "sweep", "--controller", "linear", "--json"]);
     let limit = v["limit_m_s"].as_f64().unwrap();
     assert!((0.2..=0.5).contains(&limit), "linear sweep limit {limit}");

@@ -10,9 +10,9 @@ use std::path::{Path, PathBuf};
 use common::{review, temp_dir, tether};
 
 use serde_json::Value;
-use tether_autopilot::plant::{Params, State};
 use tether_console::mission::{file, runner};
-use tether_transport::{EmbeddedSim, SimConfig};
+use tether_plant::{Params, State};
+use tether_transport::{CancelToken, EmbeddedSim, SimConfig};
 
 fn missions_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../missions")
@@ -28,7 +28,7 @@ fn passes(name: &str) -> runner::MissionRun {
         State::at_rest(&nalgebra::Vector6::from(m.eta0)),
     ))
     .unwrap();
-    let run = runner::run(&m, &plant, &mut link, None, |_| {}).unwrap();
+    let run = runner::run(&m, &plant, &mut link, None, &CancelToken::new(), |_| {}).unwrap();
     let failed: Vec<String> = run
         .checks
         .iter()
@@ -211,7 +211,11 @@ fn a_malformed_mission_exits_2_naming_file_line_and_key() {
     std::fs::write(&good, IMPOSSIBLE).unwrap();
     let out = tether(&["run", good.to_str().unwrap(), "--link", "zenoh:rov1"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("not implemented yet"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("zenoh:rov1") && err.contains("not built yet"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -303,4 +307,59 @@ armed = true
     );
     // Real time: at least the mission's second of wall clock.
     assert!(t0.elapsed().as_secs_f64() >= 1.0);
+}
+
+#[test]
+fn a_mission_goal_and_the_step_experiment_follow_the_same_physics_path() {
+    // The same goal (surge +1 m from η0) run by the mission runner (pilot core → Command → embedded simulator link) and by the step
+    // experiment's closed loop: one plant runner, one controller, one allocation, so the
+    // trajectories agree to rounding.
+    use tether_autopilot::experiments::{Flow, Scenario, StepGoal, step_response_observed};
+    use tether_autopilot::{ControllerKind, ControllerSpec, LoopConfig};
+    let dir = temp_dir("same-physics");
+    let path = dir.join("goal.toml");
+    std::fs::write(
+        &path,
+        "name = \"goal\"\ncontroller = \"model-based\"\nseed = 1\nduration_s = 30.0\n\n\
+         [[step]]\nat_s = 0.0\ngoal = [1.0, 0.0, 10.0, 0.0, 0.0, 0.0]\n\n\
+         [[expect]]\nat_s = 30.0\narmed = true\n",
+    )
+    .unwrap();
+    let m = file::load(&path).unwrap();
+    let plant = Params::bluerov2_heavy();
+    let mut link = EmbeddedSim::lockstep(&SimConfig::new(
+        plant.clone(),
+        State::at_rest(&nalgebra::Vector6::from(m.eta0)),
+    ))
+    .unwrap();
+    let run = runner::run(&m, &plant, &mut link, None, &CancelToken::new(), |_| {}).unwrap();
+    assert!(run.passed());
+
+    let mut experiment = Vec::new();
+    step_response_observed(
+        &ControllerSpec::thesis(ControllerKind::ModelBased),
+        &LoopConfig::default(),
+        &Scenario::nominal(),
+        &StepGoal::thesis(tether_plant::Dof::Surge, 30.0),
+        false,
+        &mut |v| {
+            experiment.push((v.t_s, v.state.eta()));
+            Flow::Continue
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        run.samples.len(),
+        experiment.len(),
+        "one sample per 10 ms tick"
+    );
+    let mut worst = 0.0_f64;
+    for (s, (t, eta)) in run.samples.iter().zip(&experiment) {
+        assert!((s.t_s - t).abs() < 1e-9, "{} vs {t}", s.t_s);
+        worst = worst.max((s.eta - eta).amax());
+    }
+    assert!(worst <= 1e-12, "largest difference {worst:e}");
+    // And the vehicle really moved: it is a trajectory, not two resting vehicles.
+    let end = run.samples.last().unwrap().eta;
+    assert!((end[0] - 1.0).abs() < 0.05, "x = {}", end[0]);
 }

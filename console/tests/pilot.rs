@@ -5,7 +5,6 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use common::{ok_json, review_events, temp_dir as tempdir, tether_cmd as tether};
 
@@ -14,13 +13,13 @@ use tether_autopilot::LoopConfig;
 use tether_autopilot::controller::{ControllerKind, ControllerSpec};
 use tether_autopilot::experiments::thesis_eta0;
 use tether_autopilot::modes::Mode;
-use tether_autopilot::plant::{Params, State};
 use tether_autopilot::reference::HoldMask;
 use tether_console::pilot::core::PilotCore;
 use tether_console::pilot::input::{Action, InputEvent, Mapping, PadAxis, PadButton};
 use tether_console::pilot::script::{self, TimedEvent};
 use tether_console::pilot::session::{TickRecord, build_core, run_lockstep};
-use tether_transport::{EmbeddedSim, Link, SimConfig, SimControl};
+use tether_plant::{Params, State};
+use tether_transport::{CancelToken, Capabilities, EmbeddedSim, Link, SimConfig, SimControl};
 
 const DT: f64 = 0.01;
 
@@ -37,6 +36,7 @@ fn core(kind: ControllerKind) -> PilotCore {
         &LoopConfig::default(),
         Mapping::default(),
         "sim".into(),
+        Capabilities::SIMULATOR,
     )
     .unwrap()
 }
@@ -56,7 +56,17 @@ fn replay(
     until_s: f64,
 ) -> Vec<TickRecord> {
     let mut ticks = Vec::new();
-    run_lockstep(link, core, events, until_s, DT, None, |r| ticks.push(*r)).unwrap();
+    run_lockstep(
+        link,
+        core,
+        events,
+        until_s,
+        DT,
+        None,
+        &CancelToken::new(),
+        |r| ticks.push(*r),
+    )
+    .unwrap();
     ticks
 }
 
@@ -193,6 +203,11 @@ fn scripted_session_gives_the_mode_sequence_thrust_signs_and_final_pose() {
     );
 }
 
+/// The scripted session's final pose and velocity with the linear PID, bit for bit, against
+/// golden values checked in (`tests/data/session.golden.json`). After a deliberate change of
+/// the plant, the controllers, the allocation or the core, regenerate them with
+/// `TETHER_BLESS=1 cargo test -p tether-console --test pilot same_script_same_result_bit_for_bit`
+/// and commit the file with the reason.
 #[test]
 fn same_script_same_result_bit_for_bit() {
     let events = script::load(&data("session.jsonl")).unwrap();
@@ -200,9 +215,41 @@ fn same_script_same_result_bit_for_bit() {
         let mut c = core(ControllerKind::Linear);
         let mut l = sim();
         let t = replay(&mut c, &mut l, &events, 24.0);
-        t.last().unwrap().eta
+        let last = t.last().unwrap();
+        (last.eta, last.nu)
     };
-    assert_eq!(run(), run());
+    let (eta, nu) = run();
+    assert_eq!((eta, nu), run(), "two runs of one script");
+    let bits: Vec<String> = eta
+        .iter()
+        .chain(nu.iter())
+        .map(|x| format!("{:#018x}", x.to_bits()))
+        .collect();
+    let golden_path = data("session.golden.json");
+    if std::env::var_os("TETHER_BLESS").is_some() {
+        let doc = serde_json::json!({
+            "what": "final eta (6) then nu (6) of session.jsonl replayed 24 s, linear PID, as f64 bits",
+            "bits": bits,
+            "values": eta.iter().chain(nu.iter()).collect::<Vec<_>>(),
+        });
+        std::fs::write(
+            &golden_path,
+            serde_json::to_string_pretty(&doc).unwrap() + "\n",
+        )
+        .unwrap();
+    }
+    let golden: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&golden_path).unwrap()).unwrap();
+    let want: Vec<&str> = golden["bits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        bits, want,
+        "final state changed: {eta:?} {nu:?} (see the doc comment to regenerate)"
+    );
 }
 
 #[test]
@@ -273,9 +320,16 @@ fn gamepad_disconnect_without_telemetry_goes_neutral() {
         .unwrap();
     let events = vec![ev(1.6, InputEvent::Disconnected { pad: 0 })];
     let mut ticks = Vec::new();
-    run_lockstep(&mut link, &mut core, &events, 2.0, DT, None, |r| {
-        ticks.push(*r)
-    })
+    run_lockstep(
+        &mut link,
+        &mut core,
+        &events,
+        2.0,
+        DT,
+        None,
+        &CancelToken::new(),
+        |r| ticks.push(*r),
+    )
     .unwrap();
     let r = at(&ticks, 1.6);
     assert_eq!(r.mode, Mode::Disarmed);
@@ -298,7 +352,17 @@ fn link_loss_stops_commanding_disarms_and_recovers() {
     link.sim_control(&SimControl::Outage { duration_s: 1.5 })
         .unwrap();
     let mut ticks = Vec::new();
-    let all = run_lockstep(&mut link, &mut core, &[], 5.0, DT, None, |r| ticks.push(*r)).unwrap();
+    let all = run_lockstep(
+        &mut link,
+        &mut core,
+        &[],
+        5.0,
+        DT,
+        None,
+        &CancelToken::new(),
+        |r| ticks.push(*r),
+    )
+    .unwrap();
     // Telemetry stops after 2.0 s; LINK LOST on the first tick more than 0.5 s later.
     let lost = ticks.iter().find(|r| r.command.is_none()).unwrap();
     assert!((lost.t_s - 2.51).abs() < 1.5 * DT, "lost at {}", lost.t_s);
@@ -342,9 +406,7 @@ fn non_finite_input_is_ignored_and_counted() {
 #[test]
 fn switching_controller_while_station_keeping_in_current_is_bumpless() {
     let mut link = EmbeddedSim::lockstep(&SimConfig {
-        env: tether_autopilot::plant::Environment::with_current(nalgebra::Vector3::new(
-            0.2, 0.1, 0.0,
-        )),
+        env: tether_plant::Environment::with_current(nalgebra::Vector3::new(0.2, 0.1, 0.0)),
         ..SimConfig::new(Params::bluerov2_heavy(), State::at_rest(&thesis_eta0()))
     })
     .unwrap();
@@ -618,73 +680,32 @@ fn cli_pilot_errors_are_clear() {
 /// and Ctrl-C quits restoring the terminal (cooked mode, the shell prompt back).
 #[test]
 fn tui_in_tmux_shows_mode_and_depth_takes_keys_and_restores_the_terminal() {
-    let socket = format!("tether-test-{}", std::process::id());
-    let tmux = |args: &[&str]| {
-        let out = Command::new("tmux")
-            .arg("-L")
-            .arg(&socket)
-            .args(args)
-            .output()
-            .expect("tmux is needed for this test (scripts/setup.sh installs it)");
-        String::from_utf8_lossy(&out.stdout).into_owned()
-    };
-    struct Kill<'a>(&'a dyn Fn(&[&str]) -> String);
-    impl Drop for Kill<'_> {
-        fn drop(&mut self) {
-            (self.0)(&["kill-server"]);
-        }
-    }
-    let _kill = Kill(&tmux);
-    tmux(&[
-        "new-session",
-        "-d",
-        "-s",
-        "t",
-        "-x",
-        "130",
-        "-y",
-        "42",
-        "sh",
-    ]);
+    let tmux = common::Tmux::new("tui", 130, 42);
     let cmd = format!(
         "{} pilot --no-gamepad --no-viewer; echo EXIT=$?; echo RAW=$(stty -a | grep -c -w -e -icanon -e -echo); echo DONE-$((40+2))",
         env!("CARGO_BIN_EXE_tether")
     );
-    tmux(&["send-keys", "-t", "t", &cmd, "Enter"]);
-    let wait_for = |what: &dyn Fn(&str) -> bool, label: &str| -> String {
-        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
-        loop {
-            let screen = tmux(&["capture-pane", "-p", "-t", "t"]);
-            if what(&screen) {
-                return screen;
-            }
-            assert!(
-                std::time::Instant::now() < deadline,
-                "timed out waiting for {label}; screen:\n{screen}"
-            );
-            std::thread::sleep(std::time::Duration::from_millis(100));
-        }
-    };
-    let s = wait_for(
+    tmux.keys(&[&cmd, "Enter"]);
+    let s = tmux.wait_for(
         &|s| s.contains("DISARMED") && s.contains("depth") && s.contains("10.0"),
         "the UI with mode and depth",
     );
     assert!(s.contains("T8"), "thruster bars shown:\n{s}");
-    tmux(&["send-keys", "-t", "t", "Enter"]);
-    wait_for(
+    tmux.keys(&["Enter"]);
+    tmux.wait_for(
         &|s| s.contains("MANUAL") && s.contains(" ARMED "),
         "armed, manual",
     );
-    tmux(&["send-keys", "-t", "t", "w"]);
+    tmux.keys(&["w"]);
     // One press: +25 % × pilot gain 50 % in surge.
-    wait_for(
+    tmux.wait_for(
         &|s| s.contains("pilot +0.12") || s.contains("pilot +0.13"),
         "keyboard surge",
     );
-    tmux(&["send-keys", "-t", "t", "2"]);
-    wait_for(&|s| s.contains("STATION-KEEP"), "station keep");
-    tmux(&["send-keys", "-t", "t", "C-c"]);
-    let s = wait_for(&|s| s.contains("DONE-42"), "the shell after quitting");
+    tmux.keys(&["2"]);
+    tmux.wait_for(&|s| s.contains("STATION-KEEP"), "station keep");
+    tmux.keys(&["C-c"]);
+    let s = tmux.wait_for(&|s| s.contains("DONE-42"), "the shell after quitting");
     assert!(s.contains("EXIT=0"), "{s}");
     // `stty -a` lists -icanon / -echo only while the terminal is still raw.
     assert!(s.contains("RAW=0"), "terminal restored:\n{s}");

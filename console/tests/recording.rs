@@ -9,6 +9,26 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
+mod common;
+use common::{Proc, ok_json, temp_dir, tether};
+
+/// rerun-sdk's native `rerun` binary (the venv's `rerun` is a Python wrapper that starts it as
+/// its child): started directly so that stopping the test's process stops the server.
+fn rerun_native() -> PathBuf {
+    let lib = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/lib");
+    std::fs::read_dir(&lib)
+        .unwrap_or_else(|e| {
+            panic!(
+                "{}: {e}; run scripts/setup.sh (make test does)",
+                lib.display()
+            )
+        })
+        .filter_map(|e| e.ok())
+        .map(|e| e.path().join("site-packages/rerun_sdk/rerun_cli/rerun"))
+        .find(|p| p.is_file())
+        .expect("rerun-sdk's native rerun binary in .venv (scripts/setup.sh installs it)")
+}
+
 fn venv_bin(name: &str) -> PathBuf {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../.venv/bin")
@@ -19,28 +39,6 @@ fn venv_bin(name: &str) -> PathBuf {
         p.display()
     );
     p
-}
-
-fn tether(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tether"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok_json(out: &Output) -> Value {
-    assert!(
-        out.status.success(),
-        "failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tether-rec-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 fn rrd_verify(path: &Path) -> Output {
@@ -179,36 +177,30 @@ fn wait_for_size(path: &Path, bytes: u64, limit: Duration) {
     }
 }
 
-fn long_step_run(rrd: &Path) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_tether"))
-        .args([
-            "experiment",
-            "step",
-            "--controller",
-            "linear",
-            "--seconds",
-            "20000",
-            "--rrd",
-        ])
-        .arg(rrd)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap()
+fn long_step_run(rrd: &Path) -> Proc {
+    Proc::spawn(
+        Command::new(env!("CARGO_BIN_EXE_tether"))
+            .args([
+                "experiment",
+                "step",
+                "--controller",
+                "linear",
+                "--seconds",
+                "20000",
+                "--rrd",
+            ])
+            .arg(rrd)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+        "tether experiment step",
+    )
 }
 
-fn wait_with_timeout(child: &mut std::process::Child, limit: Duration) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            panic!("tether did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+/// The exit status within `limit` (the process is stopped by its drop otherwise).
+fn wait_with_timeout(child: &mut Proc, limit: Duration) -> std::process::ExitStatus {
+    child
+        .wait_timeout(limit)
+        .unwrap_or_else(|| panic!("tether did not exit within {limit:?}"))
 }
 
 #[test]
@@ -217,11 +209,7 @@ fn sigint_mid_run_finishes_a_verifiable_recording() {
     let rrd = dir.join("int.rrd");
     let mut child = long_step_run(&rrd);
     wait_for_size(&rrd, 1_000_000, Duration::from_secs(60));
-    let kill = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
+    child.signal(libc::SIGINT);
     let status = wait_with_timeout(&mut child, Duration::from_secs(30));
     assert_eq!(status.code(), Some(130), "exit status {status:?}");
     let v = rrd_verify(&rrd);
@@ -248,8 +236,8 @@ fn kill_9_leaves_a_file_readable_up_to_the_last_flush() {
     let rrd = dir.join("k9.rrd");
     let mut child = long_step_run(&rrd);
     wait_for_size(&rrd, 2_000_000, Duration::from_secs(60));
-    child.kill().unwrap(); // SIGKILL: no handler runs, no footer is written
-    child.wait().unwrap();
+    child.signal(libc::SIGKILL); // no handler runs, no footer is written
+    wait_with_timeout(&mut child, Duration::from_secs(10));
     // Rerun's verifier rejects it (no footer), tether review says so clearly...
     assert!(!rrd_verify(&rrd).status.success());
     let out = tether(&["review", rrd.to_str().unwrap()]);
@@ -271,10 +259,14 @@ fn kill_9_leaves_a_file_readable_up_to_the_last_flush() {
     assert!(duration > 10.0, "only {duration} s readable");
     let py = python_read(&rrd, &["/pose/z"]);
     let rows = py["rows"]["/pose/z"].as_u64().unwrap();
-    assert!(
-        rows as f64 >= duration * 100.0 * 0.9,
-        "python read {rows} rows of {duration} s"
+    // Both readers see the same complete chunks of the truncated file (the series are
+    // flushed in batches of 1000 ticks, so pose/z may end a batch before other series).
+    assert_eq!(
+        Some(rows),
+        partial["samples"]["pose/z"].as_u64(),
+        "rerun-sdk and tether review disagree on the truncated file"
     );
+    assert!(rows >= 1000, "at least one batch of pose/z: {rows}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -381,18 +373,19 @@ fn connect_streams_to_a_real_rerun_server_and_fails_fast_without_one() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("no Rerun viewer is listening there"));
 
     // A real gRPC server from rerun-sdk on loopback: live stream and file together.
-    let mut server = Command::new(venv_bin("rerun"))
-        .args([
-            "--serve-grpc",
-            "--bind",
-            "127.0.0.1",
-            "--port",
-            &port.to_string(),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut server = Proc::spawn(
+        Command::new(rerun_native())
+            .args([
+                "--serve-grpc",
+                "--bind",
+                "127.0.0.1",
+                "--port",
+                &port.to_string(),
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+        "rerun --serve-grpc",
+    );
     let t0 = Instant::now();
     while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
         assert!(
@@ -416,8 +409,11 @@ fn connect_streams_to_a_real_rerun_server_and_fails_fast_without_one() {
         rrd.to_str().unwrap(),
         "--json",
     ]);
-    server.kill().unwrap();
-    server.wait().unwrap();
+    server.stop();
+    assert!(
+        !server.group_alive(),
+        "the server and its children are gone"
+    );
     let v = ok_json(&out);
     assert!(v["dofs"]["yaw"]["settled"].as_bool().unwrap());
     assert!(rrd_verify(&rrd).status.success());

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use common::{ok_json, temp_dir, tether};
 
 use serde_json::Value;
-use tether_autopilot::plant::Params;
+use tether_plant::Params;
 
 fn params(j: &Value) -> Vec<Value> {
     j["parameters"].as_array().unwrap().clone()

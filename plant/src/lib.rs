@@ -15,7 +15,7 @@ pub mod thrusters;
 pub mod vehicle;
 
 pub use dof::Dof;
-pub use sim::{Actuation, Environment, SimError, State, step};
+pub use sim::{Actuation, Environment, SimError, Simulator, State, current_in_body, step};
 pub use thrusters::{CurveKind, ThrustCurve};
 pub use vehicle::{Params, VehicleError, VehicleFile};
 
@@ -25,6 +25,10 @@ pub type Matrix6x8 = nalgebra::SMatrix<f64, 6, 8>;
 pub type Matrix8x6 = nalgebra::SMatrix<f64, 8, 6>;
 /// Eight per-thruster values (commands, forces, PWM).
 pub type Vector8 = nalgebra::SVector<f64, 8>;
+
+/// A pose η = [x y z φ θ ψ] (NED, m and rad; index it with [`Dof::index`]). The one pose type
+/// of the workspace: `[f64; 6]` appears only where a pose is parsed or serialised.
+pub type Eta = nalgebra::Vector6<f64>;
 
 /// Number of thrusters of the BlueROV2 Heavy.
 pub const THRUSTER_COUNT: usize = 8;

@@ -1,6 +1,6 @@
 //! The simulator: state, environment, the kinetic derivative and a fixed-step RK4 step.
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3, Vector6};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -58,21 +58,45 @@ impl State {
 }
 
 /// The water around the vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Environment {
     /// Constant, irrotational current in NED, m/s (thesis §6.3.2, Fossen 2011 §10.3).
     pub current_ned_m_s: Vector3<f64>,
+    /// The water surface at z = 0 (NED), which the thesis model does not have. On by default
+    /// for every run (experiments, missions, the console, `tether simulate`): see [`at_surface`].
+    /// Off, a positively buoyant vehicle rises through z = 0 and keeps going.
+    pub surface: bool,
+}
+
+impl Default for Environment {
+    fn default() -> Self {
+        Environment {
+            current_ned_m_s: Vector3::zeros(),
+            surface: true,
+        }
+    }
 }
 
 impl Environment {
-    /// Still water.
+    /// Still water, with the surface.
     pub fn still() -> Environment {
         Environment::default()
     }
 
-    /// A constant NED current, m/s.
+    /// A constant NED current, m/s, with the surface.
     pub fn with_current(current_ned_m_s: Vector3<f64>) -> Environment {
-        Environment { current_ned_m_s }
+        Environment {
+            current_ned_m_s,
+            ..Environment::default()
+        }
+    }
+
+    /// The same water without the surface (the thesis's unbounded water).
+    pub fn without_surface(self) -> Environment {
+        Environment {
+            surface: false,
+            ..self
+        }
     }
 
     /// The current of thesis 6.15: the nominal current scaled by (1 + δ), one δ ~ U(−f, f) per
@@ -132,6 +156,16 @@ pub enum SimError {
     /// dt must be finite and > 0.
     #[error("time step dt_s = {0} rejected: expected a finite number > 0")]
     BadTimeStep(f64),
+    /// A control period that is not a whole number of plant steps.
+    #[error(
+        "period {period_s} s rejected: expected a whole number (>= 1) of plant steps of {dt_s} s"
+    )]
+    BadPeriod {
+        /// The period, s.
+        period_s: f64,
+        /// The plant step, s.
+        dt_s: f64,
+    },
 }
 
 /// Time derivative of the state: ṗ (NED), q̇ (raw quaternion), ν̇ (BODY).
@@ -164,10 +198,9 @@ pub fn derivative(
     let rot = uq.to_rotation_matrix();
     let v = nu.fixed_rows::<3>(0).into_owned();
     let omega = nu.fixed_rows::<3>(3).into_owned();
-    let vc_b = rot.inverse_transform_vector(&env.current_ned_m_s);
-    let nu_c = Vector6::new(vc_b.x, vc_b.y, vc_b.z, 0.0, 0.0, 0.0);
+    let nu_c = current_in_body(&rot, &env.current_ned_m_s);
     let nu_r = nu - nu_c;
-    let vc_dot = -omega.cross(&vc_b);
+    let vc_dot = -omega.cross(&nu_c.fixed_rows::<3>(0).into_owned());
     let nu_c_dot = Vector6::new(vc_dot.x, vc_dot.y, vc_dot.z, 0.0, 0.0, 0.0);
 
     let rhs = tau
@@ -185,9 +218,44 @@ pub fn derivative(
     }
 }
 
-/// One fixed-step RK4 step of length `dt_s` with the actuation held constant (zero-order hold).
-/// A pure function: the same inputs give the same bits. The quaternion is renormalised at the
-/// end of the step. Non-finite state, actuation, current or dt are rejected, never integrated.
+/// The current in BODY as a generalised velocity, ν_c = [Rᵀ(q) v_c; 0, 0, 0] (thesis 4.37,
+/// Fossen 2011 §10.3: an irrotational current has no angular part), for the NED current v_c in
+/// m/s. The one place ν_c is built: the plant, the relative velocity and the model-based PID's
+/// estimate all use it.
+#[inline]
+pub fn current_in_body(
+    ned_from_body: &Rotation3<f64>,
+    current_ned_m_s: &Vector3<f64>,
+) -> Vector6<f64> {
+    let vc_b = ned_from_body.inverse_transform_vector(current_ned_m_s);
+    Vector6::new(vc_b.x, vc_b.y, vc_b.z, 0.0, 0.0, 0.0)
+}
+
+/// The water surface (z = 0 in NED): a vehicle rising through it is stopped there (position
+/// z = 0, upward NED velocity removed) and floats. Crude — no waves, no loss of buoyancy when
+/// breaching — but a disarmed, positively buoyant ROV ends at the surface instead of flying above
+/// it. Applied after every step when [`Environment::surface`] is on.
+pub fn at_surface(state: &mut State) {
+    if state.position_ned_m.z >= 0.0 {
+        return;
+    }
+    state.position_ned_m.z = 0.0;
+    let r = state.ned_from_body;
+    let v_body = Vector3::new(state.nu[0], state.nu[1], state.nu[2]);
+    let mut v_ned = r * v_body;
+    if v_ned.z < 0.0 {
+        v_ned.z = 0.0;
+        let v = r.inverse() * v_ned;
+        state.nu[0] = v.x;
+        state.nu[1] = v.y;
+        state.nu[2] = v.z;
+    }
+}
+
+/// One fixed-step RK4 step of length `dt_s` with the actuation held constant (zero-order hold),
+/// then the surface of [`Environment::surface`]. A pure function: the same inputs give the same
+/// bits. The quaternion is renormalised at the end of the step. Non-finite state, actuation,
+/// current or dt are rejected, never integrated.
 pub fn step(
     state: &State,
     actuation: &Actuation,
@@ -208,7 +276,10 @@ pub fn step(
         return Err(SimError::NonFinite("state"));
     }
     let tau = actuation.tau(params);
-    let next = rk4(state, &tau, params, env, dt_s);
+    let mut next = rk4_state(state, &tau, params, env, dt_s);
+    if env.surface {
+        at_surface(&mut next);
+    }
     if next.is_finite() {
         Ok(next)
     } else {
@@ -216,53 +287,185 @@ pub fn step(
     }
 }
 
+/// One classical Runge–Kutta step (RK4) of ẋ = f(x) from `x0` over `h`:
+/// k₁ = f(x₀), k₂ = f(x₀ + h/2 k₁), k₃ = f(x₀ + h/2 k₂), k₄ = f(x₀ + h k₃),
+/// x₁ = x₀ + h/6 (k₁ + 2k₂ + 2k₃ + k₄). The one RK4 of the workspace: the plant's step and the
+/// system-identification rigs use it.
 #[inline]
-fn rk4(s: &State, tau: &Vector6<f64>, params: &Params, env: &Environment, h: f64) -> State {
-    let p0 = s.position_ned_m;
-    let q0 = *s.ned_from_body.quaternion();
-    let nu0 = s.nu;
-    let k1 = derivative(&q0, &nu0, tau, params, env);
-    let k2 = derivative(
-        &(q0 + k1.attitude * (h / 2.0)),
-        &(nu0 + k1.nu * (h / 2.0)),
-        tau,
-        params,
-        env,
-    );
-    let k3 = derivative(
-        &(q0 + k2.attitude * (h / 2.0)),
-        &(nu0 + k2.nu * (h / 2.0)),
-        tau,
-        params,
-        env,
-    );
-    let k4 = derivative(
-        &(q0 + k3.attitude * h),
-        &(nu0 + k3.nu * h),
-        tau,
-        params,
-        env,
-    );
-    let w = h / 6.0;
+pub fn rk4<S>(x0: S, h: f64, f: impl Fn(&S) -> S) -> S
+where
+    S: Copy + std::ops::Add<Output = S> + std::ops::Mul<f64, Output = S>,
+{
+    let k1 = f(&x0);
+    let k2 = f(&(x0 + k1 * (h / 2.0)));
+    let k3 = f(&(x0 + k2 * (h / 2.0)));
+    let k4 = f(&(x0 + k3 * h));
+    x0 + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0)
+}
+
+/// The plant's integration state: position, raw quaternion (normalised after the step), ν.
+#[derive(Debug, Clone, Copy)]
+struct Integrand {
+    p: Vector3<f64>,
+    q: Quaternion<f64>,
+    nu: Vector6<f64>,
+}
+
+impl std::ops::Add for Integrand {
+    type Output = Integrand;
+    #[inline]
+    fn add(self, o: Integrand) -> Integrand {
+        Integrand {
+            p: self.p + o.p,
+            q: self.q + o.q,
+            nu: self.nu + o.nu,
+        }
+    }
+}
+
+impl std::ops::Mul<f64> for Integrand {
+    type Output = Integrand;
+    #[inline]
+    fn mul(self, k: f64) -> Integrand {
+        Integrand {
+            p: self.p * k,
+            q: self.q * k,
+            nu: self.nu * k,
+        }
+    }
+}
+
+#[inline]
+fn rk4_state(s: &State, tau: &Vector6<f64>, params: &Params, env: &Environment, h: f64) -> State {
+    let x0 = Integrand {
+        p: s.position_ned_m,
+        q: *s.ned_from_body.quaternion(),
+        nu: s.nu,
+    };
+    let x1 = rk4(x0, h, |x| {
+        let d = derivative(&x.q, &x.nu, tau, params, env);
+        Integrand {
+            p: d.position_ned_m_s,
+            q: d.attitude,
+            nu: d.nu,
+        }
+    });
     State {
-        position_ned_m: p0
-            + (k1.position_ned_m_s
-                + (k2.position_ned_m_s + k3.position_ned_m_s) * 2.0
-                + k4.position_ned_m_s)
-                * w,
-        ned_from_body: UnitQuaternion::new_normalize(
-            q0 + (k1.attitude + (k2.attitude + k3.attitude) * 2.0 + k4.attitude) * w,
-        ),
-        nu: nu0 + (k1.nu + (k2.nu + k3.nu) * 2.0 + k4.nu) * w,
+        position_ned_m: x1.p,
+        ned_from_body: UnitQuaternion::new_normalize(x1.q),
+        nu: x1.nu,
     }
 }
 
 /// Relative velocity ν_r = ν − ν_c (4.37) of a state in the given water, BODY.
 pub fn relative_velocity(state: &State, env: &Environment) -> Vector6<f64> {
-    let vc_b = state
-        .ned_from_body
-        .inverse_transform_vector(&env.current_ned_m_s);
-    state.nu - Vector6::new(vc_b.x, vc_b.y, vc_b.z, 0.0, 0.0, 0.0)
+    state.nu
+        - current_in_body(
+            &state.ned_from_body.to_rotation_matrix(),
+            &env.current_ned_m_s,
+        )
+}
+
+/// The one plant runner: a [`State`] stepped by [`step`] (RK4 at `dt_s`) in an [`Environment`],
+/// with the actuation held over each control period (zero-order hold). Every run of the plant
+/// uses it: the closed loop of the experiments, the embedded simulator link, `tether simulate`
+/// and system identification, so all of them follow the same physics path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Simulator {
+    params: Params,
+    env: Environment,
+    state: State,
+    dt_s: f64,
+    steps: u64,
+}
+
+impl Simulator {
+    /// A simulator of `params` in `env` starting at `state` with RK4 step `dt_s` (s).
+    pub fn new(
+        params: Params,
+        env: Environment,
+        state: State,
+        dt_s: f64,
+    ) -> Result<Simulator, SimError> {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(SimError::BadTimeStep(dt_s));
+        }
+        if !state.is_finite() {
+            return Err(SimError::NonFinite("initial state"));
+        }
+        Ok(Simulator {
+            params,
+            env,
+            state,
+            dt_s,
+            steps: 0,
+        })
+    }
+
+    /// Plant steps per period of `period_s` seconds; an error unless the period is a whole
+    /// number (≥ 1) of steps.
+    pub fn substeps(&self, period_s: f64) -> Result<usize, SimError> {
+        let n = period_s / self.dt_s;
+        if !(n.is_finite() && n >= 1.0 - 1e-9 && (n - n.round()).abs() < 1e-6) {
+            return Err(SimError::BadPeriod {
+                period_s,
+                dt_s: self.dt_s,
+            });
+        }
+        Ok(n.round() as usize)
+    }
+
+    /// One RK4 step under `actuation`. On an error the state is left as it was.
+    pub fn step(&mut self, actuation: &Actuation) -> Result<&State, SimError> {
+        self.state = step(&self.state, actuation, &self.params, &self.env, self.dt_s)?;
+        self.steps += 1;
+        Ok(&self.state)
+    }
+
+    /// `substeps` RK4 steps with `actuation` held (one control period).
+    pub fn advance(&mut self, actuation: &Actuation, substeps: usize) -> Result<&State, SimError> {
+        for _ in 0..substeps {
+            self.step(actuation)?;
+        }
+        Ok(&self.state)
+    }
+
+    /// The state now.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+    /// The plant's parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+    /// Replaces the plant's parameters (model uncertainty set during a run).
+    pub fn set_params(&mut self, params: Params) {
+        self.params = params;
+    }
+    /// The water.
+    pub fn env(&self) -> &Environment {
+        &self.env
+    }
+    /// Sets the NED current, m/s (rejected when not finite).
+    pub fn set_current(&mut self, current_ned_m_s: Vector3<f64>) -> Result<(), SimError> {
+        if !current_ned_m_s.iter().all(|x| x.is_finite()) {
+            return Err(SimError::NonFinite("current"));
+        }
+        self.env.current_ned_m_s = current_ned_m_s;
+        Ok(())
+    }
+    /// RK4 step, s.
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+    /// Steps done.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// Simulated time, s (steps × dt).
+    pub fn t_s(&self) -> f64 {
+        self.steps as f64 * self.dt_s
+    }
 }
 
 #[cfg(test)]
@@ -328,6 +531,45 @@ mod tests {
         );
         // ẇ = −2 N / (m + m_A,heave) with the z_g coupling absent in heave.
         assert!((d.nu[2] + 2.0 / (11.5 + 14.57)).abs() < 1e-3, "{}", d.nu);
+    }
+
+    #[test]
+    fn the_surface_stops_a_rising_vehicle_unless_it_is_turned_off() {
+        let p = Params::bluerov2_heavy();
+        let mut s = State::at_rest(&Vector6::new(0.0, 0.0, 0.5, 0.0, 0.0, 0.0));
+        let mut free = s;
+        let env = Environment::still();
+        assert!(env.surface, "on by default");
+        let open = env.without_surface();
+        for _ in 0..10_000 {
+            s = step(&s, &Actuation::NONE, &p, &env, 0.001).unwrap();
+            free = step(&free, &Actuation::NONE, &p, &open, 0.001).unwrap();
+        }
+        // 10 s at up to 0.17 m/s: 0.5 m of water is not enough without the surface.
+        assert_eq!(s.position_ned_m.z, 0.0);
+        assert!(s.velocity_ned_m_s().z.abs() < 1e-12);
+        assert!(
+            free.position_ned_m.z < -0.9,
+            "z = {}",
+            free.position_ned_m.z
+        );
+    }
+
+    #[test]
+    fn rk4_is_fourth_order_on_exponential_decay() {
+        let err = |h: f64| {
+            let n = (1.0 / h).round() as usize;
+            let mut x = 1.0_f64;
+            for _ in 0..n {
+                x = rk4(x, h, |x| -x);
+            }
+            (x - (-1.0_f64).exp()).abs()
+        };
+        let ratio = err(0.1) / err(0.05);
+        assert!(
+            (14.0..18.0).contains(&ratio),
+            "error ratio {ratio} (16 for order 4)"
+        );
     }
 
     #[test]

@@ -82,11 +82,11 @@ pub struct AddedMass {
     pub Y_vdot: f64,
     /// Z_ẇ, kg.
     pub Z_wdot: f64,
-    /// K_ṗ, kg·m²/rad.
+    /// K_ṗ, kg·m² (added inertia: a moment per angular acceleration, N·m/(rad/s²) = kg·m²).
     pub K_pdot: f64,
-    /// M_q̇, kg·m²/rad.
+    /// M_q̇, kg·m² (added inertia: a moment per angular acceleration, N·m/(rad/s²) = kg·m²).
     pub M_qdot: f64,
-    /// N_ṙ, kg·m²/rad.
+    /// N_ṙ, kg·m² (added inertia: a moment per angular acceleration, N·m/(rad/s²) = kg·m²).
     pub N_rdot: f64,
 }
 

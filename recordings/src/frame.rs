@@ -1,5 +1,8 @@
 //! What is logged: one [`Frame`] per controller tick and [`Event`]s. Plain data, no rerun types.
 
+use nalgebra::Vector6;
+use tether_plant::Eta;
+
 /// Everything logged for one controller tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Frame {
@@ -8,11 +11,13 @@ pub struct Frame {
     /// Simulated (or vehicle) time, s.
     pub t_s: f64,
     /// Pose η = [x y z φ θ ψ] (NED, m, rad).
-    pub eta: [f64; 6],
+    pub eta: Eta,
+    /// Body velocity ν = [u v w p q r] (BODY, m/s, rad/s).
+    pub nu: Vector6<f64>,
     /// Attitude quaternion BODY → NED as [x, y, z, w].
     pub quaternion_xyzw: [f64; 4],
     /// Goal pose, if the autopilot has one.
-    pub goal: Option<[f64; 6]>,
+    pub goal: Option<Eta>,
     /// Commanded wrench τ (BODY, N, N·m).
     pub tau_commanded: [f64; 6],
     /// Achieved wrench T·F(u).

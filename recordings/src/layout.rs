@@ -38,6 +38,8 @@ pub const ARROW_M_PER_N: f32 = 0.01;
 
 /// Names of the six pose coordinates (NED, m and rad) used under `pose/`, `goal/`, `error/`.
 pub const ETA_NAMES: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+/// Names of the six body-velocity components used under `nu/` (SNAME, BODY, m/s and rad/s).
+pub const NU_NAMES: [&str; 6] = ["u", "v", "w", "p", "q", "r"];
 /// Names of the six wrench components used under `tau/commanded/` and `tau/achieved/`.
 pub const TAU_NAMES: [&str; 6] = ["X", "Y", "Z", "K", "M", "N"];
 /// Thruster names used under `thrust/` and `pwm/`.
@@ -46,6 +48,10 @@ pub const THRUSTER_NAMES: [&str; 8] = ["T1", "T2", "T3", "T4", "T5", "T6", "T7",
 /// `pose/<name>` for η component `i`.
 pub fn pose(i: usize) -> String {
     format!("pose/{}", ETA_NAMES[i])
+}
+/// `nu/<name>` for ν component `i`.
+pub fn nu(i: usize) -> String {
+    format!("nu/{}", NU_NAMES[i])
 }
 /// `goal/<name>`.
 pub fn goal(i: usize) -> String {
@@ -83,6 +89,7 @@ mod tests {
         assert_eq!(tau_achieved(3), "tau/achieved/K");
         assert_eq!(thrust(7), "thrust/T8");
         assert_eq!(pwm(0), "pwm/T1");
+        assert_eq!(nu(4), "nu/q");
         assert!(HULL.starts_with(VEHICLE) && VEHICLE.starts_with(WORLD));
     }
 }

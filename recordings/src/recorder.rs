@@ -15,7 +15,7 @@ use rerun::{
 use tether_plant::Params;
 
 use crate::frame::{Event, Frame, Level};
-use crate::layout::{self, ETA_NAMES, TAU_NAMES, THRUSTER_NAMES};
+use crate::layout::{self, ETA_NAMES, NU_NAMES, TAU_NAMES, THRUSTER_NAMES};
 
 /// Default viewer address (Rerun's default gRPC proxy port).
 pub const DEFAULT_VIEWER_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
@@ -86,8 +86,8 @@ pub enum SeriesMode {
 pub const COLUMN_BATCH: usize = 1000;
 
 /// Scalar series logged per frame, in a fixed order: pose 6, goal 6, error 6, τ commanded 6,
-/// τ achieved 6, thrust 8, pwm 8, saturation 1.
-const SERIES: usize = 47;
+/// τ achieved 6, thrust 8, pwm 8, saturation 1, ν 6.
+const SERIES: usize = 53;
 
 fn series_paths() -> Vec<String> {
     let mut p = Vec::with_capacity(SERIES);
@@ -99,6 +99,7 @@ fn series_paths() -> Vec<String> {
     p.extend((0..8).map(layout::thrust));
     p.extend((0..8).map(layout::pwm));
     p.push(layout::SATURATION.to_owned());
+    p.extend((0..6).map(layout::nu));
     p
 }
 
@@ -122,6 +123,9 @@ fn series_values(f: &Frame) -> [Option<f64>; SERIES] {
         v[38 + k] = Some(f.pwm_us[k]);
     }
     v[46] = Some(f64::from(f.saturated));
+    for i in 0..6 {
+        v[47 + i] = Some(f.nu[i]);
+    }
     v
 }
 
@@ -183,7 +187,7 @@ pub struct Recorder {
     trail: Vec<[f32; 3]>,
     last_trail_t_s: f64,
     last_arrows_t_s: f64,
-    last_goal: Option<[f64; 6]>,
+    last_goal: Option<tether_plant::Eta>,
     last_current: Option<[f64; 3]>,
     buffer: Vec<Frame>,
     frames: u64,
@@ -308,6 +312,7 @@ impl Recorder {
             layout::SATURATION.to_owned(),
             "saturated thrusters".to_owned(),
         ));
+        all.extend(names("nu", &NU_NAMES));
         for (path, name) in all {
             rec.log_static(path, &SeriesLines::new().with_names([name]))
                 .map_err(sdk)?;
@@ -566,9 +571,10 @@ mod tests {
         assert_eq!(p.len(), SERIES);
         assert_eq!(p[2], "pose/z");
         assert_eq!(p[46], layout::SATURATION);
+        assert_eq!(p[52], "nu/r");
         let f = Frame {
-            goal: Some([1.0, 0.0, 10.0, 0.0, 0.0, 3.0]),
-            eta: [0.0, 0.0, 10.0, 0.0, 0.0, -3.0],
+            goal: Some(tether_plant::Eta::new(1.0, 0.0, 10.0, 0.0, 0.0, 3.0)),
+            eta: tether_plant::Eta::new(0.0, 0.0, 10.0, 0.0, 0.0, -3.0),
             ..Frame::default()
         };
         let v = series_values(&f);

@@ -9,9 +9,10 @@ use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 use rerun::{Scalars, StoreKind, TextLog, TimelineName};
 use serde::Serialize;
-use tether_autopilot::metrics::{SETTLING_BAND, StepMetrics, step_metrics};
+use tether_autopilot::metrics::{GoalChange, GoalStep, PoseSample, goal_steps};
+use tether_plant::Eta;
 
-use crate::layout::{self, ETA_NAMES};
+use crate::layout;
 
 /// Why a file could not be reviewed.
 #[derive(Debug, thiserror::Error)]
@@ -74,24 +75,6 @@ pub struct ReviewEvent {
     pub text: String,
 }
 
-/// One goal step found in the recording, with metrics recomputed from `pose/*`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ReviewStep {
-    /// When the goal changed, s.
-    pub t_s: f64,
-    /// The stepped coordinate (`x`, `y`, `z`, `roll`, `pitch`, `yaw`).
-    pub dof: String,
-    /// Pose at the step.
-    pub from: f64,
-    /// Goal.
-    pub to: f64,
-    /// Until the next goal change (or the end), s.
-    pub duration_s: f64,
-    /// Metrics over that window (±2 % band of the step size).
-    #[serde(flatten)]
-    pub metrics: StepMetrics,
-}
-
 /// What `tether review` reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Review {
@@ -110,13 +93,18 @@ pub struct Review {
     /// Event timeline.
     pub events: Vec<ReviewEvent>,
     /// Goal steps with metrics.
-    pub steps: Vec<ReviewStep>,
+    pub steps: Vec<GoalStep>,
     /// Seconds with at least one saturated thruster.
     pub saturated_s: f64,
     /// Events that report a failsafe.
     pub failsafes: Vec<ReviewEvent>,
     /// Last logged pose.
-    pub final_eta: Option<[f64; 6]>,
+    pub final_eta: Option<Eta>,
+    /// The pose series as samples (the instants where all six `pose/*` were logged).
+    #[serde(skip)]
+    pub poses: Vec<PoseSample>,
+    /// Samples per scalar series (`pose/z`: 3001, …).
+    pub samples: BTreeMap<String, usize>,
     /// Every scalar series by entity path (`pose/x`, `tau/achieved/X`, ...): (sim_time s, value).
     #[serde(skip)]
     pub series: BTreeMap<String, Vec<(f64, f64)>>,
@@ -243,16 +231,10 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
         .filter_map(|s| s.keys().next_back())
         .max()
         .map_or(0.0, |ns| *ns as f64 * 1e-9);
-    let steps = find_steps(&series);
+    let poses = pose_samples(&series);
+    let steps = goal_steps(&poses, &goal_changes(&series));
     let saturated_s = saturation_time(series.get(layout::SATURATION));
-    let final_eta = (0..6)
-        .map(|i| {
-            series
-                .get(&layout::pose(i))
-                .and_then(|s| s.values().next_back().copied())
-        })
-        .collect::<Option<Vec<f64>>>()
-        .and_then(|v| <[f64; 6]>::try_from(v).ok());
+    let final_eta = poses.last().map(|p| p.eta);
     let failsafes = events
         .iter()
         .filter(|e| e.text.to_ascii_lowercase().contains("failsafe"))
@@ -270,6 +252,8 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
         saturated_s,
         failsafes,
         final_eta,
+        poses,
+        samples: series.iter().map(|(k, s)| (k.clone(), s.len())).collect(),
         series: series
             .into_iter()
             .map(|(k, s)| {
@@ -292,10 +276,34 @@ fn saturation_time(s: Option<&Series>) -> f64 {
         .max(0.0)
 }
 
-/// Goal steps: times where some `goal/*` value changes (or first appears); the stepped DoFs are
-/// those whose goal differs from the pose at that instant by more than 1e-9. The window runs to
-/// the next goal change.
-fn find_steps(series: &BTreeMap<String, Series>) -> Vec<ReviewStep> {
+fn ns_to_s(ns: i64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+/// The instants at which all six `pose/*` series have a value.
+fn pose_samples(series: &BTreeMap<String, Series>) -> Vec<PoseSample> {
+    let poses: Vec<Option<&Series>> = (0..6).map(|i| series.get(&layout::pose(i))).collect();
+    let Some(Some(first)) = poses.first() else {
+        return Vec::new();
+    };
+    first
+        .keys()
+        .filter_map(|t| {
+            let v: Option<Vec<f64>> = poses
+                .iter()
+                .map(|p| p.and_then(|p| p.get(t)).copied())
+                .collect();
+            v.map(|v| PoseSample {
+                t_s: ns_to_s(*t),
+                eta: Eta::from_column_slice(&v),
+            })
+        })
+        .collect()
+}
+
+/// Goal changes: the instants where some `goal/*` value changes (or first appears), with the
+/// pose logged at that instant and the goal in force (NaN where a DoF has no goal yet).
+fn goal_changes(series: &BTreeMap<String, Series>) -> Vec<GoalChange> {
     let goals: Vec<Option<&Series>> = (0..6).map(|i| series.get(&layout::goal(i))).collect();
     let poses: Vec<Option<&Series>> = (0..6).map(|i| series.get(&layout::pose(i))).collect();
     let mut change_times = BTreeSet::new();
@@ -308,47 +316,17 @@ fn find_steps(series: &BTreeMap<String, Series>) -> Vec<ReviewStep> {
             prev = Some(*v);
         }
     }
-    let changes: Vec<i64> = change_times.into_iter().collect();
-    let mut steps = Vec::new();
-    for (k, t0) in changes.iter().enumerate() {
-        let t_end = changes.get(k + 1).copied().unwrap_or(i64::MAX);
-        for i in 0..6 {
-            let (Some(g), Some(p)) = (goals[i], poses[i]) else {
-                continue;
+    change_times
+        .into_iter()
+        .map(|t0| {
+            let at = |s: &[Option<&Series>], i: usize| {
+                s[i].and_then(|s| s.get(&t0)).copied().unwrap_or(f64::NAN)
             };
-            let (Some(to), Some(from)) = (g.get(t0), p.get(t0)) else {
-                continue;
-            };
-            let size = if i >= 3 {
-                tether_plant::kinematics::wrap_angle(to - from)
-            } else {
-                to - from
-            };
-            if size.abs() <= 1e-9 {
-                continue;
+            GoalChange {
+                t_s: ns_to_s(t0),
+                from: Eta::from_fn(|i, _| at(&poses, i)),
+                to: Eta::from_fn(|i, _| at(&goals, i)),
             }
-            let (mut times, mut values) = (Vec::new(), Vec::new());
-            let mut unwrapped = 0.0;
-            for (t, y) in p.range(*t0..t_end) {
-                let v = if i >= 3 {
-                    unwrapped += tether_plant::kinematics::wrap_angle(y - from - unwrapped);
-                    unwrapped
-                } else {
-                    y - from
-                };
-                times.push((t - t0) as f64 * 1e-9);
-                values.push(v);
-            }
-            let metrics = step_metrics(&times, &values, 0.0, size, SETTLING_BAND);
-            steps.push(ReviewStep {
-                t_s: *t0 as f64 * 1e-9,
-                dof: ETA_NAMES[i].to_owned(),
-                from: *from,
-                to: *to,
-                duration_s: times.last().copied().unwrap_or(0.0),
-                metrics,
-            });
-        }
-    }
-    steps
+        })
+        .collect()
 }

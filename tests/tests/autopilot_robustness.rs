@@ -1,30 +1,30 @@
-//! Monte Carlo and current-sweep experiments (§6.3) through the console's parallel runners.
+//! Monte Carlo and current-sweep experiments (§6.3) of `tether_autopilot::experiments`, spread
+//! over threads by the test's own [`Threads`] map (the console is not involved).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
-use tether_autopilot::experiments::{CurrentEstimate, McScenario};
+use tether_autopilot::experiments::{
+    CurrentEstimate, McResult, McScenario, Sequential, run_montecarlo, run_sweep,
+};
 use tether_autopilot::{ControllerKind, ControllerSpec, LoopConfig};
-use tether_console::experiment::{Bar, Setup, mc_json, run_montecarlo, run_sweep};
 use tether_plant::Params;
+use tether_tests::Threads;
 
-fn setup(kind: ControllerKind, threads: usize) -> Setup {
-    Setup {
-        plant: Params::bluerov2_heavy(),
-        spec: ControllerSpec::thesis(kind),
-        cfg: LoopConfig::default(),
-        threads,
-    }
+/// The statistics as JSON (NaN settling samples of unsettled trials compare unequal as f64).
+fn stats(r: &McResult) -> serde_json::Value {
+    serde_json::to_value(r).unwrap()
 }
 
-fn mc(scenario: McScenario, threads: usize, seed: u64) -> tether_console::experiment::McResult {
-    let s = setup(ControllerKind::ModelBased, threads);
+fn mc(scenario: McScenario, threads: usize, seed: u64) -> McResult {
     run_montecarlo(
-        &s,
+        &ControllerSpec::thesis(ControllerKind::ModelBased),
+        &LoopConfig::default(),
+        &Params::bluerov2_heavy(),
         scenario,
         CurrentEstimate::True,
         6,
         seed,
         20.0,
-        &Bar::hidden(),
+        &Threads(threads),
     )
     .unwrap()
 }
@@ -33,14 +33,14 @@ fn mc(scenario: McScenario, threads: usize, seed: u64) -> tether_console::experi
 fn monte_carlo_statistics_do_not_depend_on_the_thread_count() {
     for scenario in [McScenario::Both, McScenario::Current] {
         let one = mc(scenario, 1, 42);
-        assert_eq!(mc_json(&one, 0.0), mc_json(&mc(scenario, 2, 42), 0.0));
+        assert_eq!(stats(&one), stats(&mc(scenario, 2, 42)));
         // And the trials really differ from each other (the seed reaches the plant).
         let surge = &one.dofs[0].1;
         assert!(
             surge.overshoot_pct.std > 0.0 || surge.steady_state_error.std > 0.0,
             "{surge:?}"
         );
-        assert_ne!(mc_json(&one, 0.0), mc_json(&mc(scenario, 2, 43), 0.0));
+        assert_ne!(stats(&one), stats(&mc(scenario, 2, 43)));
     }
 }
 
@@ -48,20 +48,22 @@ fn monte_carlo_statistics_do_not_depend_on_the_thread_count() {
 fn model_uncertainty_spreads_the_linear_pid_little() {
     // §6.3.1: ±10 % hydrodynamics changes the responses by about 1.5 % at most.
     let r = run_montecarlo(
-        &setup(ControllerKind::Linear, 2),
+        &ControllerSpec::thesis(ControllerKind::Linear),
+        &LoopConfig::default(),
+        &Params::bluerov2_heavy(),
         McScenario::Uncertainty,
         CurrentEstimate::True,
         10,
         7,
         60.0,
-        &Bar::hidden(),
+        &Threads(2),
     )
     .unwrap();
-    for (name, st) in &r.dofs {
-        assert_eq!(st.unsettled, 0, "{name}");
+    for (dof, st) in &r.dofs {
+        assert_eq!(st.unsettled, 0, "{dof}");
         assert!(
             st.settling_time_s.std < 0.05 * st.settling_time_s.mean,
-            "{name}: {:?}",
+            "{dof}: {:?}",
             st.settling_time_s
         );
     }
@@ -69,24 +71,22 @@ fn model_uncertainty_spreads_the_linear_pid_little() {
 
 #[test]
 fn model_based_sweep_limit_is_at_least_twice_the_linear_one() {
-    let (lin, lin_levels) = run_sweep(
-        &setup(ControllerKind::Linear, 2),
-        0.1,
-        120.0,
-        3.0,
-        None,
-        &Bar::hidden(),
-    )
-    .unwrap();
-    let (mb, mb_levels) = run_sweep(
-        &setup(ControllerKind::ModelBased, 2),
-        0.1,
-        120.0,
-        3.0,
-        None,
-        &Bar::hidden(),
-    )
-    .unwrap();
+    let sweep = |kind| {
+        run_sweep(
+            &ControllerSpec::thesis(kind),
+            &LoopConfig::default(),
+            &Params::bluerov2_heavy(),
+            0.1,
+            120.0,
+            3.0,
+            None,
+            &Threads(2),
+            &mut |_| {},
+        )
+        .unwrap()
+    };
+    let (lin, lin_levels) = sweep(ControllerKind::Linear);
+    let (mb, mb_levels) = sweep(ControllerKind::ModelBased);
     assert!(
         (0.2..=0.5).contains(&lin),
         "linear limit {lin} m/s (thesis 0.4)"
@@ -107,4 +107,34 @@ fn model_based_sweep_limit_is_at_least_twice_the_linear_one() {
             .iter()
             .any(|r| r.saturated_s > 1.0)
     );
+}
+
+#[test]
+fn the_sequential_map_gives_the_threaded_result() {
+    let seq = run_montecarlo(
+        &ControllerSpec::thesis(ControllerKind::ModelBased),
+        &LoopConfig::default(),
+        &Params::bluerov2_heavy(),
+        McScenario::Current,
+        CurrentEstimate::Nominal,
+        3,
+        5,
+        10.0,
+        &Sequential,
+    )
+    .unwrap();
+    let threaded = run_montecarlo(
+        &ControllerSpec::thesis(ControllerKind::ModelBased),
+        &LoopConfig::default(),
+        &Params::bluerov2_heavy(),
+        McScenario::Current,
+        CurrentEstimate::Nominal,
+        3,
+        5,
+        10.0,
+        &Threads(3),
+    )
+    .unwrap();
+    assert_eq!(stats(&seq), stats(&threaded));
+    assert_eq!(stats(&seq)["dofs"][0][1]["settling_time_s"]["n"], 3);
 }

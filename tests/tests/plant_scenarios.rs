@@ -95,8 +95,9 @@ fn vehicle_drifts_with_a_constant_current() {
     let p = Params::bluerov2_heavy();
     let current = Vector3::new(0.3, -0.2, 0.0);
     let env = Environment::with_current(current);
-    // Heading 30° so BODY and NED differ.
-    let eta0 = Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 30f64.to_radians());
+    // Heading 30° so BODY and NED differ; 30 m deep, so that 60 s of rising at 0.17 m/s stay
+    // clear of the surface.
+    let eta0 = Vector6::new(0.0, 0.0, 30.0, 0.0, 0.0, 30f64.to_radians());
     let s = run_open_loop(
         &State::at_rest(&eta0),
         &Actuation::NONE,

@@ -1,12 +1,17 @@
 //! Links to a vehicle behind one [`Link`] trait: the embedded simulator now, Zenoh and MAVLink
-//! (ArduSub dialect) later. Only this crate knows zenoh and mavlink types; the rest of the
-//! workspace sees tether's own message types ([`Command`], [`Telemetry`], [`SimControl`]).
+//! (ArduSub dialect) next. Only this crate knows zenoh and mavlink types; the rest of the
+//! workspace sees tether's own message types ([`Command`], [`Telemetry`], [`SimControl`]) and
+//! opens links by name ([`LinkSpec`], [`connect`]).
 //!
-//! Dependency direction: `autopilot` ← `transport` ← `console`.
+//! Dependency direction: `plant` ← `autopilot` ← `transport` ← `console`.
 
 pub mod link;
 pub mod sim;
+pub mod spec;
 
-pub use link::{Command, Link, LinkClock, LinkError, SimControl, Telemetry};
+pub use link::{
+    CancelToken, Capabilities, Command, Link, LinkClock, LinkError, Setpoint, SimControl,
+    StopReason, Telemetry,
+};
 pub use sim::{EmbeddedSim, SimConfig};
-pub use tether_autopilot as autopilot;
+pub use spec::{ConnectOptions, LinkSpec, connect};

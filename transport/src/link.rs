@@ -1,25 +1,80 @@
 //! The link trait and tether's own message types.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::Duration;
 
 use nalgebra::{Vector3, Vector6};
-use tether_plant::Vector8;
+use tether_plant::{Eta, SimError, Vector8};
+
+/// What a command asks the thrusters for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Setpoint {
+    /// Normalised thruster commands T1..T8, each in −1..1 (the topside allocated; the vehicle
+    /// clamps).
+    Thrusters(Vector8),
+    /// A normalised BODY wrench [X Y Z K M N], each axis in −1..1 of the vehicle's full stick
+    /// (the vehicle allocates): what ArduSub's MANUAL_CONTROL and RC override carry.
+    Wrench(Vector6<f64>),
+}
 
 /// Topside → vehicle, sent every control tick (a stream: the vehicle's failsafe watches for it).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Command {
-    /// Arm (thrusters follow `u`) or disarm (thrusters neutral).
+    /// Arm (thrusters follow the setpoint) or disarm (thrusters neutral).
     pub armed: bool,
-    /// Normalised thruster commands T1..T8, each in −1..1 (the vehicle clamps).
-    pub u: Vector8,
+    /// Thruster commands or a normalised wrench.
+    pub setpoint: Setpoint,
 }
 
 impl Command {
     /// Disarmed, thrusters neutral.
     pub const NEUTRAL: Command = Command {
         armed: false,
-        u: Vector8::from_array_storage(nalgebra::ArrayStorage([[0.0; 8]])),
+        setpoint: Setpoint::Thrusters(Vector8::from_array_storage(nalgebra::ArrayStorage([
+            [0.0; 8]
+        ]))),
     };
+
+    /// Thruster commands u (T1..T8, −1..1).
+    pub fn thrusters(armed: bool, u: Vector8) -> Command {
+        Command {
+            armed,
+            setpoint: Setpoint::Thrusters(u),
+        }
+    }
+
+    /// A normalised BODY wrench (each axis −1..1).
+    pub fn wrench(armed: bool, w: Vector6<f64>) -> Command {
+        Command {
+            armed,
+            setpoint: Setpoint::Wrench(w),
+        }
+    }
+
+    /// The thruster commands, if this command carries them.
+    pub fn thruster_commands(&self) -> Option<&Vector8> {
+        match &self.setpoint {
+            Setpoint::Thrusters(u) => Some(u),
+            Setpoint::Wrench(_) => None,
+        }
+    }
+
+    /// Rejects non-finite values (a vehicle never moves on them).
+    pub fn validate(&self) -> Result<(), LinkError> {
+        let (what, values): (&str, &[f64]) = match &self.setpoint {
+            Setpoint::Thrusters(u) => ("thruster commands", u.as_slice()),
+            Setpoint::Wrench(w) => ("wrench", w.as_slice()),
+        };
+        if values.iter().all(|x| x.is_finite()) {
+            Ok(())
+        } else {
+            Err(LinkError::Invalid {
+                what: "command",
+                why: format!("{what} must be finite, got {values:?}"),
+            })
+        }
+    }
 }
 
 /// Vehicle → topside.
@@ -30,7 +85,7 @@ pub struct Telemetry {
     /// Sequence number (increments per message).
     pub seq: u64,
     /// Pose η = [x y z φ θ ψ] (NED, m, rad).
-    pub eta: Vector6<f64>,
+    pub eta: Eta,
     /// Attitude quaternion BODY → NED as [x, y, z, w].
     pub quaternion_xyzw: [f64; 4],
     /// Body velocity ν (m/s, rad/s).
@@ -66,6 +121,17 @@ pub enum SimControl {
     },
 }
 
+impl SimControl {
+    /// What the control does, for messages.
+    pub fn describe(&self) -> &'static str {
+        match self {
+            SimControl::SetCurrent(_) => "setting the current",
+            SimControl::SetUncertainty { .. } => "model uncertainty",
+            SimControl::Outage { .. } => "a link outage",
+        }
+    }
+}
+
 /// How a link's clock runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LinkClock {
@@ -75,15 +141,81 @@ pub enum LinkClock {
     Realtime,
 }
 
-/// Errors of a link.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+/// What a vehicle behind a link can do, so the console refuses what it cannot support up front
+/// (a station keep without a position, a current on a real vehicle) instead of failing later.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct Capabilities {
+    /// Accepts [`SimControl`]s (current, uncertainty, outages): a simulator.
+    pub sim_control: bool,
+    /// Telemetry carries the position (x, y): station keeping and goals need it (depth and
+    /// attitude are always there).
+    pub position: bool,
+    /// Accepts [`Setpoint::Thrusters`].
+    pub thruster_commands: bool,
+    /// Accepts [`Setpoint::Wrench`].
+    pub wrench_commands: bool,
+}
+
+impl Capabilities {
+    /// A simulator that takes everything (the embedded simulator).
+    pub const SIMULATOR: Capabilities = Capabilities {
+        sim_control: true,
+        position: true,
+        thruster_commands: true,
+        wrench_commands: true,
+    };
+}
+
+/// Errors of a link. Source errors are kept (`#[source]`), never flattened into a string.
+#[derive(Debug, thiserror::Error)]
 pub enum LinkError {
+    /// A link string that is not one of the accepted forms.
+    #[error("link {spec:?}: {why}; expected sim, zenoh:<vehicle-id> or mavlink:<address>")]
+    BadSpec {
+        /// The string given.
+        spec: String,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// A link kind this build cannot open yet.
+    #[error("link {spec}: {why}")]
+    Unsupported {
+        /// The link.
+        spec: String,
+        /// Why.
+        why: &'static str,
+    },
+    /// The link's thread could not be started.
+    #[error("cannot start the {thread} thread")]
+    Spawn {
+        /// Thread name.
+        thread: &'static str,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
     /// The vehicle side is gone (thread ended, socket closed).
     #[error("link closed: {0}")]
-    Closed(String),
+    Closed(&'static str),
+    /// The vehicle does not take commands as fast as they are sent.
+    #[error("the vehicle is not keeping up with the commands")]
+    NotKeepingUp,
     /// The request needs a simulator link.
-    #[error("{0} needs a simulator link (sim), not {1}")]
-    NotASimulator(&'static str, String),
+    #[error("{what} needs a simulator link (sim), not {link}")]
+    NotASimulator {
+        /// What was asked.
+        what: &'static str,
+        /// The link.
+        link: String,
+    },
+    /// The vehicle cannot take this kind of command.
+    #[error("{link} does not accept {what}")]
+    NotSupported {
+        /// What was sent.
+        what: &'static str,
+        /// The link.
+        link: String,
+    },
     /// A command or control with a non-finite or out-of-range value.
     #[error("invalid {what}: {why}")]
     Invalid {
@@ -92,9 +224,9 @@ pub enum LinkError {
         /// Why.
         why: String,
     },
-    /// The simulated vehicle failed (non-finite state).
-    #[error("vehicle simulation failed: {0}")]
-    Vehicle(String),
+    /// The simulated vehicle failed (bad set-up or non-finite state).
+    #[error("vehicle simulation failed")]
+    Vehicle(#[source] SimError),
 }
 
 /// One link to one vehicle. The console's autopilot tick and the mission runner talk to every
@@ -104,18 +236,84 @@ pub trait Link: Send {
     fn describe(&self) -> String;
     /// The link's clock.
     fn clock(&self) -> LinkClock;
+    /// What the vehicle can do.
+    fn capabilities(&self) -> Capabilities;
     /// Sends a command (the latest one wins on the vehicle).
     fn send(&mut self, cmd: &Command) -> Result<(), LinkError>;
     /// The newest telemetry, waiting up to `timeout` when none is new; `Ok(None)` when nothing
-    /// came. A lock-step link advances the vehicle one period per call and ignores `timeout`.
+    /// came. A lock-step link gives the initial state on the first call and advances the vehicle
+    /// one period on every later call, ignoring `timeout`.
     fn recv(&mut self, timeout: Duration) -> Result<Option<Telemetry>, LinkError>;
     /// A simulator-only change; other links return [`LinkError::NotASimulator`].
     fn sim_control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {
-        let what = match ctl {
-            SimControl::SetCurrent(_) => "setting the current",
-            SimControl::SetUncertainty { .. } => "model uncertainty",
-            SimControl::Outage { .. } => "a link outage",
-        };
-        Err(LinkError::NotASimulator(what, self.describe()))
+        Err(LinkError::NotASimulator {
+            what: ctl.describe(),
+            link: self.describe(),
+        })
+    }
+}
+
+/// Why a run was asked to stop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// SIGINT (Ctrl-C) or SIGTERM, or the pilot quit.
+    Signal,
+    /// SIGHUP: the terminal hung up (tmux killed, SSH dropped).
+    HangUp,
+    /// The terminal could not be read or written any more, or the UI thread failed.
+    TerminalLost,
+}
+
+impl StopReason {
+    fn code(self) -> u8 {
+        match self {
+            StopReason::Signal => 1,
+            StopReason::HangUp => 2,
+            StopReason::TerminalLost => 3,
+        }
+    }
+    fn from_code(c: u8) -> Option<StopReason> {
+        match c {
+            1 => Some(StopReason::Signal),
+            2 => Some(StopReason::HangUp),
+            3 => Some(StopReason::TerminalLost),
+            _ => None,
+        }
+    }
+    /// Human text.
+    pub fn describe(self) -> &'static str {
+        match self {
+            StopReason::Signal => "stopped by signal (SIGINT/SIGTERM)",
+            StopReason::HangUp => "the terminal hung up (SIGHUP)",
+            StopReason::TerminalLost => "the terminal went away (input/output failed)",
+        }
+    }
+}
+
+/// A cooperative stop request (Ctrl-C, SIGTERM, SIGHUP, a lost terminal): loops poll it and
+/// finish cleanly (recordings closed, vehicle disarmed). Cloned handles share one flag; the
+/// first reason given is kept.
+#[derive(Debug, Clone, Default)]
+pub struct CancelToken(Arc<AtomicU8>);
+
+impl CancelToken {
+    /// A token not cancelled.
+    pub fn new() -> CancelToken {
+        CancelToken::default()
+    }
+    /// Asks every holder to stop for `reason`; returns true if it had been cancelled before
+    /// (the first reason stays).
+    pub fn cancel(&self, reason: StopReason) -> bool {
+        self.0
+            .compare_exchange(0, reason.code(), Ordering::SeqCst, Ordering::SeqCst)
+            .is_err()
+    }
+    /// True once cancelled.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed) != 0
+    }
+    /// Why it was cancelled, if it was.
+    pub fn reason(&self) -> Option<StopReason> {
+        StopReason::from_code(self.0.load(Ordering::SeqCst))
     }
 }

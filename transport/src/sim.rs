@@ -9,17 +9,21 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
-use nalgebra::Vector3;
-use tether_plant::{Actuation, Environment, Params, State, Vector8, step};
+use nalgebra::Vector6;
+use tether_autopilot::pilot::max_pure_wrench;
+use tether_autopilot::{AllocationMethod, Allocator};
+use tether_plant::{Actuation, Environment, Params, Simulator, State, Vector8};
 
-use crate::link::{Command, Link, LinkClock, LinkError, SimControl, Telemetry};
+use crate::link::{
+    Capabilities, Command, Link, LinkClock, LinkError, Setpoint, SimControl, Telemetry,
+};
 
 /// The simulated vehicle's set-up.
 #[derive(Debug, Clone)]
 pub struct SimConfig {
     /// The plant's parameters (the nominal vehicle; uncertainty is applied on top).
     pub plant: Params,
-    /// Environment (current).
+    /// Environment (current, the surface).
     pub env: Environment,
     /// Initial state.
     pub initial: State,
@@ -43,42 +47,19 @@ impl SimConfig {
             command_timeout_s: 1.0,
         }
     }
-
-    fn substeps(&self) -> Result<usize, LinkError> {
-        let bad = |why: String| LinkError::Invalid {
-            what: "simulator config",
-            why,
-        };
-        if !(self.plant_dt_s.is_finite() && self.plant_dt_s > 0.0) {
-            return Err(bad(format!("plant_dt_s = {} must be > 0", self.plant_dt_s)));
-        }
-        let n = self.period_s / self.plant_dt_s;
-        if !(n.is_finite() && n >= 1.0 && (n - n.round()).abs() < 1e-6) {
-            return Err(bad(format!(
-                "period_s = {} must be a whole number of plant steps of {} s",
-                self.period_s, self.plant_dt_s
-            )));
-        }
-        if !(self.command_timeout_s.is_finite() && self.command_timeout_s > 0.0) {
-            return Err(bad(format!(
-                "command_timeout_s = {} must be > 0",
-                self.command_timeout_s
-            )));
-        }
-        Ok(n.round() as usize)
-    }
 }
 
-/// The simulated vehicle: pure stepping, no clock of its own.
+/// The simulated vehicle: pure stepping on the one plant runner, no clock of its own.
 #[derive(Debug)]
 struct Vehicle {
     nominal: Params,
-    plant: Params,
-    env: Environment,
-    state: State,
-    plant_dt_s: f64,
+    sim: Simulator,
+    /// Wrench commands are allocated by the vehicle as the autopilot does (thesis 4.65).
+    allocator: Allocator,
+    /// Full stick per axis of a normalised wrench, N / N·m.
+    wrench_max: Vector6<f64>,
     substeps: usize,
-    steps: u64,
+    started: bool,
     seq: u64,
     armed: bool,
     u: Vector8,
@@ -90,14 +71,22 @@ struct Vehicle {
 
 impl Vehicle {
     fn new(cfg: &SimConfig) -> Result<Vehicle, LinkError> {
+        let sim = Simulator::new(cfg.plant.clone(), cfg.env, cfg.initial, cfg.plant_dt_s)
+            .map_err(LinkError::Vehicle)?;
+        let substeps = sim.substeps(cfg.period_s).map_err(LinkError::Vehicle)?;
+        if !(cfg.command_timeout_s.is_finite() && cfg.command_timeout_s > 0.0) {
+            return Err(LinkError::Invalid {
+                what: "simulator config",
+                why: format!("command_timeout_s = {} must be > 0", cfg.command_timeout_s),
+            });
+        }
         Ok(Vehicle {
             nominal: cfg.plant.clone(),
-            plant: cfg.plant.clone(),
-            env: cfg.env,
-            state: cfg.initial,
-            plant_dt_s: cfg.plant_dt_s,
-            substeps: cfg.substeps()?,
-            steps: 0,
+            allocator: Allocator::new(&cfg.plant, AllocationMethod::Pinv),
+            wrench_max: max_pure_wrench(&cfg.plant),
+            sim,
+            substeps,
+            started: false,
             seq: 0,
             armed: false,
             u: Vector8::zeros(),
@@ -109,24 +98,24 @@ impl Vehicle {
     }
 
     fn t_s(&self) -> f64 {
-        self.steps as f64 * self.plant_dt_s
+        self.sim.t_s()
     }
 
     fn apply(&mut self, cmd: &Command) -> Result<(), LinkError> {
-        if !cmd.u.iter().all(|x| x.is_finite()) {
-            return Err(LinkError::Invalid {
-                what: "command",
-                why: format!(
-                    "thruster commands must be finite, got {:?}",
-                    cmd.u.as_slice()
-                ),
-            });
-        }
+        cmd.validate()?;
         self.armed = cmd.armed;
-        self.u = if cmd.armed {
-            cmd.u.map(|x| x.clamp(-1.0, 1.0))
-        } else {
+        self.u = if !cmd.armed {
             Vector8::zeros()
+        } else {
+            match &cmd.setpoint {
+                Setpoint::Thrusters(u) => u.map(|x| x.clamp(-1.0, 1.0)),
+                Setpoint::Wrench(w) => {
+                    let tau = w
+                        .map(|x| x.clamp(-1.0, 1.0))
+                        .component_mul(&self.wrench_max);
+                    self.allocator.allocate(&tau).u
+                }
+            }
         };
         self.last_command_t_s = self.t_s();
         if cmd.armed {
@@ -144,16 +133,16 @@ impl Vehicle {
         };
         match *ctl {
             SimControl::SetCurrent(c) => {
-                if !c.iter().all(|x| x.is_finite()) {
+                if self.sim.set_current(c).is_err() {
                     return bad(format!("current must be finite, got {c:?}"));
                 }
-                self.env.current_ned_m_s = c;
             }
             SimControl::SetUncertainty { fraction, seed } => {
                 if !(0.0..1.0).contains(&fraction) {
                     return bad(format!("uncertainty = {fraction} must be in 0..1"));
                 }
-                self.plant = self.nominal.with_uncertainty(fraction, seed);
+                self.sim
+                    .set_params(self.nominal.with_uncertainty(fraction, seed));
             }
             SimControl::Outage { duration_s } => {
                 if !(duration_s.is_finite() && duration_s >= 0.0) {
@@ -165,58 +154,45 @@ impl Vehicle {
         Ok(())
     }
 
-    /// One telemetry period: the vehicle's failsafe, the plant steps, the telemetry (none
-    /// during an outage).
+    /// The telemetry of the initial state on the first call; after that one period: the
+    /// vehicle's failsafe, the plant steps, the telemetry (none during an outage).
     fn advance(&mut self) -> Result<Option<Telemetry>, LinkError> {
-        if self.armed && self.t_s() - self.last_command_t_s > self.command_timeout_s {
-            self.armed = false;
-            self.u = Vector8::zeros();
-            self.timed_out = true;
+        if self.started {
+            if self.armed && self.t_s() - self.last_command_t_s > self.command_timeout_s {
+                self.armed = false;
+                self.u = Vector8::zeros();
+                self.timed_out = true;
+            }
+            self.sim
+                .advance(&Actuation::Thrusters(self.u), self.substeps)
+                .map_err(LinkError::Vehicle)?;
         }
-        let act = Actuation::Thrusters(self.u);
-        for _ in 0..self.substeps {
-            self.state = step(&self.state, &act, &self.plant, &self.env, self.plant_dt_s)
-                .map_err(|e| LinkError::Vehicle(e.to_string()))?;
-            at_surface(&mut self.state);
-            self.steps += 1;
-        }
+        self.started = true;
         if self.t_s() < self.outage_until_s {
             return Ok(None);
         }
         self.seq += 1;
-        let q = self.state.ned_from_body.coords;
+        let state = self.sim.state();
+        let q = state.ned_from_body.coords;
         Ok(Some(Telemetry {
             t_s: self.t_s(),
             seq: self.seq,
-            eta: self.state.eta(),
+            eta: state.eta(),
             quaternion_xyzw: [q[0], q[1], q[2], q[3]],
-            nu: self.state.nu,
+            nu: state.nu,
             armed: self.armed,
             u: self.u,
             command_timeout: self.timed_out,
-            current_ned_m_s: Some(self.env.current_ned_m_s),
+            current_ned_m_s: Some(self.sim.env().current_ned_m_s),
         }))
     }
 }
 
-/// The water surface (z = 0 in NED), which the thesis model does not have: a vehicle rising
-/// through it is stopped there (position z = 0, upward NED velocity removed) and floats. Crude —
-/// no waves, no loss of buoyancy when breaching — but a disarmed, positively buoyant ROV ends at
-/// the surface instead of flying above it.
-fn at_surface(state: &mut State) {
-    if state.position_ned_m.z >= 0.0 {
-        return;
-    }
-    state.position_ned_m.z = 0.0;
-    let r = state.ned_from_body;
-    let v_body = Vector3::new(state.nu[0], state.nu[1], state.nu[2]);
-    let mut v_ned = r * v_body;
-    if v_ned.z < 0.0 {
-        v_ned.z = 0.0;
-        let v = r.inverse() * v_ned;
-        state.nu[0] = v.x;
-        state.nu[1] = v.y;
-        state.nu[2] = v.z;
+/// Passes an error of the simulator thread to the topside; only the first waits in the
+/// one-slot channel (later ones while it is unread are consequences of it).
+fn report(err_tx: &Sender<LinkError>, e: LinkError) {
+    if let Err(TrySendError::Full(e) | TrySendError::Disconnected(e)) = err_tx.try_send(e) {
+        eprintln!("tether-sim: {e} (an earlier error is still unread)");
     }
 }
 
@@ -277,12 +253,12 @@ impl EmbeddedSim {
                         match from_topside.try_recv() {
                             Ok(ToVehicle::Command(c)) => {
                                 if let Err(e) = vehicle.apply(&c) {
-                                    let _ = err_tx.try_send(e);
+                                    report(&err_tx, e);
                                 }
                             }
                             Ok(ToVehicle::Control(c)) => {
                                 if let Err(e) = vehicle.control(&c) {
-                                    let _ = err_tx.try_send(e);
+                                    report(&err_tx, e);
                                 }
                             }
                             Err(TryRecvError::Empty) => break,
@@ -297,7 +273,9 @@ impl EmbeddedSim {
                                 match tel_tx.try_send(t) {
                                     Ok(()) => break,
                                     Err(TrySendError::Full(back)) => {
-                                        let _ = drain.try_recv();
+                                        // Drop the oldest (if the topside took it meanwhile,
+                                        // there is room now either way).
+                                        drain.try_recv().ok();
                                         t = back;
                                     }
                                     Err(TrySendError::Disconnected(_)) => return,
@@ -306,7 +284,7 @@ impl EmbeddedSim {
                         }
                         Ok(None) => {}
                         Err(e) => {
-                            let _ = err_tx.try_send(e);
+                            report(&err_tx, e);
                             return;
                         }
                     }
@@ -318,7 +296,10 @@ impl EmbeddedSim {
                     }
                 }
             })
-            .map_err(|e| LinkError::Closed(format!("cannot start the simulator thread: {e}")))?;
+            .map_err(|source| LinkError::Spawn {
+                thread: "tether-sim",
+                source,
+            })?;
         Ok(EmbeddedSim {
             inner: Inner::Realtime(Realtime {
                 to_vehicle,
@@ -332,7 +313,7 @@ impl EmbeddedSim {
     fn realtime_error(rt: &Realtime) -> LinkError {
         rt.errors
             .try_recv()
-            .unwrap_or_else(|_| LinkError::Closed("the simulator thread ended".into()))
+            .unwrap_or(LinkError::Closed("the simulator thread ended"))
     }
 }
 
@@ -342,8 +323,11 @@ impl Drop for EmbeddedSim {
             // Closing the command channel ends the thread at its next period.
             let (dead, _) = bounded(0);
             rt.to_vehicle = dead;
-            if let Some(t) = rt.thread.take() {
-                let _ = t.join();
+            if let Some(t) = rt.thread.take()
+                && t.join().is_err()
+            {
+                // The panic message went to stderr through the panic hook; say which thread.
+                eprintln!("tether-sim: the simulator thread panicked");
             }
         }
     }
@@ -352,6 +336,10 @@ impl Drop for EmbeddedSim {
 impl Link for EmbeddedSim {
     fn describe(&self) -> String {
         "sim".into()
+    }
+
+    fn capabilities(&self) -> Capabilities {
+        Capabilities::SIMULATOR
     }
 
     fn clock(&self) -> LinkClock {
@@ -371,9 +359,7 @@ impl Link for EmbeddedSim {
                 rt.to_vehicle
                     .try_send(ToVehicle::Command(*cmd))
                     .map_err(|e| match e {
-                        TrySendError::Full(_) => {
-                            LinkError::Closed("simulator not keeping up".into())
-                        }
+                        TrySendError::Full(_) => LinkError::NotKeepingUp,
                         TrySendError::Disconnected(_) => Self::realtime_error(rt),
                     })
             }
@@ -420,7 +406,7 @@ impl Link for EmbeddedSim {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector6;
+    use nalgebra::{Vector3, Vector6};
 
     fn cfg() -> SimConfig {
         SimConfig::new(
@@ -437,20 +423,23 @@ mod tests {
         for j in 4..8 {
             u[j] = 0.5 * t[(2, j)].signum();
         }
-        Command { armed: true, u }
+        Command::thrusters(true, u)
     }
 
     #[test]
     fn lockstep_advances_one_period_per_recv_and_follows_commands() {
         let mut link = EmbeddedSim::lockstep(&cfg()).unwrap();
         assert_eq!(link.clock(), LinkClock::Lockstep);
+        let first = link.recv(Duration::ZERO).unwrap().unwrap();
+        assert_eq!((first.t_s, first.seq), (0.0, 1), "the initial state first");
+        assert_eq!(first.eta[2], 10.0);
         link.send(&vertical_down()).unwrap();
         let mut last = None;
         for _ in 0..100 {
             last = link.recv(Duration::ZERO).unwrap();
         }
         let t = last.unwrap();
-        assert!((t.t_s - 1.0).abs() < 1e-9 && t.seq == 100);
+        assert!((t.t_s - 1.0).abs() < 1e-9 && t.seq == 101);
         assert!(t.armed && t.nu[2] > 0.05, "diving: w = {}", t.nu[2]);
         assert!(t.eta[2] > 10.0);
     }
@@ -458,6 +447,7 @@ mod tests {
     #[test]
     fn the_vehicle_disarms_itself_when_commands_stop() {
         let mut link = EmbeddedSim::lockstep(&cfg()).unwrap();
+        link.recv(Duration::ZERO).unwrap().unwrap();
         link.send(&vertical_down()).unwrap();
         // 1 s timeout: still armed after 100 periods (1.00 s), disarmed on the 101st.
         let mut armed_until = 0.0;
@@ -514,15 +504,18 @@ mod tests {
         let silent = (0..100)
             .filter(|_| link.recv(Duration::ZERO).unwrap().is_none())
             .count();
-        assert_eq!(silent, 49, "0.01..0.49 s silent, telemetry again at 0.50 s");
+        assert_eq!(silent, 50, "0.00..0.49 s silent, telemetry again at 0.50 s");
     }
 
     #[test]
     fn invalid_commands_and_controls_are_errors() {
         let mut link = EmbeddedSim::lockstep(&cfg()).unwrap();
-        let mut c = vertical_down();
-        c.u[3] = f64::NAN;
+        let mut u = Vector8::zeros();
+        u[3] = f64::NAN;
+        let c = Command::thrusters(true, u);
         assert!(matches!(link.send(&c), Err(LinkError::Invalid { .. })));
+        let w = Command::wrench(true, Vector6::new(0.1, f64::INFINITY, 0.0, 0.0, 0.0, 0.0));
+        assert!(matches!(link.send(&w), Err(LinkError::Invalid { .. })));
         assert!(
             link.sim_control(&SimControl::SetCurrent(Vector3::new(
                 f64::INFINITY,
@@ -540,7 +533,35 @@ mod tests {
         );
         let mut bad = cfg();
         bad.period_s = 0.0105;
-        assert!(EmbeddedSim::lockstep(&bad).is_err());
+        assert!(matches!(
+            EmbeddedSim::lockstep(&bad),
+            Err(LinkError::Vehicle(tether_plant::SimError::BadPeriod { .. }))
+        ));
+    }
+
+    #[test]
+    fn a_wrench_command_is_allocated_by_the_vehicle_like_the_autopilot_does() {
+        let plant = Params::bluerov2_heavy();
+        let mut link = EmbeddedSim::lockstep(&cfg()).unwrap();
+        link.recv(Duration::ZERO).unwrap().unwrap();
+        // Half stick surge: τ = 0.5 · full stick in X through the pseudo-inverse.
+        let w = Vector6::new(0.5, 0.0, 0.0, 0.0, 0.0, 0.0);
+        link.send(&Command::wrench(true, w)).unwrap();
+        let t = link.recv(Duration::ZERO).unwrap().unwrap();
+        let full = max_pure_wrench(&plant);
+        let expected = Allocator::new(&plant, AllocationMethod::Pinv)
+            .allocate(&w.component_mul(&full))
+            .u;
+        assert_eq!(t.u, expected);
+        let tau = plant.t() * plant.thrust_curve().forces_n(&t.u);
+        assert!((tau[0] - 0.5 * full[0]).abs() < 1e-9, "X = {}", tau[0]);
+        for k in 1..6 {
+            assert!(tau[k].abs() < 1e-9, "pure surge: τ[{k}] = {}", tau[k]);
+        }
+        // Disarmed: neutral whatever the wrench.
+        link.send(&Command::wrench(false, w)).unwrap();
+        let t = link.recv(Duration::ZERO).unwrap().unwrap();
+        assert!(!t.armed && t.u.iter().all(|x| *x == 0.0));
     }
 
     #[test]

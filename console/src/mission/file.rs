@@ -2,11 +2,12 @@
 //! key and the reason; unknown keys are errors.
 
 use std::path::{Path, PathBuf};
+use tether_transport::{LinkError, LinkSpec};
 
 use serde::Deserialize;
 use tether_autopilot::controller::ControllerKind;
-use tether_autopilot::plant::Dof;
 use tether_autopilot::reference::HoldMask;
+use tether_plant::Dof;
 
 /// An invalid mission (exit code 2).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -164,7 +165,7 @@ pub struct Mission {
     /// Vehicle file (resolved), None = embedded.
     pub vehicle: Option<PathBuf>,
     /// Link (sim | zenoh:<id> | mavlink:<address>).
-    pub link: String,
+    pub link: LinkSpec,
     /// Initial pose (radians).
     pub eta0: V6,
     /// Tell the model-based PID the current set by the steps (the thesis does, Fig. 6.4).
@@ -302,7 +303,12 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
     if !finite(&eta0) {
         return Err(top("eta0", "must be finite".into()));
     }
-    let link = raw.link.unwrap_or_else(|| "sim".into());
+    let link: LinkSpec = match raw.link {
+        None => LinkSpec::Sim,
+        Some(l) => l
+            .parse()
+            .map_err(|e: LinkError| top("link", e.to_string()))?,
+    };
     let vehicle = raw.vehicle.map(|v| {
         if v.is_absolute() {
             return v;
@@ -610,7 +616,7 @@ tolerance = [0.05, 0.05, 0.05, 0.02, 0.02, 0.02]
         assert_eq!(m.steps[1].mode, Some(StepMode::Goal));
         assert!((m.steps[1].goal.unwrap()[5] - std::f64::consts::FRAC_PI_4).abs() < 1e-12);
         assert!(m.needs_simulator);
-        assert_eq!(m.link, "sim");
+        assert_eq!(m.link, LinkSpec::Sim);
     }
 
     #[test]

@@ -11,12 +11,13 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use clap::Args;
 use nalgebra::Vector6;
-use tether_autopilot::plant::{Params, State};
+use tether_plant::{Params, State};
 use tether_recordings::recorder::SeriesMode;
 use tether_recordings::{Recorder, SinkSpec};
-use tether_transport::{EmbeddedSim, Link, SimConfig};
+use tether_transport::{
+    CancelToken, ConnectOptions, LinkClock, LinkError, LinkSpec, SimConfig, connect,
+};
 
-use file::Mission;
 use runner::MissionRun;
 
 /// `tether run`.
@@ -29,10 +30,10 @@ pub struct RunCmd {
     /// Run every *.toml in this folder (sorted) and print one summary line per mission.
     #[arg(long, value_name = "DIR")]
     all: Option<PathBuf>,
-    /// Override the mission's link: sim (embedded simulator). zenoh:<id> and mavlink:<address>
-    /// are reserved for the link issues and refused for now.
-    #[arg(long)]
-    link: Option<String>,
+    /// Override the mission's link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` or
+    /// `mavlink:<address>` (named now, not built yet: refused with a clear error).
+    #[arg(long, value_name = "LINK")]
+    link: Option<LinkSpec>,
     /// Save the run to this .rrd (with --all: a folder, one <mission>.rrd each).
     #[arg(long, value_name = "PATH")]
     rrd: Option<PathBuf>,
@@ -60,42 +61,20 @@ enum Outcome {
     Invalid(String),
 }
 
-fn resolve_link(m: &Mission, cli: Option<&str>) -> Result<String, String> {
-    let link = cli.unwrap_or(&m.link).to_owned();
-    if link == "sim" {
-        return Ok(link);
-    }
-    if link.starts_with("zenoh:") || link.starts_with("mavlink:") {
-        return Err(format!(
-            "link {link:?}: the Zenoh and MAVLink links are not implemented yet; use sim{}",
-            if m.needs_simulator {
-                " (this mission sets the current or the uncertainty: it needs a simulator link anyway)"
-            } else {
-                ""
-            }
-        ));
-    }
-    Err(format!(
-        "link {link:?}: expected sim, zenoh:<id> or mavlink:<address>"
-    ))
-}
-
 fn run_one(
     path: &Path,
     cmd: &RunCmd,
     rrd: Option<&Path>,
     show_progress: bool,
+    cancel: &CancelToken,
 ) -> anyhow::Result<Outcome> {
     let m = match file::load(path) {
         Ok(m) => m,
         Err(e) => return Ok(Outcome::Invalid(e.to_string())),
     };
-    let link_name = match resolve_link(&m, cmd.link.as_deref()) {
-        Ok(l) => l,
-        Err(e) => return Ok(Outcome::Invalid(format!("{}: {e}", path.display()))),
-    };
+    let spec = cmd.link.clone().unwrap_or_else(|| m.link.clone());
     let plant = match &m.vehicle {
-        Some(v) => match tether_autopilot::plant::vehicle::load_vehicle_file(v) {
+        Some(v) => match tether_plant::vehicle::load_vehicle_file(v) {
             Ok(p) => p,
             Err(e) => {
                 return Ok(Outcome::Invalid(format!(
@@ -106,12 +85,27 @@ fn run_one(
         },
         None => Params::bluerov2_heavy(),
     };
-    let sim = SimConfig::new(plant.clone(), State::at_rest(&Vector6::from(m.eta0)));
-    let mut link: Box<dyn Link> = if cmd.realtime {
-        Box::new(EmbeddedSim::realtime(&sim)?)
-    } else {
-        Box::new(EmbeddedSim::lockstep(&sim)?)
+    let opts = ConnectOptions {
+        sim: SimConfig::new(plant.clone(), State::at_rest(&Vector6::from(m.eta0))),
+        clock: if cmd.realtime {
+            LinkClock::Realtime
+        } else {
+            LinkClock::Lockstep
+        },
     };
+    let mut link = match connect(&spec, &opts) {
+        Ok(l) => l,
+        Err(e @ (LinkError::Unsupported { .. } | LinkError::BadSpec { .. })) => {
+            return Ok(Outcome::Invalid(format!("{}: {e}", path.display())));
+        }
+        Err(e) => return Err(anyhow::Error::new(e).context(format!("opening link {spec}"))),
+    };
+    if m.needs_simulator && !link.capabilities().sim_control {
+        return Ok(Outcome::Invalid(format!(
+            "{}: this mission sets the current, the uncertainty or an outage; link {spec} is not a simulator",
+            path.display()
+        )));
+    }
     let mut recorder = match rrd {
         Some(p) => Some(
             Recorder::start(
@@ -125,7 +119,7 @@ fn run_one(
         None => None,
     };
     let bar = crate::experiment::progress(m.duration_s.ceil() as u64, &m.name, !show_progress);
-    let run = runner::run(&m, &plant, link.as_mut(), recorder.as_mut(), |t| {
+    let run = runner::run(&m, &plant, link.as_mut(), recorder.as_mut(), cancel, |t| {
         bar.set_position(t as u64)
     })?;
     bar.finish_and_clear();
@@ -133,7 +127,7 @@ fn run_one(
         r.finish().context("finishing the recording")?;
     }
     let rec = rrd.map(|p| p.display().to_string());
-    let j = runner::report_json(&m, &run, &link_name, rec.as_deref());
+    let j = runner::report_json(&m, &run, &spec, rec.as_deref());
     Ok(Outcome::Ran(Box::new(run), j))
 }
 
@@ -188,7 +182,7 @@ fn write_report(path: &Path, v: &serde_json::Value) -> anyhow::Result<()> {
 }
 
 /// Runs `tether run`.
-pub fn run(cmd: &RunCmd) -> anyhow::Result<ExitCode> {
+pub fn run(cmd: &RunCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
     if let Some(dir) = &cmd.all {
         let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -212,7 +206,7 @@ pub fn run(cmd: &RunCmd) -> anyhow::Result<ExitCode> {
                     .with_extension("rrd")
             });
             let wall = Instant::now();
-            match run_one(f, cmd, rrd.as_deref(), tty && !cmd.json)? {
+            match run_one(f, cmd, rrd.as_deref(), tty && !cmd.json, cancel)? {
                 Outcome::Ran(run, j) => {
                     let n = run.checks.len();
                     let ok = run.checks.iter().filter(|c| c.pass).count();
@@ -271,7 +265,7 @@ pub fn run(cmd: &RunCmd) -> anyhow::Result<ExitCode> {
         bail!("give a MISSION.toml or --all DIR");
     };
     let wall = Instant::now();
-    match run_one(path, cmd, cmd.rrd.as_deref(), tty && !cmd.json)? {
+    match run_one(path, cmd, cmd.rrd.as_deref(), tty && !cmd.json, cancel)? {
         Outcome::Invalid(e) => {
             eprintln!("error: invalid mission: {e}");
             Ok(ExitCode::from(2))

@@ -5,18 +5,17 @@
 use std::time::Duration;
 
 use anyhow::Context;
-use nalgebra::{Vector3, Vector6};
+use nalgebra::Vector3;
 use serde_json::{Value, json};
 use tether_autopilot::LoopConfig;
 use tether_autopilot::controller::{ControllerSpec, pose_error};
-use tether_autopilot::metrics::step_metrics;
+use tether_autopilot::metrics::{GoalChange, PoseSample, goal_steps};
 use tether_autopilot::modes::{Mode, ModeEvent};
 use tether_autopilot::pilot::Goal;
-use tether_autopilot::plant::kinematics::wrap_angle;
-use tether_autopilot::plant::{Dof, Params};
 use tether_autopilot::reference::{HoldMask, PathReference};
+use tether_plant::{Eta, Params};
 use tether_recordings::{Event, Level, Recorder};
-use tether_transport::{Link, LinkClock, SimControl};
+use tether_transport::{CancelToken, Link, LinkClock, LinkSpec, SimControl};
 
 use super::file::{Mission, Step, StepMode, Window};
 use crate::pilot::core::PilotCore;
@@ -29,7 +28,7 @@ pub struct Sample {
     /// Vehicle time, s.
     pub t_s: f64,
     /// Pose.
-    pub eta: [f64; 6],
+    pub eta: Eta,
     /// Autopilot mode.
     pub mode: Mode,
     /// The vehicle's arming state (telemetry).
@@ -85,19 +84,27 @@ struct PathSeg {
 }
 
 /// Runs `m` over `link` (vehicle `plant` as the topside's model), logging to `recorder`, with
-/// `progress(t_s)` called every simulated second.
+/// `progress(t_s)` called every simulated second, until its duration or `cancel`.
 pub fn run(
     m: &Mission,
     plant: &Params,
     link: &mut dyn Link,
     mut recorder: Option<&mut Recorder>,
+    cancel: &CancelToken,
     mut progress: impl FnMut(f64),
 ) -> anyhow::Result<MissionRun> {
     let cfg = LoopConfig::default();
     let dt = cfg.controller_dt_s();
     let mut spec = ControllerSpec::thesis(m.controller);
     spec.model = plant.clone();
-    let mut core = build_core(plant, &spec, &cfg, Mapping::default(), link.describe())?;
+    let mut core = build_core(
+        plant,
+        &spec,
+        &cfg,
+        Mapping::default(),
+        link.describe(),
+        link.capabilities(),
+    )?;
     let realtime = link.clock() == LinkClock::Realtime;
     let wait = if realtime {
         Duration::from_millis(50)
@@ -124,7 +131,7 @@ pub fn run(
     let mut samples = Vec::with_capacity((m.duration_s / dt) as usize + 2);
     let mut events = Vec::new();
     let mut paths: Vec<PathSeg> = Vec::new();
-    let mut goals: Vec<(f64, [f64; 6], [f64; 6])> = Vec::new();
+    let mut goals: Vec<GoalChange> = Vec::new();
     let mut last_progress = 0.0;
     loop {
         while let Some(step) = m.steps.get(next) {
@@ -151,7 +158,7 @@ pub fn run(
         let a = core.autopilot().last_allocation();
         samples.push(Sample {
             t_s: now - start,
-            eta: t.map_or([0.0; 6], |t| t.eta.into()),
+            eta: t.map_or(Eta::zeros(), |t| t.eta),
             mode: core.autopilot().mode(),
             vehicle_armed: t.is_some_and(|t| t.armed),
             saturated: if core.autopilot().mode().armed() {
@@ -165,7 +172,7 @@ pub fn run(
             last_progress = now - start;
             progress(last_progress);
         }
-        if now - start >= m.duration_s - 1e-9 || crate::record::stop_requested() {
+        if now - start >= m.duration_s - 1e-9 || cancel.is_cancelled() {
             break;
         }
         match link.recv(wait).context("receiving telemetry")? {
@@ -195,7 +202,7 @@ fn apply(
     now: f64,
     commands_on: &mut bool,
     paths: &mut Vec<PathSeg>,
-    goals: &mut Vec<(f64, [f64; 6], [f64; 6])>,
+    goals: &mut Vec<GoalChange>,
 ) -> anyhow::Result<()> {
     let t = step.at_s;
     if let Some(c) = step.current {
@@ -224,7 +231,7 @@ fn apply(
     if mode != StepMode::Disarm && !core.autopilot().mode().armed() {
         core.select(ModeEvent::Arm, now);
     }
-    let eta_now: [f64; 6] = core.telemetry().map_or(m.eta0, |t| t.eta.into());
+    let eta_now: Eta = core.telemetry().map_or(Eta::from(m.eta0), |t| t.eta);
     match mode {
         StepMode::Disarm => core.select(ModeEvent::Disarm, now),
         StepMode::Manual => core.select(ModeEvent::Select(Mode::Manual), now),
@@ -232,11 +239,15 @@ fn apply(
         StepMode::Hold(mask) => core.select(ModeEvent::Select(Mode::Hold(mask)), now),
         StepMode::Goal => {
             if let Some(g) = step.goal {
-                goals.push((t, eta_now, g));
-                core.set_goal(Goal::Pose(Vector6::from(g)), now);
+                goals.push(GoalChange {
+                    t_s: t,
+                    from: eta_now,
+                    to: Eta::from(g),
+                });
+                core.set_goal(Goal::Pose(Eta::from(g)), now);
             } else if let Some(w) = &step.waypoints {
-                let wps: Vec<Vector6<f64>> = w.iter().map(|p| Vector6::from(*p)).collect();
-                let mut all = vec![Vector6::from(eta_now)];
+                let wps: Vec<Eta> = w.iter().map(|p| Eta::from(*p)).collect();
+                let mut all = vec![eta_now];
                 all.extend(wps.iter().copied());
                 paths.push(PathSeg {
                     at_s: t,
@@ -258,8 +269,12 @@ fn apply(
 const DOF_TOL_DEFAULT: [f64; 6] = [0.02, 0.02, 0.02, 0.01, 0.01, 0.01];
 
 /// a − b per DoF, angles wrapped.
-fn err6(a: &[f64; 6], b: &[f64; 6]) -> [f64; 6] {
-    pose_error(&Vector6::from(*a), &Vector6::from(*b), &HoldMask::ALL).into()
+fn err6(a: &Eta, b: &[f64; 6]) -> [f64; 6] {
+    pose_error(a, &Eta::from(*b), &HoldMask::ALL).into()
+}
+
+fn fmt_eta(v: &Eta) -> String {
+    fmt6(&(*v).into())
 }
 
 fn fmt6(v: &[f64; 6]) -> String {
@@ -347,9 +362,9 @@ fn check_all(m: &Mission, samples: &[Sample], paths: &[PathSeg], dt: f64) -> Vec
             out.push(mk(
                 "eta",
                 format!("{} ± {}", fmt6(eta), fmt6(tol)),
-                format!("{} at {:.2} s", fmt6(&worst.1.eta), worst.1.t_s),
+                format!("{} at {:.2} s", fmt_eta(&worst.1.eta), worst.1.t_s),
                 fmt6(&e),
-                json!({"expected": eta, "tolerance": tol, "got": worst.1.eta, "t_s": worst.1.t_s, "error": e}),
+                json!({"expected": eta, "tolerance": tol, "got": worst.1.eta.as_slice(), "t_s": worst.1.t_s, "error": e}),
                 pass,
             ));
         }
@@ -412,7 +427,7 @@ fn check_all(m: &Mission, samples: &[Sample], paths: &[PathSeg], dt: f64) -> Vec
             let tol = x.eta.map_or(DOF_TOL_DEFAULT, |(_, t)| t);
             let mut span = [0.0_f64; 6];
             for s in ws {
-                let e = err6(&s.eta, &ws[0].eta);
+                let e = err6(&s.eta, &ws[0].eta.into());
                 for k in 0..6 {
                     span[k] = span[k].max(e[k].abs());
                 }
@@ -462,49 +477,24 @@ fn check_all(m: &Mission, samples: &[Sample], paths: &[PathSeg], dt: f64) -> Vec
     out
 }
 
-fn metrics(
-    samples: &[Sample],
-    goals: &[(f64, [f64; 6], [f64; 6])],
-    paths: &[PathSeg],
-    dt: f64,
-) -> Value {
-    let mut steps = Vec::new();
-    for (k, (at, from, to)) in goals.iter().enumerate() {
-        let end = goals.get(k + 1).map_or(f64::INFINITY, |g| g.0);
-        let seg: Vec<&Sample> = samples
-            .iter()
-            .filter(|s| s.t_s >= *at - 1e-9 && s.t_s < end)
-            .collect();
-        let times: Vec<f64> = seg.iter().map(|s| s.t_s - at).collect();
-        for d in Dof::ALL {
-            let i = d.index();
-            let size = if d.is_rotation() {
-                wrap_angle(to[i] - from[i])
-            } else {
-                to[i] - from[i]
-            };
-            if size.abs() < 1e-6 {
-                continue;
-            }
-            let target = from[i] + size;
-            let values: Vec<f64> = seg
-                .iter()
-                .map(|s| {
-                    if d.is_rotation() {
-                        from[i] + wrap_angle(s.eta[i] - from[i])
-                    } else {
-                        s.eta[i]
-                    }
-                })
-                .collect();
-            let sm = step_metrics(&times, &values, from[i], target, 0.02);
-            steps.push(json!({
-                "at_s": at, "dof": d.name(), "from": from[i], "to": target,
-                "settling_time_s": sm.settling_time_s, "overshoot_pct": sm.overshoot_pct,
-                "steady_state_error": sm.steady_state_error,
-            }));
-        }
-    }
+fn metrics(samples: &[Sample], goals: &[GoalChange], paths: &[PathSeg], dt: f64) -> Value {
+    let poses: Vec<PoseSample> = samples
+        .iter()
+        .map(|s| PoseSample {
+            t_s: s.t_s,
+            eta: s.eta,
+        })
+        .collect();
+    let steps: Vec<Value> = goal_steps(&poses, goals)
+        .iter()
+        .map(|g| {
+            json!({
+                "at_s": g.t_s, "dof": g.dof.name(), "from": g.from, "to": g.to,
+                "settling_time_s": g.metrics.settling_time_s, "overshoot_pct": g.metrics.overshoot_pct,
+                "steady_state_error": g.metrics.steady_state_error,
+            })
+        })
+        .collect();
     let sat_s = samples.iter().filter(|s| s.saturated > 0).count() as f64 * dt;
     let max_sat = samples.iter().map(|s| s.saturated).max().unwrap_or(0);
     let cross: Vec<Value> = paths
@@ -530,13 +520,18 @@ fn metrics(
 
 /// The JSON report of a run (no wall-clock figures: two runs of the same seed on the embedded
 /// simulator give identical reports).
-pub fn report_json(m: &Mission, run: &MissionRun, link: &str, recording: Option<&str>) -> Value {
+pub fn report_json(
+    m: &Mission,
+    run: &MissionRun,
+    link: &LinkSpec,
+    recording: Option<&str>,
+) -> Value {
     json!({
         "mission": m.name,
         "file": m.file.display().to_string(),
         "seed": m.seed,
         "controller": m.controller.to_string(),
-        "link": link,
+        "link": link.to_string(),
         "duration_s": m.duration_s,
         "passed": run.passed(),
         "expectations": run.checks.iter().map(|c| {
@@ -548,7 +543,7 @@ pub fn report_json(m: &Mission, run: &MissionRun, link: &str, recording: Option<
         }).collect::<Vec<_>>(),
         "metrics": run.metrics,
         "events": run.events.iter().map(|e| json!({"t_s": e.t_s, "level": e.level.name(), "text": e.text})).collect::<Vec<_>>(),
-        "final_eta": run.samples.last().map(|s| s.eta),
+        "final_eta": run.samples.last().map(|s| s.eta.as_slice().to_vec()),
         "recording": recording,
     })
 }

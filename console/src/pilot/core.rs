@@ -9,10 +9,10 @@ use nalgebra::Vector6;
 use tether_autopilot::controller::pose_error;
 use tether_autopilot::modes::{Failsafe, Mode, ModeEvent};
 use tether_autopilot::pilot::{Autopilot, Goal, Measurement};
-use tether_autopilot::plant::ThrustCurve;
-use tether_autopilot::plant::kinematics::wrap_angle;
+use tether_plant::kinematics::wrap_angle;
+use tether_plant::{Eta, ThrustCurve};
 use tether_recordings::{Event, Frame, Level};
-use tether_transport::{Command, Telemetry};
+use tether_transport::{Capabilities, Command, Telemetry};
 
 use super::input::{Action, InputEvent, InputOutcome, InputState};
 
@@ -74,11 +74,11 @@ pub struct Snapshot {
     /// Vehicle time, s.
     pub t_s: f64,
     /// Pose.
-    pub eta: [f64; 6],
+    pub eta: Eta,
     /// Body velocity.
-    pub nu: [f64; 6],
+    pub nu: Vector6<f64>,
     /// Error η_d − η per DoF (angles wrapped), None outside closed-loop modes.
-    pub error: Option<[f64; 6]>,
+    pub error: Option<Eta>,
     /// Thruster commands (−1..1).
     pub u: [f64; 8],
     /// Saturated thrusters.
@@ -103,6 +103,7 @@ pub struct PilotCore {
     cfg: CoreConfig,
     curve: ThrustCurve,
     link_name: String,
+    caps: Capabilities,
     telemetry: Option<Telemetry>,
     last_telemetry_s: Option<f64>,
     started_s: Option<f64>,
@@ -118,13 +119,15 @@ pub struct PilotCore {
 const RECENT: usize = 8;
 
 impl PilotCore {
-    /// A core around `autopilot` (disarmed) with `input`, for a link called `link_name`.
+    /// A core around `autopilot` (disarmed) with `input`, for a link called `link_name` whose
+    /// vehicle can do `caps` (modes it cannot support are refused).
     pub fn new(
         autopilot: Autopilot,
         input: InputState,
         cfg: CoreConfig,
         curve: ThrustCurve,
         link_name: String,
+        caps: Capabilities,
     ) -> PilotCore {
         PilotCore {
             autopilot,
@@ -132,6 +135,7 @@ impl PilotCore {
             cfg,
             curve,
             link_name,
+            caps,
             telemetry: None,
             last_telemetry_s: None,
             started_s: None,
@@ -215,7 +219,34 @@ impl PilotCore {
         }
     }
 
+    /// Refuses (and says so) a mode the vehicle cannot support: station keeping, goals and
+    /// holds of x/y need its position.
+    fn unsupported(&mut self, mode: Mode) -> bool {
+        let needs_position = match mode {
+            Mode::StationKeep | Mode::Goal => true,
+            Mode::Hold(mask) => mask.0[0] || mask.0[1],
+            Mode::Disarmed | Mode::Manual => false,
+        };
+        if needs_position && !self.caps.position {
+            self.stats.refusals += 1;
+            self.event(
+                Level::Warn,
+                format!(
+                    "refused: {mode} needs the vehicle's position and {} gives none",
+                    self.link_name
+                ),
+            );
+            return true;
+        }
+        false
+    }
+
     fn mode_event(&mut self, ev: ModeEvent, why: &str) {
+        if let ModeEvent::Select(mode) = ev
+            && self.unsupported(mode)
+        {
+            return;
+        }
         let m = self.measurement();
         match self.autopilot.handle(ev, m.as_ref()) {
             Ok((old, new)) if old != new => {
@@ -235,6 +266,9 @@ impl PilotCore {
     }
 
     fn goal(&mut self, goal: Goal, text: String) {
+        if self.unsupported(Mode::Goal) {
+            return;
+        }
         let Some(m) = self.measurement() else {
             self.stats.refusals += 1;
             self.event(Level::Warn, "refused: a goal needs telemetry".into());
@@ -288,7 +322,8 @@ impl PilotCore {
             }
             InputOutcome::GamepadLost => {
                 self.stats.failsafes += 1;
-                let telemetry_ok = self.telemetry_ok();
+                // Station keeping needs the position: without it the pad's loss goes neutral.
+                let telemetry_ok = self.telemetry_ok() && self.caps.position;
                 let before = self.autopilot.mode();
                 self.mode_event(
                     ModeEvent::Failsafe(Failsafe::GamepadLost { telemetry_ok }),
@@ -440,10 +475,10 @@ impl PilotCore {
     }
 
     fn command(&self) -> Command {
-        Command {
-            armed: self.autopilot.mode().armed(),
-            u: self.autopilot.last_allocation().u,
-        }
+        Command::thrusters(
+            self.autopilot.mode().armed(),
+            self.autopilot.last_allocation().u,
+        )
     }
 
     /// The recording frame of the newest telemetry and the last allocation.
@@ -454,9 +489,10 @@ impl PilotCore {
         Some(Frame {
             tick: self.stats.ticks,
             t_s: t.t_s,
-            eta: t.eta.into(),
+            eta: t.eta,
+            nu: t.nu,
             quaternion_xyzw: t.quaternion_xyzw,
-            goal: self.autopilot.reference(t.t_s).map(|r| r.eta_d.into()),
+            goal: self.autopilot.reference(t.t_s).map(|r| r.eta_d),
             tau_commanded: a.tau_commanded.into(),
             tau_achieved: a.tau_achieved.into(),
             thrust_n: a.forces_n.into(),
@@ -473,7 +509,7 @@ impl PilotCore {
         let mode = self.autopilot.mode();
         let error = t.and_then(|t| {
             let r = self.autopilot.reference(t.t_s)?;
-            Some(pose_error(&r.eta_d, &t.eta, &mode.mask()).into())
+            Some(pose_error(&r.eta_d, &t.eta, &mode.mask()))
         });
         Snapshot {
             mode: mode.name(),
@@ -483,8 +519,8 @@ impl PilotCore {
             link_lost: self.link_lost,
             telemetry_age_s: self.last_telemetry_s.map(|s| self.now_s - s),
             t_s: t.map_or(0.0, |t| t.t_s),
-            eta: t.map_or([0.0; 6], |t| t.eta.into()),
-            nu: t.map_or([0.0; 6], |t| t.nu.into()),
+            eta: t.map_or(Eta::zeros(), |t| t.eta),
+            nu: t.map_or(Vector6::zeros(), |t| t.nu),
             error,
             u: a.u.into(),
             saturated: a.saturated,

@@ -73,7 +73,10 @@ pub fn spawn(
             let mut gilrs = match Gilrs::new() {
                 Ok(g) => g,
                 Err(e) => {
-                    let _ = status_tx.try_send(format!("no gamepad support ({e}); keyboard only"));
+                    // The status line is for the UI; without one there is nobody to tell.
+                    status_tx
+                        .try_send(format!("no gamepad support ({e}); keyboard only"))
+                        .ok();
                     return;
                 }
             };
@@ -94,11 +97,14 @@ pub fn spawn(
                     return;
                 }
             }
-            let _ = status_tx.try_send(if n == 0 {
-                "no gamepad connected (plug one in any time); keyboard flying".into()
-            } else {
-                format!("{n} gamepad(s) connected")
-            });
+            // As above: a status line for the UI, if there is one.
+            status_tx
+                .try_send(if n == 0 {
+                    "no gamepad connected (plug one in any time); keyboard flying".into()
+                } else {
+                    format!("{n} gamepad(s) connected")
+                })
+                .ok();
             while !stop.load(Ordering::Relaxed) {
                 let Some(ev) = gilrs.next_event_blocking(Some(Duration::from_millis(50))) else {
                     continue;

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
-use tether_autopilot::plant::Dof;
+use tether_plant::Dof;
 
 /// A gamepad axis (gilrs's names, kebab-case in files).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]

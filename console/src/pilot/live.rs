@@ -10,8 +10,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use crossbeam_channel::{Receiver, Sender, bounded, select};
+use tether_plant::Eta;
 use tether_recordings::{Logger, LoggerStats};
-use tether_transport::{Command, Link};
+use tether_transport::{CancelToken, Command, Link};
 
 use super::core::{CoreStats, PilotCore, Snapshot};
 use super::gamepad::{self, Stamped};
@@ -63,6 +64,8 @@ pub struct LiveConfig {
     pub gamepad: bool,
     /// Run the terminal UI on this thread.
     pub tui: Option<tui::UiInfo>,
+    /// Stop request (signals).
+    pub cancel: CancelToken,
 }
 
 /// What a live session measured.
@@ -79,7 +82,7 @@ pub struct LiveReport {
     /// Mode at the end.
     pub final_mode: String,
     /// Pose at the end.
-    pub final_eta: [f64; 6],
+    pub final_eta: Eta,
     /// Input events written by `--record-input`.
     pub input_recorded: u64,
     /// What the logger did.
@@ -139,6 +142,7 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
     let mut jitter_us = Vec::with_capacity(1 << 16);
     let mut n: u64 = 0;
     let mut missed: u64 = 0;
+    let mut input_log_dropped: u64 = 0;
     let secs = |at: Instant| at.saturating_duration_since(start).as_secs_f64();
     // Fixed-rate schedule: tick k is due at tick0 + k·period (no drift from wake-up latency).
     let tick0 = Instant::now();
@@ -150,8 +154,10 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
             recv(input) -> msg => {
                 if let Ok(st) = msg {
                     let t_s = secs(st.at);
-                    if let Some(r) = &record {
-                        let _ = r.try_send(TimedEvent { t_s, event: st.event.clone() });
+                    if let Some(r) = &record
+                        && r.try_send(TimedEvent { t_s, event: st.event.clone() }).is_err()
+                    {
+                        input_log_dropped += 1;
                     }
                     if core.on_input(&st.event, secs(Instant::now()))
                         && let Some(c) = core.fast_command()
@@ -193,8 +199,14 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         }
     }
     // Leave the vehicle disarmed.
-    let _ = link.send(&Command::NEUTRAL);
+    let disarm = link.send(&Command::NEUTRAL);
     forward(&mut core, logger.as_deref(), false);
+    disarm.context("sending the final disarm")?;
+    if input_log_dropped > 0 {
+        eprintln!(
+            "--record-input: {input_log_dropped} input events dropped (the writer fell behind)"
+        );
+    }
     Ok(TickOut {
         missed,
         core,
@@ -304,7 +316,7 @@ pub fn run(
     let has_script = !cfg.script.is_empty();
     let should_stop = || {
         let t = start.elapsed().as_secs_f64();
-        crate::record::stop_requested() || tick.is_finished() || duration.is_some_and(|d| t >= d)
+        cfg.cancel.is_cancelled() || tick.is_finished() || duration.is_some_and(|d| t >= d)
     };
     let ui_result = match cfg.tui {
         Some(info) => {
@@ -332,16 +344,21 @@ pub fn run(
     };
 
     stop_flag.store(true, Ordering::Relaxed);
-    let _ = stop_tx.try_send(());
+    // A full slot means a stop is already pending; a closed one that the tick thread ended.
+    stop_tx.try_send(()).ok();
     let out = tick
         .join()
         .map_err(|_| anyhow::anyhow!("the tick thread panicked"))?;
     drop(input_tx);
-    if let Some((h, _)) = pad {
-        let _ = h.join();
+    if let Some((h, _)) = pad
+        && h.join().is_err()
+    {
+        eprintln!("tether-gamepad: the gamepad thread panicked");
     }
-    if let Some(h) = script {
-        let _ = h.join();
+    if let Some(h) = script
+        && h.join().is_err()
+    {
+        eprintln!("tether-script: the script thread panicked");
     }
     let out = out?;
     ui_result?;

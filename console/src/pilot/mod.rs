@@ -24,9 +24,11 @@ use clap::Args;
 use nalgebra::Vector6;
 use tether_autopilot::experiments::thesis_eta0;
 use tether_autopilot::modes::Mode;
-use tether_autopilot::plant::State;
+use tether_plant::State;
 use tether_recordings::{Logger, SinkSpec};
-use tether_transport::{EmbeddedSim, SimConfig};
+use tether_transport::{
+    CancelToken, ConnectOptions, Link, LinkClock, LinkSpec, SimConfig, connect,
+};
 
 use crate::args::parse6;
 use crate::experiment::ControlArgs;
@@ -42,9 +44,10 @@ pub struct PilotCmd {
     /// Initial pose x,y,z,roll,pitch,yaw (NED, m and rad). Default: thesis 6.12, 10 m deep.
     #[arg(long, value_parser = parse6, value_name = "x,y,z,φ,θ,ψ")]
     eta0: Option<[f64; 6]>,
-    /// The vehicle link. Only `sim` (the embedded simulator) exists so far.
-    #[arg(long, default_value = "sim")]
-    link: String,
+    /// The vehicle link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` or
+    /// `mavlink:<address>` (named now, not built yet: refused with a clear error).
+    #[arg(long, default_value = "sim", value_name = "LINK")]
+    link: LinkSpec,
     /// Gamepad mapping (TOML; print the default with --print-mapping).
     #[arg(long, value_name = "FILE")]
     mapping: Option<PathBuf>,
@@ -108,8 +111,8 @@ fn default_viewer(record: &RecordArgs, cmd: &PilotCmd) -> Option<SinkSpec> {
     (display && on_path).then_some(SinkSpec::Spawn)
 }
 
-/// Runs `tether pilot`.
-pub fn run(cmd: &PilotCmd) -> anyhow::Result<ExitCode> {
+/// Runs `tether pilot` until the pilot quits, `--duration` passes or `cancel` (a signal).
+pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     let mapping = match &cmd.mapping {
         Some(p) => Mapping::load(p)?,
         None => Mapping::default(),
@@ -118,18 +121,12 @@ pub fn run(cmd: &PilotCmd) -> anyhow::Result<ExitCode> {
         print!("{}", mapping.to_toml());
         return Ok(ExitCode::SUCCESS);
     }
-    if cmd.link != "sim" {
-        bail!(
-            "--link {}: only `sim` (the embedded simulator) is available in this build; the Zenoh and MAVLink links are not implemented yet",
-            cmd.link
-        );
-    }
     if let Some(d) = cmd.duration
         && !(d.is_finite() && d > 0.0)
     {
         bail!("--duration {d}: expected seconds > 0");
     }
-    let setup = cmd.control.setup()?;
+    let setup = cmd.control.setup(cancel)?;
     let script = match &cmd.input {
         Some(p) => script::load(p)?,
         None => Vec::new(),
@@ -140,21 +137,35 @@ pub fn run(cmd: &PilotCmd) -> anyhow::Result<ExitCode> {
         plant_dt_s: setup.cfg.plant_dt_s,
         ..SimConfig::new(setup.plant.clone(), State::at_rest(&eta0))
     };
+    let lockstep = cmd.headless && !cmd.realtime;
+    if lockstep && script.is_empty() {
+        bail!(
+            "--headless without --realtime replays a script: give --input FILE (or add --realtime --duration S)"
+        );
+    }
+    let link = connect(
+        &cmd.link,
+        &ConnectOptions {
+            sim: sim_cfg,
+            clock: if lockstep {
+                LinkClock::Lockstep
+            } else {
+                LinkClock::Realtime
+            },
+        },
+    )
+    .with_context(|| format!("--link {}", cmd.link))?;
     let core = session::build_core(
         &setup.spec.model,
         &setup.spec,
         &setup.cfg,
         mapping,
-        cmd.link.clone(),
+        link.describe(),
+        link.capabilities(),
     )?;
 
-    if cmd.headless && !cmd.realtime {
-        if script.is_empty() {
-            bail!(
-                "--headless without --realtime replays a script: give --input FILE (or add --realtime --duration S)"
-            );
-        }
-        return run_lockstep(cmd, core, &sim_cfg, &script, &setup);
+    if lockstep {
+        return run_lockstep(cmd, core, link, &script, &setup);
     }
     let terminal = std::io::stdin().is_terminal() && std::io::stdout().is_terminal();
     if !cmd.headless && !terminal {
@@ -172,7 +183,6 @@ pub fn run(cmd: &PilotCmd) -> anyhow::Result<ExitCode> {
         Some(r) => Some(Logger::spawn(r, 4096).context("starting the logger thread")?),
         None => None,
     };
-    let link = EmbeddedSim::realtime(&sim_cfg)?;
     let cfg = live::LiveConfig {
         period: Duration::from_secs_f64(setup.cfg.controller_dt_s()),
         script,
@@ -183,8 +193,9 @@ pub fn run(cmd: &PilotCmd) -> anyhow::Result<ExitCode> {
             recording: recording.clone(),
             vehicle: setup.plant.name().to_owned(),
         }),
+        cancel: cancel.clone(),
     };
-    let report = live::run(Box::new(link), core, logger, cfg)?;
+    let report = live::run(link, core, logger, cfg)?;
     if cmd.json {
         let mut j = serde_json::to_value(&report)?;
         j["recording"] = serde_json::json!(recording);
@@ -222,7 +233,7 @@ fn print_live(r: &live::LiveReport, recording: &str, rate_hz: f64) {
         r.stats.ticks,
         r.stats.inputs,
         r.final_mode,
-        core::fmt_pose(&Vector6::from(r.final_eta))
+        core::fmt_pose(&r.final_eta)
     );
     println!(
         "input → thruster command: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} samples)",
@@ -250,7 +261,7 @@ fn print_live(r: &live::LiveReport, recording: &str, rate_hz: f64) {
 fn run_lockstep(
     cmd: &PilotCmd,
     mut core: core::PilotCore,
-    sim_cfg: &SimConfig,
+    mut link: Box<dyn Link>,
     script: &[script::TimedEvent],
     setup: &crate::experiment::Setup,
 ) -> anyhow::Result<ExitCode> {
@@ -258,17 +269,17 @@ fn run_lockstep(
     let duration_s = cmd
         .duration
         .unwrap_or_else(|| script.last().map_or(0.0, |e| e.t_s) + 2.0);
-    let mut link = EmbeddedSim::lockstep(sim_cfg)?;
     let mut recorder = cmd.record.start("tether pilot", &setup.plant)?;
     let mut modes: Vec<(f64, Mode)> = Vec::new();
     let mut last = None;
     let events = session::run_lockstep(
-        &mut link,
+        link.as_mut(),
         &mut core,
         script,
         duration_s,
         setup.cfg.controller_dt_s(),
         recorder.as_mut(),
+        &setup.cancel,
         |r| {
             if modes.last().map(|(_, m)| *m) != Some(r.mode) {
                 modes.push((r.t_s, r.mode));

@@ -6,9 +6,9 @@ use tether_autopilot::LoopConfig;
 use tether_autopilot::controller::{ControllerKind, ControllerSpec, PidGains};
 use tether_autopilot::modes::Mode;
 use tether_autopilot::pilot::Autopilot;
-use tether_autopilot::plant::{Params, Vector8};
+use tether_plant::{Params, Vector8};
 use tether_recordings::{Event, Recorder};
-use tether_transport::{Command, Link};
+use tether_transport::{CancelToken, Capabilities, Command, Link};
 
 use super::core::{CoreConfig, PilotCore};
 use super::input::{InputState, Mapping};
@@ -28,13 +28,15 @@ pub fn controller_set(spec: &ControllerSpec) -> Vec<ControllerSpec> {
     vec![spec.clone(), other]
 }
 
-/// A core for `model` (the topside's vehicle model: T, T⁺, thrust curve).
+/// A core for `model` (the topside's vehicle model: T, T⁺, thrust curve), for a link called
+/// `link_name` that can do `caps`.
 pub fn build_core(
     model: &Params,
     spec: &ControllerSpec,
     cfg: &LoopConfig,
     mapping: Mapping,
     link_name: String,
+    caps: Capabilities,
 ) -> anyhow::Result<PilotCore> {
     let ap = Autopilot::new(model, &controller_set(spec), cfg.allocation)?;
     let core_cfg = CoreConfig {
@@ -47,6 +49,7 @@ pub fn build_core(
         core_cfg,
         *model.thrust_curve(),
         link_name,
+        caps,
     ))
 }
 
@@ -70,15 +73,19 @@ pub struct TickRecord {
 impl TickRecord {
     /// Thruster commands (zero when nothing was sent).
     pub fn u(&self) -> Vector8 {
-        self.command.map_or(Vector8::zeros(), |c| c.u)
+        self.command
+            .and_then(|c| c.thruster_commands().copied())
+            .unwrap_or_else(Vector8::zeros)
     }
 }
 
 /// Runs `core` against a lock-step `link` until `duration_s` of simulated time, feeding
 /// `script` at its times (an event at t_s is handled before the first tick at or after t_s).
 /// A core that already ran continues from its telemetry's time (script times are absolute).
-/// SIGINT/SIGTERM end the run at the next tick (the recording is then closed by the caller). Events and
-/// frames go to `recorder` if given; `observe` sees every tick. Returns all events.
+/// A cancelled `cancel` (SIGINT/SIGTERM/SIGHUP) ends the run at the next tick (the recording
+/// is then closed by the caller). Events and frames go to `recorder` if given; `observe` sees
+/// every tick. Returns all events.
+#[allow(clippy::too_many_arguments)]
 pub fn run_lockstep(
     link: &mut dyn Link,
     core: &mut PilotCore,
@@ -86,9 +93,16 @@ pub fn run_lockstep(
     duration_s: f64,
     dt_s: f64,
     mut recorder: Option<&mut Recorder>,
+    cancel: &CancelToken,
     mut observe: impl FnMut(&TickRecord),
 ) -> anyhow::Result<Vec<Event>> {
     let mut events = Vec::new();
+    if core.telemetry().is_none()
+        && let Some(t) = link.recv(std::time::Duration::ZERO)?
+    {
+        // The vehicle's state at the start (a lock-step link's first telemetry).
+        core.on_telemetry(t, t.t_s);
+    }
     let mut now_s = core.telemetry().map_or(0.0, |t| t.t_s);
     let ticks = ((duration_s - now_s) / dt_s).round().max(0.0) as u64;
     let mut next = script.partition_point(|e| e.t_s < now_s - 1e-9);
@@ -119,7 +133,7 @@ pub fn run_lockstep(
             nu: t.map_or(Vector6::zeros(), |t| t.nu),
         });
         log_tick(core, recorder.as_deref_mut(), &mut events)?;
-        if k == ticks || crate::record::stop_requested() {
+        if k == ticks || cancel.is_cancelled() {
             break;
         }
         match link.recv(std::time::Duration::ZERO) {

@@ -13,7 +13,7 @@ use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Clear, Paragraph, Wrap};
-use tether_autopilot::plant::Dof;
+use tether_plant::Dof;
 
 use super::core::Snapshot;
 use super::gamepad::Stamped;
@@ -193,10 +193,13 @@ pub fn run(
                 continue;
             }
             let send = |a: Action| {
-                let _ = tx.send(Stamped {
+                // Fails only when the tick thread has ended: `should_stop` ends the UI on its
+                // next turn and the session reports why.
+                tx.send(Stamped {
                     at: Instant::now(),
                     event: InputEvent::Action { action: a },
-                });
+                })
+                .ok();
             };
             if let Some((kind, text)) = &mut ui.prompt {
                 match k.code {

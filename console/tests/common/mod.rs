@@ -54,3 +54,227 @@ pub fn review_events(path: &Path) -> Vec<(String, String, f64)> {
         })
         .collect()
 }
+
+/// A child process in its own process group: on drop — also when the test panics — the whole
+/// group gets SIGTERM, then SIGKILL after a grace period, and the child is reaped. Wrappers that
+/// start the real program as their child (rerun-sdk's Python `rerun`) are stopped with it.
+pub struct Proc {
+    child: std::process::Child,
+    pgid: i32,
+    name: String,
+}
+
+/// How long a group gets between SIGTERM and SIGKILL.
+pub const GRACE: std::time::Duration = std::time::Duration::from_secs(2);
+
+#[allow(unsafe_code)]
+fn kill_group(pgid: i32, sig: i32) -> bool {
+    // SAFETY: kill(2) with a negative pid signals a process group; no memory is touched.
+    unsafe { libc::kill(-pgid, sig) == 0 }
+}
+
+impl Proc {
+    /// Spawns `cmd` as the leader of a new process group.
+    pub fn spawn(cmd: &mut Command, name: &str) -> Proc {
+        use std::os::unix::process::CommandExt;
+        let child = cmd
+            .process_group(0)
+            .spawn()
+            .unwrap_or_else(|e| panic!("starting {name}: {e}"));
+        let pgid = i32::try_from(child.id()).expect("pid fits i32");
+        Proc {
+            child,
+            pgid,
+            name: name.to_owned(),
+        }
+    }
+
+    /// The leader's PID (= the group id).
+    pub fn id(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// The child, for its pipes.
+    pub fn child(&mut self) -> &mut std::process::Child {
+        &mut self.child
+    }
+
+    /// Sends `sig` to the leader only.
+    #[allow(unsafe_code)]
+    pub fn signal(&self, sig: i32) {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe {
+            libc::kill(self.pgid, sig);
+        }
+    }
+
+    /// Waits up to `timeout` for the leader to exit.
+    pub fn wait_timeout(
+        &mut self,
+        timeout: std::time::Duration,
+    ) -> Option<std::process::ExitStatus> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return Some(st);
+            }
+            if std::time::Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    }
+
+    /// True while some process of the group is alive (the leader once reaped).
+    pub fn group_alive(&mut self) -> bool {
+        // Reap the leader first: a zombie would count as a member.
+        self.child.try_wait().ok();
+        kill_group(self.pgid, 0)
+    }
+
+    /// SIGTERM to the group, up to [`GRACE`] for every member to go, then SIGKILL; reaps the
+    /// leader. Returns the leader's exit status.
+    pub fn stop(&mut self) -> Option<std::process::ExitStatus> {
+        kill_group(self.pgid, libc::SIGTERM);
+        let deadline = std::time::Instant::now() + GRACE;
+        while self.group_alive() && std::time::Instant::now() < deadline {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        if self.group_alive() {
+            eprintln!(
+                "{}: still running {GRACE:?} after SIGTERM; SIGKILL",
+                self.name
+            );
+            kill_group(self.pgid, libc::SIGKILL);
+        }
+        self.child.wait().ok()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// A tmux server of its own (`tmux -L SOCKET`) for a terminal test. On drop the processes of
+/// its panes' sessions get SIGTERM then SIGKILL (a program that survives its terminal's
+/// hang-up is stopped too), and the server is killed.
+pub struct Tmux {
+    socket: String,
+}
+
+impl Tmux {
+    /// A server with one detached session `t` of `cols`×`rows` running `sh`.
+    pub fn new(tag: &str, cols: u16, rows: u16) -> Tmux {
+        let t = Tmux {
+            socket: format!("tether-test-{}-{tag}", std::process::id()),
+        };
+        t.run(&[
+            "new-session",
+            "-d",
+            "-s",
+            "t",
+            "-x",
+            &cols.to_string(),
+            "-y",
+            &rows.to_string(),
+            "sh",
+        ]);
+        t
+    }
+
+    /// `tmux -L SOCKET args…`, stdout.
+    pub fn run(&self, args: &[&str]) -> String {
+        let out = Command::new("tmux")
+            .arg("-L")
+            .arg(&self.socket)
+            .args(args)
+            .output()
+            .expect("tmux is needed for this test (scripts/setup.sh installs it)");
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+
+    /// Types `keys` (tmux key names) into the pane.
+    pub fn keys(&self, keys: &[&str]) {
+        let mut a = vec!["send-keys", "-t", "t"];
+        a.extend_from_slice(keys);
+        self.run(&a);
+    }
+
+    /// The pane's text now.
+    pub fn screen(&self) -> String {
+        self.run(&["capture-pane", "-p", "-t", "t"])
+    }
+
+    /// Waits up to 30 s for `what(screen)`; panics with the screen otherwise.
+    pub fn wait_for(&self, what: &dyn Fn(&str) -> bool, label: &str) -> String {
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+        loop {
+            let screen = self.screen();
+            if what(&screen) {
+                return screen;
+            }
+            assert!(
+                std::time::Instant::now() < deadline,
+                "timed out waiting for {label}; screen:\n{screen}"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    }
+
+    /// PIDs of the panes' shells (each the leader of its own session).
+    pub fn pane_pids(&self) -> Vec<i32> {
+        self.run(&["list-panes", "-a", "-F", "#{pane_pid}"])
+            .lines()
+            .filter_map(|l| l.trim().parse().ok())
+            .collect()
+    }
+
+    /// Kills the tmux server (the panes' terminals hang up).
+    pub fn kill_server(&self) {
+        self.run(&["kill-server"]);
+    }
+}
+
+/// PIDs of the processes in session `sid`.
+pub fn session_members(sid: i32) -> Vec<i32> {
+    let out = Command::new("ps")
+        .args(["-e", "-o", "pid=,sid="])
+        .output()
+        .expect("ps");
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| {
+            let mut it = l.split_whitespace();
+            let pid: i32 = it.next()?.parse().ok()?;
+            let s: i32 = it.next()?.parse().ok()?;
+            (s == sid).then_some(pid)
+        })
+        .collect()
+}
+
+#[allow(unsafe_code)]
+fn kill_pid(pid: i32, sig: i32) -> bool {
+    // SAFETY: kill(2) on a pid of a test's own tmux session.
+    unsafe { libc::kill(pid, sig) == 0 }
+}
+
+impl Drop for Tmux {
+    fn drop(&mut self) {
+        let sessions = self.pane_pids();
+        self.kill_server();
+        let deadline = std::time::Instant::now() + GRACE;
+        let alive = || -> Vec<i32> { sessions.iter().flat_map(|s| session_members(*s)).collect() };
+        for pid in alive() {
+            kill_pid(pid, libc::SIGTERM);
+        }
+        while !alive().is_empty() && std::time::Instant::now() < deadline {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        for pid in alive() {
+            eprintln!("tmux test: pid {pid} still running after its terminal went away; SIGKILL");
+            kill_pid(pid, libc::SIGKILL);
+        }
+    }
+}

@@ -1,0 +1,143 @@
+//! The thesis experiments (§6.2–6.3) as pure, single-threaded functions: step responses
+//! ([`step`]), path following ([`path`]), Monte Carlo trials and their statistics
+//! ([`montecarlo`]), the current sweep ([`sweep`]) and the thesis's own figures ([`thesis`]).
+//! Independent runs are spread over threads by the caller through [`TrialMap`]: the console
+//! passes its parallel map, tests may pass [`Sequential`].
+
+pub mod montecarlo;
+pub mod path;
+pub mod step;
+pub mod sweep;
+pub mod thesis;
+
+use nalgebra::{Vector3, Vector6};
+use tether_plant::{Dof, Environment, Eta, Params, SimError, State};
+
+use crate::closed_loop::{ClosedLoop, LoopError};
+use crate::reference::Reference;
+
+pub use montecarlo::{
+    CurrentEstimate, DofStats, MC_CURRENT_M_S, MC_SPREAD, McResult, McScenario, mc_trial_scenario,
+    run_montecarlo, splitmix64, trial_seed,
+};
+pub use path::{PathRun, path_following, path_following_observed};
+pub use step::{StepGoal, StepRun, six_steps, step_response, step_response_observed};
+pub use sweep::{SweepLevel, run_sweep};
+pub use thesis::{THESIS_TABLE_6_3, ThesisEntry, thesis_entry};
+
+/// Initial pose of all thesis simulations (6.12).
+pub fn thesis_eta0() -> Eta {
+    Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
+}
+
+/// Step size of the thesis experiments: 1 m in translation, 0.5 rad in rotation.
+pub fn thesis_step_size(dof: Dof) -> f64 {
+    if dof.is_rotation() { 0.5 } else { 1.0 }
+}
+
+/// The water and the plant a run happens in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// The plant's parameters (perturbed in Monte Carlo trials).
+    pub plant: Params,
+    /// The water.
+    pub env: Environment,
+    /// What the controller is told of the current (NED, m/s).
+    pub current_estimate_ned_m_s: Vector3<f64>,
+}
+
+impl Scenario {
+    /// Thesis vehicle in still water.
+    pub fn nominal() -> Scenario {
+        Scenario::in_current(Params::bluerov2_heavy(), Vector3::zeros())
+    }
+
+    /// `plant` in a constant current the controller knows exactly.
+    pub fn in_current(plant: Params, current_ned_m_s: Vector3<f64>) -> Scenario {
+        Scenario {
+            plant,
+            env: Environment::with_current(current_ned_m_s),
+            current_estimate_ned_m_s: current_ned_m_s,
+        }
+    }
+}
+
+/// Why an experiment could not run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ExperimentError {
+    /// Bad loop configuration.
+    #[error(transparent)]
+    Loop(#[from] LoopError),
+    /// The plant refused a step (non-finite values: the run diverged).
+    #[error("simulation failed: {0}")]
+    Sim(#[from] SimError),
+    /// The caller stopped the run (Ctrl-C) before every trial was done.
+    #[error("stopped before every run was done")]
+    Stopped,
+}
+
+/// Runs `f(i)` for `i` in `0..n` and returns the results in index order, whatever the order
+/// they were computed in (so results never depend on how work is spread). The console
+/// implements it with its worker threads and progress bar.
+pub trait TrialMap {
+    /// `[f(0), …, f(n − 1)]`, or the first error.
+    fn map<T: Send>(
+        &self,
+        n: usize,
+        f: &(dyn Fn(usize) -> Result<T, ExperimentError> + Sync),
+    ) -> Result<Vec<T>, ExperimentError>;
+}
+
+/// One run after the other on the calling thread.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Sequential;
+
+impl TrialMap for Sequential {
+    fn map<T: Send>(
+        &self,
+        n: usize,
+        f: &(dyn Fn(usize) -> Result<T, ExperimentError> + Sync),
+    ) -> Result<Vec<T>, ExperimentError> {
+        (0..n).map(f).collect()
+    }
+}
+
+/// What an observer of a closed-loop run sees after each sample (and once at t = 0).
+#[derive(Debug, Clone, Copy)]
+pub struct TickView<'a> {
+    /// Controller ticks done (0 for the initial sample).
+    pub tick: u64,
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Plant state.
+    pub state: &'a State,
+    /// The reference in force.
+    pub reference: &'a Reference,
+    /// The last allocation (zero wrench before the first tick).
+    pub allocation: &'a crate::Allocation,
+    /// The water.
+    pub env: &'a Environment,
+}
+
+impl<'a> TickView<'a> {
+    /// The view of a closed loop now, under `reference`.
+    pub fn of(lp: &'a ClosedLoop, reference: &'a Reference) -> TickView<'a> {
+        TickView {
+            tick: lp.ticks(),
+            t_s: lp.t_s(),
+            state: lp.state(),
+            reference,
+            allocation: lp.last_allocation(),
+            env: lp.env(),
+        }
+    }
+}
+
+/// Whether an observed run goes on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    /// Keep going.
+    Continue,
+    /// Stop now (e.g. Ctrl-C); the metrics cover the samples so far.
+    Stop,
+}

@@ -1,0 +1,194 @@
+//! Step responses (thesis §6.2): one DoF stepped from rest, the others held.
+
+use nalgebra::Vector6;
+use serde::{Deserialize, Serialize};
+use tether_plant::{Dof, Eta, State};
+
+use super::{ExperimentError, Flow, Scenario, TickView, thesis_eta0, thesis_step_size};
+use crate::closed_loop::{ClosedLoop, LoopConfig};
+use crate::controller::ControllerSpec;
+use crate::metrics::{SETTLING_BAND, StepMetrics, step_metrics};
+use crate::reference::{HoldMask, Reference};
+
+/// One step response.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepRun {
+    /// The DoF stepped.
+    pub dof: Dof,
+    /// Step size (m or rad).
+    pub size: f64,
+    /// Metrics of the stepped DoF.
+    pub metrics: StepMetrics,
+    /// Seconds with at least one thruster saturated.
+    pub saturated_s: f64,
+    /// Sample times, s (empty unless a trace was asked for).
+    pub times_s: Vec<f64>,
+    /// The stepped coordinate of η relative to its initial value (empty unless asked for).
+    pub values: Vec<f64>,
+    /// Pose η at the end of the run.
+    pub final_eta: Eta,
+}
+
+/// A step goal: from rest at `eta0`, move `dof` by `size` (m or rad) and watch for `seconds`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepGoal {
+    /// Initial pose (at rest).
+    pub eta0: Vector6<f64>,
+    /// The DoF stepped; the others hold η0.
+    pub dof: Dof,
+    /// Step size, m or rad.
+    pub size: f64,
+    /// Simulated duration, s.
+    pub seconds: f64,
+}
+
+impl StepGoal {
+    /// The thesis step of `dof` (1 m or 0.5 rad from 6.12).
+    pub fn thesis(dof: Dof, seconds: f64) -> StepGoal {
+        StepGoal {
+            eta0: thesis_eta0(),
+            dof,
+            size: thesis_step_size(dof),
+            seconds,
+        }
+    }
+}
+
+/// Runs a step goal, holding the other DoFs; records the stepped coordinate at the controller
+/// rate. With `trace`, the samples are returned too.
+pub fn step_response(
+    spec: &ControllerSpec,
+    cfg: &LoopConfig,
+    scenario: &Scenario,
+    goal_spec: &StepGoal,
+    trace: bool,
+) -> Result<StepRun, ExperimentError> {
+    step_response_observed(spec, cfg, scenario, goal_spec, trace, &mut |_| {
+        Flow::Continue
+    })
+}
+
+/// [`step_response`] calling `observer` at t = 0 and after every controller tick (recording,
+/// progress, cancellation).
+pub fn step_response_observed(
+    spec: &ControllerSpec,
+    cfg: &LoopConfig,
+    scenario: &Scenario,
+    goal_spec: &StepGoal,
+    trace: bool,
+    observer: &mut dyn FnMut(&TickView<'_>) -> Flow,
+) -> Result<StepRun, ExperimentError> {
+    let StepGoal {
+        eta0,
+        dof,
+        size,
+        seconds,
+    } = *goal_spec;
+    let eta0 = &eta0;
+    let mut goal = *eta0;
+    goal[dof.index()] += size;
+    let reference = Reference::hold(goal);
+    let mut lp = ClosedLoop::new(
+        scenario.plant.clone(),
+        scenario.env,
+        State::at_rest(eta0),
+        spec,
+        cfg,
+        scenario.current_estimate_ned_m_s,
+    )?;
+    let ticks = (seconds * cfg.controller_rate_hz).round() as usize;
+    let mut times = Vec::with_capacity(ticks + 1);
+    let mut values = Vec::with_capacity(ticks + 1);
+    times.push(0.0);
+    values.push(0.0);
+    let i = dof.index();
+    let mut saturated_ticks = 0usize;
+    let mut unwrapped = 0.0;
+    if observer(&TickView::of(&lp, &reference)) == Flow::Continue {
+        for _ in 0..ticks {
+            if lp
+                .tick(&reference, &HoldMask::ALL, &Vector6::zeros())?
+                .is_saturated()
+            {
+                saturated_ticks += 1;
+            }
+            let eta = lp.state().eta();
+            let v = if dof.is_rotation() {
+                // Unwrap relative to the previous sample so a yaw of 0.5 rad never jumps by 2π.
+                let prev: f64 = unwrapped;
+                unwrapped = prev + tether_plant::kinematics::wrap_angle(eta[i] - eta0[i] - prev);
+                unwrapped
+            } else {
+                eta[i] - eta0[i]
+            };
+            times.push(lp.t_s());
+            values.push(v);
+            if observer(&TickView::of(&lp, &reference)) == Flow::Stop {
+                break;
+            }
+        }
+    }
+    let metrics = step_metrics(&times, &values, 0.0, size, SETTLING_BAND);
+    let (times_s, values) = if trace {
+        (times, values)
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    Ok(StepRun {
+        dof,
+        size,
+        metrics,
+        saturated_s: saturated_ticks as f64 / cfg.controller_rate_hz,
+        times_s,
+        values,
+        final_eta: lp.state().eta(),
+    })
+}
+
+/// The six thesis step responses (one DoF at a time, 1 m / 0.5 rad from 6.12).
+pub fn six_steps(
+    spec: &ControllerSpec,
+    cfg: &LoopConfig,
+    scenario: &Scenario,
+    seconds: f64,
+    trace: bool,
+) -> Result<Vec<StepRun>, ExperimentError> {
+    Dof::ALL
+        .iter()
+        .map(|&d| step_response(spec, cfg, scenario, &StepGoal::thesis(d, seconds), trace))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::ControllerKind;
+    use crate::experiments::trial_seed;
+
+    #[test]
+    fn trial_seeds_are_distinct_and_stable() {
+        let a: Vec<u64> = (0..100).map(|i| trial_seed(1, i)).collect();
+        let mut b = a.clone();
+        b.sort_unstable();
+        b.dedup();
+        assert_eq!(b.len(), 100);
+        assert_eq!(trial_seed(1, 5), a[5]);
+        assert_ne!(trial_seed(2, 5), a[5]);
+    }
+
+    #[test]
+    fn yaw_step_of_the_model_based_pid_settles_near_thesis_speed() {
+        let spec = ControllerSpec::thesis(ControllerKind::ModelBased);
+        let r = step_response(
+            &spec,
+            &LoopConfig::default(),
+            &Scenario::nominal(),
+            &StepGoal::thesis(Dof::Yaw, 30.0),
+            true,
+        )
+        .unwrap();
+        assert!(r.metrics.settled(), "{:?}", r.metrics);
+        assert_eq!(r.times_s.len(), 3001);
+        assert!((r.values.last().unwrap() - 0.5).abs() < 0.01);
+    }
+}

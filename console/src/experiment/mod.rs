@@ -1,0 +1,269 @@
+//! `tether experiment`: the thesis experiments headless (chapter 6), with tables, JSON and
+//! progress bars. The experiments and their statistics are pure functions of
+//! `tether_autopilot::experiments`; this module parses options, passes its parallel map
+//! ([`Parallel`]) and prints results: [`step`], [`path`], [`montecarlo`], [`sweep`] (and
+//! `compare` in `crate::report`).
+
+pub mod montecarlo;
+pub mod path;
+pub mod step;
+pub mod sweep;
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::{Args, Subcommand, ValueEnum};
+pub use indicatif::ProgressBar as Bar;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::json;
+use std::process::ExitCode;
+use tether_autopilot::experiments::{ExperimentError, StepRun, TrialMap};
+use tether_autopilot::{AllocationMethod, ControllerKind, ControllerSpec, Derivative, LoopConfig};
+use tether_plant::{Dof, Params};
+use tether_transport::CancelToken;
+
+use crate::args::VehicleArgs;
+use crate::parallel::{default_threads, map_indexed};
+
+pub use montecarlo::{mc_json, print_mc, run_montecarlo};
+pub use path::run_path;
+pub use step::{RUN_GAP_S, run_steps, run_steps_recorded};
+pub use sweep::run_sweep;
+
+/// Reproduce the thesis experiments (chapter 6) on the embedded simulator, deterministic and
+/// fast: the plant at 1 kHz (RK4), the controller at 100 Hz, in lock-step on simulated time.
+#[derive(Debug, Args)]
+pub struct ExperimentCmd {
+    #[command(subcommand)]
+    what: Experiment,
+}
+
+#[derive(Debug, Subcommand)]
+enum Experiment {
+    /// Step responses (1 m or 0.5 rad from η0 = [0 0 10 0 0 0], one DoF at a time) with settling
+    /// time, overshoot and steady-state error beside the thesis's Table 6.3.
+    Step(step::StepArgs),
+    /// Follow the thesis path (6.13) (0,0,10) → (5,0,10) → (5,5,10) → (0,5,10); cross-track error.
+    Path(path::PathArgs),
+    /// Monte Carlo robustness (§6.3): mean and standard deviation of the step metrics per DoF.
+    Montecarlo(montecarlo::McArgs),
+    /// Current sweep (§6.3.2): raise the current [c c c] until some DoF no longer settles.
+    Sweep(sweep::SweepArgs),
+    /// Both controllers side by side: a Markdown report with tables and SVG plots.
+    Compare(crate::report::CompareArgs),
+}
+
+/// Derivative forms on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DerivativeArg {
+    /// K_D acting on ė_b from the measured velocity (no kick).
+    Velocity,
+    /// K_D acting on the filtered difference of e_b (Simulink-style, derivative kick).
+    Filtered,
+}
+
+/// How the controller is built and the loop is run.
+#[derive(Debug, Clone, Args)]
+pub struct ControlArgs {
+    /// Controller: `linear` (thesis 6.1–6.3, Table 6.1 gains) or `model-based` (6.4–6.11,
+    /// Table 6.2 gains).
+    #[arg(long, default_value = "model-based")]
+    pub controller: ControllerKind,
+    /// Bandwidth λ of the model-based PID, 1/s.
+    #[arg(long, default_value_t = tether_autopilot::controller::DEFAULT_LAMBDA)]
+    pub lambda: f64,
+    /// How K_D·de_b/dt is formed.
+    #[arg(long, value_enum, default_value_t = DerivativeArg::Velocity)]
+    pub derivative: DerivativeArg,
+    /// Filter coefficient N (1/s) of `--derivative filtered`.
+    #[arg(long, default_value_t = 100.0)]
+    pub derivative_n: f64,
+    /// Controller rate, Hz (divides the plant rate).
+    #[arg(long, default_value_t = 100.0)]
+    pub rate_hz: f64,
+    /// Control allocation: `pinv` (thesis 4.65, clip each thruster), `scaled`
+    /// (direction-preserving) or `redistributed` (null-space redistribution).
+    #[arg(long, default_value = "pinv")]
+    pub allocation: AllocationMethod,
+    #[command(flatten)]
+    pub vehicle: VehicleArgs,
+    /// Vehicle file of the controller's own model (model-based PID). Default: the plant's.
+    #[arg(long, value_name = "FILE")]
+    pub model_vehicle: Option<PathBuf>,
+    /// Worker threads for independent runs (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// What [`ControlArgs`] resolves to.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    /// The plant's vehicle.
+    pub plant: Params,
+    /// The controller.
+    pub spec: ControllerSpec,
+    /// Rates and allocation.
+    pub cfg: LoopConfig,
+    /// Worker threads.
+    pub threads: usize,
+    /// Ctrl-C / SIGTERM / SIGHUP.
+    pub cancel: CancelToken,
+}
+
+impl Setup {
+    /// The parallel map of this set-up, counting progress on `bar`.
+    pub fn parallel<'a>(&'a self, bar: &'a ProgressBar) -> Parallel<'a> {
+        Parallel {
+            threads: self.threads,
+            bar,
+            cancel: &self.cancel,
+        }
+    }
+}
+
+/// [`TrialMap`] on the console's worker threads (`tether-trial-K`), one progress tick per item;
+/// a cancelled token stops handing out work.
+#[derive(Debug, Clone, Copy)]
+pub struct Parallel<'a> {
+    /// Threads.
+    pub threads: usize,
+    /// Progress.
+    pub bar: &'a ProgressBar,
+    /// Stop request.
+    pub cancel: &'a CancelToken,
+}
+
+impl TrialMap for Parallel<'_> {
+    fn map<T: Send>(
+        &self,
+        n: usize,
+        f: &(dyn Fn(usize) -> Result<T, ExperimentError> + Sync),
+    ) -> Result<Vec<T>, ExperimentError> {
+        map_indexed(
+            n,
+            self.threads,
+            |i| {
+                if self.cancel.is_cancelled() {
+                    Err(ExperimentError::Stopped)
+                } else {
+                    f(i)
+                }
+            },
+            || self.bar.inc(1),
+        )
+    }
+}
+
+impl ControlArgs {
+    /// Loads vehicles and validates the options; `cancel` stops long runs.
+    pub fn setup(&self, cancel: &CancelToken) -> anyhow::Result<Setup> {
+        if !(self.lambda.is_finite() && self.lambda > 0.0) {
+            bail!("--lambda {}: expected a number > 0 (1/s)", self.lambda);
+        }
+        if !(self.derivative_n.is_finite() && self.derivative_n > 0.0) {
+            bail!(
+                "--derivative-n {}: expected a number > 0 (1/s)",
+                self.derivative_n
+            );
+        }
+        let plant = self.vehicle.load()?;
+        let model = match &self.model_vehicle {
+            Some(p) => {
+                tether_plant::vehicle::load_vehicle_file(p).context("loading --model-vehicle")?
+            }
+            None => plant.clone(),
+        };
+        let mut spec = ControllerSpec::thesis(self.controller);
+        spec.model = model;
+        spec.lambda = self.lambda;
+        spec.derivative = match self.derivative {
+            DerivativeArg::Velocity => Derivative::Velocity,
+            DerivativeArg::Filtered => Derivative::FilteredError {
+                n: self.derivative_n,
+            },
+        };
+        let cfg = LoopConfig {
+            controller_rate_hz: self.rate_hz,
+            allocation: self.allocation,
+            ..LoopConfig::default()
+        };
+        cfg.substeps().context("--rate-hz")?;
+        let threads = match self.threads {
+            Some(0) => bail!("--threads 0: expected at least 1"),
+            Some(n) => n,
+            None => default_threads(),
+        };
+        Ok(Setup {
+            plant,
+            spec,
+            cfg,
+            threads,
+            cancel: cancel.clone(),
+        })
+    }
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal or for `--json`).
+pub fn progress(len: u64, what: &str, json: bool) -> ProgressBar {
+    if json {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{msg:>12} {bar:36} {pos}/{len} ({elapsed}, ETA {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message(what.to_owned());
+    bar
+}
+
+/// `all` or a comma-separated list of DoF names (`--dof`).
+pub fn parse_dofs(text: &str) -> anyhow::Result<Vec<Dof>> {
+    if text == "all" {
+        return Ok(Dof::ALL.to_vec());
+    }
+    text.split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<Dof>()
+                .map_err(|e| anyhow::anyhow!("--dof: {e}"))
+        })
+        .collect()
+}
+
+pub(crate) fn check_seconds(flag: &str, v: f64) -> anyhow::Result<()> {
+    if v.is_finite() && v > 0.0 && v <= 24.0 * 3600.0 {
+        Ok(())
+    } else {
+        bail!("{flag} {v}: expected a number of seconds in (0, 86400]")
+    }
+}
+
+/// JSON of one step run's metrics.
+pub fn metrics_json(r: &StepRun) -> serde_json::Value {
+    json!({
+        "settling_time_s": r.metrics.settling_time_s,
+        "overshoot_pct": r.metrics.overshoot_pct,
+        "steady_state_error": r.metrics.steady_state_error,
+        "settled": r.metrics.settled(),
+        "step_size": r.size,
+        "saturated_s": r.saturated_s,
+        "final_eta": r.final_eta,
+    })
+}
+
+/// `12.3 s`, or `not settled`.
+pub fn fmt_opt_s(v: Option<f64>) -> String {
+    v.map_or("not settled".to_owned(), |s| format!("{s:.1} s"))
+}
+
+/// Entry point of `tether experiment`.
+pub fn run(cmd: &ExperimentCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
+    match &cmd.what {
+        Experiment::Step(a) => step::run(a, cancel),
+        Experiment::Path(a) => path::run(a, cancel),
+        Experiment::Montecarlo(a) => montecarlo::run(a, cancel),
+        Experiment::Sweep(a) => sweep::run(a, cancel),
+        Experiment::Compare(a) => crate::report::compare(a, cancel),
+    }
+}

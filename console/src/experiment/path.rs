@@ -1,0 +1,120 @@
+//! `tether experiment path`: the thesis path (6.13), cross-track error.
+
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use nalgebra::Vector3;
+use serde_json::json;
+use tether_autopilot::experiments::{self, PathRun, Scenario};
+use tether_transport::CancelToken;
+
+use super::{ControlArgs, Setup, progress};
+use crate::args::parse3;
+use crate::record::{RecordArgs, log_or_stop};
+
+#[derive(Debug, Args)]
+pub struct PathArgs {
+    #[command(flatten)]
+    control: ControlArgs,
+    /// Constant NED current, m/s (the thesis uses 0.1,0.1,0 in Fig. 6.7/6.10).
+    #[arg(long, value_parser = parse3, allow_hyphen_values = true, default_value = "0,0,0")]
+    current: [f64; 3],
+    /// Speed of the reference along the path, m/s.
+    #[arg(long, default_value_t = 0.2)]
+    speed: f64,
+    /// Seconds to hold the last waypoint after the reference arrives.
+    #[arg(long, default_value_t = 60.0)]
+    settle_s: f64,
+    /// Include the (t, x, y, z) trace at 10 Hz in the JSON.
+    #[arg(long)]
+    trace: bool,
+    #[command(flatten)]
+    record: RecordArgs,
+    /// Print JSON: {"rms_cross_track_m","max_cross_track_m","final_error_m",...}.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs the path experiment.
+pub fn run_path(
+    s: &Setup,
+    current: [f64; 3],
+    speed: f64,
+    settle_s: f64,
+) -> anyhow::Result<PathRun> {
+    let scenario = Scenario::in_current(s.plant.clone(), Vector3::from(current));
+    Ok(experiments::path_following(
+        &s.spec, &s.cfg, &scenario, speed, settle_s,
+    )?)
+}
+
+/// `tether experiment path`.
+pub fn run(a: &PathArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
+    if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 2.0) {
+        bail!("--speed {}: expected a speed in (0, 2] m/s", a.speed);
+    }
+    if !(a.settle_s.is_finite() && a.settle_s >= 0.0) {
+        bail!("--settle-s {}: expected a number >= 0", a.settle_s);
+    }
+    let s = a.control.setup(cancel)?;
+    let bar = progress(1, "path", a.json);
+    let r = match a.record.start(&format!("path {}", s.spec.kind), &s.plant)? {
+        None => run_path(&s, a.current, a.speed, a.settle_s)?,
+        Some(mut rec) => {
+            let scenario = Scenario::in_current(s.plant.clone(), Vector3::from(a.current));
+            let curve = *s.plant.thrust_curve();
+            let mut failure = None;
+            let r = experiments::path_following_observed(
+                &s.spec,
+                &s.cfg,
+                &scenario,
+                a.speed,
+                a.settle_s,
+                &mut |v| {
+                    log_or_stop(
+                        rec.log_frame(&crate::record::frame_of(v, &curve, 0.0, 0)),
+                        &mut failure,
+                        &s.cancel,
+                    )
+                },
+            )?;
+            if let Some(e) = failure {
+                return Err(e.into());
+            }
+            rec.finish().context("closing the recording")?;
+            r
+        }
+    };
+    bar.finish_and_clear();
+    if a.json {
+        let mut doc = json!({
+            "controller": s.spec.kind.name(),
+            "current_ned_m_s": a.current,
+            "speed_m_s": a.speed,
+            "rms_cross_track_m": r.rms_cross_track_m,
+            "max_cross_track_m": r.max_cross_track_m,
+            "final_error_m": r.final_error_m,
+            "reference_arrival_s": r.reference_arrival_s,
+            "seconds": r.seconds,
+            "saturated_s": r.saturated_s,
+        });
+        if a.trace {
+            doc["trace"] = json!(r.trace);
+        }
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} on the thesis path at {} m/s, current {:?} m/s: cross-track RMS {:.3} m, max {:.3} m; \
+             {:.3} m from the last waypoint after {:.0} s",
+            s.spec.kind,
+            a.speed,
+            a.current,
+            r.rms_cross_track_m,
+            r.max_cross_track_m,
+            r.final_error_m,
+            r.seconds
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

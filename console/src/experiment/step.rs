@@ -1,0 +1,281 @@
+//! `tether experiment step`: the thesis step responses beside Table 6.3.
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use indicatif::ProgressBar;
+use nalgebra::Vector3;
+use serde_json::json;
+use tether_autopilot::ControllerKind;
+use tether_autopilot::experiments::{
+    self, Scenario, StepGoal, StepRun, TrialMap, step_response, thesis_entry,
+};
+use tether_plant::Dof;
+use tether_recordings::{Event, Level, Recorder};
+use tether_transport::CancelToken;
+
+use super::{ControlArgs, Setup, check_seconds, fmt_opt_s, metrics_json, parse_dofs, progress};
+use crate::args::parse3;
+use crate::record::{RecordArgs, log_or_stop};
+
+#[derive(Debug, Args)]
+pub struct StepArgs {
+    #[command(flatten)]
+    control: ControlArgs,
+    /// DoF to step, or `all`.
+    #[arg(long, default_value = "all")]
+    dof: String,
+    /// Simulated seconds per step response.
+    #[arg(long, default_value_t = 120.0)]
+    seconds: f64,
+    /// Step size override (m or rad). Default: 1 m for translations, 0.5 rad for rotations.
+    #[arg(long, allow_negative_numbers = true)]
+    size: Option<f64>,
+    /// Constant NED current, m/s (the model-based PID is told it).
+    #[arg(long, value_parser = parse3, allow_hyphen_values = true, default_value = "0,0,0")]
+    current: [f64; 3],
+    /// Include the sampled responses (`times_s`, `values`) in the JSON.
+    #[arg(long)]
+    trace: bool,
+    #[command(flatten)]
+    record: RecordArgs,
+    /// Print JSON: {"controller":..,"dofs":{"surge":{"settling_time_s":..,"overshoot_pct":..,
+    /// "steady_state_error":..},...}}.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Gap between consecutive step runs in one recording, s (so each goal step has its own window).
+pub const RUN_GAP_S: f64 = 1.0;
+
+/// Runs the step responses one after the other into `recorder`: run k is shifted to start at
+/// k·(seconds + 1 s) on `sim_time`, so `tether review` finds one goal step per run. Stops early on
+/// Ctrl-C (the metrics then cover the samples so far). Returns the runs and whether it stopped.
+pub fn run_steps_recorded(
+    s: &Setup,
+    scenario: &Scenario,
+    dofs: &[Dof],
+    size: Option<f64>,
+    seconds: f64,
+    recorder: &mut Recorder,
+    bar: &ProgressBar,
+) -> anyhow::Result<(Vec<StepRun>, bool)> {
+    let curve = *s.plant.thrust_curve();
+    let ticks_per_run = (seconds * s.cfg.controller_rate_hz).round() as u64 + 1;
+    let mut runs = Vec::new();
+    let mut stopped = false;
+    let mut failure: Option<tether_recordings::RecordingError> = None;
+    for (k, d) in dofs.iter().enumerate() {
+        let mut goal = StepGoal::thesis(*d, seconds);
+        if let Some(sz) = size {
+            goal.size = sz;
+        }
+        let t_off = k as f64 * (seconds + RUN_GAP_S);
+        let tick_off = k as u64 * (ticks_per_run + (RUN_GAP_S * s.cfg.controller_rate_hz) as u64);
+        let unit = if d.is_rotation() { "rad" } else { "m" };
+        recorder.log_event(&Event {
+            tick: tick_off,
+            t_s: t_off,
+            level: Level::Info,
+            text: format!(
+                "run {}/{}: {} PID steps {} by {} {unit}",
+                k + 1,
+                dofs.len(),
+                s.spec.kind,
+                d.name(),
+                goal.size
+            ),
+        })?;
+        let mut saturated_before = 0u8;
+        let run = experiments::step_response_observed(
+            &s.spec,
+            &s.cfg,
+            scenario,
+            &goal,
+            true,
+            &mut |v| {
+                let f = crate::record::frame_of(v, &curve, t_off, tick_off);
+                let mut res = recorder.log_frame(&f);
+                if res.is_ok() && (f.saturated > 0) != (saturated_before > 0) {
+                    let (level, text) = if f.saturated > 0 {
+                        (
+                            Level::Warn,
+                            format!("saturation: {} thrusters at their limit", f.saturated),
+                        )
+                    } else {
+                        (Level::Info, "saturation cleared".to_owned())
+                    };
+                    res = recorder.log_event(&Event {
+                        tick: f.tick,
+                        t_s: f.t_s,
+                        level,
+                        text,
+                    });
+                }
+                saturated_before = f.saturated;
+                log_or_stop(res, &mut failure, &s.cancel)
+            },
+        )?;
+        if let Some(e) = failure.take() {
+            return Err(e.into());
+        }
+        let end_t = t_off + run.times_s.last().copied().unwrap_or(seconds).min(seconds);
+        let (level, text) = match run.metrics.settling_time_s {
+            Some(ts) => (
+                Level::Info,
+                format!(
+                    "{} settled after {ts:.2} s, overshoot {:.2} %",
+                    d.name(),
+                    run.metrics.overshoot_pct
+                ),
+            ),
+            None => (
+                Level::Warn,
+                format!("{} did not settle within ±2 %", d.name()),
+            ),
+        };
+        recorder.log_event(&Event {
+            tick: tick_off,
+            t_s: end_t,
+            level,
+            text,
+        })?;
+        bar.inc(1);
+        runs.push(run);
+        if s.cancel.is_cancelled() {
+            stopped = true;
+            recorder.log_event(&Event {
+                tick: tick_off,
+                t_s: end_t,
+                level: Level::Warn,
+                text: "stopped by signal (SIGINT/SIGTERM): recording closed cleanly".to_owned(),
+            })?;
+            break;
+        }
+    }
+    Ok((runs, stopped))
+}
+
+/// Runs the given DoFs' step responses in parallel.
+pub fn run_steps(
+    s: &Setup,
+    scenario: &Scenario,
+    dofs: &[Dof],
+    size: Option<f64>,
+    seconds: f64,
+    trace: bool,
+    bar: &ProgressBar,
+) -> anyhow::Result<Vec<StepRun>> {
+    Ok(s.parallel(bar).map(dofs.len(), &|i| {
+        let mut goal = StepGoal::thesis(dofs[i], seconds);
+        if let Some(sz) = size {
+            goal.size = sz;
+        }
+        step_response(&s.spec, &s.cfg, scenario, &goal, trace)
+    })?)
+}
+
+/// `tether experiment step`.
+pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
+    check_seconds("--seconds", a.seconds)?;
+    if let Some(sz) = a.size
+        && !(sz.is_finite() && sz != 0.0)
+    {
+        bail!("--size {sz}: expected a non-zero number (m or rad)");
+    }
+    let s = a.control.setup(cancel)?;
+    let dofs = parse_dofs(&a.dof)?;
+    let scenario = Scenario::in_current(s.plant.clone(), Vector3::from(a.current));
+    let bar = progress(dofs.len() as u64, "steps", a.json);
+    let t0 = Instant::now();
+    let vehicle_name = a
+        .control
+        .vehicle
+        .vehicle
+        .as_ref()
+        .map_or_else(|| "BlueROV2 Heavy".to_owned(), |p| p.display().to_string());
+    let mut stopped = false;
+    let runs = match a
+        .record
+        .start(&format!("step {} ({vehicle_name})", s.spec.kind), &s.plant)?
+    {
+        None => run_steps(&s, &scenario, &dofs, a.size, a.seconds, a.trace, &bar)?,
+        Some(mut rec) => {
+            // With a recording, trace so the recorded samples and the printed metrics agree.
+            let (runs, st) =
+                run_steps_recorded(&s, &scenario, &dofs, a.size, a.seconds, &mut rec, &bar)?;
+            stopped = st;
+            rec.finish().context("closing the recording")?;
+            runs
+        }
+    };
+    bar.finish_and_clear();
+    let kind = s.spec.kind;
+    if a.json {
+        let mut map = serde_json::Map::new();
+        for r in &runs {
+            let mut v = metrics_json(r);
+            let (ts, os) = thesis_entry(kind, r.dof);
+            v["thesis_settling_time_s"] = json!(ts);
+            v["thesis_overshoot_pct"] = json!(os.unwrap_or(0.0));
+            if a.trace {
+                v["times_s"] = json!(r.times_s);
+                v["values"] = json!(r.values);
+            }
+            map.insert(r.dof.name().to_owned(), v);
+        }
+        let doc = json!({
+            "controller": kind.name(),
+            "lambda": s.spec.lambda,
+            "rate_hz": s.cfg.controller_rate_hz,
+            "allocation": s.cfg.allocation.name(),
+            "seconds": a.seconds,
+            "current_ned_m_s": a.current,
+            "wall_seconds": t0.elapsed().as_secs_f64(),
+            "stopped_by_signal": stopped,
+            "recording": a.record.rrd.as_ref().map(|p| p.display().to_string()),
+            "dofs": map,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} step responses ({} s each, {} Hz controller, {} allocation{}), thesis Table 6.3 beside:",
+            kind,
+            a.seconds,
+            s.cfg.controller_rate_hz,
+            s.cfg.allocation,
+            if kind == ControllerKind::ModelBased {
+                format!(", λ = {}", s.spec.lambda)
+            } else {
+                String::new()
+            }
+        );
+        println!(
+            "  {:<6} {:>8} {:>13} {:>11} {:>12} | {:>9} {:>9}",
+            "DoF", "step", "settling", "overshoot", "ss error", "thesis ts", "thesis os"
+        );
+        for (r, d) in runs.iter().zip(&dofs) {
+            let (ts, os) = thesis_entry(kind, *d);
+            let unit = if d.is_rotation() { "rad" } else { "m" };
+            println!(
+                "  {:<6} {:>4} {:<3} {:>13} {:>10.2}% {:>8.1e} {:<3} | {:>7.1} s {:>9}",
+                d.name(),
+                r.size,
+                unit,
+                fmt_opt_s(r.metrics.settling_time_s),
+                r.metrics.overshoot_pct,
+                r.metrics.steady_state_error,
+                unit,
+                ts,
+                os.map_or("--".to_owned(), |o| format!("{o:.2}%"))
+            );
+        }
+    }
+    if stopped {
+        eprintln!("stopped by signal; the recording is complete up to here");
+        return Ok(ExitCode::from(130));
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,125 @@
+//! `tether experiment sweep`: §6.3.2, raise [c c c] until some DoF no longer settles.
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::bail;
+use clap::Args;
+use indicatif::ProgressBar;
+use serde_json::json;
+use tether_autopilot::experiments::{self, SweepLevel};
+use tether_transport::CancelToken;
+
+use super::{ControlArgs, Setup, check_seconds, metrics_json, progress};
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    control: ControlArgs,
+    /// Current increment, m/s (levels c = step, 2·step, … in x, y and z).
+    #[arg(long, default_value_t = 0.1)]
+    step: f64,
+    /// Simulated seconds per step response.
+    #[arg(long, default_value_t = 120.0)]
+    seconds: f64,
+    /// Give up above this current, m/s.
+    #[arg(long, default_value_t = 3.0)]
+    max: f64,
+    /// Add the thesis's ±10 % noise to each level's current, seeded (default: exact levels).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Print JSON: {"limit_m_s": .., "levels": [{"current_m_s", "settled", "dofs": {..}}, ..]}.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs the sweep; returns the levels run (the last one failed unless `max` was reached) and
+/// the limit: the last level at which every DoF settled (0 if the first failed).
+pub fn run_sweep(
+    s: &Setup,
+    step_m_s: f64,
+    seconds: f64,
+    max_m_s: f64,
+    seed: Option<u64>,
+    bar: &ProgressBar,
+) -> anyhow::Result<(f64, Vec<SweepLevel>)> {
+    Ok(experiments::run_sweep(
+        &s.spec,
+        &s.cfg,
+        &s.plant,
+        step_m_s,
+        seconds,
+        max_m_s,
+        seed,
+        &s.parallel(bar),
+        &mut |c| bar.set_message(format!("{c:.2} m/s")),
+    )?)
+}
+
+/// `tether experiment sweep`.
+pub fn run(a: &SweepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
+    check_seconds("--seconds", a.seconds)?;
+    if !(a.step.is_finite() && a.step > 0.0 && a.step <= a.max) {
+        bail!("--step {}: expected a number in (0, --max]", a.step);
+    }
+    let s = a.control.setup(cancel)?;
+    let levels_max = (a.max / a.step).floor() as u64;
+    let bar = progress(levels_max * 6, "sweep", a.json);
+    let t0 = Instant::now();
+    let (limit, levels) = run_sweep(&s, a.step, a.seconds, a.max, a.seed, &bar)?;
+    bar.finish_and_clear();
+    if a.json {
+        let lv: Vec<_> = levels
+            .iter()
+            .map(|l| {
+                let mut dofs = serde_json::Map::new();
+                for r in &l.runs {
+                    dofs.insert(r.dof.name().to_owned(), metrics_json(r));
+                }
+                json!({"current_m_s": l.current_m_s, "settled": l.settled, "dofs": dofs})
+            })
+            .collect();
+        let doc = json!({
+            "controller": s.spec.kind.name(),
+            "limit_m_s": limit,
+            "step_m_s": a.step,
+            "seconds": a.seconds,
+            "wall_seconds": t0.elapsed().as_secs_f64(),
+            "levels": lv,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} current sweep ([c c c] m/s, {} s per response):",
+            s.spec.kind, a.seconds
+        );
+        println!(
+            "  {:>6}  {:>8}  {:>16}  {:>14}  unsettled DoFs",
+            "c", "settled", "max settling (s)", "saturated (s)"
+        );
+        for l in &levels {
+            let max_ts = l
+                .runs
+                .iter()
+                .filter_map(|r| r.metrics.settling_time_s)
+                .fold(0.0, f64::max);
+            let sat = l.runs.iter().map(|r| r.saturated_s).fold(0.0, f64::max);
+            let bad: Vec<&str> = l
+                .runs
+                .iter()
+                .filter(|r| !r.metrics.settled())
+                .map(|r| r.dof.name())
+                .collect();
+            println!(
+                "  {:>6.2}  {:>8}  {:>16.1}  {:>14.1}  {}",
+                l.current_m_s,
+                if l.settled { "yes" } else { "no" },
+                max_ts,
+                sat,
+                bad.join(", ")
+            );
+        }
+        println!("  limit: {limit:.2} m/s (thesis: 0.4 m/s linear, 1.1 m/s model-based)");
+    }
+    Ok(ExitCode::SUCCESS)
+}

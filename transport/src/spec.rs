@@ -1,0 +1,189 @@
+//! Naming and opening links: [`LinkSpec`] parsed from `sim`, `zenoh:<vehicle-id>` or
+//! `mavlink:<address>`, and [`connect`], so the console and mission files never parse link
+//! strings themselves (as rust-mavlink's `connect("udpin:…")`).
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::link::{Link, LinkClock, LinkError};
+use crate::sim::{EmbeddedSim, SimConfig};
+
+/// Which vehicle a link reaches.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LinkSpec {
+    /// The embedded simulator in this process.
+    Sim,
+    /// A vehicle (or `tether sim --zenoh`) on a Zenoh network, by its vehicle id.
+    Zenoh {
+        /// The vehicle id: one key chunk (no `/ * $ ? # @`).
+        vehicle_id: String,
+    },
+    /// A MAVLink (ArduSub) vehicle at a rust-mavlink address (`udpin:0.0.0.0:14550`, ...).
+    Mavlink {
+        /// The address, as rust-mavlink's `connect` takes it.
+        address: String,
+    },
+}
+
+/// Characters a Zenoh key chunk (a vehicle id) may not contain.
+pub const FORBIDDEN_ID_CHARS: [char; 6] = ['/', '*', '$', '?', '#', '@'];
+
+/// Checks a vehicle id: non-empty, one key chunk, no wildcard or reserved characters.
+pub fn validate_vehicle_id(id: &str) -> Result<(), String> {
+    if id.is_empty() {
+        return Err("the vehicle id is empty".into());
+    }
+    if let Some(c) = id
+        .chars()
+        .find(|c| FORBIDDEN_ID_CHARS.contains(c) || c.is_whitespace() || c.is_control())
+    {
+        return Err(format!(
+            "vehicle id {id:?} contains {c:?}; a vehicle id is one key chunk without / * $ ? # @ or spaces"
+        ));
+    }
+    Ok(())
+}
+
+const MAVLINK_SCHEMES: [&str; 5] = ["udpin", "udpout", "udpbcast", "tcpin", "tcpout"];
+
+impl FromStr for LinkSpec {
+    type Err = LinkError;
+
+    fn from_str(s: &str) -> Result<LinkSpec, LinkError> {
+        let bad = |why: String| LinkError::BadSpec {
+            spec: s.to_owned(),
+            why,
+        };
+        if s == "sim" {
+            return Ok(LinkSpec::Sim);
+        }
+        if let Some(id) = s.strip_prefix("zenoh:") {
+            validate_vehicle_id(id).map_err(bad)?;
+            return Ok(LinkSpec::Zenoh {
+                vehicle_id: id.to_owned(),
+            });
+        }
+        if let Some(addr) = s.strip_prefix("mavlink:") {
+            let scheme = addr.split(':').next().unwrap_or_default();
+            if !MAVLINK_SCHEMES.contains(&scheme) || addr.split(':').count() != 3 {
+                return Err(bad(format!(
+                    "MAVLink address {addr:?}: expected <{}>:<host>:<port>",
+                    MAVLINK_SCHEMES.join("|")
+                )));
+            }
+            return Ok(LinkSpec::Mavlink {
+                address: addr.to_owned(),
+            });
+        }
+        Err(bad("unknown link kind".into()))
+    }
+}
+
+impl fmt::Display for LinkSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LinkSpec::Sim => write!(f, "sim"),
+            LinkSpec::Zenoh { vehicle_id } => write!(f, "zenoh:{vehicle_id}"),
+            LinkSpec::Mavlink { address } => write!(f, "mavlink:{address}"),
+        }
+    }
+}
+
+impl LinkSpec {
+    /// True for links to a simulator whose [`crate::SimControl`]s are known to work.
+    pub fn is_embedded(&self) -> bool {
+        matches!(self, LinkSpec::Sim)
+    }
+}
+
+/// How to open a link.
+#[derive(Debug, Clone)]
+pub struct ConnectOptions {
+    /// The embedded simulator's set-up (`sim` only).
+    pub sim: SimConfig,
+    /// Lock-step (headless, deterministic) or real time (`sim` only; remote links are real
+    /// time).
+    pub clock: LinkClock,
+}
+
+/// Opens the link named by `spec`.
+pub fn connect(spec: &LinkSpec, opts: &ConnectOptions) -> Result<Box<dyn Link>, LinkError> {
+    match spec {
+        LinkSpec::Sim => Ok(match opts.clock {
+            LinkClock::Lockstep => Box::new(EmbeddedSim::lockstep(&opts.sim)?),
+            LinkClock::Realtime => Box::new(EmbeddedSim::realtime(&opts.sim)?),
+        }),
+        LinkSpec::Zenoh { .. } => Err(LinkError::Unsupported {
+            spec: spec.to_string(),
+            why: "the Zenoh link is not built yet (issue: Zenoh link); use sim",
+        }),
+        LinkSpec::Mavlink { .. } => Err(LinkError::Unsupported {
+            spec: spec.to_string(),
+            why: "the MAVLink link is not built yet (issue: MAVLink); use sim",
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn link_strings_parse_into_specs_and_print_back() {
+        for s in [
+            "sim",
+            "zenoh:rov1",
+            "mavlink:udpin:0.0.0.0:14550",
+            "mavlink:tcpout:127.0.0.1:5760",
+        ] {
+            let spec: LinkSpec = s.parse().unwrap();
+            assert_eq!(spec.to_string(), s);
+        }
+        assert_eq!(
+            "zenoh:rov-7".parse::<LinkSpec>().unwrap(),
+            LinkSpec::Zenoh {
+                vehicle_id: "rov-7".into()
+            }
+        );
+    }
+
+    #[test]
+    fn bad_link_strings_name_the_accepted_forms() {
+        for (s, needle) in [
+            ("serial:/dev/ttyUSB0", "unknown link kind"),
+            ("zenoh:", "empty"),
+            ("zenoh:a/b", "'/'"),
+            ("zenoh:r*", "'*'"),
+            ("zenoh:@admin", "'@'"),
+            ("mavlink:udp:1.2.3.4:5", "expected <udpin|udpout"),
+            ("mavlink:udpin:14550", "expected <udpin|udpout"),
+        ] {
+            let e = s.parse::<LinkSpec>().unwrap_err().to_string();
+            assert!(e.contains(needle), "{s}: {e}");
+            assert!(
+                e.contains("expected sim, zenoh:<vehicle-id> or mavlink:<address>"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn remote_links_not_built_yet_are_a_clear_error() {
+        let opts = ConnectOptions {
+            sim: SimConfig::new(
+                tether_plant::Params::bluerov2_heavy(),
+                tether_plant::State::at_rest(&nalgebra::Vector6::zeros()),
+            ),
+            clock: LinkClock::Lockstep,
+        };
+        let e = connect(&"zenoh:rov1".parse().unwrap(), &opts)
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("not built yet"), "{e}");
+        let l = connect(&LinkSpec::Sim, &opts).unwrap();
+        assert_eq!(
+            (l.describe(), l.clock()),
+            ("sim".to_owned(), LinkClock::Lockstep)
+        );
+    }
+}
