@@ -467,6 +467,7 @@ fn pilot(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
             gamepad: false,
             tui: None,
             cancel: cancel.clone(),
+            on_hangup: live::OnHangup::Disarm,
         },
     )?;
     let (l, j) = (&report.input_to_command, &report.tick_jitter);

@@ -308,6 +308,11 @@ impl CancelToken {
             .compare_exchange(0, reason.code(), Ordering::SeqCst, Ordering::SeqCst)
             .is_err()
     }
+    /// Withdraws the request (a console that took a hang-up as "keep station keeping" waits
+    /// for the next signal to stop).
+    pub fn clear(&self) {
+        self.0.store(0, Ordering::SeqCst);
+    }
     /// True once cancelled.
     pub fn is_cancelled(&self) -> bool {
         self.0.load(Ordering::Relaxed) != 0

@@ -161,6 +161,9 @@ fn print_table(j: &serde_json::Value, run: &MissionRun, wall_s: f64) {
             if c.pass { "pass" } else { "FAIL" }
         );
     }
+    if let Some(why) = &run.stopped {
+        println!("  STOPPED EARLY: {why}");
+    }
     let n_fail = run.checks.iter().filter(|c| !c.pass).count();
     let alarms = runner::alarms(run);
     println!(

@@ -69,6 +69,8 @@ pub struct MissionRun {
     pub checks: Vec<CheckResult>,
     /// Metrics (JSON).
     pub metrics: Value,
+    /// Why the run stopped before its duration (a signal), if it did.
+    pub stopped: Option<String>,
 }
 
 impl MissionRun {
@@ -133,6 +135,7 @@ pub fn run(
     let mut paths: Vec<PathSeg> = Vec::new();
     let mut goals: Vec<GoalChange> = Vec::new();
     let mut last_progress = 0.0;
+    let mut stopped = None;
     loop {
         while let Some(step) = m.steps.get(next) {
             if step.at_s > now - start + 1e-9 {
@@ -172,7 +175,12 @@ pub fn run(
             last_progress = now - start;
             progress(last_progress);
         }
-        if now - start >= m.duration_s - 1e-9 || cancel.is_cancelled() {
+        if let Some(why) = cancel.reason() {
+            stopped_event(&mut core, why, now, recorder.as_deref_mut(), &mut events)?;
+            stopped = Some(why.describe().to_owned());
+            break;
+        }
+        if now - start >= m.duration_s - 1e-9 {
             break;
         }
         match link.recv(wait).context("receiving telemetry")? {
@@ -190,7 +198,32 @@ pub fn run(
         events,
         checks,
         metrics,
+        stopped,
     })
+}
+
+/// The event that says why a run stopped early (SIGINT, SIGTERM, SIGHUP), into the run's
+/// events and the recording; the vehicle is left disarmed by the caller's link drop.
+pub(crate) fn stopped_event(
+    core: &mut PilotCore,
+    why: tether_transport::StopReason,
+    now_s: f64,
+    recorder: Option<&mut Recorder>,
+    events: &mut Vec<Event>,
+) -> anyhow::Result<()> {
+    core.note(
+        Level::Warn,
+        format!("{}: run stopped early, recording closed", why.describe()),
+        now_s,
+    );
+    let new_events = core.drain_events();
+    if let Some(r) = recorder {
+        for e in &new_events {
+            r.log_event(e)?;
+        }
+    }
+    events.extend(new_events);
+    Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -291,10 +324,12 @@ fn window_samples(w: Window, samples: &[Sample]) -> &[Sample] {
     let eps = 1e-9;
     match w {
         Window::At(t) => {
+            // No sample at or after t (the run ended or was stopped before): an empty window,
+            // which fails its check.
             let i = samples
                 .iter()
                 .position(|s| s.t_s >= t - eps)
-                .unwrap_or(samples.len().saturating_sub(1));
+                .unwrap_or(samples.len());
             &samples[i..(i + 1).min(samples.len())]
         }
         Window::Between(a, b) => {
@@ -534,6 +569,7 @@ pub fn report_json(
         "link": link.to_string(),
         "duration_s": m.duration_s,
         "passed": run.passed(),
+        "stopped": run.stopped,
         "expectations": run.checks.iter().map(|c| {
             let window = match c.window {
                 Window::At(t) => json!({"at_s": t}),

@@ -187,6 +187,12 @@ impl PilotCore {
         std::mem::take(&mut self.events)
     }
 
+    /// Adds an event of the console's own (the session's end, a hang-up) at `now_s`.
+    pub fn note(&mut self, level: Level, text: String, now_s: f64) {
+        self.now_s = now_s;
+        self.event(level, text);
+    }
+
     fn event(&mut self, level: Level, text: String) {
         if self.recent.len() == RECENT {
             self.recent.pop_front();

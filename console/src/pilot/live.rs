@@ -10,14 +10,16 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use crossbeam_channel::{Receiver, Sender, bounded, select};
+use tether_autopilot::modes::{Mode, ModeEvent};
 use tether_plant::Eta;
+use tether_recordings::Level;
 use tether_recordings::{Logger, LoggerStats};
-use tether_transport::{CancelToken, Command, Link};
+use tether_transport::{CancelToken, Command, Link, StopReason};
 
 use super::core::{CoreStats, PilotCore, Snapshot};
 use super::gamepad::{self, Stamped};
 use super::script::{ScriptWriter, TimedEvent};
-use super::tui;
+use super::tui::{self, UiEnd};
 
 /// Percentiles of a sample, µs.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
@@ -66,7 +68,35 @@ pub struct LiveConfig {
     pub tui: Option<tui::UiInfo>,
     /// Stop request (signals).
     pub cancel: CancelToken,
+    /// What a lost terminal (SIGHUP, a hung-up or unreadable tty, a failed UI) means for an
+    /// armed vehicle.
+    pub on_hangup: OnHangup,
 }
+
+/// What the console does when its terminal goes away (ArduSub's answer for a lost GCS is
+/// FS_GCS_ENABLE: disarm by default).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnHangup {
+    /// Thrusters neutral, disarm (and wait briefly for the vehicle to confirm), close the
+    /// recording, exit 129.
+    #[default]
+    Disarm,
+    /// Station-keep (an armed vehicle holds where it is) with nobody at the sticks until SIGINT
+    /// or SIGTERM, then disarm and exit 129.
+    StationKeep,
+}
+
+/// What the main thread tells `tether-tick`.
+enum TickMsg {
+    /// End the session: log the event (if any), disarm, finish.
+    Stop(Option<(Level, String)>),
+    /// The terminal went away under `--on-hangup station-keep`: log it, hold, keep going.
+    HoldPosition(String),
+}
+
+/// How long the console waits for telemetry to confirm the final disarm.
+pub const DISARM_ACK_TIMEOUT: Duration = Duration::from_millis(500);
 
 /// What a live session measured.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -90,10 +120,15 @@ pub struct LiveReport {
     pub logger: Option<LoggerStats>,
     /// Wall-clock seconds.
     pub wall_s: f64,
+    /// Set when the session ended because the terminal went away (why).
+    pub hangup: Option<String>,
+    /// Telemetry confirmed the final disarm after this long, s (None: not confirmed).
+    pub disarm_confirmed_s: Option<f64>,
 }
 
 struct TickOut {
     missed: u64,
+    disarm_confirmed_s: Option<f64>,
     core: PilotCore,
     latencies_us: Vec<f64>,
     jitter_us: Vec<f64>,
@@ -118,7 +153,7 @@ struct TickCtx {
     link: Box<dyn Link>,
     core: PilotCore,
     input: Receiver<Stamped>,
-    stop: Receiver<()>,
+    stop: Receiver<TickMsg>,
     period: Duration,
     start: Instant,
     logger: Option<Arc<Logger>>,
@@ -169,7 +204,22 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
                     }
                 }
             }
-            recv(stop) -> _ => break,
+            recv(stop) -> msg => match msg {
+                Ok(TickMsg::Stop(why)) => {
+                    if let Some((level, text)) = why {
+                        core.note(level, text, secs(Instant::now()));
+                    }
+                    break;
+                }
+                Ok(TickMsg::HoldPosition(why)) => {
+                    let now = secs(Instant::now());
+                    core.note(Level::Error, why, now);
+                    if core.autopilot().mode().armed() {
+                        core.select(ModeEvent::Select(Mode::StationKeep), now);
+                    }
+                }
+                Err(_) => break,
+            },
             default(wait) => {}
         }
         let at = Instant::now();
@@ -198,8 +248,36 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
             *g = Some(core.snapshot());
         }
     }
-    // Leave the vehicle disarmed.
+    // Leave the vehicle disarmed, and wait briefly for its telemetry to say so.
     let disarm = link.send(&Command::NEUTRAL);
+    let disarm_confirmed_s = match &disarm {
+        Ok(()) => await_disarm(link.as_mut(), &mut core, start),
+        Err(_) => None,
+    };
+    let now = secs(Instant::now());
+    match (&disarm, disarm_confirmed_s) {
+        (Ok(()), Some(dt)) => core.note(
+            Level::Info,
+            format!(
+                "session end: vehicle disarmed (telemetry confirmed after {:.0} ms)",
+                dt * 1e3
+            ),
+            now,
+        ),
+        (Ok(()), None) => core.note(
+            Level::Warn,
+            format!(
+                "session end: disarm sent, not confirmed by telemetry within {} ms",
+                DISARM_ACK_TIMEOUT.as_millis()
+            ),
+            now,
+        ),
+        (Err(e), _) => core.note(
+            Level::Error,
+            format!("session end: the final disarm could not be sent: {e}"),
+            now,
+        ),
+    }
     forward(&mut core, logger.as_deref(), false);
     disarm.context("sending the final disarm")?;
     if input_log_dropped > 0 {
@@ -209,10 +287,36 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
     }
     Ok(TickOut {
         missed,
+        disarm_confirmed_s,
         core,
         latencies_us,
         jitter_us,
     })
+}
+
+/// After the final disarm: telemetry until it says disarmed, at most [`DISARM_ACK_TIMEOUT`].
+/// Returns how long it took, s.
+fn await_disarm(link: &mut dyn Link, core: &mut PilotCore, start: Instant) -> Option<f64> {
+    let sent = Instant::now();
+    while sent.elapsed() < DISARM_ACK_TIMEOUT {
+        let left = DISARM_ACK_TIMEOUT.saturating_sub(sent.elapsed());
+        match link.recv(left.min(Duration::from_millis(20))) {
+            Ok(Some(t)) => {
+                core.on_telemetry(
+                    t,
+                    Instant::now()
+                        .saturating_duration_since(start)
+                        .as_secs_f64(),
+                );
+                if !t.armed {
+                    return Some(sent.elapsed().as_secs_f64());
+                }
+            }
+            Ok(None) => {}
+            Err(_) => return None,
+        }
+    }
+    None
 }
 
 /// Runs a live session until the UI quits, `--duration` passes, the script ends (headless) or
@@ -225,7 +329,7 @@ pub fn run(
 ) -> anyhow::Result<LiveReport> {
     let start = Instant::now();
     let (input_tx, input_rx) = bounded::<Stamped>(1024);
-    let (stop_tx, stop_rx) = bounded::<()>(1);
+    let (stop_tx, stop_rx) = bounded::<TickMsg>(4);
     let snapshot = Arc::new(Mutex::new(None));
     let logger = logger.map(Arc::new);
     let stop_flag = Arc::new(AtomicBool::new(false));
@@ -318,16 +422,23 @@ pub fn run(
         let t = start.elapsed().as_secs_f64();
         cfg.cancel.is_cancelled() || tick.is_finished() || duration.is_some_and(|d| t >= d)
     };
-    let ui_result = match cfg.tui {
+    let ui_end = match cfg.tui {
         Some(info) => {
             let status = pad.as_ref().map(|(_, s)| s.clone());
-            tui::run(
-                snapshot.clone(),
-                input_tx.clone(),
-                info,
-                status,
-                &should_stop,
-            )
+            let ui = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                tui::run(
+                    snapshot.clone(),
+                    input_tx.clone(),
+                    info,
+                    status,
+                    &should_stop,
+                )
+            }));
+            match ui {
+                Ok(Ok(end)) => end,
+                Ok(Err(e)) => UiEnd::TerminalLost(format!("the terminal UI failed: {e:#}")),
+                Err(_) => UiEnd::TerminalLost("the terminal UI panicked".into()),
+            }
         }
         None => {
             while !should_stop() {
@@ -339,16 +450,47 @@ pub fn run(
                 }
                 std::thread::sleep(Duration::from_millis(10));
             }
-            Ok(())
+            UiEnd::Stopped
         }
+    };
+    let hangup = match ui_end {
+        UiEnd::TerminalLost(why) => Some(why),
+        _ if cfg.cancel.reason() == Some(StopReason::HangUp) => {
+            Some(StopReason::HangUp.describe().to_owned())
+        }
+        _ => None,
+    };
+    let stop = match (&hangup, cfg.on_hangup) {
+        (Some(why), OnHangup::StationKeep) => {
+            stop_tx
+                .send(TickMsg::HoldPosition(format!(
+                    "failsafe: terminal lost ({why}): station keeping with nobody at the sticks until SIGINT/SIGTERM (--on-hangup station-keep)"
+                )))
+                .ok();
+            // The hang-up was taken as "hold": the next signal stops the session.
+            cfg.cancel.clear();
+            while !should_stop() {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Some((
+                Level::Error,
+                "stopped after the hang-up: disarming".to_owned(),
+            ))
+        }
+        (Some(why), OnHangup::Disarm) => Some((
+            Level::Error,
+            format!("failsafe: terminal lost ({why}): disarming the vehicle (--on-hangup disarm)"),
+        )),
+        (None, _) => cfg
+            .cancel
+            .reason()
+            .map(|r| (Level::Warn, format!("{}: disarming", r.describe()))),
     };
 
     stop_flag.store(true, Ordering::Relaxed);
-    // A full slot means a stop is already pending; a closed one that the tick thread ended.
-    stop_tx.try_send(()).ok();
-    let out = tick
-        .join()
-        .map_err(|_| anyhow::anyhow!("the tick thread panicked"))?;
+    // Fails only when the tick thread has already ended (its error is reported below).
+    stop_tx.send(TickMsg::Stop(stop)).ok();
+    let tick_result = tick.join();
     drop(input_tx);
     if let Some((h, _)) = pad
         && h.join().is_err()
@@ -360,23 +502,21 @@ pub fn run(
     {
         eprintln!("tether-script: the script thread panicked");
     }
-    let out = out?;
-    ui_result?;
-    let input_recorded = match rec_thread {
-        Some(h) => h
-            .join()
-            .map_err(|_| anyhow::anyhow!("the input recorder panicked"))??,
-        None => 0,
-    };
-    let logger = match logger {
-        Some(l) => Some(
-            Arc::try_unwrap(l)
-                .map_err(|_| anyhow::anyhow!("logger still shared at shutdown"))?
-                .shutdown()
-                .context("finishing the recording")?,
-        ),
-        None => None,
-    };
+    let input_recorded = rec_thread.map(|h| {
+        h.join()
+            .map_err(|_| anyhow::anyhow!("the input recorder panicked"))
+            .and_then(|r| r)
+    });
+    // The recording is finished on every path, also when the tick thread failed: the tick
+    // thread's handle on the logger is gone once it has ended, however it ended.
+    let logger = logger.map(|l| {
+        Arc::try_unwrap(l)
+            .map_err(|_| anyhow::anyhow!("logger still shared at shutdown"))
+            .and_then(|l| l.shutdown().context("finishing the recording"))
+    });
+    let out = tick_result.map_err(|_| anyhow::anyhow!("the tick thread panicked"))??;
+    let input_recorded = input_recorded.transpose()?.unwrap_or(0);
+    let logger = logger.transpose()?;
     let snap = out.core.snapshot();
     Ok(LiveReport {
         stats: out.core.stats(),
@@ -388,5 +528,7 @@ pub fn run(
         input_recorded,
         logger,
         wall_s: start.elapsed().as_secs_f64(),
+        hangup,
+        disarm_confirmed_s: out.disarm_confirmed_s,
     })
 }

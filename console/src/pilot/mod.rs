@@ -71,6 +71,12 @@ pub struct PilotCmd {
     /// 2 s after the last scripted event).
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
+    /// When the terminal goes away (SIGHUP: tmux killed, SSH dropped; or the terminal can no
+    /// longer be read): `disarm` (thrusters neutral, disarm, close the recording, exit 129) or
+    /// `station-keep` (an armed vehicle holds position with nobody at the sticks until SIGINT or
+    /// SIGTERM, then disarms and exits 129).
+    #[arg(long, value_enum, default_value_t = live::OnHangup::Disarm, value_name = "WHAT")]
+    on_hangup: live::OnHangup,
     /// Do not read gamepads (keyboard and scripts only).
     #[arg(long)]
     no_gamepad: bool,
@@ -98,7 +104,9 @@ latched), x neutral, +/- gain, c controller, g goal, m relative move, ? help, Ct
 Safety: sticks off neutral with no gamepad event for 2 s go neutral (stale input); losing
 the gamepad station-keeps (or goes neutral without telemetry); no telemetry for 0.5 s is
 LINK LOST (disarm, stop commanding); the simulated vehicle disarms itself 1 s after
-commands stop. Every such event is in the recording's `events`.";
+commands stop. A lost terminal (SIGHUP: tmux killed, SSH dropped; or an unreadable tty)
+disarms by default (--on-hangup), closes the recording and exits 129. Every such event is in
+the recording's `events`.";
 
 fn default_viewer(record: &RecordArgs, cmd: &PilotCmd) -> Option<SinkSpec> {
     if record.rerun.is_some() || cmd.no_viewer || cmd.headless {
@@ -110,6 +118,9 @@ fn default_viewer(record: &RecordArgs, cmd: &PilotCmd) -> Option<SinkSpec> {
         .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("rerun").is_file()));
     (display && on_path).then_some(SinkSpec::Spawn)
 }
+
+/// Exit status of a session that ended because its terminal went away (128 + SIGHUP).
+pub const HANGUP_EXIT: u8 = 129;
 
 /// Runs `tether pilot` until the pilot quits, `--duration` passes or `cancel` (a signal).
 pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
@@ -194,8 +205,25 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             vehicle: setup.plant.name().to_owned(),
         }),
         cancel: cancel.clone(),
+        on_hangup: cmd.on_hangup,
     };
     let report = live::run(link, core, logger, cfg)?;
+    if let Some(why) = &report.hangup {
+        // The terminal is gone: no summary (stdout may be the dead terminal too). The reason
+        // is in the recording's events; stderr gets it if it still goes somewhere.
+        use std::io::Write;
+        writeln!(
+            std::io::stderr(),
+            "tether pilot: {why}; vehicle disarmed{}, recording {recording} closed",
+            if report.disarm_confirmed_s.is_some() {
+                " (confirmed)"
+            } else {
+                " (not confirmed)"
+            }
+        )
+        .ok();
+        return Ok(ExitCode::from(HANGUP_EXIT));
+    }
     if cmd.json {
         let mut j = serde_json::to_value(&report)?;
         j["recording"] = serde_json::json!(recording);

@@ -133,7 +133,17 @@ pub fn run_lockstep(
             nu: t.map_or(Vector6::zeros(), |t| t.nu),
         });
         log_tick(core, recorder.as_deref_mut(), &mut events)?;
-        if k == ticks || cancel.is_cancelled() {
+        if let Some(why) = cancel.reason() {
+            crate::mission::runner::stopped_event(
+                core,
+                why,
+                now_s,
+                recorder.as_deref_mut(),
+                &mut events,
+            )?;
+            break;
+        }
+        if k == ticks {
             break;
         }
         match link.recv(std::time::Duration::ZERO) {

@@ -151,8 +151,94 @@ pub fn parse_prompt(kind: PromptKind, text: &str, heading_rad: f64) -> Result<Ac
 struct Restore;
 impl Drop for Restore {
     fn drop(&mut self) {
-        ratatui::restore();
+        // After a hang-up there is no terminal to restore (the write fails with EIO); there is
+        // nobody to tell either, and `ratatui::restore` would print to the dead stderr.
+        ratatui::try_restore().ok();
     }
+}
+
+/// Why the UI ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum UiEnd {
+    /// The pilot quit (Ctrl-C / Ctrl-Q).
+    Quit,
+    /// `should_stop()` said so (a signal, `--duration`, the tick thread ended).
+    Stopped,
+    /// The terminal hung up or could not be read or written: what failed, once.
+    TerminalLost(String),
+}
+
+/// What the key reader thread sends.
+enum KeyMsg {
+    Event(Event),
+    Lost(String),
+}
+
+/// Waits up to `timeout_ms` for stdin: `Ok(true)` readable, `Ok(false)` nothing yet, `Err`
+/// hung up (or closed, or in error).
+#[allow(unsafe_code)]
+fn wait_stdin(timeout_ms: i32) -> Result<bool, &'static str> {
+    let mut fds = libc::pollfd {
+        fd: libc::STDIN_FILENO,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    // SAFETY: poll(2) on one valid pollfd we own.
+    let n = unsafe { libc::poll(&mut fds, 1, timeout_ms) };
+    if n < 0 {
+        // EINTR (a signal): nothing read, try again on the next turn.
+        return Ok(false);
+    }
+    if fds.revents & libc::POLLNVAL != 0 {
+        return Err("the terminal was closed");
+    }
+    if fds.revents & (libc::POLLHUP | libc::POLLERR) != 0 {
+        return Err("the terminal hung up");
+    }
+    Ok(n > 0 && fds.revents & libc::POLLIN != 0)
+}
+
+/// `tether-keys`: reads the terminal with crossterm, but only once poll(2) says stdin is
+/// readable and has not hung up. crossterm's own reader spins for ever on a hung-up tty
+/// (read returns 0 and it retries), so it is never asked to wait; and should a hang-up land
+/// between the two checks, only this thread is caught, while the UI, which checks stdin
+/// itself every turn, shuts the session down and the process exits.
+fn spawn_key_reader(
+    tx: Sender<KeyMsg>,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+) -> std::io::Result<std::thread::JoinHandle<()>> {
+    std::thread::Builder::new()
+        .name("tether-keys".into())
+        .spawn(move || {
+            use std::sync::atomic::Ordering;
+            while !stop.load(Ordering::Relaxed) {
+                let msg = match wait_stdin(50) {
+                    Ok(false) => continue,
+                    Err(why) => KeyMsg::Lost(why.into()),
+                    Ok(true) => match event::poll(Duration::ZERO).and_then(|ready| {
+                        if ready {
+                            event::read().map(Some)
+                        } else {
+                            Ok(None)
+                        }
+                    }) {
+                        Ok(Some(ev)) => KeyMsg::Event(ev),
+                        Ok(None) => continue,
+                        Err(e) => KeyMsg::Lost(format!("reading the terminal: {e}")),
+                    },
+                };
+                let lost = matches!(msg, KeyMsg::Lost(_));
+                if tx.send(msg).is_err() || lost {
+                    return;
+                }
+            }
+        })
+}
+
+/// True when the terminal on stdin has hung up (POLLHUP/POLLERR/POLLNVAL): a pty whose
+/// multiplexer or SSH session went away.
+fn stdin_hung_up() -> bool {
+    wait_stdin(0).is_err()
 }
 
 struct Ui {
@@ -162,16 +248,35 @@ struct Ui {
     status: Vec<String>,
 }
 
-/// Runs the UI until quit or `should_stop()`.
+/// Runs the UI until quit, `should_stop()` or the terminal goes away. Terminal errors end it
+/// once (never retried): the caller decides what a lost terminal means for the vehicle.
 pub fn run(
     snapshot: Arc<Mutex<Option<Snapshot>>>,
     tx: Sender<Stamped>,
     info: UiInfo,
     pad_status: Option<Receiver<String>>,
     should_stop: &dyn Fn() -> bool,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<UiEnd> {
     let mut terminal = ratatui::try_init()?;
-    let _restore = Restore;
+    let restore = Restore;
+    let end = ui_loop(&mut terminal, snapshot, tx, info, pad_status, should_stop);
+    if matches!(end, Ok(UiEnd::TerminalLost(_))) {
+        // No terminal to restore: ratatui's drop would report its failed writes on the dead
+        // stderr (a panic there). Nothing is held that the process needs.
+        std::mem::forget(terminal);
+        std::mem::forget(restore);
+    }
+    end
+}
+
+fn ui_loop(
+    terminal: &mut ratatui::DefaultTerminal,
+    snapshot: Arc<Mutex<Option<Snapshot>>>,
+    tx: Sender<Stamped>,
+    info: UiInfo,
+    pad_status: Option<Receiver<String>>,
+    should_stop: &dyn Fn() -> bool,
+) -> anyhow::Result<UiEnd> {
     let mut ui = Ui {
         info,
         help: false,
@@ -180,15 +285,34 @@ pub fn run(
     };
     let mut last_draw = Instant::now() - Duration::from_secs(1);
     let mut snap: Option<Snapshot> = None;
+    let (key_tx, keys) = crossbeam_channel::bounded::<KeyMsg>(64);
+    let keys_stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    struct StopKeys(Arc<std::sync::atomic::AtomicBool>);
+    impl Drop for StopKeys {
+        fn drop(&mut self) {
+            self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+    let _stop_keys = StopKeys(keys_stop.clone());
+    spawn_key_reader(key_tx, keys_stop)?;
     while !should_stop() {
         if let Some(rx) = &pad_status {
             while let Ok(s) = rx.try_recv() {
                 ui.status.push(s);
             }
         }
-        if event::poll(Duration::from_millis(20))?
-            && let Event::Key(k) = event::read()?
-        {
+        if stdin_hung_up() {
+            return Ok(UiEnd::TerminalLost("the terminal hung up".into()));
+        }
+        let ev = match keys.recv_timeout(Duration::from_millis(20)) {
+            Ok(KeyMsg::Event(ev)) => Some(ev),
+            Ok(KeyMsg::Lost(why)) => return Ok(UiEnd::TerminalLost(why)),
+            Err(crossbeam_channel::RecvTimeoutError::Timeout) => None,
+            Err(crossbeam_channel::RecvTimeoutError::Disconnected) => {
+                return Ok(UiEnd::TerminalLost("the key reader ended".into()));
+            }
+        };
+        if let Some(Event::Key(k)) = ev {
             if k.kind == KeyEventKind::Release {
                 continue;
             }
@@ -223,7 +347,7 @@ pub fn run(
                     KeyOutcome::Action(a) => send(a),
                     KeyOutcome::Prompt(p) => ui.prompt = Some((p, String::new())),
                     KeyOutcome::Help => ui.help = !ui.help,
-                    KeyOutcome::Quit => break,
+                    KeyOutcome::Quit => return Ok(UiEnd::Quit),
                     KeyOutcome::None => {}
                 }
             }
@@ -234,11 +358,13 @@ pub fn run(
             {
                 snap.clone_from(&g);
             }
-            terminal.draw(|f| draw(f, &ui, snap.as_ref()))?;
+            if let Err(e) = terminal.draw(|f| draw(f, &ui, snap.as_ref())) {
+                return Ok(UiEnd::TerminalLost(format!("drawing on the terminal: {e}")));
+            }
             last_draw = Instant::now();
         }
     }
-    Ok(())
+    Ok(UiEnd::Stopped)
 }
 
 fn bar(u: f64, half: usize) -> String {
