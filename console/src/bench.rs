@@ -28,9 +28,27 @@ enum BenchTarget {
     /// Cost of recording: a 60 s step experiment with no sink vs --rrd (rows and columns),
     /// frames and events per second, bytes per simulated minute.
     Recording(RecordingBench),
+    /// Command → telemetry round trip over a link (p50/p99/max over many exchanges) and the
+    /// telemetry rate: `--link zenoh:<id>` to a `tether sim --zenoh` or a vehicle.
+    Link(LinkBench),
     /// The pilot console's live threads in real time: pilot input → thruster command latency
     /// and 100 Hz tick lateness, with a scripted stick sweep (20 events/s) and optional sinks.
     Pilot(PilotBench),
+}
+
+#[derive(Debug, Args)]
+struct LinkBench {
+    /// The link (only `zenoh:<vehicle-id>` measures a round trip so far).
+    #[arg(long, value_name = "LINK")]
+    link: tether_transport::LinkSpec,
+    #[command(flatten)]
+    zenoh: crate::zenoh_args::ZenohArgs,
+    /// Command → telemetry exchanges (each waits for its echo; the vehicle stays disarmed).
+    #[arg(long, default_value_t = 3000)]
+    exchanges: usize,
+    /// Print JSON: {"round_trip": {"n", "p50_us", "p99_us", "max_us"}, "telemetry_hz", "lost", ...}.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -72,6 +90,7 @@ pub fn run(cmd: &BenchCmd, cancel: &CancelToken) -> anyhow::Result<std::process:
         BenchTarget::Controller(b) => controller(b)?,
         BenchTarget::Recording(b) => recording(b, cancel)?,
         BenchTarget::Pilot(b) => pilot(b, cancel)?,
+        BenchTarget::Link(b) => link(b, cancel)?,
     }
     Ok(std::process::ExitCode::SUCCESS)
 }
@@ -419,6 +438,73 @@ fn pilot_script(seconds: f64) -> Vec<crate::pilot::script::TimedEvent> {
         k += 1;
     }
     ev
+}
+
+fn link(b: &LinkBench, cancel: &CancelToken) -> anyhow::Result<()> {
+    use std::time::Duration;
+    use tether_transport::{LinkSpec, ZenohLink};
+    let LinkSpec::Zenoh { vehicle_id } = &b.link else {
+        anyhow::bail!(
+            "--link {}: the round trip is measured over zenoh:<vehicle-id>",
+            b.link
+        );
+    };
+    anyhow::ensure!(
+        (1..=1_000_000).contains(&b.exchanges),
+        "--exchanges {}: expected 1..1000000",
+        b.exchanges
+    );
+    let console = b
+        .zenoh
+        .console_id
+        .clone()
+        .unwrap_or_else(|| format!("bench-{}", std::process::id()));
+    let mut l = ZenohLink::connect(
+        vehicle_id,
+        &console,
+        &b.zenoh.options(),
+        Duration::from_secs(5),
+    )?;
+    // Telemetry rate: a second of listening, nothing sent.
+    let h0 = l.health();
+    std::thread::sleep(Duration::from_secs(1));
+    let h1 = l.health();
+    let telemetry_hz = (h1.received - h0.received) as f64;
+    let t0 = Instant::now();
+    let mut lost_echoes = 0usize;
+    for _ in 0..b.exchanges {
+        if cancel.is_cancelled() {
+            break;
+        }
+        if l.exchange(Duration::from_secs(1))?.is_none() {
+            lost_echoes += 1;
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let rtts = l.round_trips_s();
+    let p = crate::pilot::live::Percentiles::of(rtts.iter().map(|s| s * 1e6).collect());
+    l.release()?;
+    let h = l.health();
+    if b.json {
+        let doc = json!({
+            "link": b.link.to_string(),
+            "round_trip": p,
+            "exchanges": b.exchanges,
+            "echoes_missing": lost_echoes,
+            "exchanges_per_s": rtts.len() as f64 / wall,
+            "telemetry_hz": telemetry_hz,
+            "telemetry_received": h.received,
+            "lost": h.lost,
+            "malformed": h.malformed,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{}: command → telemetry round trip p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} exchanges, {} without echo); telemetry {telemetry_hz:.0} Hz, {} lost",
+            b.link, p.p50_us, p.p99_us, p.max_us, p.n, lost_echoes, h.lost
+        );
+    }
+    Ok(())
 }
 
 fn pilot(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {

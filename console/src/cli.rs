@@ -3,7 +3,9 @@
 use clap::{Parser, Subcommand};
 use tether_transport::CancelToken;
 
-use crate::{bench, experiment, mission, pilot, record, review, simulate, sysid, vehicle};
+use crate::{
+    bench, experiment, mission, pilot, record, review, sim, simulate, sysid, vehicle, vehicles,
+};
 
 /// tether — topside console, autopilot and simulator for the BlueROV2 Heavy ROV.
 ///
@@ -41,6 +43,10 @@ enum Command {
     Sysid(Box<sysid::SysidCmd>),
     /// Read a recording (.rrd) back: duration, entities, events, step metrics recomputed.
     Review(review::ReviewCmd),
+    /// The simulated vehicle as a Zenoh vehicle server (`--zenoh --vehicle-id ID`).
+    Sim(Box<sim::SimCmd>),
+    /// The vehicles alive on the Zenoh network, with their status.
+    Vehicles(vehicles::VehiclesCmd),
     /// Measure performance (plant steps per second, controller iteration time).
     Bench(bench::BenchCmd),
 }
@@ -73,6 +79,8 @@ pub fn main() -> std::process::ExitCode {
         Command::Review(c) => review::run(&c),
         Command::Sysid(c) => sysid::run(&c),
         Command::Bench(c) => bench::run(&c, &cancel),
+        Command::Sim(c) => sim::run(&c, &cancel),
+        Command::Vehicles(c) => vehicles::run(&c),
     };
     match result {
         Ok(code) => code,

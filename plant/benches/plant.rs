@@ -1,11 +1,12 @@
-//! Criterion benchmarks of the plant derivative and RK4 step.
+//! Criterion benchmarks of the plant derivative, the RK4 step and the plant runner.
+#![allow(clippy::expect_used)] // a benchmark's set-up
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Vector3, Vector6};
 use tether_plant::sim::derivative;
-use tether_plant::{Actuation, Environment, Params, State, Vector8, step};
+use tether_plant::{Actuation, Environment, Params, Simulator, State, Vector8, step};
 
 fn benches(c: &mut Criterion) {
     let params = Params::bluerov2_heavy();
@@ -29,6 +30,16 @@ fn benches(c: &mut Criterion) {
     });
     c.bench_function("plant/rk4_step_thrusters", |b| {
         b.iter(|| step(black_box(&s), black_box(&act), &params, &env, 0.001))
+    });
+    // The plant runner every command uses: the same step behind `Simulator` (state kept inside,
+    // step counter, surface check), so its overhead over the pure step shows.
+    let mut sim = Simulator::new(params.clone(), env, s, 0.001).expect("valid set-up");
+    c.bench_function("plant/simulator_step", |b| {
+        b.iter(|| {
+            if sim.step(black_box(&act)).is_err() {
+                sim = Simulator::new(params.clone(), env, s, 0.001).expect("valid set-up");
+            }
+        })
     });
     let wrench = Actuation::BodyWrench(tau);
     c.bench_function("plant/rk4_step_wrench", |b| {

@@ -235,6 +235,7 @@ pub fn current_in_body(
 /// z = 0, upward NED velocity removed) and floats. Crude — no waves, no loss of buoyancy when
 /// breaching — but a disarmed, positively buoyant ROV ends at the surface instead of flying above
 /// it. Applied after every step when [`Environment::surface`] is on.
+#[inline]
 pub fn at_surface(state: &mut State) {
     if state.position_ned_m.z >= 0.0 {
         return;
@@ -256,6 +257,7 @@ pub fn at_surface(state: &mut State) {
 /// then the surface of [`Environment::surface`]. A pure function: the same inputs give the same
 /// bits. The quaternion is renormalised at the end of the step. Non-finite state, actuation,
 /// current or dt are rejected, never integrated.
+#[inline]
 pub fn step(
     state: &State,
     actuation: &Actuation,
@@ -416,6 +418,7 @@ impl Simulator {
     }
 
     /// One RK4 step under `actuation`. On an error the state is left as it was.
+    #[inline]
     pub fn step(&mut self, actuation: &Actuation) -> Result<&State, SimError> {
         self.state = step(&self.state, actuation, &self.params, &self.env, self.dt_s)?;
         self.steps += 1;

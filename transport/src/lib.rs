@@ -8,6 +8,8 @@
 pub mod link;
 pub mod sim;
 pub mod spec;
+pub mod wire;
+pub mod zenoh_link;
 
 pub use link::{
     CancelToken, Capabilities, Command, Link, LinkClock, LinkError, Setpoint, SimControl,
@@ -15,3 +17,4 @@ pub use link::{
 };
 pub use sim::{EmbeddedSim, SimConfig};
 pub use spec::{ConnectOptions, LinkSpec, connect};
+pub use zenoh_link::{ServeConfig, VehicleInfo, ZenohHealth, ZenohLink, ZenohOptions};

@@ -143,7 +143,8 @@ pub enum LinkClock {
 
 /// What a vehicle behind a link can do, so the console refuses what it cannot support up front
 /// (a station keep without a position, a current on a real vehicle) instead of failing later.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Capabilities {
     /// Accepts [`SimControl`]s (current, uncertainty, outages): a simulator.
     pub sim_control: bool,
@@ -227,6 +228,24 @@ pub enum LinkError {
     /// The simulated vehicle failed (bad set-up or non-finite state).
     #[error("vehicle simulation failed")]
     Vehicle(#[source] SimError),
+    /// The Zenoh session failed.
+    #[error("zenoh: {what}: {why}")]
+    Zenoh {
+        /// What was being done.
+        what: &'static str,
+        /// zenoh's message.
+        why: String,
+    },
+    /// No vehicle answered on the link.
+    #[error(
+        "{link}: no vehicle answered within {waited_s} s (is `tether sim --zenoh` running, on the same endpoint?)"
+    )]
+    NoVehicle {
+        /// The link.
+        link: String,
+        /// How long it waited, s.
+        waited_s: f64,
+    },
 }
 
 /// One link to one vehicle. The console's autopilot tick and the mission runner talk to every

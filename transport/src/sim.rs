@@ -51,7 +51,7 @@ impl SimConfig {
 
 /// The simulated vehicle: pure stepping on the one plant runner, no clock of its own.
 #[derive(Debug)]
-struct Vehicle {
+pub(crate) struct Vehicle {
     nominal: Params,
     sim: Simulator,
     /// Wrench commands are allocated by the vehicle as the autopilot does (thesis 4.65).
@@ -70,7 +70,7 @@ struct Vehicle {
 }
 
 impl Vehicle {
-    fn new(cfg: &SimConfig) -> Result<Vehicle, LinkError> {
+    pub(crate) fn new(cfg: &SimConfig) -> Result<Vehicle, LinkError> {
         let sim = Simulator::new(cfg.plant.clone(), cfg.env, cfg.initial, cfg.plant_dt_s)
             .map_err(LinkError::Vehicle)?;
         let substeps = sim.substeps(cfg.period_s).map_err(LinkError::Vehicle)?;
@@ -97,11 +97,37 @@ impl Vehicle {
         })
     }
 
-    fn t_s(&self) -> f64 {
+    pub(crate) fn t_s(&self) -> f64 {
         self.sim.t_s()
     }
 
-    fn apply(&mut self, cmd: &Command) -> Result<(), LinkError> {
+    pub(crate) fn armed(&self) -> bool {
+        self.armed
+    }
+
+    /// True once its own command-timeout failsafe disarmed it (until the next arm).
+    pub(crate) fn timed_out(&self) -> bool {
+        self.timed_out
+    }
+
+    /// Telemetry of the state now, without stepping (an echo after a command).
+    pub(crate) fn snapshot(&self) -> Telemetry {
+        let state = self.sim.state();
+        let q = state.ned_from_body.coords;
+        Telemetry {
+            t_s: self.t_s(),
+            seq: self.seq,
+            eta: state.eta(),
+            quaternion_xyzw: [q[0], q[1], q[2], q[3]],
+            nu: state.nu,
+            armed: self.armed,
+            u: self.u,
+            command_timeout: self.timed_out,
+            current_ned_m_s: Some(self.sim.env().current_ned_m_s),
+        }
+    }
+
+    pub(crate) fn apply(&mut self, cmd: &Command) -> Result<(), LinkError> {
         cmd.validate()?;
         self.armed = cmd.armed;
         self.u = if !cmd.armed {
@@ -124,7 +150,7 @@ impl Vehicle {
         Ok(())
     }
 
-    fn control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {
+    pub(crate) fn control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {
         let bad = |why: String| {
             Err(LinkError::Invalid {
                 what: "simulator control",
@@ -156,7 +182,7 @@ impl Vehicle {
 
     /// The telemetry of the initial state on the first call; after that one period: the
     /// vehicle's failsafe, the plant steps, the telemetry (none during an outage).
-    fn advance(&mut self) -> Result<Option<Telemetry>, LinkError> {
+    pub(crate) fn advance(&mut self) -> Result<Option<Telemetry>, LinkError> {
         if self.started {
             if self.armed && self.t_s() - self.last_command_t_s > self.command_timeout_s {
                 self.armed = false;
@@ -172,19 +198,7 @@ impl Vehicle {
             return Ok(None);
         }
         self.seq += 1;
-        let state = self.sim.state();
-        let q = state.ned_from_body.coords;
-        Ok(Some(Telemetry {
-            t_s: self.t_s(),
-            seq: self.seq,
-            eta: state.eta(),
-            quaternion_xyzw: [q[0], q[1], q[2], q[3]],
-            nu: state.nu,
-            armed: self.armed,
-            u: self.u,
-            command_timeout: self.timed_out,
-            current_ned_m_s: Some(self.sim.env().current_ned_m_s),
-        }))
+        Ok(Some(self.snapshot()))
     }
 }
 

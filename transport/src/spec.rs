@@ -7,6 +7,7 @@ use std::str::FromStr;
 
 use crate::link::{Link, LinkClock, LinkError};
 use crate::sim::{EmbeddedSim, SimConfig};
+use crate::zenoh_link::{ZenohLink, ZenohOptions};
 
 /// Which vehicle a link reaches.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -104,6 +105,29 @@ pub struct ConnectOptions {
     /// Lock-step (headless, deterministic) or real time (`sim` only; remote links are real
     /// time).
     pub clock: LinkClock,
+    /// The Zenoh session (`zenoh:` only).
+    pub zenoh: ZenohOptions,
+    /// This console's id on the network (its liveliness token, the commands' sender).
+    pub console_id: String,
+    /// How long to wait for a remote vehicle to answer.
+    pub timeout: std::time::Duration,
+}
+
+impl ConnectOptions {
+    /// The embedded simulator `sim` on `clock`; Zenoh on its default endpoint as a console
+    /// named after this process.
+    pub fn new(sim: SimConfig, clock: LinkClock) -> ConnectOptions {
+        ConnectOptions {
+            sim,
+            clock,
+            zenoh: ZenohOptions {
+                connect: vec![crate::zenoh_link::DEFAULT_ENDPOINT.to_owned()],
+                ..ZenohOptions::default()
+            },
+            console_id: format!("console-{}", std::process::id()),
+            timeout: std::time::Duration::from_secs(5),
+        }
+    }
 }
 
 /// Opens the link named by `spec`.
@@ -113,10 +137,12 @@ pub fn connect(spec: &LinkSpec, opts: &ConnectOptions) -> Result<Box<dyn Link>, 
             LinkClock::Lockstep => Box::new(EmbeddedSim::lockstep(&opts.sim)?),
             LinkClock::Realtime => Box::new(EmbeddedSim::realtime(&opts.sim)?),
         }),
-        LinkSpec::Zenoh { .. } => Err(LinkError::Unsupported {
-            spec: spec.to_string(),
-            why: "the Zenoh link is not built yet (issue: Zenoh link); use sim",
-        }),
+        LinkSpec::Zenoh { vehicle_id } => Ok(Box::new(ZenohLink::connect(
+            vehicle_id,
+            &opts.console_id,
+            &opts.zenoh,
+            opts.timeout,
+        )?)),
         LinkSpec::Mavlink { .. } => Err(LinkError::Unsupported {
             spec: spec.to_string(),
             why: "the MAVLink link is not built yet (issue: MAVLink); use sim",
@@ -169,14 +195,14 @@ mod tests {
 
     #[test]
     fn remote_links_not_built_yet_are_a_clear_error() {
-        let opts = ConnectOptions {
-            sim: SimConfig::new(
+        let opts = ConnectOptions::new(
+            SimConfig::new(
                 tether_plant::Params::bluerov2_heavy(),
                 tether_plant::State::at_rest(&nalgebra::Vector6::zeros()),
             ),
-            clock: LinkClock::Lockstep,
-        };
-        let e = connect(&"zenoh:rov1".parse().unwrap(), &opts)
+            LinkClock::Lockstep,
+        );
+        let e = connect(&"mavlink:udpin:0.0.0.0:14550".parse().unwrap(), &opts)
             .err()
             .unwrap();
         assert!(e.to_string().contains("not built yet"), "{e}");

@@ -30,8 +30,9 @@ pub struct RunCmd {
     /// Run every *.toml in this folder (sorted) and print one summary line per mission.
     #[arg(long, value_name = "DIR")]
     all: Option<PathBuf>,
-    /// Override the mission's link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` or
-    /// `mavlink:<address>` (named now, not built yet: refused with a clear error).
+    /// Override the mission's link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` (a
+    /// vehicle or `tether sim --zenoh` on Zenoh: the run is then in real time) or
+    /// `mavlink:<address>` (named, not built yet: refused with a clear error).
     #[arg(long, value_name = "LINK")]
     link: Option<LinkSpec>,
     /// Save the run to this .rrd (with --all: a folder, one <mission>.rrd each).
@@ -46,6 +47,8 @@ pub struct RunCmd {
     /// Print the report as JSON on stdout instead of the table.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    zenoh: crate::zenoh_args::ZenohArgs,
 }
 
 const RUN_HELP: &str = "\
@@ -85,14 +88,14 @@ fn run_one(
         },
         None => Params::bluerov2_heavy(),
     };
-    let opts = ConnectOptions {
-        sim: SimConfig::new(plant.clone(), State::at_rest(&Vector6::from(m.eta0))),
-        clock: if cmd.realtime {
+    let opts = cmd.zenoh.apply(ConnectOptions::new(
+        SimConfig::new(plant.clone(), State::at_rest(&Vector6::from(m.eta0))),
+        if cmd.realtime {
             LinkClock::Realtime
         } else {
             LinkClock::Lockstep
         },
-    };
+    ))?;
     let mut link = match connect(&spec, &opts) {
         Ok(l) => l,
         Err(e @ (LinkError::Unsupported { .. } | LinkError::BadSpec { .. })) => {

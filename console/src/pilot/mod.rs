@@ -44,8 +44,9 @@ pub struct PilotCmd {
     /// Initial pose x,y,z,roll,pitch,yaw (NED, m and rad). Default: thesis 6.12, 10 m deep.
     #[arg(long, value_parser = parse6, value_name = "x,y,z,φ,θ,ψ")]
     eta0: Option<[f64; 6]>,
-    /// The vehicle link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` or
-    /// `mavlink:<address>` (named now, not built yet: refused with a clear error).
+    /// The vehicle link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` (a vehicle or
+    /// `tether sim --zenoh` on Zenoh) or `mavlink:<address>` (named, not built yet: refused
+    /// with a clear error).
     #[arg(long, default_value = "sim", value_name = "LINK")]
     link: LinkSpec,
     /// Gamepad mapping (TOML; print the default with --print-mapping).
@@ -86,6 +87,8 @@ pub struct PilotCmd {
     no_viewer: bool,
     #[command(flatten)]
     record: RecordArgs,
+    #[command(flatten)]
+    zenoh: crate::zenoh_args::ZenohArgs,
     /// Print the session summary as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -154,18 +157,15 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             "--headless without --realtime replays a script: give --input FILE (or add --realtime --duration S)"
         );
     }
-    let link = connect(
-        &cmd.link,
-        &ConnectOptions {
-            sim: sim_cfg,
-            clock: if lockstep {
-                LinkClock::Lockstep
-            } else {
-                LinkClock::Realtime
-            },
+    let opts = cmd.zenoh.apply(ConnectOptions::new(
+        sim_cfg,
+        if lockstep {
+            LinkClock::Lockstep
+        } else {
+            LinkClock::Realtime
         },
-    )
-    .with_context(|| format!("--link {}", cmd.link))?;
+    ))?;
+    let link = connect(&cmd.link, &opts).with_context(|| format!("--link {}", cmd.link))?;
     let core = session::build_core(
         &setup.spec.model,
         &setup.spec,

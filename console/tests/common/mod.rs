@@ -20,8 +20,10 @@ pub fn tether(args: &[&str]) -> Output {
 pub fn ok_json(out: &Output) -> Value {
     assert!(
         out.status.success(),
-        "failed: {}",
-        String::from_utf8_lossy(&out.stderr)
+        "failed ({}): {}\nstdout: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
     );
     serde_json::from_slice(&out.stdout).unwrap()
 }
