@@ -29,3 +29,4 @@ bench:
 	$(CARGO) run --release --quiet --bin tether -- bench controller
 	$(CARGO) run --release --quiet --bin tether -- bench plant
 	$(CARGO) run --release --quiet --bin tether -- bench pilot
+	scripts/bench-link.sh

@@ -138,5 +138,7 @@ pub fn frame_of(
         pwm_us: pwm,
         saturated: a.saturated,
         current_ned_m_s: [c.x, c.y, c.z],
+        link_rtt_s: None,
+        link_lost: None,
     }
 }

@@ -90,6 +90,8 @@ fn frame(
         pwm_us: pwm.into(),
         saturated: 0,
         current_ned_m_s: [c.x, c.y, c.z],
+        link_rtt_s: None,
+        link_lost: None,
     }
 }
 

@@ -168,6 +168,7 @@ fn a_mission_over_zenoh_holds_station_in_a_current_like_the_embedded_link() {
     let port = free_port();
     let ep = endpoint(port);
     let _sim = sim("hold1", &["--listen", &ep], &ep, &[]);
+    let rrd = dir.join("hold.rrd");
     let z = ok_json(&tether(&[
         "run",
         m.to_str().unwrap(),
@@ -175,10 +176,20 @@ fn a_mission_over_zenoh_holds_station_in_a_current_like_the_embedded_link() {
         "zenoh:hold1",
         "--zenoh-connect",
         &ep,
+        "--rrd",
+        rrd.to_str().unwrap(),
         "--json",
     ]));
     assert_eq!(z["passed"], true, "{z}");
     assert_eq!(z["link"], "zenoh:hold1");
+    // The link's health is in the recording: a round trip per tick, the loss count.
+    let r = common::review(&rrd);
+    assert!(
+        r["samples"]["link/rtt_ms"].as_u64().unwrap() >= 1000,
+        "{}",
+        r["samples"]
+    );
+    assert!(r["samples"]["link/lost"].as_u64().unwrap() >= 1000);
     let embedded = ok_json(&tether(&["run", m.to_str().unwrap(), "--json"]));
     assert_eq!(embedded["passed"], true);
     let (a, b) = (final_eta(&z), final_eta(&embedded));
@@ -507,4 +518,39 @@ fn bench_link_measures_the_round_trip() {
         lost * 100 <= received,
         "{lost} of {received} telemetry lost: {j}"
     );
+}
+
+#[test]
+fn experiment_step_over_zenoh_matches_the_lockstep_response() {
+    let port = free_port();
+    let ep = endpoint(port);
+    let _sim = sim("step1", &["--listen", &ep], &ep, &[]);
+    let args = [
+        "experiment",
+        "step",
+        "--dof",
+        "yaw",
+        "--seconds",
+        "12",
+        "--json",
+    ];
+    let mut remote: Vec<&str> = args.to_vec();
+    remote.extend(["--link", "zenoh:step1", "--zenoh-connect", &ep]);
+    let z = ok_json(&tether(&remote));
+    let l = ok_json(&tether(&args));
+    let (zy, ly) = (&z["dofs"]["yaw"], &l["dofs"]["yaw"]);
+    let (zs, ls) = (
+        zy["settling_time_s"].as_f64().expect("settled over zenoh"),
+        ly["settling_time_s"].as_f64().unwrap(),
+    );
+    assert!(
+        (zs - ls).abs() <= 0.2,
+        "settling {zs} s over zenoh vs {ls} s lock-step"
+    );
+    let (zo, lo) = (
+        zy["overshoot_pct"].as_f64().unwrap(),
+        ly["overshoot_pct"].as_f64().unwrap(),
+    );
+    assert!((zo - lo).abs() <= 0.5, "overshoot {zo} % vs {lo} %");
+    assert_eq!(z["link"], "zenoh:step1");
 }

@@ -30,6 +30,10 @@ pub struct Frame {
     pub saturated: u8,
     /// Current in NED, m/s.
     pub current_ned_m_s: [f64; 3],
+    /// A remote link's last command → telemetry round trip, s (None on the embedded link).
+    pub link_rtt_s: Option<f64>,
+    /// A remote link's telemetry lost so far (sequence gaps).
+    pub link_lost: Option<u64>,
 }
 
 /// Severity of an event.

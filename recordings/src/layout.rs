@@ -31,6 +31,11 @@ pub const EVENTS: &str = "events";
 /// Number of saturated thrusters per tick.
 pub const SATURATION: &str = "saturation/thrusters";
 
+/// A remote link's command → telemetry round trip, ms.
+pub const LINK_RTT: &str = "link/rtt_ms";
+/// A remote link's telemetry lost so far (sequence gaps).
+pub const LINK_LOST: &str = "link/lost";
+
 /// Hull size (length, beam, height), m.
 pub const HULL_SIZE_M: [f32; 3] = [0.457, 0.575, 0.254];
 /// Thrust arrow length per newton, m/N.

@@ -86,8 +86,9 @@ pub enum SeriesMode {
 pub const COLUMN_BATCH: usize = 1000;
 
 /// Scalar series logged per frame, in a fixed order: pose 6, goal 6, error 6, τ commanded 6,
-/// τ achieved 6, thrust 8, pwm 8, saturation 1, ν 6.
-const SERIES: usize = 53;
+/// τ achieved 6, thrust 8, pwm 8, saturation 1, ν 6, link round trip and loss 2 (remote links
+/// only: not logged on the embedded one).
+const SERIES: usize = 55;
 
 fn series_paths() -> Vec<String> {
     let mut p = Vec::with_capacity(SERIES);
@@ -100,6 +101,8 @@ fn series_paths() -> Vec<String> {
     p.extend((0..8).map(layout::pwm));
     p.push(layout::SATURATION.to_owned());
     p.extend((0..6).map(layout::nu));
+    p.push(layout::LINK_RTT.to_owned());
+    p.push(layout::LINK_LOST.to_owned());
     p
 }
 
@@ -126,6 +129,8 @@ fn series_values(f: &Frame) -> [Option<f64>; SERIES] {
     for i in 0..6 {
         v[47 + i] = Some(f.nu[i]);
     }
+    v[53] = f.link_rtt_s.map(|s| s * 1e3);
+    v[54] = f.link_lost.map(|n| n as f64);
     v
 }
 
@@ -313,6 +318,8 @@ impl Recorder {
             "saturated thrusters".to_owned(),
         ));
         all.extend(names("nu", &NU_NAMES));
+        all.push((layout::LINK_RTT.to_owned(), "round trip (ms)".to_owned()));
+        all.push((layout::LINK_LOST.to_owned(), "telemetry lost".to_owned()));
         for (path, name) in all {
             rec.log_static(path, &SeriesLines::new().with_names([name]))
                 .map_err(sdk)?;

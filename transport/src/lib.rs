@@ -12,9 +12,9 @@ pub mod wire;
 pub mod zenoh_link;
 
 pub use link::{
-    CancelToken, Capabilities, Command, Link, LinkClock, LinkError, Setpoint, SimControl,
-    StopReason, Telemetry,
+    CancelToken, Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint,
+    SimControl, StopReason, Telemetry,
 };
 pub use sim::{EmbeddedSim, SimConfig};
 pub use spec::{ConnectOptions, LinkSpec, connect};
-pub use zenoh_link::{ServeConfig, VehicleInfo, ZenohHealth, ZenohLink, ZenohOptions};
+pub use zenoh_link::{ServeConfig, VehicleInfo, ZenohLink, ZenohOptions};

@@ -167,6 +167,19 @@ impl Capabilities {
     };
 }
 
+/// What a remote link measures of itself: shown in the console and recorded.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct LinkHealth {
+    /// Telemetry messages received.
+    pub received: u64,
+    /// Telemetry messages lost (sequence gaps).
+    pub lost: u64,
+    /// Telemetry that could not be parsed.
+    pub malformed: u64,
+    /// The last command → its echo in telemetry, s.
+    pub last_rtt_s: Option<f64>,
+}
+
 /// Errors of a link. Source errors are kept (`#[source]`), never flattened into a string.
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
@@ -263,6 +276,10 @@ pub trait Link: Send {
     /// came. A lock-step link gives the initial state on the first call and advances the vehicle
     /// one period on every later call, ignoring `timeout`.
     fn recv(&mut self, timeout: Duration) -> Result<Option<Telemetry>, LinkError>;
+    /// Loss and round trip of a remote link (None for the embedded simulator).
+    fn health(&self) -> Option<LinkHealth> {
+        None
+    }
     /// A simulator-only change; other links return [`LinkError::NotASimulator`].
     fn sim_control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {
         Err(LinkError::NotASimulator {

@@ -15,7 +15,8 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
 
 use crate::link::{
-    CancelToken, Capabilities, Command, Link, LinkClock, LinkError, SimControl, Telemetry,
+    CancelToken, Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, SimControl,
+    Telemetry,
 };
 use crate::sim::{SimConfig, Vehicle};
 use crate::spec::validate_vehicle_id;
@@ -400,7 +401,14 @@ pub fn serve(
                         let bytes = s.payload().to_bytes();
                         let mut g = lock(&shared);
                         match SimMsg::parse(&bytes, id) {
-                            Ok(m) if g.commander.as_deref() == Some(m.console.as_str()) => {
+                            // From the commanding console, or from any console with a
+                            // token while nobody commands (a mission sets the current before
+                            // its first command).
+                            Ok(m)
+                                if g.commander.as_deref() == Some(m.console.as_str())
+                                    || (g.commander.is_none()
+                                        && g.consoles.contains(&m.console)) =>
+                            {
                                 if let Some(ctl) = m.control()
                                     && g.vehicle.control(&ctl).is_err()
                                 {
@@ -558,24 +566,11 @@ pub fn list_vehicles(
     Ok(out)
 }
 
-/// Link health the console shows and records.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
-pub struct ZenohHealth {
-    /// Telemetry messages received.
-    pub received: u64,
-    /// Telemetry messages lost (sequence gaps).
-    pub lost: u64,
-    /// Telemetry that could not be parsed.
-    pub malformed: u64,
-    /// The last command → its echo in telemetry, s.
-    pub last_rtt_s: Option<f64>,
-}
-
 #[derive(Debug, Default)]
 struct Inbox {
     newest: Option<TelemetryMsg>,
     status: Option<StatusMsg>,
-    health: ZenohHealth,
+    health: LinkHealth,
     last_seq: Option<u64>,
     /// Sent commands awaiting their echo: seq → send instant (bounded).
     in_flight: VecDeque<(u64, Instant)>,
@@ -729,7 +724,7 @@ impl ZenohLink {
     }
 
     /// Link health now.
-    pub fn health(&self) -> ZenohHealth {
+    pub fn health(&self) -> LinkHealth {
         inbox_lock(&self.inbox.0).health
     }
 
@@ -839,6 +834,10 @@ impl Link for ZenohLink {
                 .unwrap_or_else(|e| e.into_inner().0);
         }
         Ok(g.newest.take().map(|t| telemetry_of(&t)))
+    }
+
+    fn health(&self) -> Option<LinkHealth> {
+        Some(ZenohLink::health(self))
     }
 
     fn sim_control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {

@@ -41,10 +41,146 @@ pub struct StepArgs {
     trace: bool,
     #[command(flatten)]
     record: RecordArgs,
+    /// Run the steps on a real-time link instead of the lock-step plant: `zenoh:<vehicle-id>`.
+    /// Each DoF is stepped from the vehicle's pose at the start (level attitude) and brought
+    /// back for the same time before the next; the thesis controller of --controller flies it.
+    #[arg(long, value_name = "LINK")]
+    link: Option<tether_transport::LinkSpec>,
+    #[command(flatten)]
+    zenoh: crate::zenoh_args::ZenohArgs,
     /// Print JSON: {"controller":..,"dofs":{"surge":{"settling_time_s":..,"overshoot_pct":..,
     /// "steady_state_error":..},...}}.
     #[arg(long)]
     json: bool,
+}
+
+/// `experiment step --link`: the steps flown in real time over a link, as a mission built on
+/// the fly (the same runner and core as `tether run`), metrics from the logged poses.
+fn run_over_link(
+    a: &StepArgs,
+    s: &Setup,
+    dofs: &[Dof],
+    spec_link: &tether_transport::LinkSpec,
+    cancel: &CancelToken,
+) -> anyhow::Result<ExitCode> {
+    use crate::mission::file::{Expect, Mission, Step, StepMode, Window};
+    use tether_transport::{ConnectOptions, LinkClock, SimConfig, connect};
+    let opts = a.zenoh.apply(ConnectOptions::new(
+        SimConfig::new(
+            s.plant.clone(),
+            tether_plant::State::at_rest(&experiments::thesis_eta0()),
+        ),
+        LinkClock::Realtime,
+    ))?;
+    let mut link = connect(spec_link, &opts).with_context(|| format!("--link {spec_link}"))?;
+    let first = link
+        .recv(std::time::Duration::from_secs(5))?
+        .with_context(|| format!("no telemetry from {spec_link}"))?;
+    let p0 = tether_autopilot::pilot::level(&first.eta);
+    let mut steps = Vec::new();
+    let mut at = 0.0;
+    let mut step_times = Vec::new();
+    for (k, d) in dofs.iter().enumerate() {
+        let size = a.size.unwrap_or_else(|| experiments::thesis_step_size(*d));
+        let mut goal = p0;
+        goal[d.index()] += size;
+        let mk = |at_s: f64, g: tether_plant::Eta| Step {
+            at_s,
+            mode: Some(StepMode::Goal),
+            goal: Some(g.into()),
+            waypoints: None,
+            speed_m_s: 0.25,
+            manual: None,
+            current: None,
+            uncertainty: None,
+            commands: None,
+        };
+        steps.push(mk(at, goal));
+        step_times.push((at, *d, size));
+        at += a.seconds;
+        if k + 1 < dofs.len() {
+            steps.push(mk(at, p0));
+            at += a.seconds;
+        }
+    }
+    let m = Mission {
+        file: std::path::PathBuf::from("<experiment step>"),
+        name: format!("step over {spec_link}"),
+        description: None,
+        controller: s.spec.kind,
+        seed: 0,
+        duration_s: at,
+        vehicle: None,
+        link: spec_link.clone(),
+        eta0: p0.into(),
+        current_known: true,
+        steps,
+        expects: vec![Expect {
+            window: Window::At(at),
+            eta: None,
+            mode: None,
+            armed: Some(true),
+            max_thrust_saturation_s: None,
+            settled: None,
+            max_cross_track_m: None,
+            line: None,
+        }],
+        needs_simulator: false,
+    };
+    let bar = progress(at.ceil() as u64, "steps", a.json);
+    let run = crate::mission::runner::run(&m, &s.plant, link.as_mut(), None, cancel, |t| {
+        bar.set_position(t as u64)
+    })?;
+    bar.finish_and_clear();
+    let mut dofs_json = serde_json::Map::new();
+    for (at_s, d, size) in &step_times {
+        let found = run.metrics["steps"].as_array().and_then(|v| {
+            v.iter().find(|x| {
+                x["dof"] == d.name() && (x["at_s"].as_f64().unwrap_or(f64::NAN) - at_s).abs() < 1e-6
+            })
+        });
+        let (ts, os) = thesis_entry(s.spec.kind, *d);
+        dofs_json.insert(
+            d.name().to_owned(),
+            json!({
+                "step_size": size,
+                "settling_time_s": found.map(|f| f["settling_time_s"].clone()),
+                "overshoot_pct": found.map(|f| f["overshoot_pct"].clone()),
+                "steady_state_error": found.map(|f| f["steady_state_error"].clone()),
+                "thesis_settling_time_s": ts,
+                "thesis_overshoot_pct": os.unwrap_or(0.0),
+            }),
+        );
+    }
+    let doc = json!({
+        "controller": s.spec.kind.name(),
+        "link": spec_link.to_string(),
+        "seconds": a.seconds,
+        "start_eta": p0.as_slice(),
+        "stopped": run.stopped,
+        "dofs": dofs_json,
+    });
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} step responses over {spec_link} ({} s each, real time), thesis Table 6.3 beside:",
+            s.spec.kind, a.seconds
+        );
+        for (name, v) in &dofs_json {
+            println!(
+                "  {name:<6} settling {:>8}  overshoot {:>8}  | thesis {} s",
+                v["settling_time_s"]
+                    .as_f64()
+                    .map_or("-".into(), |t| format!("{t:.2} s")),
+                v["overshoot_pct"]
+                    .as_f64()
+                    .map_or("-".into(), |o| format!("{o:.2} %")),
+                v["thesis_settling_time_s"]
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Gap between consecutive step runs in one recording, s (so each goal step has its own window).
@@ -187,6 +323,16 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     }
     let s = a.control.setup(cancel)?;
     let dofs = parse_dofs(&a.dof)?;
+    if let Some(l) = &a.link
+        && *l != tether_transport::LinkSpec::Sim
+    {
+        if a.record.enabled() {
+            bail!(
+                "--link {l}: record a remote run with `tether run --rrd` (not supported here yet)"
+            );
+        }
+        return run_over_link(a, &s, &dofs, l, cancel);
+    }
     let scenario = Scenario::in_current(s.plant.clone(), Vector3::from(a.current));
     let bar = progress(dofs.len() as u64, "steps", a.json);
     let t0 = Instant::now();

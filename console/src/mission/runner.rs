@@ -2,7 +2,7 @@
 //! expectations. Lock-step on simulated time by default (same seed → identical report); real
 //! time on a real-time link.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use nalgebra::Vector3;
@@ -128,6 +128,7 @@ pub fn run(
         link.describe()
     );
     let start = now;
+    let (wall_start, mut wall_tick) = (Instant::now(), 0u32);
     let mut commands_on = true;
     let mut next = 0;
     let mut samples = Vec::with_capacity((m.duration_s / dt) as usize + 2);
@@ -183,13 +184,29 @@ pub fn run(
         if now - start >= m.duration_s - 1e-9 {
             break;
         }
-        match link.recv(wait).context("receiving telemetry")? {
+        // Real time: tick on the wall clock at the controller rate with the newest telemetry
+        // (a remote vehicle also sends telemetry right after each command: ticking on every
+        // message would run the controller faster than the dt it integrates with). Lock-step:
+        // each recv is one period.
+        let received = if realtime {
+            wall_tick += 1;
+            let due = wall_start + Duration::from_secs_f64(dt) * wall_tick;
+            let left = due.saturating_duration_since(Instant::now());
+            if !left.is_zero() {
+                std::thread::sleep(left);
+            }
+            link.recv(Duration::ZERO)
+        } else {
+            link.recv(wait)
+        };
+        match received.context("receiving telemetry")? {
             Some(t) => {
                 now = t.t_s;
                 core.on_telemetry(t, now);
             }
             None => now += dt,
         }
+        core.set_link_health(link.health());
     }
     let checks = check_all(m, &samples, &paths, dt);
     let metrics = metrics(&samples, &goals, &paths, dt);

@@ -12,7 +12,7 @@ use tether_autopilot::pilot::{Autopilot, Goal, Measurement};
 use tether_plant::kinematics::wrap_angle;
 use tether_plant::{Eta, ThrustCurve};
 use tether_recordings::{Event, Frame, Level};
-use tether_transport::{Capabilities, Command, Telemetry};
+use tether_transport::{Capabilities, Command, LinkHealth, Telemetry};
 
 use super::input::{Action, InputEvent, InputOutcome, InputState};
 
@@ -71,6 +71,8 @@ pub struct Snapshot {
     pub link_lost: bool,
     /// Age of the newest telemetry, s (None before the first).
     pub telemetry_age_s: Option<f64>,
+    /// A remote link's health: telemetry lost, last command → telemetry round trip.
+    pub link_health: Option<LinkHealth>,
     /// Vehicle time, s.
     pub t_s: f64,
     /// Pose.
@@ -104,6 +106,7 @@ pub struct PilotCore {
     curve: ThrustCurve,
     link_name: String,
     caps: Capabilities,
+    link_health: Option<LinkHealth>,
     telemetry: Option<Telemetry>,
     last_telemetry_s: Option<f64>,
     started_s: Option<f64>,
@@ -136,6 +139,7 @@ impl PilotCore {
             curve,
             link_name,
             caps,
+            link_health: None,
             telemetry: None,
             last_telemetry_s: None,
             started_s: None,
@@ -185,6 +189,11 @@ impl PilotCore {
     /// Events since the last call (for the recording).
     pub fn drain_events(&mut self) -> Vec<Event> {
         std::mem::take(&mut self.events)
+    }
+
+    /// The link's own measure of its health (remote links), for the UI and the recording.
+    pub fn set_link_health(&mut self, h: Option<LinkHealth>) {
+        self.link_health = h;
     }
 
     /// Adds an event of the console's own (the session's end, a hang-up) at `now_s`.
@@ -505,6 +514,8 @@ impl PilotCore {
             pwm_us: std::array::from_fn(|k| self.curve.pwm_us(a.u[k])),
             saturated: a.saturated,
             current_ned_m_s: [c.x, c.y, c.z],
+            link_rtt_s: self.link_health.and_then(|h| h.last_rtt_s),
+            link_lost: self.link_health.map(|h| h.lost),
         })
     }
 
@@ -524,6 +535,7 @@ impl PilotCore {
             link: self.link_name.clone(),
             link_lost: self.link_lost,
             telemetry_age_s: self.last_telemetry_s.map(|s| self.now_s - s),
+            link_health: self.link_health,
             t_s: t.map_or(0.0, |t| t.t_s),
             eta: t.map_or(Eta::zeros(), |t| t.eta),
             nu: t.map_or(Vector6::zeros(), |t| t.nu),

@@ -417,7 +417,15 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
         let age = s
             .telemetry_age_s
             .map_or("-".into(), |a| format!("{:.0} ms", a * 1e3));
-        Span::raw(format!(" link {} ok, age {age}", s.link))
+        let remote = s.link_health.map_or(String::new(), |h| {
+            format!(
+                ", lost {}, rtt {}",
+                h.lost,
+                h.last_rtt_s
+                    .map_or("-".into(), |r| format!("{:.1} ms", r * 1e3))
+            )
+        });
+        Span::raw(format!(" link {} ok, age {age}{remote}", s.link))
     };
     let head = Line::from(vec![
         Span::styled(format!(" {} ", s.mode.to_uppercase()), mode_style),
