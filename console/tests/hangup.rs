@@ -165,30 +165,7 @@ fn sighup_to_the_console_disarms_closes_the_recording_and_exits() {
 fn sighup_ends_a_headless_realtime_session_like_a_hang_up() {
     let dir = temp_dir("hangup-headless");
     let rrd = dir.join("headless.rrd");
-    let script = dir.join("arm.jsonl");
-    std::fs::write(
-        &script,
-        "{\"t_s\":0.1,\"kind\":\"action\",\"action\":\"arm\"}\n",
-    )
-    .unwrap();
-    let mut p = Proc::spawn(
-        Command::new(env!("CARGO_BIN_EXE_tether"))
-            .args([
-                "pilot",
-                "--headless",
-                "--realtime",
-                "--no-gamepad",
-                "--duration",
-                "60",
-            ])
-            .arg("--input")
-            .arg(&script)
-            .arg("--rrd")
-            .arg(&rrd)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped()),
-        "tether pilot --headless --realtime",
-    );
+    let mut p = common::headless_pilot(&dir, &["--rrd", rrd.to_str().unwrap()], Stdio::piped());
     // Armed once the recording has the arming in it (the logger flushes as it goes).
     std::thread::sleep(Duration::from_millis(800));
     let pid = i32::try_from(p.id()).unwrap();
@@ -218,31 +195,15 @@ fn sighup_ends_a_headless_realtime_session_like_a_hang_up() {
 fn on_hangup_station_keep_holds_position_until_sigterm() {
     let dir = temp_dir("hangup-hold");
     let rrd = dir.join("hold.rrd");
-    let script = dir.join("arm.jsonl");
-    std::fs::write(
-        &script,
-        "{\"t_s\":0.1,\"kind\":\"action\",\"action\":\"arm\"}\n",
-    )
-    .unwrap();
-    let mut p = Proc::spawn(
-        Command::new(env!("CARGO_BIN_EXE_tether"))
-            .args([
-                "pilot",
-                "--headless",
-                "--realtime",
-                "--no-gamepad",
-                "--duration",
-                "60",
-                "--on-hangup",
-                "station-keep",
-            ])
-            .arg("--input")
-            .arg(&script)
-            .arg("--rrd")
-            .arg(&rrd)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null()),
-        "tether pilot --on-hangup station-keep",
+    let mut p = common::headless_pilot(
+        &dir,
+        &[
+            "--on-hangup",
+            "station-keep",
+            "--rrd",
+            rrd.to_str().unwrap(),
+        ],
+        Stdio::null(),
     );
     std::thread::sleep(Duration::from_millis(800));
     p.signal(libc::SIGHUP);

@@ -209,12 +209,30 @@ fn a_malformed_mission_exits_2_naming_file_line_and_key() {
     }
     let good = d.join("good.toml");
     std::fs::write(&good, IMPOSSIBLE).unwrap();
-    let out = tether(&["run", good.to_str().unwrap(), "--link", "zenoh:rov1"]);
+    // A link kind that is named but not built yet: exit 2, the link named.
+    let out = tether(&[
+        "run",
+        good.to_str().unwrap(),
+        "--link",
+        "mavlink:udpin:127.0.0.1:14550",
+    ]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("zenoh:rov1") && err.contains("not built yet"),
+        err.contains("mavlink:udpin:127.0.0.1:14550") && err.contains("not built yet"),
         "{err}"
+    );
+    // An unknown link kind names the accepted forms.
+    let out = tether(&[
+        "run",
+        good.to_str().unwrap(),
+        "--link",
+        "serial:/dev/ttyUSB0",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("expected sim, zenoh:<vehicle-id> or mavlink:<address>")
     );
 }
 

@@ -259,12 +259,6 @@ fn the_same_mission_passes_through_zenohs_router() {
 #[test]
 fn killing_the_console_disarms_the_vehicle_within_the_command_timeout() {
     let dir = temp_dir("zenoh-kill");
-    let script = dir.join("arm.jsonl");
-    std::fs::write(
-        &script,
-        "{\"t_s\":0.1,\"kind\":\"action\",\"action\":\"arm\"}\n",
-    )
-    .unwrap();
     let port = free_port();
     let ep = endpoint(port);
     let _sim = sim(
@@ -273,22 +267,10 @@ fn killing_the_console_disarms_the_vehicle_within_the_command_timeout() {
         &ep,
         &[],
     );
-    let console = Proc::spawn(
-        Command::new(env!("CARGO_BIN_EXE_tether"))
-            .args([
-                "pilot",
-                "--headless",
-                "--realtime",
-                "--no-gamepad",
-                "--duration",
-                "60",
-            ])
-            .args(["--link", "zenoh:kill1", "--zenoh-connect", &ep])
-            .arg("--input")
-            .arg(&script)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null()),
-        "tether pilot over zenoh",
+    let console = common::headless_pilot(
+        &dir,
+        &["--link", "zenoh:kill1", "--zenoh-connect", &ep],
+        Stdio::null(),
     );
     let deadline = Instant::now() + Duration::from_secs(20);
     while status_of(&ep, "kill1")["armed"] != true {
@@ -384,12 +366,7 @@ fn two_vehicles_are_listed_and_flown_separately_and_a_second_console_is_refused(
         std::thread::sleep(Duration::from_millis(50));
     }
     let dir = temp_dir("zenoh-second");
-    let script = dir.join("arm.jsonl");
-    std::fs::write(
-        &script,
-        "{\"t_s\":0.1,\"kind\":\"action\",\"action\":\"arm\"}\n",
-    )
-    .unwrap();
+    let script = common::arm_script(&dir);
     let second = tether(&[
         "pilot",
         "--headless",

@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 use tether_autopilot::experiments::{
-    CurrentEstimate, McResult, McScenario, Sequential, run_montecarlo, run_sweep,
+    CurrentEstimate, McResult, McScenario, Sequential, TrialMap, run_montecarlo, run_sweep,
 };
 use tether_autopilot::{ControllerKind, ControllerSpec, LoopConfig};
 use tether_plant::Params;
@@ -109,32 +109,25 @@ fn model_based_sweep_limit_is_at_least_twice_the_linear_one() {
     );
 }
 
+/// Three trials in a current told only nominally, through `map`.
+fn nominal_current_mc<M: TrialMap>(map: &M) -> McResult {
+    run_montecarlo(
+        &ControllerSpec::thesis(ControllerKind::ModelBased),
+        &LoopConfig::default(),
+        &Params::bluerov2_heavy(),
+        McScenario::Current,
+        CurrentEstimate::Nominal,
+        3,
+        5,
+        10.0,
+        map,
+    )
+    .unwrap()
+}
+
 #[test]
 fn the_sequential_map_gives_the_threaded_result() {
-    let seq = run_montecarlo(
-        &ControllerSpec::thesis(ControllerKind::ModelBased),
-        &LoopConfig::default(),
-        &Params::bluerov2_heavy(),
-        McScenario::Current,
-        CurrentEstimate::Nominal,
-        3,
-        5,
-        10.0,
-        &Sequential,
-    )
-    .unwrap();
-    let threaded = run_montecarlo(
-        &ControllerSpec::thesis(ControllerKind::ModelBased),
-        &LoopConfig::default(),
-        &Params::bluerov2_heavy(),
-        McScenario::Current,
-        CurrentEstimate::Nominal,
-        3,
-        5,
-        10.0,
-        &Threads(3),
-    )
-    .unwrap();
-    assert_eq!(stats(&seq), stats(&threaded));
+    let seq = nominal_current_mc(&Sequential);
+    assert_eq!(stats(&seq), stats(&nominal_current_mc(&Threads(3))));
     assert_eq!(stats(&seq)["dofs"][0][1]["settling_time_s"]["n"], 3);
 }

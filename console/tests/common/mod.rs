@@ -280,3 +280,32 @@ impl Drop for Tmux {
         }
     }
 }
+
+/// A pilot input script in `dir` that arms at 0.1 s (enters manual).
+pub fn arm_script(dir: &Path) -> PathBuf {
+    let p = dir.join("arm.jsonl");
+    std::fs::write(&p, "{\"t_s\":0.1,\"kind\":\"action\",\"action\":\"arm\"}\n").unwrap();
+    p
+}
+
+/// `tether pilot --headless --realtime --no-gamepad --duration 60 --input ARM` plus `extra`,
+/// armed by the script at 0.1 s, in its own process group.
+pub fn headless_pilot(dir: &Path, extra: &[&str], stderr: std::process::Stdio) -> Proc {
+    Proc::spawn(
+        tether_cmd()
+            .args([
+                "pilot",
+                "--headless",
+                "--realtime",
+                "--no-gamepad",
+                "--duration",
+                "60",
+            ])
+            .arg("--input")
+            .arg(arm_script(dir))
+            .args(extra)
+            .stdout(std::process::Stdio::null())
+            .stderr(stderr),
+        "tether pilot --headless --realtime",
+    )
+}
