@@ -24,6 +24,16 @@ fn cpu_s(pid: i32) -> Option<f64> {
     Some(ticks / 100.0) // USER_HZ
 }
 
+/// `pid` exits within 2 s of its terminal going away, using less than half a core meanwhile: a
+/// spinning UI burns ≥ 1 CPU-second per second, the clean exit a fraction.
+fn exits_without_spinning(pid: i32) {
+    let (took_s, cpu) = watch_exit(pid, Duration::from_secs(2));
+    assert!(
+        cpu <= 0.5 * took_s + 0.05,
+        "{cpu:.2} s CPU in the {took_s:.2} s to exit"
+    );
+}
+
 /// Waits for `pid` to go; returns (seconds it took, CPU seconds it used meanwhile).
 fn watch_exit(pid: i32, limit: Duration) -> (f64, f64) {
     let t0 = Instant::now();
@@ -117,12 +127,7 @@ fn killing_the_tmux_session_disarms_closes_the_recording_and_exits() {
     let dir = temp_dir("hangup-tmux");
     let (tmux, pid) = armed_pilot_in_tmux("hup-kill", &dir);
     tmux.kill_server();
-    let (took_s, cpu) = watch_exit(pid, Duration::from_secs(2));
-    // A spinning UI burns a core: ≥ 1 CPU-second per second. The clean exit uses a fraction.
-    assert!(
-        cpu <= 0.5 * took_s + 0.05,
-        "{cpu:.2} s CPU in the {took_s:.2} s to exit"
-    );
+    exits_without_spinning(pid);
     assert_eq!(status_of(&dir), 129);
     assert_recording_says_disarmed(&dir.join("dive.rrd"));
     let stderr = std::fs::read_to_string(dir.join("stderr")).unwrap();
@@ -143,11 +148,7 @@ fn sighup_to_the_console_disarms_closes_the_recording_and_exits() {
         .status()
         .unwrap();
     assert!(kill.success());
-    let (took_s, cpu) = watch_exit(pid, Duration::from_secs(2));
-    assert!(
-        cpu <= 0.5 * took_s + 0.05,
-        "{cpu:.2} s CPU in the {took_s:.2} s to exit"
-    );
+    exits_without_spinning(pid);
     assert_eq!(status_of(&dir), 129);
     assert_recording_says_disarmed(&dir.join("dive.rrd"));
     // The terminal was still there: the UI restored it (the shell prompt back, cooked mode).
@@ -170,11 +171,7 @@ fn sighup_ends_a_headless_realtime_session_like_a_hang_up() {
     std::thread::sleep(Duration::from_millis(800));
     let pid = i32::try_from(p.id()).unwrap();
     p.signal(libc::SIGHUP);
-    let (took_s, cpu) = watch_exit(pid, Duration::from_secs(2));
-    assert!(
-        cpu <= 0.5 * took_s + 0.05,
-        "{cpu:.2} s CPU in {took_s:.2} s"
-    );
+    exits_without_spinning(pid);
     let status = p.wait_timeout(Duration::from_secs(1)).unwrap();
     assert_eq!(status.code(), Some(129));
     let mut stderr = String::new();

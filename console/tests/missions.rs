@@ -18,17 +18,22 @@ fn missions_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../missions")
 }
 
-/// Runs a shipped mission through the library (lock-step, embedded simulator) and asserts
-/// every expectation passed, printing the failing ones.
-fn passes(name: &str) -> runner::MissionRun {
-    let m = file::load(&missions_dir().join(name)).unwrap();
+/// Runs mission `m` through the library on the lock-step embedded simulator.
+fn run_lockstep(m: &file::Mission) -> runner::MissionRun {
     let plant = Params::bluerov2_heavy();
     let mut link = EmbeddedSim::lockstep(&SimConfig::new(
         plant.clone(),
         State::at_rest(&nalgebra::Vector6::from(m.eta0)),
     ))
     .unwrap();
-    let run = runner::run(&m, &plant, &mut link, None, &CancelToken::new(), |_| {}).unwrap();
+    runner::run(m, &plant, &mut link, None, &CancelToken::new(), |_| {}).unwrap()
+}
+
+/// Runs a shipped mission through the library (lock-step, embedded simulator) and asserts
+/// every expectation passed, printing the failing ones.
+fn passes(name: &str) -> runner::MissionRun {
+    let m = file::load(&missions_dir().join(name)).unwrap();
+    let run = run_lockstep(&m);
     let failed: Vec<String> = run
         .checks
         .iter()
@@ -329,8 +334,8 @@ armed = true
 
 #[test]
 fn a_mission_goal_and_the_step_experiment_follow_the_same_physics_path() {
-    // The same goal (surge +1 m from η0) run by the mission runner (pilot core → Command → embedded simulator link) and by the step
-    // experiment's closed loop: one plant runner, one controller, one allocation, so the
+    // The same goal (surge +1 m from η0) run by the mission runner (pilot core → Command →
+    // embedded simulator link) and by the step experiment's closed loop: one plant runner, one controller, one allocation, so the
     // trajectories agree to rounding.
     use tether_autopilot::experiments::{Flow, Scenario, StepGoal, step_response_observed};
     use tether_autopilot::{ControllerKind, ControllerSpec, LoopConfig};
@@ -343,14 +348,7 @@ fn a_mission_goal_and_the_step_experiment_follow_the_same_physics_path() {
          [[expect]]\nat_s = 30.0\narmed = true\n",
     )
     .unwrap();
-    let m = file::load(&path).unwrap();
-    let plant = Params::bluerov2_heavy();
-    let mut link = EmbeddedSim::lockstep(&SimConfig::new(
-        plant.clone(),
-        State::at_rest(&nalgebra::Vector6::from(m.eta0)),
-    ))
-    .unwrap();
-    let run = runner::run(&m, &plant, &mut link, None, &CancelToken::new(), |_| {}).unwrap();
+    let run = run_lockstep(&file::load(&path).unwrap());
     assert!(run.passed());
 
     let mut experiment = Vec::new();

@@ -4,7 +4,7 @@
 //! [`list_vehicles`] finds the vehicles alive on the network. zenoh types never leave this
 //! module.
 
-use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::collections::{BTreeSet, VecDeque};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
@@ -49,6 +49,14 @@ fn zerr(what: &'static str) -> impl Fn(zenoh::Error) -> LinkError {
         what,
         why: e.to_string(),
     }
+}
+
+/// A wire message as JSON bytes (`what` names it in the error).
+fn encode<T: serde::Serialize>(what: &'static str, msg: &T) -> Result<Vec<u8>, LinkError> {
+    serde_json::to_vec(msg).map_err(|e| LinkError::Invalid {
+        what,
+        why: e.to_string(),
+    })
 }
 
 fn json_list(v: &[String]) -> String {
@@ -329,7 +337,7 @@ pub fn serve(
         .map_err(zerr("declaring the vehicle's liveliness token"))?;
     let consoles = session
         .liveliness()
-        .declare_subscriber(format!("tether/{id}/console/*"))
+        .declare_subscriber(wire::console_key(id, "*"))
         .history(true)
         .wait()
         .map_err(zerr("watching the consoles' liveliness"))?;
@@ -762,10 +770,7 @@ impl ZenohLink {
             unix_now_s(),
         );
         m.release = true;
-        let bytes = serde_json::to_vec(&m).map_err(|e| LinkError::Invalid {
-            what: "command",
-            why: e.to_string(),
-        })?;
+        let bytes = encode("command", &m)?;
         self.command
             .put(bytes)
             .wait()
@@ -807,10 +812,7 @@ impl Link for ZenohLink {
         cmd.validate()?;
         self.seq += 1;
         let m = CommandMsg::of(cmd, &self.id, &self.console, self.seq, unix_now_s());
-        let bytes = serde_json::to_vec(&m).map_err(|e| LinkError::Invalid {
-            what: "command",
-            why: e.to_string(),
-        })?;
+        let bytes = encode("command", &m)?;
         {
             let mut g = inbox_lock(&self.inbox.0);
             if g.in_flight.len() >= 256 {
@@ -848,27 +850,10 @@ impl Link for ZenohLink {
             });
         }
         let m = SimMsg::of(ctl, &self.id, &self.console);
-        let bytes = serde_json::to_vec(&m).map_err(|e| LinkError::Invalid {
-            what: "simulator control",
-            why: e.to_string(),
-        })?;
+        let bytes = encode("simulator control", &m)?;
         self.session
             .put(wire::sim_key(&self.id), bytes)
             .wait()
             .map_err(zerr("publishing a simulator control"))
     }
-}
-
-/// Statistics of a sample of durations, µs.
-pub fn percentiles_us(mut s: Vec<f64>) -> BTreeMap<&'static str, f64> {
-    let mut out = BTreeMap::new();
-    if s.is_empty() {
-        return out;
-    }
-    s.sort_by(f64::total_cmp);
-    let at = |q: f64| s[((s.len() - 1) as f64 * q).round() as usize] * 1e6;
-    out.insert("p50_us", at(0.5));
-    out.insert("p99_us", at(0.99));
-    out.insert("max_us", at(1.0));
-    out
 }
