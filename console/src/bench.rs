@@ -42,7 +42,7 @@ struct LinkBench {
     #[arg(long, value_name = "LINK")]
     link: tether_transport::LinkSpec,
     #[command(flatten)]
-    zenoh: crate::zenoh_args::ZenohArgs,
+    zenoh: crate::link_args::ZenohArgs,
     /// Command → telemetry exchanges (each waits for its echo; the vehicle stays disarmed).
     #[arg(long, default_value_t = 3000)]
     exchanges: usize,

@@ -1,5 +1,7 @@
-//! `tether sim --zenoh`: the simulated BlueROV2 Heavy as a vehicle on a Zenoh network, for a
-//! console (or any peer speaking `transport/ZENOH.md`) in another process or on another machine.
+//! `tether sim`: the simulated BlueROV2 Heavy as a vehicle in another process or on another
+//! machine, on a Zenoh network (`--zenoh`, for a console or any peer speaking
+//! `transport/ZENOH.md`) or as an ArduSub-like MAVLink vehicle (`--mavlink`, for pymavlink,
+//! MAVProxy, QGroundControl or the console).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,16 +15,35 @@ use tether_transport::{CancelToken, ServeConfig, SimConfig, ZenohOptions};
 
 use crate::args::{VehicleArgs, parse3, parse6};
 
-/// Run the simulated vehicle as a Zenoh vehicle server until SIGINT/SIGTERM/SIGHUP.
+/// Run the simulated vehicle as a Zenoh vehicle server or an ArduSub-like MAVLink vehicle
+/// until SIGINT/SIGTERM/SIGHUP.
 #[derive(Debug, Args)]
 #[command(after_long_help = SIM_HELP)]
+#[command(group(clap::ArgGroup::new("transport").required(true).args(["zenoh", "mavlink"])))]
 pub struct SimCmd {
-    /// Serve the vehicle over Zenoh (the only transport of `tether sim` so far).
-    #[arg(long, required = true)]
+    /// Serve the vehicle over Zenoh (needs --vehicle-id).
+    #[arg(long, requires = "vehicle_id")]
     zenoh: bool,
-    /// The vehicle id: one key chunk (no / * $ ? # @), e.g. rov1.
+    /// Be an ArduSub-like MAVLink vehicle at this address: `udpin:127.0.0.1:14551` (ground
+    /// stations send to it; pymavlink `udpout:127.0.0.1:14551`), `udpout:127.0.0.1:14550`
+    /// (send to a ground station listening there, as BlueOS does), `tcpin:127.0.0.1:5760`.
+    #[arg(long, value_name = "ADDRESS")]
+    mavlink: Option<String>,
+    /// MAVLink 2 signing key file (32 bytes, or a passphrase hashed with SHA-256): unsigned and
+    /// wrongly signed frames are then refused (RADIO_STATUS may come unsigned).
+    #[arg(long = "mavlink-key", value_name = "FILE", requires = "mavlink")]
+    mavlink_key: Option<PathBuf>,
+    /// Set an ArduSub parameter at start (repeatable), e.g. --param FS_PILOT_TIMEOUT=1; the
+    /// list is in `tether sim --help`.
+    #[arg(long = "param", value_name = "NAME=VALUE", requires = "mavlink")]
+    params: Vec<String>,
+    /// The MAVLink vehicle has no position estimate (no DVL): no LOCAL_POSITION_NED, only depth
+    /// and attitude, as a BlueROV2 without one.
+    #[arg(long, requires = "mavlink")]
+    no_position: bool,
+    /// The vehicle id: one key chunk (no / * $ ? # @), e.g. rov1 (Zenoh).
     #[arg(long, value_name = "ID")]
-    vehicle_id: String,
+    vehicle_id: Option<String>,
     /// Endpoint to listen on (repeatable).
     #[arg(long, value_name = "ENDPOINT", default_value = DEFAULT_ENDPOINT)]
     listen: Vec<String>,
@@ -56,7 +77,7 @@ pub struct SimCmd {
 }
 
 const SIM_HELP: &str = "\
-The plant runs in real time at 1 kHz. Telemetry on tether/<id>/telemetry, commands on
+Zenoh (--zenoh --vehicle-id ID): the plant runs in real time at 1 kHz. Telemetry on tether/<id>/telemetry, commands on
 tether/<id>/command, status on tether/<id>/status (and as a queryable), simulator controls on
 tether/<id>/sim, liveliness token tether/<id>/alive; consoles declare
 tether/<id>/console/<console-id>. One console commands the vehicle at a time. The wire schema
@@ -64,13 +85,34 @@ tether/<id>/console/<console-id>. One console commands the vehicle at a time. Th
 
 Vehicle-side failsafe, as ArduSub's: armed and no valid command for --command-timeout, or the
 commanding console's liveliness token gone → thrusters neutral, disarmed, the status says why;
-re-arming needs a disarm command first.";
+re-arming needs a disarm command first.
+
+MAVLink (--mavlink ADDRESS): an ArduSub-like BlueROV2 Heavy (transport/MAVLINK.md). HEARTBEAT
+MAV_TYPE_SUBMARINE / ARDUPILOTMEGA with ArduSub's mode numbers; arm and disarm by
+MAV_CMD_COMPONENT_ARM_DISARM; MANUAL, STABILIZE and ALT_HOLD by SET_MODE or MAV_CMD_DO_SET_MODE
+(other modes refused with a reason); MANUAL_CONTROL from MAV_GCS_SYSID through ArduSub's
+vectored_6dof mixer to PWM and the thrusters; ArduSub's default stream rates, changed by
+REQUEST_DATA_STREAM and MAV_CMD_SET_MESSAGE_INTERVAL; MAVLink 1 and 2. Parameters (--param, or
+PARAM_SET from the ground station):
+  FS_GCS_ENABLE     2     GCS failsafe: 0 off, 1 warn, 2 disarm, 3 depth hold
+  FS_GCS_TIMEOUT    5     s without GCS heartbeat or MANUAL_CONTROL
+  FS_PILOT_INPUT    2     pilot input failsafe: 0 off, 1 warn, 2 disarm
+  FS_PILOT_TIMEOUT  3     s without MANUAL_CONTROL (sticks go neutral first)
+  JS_GAIN_DEFAULT   0.5   pilot gain at start (0.1..1)
+  JS_GAIN_MIN/MAX/STEPS 0.25/1.0/4
+  MAV_GCS_SYSID     255   the ground station's system id
+  SYSID_THISMAV     1     this vehicle's system id
+On stop it prints what it counted as JSON (frames, dropped bytes and frames by reason,
+commands ignored by reason).";
 
 /// Runs `tether sim`.
 pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
-    if !cmd.zenoh {
-        bail!("tether sim needs --zenoh (the only transport so far)");
+    if let Some(address) = &cmd.mavlink {
+        return run_mavlink(cmd, address, cancel);
     }
+    let Some(vehicle_id) = cmd.vehicle_id.clone() else {
+        bail!("tether sim --zenoh needs --vehicle-id ID");
+    };
     if !(cmd.command_timeout.is_finite() && cmd.command_timeout > 0.0) {
         bail!(
             "--command-timeout {}: expected seconds > 0",
@@ -86,7 +128,7 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     sim.period_s = sim.plant_dt_s;
     sim.command_timeout_s = cmd.command_timeout;
     let cfg = ServeConfig {
-        vehicle_id: cmd.vehicle_id.clone(),
+        vehicle_id: vehicle_id.clone(),
         zenoh: ZenohOptions {
             config_file: cmd.zenoh_config.clone(),
             listen: cmd.listen.clone(),
@@ -98,13 +140,54 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         telemetry_hz: cmd.telemetry_hz,
     };
     let status = zenoh_link::serve(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
-        .with_context(|| format!("serving vehicle {}", cmd.vehicle_id))?;
+        .with_context(|| format!("serving vehicle {vehicle_id}"))?;
     eprintln!(
         "tether sim: stopped; {} commands accepted, {} rejected ({:?}), {} telemetry sent",
         status.commands_accepted,
         status.rejected.total(),
         status.rejected,
         status.telemetry_sent
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn parse_param(s: &str) -> anyhow::Result<(String, f32)> {
+    let (name, value) = s
+        .split_once('=')
+        .with_context(|| format!("--param {s:?}: expected NAME=VALUE"))?;
+    let v: f32 = value
+        .trim()
+        .parse()
+        .with_context(|| format!("--param {s:?}: {value:?} is not a number"))?;
+    Ok((name.trim().to_owned(), v))
+}
+
+fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
+    use tether_transport::mavlink::{MavSimConfig, serve_mavlink};
+    let plant = cmd.vehicle.load()?;
+    let mut sim = SimConfig::new(plant, State::at_rest(&Vector6::from(cmd.eta0)));
+    sim.env = Environment::with_current(Vector3::from(cmd.current));
+    let params = cmd
+        .params
+        .iter()
+        .map(|p| parse_param(p))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let cfg = MavSimConfig {
+        address: address.to_owned(),
+        sim,
+        key: cmd
+            .mavlink_key
+            .as_deref()
+            .map(crate::link_args::load_key)
+            .transpose()?,
+        params,
+        position: !cmd.no_position,
+    };
+    let stats = serve_mavlink(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
+        .with_context(|| format!("MAVLink vehicle on {address}"))?;
+    eprintln!(
+        "tether sim: stopped; {}",
+        serde_json::to_string(&stats).context("encoding the counters")?
     );
     Ok(ExitCode::SUCCESS)
 }

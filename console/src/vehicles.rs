@@ -6,7 +6,7 @@ use std::time::Duration;
 use clap::Args;
 use tether_transport::zenoh_link;
 
-use crate::zenoh_args::ZenohArgs;
+use crate::link_args::ZenohArgs;
 
 /// List the vehicles alive on the Zenoh network (liveliness `tether/*/alive`) with their
 /// status: armed, mode, who commands them, consoles, rejected messages.

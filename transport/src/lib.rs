@@ -1,11 +1,12 @@
-//! Links to a vehicle behind one [`Link`] trait: the embedded simulator now, Zenoh and MAVLink
-//! (ArduSub dialect) next. Only this crate knows zenoh and mavlink types; the rest of the
+//! Links to a vehicle behind one [`Link`] trait: the embedded simulator, Zenoh and MAVLink
+//! (ArduSub dialect). Only this crate knows zenoh and mavlink types; the rest of the
 //! workspace sees tether's own message types ([`Command`], [`Telemetry`], [`SimControl`]) and
 //! opens links by name ([`LinkSpec`], [`connect`]).
 //!
 //! Dependency direction: `plant` ← `autopilot` ← `transport` ← `console`.
 
 pub mod link;
+pub mod mavlink;
 pub mod sim;
 pub mod spec;
 pub mod wire;
@@ -15,6 +16,7 @@ pub use link::{
     CancelToken, Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint,
     SimControl, StopReason, Telemetry,
 };
+pub use mavlink::{MavlinkLink, MavlinkOptions, SigningKey};
 pub use sim::{EmbeddedSim, SimConfig};
 pub use spec::{ConnectOptions, LinkSpec, connect};
 pub use zenoh_link::{ServeConfig, VehicleInfo, ZenohLink, ZenohOptions};

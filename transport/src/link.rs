@@ -249,9 +249,17 @@ pub enum LinkError {
         /// zenoh's message.
         why: String,
     },
+    /// A MAVLink socket failed.
+    #[error("mavlink: {what}: {why}")]
+    Mavlink {
+        /// What was being done.
+        what: &'static str,
+        /// The OS's message.
+        why: String,
+    },
     /// No vehicle answered on the link.
     #[error(
-        "{link}: no vehicle answered within {waited_s} s (is `tether sim --zenoh` running, on the same endpoint?)"
+        "{link}: no vehicle answered within {waited_s} s (is the vehicle, or `tether sim`, running on that address?)"
     )]
     NoVehicle {
         /// The link.
@@ -279,6 +287,11 @@ pub trait Link: Send {
     /// Loss and round trip of a remote link (None for the embedded simulator).
     fn health(&self) -> Option<LinkHealth> {
         None
+    }
+    /// What the vehicle said since the last call (refusals and their reasons, mode and arming
+    /// changes, failsafes), for the console's event log. Empty for links that say nothing.
+    fn notices(&mut self) -> Vec<String> {
+        Vec::new()
     }
     /// A simulator-only change; other links return [`LinkError::NotASimulator`].
     fn sim_control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {

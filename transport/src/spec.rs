@@ -6,6 +6,7 @@ use std::fmt;
 use std::str::FromStr;
 
 use crate::link::{Link, LinkClock, LinkError};
+use crate::mavlink::{MavlinkLink, MavlinkOptions};
 use crate::sim::{EmbeddedSim, SimConfig};
 use crate::zenoh_link::{ZenohLink, ZenohOptions};
 
@@ -107,6 +108,8 @@ pub struct ConnectOptions {
     pub clock: LinkClock,
     /// The Zenoh session (`zenoh:` only).
     pub zenoh: ZenohOptions,
+    /// The ground station's MAVLink settings (`mavlink:` only).
+    pub mavlink: MavlinkOptions,
     /// This console's id on the network (its liveliness token, the commands' sender).
     pub console_id: String,
     /// How long to wait for a remote vehicle to answer.
@@ -124,6 +127,7 @@ impl ConnectOptions {
                 connect: vec![crate::zenoh_link::DEFAULT_ENDPOINT.to_owned()],
                 ..ZenohOptions::default()
             },
+            mavlink: MavlinkOptions::default(),
             console_id: format!("console-{}", std::process::id()),
             timeout: std::time::Duration::from_secs(5),
         }
@@ -143,10 +147,12 @@ pub fn connect(spec: &LinkSpec, opts: &ConnectOptions) -> Result<Box<dyn Link>, 
             &opts.zenoh,
             opts.timeout,
         )?)),
-        LinkSpec::Mavlink { .. } => Err(LinkError::Unsupported {
-            spec: spec.to_string(),
-            why: "the MAVLink link is not built yet (issue: MAVLink); use sim",
-        }),
+        LinkSpec::Mavlink { address } => Ok(Box::new(MavlinkLink::connect(
+            address,
+            &opts.mavlink,
+            &opts.sim.plant,
+            opts.timeout,
+        )?)),
     }
 }
 
@@ -194,7 +200,7 @@ mod tests {
     }
 
     #[test]
-    fn remote_links_not_built_yet_are_a_clear_error() {
+    fn a_mavlink_link_with_nobody_there_says_so_and_the_sim_link_opens() {
         let opts = ConnectOptions::new(
             SimConfig::new(
                 tether_plant::Params::bluerov2_heavy(),
@@ -202,10 +208,15 @@ mod tests {
             ),
             LinkClock::Lockstep,
         );
-        let e = connect(&"mavlink:udpin:0.0.0.0:14550".parse().unwrap(), &opts)
+        let mut opts = opts;
+        opts.timeout = std::time::Duration::from_millis(200);
+        let e = connect(&"mavlink:udpin:127.0.0.1:0".parse().unwrap(), &opts)
             .err()
             .unwrap();
-        assert!(e.to_string().contains("not built yet"), "{e}");
+        assert!(
+            e.to_string().contains("no vehicle answered within 0.2 s"),
+            "{e}"
+        );
         let l = connect(&LinkSpec::Sim, &opts).unwrap();
         assert_eq!(
             (l.describe(), l.clock()),

@@ -41,13 +41,14 @@ pub struct StepArgs {
     trace: bool,
     #[command(flatten)]
     record: RecordArgs,
-    /// Run the steps on a real-time link instead of the lock-step plant: `zenoh:<vehicle-id>`.
+    /// Run the steps on a real-time link instead of the lock-step plant: `zenoh:<vehicle-id>`
+    /// or `mavlink:<address>`.
     /// Each DoF is stepped from the vehicle's pose at the start (level attitude) and brought
     /// back for the same time before the next; the thesis controller of --controller flies it.
     #[arg(long, value_name = "LINK")]
     link: Option<tether_transport::LinkSpec>,
     #[command(flatten)]
-    zenoh: crate::zenoh_args::ZenohArgs,
+    link_args: crate::link_args::LinkArgs,
     /// Print JSON: {"controller":..,"dofs":{"surge":{"settling_time_s":..,"overshoot_pct":..,
     /// "steady_state_error":..},...}}.
     #[arg(long)]
@@ -65,7 +66,7 @@ fn run_over_link(
 ) -> anyhow::Result<ExitCode> {
     use crate::mission::file::{Expect, Mission, Step, StepMode, Window};
     use tether_transport::{ConnectOptions, LinkClock, SimConfig, connect};
-    let opts = a.zenoh.apply(ConnectOptions::new(
+    let opts = a.link_args.apply(ConnectOptions::new(
         SimConfig::new(
             s.plant.clone(),
             tether_plant::State::at_rest(&experiments::thesis_eta0()),

@@ -32,7 +32,7 @@ pub struct RunCmd {
     all: Option<PathBuf>,
     /// Override the mission's link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` (a
     /// vehicle or `tether sim --zenoh` on Zenoh: the run is then in real time) or
-    /// `mavlink:<address>` (named, not built yet: refused with a clear error).
+    /// `mavlink:<address>` (an ArduSub vehicle or `tether sim --mavlink`, in real time).
     #[arg(long, value_name = "LINK")]
     link: Option<LinkSpec>,
     /// Save the run to this .rrd (with --all: a folder, one <mission>.rrd each).
@@ -48,7 +48,7 @@ pub struct RunCmd {
     #[arg(long)]
     json: bool,
     #[command(flatten)]
-    zenoh: crate::zenoh_args::ZenohArgs,
+    link_args: crate::link_args::LinkArgs,
 }
 
 const RUN_HELP: &str = "\
@@ -88,7 +88,7 @@ fn run_one(
         },
         None => Params::bluerov2_heavy(),
     };
-    let opts = cmd.zenoh.apply(ConnectOptions::new(
+    let opts = cmd.link_args.apply(ConnectOptions::new(
         SimConfig::new(plant.clone(), State::at_rest(&Vector6::from(m.eta0))),
         if cmd.realtime {
             LinkClock::Realtime

@@ -207,6 +207,7 @@ pub fn run(
             None => now += dt,
         }
         core.set_link_health(link.health());
+        core.link_notices(link.notices(), now);
     }
     let checks = check_all(m, &samples, &paths, dt);
     let metrics = metrics(&samples, &goals, &paths, dt);

@@ -196,6 +196,13 @@ impl PilotCore {
         self.link_health = h;
     }
 
+    /// What the link says of the vehicle (refusals, mode changes), as warnings in the log.
+    pub fn link_notices(&mut self, notices: Vec<String>, now_s: f64) {
+        for n in notices {
+            self.note(Level::Warn, format!("{}: {n}", self.link_name), now_s);
+        }
+    }
+
     /// Adds an event of the console's own (the session's end, a hang-up) at `now_s`.
     pub fn note(&mut self, level: Level, text: String, now_s: f64) {
         self.now_s = now_s;
@@ -489,11 +496,24 @@ impl PilotCore {
         Some(self.command())
     }
 
+    /// The command of the last allocation: thruster commands, or for a vehicle that allocates
+    /// itself (ArduSub over MAVLink) the commanded wrench normalised by the full-stick wrench
+    /// (each axis −1..1, the vehicle's mixer turns it into thrusts).
     fn command(&self) -> Command {
-        Command::thrusters(
-            self.autopilot.mode().armed(),
-            self.autopilot.last_allocation().u,
-        )
+        let armed = self.autopilot.mode().armed();
+        let a = self.autopilot.last_allocation();
+        if !self.caps.thruster_commands && self.caps.wrench_commands {
+            let full = self.autopilot.wrench_max();
+            let w = Vector6::from_fn(|i, _| {
+                if full[i] > 0.0 {
+                    (a.tau_commanded[i] / full[i]).clamp(-1.0, 1.0)
+                } else {
+                    0.0
+                }
+            });
+            return Command::wrench(armed, if armed { w } else { Vector6::zeros() });
+        }
+        Command::thrusters(armed, a.u)
     }
 
     /// The recording frame of the newest telemetry and the last allocation.
@@ -501,6 +521,9 @@ impl PilotCore {
         let t = self.telemetry?;
         let a = self.autopilot.last_allocation();
         let c = t.current_ned_m_s.unwrap_or_default();
+        // A vehicle that allocates itself says what its thrusters do (SERVO_OUTPUT_RAW).
+        let own = !self.caps.thruster_commands;
+        let u = if own { t.u } else { a.u };
         Some(Frame {
             tick: self.stats.ticks,
             t_s: t.t_s,
@@ -510,8 +533,12 @@ impl PilotCore {
             goal: self.autopilot.reference(t.t_s).map(|r| r.eta_d),
             tau_commanded: a.tau_commanded.into(),
             tau_achieved: a.tau_achieved.into(),
-            thrust_n: a.forces_n.into(),
-            pwm_us: std::array::from_fn(|k| self.curve.pwm_us(a.u[k])),
+            thrust_n: if own {
+                std::array::from_fn(|k| self.curve.force_n(u[k]))
+            } else {
+                a.forces_n.into()
+            },
+            pwm_us: std::array::from_fn(|k| self.curve.pwm_us(u[k])),
             saturated: a.saturated,
             current_ned_m_s: [c.x, c.y, c.z],
             link_rtt_s: self.link_health.and_then(|h| h.last_rtt_s),

@@ -238,6 +238,7 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
             core.on_telemetry(t, now);
         }
         core.set_link_health(link.health());
+        core.link_notices(link.notices(), now);
         if let Some(c) = core.tick(now) {
             link.send(&c).context("sending a command")?;
         }

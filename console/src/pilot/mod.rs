@@ -45,8 +45,9 @@ pub struct PilotCmd {
     #[arg(long, value_parser = parse6, value_name = "x,y,z,φ,θ,ψ")]
     eta0: Option<[f64; 6]>,
     /// The vehicle link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` (a vehicle or
-    /// `tether sim --zenoh` on Zenoh) or `mavlink:<address>` (named, not built yet: refused
-    /// with a clear error).
+    /// `tether sim --zenoh` on Zenoh) or `mavlink:<address>` (an ArduSub vehicle or
+    /// `tether sim --mavlink`: `mavlink:udpin:0.0.0.0:14550` as BlueOS sends to the topside,
+    /// `mavlink:udpout:HOST:PORT`, `mavlink:tcpout:HOST:PORT`).
     #[arg(long, default_value = "sim", value_name = "LINK")]
     link: LinkSpec,
     /// Gamepad mapping (TOML; print the default with --print-mapping).
@@ -88,7 +89,7 @@ pub struct PilotCmd {
     #[command(flatten)]
     record: RecordArgs,
     #[command(flatten)]
-    zenoh: crate::zenoh_args::ZenohArgs,
+    link_args: crate::link_args::LinkArgs,
     /// Print the session summary as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -157,7 +158,7 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             "--headless without --realtime replays a script: give --input FILE (or add --realtime --duration S)"
         );
     }
-    let opts = cmd.zenoh.apply(ConnectOptions::new(
+    let opts = cmd.link_args.apply(ConnectOptions::new(
         sim_cfg,
         if lockstep {
             LinkClock::Lockstep

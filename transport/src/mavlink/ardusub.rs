@@ -1,0 +1,708 @@
+//! ArduSub's conventions as pure functions (no I/O, no clock): flight modes, MANUAL_CONTROL →
+//! RC channels (ArduSub/joystick.cpp), the `vectored_6dof` mixer of the BlueROV2 Heavy
+//! (libraries/AP_Motors/AP_Motors6DOF.cpp), the map from ArduSub's motors M1..M8 to the thesis's
+//! thrusters T1..T8, and the parameters tether's simulated ArduSub honours.
+//!
+//! Both sides use this module: `tether sim --mavlink` turns MANUAL_CONTROL into PWM exactly as
+//! ArduSub does, and the console turns the autopilot's normalised wrench into the MANUAL_CONTROL
+//! that makes ArduSub's mixer produce it.
+
+use nalgebra::Vector6;
+use tether_plant::{Matrix6x8, Vector8};
+
+/// ArduSub's flight modes (ArduSub/mode.h), `custom_mode` of HEARTBEAT and SET_MODE.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SubMode {
+    /// Attitude held, pilot translates (0).
+    Stabilize,
+    /// Rate control (1).
+    Acro,
+    /// Depth and attitude held (2).
+    AltHold,
+    /// Mission (3).
+    Auto,
+    /// Position targets from the GCS (4).
+    Guided,
+    /// Circle (7).
+    Circle,
+    /// Go to the surface (9).
+    Surface,
+    /// Position hold (16).
+    PosHold,
+    /// Pass-through: sticks straight to the mixer (19).
+    Manual,
+}
+
+impl SubMode {
+    /// Every mode.
+    pub const ALL: [SubMode; 9] = [
+        SubMode::Stabilize,
+        SubMode::Acro,
+        SubMode::AltHold,
+        SubMode::Auto,
+        SubMode::Guided,
+        SubMode::Circle,
+        SubMode::Surface,
+        SubMode::PosHold,
+        SubMode::Manual,
+    ];
+
+    /// The `custom_mode` number.
+    pub fn number(self) -> u32 {
+        match self {
+            SubMode::Stabilize => 0,
+            SubMode::Acro => 1,
+            SubMode::AltHold => 2,
+            SubMode::Auto => 3,
+            SubMode::Guided => 4,
+            SubMode::Circle => 7,
+            SubMode::Surface => 9,
+            SubMode::PosHold => 16,
+            SubMode::Manual => 19,
+        }
+    }
+
+    /// The mode of a `custom_mode` number.
+    pub fn from_number(n: u32) -> Option<SubMode> {
+        SubMode::ALL.into_iter().find(|m| m.number() == n)
+    }
+
+    /// The name ground stations show (MAVProxy's and QGroundControl's spelling).
+    pub fn name(self) -> &'static str {
+        match self {
+            SubMode::Stabilize => "STABILIZE",
+            SubMode::Acro => "ACRO",
+            SubMode::AltHold => "ALT_HOLD",
+            SubMode::Auto => "AUTO",
+            SubMode::Guided => "GUIDED",
+            SubMode::Circle => "CIRCLE",
+            SubMode::Surface => "SURFACE",
+            SubMode::PosHold => "POSHOLD",
+            SubMode::Manual => "MANUAL",
+        }
+    }
+
+    /// A mode by name (case-insensitive).
+    pub fn from_name(s: &str) -> Option<SubMode> {
+        SubMode::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s))
+    }
+
+    /// Needs a position estimate (a DVL) to be entered.
+    pub fn needs_position(self) -> bool {
+        matches!(
+            self,
+            SubMode::Auto | SubMode::Guided | SubMode::Circle | SubMode::PosHold
+        )
+    }
+}
+
+/// The six motor inputs of ArduSub's mixer, each −1..1.
+pub mod axis {
+    /// Roll (+: starboard down).
+    pub const ROLL: usize = 0;
+    /// Pitch (+: nose up).
+    pub const PITCH: usize = 1;
+    /// Yaw (+: clockwise seen from above).
+    pub const YAW: usize = 2;
+    /// Throttle (+: up).
+    pub const THROTTLE: usize = 3;
+    /// Forward (+: ahead).
+    pub const FORWARD: usize = 4;
+    /// Lateral (+: to starboard).
+    pub const LATERAL: usize = 5;
+}
+
+/// `vectored_6dof` motor factors (roll, pitch, yaw, throttle, forward, lateral) of ArduSub's
+/// motors M1..M8 (AP_Motors6DOF::setup_motors, SUB_FRAME_VECTORED_6DOF, FRAME_CONFIG 2).
+pub const VECTORED_6DOF: [[f64; 6]; 8] = [
+    [0.0, 0.0, 1.0, 0.0, -1.0, 1.0],
+    [0.0, 0.0, -1.0, 0.0, -1.0, -1.0],
+    [0.0, 0.0, -1.0, 0.0, 1.0, 1.0],
+    [0.0, 0.0, 1.0, 0.0, 1.0, -1.0],
+    [1.0, -1.0, 0.0, -1.0, 0.0, 0.0],
+    [-1.0, -1.0, 0.0, -1.0, 0.0, 0.0],
+    [1.0, 1.0, 0.0, -1.0, 0.0, 0.0],
+    [-1.0, 1.0, 0.0, -1.0, 0.0, 0.0],
+];
+
+/// ArduSub's mixer (AP_Motors6DOF::output_armed_stabilizing_vectored_6dof): per motor the
+/// vertical group rpt = roll·R + pitch·P + throttle·T and the horizontal group
+/// yfl = yaw·Y + forward·F + lateral·L, each group divided by its largest magnitude when that
+/// exceeds 1; out = clamp(rpt/rpt_max + yfl/yfl_max, −1, 1). `inputs` in [`axis`] order, each
+/// clamped to −1..1 first. Returns the thrust of M1..M8, −1..1.
+pub fn mix(inputs: &[f64; 6]) -> [f64; 8] {
+    let a = inputs.map(|x| {
+        if x.is_finite() {
+            x.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        }
+    });
+    let rpt: [f64; 8] = std::array::from_fn(|i| {
+        let f = &VECTORED_6DOF[i];
+        a[axis::ROLL] * f[0] + a[axis::PITCH] * f[1] + a[axis::THROTTLE] * f[3]
+    });
+    let yfl: [f64; 8] = std::array::from_fn(|i| {
+        let f = &VECTORED_6DOF[i];
+        a[axis::YAW] * f[2] + a[axis::FORWARD] * f[4] + a[axis::LATERAL] * f[5]
+    });
+    let rpt_max = rpt.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
+    let yfl_max = yfl.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
+    std::array::from_fn(|i| (rpt[i] / rpt_max + yfl[i] / yfl_max).clamp(-1.0, 1.0))
+}
+
+/// PWM of a motor thrust (AP_Motors6DOF::calc_thrust_to_pwm): 1500 + 400·out, µs, 1100..1900.
+pub fn motor_pwm_us(out: f64) -> u16 {
+    (1500.0 + 400.0 * out.clamp(-1.0, 1.0)).round() as u16
+}
+
+/// Motor thrust of a PWM, the inverse of [`motor_pwm_us`] (−1..1).
+pub fn motor_out_of_pwm(pwm_us: u16) -> f64 {
+    ((f64::from(pwm_us) - 1500.0) / 400.0).clamp(-1.0, 1.0)
+}
+
+/// MANUAL_CONTROL as ArduSub reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Sticks {
+    /// Forward, −1000..1000.
+    pub x: i16,
+    /// Lateral, −1000..1000.
+    pub y: i16,
+    /// Throttle, 0..1000, 500 neutral.
+    pub z: i16,
+    /// Yaw, −1000..1000.
+    pub r: i16,
+    /// Pitch (extension field `s`), −1000..1000, 0 when absent.
+    pub s: i16,
+    /// Roll (extension field `t`), −1000..1000, 0 when absent.
+    pub t: i16,
+    /// Button bits.
+    pub buttons: u16,
+}
+
+impl Sticks {
+    /// Sticks centred (z = 500).
+    pub const NEUTRAL: Sticks = Sticks {
+        x: 0,
+        y: 0,
+        z: 500,
+        r: 0,
+        s: 0,
+        t: 0,
+        buttons: 0,
+    };
+
+    /// A MAVLink MANUAL_CONTROL's axes: INT16_MAX marks an axis invalid (taken as neutral),
+    /// anything else outside the ranges is refused (the message must not move the vehicle).
+    pub fn from_message(
+        x: i16,
+        y: i16,
+        z: i16,
+        r: i16,
+        s: Option<i16>,
+        t: Option<i16>,
+        buttons: u16,
+    ) -> Result<Sticks, String> {
+        let axis = |name: &str, v: i16, lo: i16, neutral: i16| -> Result<i16, String> {
+            if v == i16::MAX {
+                Ok(neutral)
+            } else if (lo..=1000).contains(&v) {
+                Ok(v)
+            } else {
+                Err(format!("{name} = {v} outside {lo}..1000"))
+            }
+        };
+        Ok(Sticks {
+            x: axis("x", x, -1000, 0)?,
+            y: axis("y", y, -1000, 0)?,
+            z: axis("z", z, 0, 500)?,
+            r: axis("r", r, -1000, 0)?,
+            s: s.map_or(Ok(0), |v| axis("s", v, -1000, 0))?,
+            t: t.map_or(Ok(0), |v| axis("t", v, -1000, 0))?,
+            buttons,
+        })
+    }
+}
+
+/// RC channels 1..6 (pitch, roll, throttle, yaw, forward, lateral), µs, from MANUAL_CONTROL at
+/// pilot gain `gain` (ArduSub's transform_manual_control_to_rc_override): x, y, r scale by
+/// 0.4·gain around 1500; throttle = z·0.8·gain + 1500 − 500·0.8·gain; the pitch (s) and roll
+/// (t) extensions are added to 1500 unscaled; each clamped to 1100..1900.
+pub fn rc_channels(sticks: &Sticks, gain: f64) -> [u16; 6] {
+    let rpy = 0.4 * gain;
+    let thr = 0.8 * gain;
+    let ch = |v: f64| v.round().clamp(1100.0, 1900.0) as u16;
+    [
+        ch(1500.0 + f64::from(sticks.s)),
+        ch(1500.0 + f64::from(sticks.t)),
+        ch(1500.0 - 500.0 * thr + f64::from(sticks.z) * thr),
+        ch(1500.0 + f64::from(sticks.r) * rpy),
+        ch(1500.0 + f64::from(sticks.x) * rpy),
+        ch(1500.0 + f64::from(sticks.y) * rpy),
+    ]
+}
+
+/// The mixer's inputs ([`axis`] order) in MANUAL mode from RC channels 1..6: each
+/// channel's norm_input, (pwm − 1500)/400.
+pub fn axis_inputs(rc: &[u16; 6]) -> [f64; 6] {
+    let n = |pwm: u16| ((f64::from(pwm) - 1500.0) / 400.0).clamp(-1.0, 1.0);
+    let mut a = [0.0; 6];
+    a[axis::PITCH] = n(rc[0]);
+    a[axis::ROLL] = n(rc[1]);
+    a[axis::THROTTLE] = n(rc[2]);
+    a[axis::YAW] = n(rc[3]);
+    a[axis::FORWARD] = n(rc[4]);
+    a[axis::LATERAL] = n(rc[5]);
+    a
+}
+
+/// The mixer inputs ([`axis`] order) of a normalised BODY wrench [X Y Z K M N] (each −1..1):
+/// forward = X, lateral = Y, throttle = −Z (Z is down), roll = K, pitch = M, yaw = N.
+pub fn axis_inputs_of_wrench(w: &Vector6<f64>) -> [f64; 6] {
+    let mut a = [0.0; 6];
+    a[axis::FORWARD] = w[0];
+    a[axis::LATERAL] = w[1];
+    a[axis::THROTTLE] = -w[2];
+    a[axis::ROLL] = w[3];
+    a[axis::PITCH] = w[4];
+    a[axis::YAW] = w[5];
+    a.map(|x| {
+        if x.is_finite() {
+            x.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        }
+    })
+}
+
+/// The normalised BODY wrench of mixer inputs, the inverse of [`axis_inputs_of_wrench`].
+pub fn wrench_of_axis_inputs(a: &[f64; 6]) -> Vector6<f64> {
+    Vector6::new(
+        a[axis::FORWARD],
+        a[axis::LATERAL],
+        -a[axis::THROTTLE],
+        a[axis::ROLL],
+        a[axis::PITCH],
+        a[axis::YAW],
+    )
+}
+
+/// The MANUAL_CONTROL that makes ArduSub (MANUAL mode, pilot gain `gain`) feed its mixer the
+/// inputs of the normalised wrench `w`: x, y, r = axis·1000/gain and z = 500 + throttle·500/gain,
+/// which saturate at |axis| = gain (full stick); s, t = axis·400, not scaled by the gain. The
+/// inverse of [`rc_channels`] ∘ [`axis_inputs`] up to rounding and saturation.
+pub fn sticks_for_wrench(w: &Vector6<f64>, gain: f64) -> Sticks {
+    let a = axis_inputs_of_wrench(w);
+    let g = if gain.is_finite() && gain > 0.0 {
+        gain
+    } else {
+        0.5
+    };
+    let q = |v: f64, lo: f64| v.round().clamp(lo, 1000.0) as i16;
+    Sticks {
+        x: q(a[axis::FORWARD] * 1000.0 / g, -1000.0),
+        y: q(a[axis::LATERAL] * 1000.0 / g, -1000.0),
+        z: q(500.0 + a[axis::THROTTLE] * 500.0 / g, 0.0),
+        r: q(a[axis::YAW] * 1000.0 / g, -1000.0),
+        s: q(a[axis::PITCH] * 400.0, -400.0),
+        t: q(a[axis::ROLL] * 400.0, -400.0),
+        buttons: 0,
+    }
+}
+
+/// Which thesis thruster each ArduSub motor drives, and with which sign, found from the
+/// geometry: motor Mi's factor row asks for a wrench direction d = [forward, lateral,
+/// −throttle, roll, pitch, yaw]; the thruster column ±tⱼ of T (4.58) whose nonzero entries
+/// agree in sign with d (and best in direction) is that motor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MotorMap {
+    /// Thesis thruster index (0 = T1) of M1..M8.
+    pub thruster: [usize; 8],
+    /// +1 or −1: the thruster's u for a motor thrust of +1.
+    pub sign: [i8; 8],
+}
+
+impl MotorMap {
+    /// The map for a vehicle with thrust configuration `t` (columns T1..T8); an error when
+    /// the geometry does not have one thruster for each of ArduSub's motors.
+    pub fn from_geometry(t: &Matrix6x8) -> Result<MotorMap, String> {
+        let mut thruster = [usize::MAX; 8];
+        let mut sign = [0i8; 8];
+        for (i, f) in VECTORED_6DOF.iter().enumerate() {
+            let d = Vector6::new(f[4], f[5], -f[3], f[0], f[1], f[2]);
+            let mut best: Option<(f64, usize, i8)> = None;
+            for j in 0..8 {
+                let col = t.column(j).into_owned();
+                for s in [1i8, -1] {
+                    let c = col * f64::from(s);
+                    let agrees = (0..6).all(|k| d[k] == 0.0 || (c[k] * d[k] > 1e-6));
+                    if !agrees {
+                        continue;
+                    }
+                    let score = c.normalize().dot(&d.normalize());
+                    if best.is_none_or(|(b, _, _)| score > b) {
+                        best = Some((score, j, s));
+                    }
+                }
+            }
+            let Some((_, j, s)) = best else {
+                return Err(format!(
+                    "no thruster matches ArduSub motor M{} (factors {f:?})",
+                    i + 1
+                ));
+            };
+            if let Some(k) = thruster.iter().position(|&x| x == j) {
+                return Err(format!(
+                    "ArduSub motors M{} and M{} both match thruster T{}",
+                    k + 1,
+                    i + 1,
+                    j + 1
+                ));
+            }
+            thruster[i] = j;
+            sign[i] = s;
+        }
+        Ok(MotorMap { thruster, sign })
+    }
+
+    /// Thesis thruster commands u (T1..T8) of motor thrusts M1..M8.
+    pub fn thruster_commands(&self, motor_out: &[f64; 8]) -> Vector8 {
+        let mut u = Vector8::zeros();
+        for i in 0..8 {
+            u[self.thruster[i]] = f64::from(self.sign[i]) * motor_out[i];
+        }
+        u
+    }
+
+    /// Motor thrusts M1..M8 of thesis thruster commands u (T1..T8).
+    pub fn motor_outputs(&self, u: &Vector8) -> [f64; 8] {
+        std::array::from_fn(|i| f64::from(self.sign[i]) * u[self.thruster[i]])
+    }
+}
+
+/// How a parameter's value is typed on the wire (PARAM_VALUE.param_type).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamKind {
+    /// MAV_PARAM_TYPE_INT8 (ArduPilot's AP_Int8).
+    Int8,
+    /// MAV_PARAM_TYPE_INT16.
+    Int16,
+    /// MAV_PARAM_TYPE_REAL32.
+    Real32,
+}
+
+/// One parameter tether's simulated ArduSub honours.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamDef {
+    /// Name (≤ 16 characters).
+    pub name: &'static str,
+    /// Default (ArduSub's).
+    pub default: f32,
+    /// Smallest accepted value.
+    pub min: f32,
+    /// Largest accepted value.
+    pub max: f32,
+    /// Wire type.
+    pub kind: ParamKind,
+    /// What it does.
+    pub doc: &'static str,
+}
+
+/// The parameters of `tether sim --mavlink`, with ArduSub's defaults (ArduSub/Parameters.cpp).
+pub const PARAMS: [ParamDef; 11] = [
+    ParamDef {
+        name: "FS_GCS_ENABLE",
+        default: 2.0,
+        min: 0.0,
+        max: 3.0,
+        kind: ParamKind::Int8,
+        doc: "GCS failsafe: 0 off, 1 warn only, 2 disarm, 3 depth hold (ALT_HOLD)",
+    },
+    ParamDef {
+        name: "FS_GCS_TIMEOUT",
+        default: 5.0,
+        min: 0.1,
+        max: 120.0,
+        kind: ParamKind::Real32,
+        doc: "seconds without GCS contact (heartbeat, MANUAL_CONTROL) before the GCS failsafe",
+    },
+    ParamDef {
+        name: "FS_PILOT_INPUT",
+        default: 2.0,
+        min: 0.0,
+        max: 2.0,
+        kind: ParamKind::Int8,
+        doc: "pilot input failsafe: 0 off, 1 warn only, 2 disarm (sticks go neutral first)",
+    },
+    ParamDef {
+        name: "FS_PILOT_TIMEOUT",
+        default: 3.0,
+        min: 0.1,
+        max: 3.0,
+        kind: ParamKind::Real32,
+        doc: "seconds without MANUAL_CONTROL before the pilot input failsafe",
+    },
+    ParamDef {
+        name: "JS_GAIN_DEFAULT",
+        default: 0.5,
+        min: 0.1,
+        max: 1.0,
+        kind: ParamKind::Real32,
+        doc: "pilot gain at start (scales x, y, z, r of MANUAL_CONTROL)",
+    },
+    ParamDef {
+        name: "JS_GAIN_MIN",
+        default: 0.25,
+        min: 0.1,
+        max: 0.8,
+        kind: ParamKind::Real32,
+        doc: "smallest pilot gain",
+    },
+    ParamDef {
+        name: "JS_GAIN_MAX",
+        default: 1.0,
+        min: 0.2,
+        max: 1.0,
+        kind: ParamKind::Real32,
+        doc: "largest pilot gain",
+    },
+    ParamDef {
+        name: "JS_GAIN_STEPS",
+        default: 4.0,
+        min: 1.0,
+        max: 10.0,
+        kind: ParamKind::Int8,
+        doc: "steps from the smallest to the largest pilot gain",
+    },
+    ParamDef {
+        name: "MAV_GCS_SYSID",
+        default: 255.0,
+        min: 1.0,
+        max: 255.0,
+        kind: ParamKind::Int16,
+        doc: "the ground station's system id: only it may arm, change modes and pilot",
+    },
+    ParamDef {
+        name: "SYSID_THISMAV",
+        default: 1.0,
+        min: 1.0,
+        max: 255.0,
+        kind: ParamKind::Int16,
+        doc: "this vehicle's system id",
+    },
+    ParamDef {
+        name: "FRAME_CONFIG",
+        default: 2.0,
+        min: 2.0,
+        max: 2.0,
+        kind: ParamKind::Int8,
+        doc: "frame: 2 = vectored_6dof (BlueROV2 Heavy), the only one simulated",
+    },
+];
+
+/// The definition of a parameter by name.
+pub fn param(name: &str) -> Option<(usize, &'static ParamDef)> {
+    PARAMS.iter().enumerate().find(|(_, p)| p.name == name)
+}
+
+/// Parameter values, indexed as [`PARAMS`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamSet {
+    values: [f32; PARAMS.len()],
+}
+
+impl Default for ParamSet {
+    fn default() -> Self {
+        ParamSet {
+            values: PARAMS.map(|p| p.default),
+        }
+    }
+}
+
+impl ParamSet {
+    /// The value of `name` (a name from [`PARAMS`]); NaN for an unknown name (a bug).
+    pub fn get(&self, name: &str) -> f32 {
+        param(name).map_or(f32::NAN, |(i, _)| self.values[i])
+    }
+
+    /// The value at `index`.
+    pub fn at(&self, index: usize) -> Option<f32> {
+        self.values.get(index).copied()
+    }
+
+    /// Sets `name` to `value`: an error naming the parameter, the value and the range when it
+    /// is unknown, not finite, out of range or not a whole number for an integer parameter.
+    pub fn set(&mut self, name: &str, value: f32) -> Result<usize, String> {
+        let (i, def) = param(name).ok_or_else(|| format!("unknown parameter {name:?}"))?;
+        if !value.is_finite() || value < def.min || value > def.max {
+            return Err(format!(
+                "{name} = {value}: expected {}..{}",
+                def.min, def.max
+            ));
+        }
+        if def.kind != ParamKind::Real32 && value.fract() != 0.0 {
+            return Err(format!("{name} = {value}: expected a whole number"));
+        }
+        self.values[i] = value;
+        Ok(i)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tether_plant::Params;
+
+    #[test]
+    fn modes_round_trip_through_numbers_and_names() {
+        for m in SubMode::ALL {
+            assert_eq!(SubMode::from_number(m.number()), Some(m));
+            assert_eq!(SubMode::from_name(&m.name().to_lowercase()), Some(m));
+        }
+        assert_eq!(SubMode::Manual.number(), 19);
+        assert_eq!(SubMode::PosHold.number(), 16);
+        assert_eq!(SubMode::from_number(5), None);
+    }
+
+    #[test]
+    fn the_mixer_normalises_each_group_separately() {
+        // Forward alone: the horizontal motors at ±1 (M1, M2 −, M3, M4 +), verticals idle.
+        let f = mix(&[0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        assert_eq!(f, [-1.0, -1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+        // Forward + lateral + yaw at 1: yfl of M1 = 1 − 1 + 1 = 1, M4 = 1 + 1 − 1 = 1,
+        // M2 = −1 −1 −1 = −3 → the group is divided by 3.
+        let m = mix(&[0.0, 0.0, 1.0, 0.0, 1.0, 1.0]);
+        let want = [1.0 / 3.0, -1.0, 1.0, 1.0 / 3.0];
+        for (a, b) in m.iter().zip(want) {
+            assert!((a - b).abs() < 1e-12, "{m:?}");
+        }
+        // Throttle up 0.5 and roll 0.5: M5 = 0.5 − 0.5 = 0, M6 = −0.5 − 0.5 = −1.
+        let v = mix(&[0.5, 0.0, 0.0, 0.5, 0.0, 0.0]);
+        assert_eq!(&v[4..], &[0.0, -1.0, 0.0, -1.0]);
+        assert_eq!(motor_pwm_us(v[5]), 1100);
+        assert_eq!(motor_pwm_us(0.25), 1600);
+        assert!((motor_out_of_pwm(1600) - 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn manual_control_maps_to_rc_channels_as_ardusub_does() {
+        let s = Sticks {
+            x: 500,
+            y: -1000,
+            z: 1000,
+            r: 250,
+            s: 100,
+            t: -50,
+            buttons: 0,
+        };
+        // gain 0.5: x·0.2, z·0.4 + 1500 − 200.
+        assert_eq!(rc_channels(&s, 0.5), [1600, 1450, 1700, 1550, 1600, 1300]);
+        assert_eq!(rc_channels(&Sticks::NEUTRAL, 0.5), [1500; 6]);
+        // gain 1: full stick clamps at 1900 / 1100.
+        let full = Sticks {
+            x: 1000,
+            z: 0,
+            ..Sticks::NEUTRAL
+        };
+        assert_eq!(rc_channels(&full, 1.0)[4], 1900);
+        assert_eq!(rc_channels(&full, 1.0)[2], 1100);
+        let a = axis_inputs(&rc_channels(&s, 0.5));
+        assert!((a[axis::FORWARD] - 0.25).abs() < 1e-12);
+        assert!((a[axis::THROTTLE] - 0.5).abs() < 1e-12);
+        assert!((a[axis::LATERAL] + 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn out_of_range_sticks_are_refused_and_int16_max_is_neutral() {
+        assert!(Sticks::from_message(1001, 0, 500, 0, None, None, 0).is_err());
+        assert!(Sticks::from_message(0, 0, -1, 0, None, None, 0).is_err());
+        assert!(Sticks::from_message(0, 0, 500, 0, Some(-2000), None, 0).is_err());
+        let s = Sticks::from_message(i16::MAX, 0, i16::MAX, 0, None, None, 0).unwrap();
+        assert_eq!(s, Sticks::NEUTRAL);
+    }
+
+    #[test]
+    fn sticks_for_a_wrench_give_back_the_wrench_through_ardusub() {
+        let w = Vector6::new(0.3, -0.2, 0.1, 0.05, -0.4, 0.25);
+        for gain in [0.5, 1.0] {
+            let a = axis_inputs(&rc_channels(&sticks_for_wrench(&w, gain), gain));
+            let back = wrench_of_axis_inputs(&a);
+            // One stick count is 1/1000 of full stick: ≤ 2.5e-3 after PWM rounding.
+            assert!((back - w).amax() < 2.6e-3, "gain {gain}: {back:?}");
+        }
+        // Above the gain, the sticks saturate.
+        let s = sticks_for_wrench(&Vector6::new(0.8, 0.0, 0.0, 0.0, 0.0, 0.0), 0.5);
+        assert_eq!(s.x, 1000);
+    }
+
+    #[test]
+    fn ardusub_motors_map_onto_the_thesis_thrusters_by_geometry() {
+        let p = Params::bluerov2_heavy();
+        let map = MotorMap::from_geometry(p.t()).unwrap();
+        let mut seen = map.thruster;
+        seen.sort_unstable();
+        assert_eq!(seen, [0, 1, 2, 3, 4, 5, 6, 7], "a permutation: {map:?}");
+        // Horizontal motors onto horizontal thrusters, vertical onto vertical.
+        for i in 0..8 {
+            let col = p.t().column(map.thruster[i]);
+            let horizontal = col[2].abs() < 1e-9;
+            assert_eq!(horizontal, i < 4, "M{} → T{}", i + 1, map.thruster[i] + 1);
+        }
+        // Each single mixer axis pushes the thesis vehicle the way ArduSub means it.
+        let curve = p.thrust_curve();
+        for (k, dof) in [
+            (axis::FORWARD, 0),
+            (axis::LATERAL, 1),
+            (axis::ROLL, 3),
+            (axis::PITCH, 4),
+            (axis::YAW, 5),
+        ] {
+            let mut a = [0.0; 6];
+            a[k] = 1.0;
+            let u = map.thruster_commands(&mix(&a));
+            let tau = p.t() * curve.forces_n(&u);
+            assert!(tau[dof] > 1.0, "axis {k}: τ = {tau:?}");
+        }
+        let mut up = [0.0; 6];
+        up[axis::THROTTLE] = 1.0;
+        let tau = p.t() * curve.forces_n(&map.thruster_commands(&mix(&up)));
+        assert!(tau[2] < -100.0, "throttle up is −Z: {tau:?}");
+        let u = Vector8::from_fn(|i, _| 0.1 * i as f64 - 0.3);
+        assert_eq!(map.thruster_commands(&map.motor_outputs(&u)), u);
+    }
+
+    #[test]
+    fn a_single_mixer_axis_gives_the_autopilots_full_stick_wrench() {
+        // The console maps the wrench normalised by max_pure_wrench onto the mixer's axes:
+        // full forward, lateral, heave and yaw through ArduSub's mixer give that wrench.
+        let p = Params::bluerov2_heavy();
+        let map = MotorMap::from_geometry(p.t()).unwrap();
+        let full = tether_autopilot::pilot::max_pure_wrench(&p);
+        for dof in [0, 1, 2, 5] {
+            let mut w = Vector6::zeros();
+            w[dof] = 1.0;
+            let u = map.thruster_commands(&mix(&axis_inputs_of_wrench(&w)));
+            let tau = p.t() * p.thrust_curve().forces_n(&u);
+            let ratio = tau[dof] / full[dof];
+            assert!((ratio - 1.0).abs() < 0.02, "DoF {dof}: {ratio}");
+        }
+    }
+
+    #[test]
+    fn parameters_refuse_bad_values_by_name() {
+        let mut p = ParamSet::default();
+        assert_eq!(p.get("FS_PILOT_TIMEOUT"), 3.0);
+        assert!(p.set("FS_PILOT_TIMEOUT", 1.5).is_ok());
+        assert_eq!(p.get("FS_PILOT_TIMEOUT"), 1.5);
+        let e = p.set("FS_PILOT_TIMEOUT", 9.0).unwrap_err();
+        assert!(
+            e.contains("FS_PILOT_TIMEOUT = 9") && e.contains("0.1..3"),
+            "{e}"
+        );
+        assert!(p.set("FS_GCS_ENABLE", 1.5).unwrap_err().contains("whole"));
+        assert!(p.set("NOPE", 1.0).unwrap_err().contains("unknown"));
+        assert!(p.set("JS_GAIN_DEFAULT", f32::NAN).is_err());
+    }
+}

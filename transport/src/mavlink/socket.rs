@@ -1,0 +1,476 @@
+//! MAVLink endpoints by rust-mavlink's address forms (`udpin:`, `udpout:`, `udpbcast:`,
+//! `tcpin:`, `tcpout:`), owned here rather than by rust-mavlink's connections so that receive
+//! waits have timeouts (clean shutdown, a control tick never blocked), several peers can be
+//! served and every bad byte is counted by [`super::frame::Parser`].
+//!
+//! Each endpoint has named reader threads (`tether-mav-rx`, one per TCP client) that push what
+//! they read into a bounded channel; the owner waits on it with a timeout.
+
+use std::io::{ErrorKind, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
+
+use crate::link::LinkError;
+
+/// A remote end of an endpoint (a UDP address or a TCP client), numbered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct PeerId(pub u32);
+
+/// Bytes read from a peer.
+#[derive(Debug)]
+pub(crate) struct Inbound {
+    pub(crate) peer: PeerId,
+    pub(crate) bytes: Vec<u8>,
+    /// From a byte stream (TCP): frames may span reads.
+    pub(crate) stream: bool,
+}
+
+/// A parsed address.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Address {
+    /// Listen for datagrams on this address, answer whoever sent (udpin).
+    UdpIn(String),
+    /// Send datagrams to this address from an ephemeral port (udpout).
+    UdpOut(String),
+    /// Broadcast datagrams to this address (udpbcast).
+    UdpBcast(String),
+    /// Accept TCP clients on this address (tcpin).
+    TcpIn(String),
+    /// Connect to a TCP server (tcpout).
+    TcpOut(String),
+}
+
+impl Address {
+    /// Parses `udpin:HOST:PORT` and the other forms.
+    pub fn parse(s: &str) -> Result<Address, String> {
+        let (scheme, rest) = s
+            .split_once(':')
+            .ok_or_else(|| format!("MAVLink address {s:?}: expected <scheme>:<host>:<port>"))?;
+        let ok = rest
+            .rsplit_once(':')
+            .is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok());
+        if !ok {
+            return Err(format!(
+                "MAVLink address {s:?}: expected <scheme>:<host>:<port> with a port 0..65535"
+            ));
+        }
+        let a = rest.to_owned();
+        Ok(match scheme {
+            "udpin" => Address::UdpIn(a),
+            "udpout" => Address::UdpOut(a),
+            "udpbcast" => Address::UdpBcast(a),
+            "tcpin" => Address::TcpIn(a),
+            "tcpout" => Address::TcpOut(a),
+            _ => {
+                return Err(format!(
+                    "MAVLink address {s:?}: scheme {scheme:?} is not udpin, udpout, udpbcast, tcpin or tcpout"
+                ));
+            }
+        })
+    }
+}
+
+const UDP_PEER_TTL: Duration = Duration::from_secs(10);
+const MAX_UDP_PEERS: usize = 8;
+const MAX_TCP_CLIENTS: usize = 8;
+const POLL: Duration = Duration::from_millis(50);
+
+#[derive(Debug)]
+enum Out {
+    Udp {
+        sock: UdpSocket,
+        /// Fixed destination (udpout/udpbcast).
+        fixed: Option<SocketAddr>,
+        /// Who sent to us lately (udpin): id, address, last heard.
+        peers: Mutex<Vec<(PeerId, SocketAddr, Instant)>>,
+    },
+    Tcp {
+        clients: Mutex<Vec<(PeerId, TcpStream)>>,
+    },
+}
+
+/// An open endpoint.
+#[derive(Debug)]
+pub(crate) struct Endpoint {
+    out: Arc<Out>,
+    inbound: Receiver<Inbound>,
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+    local: Option<SocketAddr>,
+}
+
+fn resolve(a: &str) -> Result<SocketAddr, LinkError> {
+    a.to_socket_addrs()
+        .ok()
+        .and_then(|mut it| it.next())
+        .ok_or(LinkError::Invalid {
+            what: "MAVLink address",
+            why: format!("{a:?} does not resolve to a socket address"),
+        })
+}
+
+fn io_err(what: &'static str, addr: &str, e: std::io::Error) -> LinkError {
+    LinkError::Mavlink {
+        what,
+        why: format!("{addr}: {e}"),
+    }
+}
+
+fn spawn(
+    name: &'static str,
+    f: impl FnOnce() + Send + 'static,
+) -> Result<JoinHandle<()>, LinkError> {
+    std::thread::Builder::new()
+        .name(name.into())
+        .spawn(f)
+        .map_err(|source| LinkError::Spawn {
+            thread: name,
+            source,
+        })
+}
+
+impl Endpoint {
+    /// Opens `addr`. Inbound bytes queue up to `queue` reads (older reads are dropped when the
+    /// owner falls behind, counted by the caller as lost).
+    pub(crate) fn open(addr: &Address, queue: usize) -> Result<Endpoint, LinkError> {
+        let (tx, rx) = bounded::<Inbound>(queue);
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut threads = Vec::new();
+        let (out, local) = match addr {
+            Address::UdpIn(a) | Address::UdpOut(a) | Address::UdpBcast(a) => {
+                let target = resolve(a)?;
+                let (sock, fixed) = match addr {
+                    Address::UdpIn(_) => (
+                        UdpSocket::bind(target).map_err(|e| io_err("bind", a, e))?,
+                        None,
+                    ),
+                    _ => {
+                        let any: SocketAddr = if target.is_ipv4() {
+                            ([0, 0, 0, 0], 0).into()
+                        } else {
+                            (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+                        };
+                        let s = UdpSocket::bind(any).map_err(|e| io_err("bind", a, e))?;
+                        if matches!(addr, Address::UdpBcast(_)) {
+                            s.set_broadcast(true)
+                                .map_err(|e| io_err("broadcast", a, e))?;
+                        }
+                        (s, Some(target))
+                    }
+                };
+                sock.set_read_timeout(Some(POLL))
+                    .map_err(|e| io_err("timeout", a, e))?;
+                let local = sock.local_addr().ok();
+                let out = Arc::new(Out::Udp {
+                    sock: sock.try_clone().map_err(|e| io_err("clone", a, e))?,
+                    fixed,
+                    peers: Mutex::new(Vec::new()),
+                });
+                let (o, st) = (out.clone(), stop.clone());
+                threads.push(spawn("tether-mav-rx", move || {
+                    udp_reader(sock, &o, &tx, &st)
+                })?);
+                (out, local)
+            }
+            Address::TcpOut(a) => {
+                let target = resolve(a)?;
+                let s = TcpStream::connect_timeout(&target, Duration::from_secs(3))
+                    .map_err(|e| io_err("connect", a, e))?;
+                let _ = s.set_nodelay(true);
+                let local = s.local_addr().ok();
+                let out = Arc::new(Out::Tcp {
+                    clients: Mutex::new(vec![(
+                        PeerId(0),
+                        s.try_clone().map_err(|e| io_err("clone", a, e))?,
+                    )]),
+                });
+                let st = stop.clone();
+                threads.push(spawn("tether-mav-rx", move || {
+                    tcp_reader(s, PeerId(0), &tx, &st)
+                })?);
+                (out, local)
+            }
+            Address::TcpIn(a) => {
+                let l = TcpListener::bind(resolve(a)?).map_err(|e| io_err("listen", a, e))?;
+                l.set_nonblocking(true)
+                    .map_err(|e| io_err("listen", a, e))?;
+                let local = l.local_addr().ok();
+                let out = Arc::new(Out::Tcp {
+                    clients: Mutex::new(Vec::new()),
+                });
+                let (o, st) = (out.clone(), stop.clone());
+                threads.push(spawn("tether-mav-accept", move || {
+                    tcp_acceptor(l, &o, &tx, &st)
+                })?);
+                (out, local)
+            }
+        };
+        Ok(Endpoint {
+            out,
+            inbound: rx,
+            stop,
+            threads,
+            local,
+        })
+    }
+
+    /// The local address (a port chosen by the OS shows here).
+    pub(crate) fn local_addr(&self) -> Option<SocketAddr> {
+        self.local
+    }
+
+    /// The next read, waiting up to `timeout`.
+    pub(crate) fn recv(&self, timeout: Duration) -> Option<Inbound> {
+        self.inbound.recv_timeout(timeout).ok()
+    }
+
+    /// A read already waiting.
+    pub(crate) fn try_recv(&self) -> Option<Inbound> {
+        self.inbound.try_recv().ok()
+    }
+
+    /// Sends `bytes` to every peer (udpin: those heard within 10 s; tcpin: every client).
+    /// Returns how many got it.
+    pub(crate) fn send_all(&self, bytes: &[u8]) -> usize {
+        if bytes.is_empty() {
+            return 0;
+        }
+        match &*self.out {
+            Out::Udp { sock, fixed, peers } => {
+                if let Some(to) = fixed {
+                    return usize::from(sock.send_to(bytes, to).is_ok());
+                }
+                let now = Instant::now();
+                let mut peers = peers.lock().unwrap_or_else(|p| p.into_inner());
+                peers.retain(|(_, _, t)| now.duration_since(*t) < UDP_PEER_TTL);
+                peers
+                    .iter()
+                    .filter(|(_, a, _)| sock.send_to(bytes, a).is_ok())
+                    .count()
+            }
+            Out::Tcp { clients } => {
+                let mut clients = clients.lock().unwrap_or_else(|p| p.into_inner());
+                clients.retain_mut(|(_, s)| s.write_all(bytes).is_ok());
+                clients.len()
+            }
+        }
+    }
+
+    /// Sends `bytes` to one peer only (a reply).
+    pub(crate) fn send_to(&self, peer: PeerId, bytes: &[u8]) -> bool {
+        match &*self.out {
+            Out::Udp { sock, fixed, peers } => {
+                if let Some(to) = fixed {
+                    return sock.send_to(bytes, to).is_ok();
+                }
+                let peers = peers.lock().unwrap_or_else(|p| p.into_inner());
+                peers
+                    .iter()
+                    .find(|(id, _, _)| *id == peer)
+                    .is_some_and(|(_, a, _)| sock.send_to(bytes, a).is_ok())
+            }
+            Out::Tcp { clients } => {
+                let mut clients = clients.lock().unwrap_or_else(|p| p.into_inner());
+                clients
+                    .iter_mut()
+                    .find(|(id, _)| *id == peer)
+                    .is_some_and(|(_, s)| s.write_all(bytes).is_ok())
+            }
+        }
+    }
+}
+
+impl Drop for Endpoint {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Out::Tcp { clients } = &*self.out {
+            let clients = clients.lock().unwrap_or_else(|p| p.into_inner());
+            for (_, s) in clients.iter() {
+                let _ = s.shutdown(std::net::Shutdown::Both);
+            }
+        }
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+fn push(tx: &Sender<Inbound>, m: Inbound) {
+    // A full queue drops the newest read: the owner is behind, telemetry is a stream.
+    if let Err(TrySendError::Full(_)) = tx.try_send(m) {}
+}
+
+fn udp_reader(sock: UdpSocket, out: &Out, tx: &Sender<Inbound>, stop: &AtomicBool) {
+    let mut buf = vec![0u8; 65_536];
+    let mut next_id = 0u32;
+    while !stop.load(Ordering::Relaxed) {
+        match sock.recv_from(&mut buf) {
+            Ok((n, from)) => {
+                let peer = match out {
+                    Out::Udp {
+                        fixed: None, peers, ..
+                    } => {
+                        let now = Instant::now();
+                        let mut peers = peers.lock().unwrap_or_else(|p| p.into_inner());
+                        match peers.iter_mut().find(|(_, a, _)| *a == from) {
+                            Some(p) => {
+                                p.2 = now;
+                                p.0
+                            }
+                            None => {
+                                peers.retain(|(_, _, t)| now.duration_since(*t) < UDP_PEER_TTL);
+                                if peers.len() >= MAX_UDP_PEERS {
+                                    peers.remove(0);
+                                }
+                                let id = PeerId(next_id);
+                                next_id = next_id.wrapping_add(1);
+                                peers.push((id, from, now));
+                                id
+                            }
+                        }
+                    }
+                    _ => PeerId(0),
+                };
+                push(
+                    tx,
+                    Inbound {
+                        peer,
+                        bytes: buf[..n].to_vec(),
+                        stream: false,
+                    },
+                );
+            }
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(e) if e.kind() == ErrorKind::ConnectionRefused => {
+                // udpout to a port nobody listens on yet: ICMP says so; keep trying.
+            }
+            Err(_) => std::thread::sleep(POLL),
+        }
+    }
+}
+
+fn tcp_reader(mut s: TcpStream, peer: PeerId, tx: &Sender<Inbound>, stop: &AtomicBool) {
+    let _ = s.set_read_timeout(Some(POLL));
+    let mut buf = vec![0u8; 4096];
+    while !stop.load(Ordering::Relaxed) {
+        match s.read(&mut buf) {
+            Ok(0) => return,
+            Ok(n) => push(
+                tx,
+                Inbound {
+                    peer,
+                    bytes: buf[..n].to_vec(),
+                    stream: true,
+                },
+            ),
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(_) => return,
+        }
+    }
+}
+
+fn tcp_acceptor(l: TcpListener, out: &Out, tx: &Sender<Inbound>, stop: &Arc<AtomicBool>) {
+    let Out::Tcp { clients } = out else {
+        return;
+    };
+    let mut readers: Vec<JoinHandle<()>> = Vec::new();
+    let mut next_id = 0u32;
+    while !stop.load(Ordering::Relaxed) {
+        match l.accept() {
+            Ok((s, _)) => {
+                let _ = s.set_nonblocking(false);
+                let _ = s.set_nodelay(true);
+                let mut c = clients.lock().unwrap_or_else(|p| p.into_inner());
+                c.retain(|(_, s)| s.peer_addr().is_ok());
+                if c.len() >= MAX_TCP_CLIENTS {
+                    let _ = s.shutdown(std::net::Shutdown::Both);
+                    continue;
+                }
+                let id = PeerId(next_id);
+                next_id = next_id.wrapping_add(1);
+                let Ok(w) = s.try_clone() else { continue };
+                c.push((id, w));
+                drop(c);
+                let (tx, st) = (tx.clone(), stop.clone());
+                if let Ok(h) = std::thread::Builder::new()
+                    .name("tether-mav-rx".into())
+                    .spawn(move || tcp_reader(s, id, &tx, &st))
+                {
+                    readers.push(h);
+                }
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => std::thread::sleep(POLL / 5),
+            Err(_) => std::thread::sleep(POLL),
+        }
+        readers.retain(|h| !h.is_finished());
+    }
+    for h in readers {
+        let _ = h.join();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn addresses_parse_and_bad_ones_say_what_is_expected() {
+        assert_eq!(
+            Address::parse("udpin:0.0.0.0:14550").unwrap(),
+            Address::UdpIn("0.0.0.0:14550".into())
+        );
+        assert_eq!(
+            Address::parse("tcpout:127.0.0.1:5760").unwrap(),
+            Address::TcpOut("127.0.0.1:5760".into())
+        );
+        assert!(
+            Address::parse("udp:1.2.3.4:5")
+                .unwrap_err()
+                .contains("scheme")
+        );
+        assert!(
+            Address::parse("udpin:14550")
+                .unwrap_err()
+                .contains("<host>:<port>")
+        );
+        assert!(
+            Address::parse("udpin:h:99999")
+                .unwrap_err()
+                .contains("port")
+        );
+    }
+
+    #[test]
+    fn udp_endpoints_answer_the_last_sender() {
+        let vehicle = Endpoint::open(&Address::UdpIn("127.0.0.1:0".into()), 16).unwrap();
+        let port = vehicle.local_addr().unwrap().port();
+        let gcs = Endpoint::open(&Address::UdpOut(format!("127.0.0.1:{port}")), 16).unwrap();
+        // Nobody has spoken to the vehicle: it has nobody to send to.
+        assert_eq!(vehicle.send_all(b"x"), 0);
+        assert_eq!(gcs.send_all(b"hello"), 1);
+        let got = vehicle.recv(Duration::from_secs(2)).unwrap();
+        assert_eq!(got.bytes, b"hello");
+        assert!(vehicle.send_to(got.peer, b"back"));
+        assert_eq!(gcs.recv(Duration::from_secs(2)).unwrap().bytes, b"back");
+        assert_eq!(vehicle.send_all(b"all"), 1);
+        assert_eq!(gcs.recv(Duration::from_secs(2)).unwrap().bytes, b"all");
+    }
+
+    #[test]
+    fn tcp_endpoints_carry_bytes_both_ways() {
+        let vehicle = Endpoint::open(&Address::TcpIn("127.0.0.1:0".into()), 16).unwrap();
+        let port = vehicle.local_addr().unwrap().port();
+        let gcs = Endpoint::open(&Address::TcpOut(format!("127.0.0.1:{port}")), 16).unwrap();
+        assert_eq!(gcs.send_all(b"ping"), 1);
+        let got = vehicle.recv(Duration::from_secs(2)).unwrap();
+        assert!(got.stream);
+        assert_eq!(got.bytes, b"ping");
+        assert_eq!(vehicle.send_all(b"pong"), 1);
+        assert_eq!(gcs.recv(Duration::from_secs(2)).unwrap().bytes, b"pong");
+    }
+}

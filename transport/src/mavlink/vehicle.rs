@@ -1,0 +1,1135 @@
+//! `tether sim --mavlink`: the thesis's BlueROV2 Heavy as an ArduSub-like MAVLink vehicle, so
+//! that pymavlink, MAVProxy, QGroundControl or tether's own console can fly the simulator.
+//!
+//! What it does as ArduSub does (facts from ArduSub's GCS_MAVLink_Sub.cpp, joystick.cpp,
+//! failsafe.cpp, Parameters.cpp and AP_Motors6DOF.cpp, see [`super::ardusub`]):
+//! - HEARTBEAT at 1 Hz: MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_ARDUPILOTMEGA, `custom_mode` the mode
+//!   number, MAV_MODE_FLAG_SAFETY_ARMED when armed.
+//! - COMMAND_LONG arm/disarm (MAV_CMD_COMPONENT_ARM_DISARM) and mode changes (SET_MODE,
+//!   MAV_CMD_DO_SET_MODE) with COMMAND_ACK; MANUAL, STABILIZE and ALT_HOLD are flown (the last
+//!   two by tether's autopilot on the vehicle), the other modes are refused with
+//!   MAV_RESULT_FAILED and a STATUSTEXT saying why.
+//! - MANUAL_CONTROL from the GCS system id (MAV_GCS_SYSID) addressed to this vehicle → RC
+//!   channels at the pilot gain → (MANUAL) the `vectored_6dof` mixer → PWM 1500 + 400·out →
+//!   the thesis thrusters through the vehicle's thrust curve.
+//! - Streams at ArduSub's default rates (HEARTBEAT 1, SYS_STATUS 2, SCALED_PRESSURE/2 2,
+//!   SERVO_OUTPUT_RAW and RC_CHANNELS 2, GLOBAL_POSITION_INT and LOCAL_POSITION_NED 3,
+//!   ATTITUDE 10, VFR_HUD 10, SYSTEM_TIME 3 Hz), changed by REQUEST_DATA_STREAM and
+//!   MAV_CMD_SET_MESSAGE_INTERVAL; MAV_CMD_REQUEST_MESSAGE and AUTOPILOT_VERSION on request.
+//! - Parameters of [`super::ardusub::PARAMS`] over PARAM_REQUEST_LIST / _READ / PARAM_SET.
+//! - Failsafes: FS_GCS (no HEARTBEAT or MANUAL_CONTROL from the GCS for FS_GCS_TIMEOUT) and
+//!   FS_PILOT_INPUT (no MANUAL_CONTROL for FS_PILOT_TIMEOUT: sticks neutral, then disarm).
+//! - TIMESYNC answered at once (a round-trip probe).
+//! - With a signing key only validly signed MAVLink 2 frames are read (RADIO_STATUS may come
+//!   unsigned); MAVLink 1 and 2 are read otherwise.
+//!
+//! Nothing a peer sends can crash it or move it unless it is a valid command from the GCS: bad
+//! bytes, frames and commands are counted ([`MavSimStats`]).
+
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use tether_autopilot::AllocationMethod;
+use tether_autopilot::controller::{ControllerKind, ControllerSpec};
+use tether_autopilot::modes::{Mode, ModeEvent};
+use tether_autopilot::pilot::{Autopilot, Measurement};
+use tether_autopilot::reference::HoldMask;
+use tether_plant::{Actuation, Simulator, Vector8};
+
+use super::ardusub::{
+    self, MotorMap, PARAMS, ParamKind, ParamSet, Sticks, SubMode, axis_inputs, mix, motor_pwm_us,
+    rc_channels,
+};
+use super::frame::{Parser, Received, RxCounters, SigningKey, Writer};
+use super::socket::{Address, Endpoint, PeerId};
+use crate::link::{CancelToken, LinkError};
+use crate::sim::SimConfig;
+
+/// The simulated ArduSub's set-up.
+#[derive(Debug, Clone)]
+pub struct MavSimConfig {
+    /// Where to listen or send (`udpin:127.0.0.1:14551`, `udpout:127.0.0.1:14550`,
+    /// `tcpin:127.0.0.1:5760`, ...).
+    pub address: String,
+    /// The plant (its `plant_dt_s` is the RK4 step; the vehicle's loop runs every
+    /// `period_s`, default 10 ms).
+    pub sim: SimConfig,
+    /// MAVLink 2 signing key: with one, unsigned and wrongly signed frames are refused.
+    pub key: Option<SigningKey>,
+    /// Parameters set at start (NAME, value), checked like PARAM_SET.
+    pub params: Vec<(String, f32)>,
+    /// The vehicle has a position estimate (a DVL): LOCAL_POSITION_NED is sent and
+    /// GLOBAL_POSITION_INT carries a latitude and longitude. Without it only depth and
+    /// attitude are known (a BlueROV2 without a DVL).
+    pub position: bool,
+}
+
+/// Frames and commands the vehicle did not act on, counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Ignored {
+    /// Commands addressed to another system id.
+    pub not_for_us: u64,
+    /// Commands from a system id that is not MAV_GCS_SYSID.
+    pub not_from_gcs: u64,
+    /// MANUAL_CONTROL from a second ground station (another address with the GCS id) while
+    /// the first is in contact.
+    pub second_gcs: u64,
+    /// MANUAL_CONTROL with axes out of range.
+    pub out_of_range: u64,
+    /// Commands refused (unsupported mode or command, bad parameter value, arming checks).
+    pub refused: u64,
+    /// Messages the simulator does not handle (RC_CHANNELS_OVERRIDE, missions, ...).
+    pub unhandled: u64,
+}
+
+/// What the vehicle counted, returned when it stops.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct MavSimStats {
+    /// Received bytes and frames.
+    pub rx: RxCounters,
+    /// Frames not acted on.
+    pub ignored: Ignored,
+    /// MANUAL_CONTROL messages applied.
+    pub manual_control: u64,
+    /// Commands accepted (arm, mode, parameter, stream, request).
+    pub commands_accepted: u64,
+    /// Frames sent.
+    pub sent: u64,
+    /// Loop periods that started late by more than a period (the machine was busy).
+    pub late_ticks: u64,
+    /// Failsafes triggered.
+    pub failsafes: u64,
+}
+
+const COMPONENT_AUTOPILOT: u8 = 1;
+const PERIOD_S: f64 = 0.01;
+/// Interval floor for SET_MESSAGE_INTERVAL (the loop period), µs.
+const MIN_INTERVAL_US: f32 = 10_000.0;
+/// Water density for the depth sensor, kg/m³ (ArduSub's freshwater default is 997–1000).
+const RHO_KG_M3: f64 = 1000.0;
+const SURFACE_HPA: f64 = 1013.25;
+/// The simulated vehicle's home, deg (any point works; this is Trondheim fjord).
+const HOME_LAT_DEG: f64 = 63.44;
+const HOME_LON_DEG: f64 = 10.40;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Group {
+    RawSens,
+    ExtStat,
+    RcChan,
+    Position,
+    Extra1,
+    Extra2,
+    Extra3,
+}
+
+impl Group {
+    fn default_hz(self) -> f32 {
+        match self {
+            Group::RawSens | Group::ExtStat | Group::RcChan => 2.0,
+            Group::Position | Group::Extra3 => 3.0,
+            Group::Extra1 | Group::Extra2 => 10.0,
+        }
+    }
+    fn of_stream_id(id: apm::MavDataStream) -> Option<&'static [Group]> {
+        use apm::MavDataStream as S;
+        Some(match id {
+            S::MAV_DATA_STREAM_ALL => &[
+                Group::RawSens,
+                Group::ExtStat,
+                Group::RcChan,
+                Group::Position,
+                Group::Extra1,
+                Group::Extra2,
+                Group::Extra3,
+            ],
+            S::MAV_DATA_STREAM_RAW_SENSORS => &[Group::RawSens],
+            S::MAV_DATA_STREAM_EXTENDED_STATUS => &[Group::ExtStat],
+            S::MAV_DATA_STREAM_RC_CHANNELS => &[Group::RcChan],
+            S::MAV_DATA_STREAM_POSITION => &[Group::Position],
+            S::MAV_DATA_STREAM_EXTRA1 => &[Group::Extra1],
+            S::MAV_DATA_STREAM_EXTRA2 => &[Group::Extra2],
+            S::MAV_DATA_STREAM_EXTRA3 => &[Group::Extra3],
+            S::MAV_DATA_STREAM_RAW_CONTROLLER => return None,
+        })
+    }
+}
+
+/// Message ids the vehicle streams, their group (None: HEARTBEAT, always 1 Hz).
+const STREAMED: [(u32, Option<Group>); 12] = [
+    (0, None),                   // HEARTBEAT
+    (1, Some(Group::ExtStat)),   // SYS_STATUS
+    (2, Some(Group::Extra3)),    // SYSTEM_TIME
+    (29, Some(Group::RawSens)),  // SCALED_PRESSURE
+    (137, Some(Group::RawSens)), // SCALED_PRESSURE2
+    (36, Some(Group::RcChan)),   // SERVO_OUTPUT_RAW
+    (65, Some(Group::RcChan)),   // RC_CHANNELS
+    (33, Some(Group::Position)), // GLOBAL_POSITION_INT
+    (32, Some(Group::Position)), // LOCAL_POSITION_NED
+    (30, Some(Group::Extra1)),   // ATTITUDE
+    (74, Some(Group::Extra2)),   // VFR_HUD
+    (148, None),                 // AUTOPILOT_VERSION (on request only)
+];
+
+#[derive(Debug, Clone, Copy)]
+struct Stream {
+    id: u32,
+    interval_s: Option<f64>,
+    next_s: f64,
+}
+
+struct Sub<'a> {
+    sim: Simulator,
+    substeps: usize,
+    map: MotorMap,
+    params: ParamSet,
+    gain: f64,
+    mode: SubMode,
+    armed: bool,
+    sticks: Sticks,
+    last_pilot_s: f64,
+    last_gcs_s: f64,
+    gcs_peer: Option<PeerId>,
+    gcs_failsafe: bool,
+    pilot_failsafe: bool,
+    autopilot: Autopilot,
+    motor_out: [f64; 8],
+    streams: Vec<Stream>,
+    writer: Writer,
+    parser: Parser,
+    ep: Endpoint,
+    position: bool,
+    stats: MavSimStats,
+    log: &'a mut dyn FnMut(&str),
+    started: Instant,
+}
+
+fn text50(s: &str) -> mavlink::types::CharArray<50> {
+    let mut b = [0u8; 50];
+    for (d, c) in b.iter_mut().zip(s.bytes()) {
+        *d = c;
+    }
+    mavlink::types::CharArray::from(b)
+}
+
+fn text16(s: &str) -> mavlink::types::CharArray<16> {
+    let mut b = [0u8; 16];
+    for (d, c) in b.iter_mut().zip(s.bytes()) {
+        *d = c;
+    }
+    mavlink::types::CharArray::from(b)
+}
+
+/// A parameter id from its NUL-padded 16 bytes.
+pub(crate) fn param_name(id: &mavlink::types::CharArray<16>) -> String {
+    let b: &[u8] = &id[..];
+    let end = b.iter().position(|&c| c == 0).unwrap_or(b.len());
+    String::from_utf8_lossy(&b[..end]).into_owned()
+}
+
+fn param_type(k: ParamKind) -> apm::MavParamType {
+    match k {
+        ParamKind::Int8 => apm::MavParamType::MAV_PARAM_TYPE_INT8,
+        ParamKind::Int16 => apm::MavParamType::MAV_PARAM_TYPE_INT16,
+        ParamKind::Real32 => apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+    }
+}
+
+/// Runs the vehicle on the calling thread until `cancel`; `log` gets one line per event
+/// (arming, modes, failsafes, the first refusal of each kind).
+pub fn serve_mavlink(
+    cfg: &MavSimConfig,
+    cancel: &CancelToken,
+    log: &mut dyn FnMut(&str),
+) -> Result<MavSimStats, LinkError> {
+    let addr = Address::parse(&cfg.address).map_err(|why| LinkError::BadSpec {
+        spec: cfg.address.clone(),
+        why,
+    })?;
+    let mut params = ParamSet::default();
+    for (name, v) in &cfg.params {
+        params.set(name, *v).map_err(|why| LinkError::Invalid {
+            what: "parameter",
+            why,
+        })?;
+    }
+    let sim = Simulator::new(
+        cfg.sim.plant.clone(),
+        cfg.sim.env,
+        cfg.sim.initial,
+        cfg.sim.plant_dt_s,
+    )
+    .map_err(LinkError::Vehicle)?;
+    let substeps = sim.substeps(PERIOD_S).map_err(LinkError::Vehicle)?;
+    let map = MotorMap::from_geometry(cfg.sim.plant.t()).map_err(|why| LinkError::Invalid {
+        what: "vehicle geometry",
+        why,
+    })?;
+    let mut spec = ControllerSpec::thesis(ControllerKind::Linear);
+    spec.model = cfg.sim.plant.clone();
+    let autopilot =
+        Autopilot::new(&cfg.sim.plant, &[spec], AllocationMethod::Pinv).map_err(|e| {
+            LinkError::Invalid {
+                what: "vehicle autopilot",
+                why: e.to_string(),
+            }
+        })?;
+    let ep = Endpoint::open(&addr, 256)?;
+    let sysid = params.get("SYSID_THISMAV") as u8;
+    let gain = f64::from(params.get("JS_GAIN_DEFAULT"));
+    let streams = STREAMED
+        .iter()
+        .map(|&(id, g)| Stream {
+            id,
+            interval_s: match (id, g) {
+                (0, _) => Some(1.0),
+                (_, Some(g)) => Some(1.0 / f64::from(g.default_hz())),
+                (_, None) => None,
+            },
+            next_s: 0.0,
+        })
+        .collect();
+    log(&format!(
+        "MAVLink vehicle (system {sysid}) on {}{}, {}",
+        cfg.address,
+        ep.local_addr()
+            .map(|a| format!(" (local {a})"))
+            .unwrap_or_default(),
+        if cfg.key.is_some() {
+            "signing required"
+        } else {
+            "unsigned"
+        }
+    ));
+    let mut sub = Sub {
+        sim,
+        substeps,
+        map,
+        params,
+        gain,
+        mode: SubMode::Manual,
+        armed: false,
+        sticks: Sticks::NEUTRAL,
+        last_pilot_s: 0.0,
+        last_gcs_s: 0.0,
+        gcs_peer: None,
+        gcs_failsafe: false,
+        pilot_failsafe: false,
+        autopilot,
+        motor_out: [0.0; 8],
+        streams,
+        writer: Writer::new(sysid, COMPONENT_AUTOPILOT, cfg.key.as_ref()),
+        parser: Parser::new(cfg.key.as_ref()),
+        ep,
+        position: cfg.position,
+        stats: MavSimStats::default(),
+        log,
+        started: Instant::now(),
+    };
+    sub.run(cancel)?;
+    sub.stats.rx = sub.parser.counters();
+    Ok(sub.stats)
+}
+
+impl Sub<'_> {
+    fn t_s(&self) -> f64 {
+        self.sim.t_s()
+    }
+
+    fn sysid(&self) -> u8 {
+        self.params.get("SYSID_THISMAV") as u8
+    }
+
+    fn gcs_sysid(&self) -> u32 {
+        self.params.get("MAV_GCS_SYSID") as u32
+    }
+
+    fn run(&mut self, cancel: &CancelToken) -> Result<(), LinkError> {
+        let period = Duration::from_secs_f64(PERIOD_S);
+        let mut next = Instant::now();
+        let mut frames = Vec::new();
+        while !cancel.is_cancelled() {
+            let now = Instant::now();
+            if now >= next {
+                self.tick()?;
+                next += period;
+                if now > next + period {
+                    self.stats.late_ticks += 1;
+                    next = now + period;
+                }
+                continue;
+            }
+            if let Some(first) = self.ep.recv(next - now) {
+                let mut reads = vec![first];
+                while let Some(more) = self.ep.try_recv() {
+                    reads.push(more);
+                }
+                for r in reads {
+                    frames.clear();
+                    self.parser.push(r.peer, &r.bytes, r.stream, &mut frames);
+                    for f in frames.drain(..) {
+                        self.handle(f);
+                    }
+                }
+            }
+        }
+        if self.armed {
+            self.disarm("vehicle stopping");
+        }
+        Ok(())
+    }
+
+    fn send(&mut self, msg: &MavMessage) {
+        let bytes = self.writer.encode(msg);
+        self.stats.sent += self.ep.send_all(&bytes) as u64;
+    }
+
+    fn reply(&mut self, peer: PeerId, msg: &MavMessage) {
+        let bytes = self.writer.encode(msg);
+        if self.ep.send_to(peer, &bytes) {
+            self.stats.sent += 1;
+        }
+    }
+
+    fn status(&mut self, severity: apm::MavSeverity, text: &str) {
+        (self.log)(text);
+        self.send(&MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
+            severity,
+            text: text50(text),
+            ..Default::default()
+        }));
+    }
+
+    fn ack(
+        &mut self,
+        peer: PeerId,
+        from: &mavlink::MavHeader,
+        cmd: apm::MavCmd,
+        r: apm::MavResult,
+    ) {
+        if r == apm::MavResult::MAV_RESULT_ACCEPTED {
+            self.stats.commands_accepted += 1;
+        } else {
+            self.stats.ignored.refused += 1;
+        }
+        self.reply(
+            peer,
+            &MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+                command: cmd,
+                result: r,
+                target_system: from.system_id as u8,
+                target_component: from.component_id,
+                ..Default::default()
+            }),
+        );
+    }
+
+    // ---------------------------------------------------------------- the loop's period
+
+    fn measurement(&self) -> Measurement {
+        let s = self.sim.state();
+        Measurement {
+            t_s: self.t_s(),
+            eta: s.eta(),
+            nu: s.nu,
+        }
+    }
+
+    fn tick(&mut self) -> Result<(), LinkError> {
+        let t = self.t_s();
+        if self.armed {
+            self.failsafes(t);
+        }
+        let u = self.thruster_commands();
+        self.sim
+            .advance(&Actuation::Thrusters(u), self.substeps)
+            .map_err(LinkError::Vehicle)?;
+        self.emit_streams();
+        Ok(())
+    }
+
+    /// The thesis thruster commands of this period (and the motor outputs they are).
+    fn thruster_commands(&mut self) -> Vector8 {
+        if !self.armed {
+            self.motor_out = [0.0; 8];
+            return Vector8::zeros();
+        }
+        let inputs = axis_inputs(&rc_channels(&self.sticks, self.gain));
+        match self.mode {
+            SubMode::Manual => {
+                self.motor_out = mix(&inputs);
+                self.map.thruster_commands(&self.motor_out)
+            }
+            _ => {
+                let pilot = ardusub::wrench_of_axis_inputs(&inputs);
+                let m = self.measurement();
+                let u = self.autopilot.update(PERIOD_S, &m, &pilot).u;
+                self.motor_out = self.map.motor_outputs(&u);
+                u
+            }
+        }
+    }
+
+    fn failsafes(&mut self, t: f64) {
+        let gcs_enable = self.params.get("FS_GCS_ENABLE") as u8;
+        let gcs_timeout = f64::from(self.params.get("FS_GCS_TIMEOUT"));
+        if gcs_enable > 0 && !self.gcs_failsafe && t - self.last_gcs_s > gcs_timeout {
+            self.gcs_failsafe = true;
+            self.stats.failsafes += 1;
+            match gcs_enable {
+                1 => self.status(apm::MavSeverity::MAV_SEVERITY_CRITICAL, "GCS Failsafe"),
+                3 => {
+                    self.status(
+                        apm::MavSeverity::MAV_SEVERITY_CRITICAL,
+                        "GCS Failsafe: depth hold",
+                    );
+                    self.sticks = Sticks::NEUTRAL;
+                    let _ = self.set_mode(SubMode::AltHold);
+                }
+                _ => self.disarm("GCS Failsafe: disarming"),
+            }
+        }
+        let pilot_enable = self.params.get("FS_PILOT_INPUT") as u8;
+        let pilot_timeout = f64::from(self.params.get("FS_PILOT_TIMEOUT"));
+        if self.armed
+            && pilot_enable > 0
+            && !self.pilot_failsafe
+            && t - self.last_pilot_s > pilot_timeout
+        {
+            self.pilot_failsafe = true;
+            self.stats.failsafes += 1;
+            self.sticks = Sticks::NEUTRAL;
+            if pilot_enable == 2 {
+                self.disarm("Lost manual control: disarming");
+            } else {
+                self.status(
+                    apm::MavSeverity::MAV_SEVERITY_CRITICAL,
+                    "Lost manual control",
+                );
+            }
+        }
+    }
+
+    fn disarm(&mut self, why: &str) {
+        self.armed = false;
+        self.sticks = Sticks::NEUTRAL;
+        let m = self.measurement();
+        let _ = self.autopilot.handle(ModeEvent::Disarm, Some(&m));
+        self.status(apm::MavSeverity::MAV_SEVERITY_WARNING, why);
+    }
+
+    /// Enters `mode` (refusing what the simulator does not fly).
+    fn set_mode(&mut self, mode: SubMode) -> Result<(), String> {
+        let hold = match mode {
+            SubMode::Manual => None,
+            SubMode::Stabilize => Some(HoldMask::STABILISE),
+            SubMode::AltHold => Some(HoldMask::DEPTH),
+            other if other.needs_position() && !self.position => {
+                return Err(format!("{} requires a position", other.name()));
+            }
+            other => return Err(format!("{} is not simulated", other.name())),
+        };
+        if self.armed {
+            let m = self.measurement();
+            let ev = ModeEvent::Select(hold.map_or(Mode::Manual, Mode::Hold));
+            self.autopilot
+                .handle(ev, Some(&m))
+                .map_err(|e| e.to_string())?;
+        }
+        if mode != self.mode {
+            (self.log)(&format!("mode {} → {}", self.mode.name(), mode.name()));
+        }
+        self.mode = mode;
+        Ok(())
+    }
+
+    fn arm(&mut self) -> Result<(), String> {
+        let t = self.t_s();
+        let recent = t - self.last_pilot_s < 1.0;
+        let a = axis_inputs(&rc_channels(&self.sticks, self.gain));
+        if recent && a.iter().any(|x| x.abs() > 0.05) {
+            return Err("PreArm: pilot input not neutral".into());
+        }
+        self.armed = true;
+        self.last_pilot_s = t;
+        self.last_gcs_s = t;
+        self.gcs_failsafe = false;
+        self.pilot_failsafe = false;
+        let m = self.measurement();
+        let _ = self.autopilot.handle(ModeEvent::Arm, Some(&m));
+        let mode = self.mode;
+        if let Err(e) = self.set_mode(mode) {
+            self.armed = false;
+            return Err(e);
+        }
+        self.status(apm::MavSeverity::MAV_SEVERITY_INFO, "Arming motors");
+        Ok(())
+    }
+
+    // ---------------------------------------------------------------- streams
+
+    fn emit_streams(&mut self) {
+        let t = self.t_s();
+        for k in 0..self.streams.len() {
+            let s = self.streams[k];
+            let Some(interval) = s.interval_s else {
+                continue;
+            };
+            if t + 1e-9 < s.next_s {
+                continue;
+            }
+            self.streams[k].next_s = if t - s.next_s > interval {
+                t + interval
+            } else {
+                s.next_s + interval
+            };
+            if let Some(m) = self.message(s.id) {
+                self.send(&m);
+            }
+        }
+    }
+
+    fn time_boot_ms(&self) -> u32 {
+        (self.t_s() * 1000.0).round() as u32
+    }
+
+    fn velocity_ned(&self) -> Vector3<f64> {
+        let s = self.sim.state();
+        s.ned_from_body * s.nu.fixed_rows::<3>(0).into_owned()
+    }
+
+    /// The message `id` as the vehicle would send it now (None: not one it sends).
+    fn message(&self, id: u32) -> Option<MavMessage> {
+        let s = self.sim.state();
+        let eta = s.eta();
+        let boot = self.time_boot_ms();
+        let v = self.velocity_ned();
+        let depth = eta[2];
+        let rc = rc_channels(&self.sticks, self.gain);
+        let pwm = self
+            .motor_out
+            .map(|o| if self.armed { motor_pwm_us(o) } else { 1500 });
+        let heading_deg = eta[5].to_degrees().rem_euclid(360.0);
+        Some(match id {
+            0 => {
+                let mut base = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                    | apm::MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
+                if self.mode != SubMode::Manual {
+                    base |= apm::MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
+                }
+                if self.armed {
+                    base |= apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+                }
+                let status = if self.gcs_failsafe || self.pilot_failsafe {
+                    apm::MavState::MAV_STATE_CRITICAL
+                } else if self.armed {
+                    apm::MavState::MAV_STATE_ACTIVE
+                } else {
+                    apm::MavState::MAV_STATE_STANDBY
+                };
+                MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+                    custom_mode: self.mode.number(),
+                    mavtype: apm::MavType::MAV_TYPE_SUBMARINE,
+                    autopilot: apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+                    base_mode: base,
+                    system_status: status,
+                    mavlink_version: 3,
+                })
+            }
+            1 => {
+                use apm::MavSysStatusSensor as S;
+                let sensors = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+                    | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                    | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+                    | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE;
+                let rx = self.parser.counters();
+                MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
+                    onboard_control_sensors_present: sensors,
+                    onboard_control_sensors_enabled: sensors,
+                    onboard_control_sensors_health: sensors,
+                    load: 100,
+                    voltage_battery: 16_000,
+                    current_battery: -1,
+                    battery_remaining: -1,
+                    errors_comm: (rx.dropped() + rx.garbage_bytes).min(u64::from(u16::MAX)) as u16,
+                    ..Default::default()
+                })
+            }
+            2 => MavMessage::SYSTEM_TIME(apm::SYSTEM_TIME_DATA {
+                time_unix_usec: std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_micros() as u64),
+                time_boot_ms: boot,
+            }),
+            29 => MavMessage::SCALED_PRESSURE(apm::SCALED_PRESSURE_DATA {
+                time_boot_ms: boot,
+                press_abs: SURFACE_HPA as f32,
+                temperature: 2500,
+                ..Default::default()
+            }),
+            137 => MavMessage::SCALED_PRESSURE2(apm::SCALED_PRESSURE2_DATA {
+                time_boot_ms: boot,
+                press_abs: (SURFACE_HPA + RHO_KG_M3 * 9.80665 * depth.max(0.0) / 100.0) as f32,
+                temperature: 1500,
+                ..Default::default()
+            }),
+            36 => MavMessage::SERVO_OUTPUT_RAW(apm::SERVO_OUTPUT_RAW_DATA {
+                time_usec: (self.t_s() * 1e6) as u32,
+                servo1_raw: pwm[0],
+                servo2_raw: pwm[1],
+                servo3_raw: pwm[2],
+                servo4_raw: pwm[3],
+                servo5_raw: pwm[4],
+                servo6_raw: pwm[5],
+                servo7_raw: pwm[6],
+                servo8_raw: pwm[7],
+                ..Default::default()
+            }),
+            65 => MavMessage::RC_CHANNELS(apm::RC_CHANNELS_DATA {
+                time_boot_ms: boot,
+                chan1_raw: rc[0],
+                chan2_raw: rc[1],
+                chan3_raw: rc[2],
+                chan4_raw: rc[3],
+                chan5_raw: rc[4],
+                chan6_raw: rc[5],
+                chan7_raw: 1500,
+                chan8_raw: 1500,
+                chancount: 8,
+                rssi: 255,
+                ..Default::default()
+            }),
+            33 => {
+                let (lat, lon) = if self.position {
+                    let lat = HOME_LAT_DEG + (eta[0] / 6_378_137.0).to_degrees();
+                    let lon = HOME_LON_DEG
+                        + (eta[1] / (6_378_137.0 * HOME_LAT_DEG.to_radians().cos())).to_degrees();
+                    ((lat * 1e7) as i32, (lon * 1e7) as i32)
+                } else {
+                    (0, 0)
+                };
+                MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
+                    time_boot_ms: boot,
+                    lat,
+                    lon,
+                    alt: (-depth * 1000.0) as i32,
+                    relative_alt: (-depth * 1000.0) as i32,
+                    vx: (v.x * 100.0) as i16,
+                    vy: (v.y * 100.0) as i16,
+                    vz: (v.z * 100.0) as i16,
+                    hdg: (heading_deg * 100.0) as u16 % 36_000,
+                })
+            }
+            32 if self.position => MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
+                time_boot_ms: boot,
+                x: eta[0] as f32,
+                y: eta[1] as f32,
+                z: eta[2] as f32,
+                vx: v.x as f32,
+                vy: v.y as f32,
+                vz: v.z as f32,
+            }),
+            30 => MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+                time_boot_ms: boot,
+                roll: eta[3] as f32,
+                pitch: eta[4] as f32,
+                yaw: eta[5] as f32,
+                rollspeed: s.nu[3] as f32,
+                pitchspeed: s.nu[4] as f32,
+                yawspeed: s.nu[5] as f32,
+            }),
+            74 => MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
+                airspeed: 0.0,
+                groundspeed: v.xy().norm() as f32,
+                alt: -depth as f32,
+                climb: -v.z as f32,
+                heading: heading_deg as i16,
+                throttle: ((f64::from(rc[2]) - 1100.0) / 8.0).clamp(0.0, 100.0) as u16,
+            }),
+            148 => MavMessage::AUTOPILOT_VERSION(apm::AUTOPILOT_VERSION_DATA {
+                capabilities: apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                    | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                    | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET,
+                // ArduSub 4.5.0, FIRMWARE_VERSION_TYPE_OFFICIAL (255) in the low byte.
+                flight_sw_version: (4 << 24) | (5 << 16) | 255,
+                uid: 0x7465_7468_6572_0001,
+                ..Default::default()
+            }),
+            _ => return None,
+        })
+    }
+
+    // ---------------------------------------------------------------- receiving
+
+    fn handle(&mut self, f: Received) {
+        let from_gcs = f.header.system_id == self.gcs_sysid();
+        if from_gcs {
+            self.writer.set_version(f.version);
+        }
+        let me = u32::from(self.sysid());
+        let for_us = |target: u8| target == 0 || u32::from(target) == me;
+        match f.msg {
+            MavMessage::HEARTBEAT(h) => {
+                if from_gcs && h.mavtype == apm::MavType::MAV_TYPE_GCS {
+                    self.gcs_contact();
+                }
+            }
+            MavMessage::MANUAL_CONTROL(mc) => {
+                if !from_gcs {
+                    self.ignored(
+                        |i| &mut i.not_from_gcs,
+                        "MANUAL_CONTROL from a non-GCS system id",
+                    );
+                    return;
+                }
+                if u32::from(mc.target) != me {
+                    self.ignored(|i| &mut i.not_for_us, "MANUAL_CONTROL for another system");
+                    return;
+                }
+                let t = self.t_s();
+                let fs_timeout = f64::from(self.params.get("FS_GCS_TIMEOUT"));
+                if let Some(p) = self.gcs_peer
+                    && p != f.peer
+                    && t - self.last_gcs_s < fs_timeout
+                {
+                    self.ignored(
+                        |i| &mut i.second_gcs,
+                        "MANUAL_CONTROL from a second ground station",
+                    );
+                    return;
+                }
+                let s = (mc.enabled_extensions & 1 != 0).then_some(mc.s);
+                let tt = (mc.enabled_extensions & 2 != 0).then_some(mc.t);
+                match Sticks::from_message(mc.x, mc.y, mc.z, mc.r, s, tt, mc.buttons) {
+                    Ok(st) => {
+                        self.gcs_peer = Some(f.peer);
+                        self.sticks = st;
+                        self.stats.manual_control += 1;
+                        self.last_pilot_s = t;
+                        self.pilot_failsafe = false;
+                        self.gcs_contact();
+                    }
+                    Err(why) => self.ignored(
+                        |i| &mut i.out_of_range,
+                        &format!("MANUAL_CONTROL refused: {why}"),
+                    ),
+                }
+            }
+            MavMessage::COMMAND_LONG(c) => {
+                if !for_us(c.target_system) {
+                    self.ignored(|i| &mut i.not_for_us, "COMMAND_LONG for another system");
+                    return;
+                }
+                self.command(f.peer, &f.header, from_gcs, &c);
+            }
+            MavMessage::SET_MODE(m) => {
+                if u32::from(m.target_system) != me {
+                    self.ignored(|i| &mut i.not_for_us, "SET_MODE for another system");
+                    return;
+                }
+                if !from_gcs {
+                    self.ignored(|i| &mut i.not_from_gcs, "SET_MODE from a non-GCS system id");
+                    return;
+                }
+                self.mode_request(m.custom_mode, None);
+            }
+            MavMessage::PARAM_REQUEST_LIST(r) => {
+                if for_us(r.target_system) {
+                    for i in 0..PARAMS.len() {
+                        self.param_value(f.peer, i);
+                    }
+                }
+            }
+            MavMessage::PARAM_REQUEST_READ(r) => {
+                if !for_us(r.target_system) {
+                    return;
+                }
+                let index = if r.param_index >= 0 {
+                    Some(r.param_index as usize).filter(|&i| i < PARAMS.len())
+                } else {
+                    ardusub::param(&param_name(&r.param_id)).map(|(i, _)| i)
+                };
+                match index {
+                    Some(i) => self.param_value(f.peer, i),
+                    None => self.ignored(
+                        |i| &mut i.refused,
+                        "PARAM_REQUEST_READ of an unknown parameter",
+                    ),
+                }
+            }
+            MavMessage::PARAM_SET(p) => {
+                if !for_us(p.target_system) {
+                    self.ignored(|i| &mut i.not_for_us, "PARAM_SET for another system");
+                    return;
+                }
+                if !from_gcs {
+                    self.ignored(
+                        |i| &mut i.not_from_gcs,
+                        "PARAM_SET from a non-GCS system id",
+                    );
+                    return;
+                }
+                let name = param_name(&p.param_id);
+                match self.params.set(&name, p.param_value) {
+                    Ok(i) => {
+                        self.stats.commands_accepted += 1;
+                        if name == "SYSID_THISMAV" {
+                            self.writer.set_system_id(self.sysid());
+                        }
+                        (self.log)(&format!("parameter {name} = {}", p.param_value));
+                        self.param_value(f.peer, i);
+                    }
+                    Err(why) => {
+                        self.stats.ignored.refused += 1;
+                        self.status(
+                            apm::MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Param: {why}"),
+                        );
+                        if let Some((i, _)) = ardusub::param(&name) {
+                            self.param_value(f.peer, i);
+                        }
+                    }
+                }
+            }
+            MavMessage::REQUEST_DATA_STREAM(r) => {
+                if !for_us(r.target_system) {
+                    return;
+                }
+                let Some(groups) = Group::of_stream_id(r.req_stream_id) else {
+                    self.ignored(
+                        |i| &mut i.unhandled,
+                        "REQUEST_DATA_STREAM of an unknown stream",
+                    );
+                    return;
+                };
+                let rate = if r.start_stop == 0 {
+                    0.0
+                } else {
+                    f64::from(r.req_message_rate)
+                };
+                for (id, g) in STREAMED {
+                    if g.is_some_and(|g| groups.contains(&g)) {
+                        self.set_interval(id, (rate > 0.0).then(|| 1.0 / rate.min(100.0)));
+                    }
+                }
+                self.stats.commands_accepted += 1;
+            }
+            MavMessage::TIMESYNC(ts) => {
+                if ts.tc1 == 0 {
+                    let now_ns = self.started.elapsed().as_nanos() as i64;
+                    self.reply(
+                        f.peer,
+                        &MavMessage::TIMESYNC(apm::TIMESYNC_DATA {
+                            tc1: now_ns,
+                            ts1: ts.ts1,
+                            target_system: f.header.system_id as u8,
+                            target_component: f.header.component_id,
+                        }),
+                    );
+                }
+            }
+            MavMessage::RADIO_STATUS(_) | MavMessage::SYSTEM_TIME(_) => {}
+            _ => self.stats.ignored.unhandled += 1,
+        }
+    }
+
+    fn ignored(&mut self, which: impl Fn(&mut Ignored) -> &mut u64, why: &str) {
+        let n = which(&mut self.stats.ignored);
+        *n += 1;
+        if *n == 1 || (*n).is_power_of_two() {
+            let n = *n;
+            (self.log)(&format!("ignored: {why} ({n} so far)"));
+        }
+    }
+
+    fn gcs_contact(&mut self) {
+        self.last_gcs_s = self.t_s();
+        if self.gcs_failsafe {
+            self.gcs_failsafe = false;
+            (self.log)("GCS contact again");
+        }
+    }
+
+    fn set_interval(&mut self, id: u32, interval_s: Option<f64>) -> bool {
+        let t = self.t_s();
+        match self.streams.iter_mut().find(|s| s.id == id) {
+            Some(s) if id != 0 && id != 148 => {
+                s.interval_s = interval_s;
+                s.next_s = t;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    fn param_value(&mut self, peer: PeerId, i: usize) {
+        let def = PARAMS[i];
+        let value = self.params.at(i).unwrap_or(def.default);
+        self.reply(
+            peer,
+            &MavMessage::PARAM_VALUE(apm::PARAM_VALUE_DATA {
+                param_value: value,
+                param_count: PARAMS.len() as u16,
+                param_index: i as u16,
+                param_id: text16(def.name),
+                param_type: param_type(def.kind),
+            }),
+        );
+    }
+
+    fn mode_request(
+        &mut self,
+        custom_mode: u32,
+        ack: Option<(PeerId, &mavlink::MavHeader, apm::MavCmd)>,
+    ) {
+        let result = match SubMode::from_number(custom_mode) {
+            None => Err(format!("mode {custom_mode} does not exist")),
+            Some(m) => self.set_mode(m),
+        };
+        let r = match result {
+            Ok(()) => {
+                if ack.is_none() {
+                    self.stats.commands_accepted += 1;
+                }
+                apm::MavResult::MAV_RESULT_ACCEPTED
+            }
+            Err(why) => {
+                if ack.is_none() {
+                    self.stats.ignored.refused += 1;
+                }
+                self.status(
+                    apm::MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("Mode change failed: {why}"),
+                );
+                apm::MavResult::MAV_RESULT_FAILED
+            }
+        };
+        if let Some((peer, from, cmd)) = ack {
+            self.ack(peer, from, cmd, r);
+        }
+    }
+
+    fn command(
+        &mut self,
+        peer: PeerId,
+        from: &mavlink::MavHeader,
+        from_gcs: bool,
+        c: &apm::COMMAND_LONG_DATA,
+    ) {
+        use apm::MavCmd as C;
+        use apm::MavResult as R;
+        let needs_gcs = matches!(
+            c.command,
+            C::MAV_CMD_COMPONENT_ARM_DISARM | C::MAV_CMD_DO_SET_MODE
+        );
+        if needs_gcs && !from_gcs {
+            self.ignored(
+                |i| &mut i.not_from_gcs,
+                "a command from a non-GCS system id",
+            );
+            self.ack(peer, from, c.command, R::MAV_RESULT_DENIED);
+            return;
+        }
+        match c.command {
+            C::MAV_CMD_COMPONENT_ARM_DISARM => {
+                if c.param1 == 1.0 {
+                    if self.armed {
+                        self.ack(peer, from, c.command, R::MAV_RESULT_ACCEPTED);
+                        return;
+                    }
+                    match self.arm() {
+                        Ok(()) => self.ack(peer, from, c.command, R::MAV_RESULT_ACCEPTED),
+                        Err(why) => {
+                            self.status(
+                                apm::MavSeverity::MAV_SEVERITY_CRITICAL,
+                                &format!("Arm: {why}"),
+                            );
+                            self.ack(peer, from, c.command, R::MAV_RESULT_FAILED);
+                        }
+                    }
+                } else if c.param1 == 0.0 {
+                    if self.armed {
+                        self.disarm("Disarming motors");
+                    }
+                    self.ack(peer, from, c.command, R::MAV_RESULT_ACCEPTED);
+                } else {
+                    self.ack(peer, from, c.command, R::MAV_RESULT_DENIED);
+                }
+            }
+            C::MAV_CMD_DO_SET_MODE => {
+                let custom = c.param2;
+                if !(custom.is_finite() && custom >= 0.0 && custom.fract() == 0.0) {
+                    self.ack(peer, from, c.command, R::MAV_RESULT_DENIED);
+                    return;
+                }
+                self.mode_request(custom as u32, Some((peer, from, c.command)));
+            }
+            C::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                let id = c.param1;
+                let us = c.param2;
+                let ok = id.is_finite() && id >= 0.0 && us.is_finite() && {
+                    let interval = if us < 0.0 {
+                        None
+                    } else if us == 0.0 {
+                        STREAMED
+                            .iter()
+                            .find(|(i, _)| f64::from(*i) == f64::from(id))
+                            .and_then(|(_, g)| g.map(|g| 1.0 / f64::from(g.default_hz())))
+                    } else {
+                        Some(f64::from(us.max(MIN_INTERVAL_US)) / 1e6)
+                    };
+                    self.set_interval(id as u32, interval)
+                };
+                self.ack(
+                    peer,
+                    from,
+                    c.command,
+                    if ok {
+                        R::MAV_RESULT_ACCEPTED
+                    } else {
+                        R::MAV_RESULT_FAILED
+                    },
+                );
+            }
+            C::MAV_CMD_REQUEST_MESSAGE | C::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
+                let id = if c.command == C::MAV_CMD_REQUEST_MESSAGE {
+                    c.param1
+                } else {
+                    148.0
+                };
+                let msg = (id.is_finite() && id >= 0.0)
+                    .then(|| self.message(id as u32))
+                    .flatten();
+                match msg {
+                    Some(m) => {
+                        self.ack(peer, from, c.command, R::MAV_RESULT_ACCEPTED);
+                        self.reply(peer, &m);
+                    }
+                    None => self.ack(peer, from, c.command, R::MAV_RESULT_FAILED),
+                }
+            }
+            _ => self.ack(peer, from, c.command, R::MAV_RESULT_UNSUPPORTED),
+        }
+    }
+}
+
+/// The pose of ATTITUDE (roll, pitch, yaw) as a BODY → NED quaternion [x y z w].
+pub(crate) fn quaternion_xyzw(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
+    let q = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+    let c = q.coords;
+    [c[0], c[1], c[2], c[3]]
+}
+
+/// Body velocity ν = [Rᵀ v_ned; p q r] from a NED velocity and body rates (Fossen 2.40).
+pub(crate) fn nu_from(
+    roll: f64,
+    pitch: f64,
+    yaw: f64,
+    v_ned: Vector3<f64>,
+    pqr: Vector3<f64>,
+) -> Vector6<f64> {
+    let r = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+    let v = r.inverse() * v_ned;
+    Vector6::new(v.x, v.y, v.z, pqr.x, pqr.y, pqr.z)
+}
