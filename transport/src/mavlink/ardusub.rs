@@ -7,8 +7,8 @@
 //! ArduSub does, and the console turns the autopilot's normalised wrench into the MANUAL_CONTROL
 //! that makes ArduSub's mixer produce it.
 
-use nalgebra::Vector6;
-use tether_plant::{Matrix6x8, Vector8};
+use nalgebra::{Matrix6, Vector6};
+use tether_plant::{Matrix6x8, Params, Vector8};
 
 /// ArduSub's flight modes (ArduSub/mode.h), `custom_mode` of HEARTBEAT and SET_MODE.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -382,6 +382,69 @@ impl MotorMap {
     }
 }
 
+/// ArduSub's mixer on a vehicle, linearised: column k is the BODY wrench τ (N, N·m) of a unit
+/// mixer input along wrench axis k ([X Y Z K M N] order, mapped by
+/// [`axis_inputs_of_wrench`]), τ = T F(u), u = the motor map of `mix`. Exact while no motor
+/// saturates and the thrust curve is linear (for T200 the mean of its forward and reverse
+/// slopes is used). Not diagonal: ArduSub's forward and lateral inputs drive the horizontal
+/// thrusters only, whose height above the centre of gravity adds roll and pitch moments.
+pub fn mixer_wrench_matrix(plant: &Params, map: &MotorMap) -> Matrix6<f64> {
+    let curve = plant.thrust_curve();
+    let k_n = 0.5 * (curve.max_positive_n() + curve.max_negative_n());
+    Matrix6::from_fn(|row, col| {
+        let mut e = Vector6::zeros();
+        e[col] = 1.0;
+        let u = map.thruster_commands(&mix(&axis_inputs_of_wrench(&e)));
+        (plant.t() * (u * k_n))[row]
+    })
+}
+
+/// Turns the console's normalised wrench into the MANUAL_CONTROL that makes ArduSub's mixer
+/// produce it on this vehicle: τ = w ∘ `full` (the wrench of full stick, N / N·m), mixer
+/// inputs v = B⁻¹ τ ([`mixer_wrench_matrix`]), then [`sticks_for_wrench`]. When v asks more
+/// than the sticks can give (|x|, |y|, |r|, |throttle| ≤ gain, |s|, |t| ≤ 1 of full scale) it
+/// is scaled down as a whole: the wrench keeps its direction and saturates in magnitude.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WrenchMixer {
+    b_inv: Matrix6<f64>,
+    full: Vector6<f64>,
+}
+
+impl WrenchMixer {
+    /// For a vehicle `plant` whose full-stick wrench is `full`; an error when ArduSub's
+    /// mixer cannot produce every wrench on this geometry.
+    pub fn new(plant: &Params, map: &MotorMap, full: Vector6<f64>) -> Result<WrenchMixer, String> {
+        let b = mixer_wrench_matrix(plant, map);
+        let b_inv = b
+            .try_inverse()
+            .ok_or_else(|| "ArduSub's mixer cannot give every wrench on this vehicle".to_owned())?;
+        Ok(WrenchMixer { b_inv, full })
+    }
+
+    /// The mixer inputs (wrench-axis order, each −1..1) for the normalised wrench `w`, scaled
+    /// to fit the sticks at pilot gain `gain`; and the scale applied (1 = not saturated).
+    pub fn inputs(&self, w: &Vector6<f64>, gain: f64) -> (Vector6<f64>, f64) {
+        let tau = w
+            .map(|x| {
+                if x.is_finite() {
+                    x.clamp(-1.0, 1.0)
+                } else {
+                    0.0
+                }
+            })
+            .component_mul(&self.full);
+        let v = self.b_inv * tau;
+        let limit = |i: usize| if i == 3 || i == 4 { 1.0 } else { gain };
+        let over = (0..6).map(|i| v[i].abs() / limit(i)).fold(1.0, f64::max);
+        (v / over, 1.0 / over)
+    }
+
+    /// The sticks for `w` at pilot gain `gain`.
+    pub fn sticks(&self, w: &Vector6<f64>, gain: f64) -> Sticks {
+        sticks_for_wrench(&self.inputs(w, gain).0, gain)
+    }
+}
+
 /// How a parameter's value is typed on the wire (PARAM_VALUE.param_type).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParamKind {
@@ -571,10 +634,10 @@ mod tests {
         // Forward alone: the horizontal motors at ±1 (M1, M2 −, M3, M4 +), verticals idle.
         let f = mix(&[0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
         assert_eq!(f, [-1.0, -1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
-        // Forward + lateral + yaw at 1: yfl of M1 = 1 − 1 + 1 = 1, M4 = 1 + 1 − 1 = 1,
-        // M2 = −1 −1 −1 = −3 → the group is divided by 3.
+        // Forward + lateral + yaw at 1: yfl of M1 = 1 − 1 + 1 = 1, M3 = −1 + 1 + 1 = 1,
+        // M4 = 1 + 1 − 1 = 1, M2 = −1 − 1 − 1 = −3 → the group is divided by 3.
         let m = mix(&[0.0, 0.0, 1.0, 0.0, 1.0, 1.0]);
-        let want = [1.0 / 3.0, -1.0, 1.0, 1.0 / 3.0];
+        let want = [1.0 / 3.0, -1.0, 1.0 / 3.0, 1.0 / 3.0];
         for (a, b) in m.iter().zip(want) {
             assert!((a - b).abs() < 1e-12, "{m:?}");
         }
@@ -688,6 +751,35 @@ mod tests {
             let ratio = tau[dof] / full[dof];
             assert!((ratio - 1.0).abs() < 0.02, "DoF {dof}: {ratio}");
         }
+    }
+
+    #[test]
+    fn the_wrench_mixer_gives_the_asked_wrench_through_ardusubs_mixer() {
+        let p = Params::bluerov2_heavy();
+        let map = MotorMap::from_geometry(p.t()).unwrap();
+        let full = tether_autopilot::pilot::max_pure_wrench(&p);
+        let wm = WrenchMixer::new(&p, &map, full).unwrap();
+        let b = mixer_wrench_matrix(&p, &map);
+        // Forward alone also pitches the thesis vehicle: the horizontal thrusters sit off the
+        // centre of gravity.
+        assert!(b[(0, 0)] > 100.0 && b[(4, 0)].abs() > 1.0, "{b}");
+        for w in [
+            Vector6::new(0.2, 0.0, 0.0, 0.0, 0.0, 0.0),
+            Vector6::new(0.1, -0.15, 0.2, 0.05, -0.05, 0.1),
+            Vector6::new(0.0, 0.0, -0.3, 0.0, 0.1, 0.0),
+        ] {
+            let (v, scale) = wm.inputs(&w, 1.0);
+            assert_eq!(scale, 1.0);
+            let a = axis_inputs(&rc_channels(&sticks_for_wrench(&v, 1.0), 1.0));
+            let u = map.thruster_commands(&mix(&a));
+            let tau = p.t() * p.thrust_curve().forces_n(&u);
+            let want = w.component_mul(&full);
+            // PWM is whole microseconds: 1/400 of full thrust per step.
+            assert!((tau - want).amax() < 1.5, "asked {want:?}, got {tau:?}");
+        }
+        // Too much for gain 0.5: scaled as a whole, direction kept.
+        let (v, scale) = wm.inputs(&Vector6::new(0.9, 0.0, 0.0, 0.0, 0.0, 0.0), 0.5);
+        assert!(scale < 0.6 && v[0] <= 0.5 + 1e-12, "{v:?} {scale}");
     }
 
     #[test]

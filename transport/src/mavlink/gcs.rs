@@ -9,9 +9,12 @@
 //!   and arms (MAV_CMD_COMPONENT_ARM_DISARM), retrying each second until the HEARTBEAT says
 //!   armed; a refusal's COMMAND_ACK and the vehicle's STATUSTEXT reason become notices.
 //! - The autopilot flies the vehicle in MANUAL through MANUAL_CONTROL at 25 Hz: the
-//!   normalised wrench → ArduSub's six mixer inputs ([`ardusub::sticks_for_wrench`]); x, y, z
-//!   and r are scaled by the vehicle's pilot gain, so the autopilot's authority in surge, sway,
-//!   heave and yaw is that gain (0.5 by default) of full thrust; roll and pitch (s, t) are not.
+//!   normalised wrench → the wrench τ → ArduSub's six mixer inputs by the inverse of its mixer
+//!   on this vehicle's geometry ([`super::ardusub::WrenchMixer`]: forward also pitches the
+//!   vehicle, the inverse compensates with the pitch input) → sticks. x, y, z and r are scaled
+//!   by the vehicle's pilot gain, so the autopilot's authority in surge, sway, heave and yaw is
+//!   that gain (0.5 by default) of full thrust; roll and pitch (s, t) are not; a wrench beyond
+//!   that is scaled down as a whole.
 //!   Sticks stay neutral until the vehicle is armed. When the console stops commanding (no
 //!   `send` for 0.5 s) the link stops sending MANUAL_CONTROL, so the vehicle's own
 //!   pilot-input failsafe acts.
@@ -30,7 +33,7 @@ use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::{Vector3, Vector6};
 use tether_plant::{Eta, Params, Vector8};
 
-use super::ardusub::{MotorMap, Sticks, SubMode, motor_out_of_pwm, sticks_for_wrench};
+use super::ardusub::{MotorMap, Sticks, SubMode, WrenchMixer, motor_out_of_pwm};
 use super::frame::{Parser, SigningKey, Writer};
 use super::socket::{Address, Endpoint};
 use super::vehicle::{nu_from, param_name, quaternion_xyzw};
@@ -134,6 +137,11 @@ impl MavlinkLink {
             what: "vehicle geometry",
             why,
         })?;
+        let mixer = WrenchMixer::new(plant, &map, tether_autopilot::pilot::max_pure_wrench(plant))
+            .map_err(|why| LinkError::Invalid {
+                what: "vehicle geometry",
+                why,
+            })?;
         let ep = Endpoint::open(&addr, 1024)?;
         let shared: Arc<(Mutex<Shared>, Condvar)> = Arc::default();
         let stop = Arc::new(AtomicBool::new(false));
@@ -143,6 +151,7 @@ impl MavlinkLink {
             writer: Writer::new(opts.system_id, opts.component_id, opts.key.as_ref()),
             shared: shared.clone(),
             map,
+            mixer,
             telemetry_hz: opts.telemetry_hz.clamp(1.0, 100.0),
             started: Instant::now(),
             next_heartbeat: Instant::now(),
@@ -318,6 +327,7 @@ struct Station {
     writer: Writer,
     shared: Arc<(Mutex<Shared>, Condvar)>,
     map: MotorMap,
+    mixer: WrenchMixer,
     telemetry_hz: f64,
     started: Instant,
     next_heartbeat: Instant,
@@ -406,12 +416,11 @@ impl Station {
             }));
         }
         let Some(v) = self.target() else { return };
-        if self
-            .streams_asked
-            .is_none_or(|t| now.duration_since(t) > Duration::from_secs(2))
-            && self
-                .last_attitude
-                .is_none_or(|t| now.duration_since(t) > Duration::from_secs(2))
+        // Ask for the streams once the vehicle is heard, and again while ATTITUDE stays away
+        // (a vehicle that rebooted, or a lost request).
+        let stale =
+            |t: Option<Instant>| t.is_none_or(|t| now.duration_since(t) > Duration::from_secs(2));
+        if self.streams_asked.is_none() || (stale(self.streams_asked) && stale(self.last_attitude))
         {
             self.streams_asked = Some(now);
             self.ask_streams(v);
@@ -484,7 +493,7 @@ impl Station {
             if let Some((c, _)) = fresh {
                 let gain = lock(&self.shared.0).gain.unwrap_or(0.5);
                 let sticks = match c.setpoint {
-                    Setpoint::Wrench(w) if c.armed && v.armed => sticks_for_wrench(&w, gain),
+                    Setpoint::Wrench(w) if c.armed && v.armed => self.mixer.sticks(&w, gain),
                     _ => Sticks::NEUTRAL,
                 };
                 self.send(&MavMessage::MANUAL_CONTROL(apm::MANUAL_CONTROL_DATA {
@@ -660,6 +669,18 @@ impl Station {
                 g.statustext.push_back((now, text));
             }
             MavMessage::COMMAND_ACK(a) => {
+                // An accepted arm/disarm or mode change holds at once (the next HEARTBEAT,
+                // up to a second later, confirms it).
+                if a.result == apm::MavResult::MAV_RESULT_ACCEPTED {
+                    let wish_armed = g.wish.is_some_and(|(c, _)| c.armed);
+                    if let Some(v) = g.vehicle.as_mut() {
+                        match a.command {
+                            apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => v.armed = wish_armed,
+                            apm::MavCmd::MAV_CMD_DO_SET_MODE => v.mode = SubMode::Manual.number(),
+                            _ => {}
+                        }
+                    }
+                }
                 if a.result != apm::MavResult::MAV_RESULT_ACCEPTED
                     && matches!(
                         a.command,

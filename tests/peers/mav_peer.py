@@ -1,0 +1,310 @@
+"""An independent MAVLink ground station (pymavlink) for tether's tests: it flies
+`tether sim --mavlink` the way QGroundControl or a pymavlink script flies ArduSub, and prints
+what it saw as JSON on stdout.
+
+    mav_peer.py ground PORT          heartbeat, parameters, modes, arming, the mixer table,
+                                     x = 500 for 3 s, the pilot-input and GCS failsafes
+    mav_peer.py signing PORT KEYFILE unsigned / signed / replayed commands with a key
+    mav_peer.py rtt PORT N           N TIMESYNC round trips (pymavlink's own round trip)
+
+The vehicle listens on udpin:127.0.0.1:PORT; this peer is udpout to it, MAVLink 2.
+Its expected PWMs come from its own copy of ArduSub's vectored_6dof factor table
+(AP_Motors6DOF.cpp), not from tether.
+"""
+import hashlib
+import json
+import os
+import statistics
+import sys
+import time
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+
+M = mavutil.mavlink
+
+# (roll, pitch, yaw, throttle, forward, lateral) per motor M1..M8 (AP_Motors6DOF, vectored_6dof).
+FACTORS = [
+    (0, 0, 1, 0, -1, 1),
+    (0, 0, -1, 0, -1, -1),
+    (0, 0, -1, 0, 1, 1),
+    (0, 0, 1, 0, 1, -1),
+    (1, -1, 0, -1, 0, 0),
+    (-1, -1, 0, -1, 0, 0),
+    (1, 1, 0, -1, 0, 0),
+    (-1, 1, 0, -1, 0, 0),
+]
+
+
+def expected_pwm(x, y, z, r, gain=0.5):
+    """ArduSub: MANUAL_CONTROL → RC (joystick.cpp) → norm inputs → mixer → PWM."""
+    clamp = lambda v, lo, hi: max(lo, min(hi, v))  # noqa: E731
+    rc_fwd = clamp(round(1500 + x * 0.4 * gain), 1100, 1900)
+    rc_lat = clamp(round(1500 + y * 0.4 * gain), 1100, 1900)
+    rc_yaw = clamp(round(1500 + r * 0.4 * gain), 1100, 1900)
+    rc_thr = clamp(round(1500 - 500 * 0.8 * gain + z * 0.8 * gain), 1100, 1900)
+    fwd, lat, yaw, thr = ((c - 1500) / 400 for c in (rc_fwd, rc_lat, rc_yaw, rc_thr))
+    rpt = [f[3] * thr for f in FACTORS]
+    yfl = [f[2] * yaw + f[4] * fwd + f[5] * lat for f in FACTORS]
+    rpt_max = max([1.0] + [abs(v) for v in rpt])
+    yfl_max = max([1.0] + [abs(v) for v in yfl])
+    return [round(1500 + 400 * clamp(a / rpt_max + b / yfl_max, -1, 1)) for a, b in zip(rpt, yfl)]
+
+
+def connect(port, key=None):
+    m = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{port}", source_system=255, source_component=190
+    )
+    if key is not None:
+        m.setup_signing(key, sign_outgoing=True)
+    return m
+
+
+def gcs_heartbeat(m):
+    m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+
+
+def wait_vehicle(m, timeout=10):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        gcs_heartbeat(m)
+        hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+        if hb is not None and hb.type == M.MAV_TYPE_SUBMARINE:
+            m.target_system = hb.get_srcSystem()
+            m.target_component = hb.get_srcComponent()
+            return hb
+    raise SystemExit("no submarine heartbeat")
+
+
+class Watch:
+    """Keeps the newest of each message while pumping the connection."""
+
+    def __init__(self, m):
+        self.m = m
+        self.last = {}
+        self.texts = []
+        self.acks = []
+
+    def pump(self, seconds, every=None):
+        t_end = time.time() + seconds
+        next_call = time.time()
+        while True:
+            now = time.time()
+            if now >= t_end:
+                return
+            if every is not None and now >= next_call:
+                every()
+                next_call = now + 0.04
+            msg = self.m.recv_match(blocking=True, timeout=0.005)
+            if msg is None:
+                continue
+            t = msg.get_type()
+            if t == "BAD_DATA":
+                continue
+            self.last[t] = msg
+            if t == "STATUSTEXT":
+                self.texts.append(msg.text)
+            if t == "COMMAND_ACK":
+                self.acks.append((msg.command, msg.result))
+
+    def armed(self):
+        hb = self.last.get("HEARTBEAT")
+        return bool(hb and hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def until(self, cond, timeout, every=None):
+        t0 = time.time()
+        while time.time() - t0 < timeout:
+            self.pump(0.02, every)
+            if cond():
+                return time.time() - t0
+        return None
+
+
+def servo(w):
+    s = w.last.get("SERVO_OUTPUT_RAW")
+    return [getattr(s, f"servo{i}_raw") for i in range(1, 9)] if s else None
+
+
+def set_param(m, w, name, value):
+    m.mav.param_set_send(
+        m.target_system, m.target_component, name.encode(), value, M.MAV_PARAM_TYPE_REAL32
+    )
+    got = w.until(
+        lambda: "PARAM_VALUE" in w.last and w.last["PARAM_VALUE"].param_id == name, 3
+    )
+    return None if got is None else w.last["PARAM_VALUE"].param_value
+
+
+def ground(port):
+    m = connect(port)
+    hb = wait_vehicle(m)
+    w = Watch(m)
+    out = {
+        "heartbeat": {
+            "type": hb.type,
+            "autopilot": hb.autopilot,
+            "custom_mode": hb.custom_mode,
+            "mode_name": m.flightmode,
+        }
+    }
+    for msg_id in (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+        m.mav.command_long_send(
+            m.target_system, m.target_component, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+            msg_id, 20000, 0, 0, 0, 0, 0,
+        )
+    m.mav.param_request_list_send(m.target_system, m.target_component)
+    w.pump(0.5, lambda: gcs_heartbeat(m))
+    out["params"] = {
+        "FS_PILOT_TIMEOUT": set_param(m, w, "FS_PILOT_TIMEOUT", 1.0),
+        "FS_GCS_TIMEOUT": set_param(m, w, "FS_GCS_TIMEOUT", 1.5),
+        "bad_value_kept": set_param(m, w, "FS_PILOT_TIMEOUT", 99.0),
+    }
+    # A mode the simulator does not fly is refused with a reason.
+    m.mav.command_long_send(
+        m.target_system, m.target_component, M.MAV_CMD_DO_SET_MODE, 0, 1, 16, 0, 0, 0, 0, 0
+    )
+    w.until(lambda: any(c == M.MAV_CMD_DO_SET_MODE for c, _ in w.acks), 3)
+    out["poshold_ack"] = [r for c, r in w.acks if c == M.MAV_CMD_DO_SET_MODE]
+    out["poshold_text"] = [t for t in w.texts if "Mode change" in t]
+    m.mav.command_long_send(
+        m.target_system, m.target_component, M.MAV_CMD_REQUEST_MESSAGE, 0,
+        M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0,
+    )
+    w.until(lambda: "AUTOPILOT_VERSION" in w.last, 3)
+    out["autopilot_version"] = "AUTOPILOT_VERSION" in w.last
+    # MANUAL, arm.
+    m.set_mode("MANUAL")
+    w.until(lambda: w.last.get("HEARTBEAT") is not None and w.last["HEARTBEAT"].custom_mode == 19, 3)
+    m.arducopter_arm()
+    stick = {"xyzr": (0, 0, 500, 0)}
+
+    def send_stick():
+        x, y, z, r = stick["xyzr"]
+        m.mav.manual_control_send(m.target_system, x, y, z, r, 0)
+        if int(time.time() * 25) % 25 == 0:
+            gcs_heartbeat(m)
+
+    out["armed_after_s"] = w.until(w.armed, 3, send_stick)
+    out["mode_after_arm"] = m.flightmode
+    # Forward at x = 500 for 3 s.
+    stick["xyzr"] = (0, 0, 500, 0)
+    w.pump(0.5, send_stick)
+    x0 = w.last["LOCAL_POSITION_NED"].x
+    stick["xyzr"] = (500, 0, 500, 0)
+    w.pump(3.0, send_stick)
+    out["surge"] = {
+        "x0": x0,
+        "x1": w.last["LOCAL_POSITION_NED"].x,
+        "vx": w.last["LOCAL_POSITION_NED"].vx,
+        "pitch_deg": w.last["ATTITUDE"].pitch * 57.29578,
+        "yaw_deg": w.last["ATTITUDE"].yaw * 57.29578,
+        "pwm": servo(w),
+        "armed": w.armed(),
+    }
+    # The mixer: a few stick inputs, the PWM of each motor against the factor table.
+    table = []
+    for xyzr in [(500, 0, 500, 0), (0, 600, 500, 0), (0, 0, 900, 0), (0, 0, 500, -800),
+                 (700, 400, 500, 700), (1000, 0, 0, 0)]:
+        stick["xyzr"] = xyzr
+        w.pump(0.5, send_stick)
+        table.append({"xyzr": xyzr, "pwm": servo(w), "expected": expected_pwm(*xyzr)})
+    out["mixer"] = table
+    # Stop MANUAL_CONTROL, keep the heartbeat: the pilot-input failsafe disarms.
+    stick["xyzr"] = (0, 0, 500, 0)
+    w.pump(0.3, send_stick)
+    w.texts.clear()
+    # Timed by the vehicle's STATUSTEXT (sent at once), not the 1 Hz heartbeat.
+    out["pilot_failsafe_s"] = w.until(
+        lambda: any("manual control" in t.lower() for t in w.texts), 6, lambda: gcs_heartbeat(m)
+    )
+    out["pilot_failsafe_texts"] = list(w.texts)
+    w.until(lambda: not w.armed(), 2, lambda: gcs_heartbeat(m))
+    out["disarmed_after_pilot_failsafe"] = not w.armed()
+    # Pilot failsafe off; arm; then silence: the GCS failsafe disarms.
+    out["params"]["FS_PILOT_INPUT"] = set_param(m, w, "FS_PILOT_INPUT", 0)
+    stick["xyzr"] = (0, 0, 500, 0)
+    m.arducopter_arm()
+    w.until(w.armed, 3, send_stick)
+    w.pump(0.3, send_stick)
+    w.texts.clear()
+    out["gcs_failsafe_s"] = w.until(lambda: any("GCS" in t for t in w.texts), 6)
+    out["gcs_failsafe_texts"] = list(w.texts)
+    w.until(lambda: not w.armed(), 2)
+    out["disarmed_after_gcs_failsafe"] = not w.armed()
+    print(json.dumps(out))
+
+
+def signing(port, key_file):
+    with open(key_file, "rb") as f:
+        raw = f.read()
+    key = raw if len(raw) == 32 else hashlib.sha256(raw.strip()).digest()
+    signed = connect(port, key)
+    plain = connect(port)
+    hb = wait_vehicle(signed)
+    plain.target_system = hb.get_srcSystem()
+    plain.target_component = hb.get_srcComponent()
+    w = Watch(signed)
+    ts, tc = signed.target_system, signed.target_component
+
+    def hb_signed():
+        gcs_heartbeat(signed)
+
+    out = {}
+    # Unsigned: arm and MANUAL_CONTROL from the plain connection do nothing.
+    plain.mav.command_long_send(ts, tc, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    w.pump(1.0, lambda: (hb_signed(), plain.mav.manual_control_send(ts, 800, 0, 500, 0, 0)))
+    out["unsigned_armed"] = w.armed()
+    out["unsigned_pwm"] = servo(w)
+    # Signed: arm (neutral sticks), disarm (that frame is kept for the replay), arm again, fly.
+    arm = signed.mav.command_long_encode(ts, tc, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    signed.mav.send(arm)
+    out["signed_armed_s"] = w.until(w.armed, 3, lambda: signed.mav.manual_control_send(ts, 0, 0, 500, 0, 0))
+    disarm = signed.mav.command_long_encode(ts, tc, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
+    signed.mav.send(disarm)
+    replay = bytes(disarm.get_msgbuf())
+    out["signed_disarmed_s"] = w.until(lambda: not w.armed(), 3, hb_signed)
+    signed.mav.send(signed.mav.command_long_encode(ts, tc, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+    w.until(w.armed, 3, lambda: signed.mav.manual_control_send(ts, 0, 0, 500, 0, 0))
+    w.pump(1.0, lambda: (hb_signed(), signed.mav.manual_control_send(ts, 800, 0, 500, 0, 0)))
+    out["signed_pwm"] = servo(w)
+    out["signed_armed"] = w.armed()
+    # The old disarm again, byte for byte: its timestamp is old, the vehicle stays armed.
+    signed.write(replay)
+    w.pump(1.0, lambda: (hb_signed(), signed.mav.manual_control_send(ts, 800, 0, 500, 0, 0)))
+    out["armed_after_replay"] = w.armed()
+    print(json.dumps(out))
+
+
+def rtt(port, n):
+    m = connect(port)
+    wait_vehicle(m)
+    samples = []
+    for _ in range(n):
+        t0 = time.monotonic_ns()
+        m.mav.timesync_send(0, t0)
+        while True:
+            msg = m.recv_match(type="TIMESYNC", blocking=True, timeout=1)
+            if msg is None:
+                break
+            if msg.tc1 != 0 and msg.ts1 == t0:
+                samples.append((time.monotonic_ns() - t0) / 1000.0)
+                break
+    samples.sort()
+    q = lambda p: samples[min(len(samples) - 1, int(p * len(samples)))]  # noqa: E731
+    print(json.dumps({
+        "samples": len(samples),
+        "p50_us": statistics.median(samples),
+        "p99_us": q(0.99),
+    }))
+
+
+if __name__ == "__main__":
+    cmd = sys.argv[1]
+    if cmd == "ground":
+        ground(int(sys.argv[2]))
+    elif cmd == "signing":
+        signing(int(sys.argv[2]), sys.argv[3])
+    elif cmd == "rtt":
+        rtt(int(sys.argv[2]), int(sys.argv[3]))
+    else:
+        raise SystemExit(f"unknown command {cmd}")
