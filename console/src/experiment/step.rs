@@ -124,6 +124,7 @@ fn run_over_link(
             max_thrust_saturation_s: None,
             settled: None,
             max_cross_track_m: None,
+            relative: false,
             line: None,
         }],
         needs_simulator: false,

@@ -76,6 +76,7 @@ struct RawExpect {
     max_thrust_saturation_s: Option<f64>,
     settled: Option<bool>,
     max_cross_track_m: Option<f64>,
+    relative: Option<bool>,
 }
 
 /// A mode a step asks for.
@@ -143,6 +144,9 @@ pub struct Expect {
     pub settled: Option<bool>,
     /// Largest distance from the waypoint path over the window, m.
     pub max_cross_track_m: Option<f64>,
+    /// `eta` is an offset from the pose of the run's first telemetry (a remote vehicle is
+    /// wherever it is when the run starts), not a pose.
+    pub relative: bool,
     /// Line of the `[[expect]]` table.
     pub line: Option<usize>,
 }
@@ -539,6 +543,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
             max_thrust_saturation_s: x.max_thrust_saturation_s,
             settled: x.settled,
             max_cross_track_m: x.max_cross_track_m,
+            relative: x.relative.unwrap_or(false),
             line: ctx.line_of("expect", Some(i), ""),
         };
         if ex.eta.is_none()

@@ -391,6 +391,19 @@ fn check_all(m: &Mission, samples: &[Sample], paths: &[PathSeg], dt: f64) -> Vec
             continue;
         }
         if let Some((eta, tol)) = &x.eta {
+            let start = samples.first().map_or(Eta::zeros(), |s| s.eta);
+            let eta: &[f64; 6] = &if x.relative {
+                std::array::from_fn(|k| {
+                    let v = start[k] + eta[k];
+                    if k >= 3 {
+                        tether_plant::kinematics::wrap_angle(v)
+                    } else {
+                        v
+                    }
+                })
+            } else {
+                *eta
+            };
             // The worst sample: largest error as a fraction of its tolerance.
             let mut worst = (f64::NEG_INFINITY, w[0]);
             for s in w {

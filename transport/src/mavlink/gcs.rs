@@ -588,11 +588,7 @@ impl Station {
                     }
                 }
                 if o.mode != hb.custom_mode || o.armed != armed {
-                    let mode = SubMode::from_number(hb.custom_mode).map_or("?", SubMode::name);
-                    g.notices.push(format!(
-                        "vehicle {mode}, {}",
-                        if armed { "armed" } else { "disarmed" }
-                    ));
+                    g.notices.push(describe_vehicle(hb.custom_mode, armed));
                 }
             }
             if armed {
@@ -674,10 +670,15 @@ impl Station {
                 if a.result == apm::MavResult::MAV_RESULT_ACCEPTED {
                     let wish_armed = g.wish.is_some_and(|(c, _)| c.armed);
                     if let Some(v) = g.vehicle.as_mut() {
+                        let before = (v.mode, v.armed);
                         match a.command {
                             apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => v.armed = wish_armed,
                             apm::MavCmd::MAV_CMD_DO_SET_MODE => v.mode = SubMode::Manual.number(),
                             _ => {}
+                        }
+                        if before != (v.mode, v.armed) {
+                            let text = describe_vehicle(v.mode, v.armed);
+                            g.notices.push(text);
                         }
                     }
                 }
@@ -724,6 +725,15 @@ impl Station {
     fn writer_system_id(&self) -> u8 {
         self.writer.system_id()
     }
+}
+
+/// "vehicle MANUAL, armed".
+fn describe_vehicle(mode: u32, armed: bool) -> String {
+    let mode = SubMode::from_number(mode).map_or("?", SubMode::name);
+    format!(
+        "vehicle {mode}, {}",
+        if armed { "armed" } else { "disarmed" }
+    )
 }
 
 /// The telemetry of the newest ATTITUDE with what else is known.

@@ -1,0 +1,236 @@
+//! The MAVLink link end to end over UDP on 127.0.0.1: `tether sim --mavlink` as an ArduSub-like
+//! vehicle, pymavlink (an independent ground station) and tether's console flying it.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{Proc, temp_dir, tether};
+use serde_json::Value;
+
+fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn python() -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    assert!(p.exists(), "{} missing: run scripts/setup.sh", p.display());
+    p
+}
+
+fn peer() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/mav_peer.py")
+}
+
+/// `tether sim --mavlink udpin:127.0.0.1:PORT` with `args`, its stderr in a file.
+struct MavSim {
+    proc: Proc,
+    log: PathBuf,
+    port: u16,
+}
+
+impl MavSim {
+    fn start(tag: &str, args: &[&str]) -> MavSim {
+        let port = free_udp_port();
+        let log = temp_dir(tag).join("sim.log");
+        let file = std::fs::File::create(&log).unwrap();
+        let proc = Proc::spawn(
+            Command::new(env!("CARGO_BIN_EXE_tether"))
+                .args(["sim", "--mavlink", &format!("udpin:127.0.0.1:{port}")])
+                .args(args)
+                .stdout(Stdio::null())
+                .stderr(file),
+            &format!("tether sim --mavlink ({tag})"),
+        );
+        let s = MavSim { proc, log, port };
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while !s.log_text().contains("MAVLink vehicle") {
+            assert!(Instant::now() < deadline, "the vehicle never came up");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        s
+    }
+
+    fn log_text(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// SIGINT, then the counters it printed.
+    fn stop(mut self) -> (Value, String) {
+        self.proc.signal(libc::SIGINT);
+        let st = self.proc.wait_timeout(Duration::from_secs(5));
+        assert!(st.is_some_and(|s| s.success()), "exit {st:?}");
+        let text = self.log_text();
+        let line = text
+            .lines()
+            .find_map(|l| l.strip_prefix("tether sim: stopped; "))
+            .unwrap_or_else(|| panic!("no counters in {text}"));
+        (serde_json::from_str(line).unwrap(), text)
+    }
+}
+
+fn run_peer(args: &[&str]) -> Value {
+    let out = Command::new(python())
+        .arg(peer())
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "mav_peer {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn pymavlink_flies_the_simulated_ardusub_as_ardusub_would() {
+    let sim = MavSim::start("mav-ground", &[]);
+    let v = run_peer(&["ground", &sim.port.to_string()]);
+    // The submarine heartbeat, with ArduSub's mode numbers (pymavlink names MANUAL itself).
+    assert_eq!(v["heartbeat"]["type"], 12, "MAV_TYPE_SUBMARINE: {v}");
+    assert_eq!(v["heartbeat"]["autopilot"], 3, "ARDUPILOTMEGA");
+    assert_eq!(v["heartbeat"]["custom_mode"], 19);
+    assert_eq!(v["heartbeat"]["mode_name"], "MANUAL");
+    // Parameters set and read back; an out-of-range value leaves the old one.
+    assert_eq!(v["params"]["FS_PILOT_TIMEOUT"], 1.0);
+    assert_eq!(v["params"]["FS_GCS_TIMEOUT"], 1.5);
+    assert_eq!(v["params"]["bad_value_kept"], 1.0);
+    assert_eq!(v["params"]["FS_PILOT_INPUT"], 0.0);
+    // A mode it does not fly: MAV_RESULT_FAILED and the reason.
+    assert_eq!(v["poshold_ack"], serde_json::json!([4]));
+    assert!(v["poshold_text"][0].as_str().unwrap().contains("POSHOLD"));
+    assert_eq!(v["autopilot_version"], true);
+    assert!(v["armed_after_s"].as_f64().is_some(), "armed: {v}");
+    assert_eq!(v["mode_after_arm"], "MANUAL");
+    // x = 500 for 3 s at gain 0.5: forward 0.25 → M1, M2 at 1400 µs, M3, M4 at 1600 µs.
+    let surge = &v["surge"];
+    let dx = surge["x1"].as_f64().unwrap() - surge["x0"].as_f64().unwrap();
+    assert!(dx > 0.3, "LOCAL_POSITION_NED x grew by {dx} m: {surge}");
+    assert_eq!(
+        surge["pwm"],
+        serde_json::json!([1400, 1400, 1600, 1600, 1500, 1500, 1500, 1500])
+    );
+    // Every motor's PWM for each stick input, against the peer's own factor table.
+    for row in v["mixer"].as_array().unwrap() {
+        let got = row["pwm"].as_array().unwrap();
+        let want = row["expected"].as_array().unwrap();
+        for (m, (g, w)) in got.iter().zip(want).enumerate() {
+            let d = g.as_i64().unwrap() - w.as_i64().unwrap();
+            assert!(
+                d.abs() <= 1,
+                "sticks {}: M{} {g} vs {w} µs",
+                row["xyzr"],
+                m + 1
+            );
+        }
+    }
+    // Silence on MANUAL_CONTROL: the pilot-input failsafe after FS_PILOT_TIMEOUT = 1 s.
+    let pilot = v["pilot_failsafe_s"].as_f64().unwrap();
+    assert!(
+        (0.9..1.3).contains(&pilot),
+        "pilot failsafe after {pilot} s"
+    );
+    assert_eq!(v["disarmed_after_pilot_failsafe"], true);
+    // Silence altogether: the GCS failsafe after FS_GCS_TIMEOUT = 1.5 s.
+    let gcs = v["gcs_failsafe_s"].as_f64().unwrap();
+    assert!((1.4..1.8).contains(&gcs), "GCS failsafe after {gcs} s");
+    assert_eq!(v["disarmed_after_gcs_failsafe"], true);
+    let (stats, _) = sim.stop();
+    assert_eq!(stats["failsafes"], 2, "{stats}");
+    assert_eq!(stats["rx"]["bad_crc"], 0, "{stats}");
+    assert!(stats["manual_control"].as_u64().unwrap() > 100, "{stats}");
+}
+
+#[test]
+fn with_a_key_unsigned_and_replayed_commands_do_not_move_the_vehicle() {
+    let dir = temp_dir("mav-signing");
+    let key = dir.join("key.txt");
+    std::fs::write(&key, "correct horse battery staple\n").unwrap();
+    let sim = MavSim::start("mav-signing-sim", &["--mavlink-key", key.to_str().unwrap()]);
+    let v = run_peer(&["signing", &sim.port.to_string(), key.to_str().unwrap()]);
+    assert_eq!(v["unsigned_armed"], false, "{v}");
+    assert!(
+        v["unsigned_pwm"].is_null()
+            || v["unsigned_pwm"]
+                == serde_json::json!([1500, 1500, 1500, 1500, 1500, 1500, 1500, 1500]),
+        "unsigned sticks moved it: {v}"
+    );
+    assert!(v["signed_armed_s"].as_f64().is_some(), "signed arm: {v}");
+    assert!(
+        v["signed_disarmed_s"].as_f64().is_some(),
+        "signed disarm: {v}"
+    );
+    assert_eq!(v["signed_armed"], true);
+    // x = 800 at gain 0.5: forward 0.4 → 1340 / 1660 µs.
+    assert_eq!(
+        v["signed_pwm"],
+        serde_json::json!([1340, 1340, 1660, 1660, 1500, 1500, 1500, 1500]),
+        "{v}"
+    );
+    assert_eq!(
+        v["armed_after_replay"], true,
+        "the replayed disarm was refused"
+    );
+    let (stats, log) = sim.stop();
+    assert!(stats["rx"]["unsigned"].as_u64().unwrap() >= 10, "{stats}");
+    assert!(
+        stats["rx"]["bad_signature"].as_u64().unwrap() >= 1,
+        "{stats}"
+    );
+    assert!(log.contains("signing required"), "{log}");
+}
+
+#[test]
+fn the_console_flies_a_mission_over_mavlink_and_holds_depth_within_a_decimetre() {
+    let mission = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mavlink-depth-hold.toml");
+    let sim = MavSim::start("mav-mission", &[]);
+    let link = format!("mavlink:udpout:127.0.0.1:{}", sim.port);
+    let out = tether(&["run", mission.to_str().unwrap(), "--link", &link, "--json"]);
+    let report: Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+    assert!(out.status.success(), "{report:#}");
+    assert_eq!(report["passed"], true, "{report:#}");
+    // The depth expectation is the decimetre; its worst sample is well inside it.
+    let depth = &report["expectations"][1]["result"];
+    let dz = depth["error"][2].as_f64().unwrap().abs();
+    assert!(dz < 0.1, "worst depth error {dz} m: {depth}");
+    // The pilot's surge went through ArduSub's mixer as far as on the embedded simulator.
+    let embedded = tether(&["run", mission.to_str().unwrap(), "--json"]);
+    let e: Value = serde_json::from_slice(&embedded.stdout).unwrap();
+    let x_sim = e["expectations"][0]["result"]["got"][0].as_f64().unwrap();
+    let x_mav = report["expectations"][0]["result"]["got"][0]
+        .as_f64()
+        .unwrap()
+        - report["expectations"][0]["result"]["expected"][0]
+            .as_f64()
+            .unwrap()
+        + 1.2;
+    assert!(
+        (x_mav - x_sim).abs() < 0.15 * x_sim,
+        "surge over MAVLink {x_mav} m vs embedded {x_sim} m"
+    );
+    let events: Vec<&str> = report["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["text"].as_str().unwrap())
+        .collect();
+    assert!(
+        events.iter().any(|t| t.contains("MANUAL, armed")),
+        "the vehicle's arming is in the log: {events:?}"
+    );
+    let (stats, _) = sim.stop();
+    assert!(
+        stats["manual_control"].as_u64().unwrap() > 300,
+        "25 Hz for 20 s: {stats}"
+    );
+    assert_eq!(stats["rx"]["bad_crc"], 0);
+}
