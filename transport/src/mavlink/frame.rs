@@ -50,6 +50,8 @@ pub(crate) struct Received {
     pub(crate) peer: PeerId,
     pub(crate) header: MavHeader,
     pub(crate) version: MavlinkVersion,
+    /// The frame carried a signature (checked only when this side has a key).
+    pub(crate) signed: bool,
     pub(crate) msg: MavMessage,
 }
 
@@ -116,7 +118,7 @@ impl std::fmt::Debug for Parser {
 
 enum Step {
     /// A frame of this many bytes, checked (message or counted drop).
-    Frame(usize, Option<(MavHeader, MavlinkVersion, MavMessage)>),
+    Frame(usize, Option<(MavHeader, MavlinkVersion, bool, MavMessage)>),
     /// Not enough bytes for the frame starting here.
     Incomplete,
     /// Skip one byte (not a start marker, or a start marker of a bad frame).
@@ -158,12 +160,13 @@ impl Parser {
         while i < buf.len() {
             match self.step(&buf[i..]) {
                 Step::Frame(n, m) => {
-                    if let Some((header, version, msg)) = m {
+                    if let Some((header, version, signed, msg)) = m {
                         self.counters.frames += 1;
                         out.push(Received {
                             peer,
                             header,
                             version,
+                            signed,
                             msg,
                         });
                     }
@@ -245,6 +248,7 @@ impl Parser {
                         sequence: raw.sequence(),
                     },
                     MavlinkVersion::V2,
+                    signed,
                     msg,
                 )),
             ),
@@ -289,6 +293,7 @@ impl Parser {
                         sequence: raw.sequence(),
                     },
                     MavlinkVersion::V1,
+                    false,
                     msg,
                 )),
             ),

@@ -163,6 +163,9 @@ impl MavlinkLink {
             streams_asked: None,
             last_attitude: None,
             last_refusal: None,
+            signing: opts.key.is_some(),
+            told_signed: false,
+            arm_unanswered: 0,
         };
         let st = stop.clone();
         let thread = std::thread::Builder::new()
@@ -339,6 +342,9 @@ struct Station {
     streams_asked: Option<Instant>,
     last_attitude: Option<Instant>,
     last_refusal: Option<(String, Instant)>,
+    signing: bool,
+    told_signed: bool,
+    arm_unanswered: u32,
 }
 
 impl Station {
@@ -362,6 +368,12 @@ impl Station {
                     frames.clear();
                     self.parser.push(r.peer, &r.bytes, r.stream, &mut frames);
                     for f in frames.drain(..) {
+                        if f.signed && !self.signing && !self.told_signed {
+                            self.told_signed = true;
+                            lock(&self.shared.0).notices.push(
+                                "the vehicle signs its frames and ignores unsigned commands: give --mavlink-key".into(),
+                            );
+                        }
                         self.handle(&f.header, f.msg);
                     }
                 }
@@ -468,6 +480,13 @@ impl Station {
                         .is_none_or(|t| now.duration_since(t) > RETRY)
                     {
                         self.last_arm_try = Some(now);
+                        self.arm_unanswered += 1;
+                        if self.arm_unanswered == 4 {
+                            let me = self.writer.system_id();
+                            lock(&self.shared.0).notices.push(format!(
+                                "the vehicle does not answer arming (3 tries): is its MAV_GCS_SYSID {me} (--mavlink-sysid), and signing (--mavlink-key) the same?"
+                            ));
+                        }
                         self.command_long(
                             apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
                             [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -665,6 +684,9 @@ impl Station {
                 g.statustext.push_back((now, text));
             }
             MavMessage::COMMAND_ACK(a) => {
+                if a.command == apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM {
+                    self.arm_unanswered = 0;
+                }
                 // An accepted arm/disarm or mode change holds at once (the next HEARTBEAT,
                 // up to a second later, confirms it).
                 if a.result == apm::MavResult::MAV_RESULT_ACCEPTED {

@@ -787,6 +787,18 @@ impl Sub<'_> {
                     self.ignored(|i| &mut i.not_for_us, "MANUAL_CONTROL for another system");
                     return;
                 }
+                let s = (mc.enabled_extensions & 1 != 0).then_some(mc.s);
+                let tt = (mc.enabled_extensions & 2 != 0).then_some(mc.t);
+                let st = match Sticks::from_message(mc.x, mc.y, mc.z, mc.r, s, tt, mc.buttons) {
+                    Ok(st) => st,
+                    Err(why) => {
+                        self.ignored(
+                            |i| &mut i.out_of_range,
+                            &format!("MANUAL_CONTROL refused: {why}"),
+                        );
+                        return;
+                    }
+                };
                 let t = self.t_s();
                 let fs_timeout = f64::from(self.params.get("FS_GCS_TIMEOUT"));
                 if let Some(p) = self.gcs_peer
@@ -799,22 +811,12 @@ impl Sub<'_> {
                     );
                     return;
                 }
-                let s = (mc.enabled_extensions & 1 != 0).then_some(mc.s);
-                let tt = (mc.enabled_extensions & 2 != 0).then_some(mc.t);
-                match Sticks::from_message(mc.x, mc.y, mc.z, mc.r, s, tt, mc.buttons) {
-                    Ok(st) => {
-                        self.gcs_peer = Some(f.peer);
-                        self.sticks = st;
-                        self.stats.manual_control += 1;
-                        self.last_pilot_s = t;
-                        self.pilot_failsafe = false;
-                        self.gcs_contact();
-                    }
-                    Err(why) => self.ignored(
-                        |i| &mut i.out_of_range,
-                        &format!("MANUAL_CONTROL refused: {why}"),
-                    ),
-                }
+                self.gcs_peer = Some(f.peer);
+                self.sticks = st;
+                self.stats.manual_control += 1;
+                self.last_pilot_s = t;
+                self.pilot_failsafe = false;
+                self.gcs_contact();
             }
             MavMessage::COMMAND_LONG(c) => {
                 if !for_us(c.target_system) {
