@@ -29,7 +29,9 @@ enum BenchTarget {
     /// frames and events per second, bytes per simulated minute.
     Recording(RecordingBench),
     /// Command → telemetry round trip over a link (p50/p99/max over many exchanges) and the
-    /// telemetry rate: `--link zenoh:<id>` to a `tether sim --zenoh` or a vehicle.
+    /// telemetry rate: `--link zenoh:<id>` to a `tether sim --zenoh` or a vehicle;
+    /// `--link mavlink:<address>` to `tether sim --mavlink` or ArduSub (COMMAND_LONG →
+    /// COMMAND_ACK).
     Link(LinkBench),
     /// The pilot console's live threads in real time: pilot input → thruster command latency
     /// and 100 Hz tick lateness, with a scripted stick sweep (20 events/s) and optional sinks.
@@ -38,11 +40,13 @@ enum BenchTarget {
 
 #[derive(Debug, Args)]
 struct LinkBench {
-    /// The link (only `zenoh:<vehicle-id>` measures a round trip so far).
+    /// The link: `zenoh:<vehicle-id>` or `mavlink:<address>`.
     #[arg(long, value_name = "LINK")]
     link: tether_transport::LinkSpec,
     #[command(flatten)]
     zenoh: crate::link_args::ZenohArgs,
+    #[command(flatten)]
+    mavlink: crate::link_args::MavlinkArgs,
     /// Command → telemetry exchanges (each waits for its echo; the vehicle stays disarmed).
     #[arg(long, default_value_t = 3000)]
     exchanges: usize,
@@ -443,17 +447,20 @@ fn pilot_script(seconds: f64) -> Vec<crate::pilot::script::TimedEvent> {
 fn link(b: &LinkBench, cancel: &CancelToken) -> anyhow::Result<()> {
     use std::time::Duration;
     use tether_transport::{LinkSpec, ZenohLink};
-    let LinkSpec::Zenoh { vehicle_id } = &b.link else {
-        anyhow::bail!(
-            "--link {}: the round trip is measured over zenoh:<vehicle-id>",
-            b.link
-        );
-    };
     anyhow::ensure!(
         (1..=1_000_000).contains(&b.exchanges),
         "--exchanges {}: expected 1..1000000",
         b.exchanges
     );
+    if let LinkSpec::Mavlink { address } = &b.link {
+        return mavlink_link(b, address);
+    }
+    let LinkSpec::Zenoh { vehicle_id } = &b.link else {
+        anyhow::bail!(
+            "--link {}: the round trip is measured over zenoh:<vehicle-id> or mavlink:<address>",
+            b.link
+        );
+    };
     let console = b
         .zenoh
         .console_id
@@ -502,6 +509,50 @@ fn link(b: &LinkBench, cancel: &CancelToken) -> anyhow::Result<()> {
         println!(
             "{}: command → telemetry round trip p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} exchanges, {} without echo); telemetry {telemetry_hz:.0} Hz, {} lost",
             b.link, p.p50_us, p.p99_us, p.max_us, p.n, lost_echoes, h.lost
+        );
+    }
+    Ok(())
+}
+
+/// The MAVLink round trip: COMMAND_LONG → COMMAND_ACK, and the ATTITUDE rate.
+fn mavlink_link(b: &LinkBench, address: &str) -> anyhow::Result<()> {
+    use std::time::Duration;
+    use tether_transport::{ConnectOptions, Link, LinkClock, MavlinkLink, SimConfig};
+    let plant = tether_plant::Params::bluerov2_heavy();
+    let opts = b.mavlink.apply(ConnectOptions::new(
+        SimConfig::new(plant.clone(), State::at_rest(&Vector6::zeros())),
+        LinkClock::Realtime,
+    ))?;
+    let mut l = MavlinkLink::connect(address, &opts.mavlink, &plant, Duration::from_secs(5))
+        .map_err(|e| anyhow::anyhow!("--link {}: {e}", b.link))?;
+    let h0 = l.health().unwrap_or_default();
+    std::thread::sleep(Duration::from_secs(1));
+    let h1 = l.health().unwrap_or_default();
+    let telemetry_hz = (h1.received - h0.received) as f64;
+    let t0 = Instant::now();
+    let rtts = l.command_round_trips(b.exchanges, Duration::from_secs(1));
+    let wall = t0.elapsed().as_secs_f64();
+    let p = crate::pilot::live::Percentiles::of(rtts.iter().map(|s| s * 1e6).collect());
+    let h = l.health().unwrap_or_default();
+    let missing = b.exchanges - rtts.len();
+    if b.json {
+        let doc = json!({
+            "link": b.link.to_string(),
+            "round_trip": p,
+            "exchanges": b.exchanges,
+            "echoes_missing": missing,
+            "exchanges_per_s": rtts.len() as f64 / wall,
+            "telemetry_hz": telemetry_hz,
+            "telemetry_received": h.received,
+            "lost": h.lost,
+            "malformed": h.malformed,
+            "timesync_rtt_us": h.last_rtt_s.map(|s| s * 1e6),
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{}: command → answer (COMMAND_LONG → COMMAND_ACK) round trip p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} exchanges, {missing} unanswered); ATTITUDE {telemetry_hz:.0} Hz, {} frames lost",
+            b.link, p.p50_us, p.p99_us, p.max_us, p.n, h.lost
         );
     }
     Ok(())

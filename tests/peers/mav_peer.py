@@ -5,7 +5,7 @@ what it saw as JSON on stdout.
     mav_peer.py ground PORT          heartbeat, parameters, modes, arming, the mixer table,
                                      x = 500 for 3 s, the pilot-input and GCS failsafes
     mav_peer.py signing PORT KEYFILE unsigned / signed / replayed commands with a key
-    mav_peer.py rtt PORT N           N TIMESYNC round trips (pymavlink's own round trip)
+    mav_peer.py rtt PORT N           N COMMAND_LONG → COMMAND_ACK and N TIMESYNC round trips
 
 The vehicle listens on udpin:127.0.0.1:PORT; this peer is udpout to it, MAVLink 2.
 Its expected PWMs come from its own copy of ArduSub's vectored_6dof factor table
@@ -276,9 +276,24 @@ def signing(port, key_file):
 
 
 def rtt(port, n):
+    """pymavlink's own round trips against the vehicle: COMMAND_LONG (REQUEST_MESSAGE of
+    SYSTEM_TIME) → COMMAND_ACK, as `tether bench link` measures it, and TIMESYNC."""
     m = connect(port)
     wait_vehicle(m)
-    samples = []
+
+    def stats(samples):
+        samples.sort()
+        q = lambda p: samples[min(len(samples) - 1, int(p * len(samples)))]  # noqa: E731
+        return {"n": len(samples), "p50_us": statistics.median(samples), "p99_us": q(0.99)}
+
+    cmd, ts = [], []
+    for _ in range(n):
+        t0 = time.monotonic_ns()
+        m.mav.command_long_send(m.target_system, m.target_component, M.MAV_CMD_REQUEST_MESSAGE,
+                                0, M.MAVLINK_MSG_ID_SYSTEM_TIME, 0, 0, 0, 0, 0, 0)
+        msg = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=1)
+        if msg is not None and msg.command == M.MAV_CMD_REQUEST_MESSAGE:
+            cmd.append((time.monotonic_ns() - t0) / 1000.0)
     for _ in range(n):
         t0 = time.monotonic_ns()
         m.mav.timesync_send(0, t0)
@@ -287,15 +302,9 @@ def rtt(port, n):
             if msg is None:
                 break
             if msg.tc1 != 0 and msg.ts1 == t0:
-                samples.append((time.monotonic_ns() - t0) / 1000.0)
+                ts.append((time.monotonic_ns() - t0) / 1000.0)
                 break
-    samples.sort()
-    q = lambda p: samples[min(len(samples) - 1, int(p * len(samples)))]  # noqa: E731
-    print(json.dumps({
-        "samples": len(samples),
-        "p50_us": statistics.median(samples),
-        "p99_us": q(0.99),
-    }))
+    print(json.dumps({"command_ack": stats(cmd), "timesync": stats(ts)}))
 
 
 if __name__ == "__main__":

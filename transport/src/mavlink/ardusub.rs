@@ -387,7 +387,8 @@ impl MotorMap {
 /// [`axis_inputs_of_wrench`]), τ = T F(u), u = the motor map of `mix`. Exact while no motor
 /// saturates and the thrust curve is linear (for T200 the mean of its forward and reverse
 /// slopes is used). Not diagonal: ArduSub's forward and lateral inputs drive the horizontal
-/// thrusters only, whose height above the centre of gravity adds roll and pitch moments.
+/// thrusters only, whose offset below the BODY origin (z = 0.085 m on the thesis vehicle) adds
+/// roll and pitch moments.
 pub fn mixer_wrench_matrix(plant: &Params, map: &MotorMap) -> Matrix6<f64> {
     let curve = plant.thrust_curve();
     let k_n = 0.5 * (curve.max_positive_n() + curve.max_negative_n());
@@ -734,6 +735,21 @@ mod tests {
         assert!(tau[2] < -100.0, "throttle up is −Z: {tau:?}");
         let u = Vector8::from_fn(|i, _| 0.1 * i as f64 - 0.3);
         assert_eq!(map.thruster_commands(&map.motor_outputs(&u)), u);
+    }
+
+    #[test]
+    fn ardusubs_motor_numbers_are_the_thesis_thrusters_with_these_directions() {
+        // The thesis numbers the thrusters as the BlueROV2 Heavy's ArduSub motors; its
+        // direction vectors are the opposite of ArduSub's positive thrust except on T6, T7.
+        let p = Params::bluerov2_heavy();
+        let map = MotorMap::from_geometry(p.t()).unwrap();
+        assert_eq!(map.thruster, [0, 1, 2, 3, 4, 5, 6, 7]);
+        assert_eq!(map.sign, [-1, -1, -1, -1, -1, 1, 1, -1]);
+        // Forward and lateral also pitch and roll the thesis vehicle: 9.6 N·m per 113 N.
+        let b = mixer_wrench_matrix(&p, &map);
+        assert!((b[(4, 0)] - 9.62).abs() < 0.01, "{b}");
+        assert!((b[(3, 1)] + 9.62).abs() < 0.01, "{b}");
+        assert!((b[(0, 0)] - 113.14).abs() < 0.01 && (b[(2, 2)] - 160.0).abs() < 1e-9);
     }
 
     #[test]

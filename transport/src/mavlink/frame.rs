@@ -118,7 +118,10 @@ impl std::fmt::Debug for Parser {
 
 enum Step {
     /// A frame of this many bytes, checked (message or counted drop).
-    Frame(usize, Option<(MavHeader, MavlinkVersion, bool, MavMessage)>),
+    Frame(
+        usize,
+        Option<Box<(MavHeader, MavlinkVersion, bool, MavMessage)>>,
+    ),
     /// Not enough bytes for the frame starting here.
     Incomplete,
     /// Skip one byte (not a start marker, or a start marker of a bad frame).
@@ -160,7 +163,8 @@ impl Parser {
         while i < buf.len() {
             match self.step(&buf[i..]) {
                 Step::Frame(n, m) => {
-                    if let Some((header, version, signed, msg)) = m {
+                    if let Some(b) = m {
+                        let (header, version, signed, msg) = *b;
                         self.counters.frames += 1;
                         out.push(Received {
                             peer,
@@ -241,7 +245,7 @@ impl Parser {
         match MavMessage::parse(MavlinkVersion::V2, id, raw.payload()) {
             Ok(msg) => Step::Frame(
                 total,
-                Some((
+                Some(Box::new((
                     MavHeader {
                         system_id: raw.system_id(),
                         component_id: raw.component_id(),
@@ -250,7 +254,7 @@ impl Parser {
                     MavlinkVersion::V2,
                     signed,
                     msg,
-                )),
+                ))),
             ),
             Err(_) => {
                 self.counters.malformed += 1;
@@ -286,7 +290,7 @@ impl Parser {
         match MavMessage::parse(MavlinkVersion::V1, id, raw.payload()) {
             Ok(msg) => Step::Frame(
                 total,
-                Some((
+                Some(Box::new((
                     MavHeader {
                         system_id: u32::from(raw.system_id()),
                         component_id: raw.component_id(),
@@ -295,7 +299,7 @@ impl Parser {
                     MavlinkVersion::V1,
                     false,
                     msg,
-                )),
+                ))),
             ),
             Err(_) => {
                 self.counters.malformed += 1;

@@ -101,6 +101,11 @@ struct Shared {
     self_disarmed: bool,
     we_disarmed: bool,
     last_seq: Option<u8>,
+    /// Round-trip probes asked by [`MavlinkLink::command_round_trips`]: how many are left,
+    /// the one in flight, the samples (s).
+    probes_left: usize,
+    probe_sent: Option<Instant>,
+    probe_samples: Vec<f64>,
 }
 
 fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
@@ -236,6 +241,39 @@ impl MavlinkLink {
         done(&g)
     }
 
+    /// `n` command round trips: COMMAND_LONG (MAV_CMD_REQUEST_MESSAGE of SYSTEM_TIME) → its
+    /// COMMAND_ACK, one after the other, timed on the link's thread from the send to the
+    /// receipt (s). Fewer come back when the vehicle does not answer within `timeout` each.
+    pub fn command_round_trips(&mut self, n: usize, timeout: Duration) -> Vec<f64> {
+        {
+            let mut g = lock(&self.shared.0);
+            g.probe_samples.clear();
+            g.probes_left = n;
+            g.probe_sent = None;
+        }
+        let mut last = (0usize, Instant::now());
+        loop {
+            let (left, done) = {
+                let g = lock(&self.shared.0);
+                (g.probes_left, g.probe_samples.len())
+            };
+            if left == 0 {
+                break;
+            }
+            if done != last.0 {
+                last = (done, Instant::now());
+            } else if last.1.elapsed() > timeout {
+                // The one in flight is lost: go on with the next.
+                let mut g = lock(&self.shared.0);
+                g.probe_sent = None;
+                g.probes_left = g.probes_left.saturating_sub(1);
+                last = (done, Instant::now());
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        std::mem::take(&mut lock(&self.shared.0).probe_samples)
+    }
+
     /// The vehicle's mode and arming state from its newest HEARTBEAT.
     pub fn vehicle_mode(&self) -> Option<(Option<SubMode>, bool)> {
         lock(&self.shared.0)
@@ -353,11 +391,12 @@ impl Station {
         while !stop.load(Ordering::Relaxed) {
             let now = Instant::now();
             self.periodic(now);
+            let probing = lock(&self.shared.0).probes_left > 0;
             let due = self
                 .next_heartbeat
                 .min(self.next_manual)
                 .min(self.next_timesync)
-                .min(now + Duration::from_millis(20));
+                .min(now + Duration::from_millis(if probing { 1 } else { 20 }));
             let wait = due.saturating_duration_since(Instant::now());
             if let Some(first) = self.ep.recv(wait) {
                 let mut reads = vec![first];
@@ -428,6 +467,17 @@ impl Station {
             }));
         }
         let Some(v) = self.target() else { return };
+        let probe = {
+            let g = lock(&self.shared.0);
+            g.probes_left > 0 && g.probe_sent.is_none()
+        };
+        if probe {
+            lock(&self.shared.0).probe_sent = Some(Instant::now());
+            self.command_long(
+                apm::MavCmd::MAV_CMD_REQUEST_MESSAGE,
+                [2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            );
+        }
         // Ask for the streams once the vehicle is heard, and again while ATTITUDE stays away
         // (a vehicle that rebooted, or a lost request).
         let stale =
@@ -453,59 +503,39 @@ impl Station {
         };
         let fresh = wish.filter(|(_, at)| now.duration_since(*at) <= STALE_COMMAND);
         // Arming and mode.
-        match wish {
-            Some((c, _)) if c.armed && !self_disarmed => {
-                if !v.armed {
-                    if v.mode != SubMode::Manual.number() {
-                        if self
-                            .last_mode_try
-                            .is_none_or(|t| now.duration_since(t) > RETRY)
-                        {
-                            self.last_mode_try = Some(now);
-                            self.command_long(
-                                apm::MavCmd::MAV_CMD_DO_SET_MODE,
-                                [
-                                    1.0,
-                                    SubMode::Manual.number() as f32,
-                                    0.0,
-                                    0.0,
-                                    0.0,
-                                    0.0,
-                                    0.0,
-                                ],
-                            );
-                        }
-                    } else if self
-                        .last_arm_try
-                        .is_none_or(|t| now.duration_since(t) > RETRY)
-                    {
-                        self.last_arm_try = Some(now);
-                        self.arm_unanswered += 1;
-                        if self.arm_unanswered == 4 {
-                            let me = self.writer.system_id();
-                            lock(&self.shared.0).notices.push(format!(
-                                "the vehicle does not answer arming (3 tries): is its MAV_GCS_SYSID {me} (--mavlink-sysid), and signing (--mavlink-key) the same?"
-                            ));
-                        }
-                        self.command_long(
-                            apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                        );
-                    }
-                }
+        let want_armed = wish.map(|(c, _)| c.armed && !self_disarmed);
+        let retry =
+            |t: Option<Instant>, after: Duration| t.is_none_or(|t| now.duration_since(t) > after);
+        let in_manual = v.mode == SubMode::Manual.number();
+        match want_armed {
+            Some(true) if !v.armed && !in_manual && retry(self.last_mode_try, RETRY) => {
+                self.last_mode_try = Some(now);
+                let manual = SubMode::Manual.number() as f32;
+                self.command_long(
+                    apm::MavCmd::MAV_CMD_DO_SET_MODE,
+                    [1.0, manual, 0.0, 0.0, 0.0, 0.0, 0.0],
+                );
             }
-            Some(_) => {
-                if v.armed
-                    && self
-                        .last_disarm_try
-                        .is_none_or(|t| now.duration_since(t) > Duration::from_millis(300))
-                {
-                    self.last_disarm_try = Some(now);
-                    lock(&self.shared.0).we_disarmed = true;
-                    self.command_long(apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7]);
+            Some(true) if !v.armed && in_manual && retry(self.last_arm_try, RETRY) => {
+                self.last_arm_try = Some(now);
+                self.arm_unanswered += 1;
+                if self.arm_unanswered == 4 {
+                    let me = self.writer.system_id();
+                    lock(&self.shared.0).notices.push(format!(
+                        "the vehicle does not answer arming (3 tries): is its MAV_GCS_SYSID {me} (--mavlink-sysid), and signing (--mavlink-key) the same?"
+                    ));
                 }
+                self.command_long(
+                    apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                );
             }
-            None => {}
+            Some(false) if v.armed && retry(self.last_disarm_try, Duration::from_millis(300)) => {
+                self.last_disarm_try = Some(now);
+                lock(&self.shared.0).we_disarmed = true;
+                self.command_long(apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7]);
+            }
+            _ => {}
         }
         if now >= self.next_manual {
             self.next_manual = now + MANUAL_CONTROL_PERIOD;
@@ -665,14 +695,13 @@ impl Station {
                     s.servo8_raw,
                 ]);
             }
-            MavMessage::PARAM_VALUE(p) => {
+            MavMessage::PARAM_VALUE(p)
                 if param_name(&p.param_id) == "JS_GAIN_DEFAULT"
                     && p.param_value.is_finite()
-                    && (0.1..=1.0).contains(&p.param_value)
-                {
-                    g.gain = Some(f64::from(p.param_value));
-                    cv.notify_all();
-                }
+                    && (0.1..=1.0).contains(&p.param_value) =>
+            {
+                g.gain = Some(f64::from(p.param_value));
+                cv.notify_all();
             }
             MavMessage::STATUSTEXT(s) => {
                 let b: &[u8] = &s.text[..];
@@ -686,6 +715,12 @@ impl Station {
             MavMessage::COMMAND_ACK(a) => {
                 if a.command == apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM {
                     self.arm_unanswered = 0;
+                }
+                if a.command == apm::MavCmd::MAV_CMD_REQUEST_MESSAGE
+                    && let Some(t0) = g.probe_sent.take()
+                {
+                    g.probe_samples.push(now.duration_since(t0).as_secs_f64());
+                    g.probes_left = g.probes_left.saturating_sub(1);
                 }
                 // An accepted arm/disarm or mode change holds at once (the next HEARTBEAT,
                 // up to a second later, confirms it).
@@ -731,13 +766,13 @@ impl Station {
                     }
                 }
             }
-            MavMessage::TIMESYNC(ts) => {
-                if ts.tc1 != 0 && ts.target_system == self.writer_system_id() {
-                    let now_ns = self.started.elapsed().as_nanos() as i64;
-                    let rtt = (now_ns - ts.ts1) as f64 * 1e-9;
-                    if (0.0..10.0).contains(&rtt) {
-                        g.rtt_s = Some(rtt);
-                    }
+            MavMessage::TIMESYNC(ts)
+                if ts.tc1 != 0 && ts.target_system == self.writer_system_id() =>
+            {
+                let now_ns = self.started.elapsed().as_nanos() as i64;
+                let rtt = (now_ns - ts.ts1) as f64 * 1e-9;
+                if (0.0..10.0).contains(&rtt) {
+                    g.rtt_s = Some(rtt);
                 }
             }
             _ => {}
