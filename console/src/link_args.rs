@@ -89,11 +89,21 @@ pub struct LinkArgs {
     zenoh: ZenohArgs,
     #[command(flatten)]
     mavlink: MavlinkArgs,
+    /// How long to wait for a remote vehicle to answer when connecting, s.
+    #[arg(long = "link-timeout", value_name = "S", default_value_t = 5.0)]
+    timeout_s: f64,
 }
 
 impl LinkArgs {
     /// Applies these options to `opts`.
     pub fn apply(&self, opts: ConnectOptions) -> anyhow::Result<ConnectOptions> {
-        self.mavlink.apply(self.zenoh.apply(opts)?)
+        anyhow::ensure!(
+            self.timeout_s.is_finite() && (0.05..=600.0).contains(&self.timeout_s),
+            "--link-timeout {}: expected 0.05..600 s",
+            self.timeout_s
+        );
+        let mut opts = self.mavlink.apply(self.zenoh.apply(opts)?)?;
+        opts.timeout = std::time::Duration::from_secs_f64(self.timeout_s);
+        Ok(opts)
     }
 }

@@ -214,17 +214,25 @@ fn a_malformed_mission_exits_2_naming_file_line_and_key() {
     }
     let good = d.join("good.toml");
     std::fs::write(&good, IMPOSSIBLE).unwrap();
-    // A link kind that is named but not built yet: exit 2, the link named.
+    // A MAVLink address where no vehicle answers: the link and the wait named.
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let link = format!("mavlink:udpout:127.0.0.1:{port}");
     let out = tether(&[
         "run",
         good.to_str().unwrap(),
         "--link",
-        "mavlink:udpin:127.0.0.1:14550",
+        &link,
+        "--link-timeout",
+        "0.3",
     ]);
-    assert_eq!(out.status.code(), Some(2));
+    assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("mavlink:udpin:127.0.0.1:14550") && err.contains("not built yet"),
+        err.contains(&link) && err.contains("no vehicle answered within 0.3 s"),
         "{err}"
     );
     // An unknown link kind names the accepted forms.
