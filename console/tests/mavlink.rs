@@ -234,3 +234,73 @@ fn the_console_flies_a_mission_over_mavlink_and_holds_depth_within_a_decimetre()
     );
     assert_eq!(stats["rx"]["bad_crc"], 0);
 }
+
+#[test]
+fn without_a_position_the_console_refuses_station_keeping_by_name() {
+    let dir = temp_dir("mav-noposition");
+    let mission = dir.join("sk.toml");
+    std::fs::write(
+        &mission,
+        "name = \"sk\"\ncontroller = \"linear\"\nseed = 1\nduration_s = 2.0\n\n\
+         [[step]]\nat_s = 0.0\nmode = \"station-keep\"\n\n\
+         [[expect]]\nat_s = 2.0\nmode = \"manual\"\n",
+    )
+    .unwrap();
+    let sim = MavSim::start("mav-noposition-sim", &["--no-position"]);
+    let link = format!("mavlink:udpout:127.0.0.1:{}", sim.port);
+    let out = tether(&["run", mission.to_str().unwrap(), "--link", &link, "--json"]);
+    let report: Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+    assert_eq!(report["passed"], true, "it stayed in manual: {report:#}");
+    let events: Vec<&str> = report["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["text"].as_str().unwrap())
+        .collect();
+    assert!(
+        events.iter().any(|t| t.contains("without a position")),
+        "{events:?}"
+    );
+    assert!(
+        events.iter().any(|t| t.contains(&format!(
+            "refused: station-keep needs the vehicle's position and {link} gives none"
+        ))),
+        "{events:?}"
+    );
+    sim.stop();
+}
+
+#[test]
+fn a_yaw_step_over_mavlink_settles_like_the_lockstep_one_despite_whole_microseconds() {
+    // ArduSub's RC channels are whole µs: one step of yaw is 0.076 N·m on the thesis vehicle,
+    // more than the model-based PID asks while settling. Plain rounding let the vehicle coast
+    // through the goal (16 % overshoot, never settled); the link carries the fraction.
+    let sim = MavSim::start("mav-step", &[]);
+    let args = [
+        "experiment",
+        "step",
+        "--dof",
+        "yaw",
+        "--seconds",
+        "12",
+        "--json",
+    ];
+    let link = format!("mavlink:udpout:127.0.0.1:{}", sim.port);
+    let mut remote: Vec<&str> = args.to_vec();
+    remote.extend(["--link", &link]);
+    let m = common::ok_json(&tether(&remote));
+    let l = common::ok_json(&tether(&args));
+    let (my, ly) = (&m["dofs"]["yaw"], &l["dofs"]["yaw"]);
+    let ms = my["settling_time_s"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("settled over MAVLink: {my}"));
+    let ls = ly["settling_time_s"].as_f64().unwrap();
+    assert!(
+        (ms - ls).abs() <= 0.5,
+        "settling {ms} s over MAVLink vs {ls} s lock-step"
+    );
+    let mo = my["overshoot_pct"].as_f64().unwrap();
+    assert!(mo < 2.0, "overshoot {mo} % over MAVLink");
+    sim.stop();
+}

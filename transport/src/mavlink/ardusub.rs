@@ -402,9 +402,9 @@ pub fn mixer_wrench_matrix(plant: &Params, map: &MotorMap) -> Matrix6<f64> {
 
 /// Turns the console's normalised wrench into the MANUAL_CONTROL that makes ArduSub's mixer
 /// produce it on this vehicle: τ = w ∘ `full` (the wrench of full stick, N / N·m), mixer
-/// inputs v = B⁻¹ τ ([`mixer_wrench_matrix`]), then [`sticks_for_wrench`]. When v asks more
-/// than the sticks can give (|x|, |y|, |r|, |throttle| ≤ gain, |s|, |t| ≤ 1 of full scale) it
-/// is scaled down as a whole: the wrench keeps its direction and saturates in magnitude.
+/// inputs v = B⁻¹ τ ([`mixer_wrench_matrix`]), then [`sticks_for_wrench`]. Each input that asks
+/// more than its stick can give (|x|, |y|, |r|, |throttle| ≤ gain, |s|, |t| ≤ 1 of full scale)
+/// saturates alone, as a pilot's stick does: a saturated heave leaves yaw its authority.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WrenchMixer {
     b_inv: Matrix6<f64>,
@@ -422,9 +422,9 @@ impl WrenchMixer {
         Ok(WrenchMixer { b_inv, full })
     }
 
-    /// The mixer inputs (wrench-axis order, each −1..1) for the normalised wrench `w`, scaled
-    /// to fit the sticks at pilot gain `gain`; and the scale applied (1 = not saturated).
-    pub fn inputs(&self, w: &Vector6<f64>, gain: f64) -> (Vector6<f64>, f64) {
+    /// The mixer inputs (wrench-axis order, each −1..1) for the normalised wrench `w`, each
+    /// clamped to what the sticks can give at pilot gain `gain`; and how many were clamped.
+    pub fn inputs(&self, w: &Vector6<f64>, gain: f64) -> (Vector6<f64>, usize) {
         let tau = w
             .map(|x| {
                 if x.is_finite() {
@@ -436,13 +436,86 @@ impl WrenchMixer {
             .component_mul(&self.full);
         let v = self.b_inv * tau;
         let limit = |i: usize| if i == 3 || i == 4 { 1.0 } else { gain };
-        let over = (0..6).map(|i| v[i].abs() / limit(i)).fold(1.0, f64::max);
-        (v / over, 1.0 / over)
+        let clamped = (0..6).filter(|&i| v[i].abs() > limit(i)).count();
+        (
+            Vector6::from_fn(|i, _| v[i].clamp(-limit(i), limit(i))),
+            clamped,
+        )
+    }
+}
+
+/// Sticks whose RC channels are whole microseconds on the vehicle, with the fraction carried
+/// to the next message (first-order sigma-delta per axis).
+///
+/// ArduSub turns MANUAL_CONTROL into RC channels of whole µs and those into mixer inputs of
+/// 1/400: on the thesis vehicle one step of yaw is 0.076 N·m, more than the model-based PID asks
+/// to hold a heading, so a quantised yaw command would sit at zero and let the vehicle coast.
+/// Carrying the rounding residual makes the mean over successive messages exact (to 1/400 of a
+/// step per message), at a ripple of one step.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StickQuantizer {
+    /// Residual per RC channel offset (pitch, roll, throttle, yaw, forward, lateral), µs.
+    residual: [f64; 6],
+}
+
+impl StickQuantizer {
+    /// Forgets the residuals (the vehicle was disarmed).
+    pub fn reset(&mut self) {
+        self.residual = [0.0; 6];
     }
 
-    /// The sticks for `w` at pilot gain `gain`.
-    pub fn sticks(&self, w: &Vector6<f64>, gain: f64) -> Sticks {
-        sticks_for_wrench(&self.inputs(w, gain).0, gain)
+    /// The sticks for mixer inputs `v` (wrench-axis order, see [`axis_inputs_of_wrench`]) at
+    /// pilot gain `gain`, each chosen so that [`rc_channels`] gives exactly the whole µs the
+    /// residual asks for.
+    pub fn sticks(&mut self, v: &Vector6<f64>, gain: f64) -> Sticks {
+        let a = axis_inputs_of_wrench(v);
+        let g = if gain.is_finite() && gain > 0.0 {
+            gain
+        } else {
+            0.5
+        };
+        // Desired RC offsets from 1500, µs, in RC channel order (pitch, roll, throttle, yaw,
+        // forward, lateral), each within what its stick can reach.
+        let reach = [400.0, 400.0, 400.0 * g, 400.0 * g, 400.0 * g, 400.0 * g];
+        let want = [
+            a[axis::PITCH],
+            a[axis::ROLL],
+            a[axis::THROTTLE],
+            a[axis::YAW],
+            a[axis::FORWARD],
+            a[axis::LATERAL],
+        ];
+        let mut q = [0i32; 6];
+        for k in 0..6 {
+            let d = (want[k] * 400.0).clamp(-reach[k], reach[k]);
+            let acc = d + self.residual[k];
+            let whole = acc.round().clamp(-reach[k].floor(), reach[k].floor());
+            self.residual[k] = (acc - whole).clamp(-1.0, 1.0);
+            q[k] = whole as i32;
+        }
+        // The stick value whose channel rounds to the chosen offset: the nearest, else a
+        // neighbour (the scale is 0.4·gain or 0.8·gain µs per count).
+        let pick = |offset: i32, per_count: f64, centre: f64, lo: f64| -> i16 {
+            let want = f64::from(offset);
+            let guess = (want / per_count).round();
+            let hits = |c: f64| (c * per_count).round() == want;
+            let c = [guess, guess - 1.0, guess + 1.0, guess - 2.0, guess + 2.0]
+                .into_iter()
+                .find(|&c| hits(c) && (lo..=1000.0).contains(&(c + centre)))
+                .unwrap_or(guess);
+            (c + centre).clamp(lo, 1000.0) as i16
+        };
+        let rpy = 0.4 * g;
+        let thr = 0.8 * g;
+        Sticks {
+            s: q[0].clamp(-400, 400) as i16,
+            t: q[1].clamp(-400, 400) as i16,
+            z: pick(q[2], thr, 500.0, 0.0),
+            r: pick(q[3], rpy, 0.0, -1000.0),
+            x: pick(q[4], rpy, 0.0, -1000.0),
+            y: pick(q[5], rpy, 0.0, -1000.0),
+            buttons: 0,
+        }
     }
 }
 
@@ -784,8 +857,8 @@ mod tests {
             Vector6::new(0.1, -0.15, 0.2, 0.05, -0.05, 0.1),
             Vector6::new(0.0, 0.0, -0.3, 0.0, 0.1, 0.0),
         ] {
-            let (v, scale) = wm.inputs(&w, 1.0);
-            assert_eq!(scale, 1.0);
+            let (v, clamped) = wm.inputs(&w, 1.0);
+            assert_eq!(clamped, 0);
             let a = axis_inputs(&rc_channels(&sticks_for_wrench(&v, 1.0), 1.0));
             let u = map.thruster_commands(&mix(&a));
             let tau = p.t() * p.thrust_curve().forces_n(&u);
@@ -793,9 +866,40 @@ mod tests {
             // PWM is whole microseconds: 1/400 of full thrust per step.
             assert!((tau - want).amax() < 1.5, "asked {want:?}, got {tau:?}");
         }
-        // Too much for gain 0.5: scaled as a whole, direction kept.
-        let (v, scale) = wm.inputs(&Vector6::new(0.9, 0.0, 0.0, 0.0, 0.0, 0.0), 0.5);
-        assert!(scale < 0.6 && v[0] <= 0.5 + 1e-12, "{v:?} {scale}");
+        // Too much surge for gain 0.5: surge saturates at the gain, its pitch compensation
+        // (within the pitch stick's range) and yaw stay as asked.
+        let (v, clamped) = wm.inputs(&Vector6::new(0.9, 0.0, 0.0, 0.0, 0.0, 0.2), 0.5);
+        assert_eq!(clamped, 1);
+        assert!(
+            (v[0] - 0.5).abs() < 1e-12 && (v[5] - 0.2).abs() < 1e-9,
+            "{v:?}"
+        );
+        assert!(
+            (v[4] + 0.9 * 113.14 * 9.62 / 113.14 / 19.2).abs() < 0.01,
+            "{v:?}"
+        );
+    }
+
+    #[test]
+    fn quantised_sticks_carry_the_fraction_so_the_mean_yaw_is_exact() {
+        for gain in [0.5, 1.0, 0.35] {
+            let mut q = StickQuantizer::default();
+            // 0.3 of one µs step of yaw: plain rounding would send nothing.
+            let v = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.3 / 400.0);
+            let plain = rc_channels(&sticks_for_wrench(&v, gain), gain)[3];
+            assert_eq!(plain, 1500, "gain {gain}: rounding alone loses it");
+            let n = 1000;
+            let mean = (0..n)
+                .map(|_| f64::from(rc_channels(&q.sticks(&v, gain), gain)[3]) - 1500.0)
+                .sum::<f64>()
+                / f64::from(n);
+            assert!((mean - 0.3).abs() < 2e-3, "gain {gain}: mean {mean} µs");
+        }
+        // Whole offsets come out exact on every channel, on the vehicle's own rounding.
+        let mut q = StickQuantizer::default();
+        let v = Vector6::new(0.1, -0.05, 0.2, 0.0025, -0.01, 0.0);
+        let rc = rc_channels(&q.sticks(&v, 1.0), 1.0);
+        assert_eq!(rc, [1496, 1501, 1420, 1500, 1540, 1480]);
     }
 
     #[test]

@@ -13,8 +13,8 @@
 //!   on this vehicle's geometry ([`super::ardusub::WrenchMixer`]: forward also pitches the
 //!   vehicle, the inverse compensates with the pitch input) → sticks. x, y, z and r are scaled
 //!   by the vehicle's pilot gain, so the autopilot's authority in surge, sway, heave and yaw is
-//!   that gain (0.5 by default) of full thrust; roll and pitch (s, t) are not; a wrench beyond
-//!   that is scaled down as a whole.
+//!   that gain (0.5 by default) of full thrust; roll and pitch (s, t) are not; each input
+//!   saturates alone.
 //!   Sticks stay neutral until the vehicle is armed. When the console stops commanding (no
 //!   `send` for 0.5 s) the link stops sending MANUAL_CONTROL, so the vehicle's own
 //!   pilot-input failsafe acts.
@@ -33,7 +33,7 @@ use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::{Vector3, Vector6};
 use tether_plant::{Eta, Params, Vector8};
 
-use super::ardusub::{MotorMap, Sticks, SubMode, WrenchMixer, motor_out_of_pwm};
+use super::ardusub::{MotorMap, StickQuantizer, Sticks, SubMode, WrenchMixer, motor_out_of_pwm};
 use super::frame::{Parser, SigningKey, Writer};
 use super::socket::{Address, Endpoint};
 use super::vehicle::{nu_from, param_name, quaternion_xyzw};
@@ -157,6 +157,7 @@ impl MavlinkLink {
             shared: shared.clone(),
             map,
             mixer,
+            quantizer: StickQuantizer::default(),
             telemetry_hz: opts.telemetry_hz.clamp(1.0, 100.0),
             started: Instant::now(),
             next_heartbeat: Instant::now(),
@@ -369,6 +370,7 @@ struct Station {
     shared: Arc<(Mutex<Shared>, Condvar)>,
     map: MotorMap,
     mixer: WrenchMixer,
+    quantizer: StickQuantizer,
     telemetry_hz: f64,
     started: Instant,
     next_heartbeat: Instant,
@@ -542,8 +544,14 @@ impl Station {
             if let Some((c, _)) = fresh {
                 let gain = lock(&self.shared.0).gain.unwrap_or(0.5);
                 let sticks = match c.setpoint {
-                    Setpoint::Wrench(w) if c.armed && v.armed => self.mixer.sticks(&w, gain),
-                    _ => Sticks::NEUTRAL,
+                    Setpoint::Wrench(w) if c.armed && v.armed => {
+                        let (inputs, _) = self.mixer.inputs(&w, gain);
+                        self.quantizer.sticks(&inputs, gain)
+                    }
+                    _ => {
+                        self.quantizer.reset();
+                        Sticks::NEUTRAL
+                    }
                 };
                 self.send(&MavMessage::MANUAL_CONTROL(apm::MANUAL_CONTROL_DATA {
                     x: sticks.x,
