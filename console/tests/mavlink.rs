@@ -132,6 +132,15 @@ fn pymavlink_flies_the_simulated_ardusub_as_ardusub_would() {
             );
         }
     }
+    // ALT_HOLD holds the depth with neutral sticks; MANUAL lets the buoyant vehicle rise.
+    assert_eq!(v["alt_hold"]["custom_mode"], 2);
+    let hold_dz = v["alt_hold"]["dz"].as_f64().unwrap();
+    let manual_dz = v["manual_neutral_dz"].as_f64().unwrap();
+    assert!(hold_dz.abs() < 0.03, "ALT_HOLD moved {hold_dz} m in 2 s");
+    assert!(
+        manual_dz < -0.05,
+        "MANUAL, neutral: rose {manual_dz} m in 2 s"
+    );
     // Silence on MANUAL_CONTROL: the pilot-input failsafe after FS_PILOT_TIMEOUT = 1 s.
     let pilot = v["pilot_failsafe_s"].as_f64().unwrap();
     assert!(
@@ -303,4 +312,40 @@ fn a_yaw_step_over_mavlink_settles_like_the_lockstep_one_despite_whole_microseco
     let mo = my["overshoot_pct"].as_f64().unwrap();
     assert!(mo < 2.0, "overshoot {mo} % over MAVLink");
     sim.stop();
+}
+
+#[test]
+fn the_console_signs_with_the_key_and_says_so_without_it() {
+    let dir = temp_dir("mav-console-key");
+    let key = dir.join("key.bin");
+    std::fs::write(&key, [42u8; 32]).unwrap();
+    let mission = dir.join("hold.toml");
+    std::fs::write(
+        &mission,
+        "name = \"hold\"\ncontroller = \"linear\"\nseed = 1\nduration_s = 2.0\n\n\
+         [[step]]\nat_s = 0.0\nmode = \"hold\"\nhold = [\"heave\"]\n\n\
+         [[expect]]\nat_s = 2.0\narmed = true\n",
+    )
+    .unwrap();
+    let sim = MavSim::start(
+        "mav-console-key-sim",
+        &["--mavlink-key", key.to_str().unwrap()],
+    );
+    let link = format!("mavlink:udpout:127.0.0.1:{}", sim.port);
+    let run = |extra: &[&str]| {
+        let mut args = vec!["run", mission.to_str().unwrap(), "--link", &link, "--json"];
+        args.extend_from_slice(extra);
+        let out = tether(&args);
+        let v: Value = serde_json::from_slice(&out.stdout)
+            .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+        v
+    };
+    let signed = run(&["--mavlink-key", key.to_str().unwrap()]);
+    assert_eq!(signed["passed"], true, "armed with the key: {signed:#}");
+    let plain = run(&[]);
+    assert_eq!(plain["passed"], false, "not armed without it: {plain:#}");
+    let events = plain["events"].to_string();
+    assert!(events.contains("give --mavlink-key"), "{events}");
+    let (stats, _) = sim.stop();
+    assert!(stats["rx"]["unsigned"].as_u64().unwrap() > 10, "{stats}");
 }

@@ -209,6 +209,22 @@ def ground(port):
         w.pump(0.5, send_stick)
         table.append({"xyzr": xyzr, "pwm": servo(w), "expected": expected_pwm(*xyzr)})
     out["mixer"] = table
+    # ALT_HOLD (flown by tether's autopilot on the vehicle): neutral sticks hold the depth; in
+    # MANUAL the buoyant vehicle rises with neutral sticks.
+    stick["xyzr"] = (0, 0, 500, 0)
+
+    def depth_change(seconds):
+        z0 = w.last["LOCAL_POSITION_NED"].z
+        w.pump(seconds, send_stick)
+        return w.last["LOCAL_POSITION_NED"].z - z0
+
+    m.set_mode("ALT_HOLD")
+    w.until(lambda: w.last["HEARTBEAT"].custom_mode == 2, 3, send_stick)
+    w.pump(2.0, send_stick)  # the hold rights the vehicle after the mixer table's full sticks
+    out["alt_hold"] = {"custom_mode": w.last["HEARTBEAT"].custom_mode, "dz": depth_change(2.0)}
+    m.set_mode("MANUAL")
+    w.until(lambda: w.last["HEARTBEAT"].custom_mode == 19, 3, send_stick)
+    out["manual_neutral_dz"] = depth_change(2.0)
     # Stop MANUAL_CONTROL, keep the heartbeat: the pilot-input failsafe disarms.
     stick["xyzr"] = (0, 0, 500, 0)
     w.pump(0.3, send_stick)

@@ -433,6 +433,27 @@ mod tests {
     }
 
     #[test]
+    fn mavlink_1_frames_are_read_and_written_unless_signing() {
+        let mut w = Writer::new(255, 190, None);
+        w.set_version(MavlinkVersion::V1);
+        let f = w.encode(&heartbeat());
+        assert_eq!(f[0], mavlink::MAV_STX);
+        let mut p = Parser::new(None);
+        let got = parse(&mut p, &f, false);
+        assert_eq!(got.len(), 1);
+        assert_eq!(got[0].version, MavlinkVersion::V1);
+        assert!(!got[0].signed);
+        // With a key, MAVLink 1 cannot be signed: refused, and the writer stays on MAVLink 2.
+        let key = SigningKey::from_passphrase("k");
+        let mut p = Parser::new(Some(&key));
+        assert!(parse(&mut p, &f, false).is_empty());
+        assert_eq!(p.counters().unsigned, 1);
+        let mut w = Writer::new(1, 1, Some(&key));
+        w.set_version(MavlinkVersion::V1);
+        assert_eq!(w.encode(&heartbeat())[0], mavlink::MAV_STX_V2);
+    }
+
+    #[test]
     fn a_stream_frame_split_in_two_chunks_is_reassembled() {
         let mut w = Writer::new(1, 1, None);
         let mut p = Parser::new(None);

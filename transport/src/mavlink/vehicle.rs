@@ -266,7 +266,7 @@ pub fn serve_mavlink(
         what: "vehicle geometry",
         why,
     })?;
-    let mut spec = ControllerSpec::thesis(ControllerKind::Linear);
+    let mut spec = ControllerSpec::thesis(ControllerKind::ModelBased);
     spec.model = cfg.sim.plant.clone();
     let autopilot =
         Autopilot::new(&cfg.sim.plant, &[spec], AllocationMethod::Pinv).map_err(|e| {
