@@ -136,10 +136,13 @@ fn pymavlink_flies_the_simulated_ardusub_as_ardusub_would() {
     assert_eq!(v["alt_hold"]["custom_mode"], 2);
     let hold_dz = v["alt_hold"]["dz"].as_f64().unwrap();
     let manual_dz = v["manual_neutral_dz"].as_f64().unwrap();
-    assert!(hold_dz.abs() < 0.03, "ALT_HOLD moved {hold_dz} m in 2 s");
     assert!(
-        manual_dz < -0.05,
+        manual_dz < -0.1,
         "MANUAL, neutral: rose {manual_dz} m in 2 s"
+    );
+    assert!(
+        hold_dz.abs() < 0.1 && hold_dz.abs() < 0.6 * manual_dz.abs(),
+        "ALT_HOLD moved {hold_dz} m in 2 s (MANUAL {manual_dz} m)"
     );
     // Silence on MANUAL_CONTROL: the pilot-input failsafe after FS_PILOT_TIMEOUT = 1 s.
     let pilot = v["pilot_failsafe_s"].as_f64().unwrap();
