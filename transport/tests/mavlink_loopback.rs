@@ -114,6 +114,7 @@ fn the_ground_station_arms_flies_and_reads_the_vehicle_over_udp() {
     );
     let h = link.health().unwrap();
     assert!(h.received > 50, "{h:?}");
+    assert_eq!(h.lost, 0, "nothing is lost on loopback: {h:?}");
     assert!(h.last_rtt_s.is_some_and(|r| r < 0.05), "{h:?}");
     // Disarm.
     let t2 = newest(&mut link, 0.5, &Command::NEUTRAL);

@@ -567,7 +567,11 @@ impl PilotCore {
             eta: t.map_or(Eta::zeros(), |t| t.eta),
             nu: t.map_or(Vector6::zeros(), |t| t.nu),
             error,
-            u: a.u.into(),
+            // A vehicle that allocates itself says what its thrusters do.
+            u: match t {
+                Some(t) if !self.caps.thruster_commands => t.u.into(),
+                _ => a.u.into(),
+            },
             saturated: a.saturated,
             gain: self.input.gain(),
             pilot: self.input.wrench(),

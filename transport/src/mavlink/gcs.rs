@@ -614,6 +614,19 @@ impl Station {
         let shared = self.shared.clone();
         let (m, cv) = &*shared;
         let mut g = lock(m);
+        // Frames lost: gaps in the vehicle's sequence numbers (its autopilot component).
+        if let Some(v) = g.vehicle
+            && h.system_id == u32::from(v.system_id)
+            && h.component_id == v.component_id
+        {
+            if let Some(last) = g.last_seq {
+                let gap = h.sequence.wrapping_sub(last).wrapping_sub(1);
+                if gap < 128 {
+                    g.lost += u64::from(gap);
+                }
+            }
+            g.last_seq = Some(h.sequence);
+        }
         // Only the vehicle we talk to (the first autopilot heard) counts.
         if let MavMessage::HEARTBEAT(hb) = &msg {
             if hb.autopilot == apm::MavAutopilot::MAV_AUTOPILOT_INVALID
@@ -666,15 +679,6 @@ impl Station {
         let Some(v) = g.vehicle else { return };
         if h.system_id != u32::from(v.system_id) {
             return;
-        }
-        if h.component_id == v.component_id {
-            if let Some(last) = g.last_seq {
-                let gap = h.sequence.wrapping_sub(last).wrapping_sub(1);
-                if gap < 128 {
-                    g.lost += u64::from(gap);
-                }
-            }
-            g.last_seq = Some(h.sequence);
         }
         match msg {
             MavMessage::ATTITUDE(a) => {
