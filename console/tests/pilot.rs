@@ -343,7 +343,7 @@ fn link_loss_stops_commanding_disarms_and_recovers() {
     let events = vec![
         connected(),
         press(0.1, PadButton::Start),
-        press(0.5, PadButton::North), // station keep
+        press(0.5, PadButton::South), // station keep
     ];
     let mut core = core(ControllerKind::ModelBased);
     let mut link = sim();

@@ -25,6 +25,13 @@ pub struct Command {
     pub armed: bool,
     /// Thruster commands or a normalised wrench.
     pub setpoint: Setpoint,
+    /// Gamepad buttons down, bit n = SDL button n (A 0, B 1, …): a vehicle that applies its
+    /// own button functions (ArduSub over MAVLink) reads them; others ignore them.
+    pub buttons: u32,
+    /// The setpoint comes from the autopilot holding some DoF (a hold, station keeping, a
+    /// goal), not from the pilot's sticks alone: an ArduSub vehicle must then pass it through
+    /// exactly (MANUAL mode, the mixer inverted), not read it as pilot sticks.
+    pub closed_loop: bool,
 }
 
 impl Command {
@@ -34,6 +41,8 @@ impl Command {
         setpoint: Setpoint::Thrusters(Vector8::from_array_storage(nalgebra::ArrayStorage([
             [0.0; 8]
         ]))),
+        buttons: 0,
+        closed_loop: false,
     };
 
     /// Thruster commands u (T1..T8, −1..1).
@@ -41,6 +50,8 @@ impl Command {
         Command {
             armed,
             setpoint: Setpoint::Thrusters(u),
+            buttons: 0,
+            closed_loop: false,
         }
     }
 
@@ -49,6 +60,8 @@ impl Command {
         Command {
             armed,
             setpoint: Setpoint::Wrench(w),
+            buttons: 0,
+            closed_loop: false,
         }
     }
 
@@ -155,6 +168,10 @@ pub struct Capabilities {
     pub thruster_commands: bool,
     /// Accepts [`Setpoint::Wrench`].
     pub wrench_commands: bool,
+    /// Applies ArduSub's gamepad button functions itself from [`Command::buttons`] (mode,
+    /// arming, gain, trims, input hold): the console then does not.
+    #[serde(default)]
+    pub vehicle_buttons: bool,
 }
 
 impl Capabilities {
@@ -164,6 +181,7 @@ impl Capabilities {
         position: true,
         thruster_commands: true,
         wrench_commands: true,
+        vehicle_buttons: false,
     };
 }
 

@@ -117,6 +117,8 @@ pub struct PilotCore {
     recent: VecDeque<String>,
     stats: CoreStats,
     pilot_override: Option<[f64; 6]>,
+    /// The vehicle's arming state in the last telemetry (to follow changes made on the vehicle).
+    vehicle_armed: Option<bool>,
 }
 
 const RECENT: usize = 8;
@@ -132,6 +134,8 @@ impl PilotCore {
         link_name: String,
         caps: Capabilities,
     ) -> PilotCore {
+        let mut input = input;
+        input.set_vehicle_buttons(caps.vehicle_buttons);
         PilotCore {
             autopilot,
             input,
@@ -150,6 +154,7 @@ impl PilotCore {
             recent: VecDeque::with_capacity(RECENT),
             stats: CoreStats::default(),
             pilot_override: None,
+            vehicle_armed: None,
         }
     }
 
@@ -360,6 +365,13 @@ impl PilotCore {
                 self.event(Level::Info, format!("gamepad connected: {name}"));
                 false
             }
+            InputOutcome::ToVehicle(button, f) => {
+                self.event(
+                    Level::Info,
+                    format!("{button:?}: {f:?} — the vehicle's own button function"),
+                );
+                true
+            }
             InputOutcome::Rejected(what) => {
                 let n = self.input.rejected;
                 self.event(
@@ -399,6 +411,38 @@ impl PilotCore {
                     self.event(Level::Info, format!("controller {old} → {new} (bumpless)"));
                 }
             }
+            Action::InputHold => {
+                if !self.autopilot.mode().armed() {
+                    self.stats.refusals += 1;
+                    self.event(
+                        Level::Warn,
+                        "refused: input hold needs the vehicle armed".into(),
+                    );
+                } else if self.input.set_input_hold() {
+                    self.event(Level::Info, "input hold set".into());
+                } else {
+                    self.event(Level::Info, "input hold released".into());
+                }
+            }
+            Action::RollPitchToggle => {
+                let what = if self.input.roll_pitch() {
+                    "pitch and roll"
+                } else {
+                    "surge and sway"
+                };
+                self.event(Level::Info, format!("right stick: {what}"));
+            }
+            Action::Trim { dof, .. } => {
+                let [p, r] = self.input.trim();
+                self.event(
+                    Level::Info,
+                    format!(
+                        "{dof} trim: pitch {:+.0} %, roll {:+.0} %",
+                        p * 100.0,
+                        r * 100.0
+                    ),
+                );
+            }
             Action::Neutral | Action::Nudge { .. } => {}
             Action::Goal { eta } => {
                 let eta = Vector6::from(eta);
@@ -431,6 +475,19 @@ impl PilotCore {
         }
         self.last_telemetry_s = Some(now_s);
         self.telemetry = Some(t);
+        // A vehicle armed or disarmed on its own side (its buttons, another ground station):
+        // the console follows the change.
+        if self.caps.vehicle_buttons && !t.command_timeout {
+            let was = self.vehicle_armed.replace(t.armed);
+            if was == Some(!t.armed) && t.armed != self.autopilot.mode().armed() {
+                let ev = if t.armed {
+                    ModeEvent::Arm
+                } else {
+                    ModeEvent::Disarm
+                };
+                self.mode_event(ev, ": the vehicle changed it");
+            }
+        }
         if t.command_timeout && !self.vehicle_timeout_seen {
             self.vehicle_timeout_seen = true;
             self.stats.failsafes += 1;
@@ -502,7 +559,7 @@ impl PilotCore {
     fn command(&self) -> Command {
         let armed = self.autopilot.mode().armed();
         let a = self.autopilot.last_allocation();
-        if !self.caps.thruster_commands && self.caps.wrench_commands {
+        let mut c = if !self.caps.thruster_commands && self.caps.wrench_commands {
             let full = self.autopilot.wrench_max();
             let w = Vector6::from_fn(|i, _| {
                 if full[i] > 0.0 {
@@ -511,9 +568,13 @@ impl PilotCore {
                     0.0
                 }
             });
-            return Command::wrench(armed, if armed { w } else { Vector6::zeros() });
-        }
-        Command::thrusters(armed, a.u)
+            Command::wrench(armed, if armed { w } else { Vector6::zeros() })
+        } else {
+            Command::thrusters(armed, a.u)
+        };
+        c.buttons = self.input.buttons();
+        c.closed_loop = self.autopilot.mode().mask() != tether_autopilot::reference::HoldMask::NONE;
+        c
     }
 
     /// The recording frame of the newest telemetry and the last allocation.

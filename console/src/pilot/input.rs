@@ -75,6 +75,86 @@ pub enum PadButton {
     DPadRight,
 }
 
+impl PadButton {
+    /// The button's number in SDL's / QGroundControl's order, which is the bit ArduSub reads in
+    /// MANUAL_CONTROL.buttons (A 0, B 1, X 2, Y 3, Back 4, Guide 5, Start 6, left-stick click 7,
+    /// right-stick click 8, LB 9, RB 10, D-pad up 11, down 12, left 13, right 14); buttons SDL's
+    /// game-controller layout does not have take 15..18 (sent in `buttons2` when ≥ 16).
+    pub fn sdl_index(self) -> u8 {
+        match self {
+            PadButton::South => 0,
+            PadButton::East => 1,
+            PadButton::West => 2,
+            PadButton::North => 3,
+            PadButton::Select => 4,
+            PadButton::Mode => 5,
+            PadButton::Start => 6,
+            PadButton::LeftThumb => 7,
+            PadButton::RightThumb => 8,
+            PadButton::LeftTrigger => 9,
+            PadButton::RightTrigger => 10,
+            PadButton::DPadUp => 11,
+            PadButton::DPadDown => 12,
+            PadButton::DPadLeft => 13,
+            PadButton::DPadRight => 14,
+            PadButton::LeftTrigger2 => 15,
+            PadButton::RightTrigger2 => 16,
+            PadButton::C => 17,
+            PadButton::Z => 18,
+        }
+    }
+}
+
+/// What a gamepad button does (ArduSub's `BTNn_FUNCTION` names where ArduSub has the function).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ButtonFn {
+    /// Arm (enters manual).
+    Arm,
+    /// Disarm.
+    Disarm,
+    /// Manual (ArduSub `mode_manual`).
+    Manual,
+    /// Depth hold (ArduSub `mode_depth_hold`).
+    DepthHold,
+    /// Stabilise (ArduSub `mode_stabilize`).
+    Stabilise,
+    /// Pilot gain one step up (ArduSub `gain_inc`).
+    GainUp,
+    /// Pilot gain one step down (ArduSub `gain_dec`).
+    GainDown,
+    /// Hold the surge, sway and heave sticks (ArduSub `input_hold_set`).
+    InputHold,
+    /// The right stick flies pitch and roll instead of surge and sway until pressed again
+    /// (ArduSub `roll_pitch_toggle`).
+    RollPitchToggle,
+    /// The right stick flies pitch and roll while held (tether 0.1's right shoulder).
+    RollPitchHold,
+    /// Pitch trim up / down by 10 µs of 400 (ArduSub `trim_pitch_inc` / `trim_pitch_dec`).
+    TrimPitchUp,
+    /// Pitch trim down.
+    TrimPitchDown,
+    /// Roll trim up / down by 10 µs of 400 (ArduSub `trim_roll_inc` / `trim_roll_dec`).
+    TrimRollUp,
+    /// Roll trim down.
+    TrimRollDown,
+    /// Station keep (tether).
+    StationKeep,
+    /// Next controller variant (tether).
+    NextController,
+}
+
+impl ButtonFn {
+    /// True for functions ArduSub's firmware has: over a MAVLink link to ArduSub the vehicle
+    /// applies them from MANUAL_CONTROL's button bits, so the console does not.
+    pub fn ardusub_has(self) -> bool {
+        !matches!(
+            self,
+            ButtonFn::StationKeep | ButtonFn::NextController | ButtonFn::RollPitchHold
+        )
+    }
+}
+
 /// A console action: what a button, a key or a script line asks for.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -97,6 +177,17 @@ pub enum Action {
     GainDown,
     /// Next controller variant (bumpless).
     NextController,
+    /// Input hold: hold the surge, sway and heave sticks (ArduSub's input hold).
+    InputHold,
+    /// Toggle the right stick between surge/sway and pitch/roll.
+    RollPitchToggle,
+    /// Trim pitch or roll by `step` (normalised, ±0.5 at most).
+    Trim {
+        /// Pitch or roll.
+        dof: Dof,
+        /// Step, normalised (ArduSub: 10 µs of 400 = 0.025).
+        step: f64,
+    },
     /// All keyboard axes back to neutral.
     Neutral,
     /// Keyboard flying: add `step` (normalised) to one DoF's latched command.
@@ -187,30 +278,18 @@ pub struct AxisMap {
     pub invert: Vec<Dof>,
 }
 
-/// Which button does what.
+/// Which button does what, as ArduSub's `BTNn_FUNCTION` / `BTNn_SFUNCTION`: a function per
+/// button, and one per button while `shift` is held.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ButtonMap {
-    /// Held: the right stick flies pitch and roll instead of surge and sway.
-    pub shift: PadButton,
-    /// Arm.
-    pub arm: PadButton,
-    /// Disarm.
-    pub disarm: PadButton,
-    /// Manual mode.
-    pub manual: PadButton,
-    /// Station keep.
-    pub station_keep: PadButton,
-    /// Depth hold.
-    pub depth_hold: PadButton,
-    /// Stabilise.
-    pub stabilise: PadButton,
-    /// Pilot gain up.
-    pub gain_up: PadButton,
-    /// Pilot gain down.
-    pub gain_down: PadButton,
-    /// Next controller variant.
-    pub next_controller: PadButton,
+    /// Held: buttons do their `shifted` function (ArduSub's `shift`, Guide by default).
+    pub shift: Option<PadButton>,
+    /// Function of each button.
+    pub press: BTreeMap<PadButton, ButtonFn>,
+    /// Function of each button while `shift` is held.
+    #[serde(default)]
+    pub shifted: BTreeMap<PadButton, ButtonFn>,
 }
 
 /// Stick shaping and pilot gain.
@@ -227,8 +306,9 @@ pub struct Shaping {
     pub gain_min: f64,
     /// Largest gain.
     pub gain_max: f64,
-    /// Gain step of gain up / down.
-    pub gain_step: f64,
+    /// Gain settings from `gain_min` to `gain_max` (ArduSub's JS_GAIN_STEPS): gain up / down
+    /// moves by (max − min)/(steps − 1); 1 = the gain stays at `gain_default`.
+    pub gain_steps: u32,
     /// Axes held off neutral with no gamepad event for this long are stale (s).
     pub stale_after_s: f64,
 }
@@ -246,11 +326,17 @@ pub struct Mapping {
 }
 
 impl Default for Mapping {
-    /// ArduSub/QGroundControl habits: left stick = heave (Y) and yaw (X), right stick = surge
-    /// (Y) and sway (X), right shoulder held = right stick flies pitch and roll; Start arms,
-    /// Select (Back) disarms; A manual, B stabilise, X depth hold, Y station keep; D-pad up/down
-    /// gain; left shoulder switches the controller.
+    /// ArduSub's defaults (`Sub::default_js_buttons`, ArduSub/joystick.cpp; QGroundControl sends
+    /// the raw button numbers): left stick = heave (Y) and yaw (X), right stick = surge (Y) and
+    /// sway (X); B manual, X depth hold, Y stabilise, Back disarm, Guide shift, Start arm,
+    /// right-stick click input hold, D-pad up / down gain (shifted: pitch trim − / +), shifted
+    /// D-pad left / right roll trim − / +; gain 0.25–1.0 in 4 steps from 0.5. tether's extras on
+    /// what ArduSub leaves free: A station keep, shift + A next controller, shift + left-stick
+    /// click roll/pitch toggle. (ArduSub's camera tilt on LB/RB and lights on D-pad left/right
+    /// have no function in tether; over MAVLink they reach the vehicle as button bits.)
     fn default() -> Self {
+        use ButtonFn as F;
+        use PadButton as B;
         Mapping {
             axes: AxisMap {
                 surge: PadAxis::RightStickY,
@@ -262,16 +348,26 @@ impl Default for Mapping {
                 invert: vec![Dof::Heave, Dof::Pitch],
             },
             buttons: ButtonMap {
-                shift: PadButton::RightTrigger,
-                arm: PadButton::Start,
-                disarm: PadButton::Select,
-                manual: PadButton::South,
-                station_keep: PadButton::North,
-                depth_hold: PadButton::West,
-                stabilise: PadButton::East,
-                gain_up: PadButton::DPadUp,
-                gain_down: PadButton::DPadDown,
-                next_controller: PadButton::LeftTrigger,
+                shift: Some(B::Mode),
+                press: BTreeMap::from([
+                    (B::South, F::StationKeep),
+                    (B::East, F::Manual),
+                    (B::West, F::DepthHold),
+                    (B::North, F::Stabilise),
+                    (B::Select, F::Disarm),
+                    (B::Start, F::Arm),
+                    (B::RightThumb, F::InputHold),
+                    (B::DPadUp, F::GainUp),
+                    (B::DPadDown, F::GainDown),
+                ]),
+                shifted: BTreeMap::from([
+                    (B::South, F::NextController),
+                    (B::LeftThumb, F::RollPitchToggle),
+                    (B::DPadUp, F::TrimPitchDown),
+                    (B::DPadDown, F::TrimPitchUp),
+                    (B::DPadLeft, F::TrimRollDown),
+                    (B::DPadRight, F::TrimRollUp),
+                ]),
             },
             shaping: Shaping {
                 dead_zone: 0.1,
@@ -279,7 +375,7 @@ impl Default for Mapping {
                 gain_default: 0.5,
                 gain_min: 0.25,
                 gain_max: 1.0,
-                gain_step: 0.25,
+                gain_steps: 4,
                 stale_after_s: 2.0,
             },
         }
@@ -317,25 +413,24 @@ impl Mapping {
         check("gain_min", s.gain_min, 0.01, 1.0)?;
         check("gain_max", s.gain_max, s.gain_min, 1.0)?;
         check("gain_default", s.gain_default, s.gain_min, s.gain_max)?;
-        check("gain_step", s.gain_step, 0.01, 1.0)?;
+        if !(1..=10).contains(&s.gain_steps) {
+            return Err(format!(
+                "shaping.gain_steps = {}: expected 1..10",
+                s.gain_steps
+            ));
+        }
         check("stale_after_s", s.stale_after_s, 0.1, 60.0)?;
         let b = &self.buttons;
-        let all = [
-            ("shift", b.shift),
-            ("arm", b.arm),
-            ("disarm", b.disarm),
-            ("manual", b.manual),
-            ("station_keep", b.station_keep),
-            ("depth_hold", b.depth_hold),
-            ("stabilise", b.stabilise),
-            ("gain_up", b.gain_up),
-            ("gain_down", b.gain_down),
-            ("next_controller", b.next_controller),
-        ];
-        for (i, (n1, b1)) in all.iter().enumerate() {
-            if let Some((n2, _)) = all[i + 1..].iter().find(|(_, b2)| b2 == b1) {
-                return Err(format!("buttons.{n1} and buttons.{n2} are both {b1:?}"));
+        if let Some(sh) = b.shift {
+            for (table, m) in [("press", &b.press), ("shifted", &b.shifted)] {
+                if let Some(f) = m.get(&sh) {
+                    return Err(format!(
+                        "buttons.{table}: {sh:?} is the shift button, it cannot also be {f:?}"
+                    ));
+                }
             }
+        } else if !b.shifted.is_empty() {
+            return Err("buttons.shifted needs buttons.shift (the button that shifts)".into());
         }
         Ok(())
     }
@@ -345,22 +440,64 @@ impl Mapping {
         toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot print mapping: {e}\n"))
     }
 
-    fn action_of(&self, b: PadButton) -> Option<Action> {
+    /// The function of `b` (shifted or not).
+    pub fn function(&self, b: PadButton, shifted: bool) -> Option<ButtonFn> {
         let m = &self.buttons;
-        Some(match b {
-            _ if b == m.arm => Action::Arm,
-            _ if b == m.disarm => Action::Disarm,
-            _ if b == m.manual => Action::Manual,
-            _ if b == m.station_keep => Action::StationKeep,
-            _ if b == m.depth_hold => Action::DepthHold,
-            _ if b == m.stabilise => Action::Stabilise,
-            _ if b == m.gain_up => Action::GainUp,
-            _ if b == m.gain_down => Action::GainDown,
-            _ if b == m.next_controller => Action::NextController,
-            _ => return None,
-        })
+        if shifted {
+            m.shifted.get(&b).copied()
+        } else {
+            m.press.get(&b).copied()
+        }
+    }
+
+    /// The pilot-gain step (ArduSub: (max − min)/(steps − 1)).
+    pub fn gain_step(&self) -> f64 {
+        let s = &self.shaping;
+        if s.gain_steps <= 1 {
+            0.0
+        } else {
+            (s.gain_max - s.gain_min) / f64::from(s.gain_steps - 1)
+        }
     }
 }
+
+/// The action of a button function.
+fn action_of(f: ButtonFn) -> Action {
+    match f {
+        ButtonFn::Arm => Action::Arm,
+        ButtonFn::Disarm => Action::Disarm,
+        ButtonFn::Manual => Action::Manual,
+        ButtonFn::DepthHold => Action::DepthHold,
+        ButtonFn::Stabilise => Action::Stabilise,
+        ButtonFn::GainUp => Action::GainUp,
+        ButtonFn::GainDown => Action::GainDown,
+        ButtonFn::InputHold => Action::InputHold,
+        ButtonFn::RollPitchToggle | ButtonFn::RollPitchHold => Action::RollPitchToggle,
+        ButtonFn::TrimPitchUp => Action::Trim {
+            dof: Dof::Pitch,
+            step: TRIM_STEP,
+        },
+        ButtonFn::TrimPitchDown => Action::Trim {
+            dof: Dof::Pitch,
+            step: -TRIM_STEP,
+        },
+        ButtonFn::TrimRollUp => Action::Trim {
+            dof: Dof::Roll,
+            step: TRIM_STEP,
+        },
+        ButtonFn::TrimRollDown => Action::Trim {
+            dof: Dof::Roll,
+            step: -TRIM_STEP,
+        },
+        ButtonFn::StationKeep => Action::StationKeep,
+        ButtonFn::NextController => Action::NextController,
+    }
+}
+
+/// ArduSub's trim step: 10 µs of the 400 µs half range.
+pub const TRIM_STEP: f64 = 10.0 / 400.0;
+/// ArduSub's trim limit: ±200 µs.
+pub const TRIM_MAX: f64 = 200.0 / 400.0;
 
 /// What the input layer reports to the console core.
 #[derive(Debug, Clone, PartialEq)]
@@ -375,6 +512,9 @@ pub enum InputOutcome {
     GamepadConnected(String),
     /// The event was rejected (non-finite value); counted.
     Rejected(String),
+    /// A button whose function the vehicle applies itself (ArduSub over MAVLink: the press
+    /// reaches it as a MANUAL_CONTROL button bit).
+    ToVehicle(PadButton, ButtonFn),
 }
 
 /// Stick, button and gain state; pure (time is passed in).
@@ -382,7 +522,20 @@ pub enum InputOutcome {
 pub struct InputState {
     mapping: Mapping,
     raw: [f32; PadAxis::COUNT],
+    /// The shift button is held.
     shift: bool,
+    roll_pitch_toggled: bool,
+    roll_pitch_held: bool,
+    /// Buttons down, by SDL number (MANUAL_CONTROL's bits).
+    pressed: u32,
+    /// Pitch and roll trim, normalised.
+    trim: [f64; 2],
+    /// Input hold: surge, sway, heave held (pre-gain), and whether the sticks went back to
+    /// neutral since it was set (ArduSub's `controls_reset_since_input_hold`).
+    hold: [f64; 3],
+    controls_reset: bool,
+    /// The vehicle applies ArduSub's button functions itself (MAVLink to ArduSub).
+    vehicle_buttons: bool,
     /// Connected gamepads by gilrs id, with their names (a pad heard from without a
     /// `Connected` event is named `pad <id>`).
     pads: BTreeMap<usize, String>,
@@ -403,6 +556,13 @@ impl InputState {
             mapping,
             raw: [0.0; PadAxis::COUNT],
             shift: false,
+            roll_pitch_toggled: false,
+            roll_pitch_held: false,
+            pressed: 0,
+            trim: [0.0; 2],
+            hold: [0.0; 3],
+            controls_reset: true,
+            vehicle_buttons: false,
             pads: BTreeMap::new(),
             last_pad_event_s: 0.0,
             keys: [0.0; 6],
@@ -417,9 +577,62 @@ impl InputState {
         &self.mapping
     }
 
-    /// Pilot gain (fraction).
+    /// Pilot gain (fraction; 1 when the vehicle applies its own).
     pub fn gain(&self) -> f64 {
-        self.gain
+        if self.vehicle_buttons { 1.0 } else { self.gain }
+    }
+
+    /// The vehicle applies ArduSub's button functions itself (MAVLink to ArduSub): the console
+    /// forwards the buttons and applies only what ArduSub lacks (station keep, next
+    /// controller); the pilot gain, trims and input hold are the vehicle's.
+    pub fn set_vehicle_buttons(&mut self, on: bool) {
+        self.vehicle_buttons = on;
+    }
+
+    /// Buttons down, as MANUAL_CONTROL's bits (bit n = SDL button n).
+    pub fn buttons(&self) -> u32 {
+        self.pressed
+    }
+
+    /// Pitch and roll trim, normalised.
+    pub fn trim(&self) -> [f64; 2] {
+        self.trim
+    }
+
+    /// Input hold (surge, sway, heave, pre-gain) if engaged.
+    pub fn input_hold(&self) -> Option<[f64; 3]> {
+        self.hold.iter().any(|x| *x != 0.0).then_some(self.hold)
+    }
+
+    /// ArduSub's input hold: the surge and sway sticks beyond 5 % and heave beyond 10 % (of
+    /// its half range) are held; the sticks are ignored until all three are back at neutral,
+    /// then add to the hold. Pressed again with the sticks neutral, it releases. Returns true
+    /// if a hold is now engaged.
+    pub fn set_input_hold(&mut self) -> bool {
+        let p = self.pilot_sticks();
+        let keep = |v: f64, t: f64| if v.abs() > t { v } else { 0.0 };
+        self.hold = [
+            keep(p[Dof::Surge.index()], 0.05),
+            keep(p[Dof::Sway.index()], 0.05),
+            keep(p[Dof::Heave.index()], 0.1),
+        ];
+        let engaged = self.input_hold().is_some();
+        self.controls_reset = !engaged;
+        engaged
+    }
+
+    fn update_controls_reset(&mut self) {
+        if !self.controls_reset {
+            let p = self.pilot_sticks();
+            self.controls_reset = p[Dof::Surge.index()].abs() < 0.05
+                && p[Dof::Sway.index()].abs() < 0.05
+                && p[Dof::Heave.index()].abs() < 0.1;
+        }
+    }
+
+    /// The right stick flies pitch and roll (toggled or held).
+    pub fn roll_pitch(&self) -> bool {
+        self.roll_pitch_toggled || self.roll_pitch_held
     }
 
     /// Names of the connected gamepads.
@@ -446,6 +659,8 @@ impl InputState {
                 if self.pads.is_empty() {
                     self.raw = [0.0; PadAxis::COUNT];
                     self.shift = false;
+                    self.roll_pitch_held = false;
+                    self.pressed = 0;
                     InputOutcome::GamepadLost
                 } else {
                     InputOutcome::Sticks
@@ -458,6 +673,7 @@ impl InputState {
                     return InputOutcome::Rejected(format!("{axis:?} = {value}"));
                 }
                 self.raw[axis.index()] = value.clamp(-1.0, 1.0);
+                self.update_controls_reset();
                 InputOutcome::Sticks
             }
             InputEvent::Button {
@@ -466,12 +682,30 @@ impl InputState {
                 pressed,
             } => {
                 self.heard_from(*pad);
-                if *button == self.mapping.buttons.shift {
+                let bit = 1u32 << button.sdl_index();
+                if *pressed {
+                    self.pressed |= bit;
+                } else {
+                    self.pressed &= !bit;
+                }
+                if Some(*button) == self.mapping.buttons.shift {
                     self.shift = *pressed;
                     return InputOutcome::Sticks;
                 }
-                match (pressed, self.mapping.action_of(*button)) {
-                    (true, Some(a)) => self.act(a),
+                let f = self.mapping.function(*button, self.shift);
+                match (pressed, f) {
+                    (false, Some(ButtonFn::RollPitchHold)) => {
+                        self.roll_pitch_held = false;
+                        InputOutcome::Sticks
+                    }
+                    (true, Some(f)) if self.vehicle_buttons && f.ardusub_has() => {
+                        InputOutcome::ToVehicle(*button, f)
+                    }
+                    (true, Some(ButtonFn::RollPitchHold)) => {
+                        self.roll_pitch_held = true;
+                        InputOutcome::Sticks
+                    }
+                    (true, Some(f)) => self.act(action_of(f)),
                     _ => InputOutcome::Sticks,
                 }
             }
@@ -481,12 +715,34 @@ impl InputState {
 
     fn act(&mut self, a: Action) -> InputOutcome {
         let s = &self.mapping.shaping;
+        let step = self.mapping.gain_step();
         match a {
+            // ArduSub: gain ± (max − min)/(steps − 1), clamped; one step = the default.
+            Action::GainUp if s.gain_steps <= 1 => self.gain = s.gain_default,
+            Action::GainDown if s.gain_steps <= 1 => self.gain = s.gain_default,
             Action::GainUp => {
-                self.gain = (self.gain + s.gain_step).min(s.gain_max);
+                self.gain = (self.gain + step).clamp(s.gain_min, s.gain_max);
             }
             Action::GainDown => {
-                self.gain = (self.gain - s.gain_step).max(s.gain_min);
+                self.gain = (self.gain - step).clamp(s.gain_min, s.gain_max);
+            }
+            Action::RollPitchToggle => self.roll_pitch_toggled = !self.roll_pitch_toggled,
+            Action::Trim { dof, step } => {
+                let k = match dof {
+                    Dof::Pitch => 0,
+                    Dof::Roll => 1,
+                    other => {
+                        self.rejected += 1;
+                        return InputOutcome::Rejected(format!(
+                            "trim of {other}: only pitch and roll"
+                        ));
+                    }
+                };
+                if !step.is_finite() {
+                    self.rejected += 1;
+                    return InputOutcome::Rejected(format!("trim {dof} by {step}"));
+                }
+                self.trim[k] = (self.trim[k] + step).clamp(-TRIM_MAX, TRIM_MAX);
             }
             Action::Neutral => self.keys = [0.0; 6],
             Action::Nudge { dof, step } => {
@@ -499,6 +755,7 @@ impl InputState {
                 if k.abs() < 1e-9 {
                     *k = 0.0;
                 }
+                self.update_controls_reset();
             }
             Action::Goal { eta } if eta.iter().any(|x| !x.is_finite()) => {
                 self.rejected += 1;
@@ -538,7 +795,7 @@ impl InputState {
         let mut w = [0.0; 6];
         w[Dof::Heave.index()] = self.shaped(a.heave);
         w[Dof::Yaw.index()] = self.shaped(a.yaw);
-        if self.shift {
+        if self.roll_pitch() {
             w[Dof::Pitch.index()] = self.shaped(a.pitch);
             w[Dof::Roll.index()] = self.shaped(a.roll);
         } else {
@@ -551,10 +808,39 @@ impl InputState {
         w
     }
 
-    /// The pilot's normalised wrench surge..yaw: (gamepad + keyboard) × gain, each in −1..1.
-    pub fn wrench(&self) -> [f64; 6] {
+    /// Gamepad + keyboard, before gain, surge..yaw.
+    fn pilot_sticks(&self) -> [f64; 6] {
         let p = self.pad_wrench();
-        std::array::from_fn(|i| ((p[i] + self.keys[i]) * self.gain).clamp(-1.0, 1.0))
+        std::array::from_fn(|i| p[i] + self.keys[i])
+    }
+
+    /// The pilot's normalised wrench surge..yaw, each in −1..1: (gamepad + keyboard, with the
+    /// input hold in surge, sway and heave) × gain, plus the pitch and roll trims (not scaled
+    /// by the gain, as ArduSub adds them). With the vehicle applying its own buttons: the
+    /// sticks alone (the vehicle has the gain, trims and hold).
+    pub fn wrench(&self) -> [f64; 6] {
+        let p = self.pilot_sticks();
+        if self.vehicle_buttons {
+            return p.map(|x| x.clamp(-1.0, 1.0));
+        }
+        let held = [Dof::Surge, Dof::Sway, Dof::Heave];
+        std::array::from_fn(|i| {
+            let mut v = p[i];
+            if let Some(k) = held.iter().position(|d| d.index() == i) {
+                v = if self.controls_reset {
+                    v + self.hold[k]
+                } else {
+                    self.hold[k]
+                };
+            }
+            let mut w = v * self.gain;
+            if i == Dof::Pitch.index() {
+                w += self.trim[0];
+            } else if i == Dof::Roll.index() {
+                w += self.trim[1];
+            }
+            w.clamp(-1.0, 1.0)
+        })
     }
 
     /// Stale-input check at `now_s`: gamepad axes off neutral with no gamepad event for
@@ -617,15 +903,8 @@ mod tests {
         s.apply(&axis(PadAxis::LeftStickY, 0.0), 0.1);
         s.apply(&axis(PadAxis::LeftStickX, 1.0), 0.1);
         assert_eq!(s.wrench()[5], 1.0, "left stick right = yaw right");
-        // Shift: right stick flies pitch (up = nose down) and roll.
-        s.apply(
-            &InputEvent::Button {
-                pad: 0,
-                button: PadButton::RightTrigger,
-                pressed: true,
-            },
-            0.2,
-        );
+        // The roll/pitch toggle: right stick flies pitch (up = nose down) and roll.
+        s.act(Action::RollPitchToggle);
         s.apply(&axis(PadAxis::RightStickY, 1.0), 0.2);
         let w = s.wrench();
         assert_eq!((w[0], w[4]), (0.0, -1.0));
@@ -695,14 +974,15 @@ mod tests {
     #[test]
     fn gain_steps_between_limits_and_keys_latch() {
         let mut s = state();
-        for _ in 0..5 {
-            s.act(Action::GainDown);
-        }
+        // ArduSub: 0.25..1.0 in 4 steps from 0.5.
+        s.act(Action::GainDown);
         assert_eq!(s.gain(), 0.25);
-        for _ in 0..5 {
+        s.act(Action::GainDown);
+        assert_eq!(s.gain(), 0.25);
+        for want in [0.5, 0.75, 1.0, 1.0] {
             s.act(Action::GainUp);
+            assert_eq!(s.gain(), want);
         }
-        assert_eq!(s.gain(), 1.0);
         s.act(Action::Nudge {
             dof: Dof::Surge,
             step: 0.25,
@@ -714,6 +994,172 @@ mod tests {
         assert_eq!(s.wrench()[0], 0.5);
         s.act(Action::Neutral);
         assert_eq!(s.wrench(), [0.0; 6]);
+    }
+
+    fn press(s: &mut InputState, button: PadButton) -> InputOutcome {
+        let down = s.apply(
+            &InputEvent::Button {
+                pad: 0,
+                button,
+                pressed: true,
+            },
+            0.0,
+        );
+        s.apply(
+            &InputEvent::Button {
+                pad: 0,
+                button,
+                pressed: false,
+            },
+            0.0,
+        );
+        down
+    }
+
+    fn shifted(s: &mut InputState, button: PadButton) -> InputOutcome {
+        let shift = |s: &mut InputState, pressed| {
+            s.apply(
+                &InputEvent::Button {
+                    pad: 0,
+                    button: PadButton::Mode,
+                    pressed,
+                },
+                0.0,
+            )
+        };
+        shift(s, true);
+        let out = press(s, button);
+        shift(s, false);
+        out
+    }
+
+    #[test]
+    fn each_default_button_does_what_ardusub_does() {
+        use InputOutcome::Action as A;
+        let mut s = state();
+        assert_eq!(press(&mut s, PadButton::East), A(Action::Manual), "B");
+        assert_eq!(press(&mut s, PadButton::West), A(Action::DepthHold), "X");
+        assert_eq!(press(&mut s, PadButton::North), A(Action::Stabilise), "Y");
+        assert_eq!(press(&mut s, PadButton::Start), A(Action::Arm), "Start");
+        assert_eq!(press(&mut s, PadButton::Select), A(Action::Disarm), "Back");
+        assert_eq!(press(&mut s, PadButton::RightThumb), A(Action::InputHold));
+        assert_eq!(press(&mut s, PadButton::DPadUp), A(Action::GainUp));
+        assert_eq!(s.gain(), 0.75);
+        assert_eq!(press(&mut s, PadButton::DPadDown), A(Action::GainDown));
+        assert_eq!(s.gain(), 0.5);
+        // Shift (Guide) + D-pad: ArduSub's trims, 10 µs of 400 per press.
+        shifted(&mut s, PadButton::DPadUp);
+        shifted(&mut s, PadButton::DPadUp);
+        shifted(&mut s, PadButton::DPadRight);
+        assert_eq!(s.trim(), [-0.05, 0.025]);
+        assert_eq!(s.gain(), 0.5, "shifted D-pad is not the gain");
+        let w = s.wrench();
+        assert!(
+            (w[Dof::Pitch.index()] + 0.05).abs() < 1e-12
+                && (w[Dof::Roll.index()] - 0.025).abs() < 1e-12
+        );
+        // tether's extras: A station keep, shift + A next controller, shift + left-stick
+        // click the roll/pitch toggle.
+        assert_eq!(press(&mut s, PadButton::South), A(Action::StationKeep), "A");
+        assert_eq!(shifted(&mut s, PadButton::South), A(Action::NextController));
+        assert_eq!(
+            shifted(&mut s, PadButton::LeftThumb),
+            A(Action::RollPitchToggle)
+        );
+        assert!(s.roll_pitch());
+        // Camera and lights have no function here.
+        assert_eq!(press(&mut s, PadButton::LeftTrigger), InputOutcome::Sticks);
+        assert_eq!(press(&mut s, PadButton::DPadLeft), InputOutcome::Sticks);
+    }
+
+    #[test]
+    fn input_hold_keeps_the_sticks_until_they_come_back_then_adds() {
+        let mut s = state();
+        s.apply(&axis(PadAxis::RightStickY, 1.0), 0.0);
+        let surge = s.wrench()[0];
+        assert!(s.set_input_hold());
+        // Held: the stick is ignored until surge, sway and heave are back at neutral.
+        s.apply(&axis(PadAxis::RightStickY, 0.2), 0.0);
+        assert_eq!(s.wrench()[0], surge);
+        s.apply(&axis(PadAxis::RightStickY, 0.0), 0.0);
+        assert_eq!(s.wrench()[0], surge);
+        s.apply(&axis(PadAxis::RightStickY, -0.5), 0.0);
+        assert!(s.wrench()[0] < surge, "then the stick adds to the hold");
+        s.apply(&axis(PadAxis::RightStickY, 0.0), 0.0);
+        assert!(!s.set_input_hold(), "pressed with neutral sticks: released");
+        assert_eq!(s.wrench(), [0.0; 6]);
+    }
+
+    #[test]
+    fn on_a_vehicle_with_its_own_buttons_only_tethers_extras_stay_local() {
+        let mut s = state();
+        s.set_vehicle_buttons(true);
+        assert_eq!(
+            press(&mut s, PadButton::East),
+            InputOutcome::ToVehicle(PadButton::East, ButtonFn::Manual)
+        );
+        assert_eq!(
+            press(&mut s, PadButton::DPadUp),
+            InputOutcome::ToVehicle(PadButton::DPadUp, ButtonFn::GainUp)
+        );
+        assert_eq!(s.gain(), 1.0, "the vehicle's gain applies");
+        assert_eq!(
+            press(&mut s, PadButton::South),
+            InputOutcome::Action(Action::StationKeep)
+        );
+        // Bits as ArduSub reads them: B is bit 1 while down.
+        s.apply(
+            &InputEvent::Button {
+                pad: 0,
+                button: PadButton::East,
+                pressed: true,
+            },
+            0.0,
+        );
+        assert_eq!(s.buttons(), 1 << 1);
+    }
+
+    #[test]
+    fn the_shipped_mappings_load_and_the_ardusub_one_is_the_default() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../mappings");
+        let ardusub = Mapping::load(&dir.join("ardusub.toml")).unwrap();
+        assert_eq!(ardusub, Mapping::default());
+        let old = Mapping::load(&dir.join("tether-0.1.toml")).unwrap();
+        let mut s = InputState::new(old);
+        s.apply(
+            &InputEvent::Connected {
+                pad: 0,
+                name: "pad".into(),
+            },
+            0.0,
+        );
+        use InputOutcome::Action as A;
+        assert_eq!(press(&mut s, PadButton::South), A(Action::Manual));
+        assert_eq!(press(&mut s, PadButton::East), A(Action::Stabilise));
+        assert_eq!(press(&mut s, PadButton::North), A(Action::StationKeep));
+        assert_eq!(
+            press(&mut s, PadButton::LeftTrigger),
+            A(Action::NextController)
+        );
+        // Its right shoulder held flies pitch and roll.
+        s.apply(
+            &InputEvent::Button {
+                pad: 0,
+                button: PadButton::RightTrigger,
+                pressed: true,
+            },
+            0.0,
+        );
+        assert!(s.roll_pitch());
+        s.apply(
+            &InputEvent::Button {
+                pad: 0,
+                button: PadButton::RightTrigger,
+                pressed: false,
+            },
+            0.0,
+        );
+        assert!(!s.roll_pitch());
     }
 
     #[test]
@@ -730,9 +1176,15 @@ mod tests {
         let bad = text.replace("expo = 0.3", "expo = 0.3\nexpoo = 1");
         let e = Mapping::from_toml(&bad, "m.toml").unwrap_err().to_string();
         assert!(e.contains("expoo"), "{e}");
-        let bad = text.replace("manual = \"south\"", "manual = \"start\"");
+        let bad = text.replace("east = \"manual\"", "mode = \"manual\"");
         let e = Mapping::from_toml(&bad, "m.toml").unwrap_err().to_string();
-        assert!(e.contains("buttons.arm and buttons.manual"), "{e}");
+        assert!(e.contains("is the shift button"), "{e}");
+        let bad = text.replace("east = \"manual\"", "east = \"hover\"");
+        let e = Mapping::from_toml(&bad, "m.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("buttons.press.east") || e.contains("hover"),
+            "{e}"
+        );
         let bad = text.replace("surge = \"right-stick-y\"", "surge = \"right-stick-q\"");
         let e = Mapping::from_toml(&bad, "m.toml").unwrap_err().to_string();
         assert!(e.contains("axes.surge"), "{e}");

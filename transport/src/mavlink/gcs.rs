@@ -33,7 +33,9 @@ use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::{Vector3, Vector6};
 use tether_plant::{Eta, Params, Vector8};
 
-use super::ardusub::{MotorMap, StickQuantizer, Sticks, SubMode, WrenchMixer, motor_out_of_pwm};
+use super::ardusub::{
+    MotorMap, StickQuantizer, Sticks, SubMode, WrenchMixer, motor_out_of_pwm, pilot_sticks,
+};
 use super::frame::{Parser, SigningKey, Writer};
 use super::socket::{Address, Endpoint};
 use super::vehicle::{nu_from, param_name, quaternion_xyzw};
@@ -172,6 +174,8 @@ impl MavlinkLink {
             signing: opts.key.is_some(),
             told_signed: false,
             arm_unanswered: 0,
+            last_wish_armed: None,
+            arm_goal: None,
         };
         let st = stop.clone();
         let thread = std::thread::Builder::new()
@@ -191,6 +195,7 @@ impl MavlinkLink {
                 position: false,
                 thruster_commands: false,
                 wrench_commands: true,
+                vehicle_buttons: true,
             },
         };
         let t0 = Instant::now();
@@ -385,6 +390,8 @@ struct Station {
     signing: bool,
     told_signed: bool,
     arm_unanswered: u32,
+    last_wish_armed: Option<bool>,
+    arm_goal: Option<bool>,
 }
 
 impl Station {
@@ -504,13 +511,27 @@ impl Station {
             (g.wish, g.self_disarmed)
         };
         let fresh = wish.filter(|(_, at)| now.duration_since(*at) <= STALE_COMMAND);
-        // Arming and mode.
-        let want_armed = wish.map(|(c, _)| c.armed && !self_disarmed);
+        // Arming follows the console's wish on change only: the vehicle may be armed or
+        // disarmed on its own side (its buttons, its failsafes, another ground station) and is
+        // not fought; the console follows it (it reports the vehicle's arming).
+        let wish_armed = wish.map(|(c, _)| c.armed);
+        if wish_armed != self.last_wish_armed {
+            if wish_armed.is_some() {
+                self.arm_goal = wish_armed;
+            }
+            self.last_wish_armed = wish_armed;
+        }
+        if self.arm_goal == Some(v.armed) {
+            self.arm_goal = None;
+        }
         let retry =
             |t: Option<Instant>, after: Duration| t.is_none_or(|t| now.duration_since(t) > after);
         let in_manual = v.mode == SubMode::Manual.number();
-        match want_armed {
-            Some(true) if !v.armed && !in_manual && retry(self.last_mode_try, RETRY) => {
+        // The autopilot holding DoFs needs MANUAL (its wrench through the inverted mixer);
+        // pilot sticks fly whatever mode the pilot chose on the vehicle.
+        let closed_loop = wish.is_some_and(|(c, _)| c.armed && c.closed_loop);
+        if closed_loop && !in_manual {
+            if retry(self.last_mode_try, RETRY) {
                 self.last_mode_try = Some(now);
                 let manual = SubMode::Manual.number() as f32;
                 self.command_long(
@@ -518,47 +539,59 @@ impl Station {
                     [1.0, manual, 0.0, 0.0, 0.0, 0.0, 0.0],
                 );
             }
-            Some(true) if !v.armed && in_manual && retry(self.last_arm_try, RETRY) => {
-                self.last_arm_try = Some(now);
-                self.arm_unanswered += 1;
-                if self.arm_unanswered == 4 {
-                    let me = self.writer.system_id();
-                    lock(&self.shared.0).notices.push(format!(
-                        "the vehicle does not answer arming (3 tries): is its MAV_GCS_SYSID {me} (--mavlink-sysid), and signing (--mavlink-key) the same?"
-                    ));
+        } else {
+            match self.arm_goal {
+                Some(true) if !v.armed && !self_disarmed && retry(self.last_arm_try, RETRY) => {
+                    self.last_arm_try = Some(now);
+                    self.arm_unanswered += 1;
+                    if self.arm_unanswered == 4 {
+                        let me = self.writer.system_id();
+                        lock(&self.shared.0).notices.push(format!(
+                            "the vehicle does not answer arming (3 tries): is its MAV_GCS_SYSID {me} (--mavlink-sysid), and signing (--mavlink-key) the same?"
+                        ));
+                    }
+                    self.command_long(
+                        apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    );
                 }
-                self.command_long(
-                    apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                );
+                Some(false)
+                    if v.armed && retry(self.last_disarm_try, Duration::from_millis(300)) =>
+                {
+                    self.last_disarm_try = Some(now);
+                    lock(&self.shared.0).we_disarmed = true;
+                    self.command_long(apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7]);
+                }
+                _ => {}
             }
-            Some(false) if v.armed && retry(self.last_disarm_try, Duration::from_millis(300)) => {
-                self.last_disarm_try = Some(now);
-                lock(&self.shared.0).we_disarmed = true;
-                self.command_long(apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7]);
-            }
-            _ => {}
         }
         if now >= self.next_manual {
             self.next_manual = now + MANUAL_CONTROL_PERIOD;
             if let Some((c, _)) = fresh {
                 let gain = lock(&self.shared.0).gain.unwrap_or(0.5);
-                let sticks = match c.setpoint {
-                    Setpoint::Wrench(w) if c.armed && v.armed => {
+                let mut sticks = match c.setpoint {
+                    Setpoint::Wrench(w) if c.armed && v.armed && c.closed_loop => {
                         let (inputs, _) = self.mixer.inputs(&w, gain);
                         self.quantizer.sticks(&inputs, gain)
+                    }
+                    Setpoint::Wrench(w) if c.armed && v.armed => {
+                        self.quantizer.reset();
+                        pilot_sticks(&w)
                     }
                     _ => {
                         self.quantizer.reset();
                         Sticks::NEUTRAL
                     }
                 };
+                sticks.buttons = (c.buttons & 0xFFFF) as u16;
+                let buttons2 = (c.buttons >> 16) as u16;
                 self.send(&MavMessage::MANUAL_CONTROL(apm::MANUAL_CONTROL_DATA {
                     x: sticks.x,
                     y: sticks.y,
                     z: sticks.z,
                     r: sticks.r,
                     buttons: sticks.buttons,
+                    buttons2,
                     target: v.system_id,
                     enabled_extensions: 0b11,
                     s: sticks.s,
@@ -647,14 +680,27 @@ impl Station {
                 if o.armed && !armed {
                     let commanded_armed = g.wish.is_some_and(|(c, _)| c.armed);
                     if commanded_armed && !g.we_disarmed {
-                        g.self_disarmed = true;
+                        // Its failsafe (it says so in a STATUSTEXT) is the console's failsafe
+                        // too; anything else (its buttons, another ground station) is followed.
                         let why = g
                             .statustext
-                            .back()
+                            .iter()
+                            .rev()
                             .filter(|(t, _)| now.duration_since(*t) < Duration::from_secs(2))
-                            .map(|(_, s)| format!(": {s}"))
-                            .unwrap_or_default();
-                        g.notices.push(format!("the vehicle disarmed itself{why}"));
+                            .find(|(_, s)| {
+                                s.contains("ailsafe") || s.contains("Lost manual control")
+                            })
+                            .map(|(_, s)| s.clone());
+                        match why {
+                            Some(why) => {
+                                g.self_disarmed = true;
+                                g.notices
+                                    .push(format!("the vehicle disarmed itself: {why}"));
+                            }
+                            None => g
+                                .notices
+                                .push("the vehicle was disarmed on its side".into()),
+                        }
                     }
                 }
                 if o.mode != hb.custom_mode || o.armed != armed {
@@ -719,6 +765,9 @@ impl Station {
                 let b: &[u8] = &s.text[..];
                 let end = b.iter().position(|&c| c == 0).unwrap_or(b.len());
                 let text = String::from_utf8_lossy(&b[..end]).into_owned();
+                if let Some(gain) = gain_of_statustext(&text) {
+                    g.gain = Some(gain);
+                }
                 if g.statustext.len() >= 16 {
                     g.statustext.pop_front();
                 }
@@ -794,6 +843,15 @@ impl Station {
     fn writer_system_id(&self) -> u8 {
         self.writer.system_id()
     }
+}
+
+/// The pilot gain of ArduSub's "#Gain is 75%" (gain buttons) or "#Gain: 50%" (gain toggle).
+fn gain_of_statustext(text: &str) -> Option<f64> {
+    let rest = text
+        .strip_prefix("#Gain is ")
+        .or_else(|| text.strip_prefix("#Gain: "))?;
+    let pct: f64 = rest.trim().trim_end_matches('%').trim().parse().ok()?;
+    (10.0..=100.0).contains(&pct).then_some(pct / 100.0)
 }
 
 /// "vehicle MANUAL, armed".

@@ -38,8 +38,8 @@ use tether_autopilot::reference::HoldMask;
 use tether_plant::{Actuation, Simulator, Vector8};
 
 use super::ardusub::{
-    self, MotorMap, PARAMS, ParamKind, ParamSet, Sticks, SubMode, axis_inputs, mix, motor_pwm_us,
-    rc_channels,
+    self, Joystick, JsEffect, MotorMap, PARAMS, ParamKind, ParamSet, Sticks, SubMode, axis_inputs,
+    mix, motor_pwm_us,
 };
 use super::frame::{Parser, Received, RxCounters, SigningKey, Writer};
 use super::socket::{Address, Endpoint, PeerId};
@@ -100,6 +100,8 @@ pub struct MavSimStats {
     pub late_ticks: u64,
     /// Failsafes triggered.
     pub failsafes: u64,
+    /// Button presses acted on (ArduSub's default layout).
+    pub button_presses: u64,
 }
 
 const COMPONENT_AUTOPILOT: u8 = 1;
@@ -187,7 +189,9 @@ struct Sub<'a> {
     gain: f64,
     mode: SubMode,
     armed: bool,
-    sticks: Sticks,
+    /// RC channels 1..6 from the last MANUAL_CONTROL (ArduSub's overrides), µs.
+    rc: [u16; 6],
+    js: Joystick,
     last_pilot_s: f64,
     last_gcs_s: f64,
     gcs_peer: Option<PeerId>,
@@ -310,7 +314,8 @@ pub fn serve_mavlink(
         gain,
         mode: SubMode::Manual,
         armed: false,
-        sticks: Sticks::NEUTRAL,
+        rc: [1500; 6],
+        js: Joystick::default(),
         last_pilot_s: 0.0,
         last_gcs_s: 0.0,
         gcs_peer: None,
@@ -455,7 +460,7 @@ impl Sub<'_> {
             self.motor_out = [0.0; 8];
             return Vector8::zeros();
         }
-        let inputs = axis_inputs(&rc_channels(&self.sticks, self.gain));
+        let inputs = axis_inputs(&self.rc);
         match self.mode {
             SubMode::Manual => {
                 self.motor_out = mix(&inputs);
@@ -484,7 +489,7 @@ impl Sub<'_> {
                         apm::MavSeverity::MAV_SEVERITY_CRITICAL,
                         "GCS Failsafe: depth hold",
                     );
-                    self.sticks = Sticks::NEUTRAL;
+                    self.rc = [1500; 6];
                     let _ = self.set_mode(SubMode::AltHold);
                 }
                 _ => self.disarm("GCS Failsafe: disarming"),
@@ -499,7 +504,7 @@ impl Sub<'_> {
         {
             self.pilot_failsafe = true;
             self.stats.failsafes += 1;
-            self.sticks = Sticks::NEUTRAL;
+            self.rc = [1500; 6];
             if pilot_enable == 2 {
                 self.disarm("Lost manual control: disarming");
             } else {
@@ -513,7 +518,7 @@ impl Sub<'_> {
 
     fn disarm(&mut self, why: &str) {
         self.armed = false;
-        self.sticks = Sticks::NEUTRAL;
+        self.rc = [1500; 6];
         let m = self.measurement();
         let _ = self.autopilot.handle(ModeEvent::Disarm, Some(&m));
         self.status(apm::MavSeverity::MAV_SEVERITY_WARNING, why);
@@ -547,7 +552,7 @@ impl Sub<'_> {
     fn arm(&mut self) -> Result<(), String> {
         let t = self.t_s();
         let recent = t - self.last_pilot_s < 1.0;
-        let a = axis_inputs(&rc_channels(&self.sticks, self.gain));
+        let a = axis_inputs(&self.rc);
         if recent && a.iter().any(|x| x.abs() > 0.05) {
             return Err("PreArm: pilot input not neutral".into());
         }
@@ -606,7 +611,7 @@ impl Sub<'_> {
         let boot = self.time_boot_ms();
         let v = self.velocity_ned();
         let depth = eta[2];
-        let rc = rc_channels(&self.sticks, self.gain);
+        let rc = self.rc;
         let pwm = self
             .motor_out
             .map(|o| if self.armed { motor_pwm_us(o) } else { 1500 });
@@ -812,7 +817,11 @@ impl Sub<'_> {
                     return;
                 }
                 self.gcs_peer = Some(f.peer);
-                self.sticks = st;
+                let all = u32::from(mc.buttons) | (u32::from(mc.buttons2) << 16);
+                if all != 0 || self.js.buttons_prev != 0 {
+                    self.buttons(all);
+                }
+                self.rc = self.js.rc_channels(&st, self.gain);
                 self.stats.manual_control += 1;
                 self.last_pilot_s = t;
                 self.pilot_failsafe = false;
@@ -933,6 +942,52 @@ impl Sub<'_> {
             }
             MavMessage::RADIO_STATUS(_) | MavMessage::SYSTEM_TIME(_) => {}
             _ => self.stats.ignored.unhandled += 1,
+        }
+    }
+
+    /// MANUAL_CONTROL's buttons through ArduSub's default layout.
+    fn buttons(&mut self, all: u32) {
+        let gains = (
+            f64::from(self.params.get("JS_GAIN_MIN")),
+            f64::from(self.params.get("JS_GAIN_MAX")),
+            self.params.get("JS_GAIN_STEPS") as u32,
+        );
+        let mut gain = self.gain;
+        let effects = self.js.buttons(all, &mut gain, gains, self.armed);
+        self.gain = gain;
+        for (i, f, e) in effects {
+            self.stats.button_presses += 1;
+            (self.log)(&format!("button {i}: {}", f.name()));
+            match e {
+                JsEffect::None => {}
+                JsEffect::Arm if !self.armed => {
+                    if let Err(why) = self.arm() {
+                        self.status(
+                            apm::MavSeverity::MAV_SEVERITY_CRITICAL,
+                            &format!("Arm: {why}"),
+                        );
+                    }
+                }
+                JsEffect::Arm => {}
+                JsEffect::Disarm if self.armed => self.disarm("Disarming motors"),
+                JsEffect::Disarm => {}
+                JsEffect::Mode(m) => {
+                    if let Err(why) = self.set_mode(m) {
+                        self.status(
+                            apm::MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Mode change failed: {why}"),
+                        );
+                    }
+                }
+                JsEffect::Gain(g) => self.status(
+                    apm::MavSeverity::MAV_SEVERITY_INFO,
+                    &format!("#Gain is {:.0}%", g * 100.0),
+                ),
+                JsEffect::Say(text) => self.status(apm::MavSeverity::MAV_SEVERITY_INFO, text),
+                JsEffect::NoHardware(f) => {
+                    (self.log)(&format!("{}: no such hardware on the simulator", f.name()));
+                }
+            }
         }
     }
 
