@@ -352,3 +352,71 @@ fn the_console_signs_with_the_key_and_says_so_without_it() {
     let (stats, _) = sim.stop();
     assert!(stats["rx"]["unsigned"].as_u64().unwrap() > 10, "{stats}");
 }
+
+#[test]
+fn pad_buttons_reach_the_vehicle_as_bits_and_its_own_layout_acts() {
+    // B is bit 1 of MANUAL_CONTROL.buttons; the simulated ArduSub applies its default layout:
+    // X depth hold, B manual, Start arm, D-pad up gain, Back disarm. The console follows the
+    // vehicle's arming and keeps only tether's own functions local.
+    let dir = temp_dir("mav-buttons");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/ardusub-buttons.jsonl");
+    let rrd = dir.join("buttons.rrd");
+    let sim = MavSim::start("mav-buttons-sim", &[]);
+    let link = format!("mavlink:udpout:127.0.0.1:{}", sim.port);
+    let out = tether(&[
+        "pilot",
+        "--headless",
+        "--realtime",
+        "--no-gamepad",
+        "--link",
+        &link,
+        "--input",
+        script.to_str().unwrap(),
+        "--duration",
+        "6",
+        "--rrd",
+        rrd.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (stats, log) = sim.stop();
+    let order = [
+        "button 2: mode_depth_hold",
+        "mode MANUAL → ALT_HOLD",
+        "button 1: mode_manual",
+        "mode ALT_HOLD → MANUAL",
+        "button 6: arm",
+        "button 11: gain_inc",
+        "#Gain is 75%",
+        "button 4: disarm",
+    ];
+    let mut at = 0;
+    for want in order {
+        let i = log[at..]
+            .find(want)
+            .unwrap_or_else(|| panic!("{want:?} after byte {at} in\n{log}"));
+        at += i + want.len();
+    }
+    assert_eq!(stats["button_presses"], 5, "{stats}");
+    let events: Vec<String> = common::review_events(&rrd)
+        .into_iter()
+        .map(|(t, _, _)| t)
+        .collect();
+    let has = |s: &str| events.iter().any(|e| e.contains(s));
+    assert!(
+        has("East: Manual — the vehicle's own button function"),
+        "{events:?}"
+    );
+    assert!(has("vehicle ALT_HOLD, disarmed"), "{events:?}");
+    assert!(
+        has("mode disarmed → manual: the vehicle changed it"),
+        "{events:?}"
+    );
+    assert!(
+        has("mode manual → disarmed: the vehicle changed it"),
+        "{events:?}"
+    );
+}

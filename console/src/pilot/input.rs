@@ -1121,7 +1121,7 @@ mod tests {
 
     #[test]
     fn the_shipped_mappings_load_and_the_ardusub_one_is_the_default() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../mappings");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../mappings");
         let ardusub = Mapping::load(&dir.join("ardusub.toml")).unwrap();
         assert_eq!(ardusub, Mapping::default());
         let old = Mapping::load(&dir.join("tether-0.1.toml")).unwrap();

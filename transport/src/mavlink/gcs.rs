@@ -5,10 +5,13 @@
 //!   the vehicle's heartbeat, asks for the streams the autopilot needs (ATTITUDE and
 //!   LOCAL_POSITION_NED at 50 Hz, SERVO_OUTPUT_RAW at 10 Hz, by REQUEST_DATA_STREAM and
 //!   MAV_CMD_SET_MESSAGE_INTERVAL), reads JS_GAIN_DEFAULT, and waits for the first ATTITUDE.
-//! - Arming: when the console's command says armed, the link sets MANUAL (MAV_CMD_DO_SET_MODE)
-//!   and arms (MAV_CMD_COMPONENT_ARM_DISARM), retrying each second until the HEARTBEAT says
-//!   armed; a refusal's COMMAND_ACK and the vehicle's STATUSTEXT reason become notices.
-//! - The autopilot flies the vehicle in MANUAL through MANUAL_CONTROL at 25 Hz: the
+//! - Arming follows the console's command on change (MAV_CMD_COMPONENT_ARM_DISARM, retried
+//!   each second until accepted; MANUAL first, by MAV_CMD_DO_SET_MODE, when the autopilot holds
+//!   a DoF); the vehicle may arm or disarm on its own side and is not fought. A refusal's
+//!   COMMAND_ACK and the vehicle's STATUSTEXT reason become notices.
+//! - The pad's buttons go out as MANUAL_CONTROL bits; the vehicle's own layout applies them.
+//! - Pilot sticks alone go out as a joystick would (the vehicle's gain applies). The autopilot
+//!   holding a DoF flies the vehicle in MANUAL through MANUAL_CONTROL at 25 Hz: the
 //!   normalised wrench → the wrench τ → ArduSub's six mixer inputs by the inverse of its mixer
 //!   on this vehicle's geometry ([`super::ardusub::WrenchMixer`]: forward also pitches the
 //!   vehicle, the inverse compensates with the pitch input) → sticks. x, y, z and r are scaled
