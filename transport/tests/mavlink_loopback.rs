@@ -100,15 +100,16 @@ fn the_ground_station_arms_flies_and_reads_the_vehicle_over_udp() {
     let t = newest(&mut link, 0.3, &Command::NEUTRAL);
     assert!(!t.armed);
     assert!((t.eta[2] - 10.0).abs() < 0.2, "depth {}", t.eta[2]);
-    // Arm and push forward at 10 % of full stick for 2 s.
-    let fwd = Command::wrench(true, Vector6::new(0.1, 0.0, 0.0, 0.0, 0.0, 0.0));
+    // Arm and push the pilot's stick forward 20 % for 2 s: x = 200, at the vehicle's gain 0.5
+    // a forward input of 0.1.
+    let fwd = Command::wrench(true, Vector6::new(0.2, 0.0, 0.0, 0.0, 0.0, 0.0));
     let t1 = newest(&mut link, 2.0, &fwd);
     assert!(t1.armed, "armed through COMMAND_LONG");
     assert!(t1.eta[0] > 0.1, "surged: x = {}", t1.eta[0]);
     assert!(t1.nu[0] > 0.05, "u = {}", t1.nu[0]);
     // SERVO_OUTPUT_RAW through the motor map: the horizontal thrusters push, forward.
     assert!(
-        t1.u.iter().take(4).all(|u| u.abs() > 0.05),
+        t1.u.iter().take(4).all(|u| (u.abs() - 0.1).abs() < 1e-9),
         "u = {:?}",
         t1.u
     );
