@@ -19,7 +19,7 @@ use crate::args::{VehicleArgs, parse3, parse6};
 /// until SIGINT/SIGTERM/SIGHUP.
 #[derive(Debug, Args)]
 #[command(after_long_help = SIM_HELP)]
-#[command(group(clap::ArgGroup::new("transport").required(true).args(["zenoh", "mavlink"])))]
+#[command(group(clap::ArgGroup::new("transport").required(true).args(["zenoh", "mavlink", "ardupilot_json"])))]
 pub struct SimCmd {
     /// Serve the vehicle over Zenoh (needs --vehicle-id).
     #[arg(long, requires = "vehicle_id")]
@@ -41,6 +41,26 @@ pub struct SimCmd {
     /// and attitude, as a BlueROV2 without one.
     #[arg(long, requires = "mavlink")]
     no_position: bool,
+    /// Be the physics of ArduSub SITL firmware (ArduPilot's JSON interface): take its servo
+    /// packets on 127.0.0.1:9002 (+10 per --instance), answer with the plant's state; run
+    /// `ardusub --model JSON` beside it (see README "Flying real ArduSub firmware").
+    #[arg(long)]
+    ardupilot_json: bool,
+    /// With --ardupilot-json: the SITL instance (its -I): the port is 9002 + 10·N.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 0,
+        requires = "ardupilot_json"
+    )]
+    instance: u16,
+    /// With --ardupilot-json: write the plant's truth as CSV (t, η, ν, PWM 1..8), one line per
+    /// --trace-every physics steps.
+    #[arg(long, value_name = "FILE", requires = "ardupilot_json")]
+    trace: Option<PathBuf>,
+    /// Physics steps between trace lines.
+    #[arg(long, value_name = "N", default_value_t = 12, requires = "trace")]
+    trace_every: u32,
     /// The vehicle id: one key chunk (no / * $ ? # @), e.g. rov1 (Zenoh).
     #[arg(long, value_name = "ID")]
     vehicle_id: Option<String>,
@@ -109,6 +129,9 @@ commands ignored by reason).";
 pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     if let Some(address) = &cmd.mavlink {
         return run_mavlink(cmd, address, cancel);
+    }
+    if cmd.ardupilot_json {
+        return run_ardupilot_json(cmd, cancel);
     }
     let Some(vehicle_id) = cmd.vehicle_id.clone() else {
         bail!("tether sim --zenoh needs --vehicle-id ID");
@@ -185,6 +208,29 @@ fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Res
     };
     let stats = serve_mavlink(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
         .with_context(|| format!("MAVLink vehicle on {address}"))?;
+    eprintln!(
+        "tether sim: stopped; {}",
+        serde_json::to_string(&stats).context("encoding the counters")?
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
+    use tether_transport::mavlink::sitl::{JsonSitlConfig, serve_ardupilot_json};
+    let plant = cmd.vehicle.load()?;
+    let mut sim = SimConfig::new(plant, State::at_rest(&Vector6::from(cmd.eta0)));
+    sim.env = Environment::with_current(Vector3::from(cmd.current));
+    let port = 9002u16
+        .checked_add(10 * cmd.instance)
+        .with_context(|| format!("--instance {}: port out of range", cmd.instance))?;
+    let cfg = JsonSitlConfig {
+        bind: std::net::SocketAddr::from(([127, 0, 0, 1], port)),
+        sim,
+        trace: cmd.trace.clone(),
+        trace_every: cmd.trace_every.max(1),
+    };
+    let stats = serve_ardupilot_json(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
+        .with_context(|| format!("JSON physics on 127.0.0.1:{port}"))?;
     eprintln!(
         "tether sim: stopped; {}",
         serde_json::to_string(&stats).context("encoding the counters")?

@@ -125,6 +125,7 @@ fn run_over_link(
             settled: None,
             max_cross_track_m: None,
             relative: false,
+            settle_tolerance: None,
             line: None,
         }],
         needs_simulator: false,

@@ -147,6 +147,8 @@ pub struct Expect {
     /// `eta` is an offset from the pose of the run's first telemetry (a remote vehicle is
     /// wherever it is when the run starts), not a pose.
     pub relative: bool,
+    /// `settled`'s tolerance when no `eta` is given (`tolerance` alone).
+    pub settle_tolerance: Option<[f64; 6]>,
     /// Line of the `[[expect]]` table.
     pub line: Option<usize>,
 }
@@ -508,6 +510,17 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
             (Some(_), None) => return Err(e("tolerance", "eta needs a tolerance".into())),
             (None, _) => None,
         };
+        // A tolerance without a pose: how far `settled` lets the pose move.
+        let settle_tolerance = match (&eta, tolerance) {
+            (None, Some(t)) if x.settled.is_some() => Some(t),
+            (None, Some(_)) => {
+                return Err(e(
+                    "tolerance",
+                    "a tolerance needs eta, or settled (how far the pose may move)".into(),
+                ));
+            }
+            _ => None,
+        };
         if let Some(m) = &x.mode {
             let known = [
                 "disarmed",
@@ -544,6 +557,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
             settled: x.settled,
             max_cross_track_m: x.max_cross_track_m,
             relative: x.relative.unwrap_or(false),
+            settle_tolerance,
             line: ctx.line_of("expect", Some(i), ""),
         };
         if ex.eta.is_none()

@@ -490,7 +490,11 @@ fn check_all(m: &Mission, samples: &[Sample], paths: &[PathSeg], dt: f64) -> Vec
                 Window::At(t) => window_samples(Window::Between((t - 5.0).max(0.0), t), samples),
                 Window::Between(..) => w,
             };
-            let tol = x.eta.map_or(DOF_TOL_DEFAULT, |(_, t)| t);
+            let tol = x
+                .eta
+                .map(|(_, t)| t)
+                .or(x.settle_tolerance)
+                .unwrap_or(DOF_TOL_DEFAULT);
             let mut span = [0.0_f64; 6];
             for s in ws {
                 let e = err6(&s.eta, &ws[0].eta.into());

@@ -9,6 +9,7 @@ mod frame;
 // 2015, and what QGroundControl, MAVProxy and pymavlink send to ArduPilot today).
 #[allow(deprecated)]
 mod gcs;
+pub mod sitl;
 mod socket;
 #[allow(deprecated)]
 mod vehicle;

@@ -1,0 +1,367 @@
+//! `tether sim --ardupilot-json`: tether's plant as the physics of real ArduSub SITL firmware,
+//! over ArduPilot's JSON SITL interface (libraries/SITL/SIM_JSON.cpp, as `../shared/ardusub/
+//! README.md` documents it).
+//!
+//! SITL → physics: UDP datagrams `u16 magic (18458, or 29569 with 32 channels), u16 frame_rate,
+//! u32 frame_count, u16 pwm[16 | 32]`, little-endian. Each one steps the plant by 1/frame_rate
+//! with ArduSub's motor outputs (channels 1–8 = M1..M8) mapped onto the thesis's T1..T8 by
+//! [`MotorMap`] (from the geometry) and turned into thrust by the vehicle file's curve
+//! (u = (pwm − 1500)/400 through `ThrustCurve::force_n`: the T200's dead zone and asymmetry).
+//! Physics → SITL: one JSON object between newlines, no space after the colons: `timestamp`
+//! (s), `imu.gyro` (BODY rates, rad/s), `imu.accel_body` (specific force in BODY, m/s²: at rest
+//! level [0, 0, −9.81]), `position` and `velocity` (NED, m, m/s), `quaternion` [w x y z]. SITL's
+//! clock follows `timestamp`, so the pair runs in lock-step on the physics clock.
+
+use std::io::Write as _;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
+use std::time::Duration;
+
+use nalgebra::Vector3;
+use tether_plant::{Actuation, Simulator, Vector8};
+
+use super::ardusub::{MotorMap, motor_out_of_pwm};
+use crate::link::{CancelToken, LinkError};
+use crate::sim::SimConfig;
+
+/// The JSON physics server's set-up.
+#[derive(Debug, Clone)]
+pub struct JsonSitlConfig {
+    /// Where SITL sends its servo packets: 127.0.0.1:9002 (+10 per SITL instance).
+    pub bind: SocketAddr,
+    /// The plant (its parameters, environment and initial state; the step is 1/frame_rate).
+    pub sim: SimConfig,
+    /// Write one CSV line per `trace_every` packets: t, x, y, z, φ, θ, ψ, u, v, w, p, q, r and
+    /// the eight PWMs (truth, for tests and plots).
+    pub trace: Option<PathBuf>,
+    /// Packets between trace lines (1 = every physics step).
+    pub trace_every: u32,
+}
+
+/// What the physics server counted, returned when it stops.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct JsonSitlStats {
+    /// Servo packets that stepped the plant.
+    pub packets: u64,
+    /// Datagrams that were not servo packets (wrong size or magic), dropped.
+    pub bad_packets: u64,
+    /// Repeated frames (SITL resending: the plant was not stepped again).
+    pub repeated: u64,
+    /// Physics time at the end, s.
+    pub t_s: f64,
+    /// Pose at the end.
+    pub eta: [f64; 6],
+    /// Frame rate SITL asked for, Hz.
+    pub frame_rate_hz: u16,
+}
+
+const MAGIC_16: u16 = 18458;
+const MAGIC_32: u16 = 29569;
+const G: f64 = 9.80665;
+
+/// A parsed servo packet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServoPacket {
+    /// Physics steps per second SITL wants.
+    pub frame_rate: u16,
+    /// SITL's frame counter.
+    pub frame_count: u32,
+    /// PWM of channels 1..8, µs.
+    pub pwm: [u16; 8],
+}
+
+/// Parses SITL's servo packet (16 or 32 channels); None for anything else.
+pub fn parse_servo_packet(b: &[u8]) -> Option<ServoPacket> {
+    let u16_at = |i: usize| b.get(i..i + 2).map(|s| u16::from_le_bytes([s[0], s[1]]));
+    let magic = u16_at(0)?;
+    let channels = match (magic, b.len()) {
+        (MAGIC_16, 40) => 16,
+        (MAGIC_32, 72) => 32,
+        _ => return None,
+    };
+    let frame_rate = u16_at(2)?;
+    let frame_count = u32::from_le_bytes([b[4], b[5], b[6], b[7]]);
+    let mut pwm = [0u16; 8];
+    for (k, p) in pwm.iter_mut().enumerate() {
+        *p = u16_at(8 + 2 * k)?;
+    }
+    let _ = channels;
+    (frame_rate > 0).then_some(ServoPacket {
+        frame_rate,
+        frame_count,
+        pwm,
+    })
+}
+
+/// The thesis thruster commands of ArduSub's channels 1..8 (M1..M8): u = sign·(pwm − 1500)/400;
+/// a channel at 0 (not driven) is neutral.
+pub fn thruster_commands(map: &MotorMap, pwm: &[u16; 8]) -> Vector8 {
+    let out = pwm.map(|p| if p == 0 { 0.0 } else { motor_out_of_pwm(p) });
+    map.thruster_commands(&out)
+}
+
+/// The JSON state message SITL reads (no space after the colons).
+pub fn state_json(
+    t_s: f64,
+    gyro: &Vector3<f64>,
+    accel_body: &Vector3<f64>,
+    position: &Vector3<f64>,
+    velocity: &Vector3<f64>,
+    quaternion_wxyz: [f64; 4],
+) -> String {
+    let v3 = |v: &Vector3<f64>| format!("[{:.9}, {:.9}, {:.9}]", v.x, v.y, v.z);
+    let q = quaternion_wxyz;
+    format!(
+        "\n{{\"timestamp\":{t_s:.6},\"imu\":{{\"gyro\":{},\"accel_body\":{}}},\"position\":{},\"velocity\":{},\"quaternion\":[{:.9}, {:.9}, {:.9}, {:.9}]}}\n",
+        v3(gyro),
+        v3(accel_body),
+        v3(position),
+        v3(velocity),
+        q[0],
+        q[1],
+        q[2],
+        q[3]
+    )
+}
+
+/// Runs the physics on the calling thread until `cancel`.
+pub fn serve_ardupilot_json(
+    cfg: &JsonSitlConfig,
+    cancel: &CancelToken,
+    log: &mut dyn FnMut(&str),
+) -> Result<JsonSitlStats, LinkError> {
+    let map = MotorMap::from_geometry(cfg.sim.plant.t()).map_err(|why| LinkError::Invalid {
+        what: "vehicle geometry",
+        why,
+    })?;
+    let sock = UdpSocket::bind(cfg.bind).map_err(|e| LinkError::Mavlink {
+        what: "bind the JSON physics port",
+        why: format!("{}: {e}", cfg.bind),
+    })?;
+    sock.set_read_timeout(Some(Duration::from_millis(100)))
+        .map_err(|e| LinkError::Mavlink {
+            what: "socket timeout",
+            why: e.to_string(),
+        })?;
+    let mut trace = match &cfg.trace {
+        Some(p) => {
+            let f = std::fs::File::create(p).map_err(|e| LinkError::Mavlink {
+                what: "create the trace file",
+                why: format!("{}: {e}", p.display()),
+            })?;
+            let mut w = std::io::BufWriter::new(f);
+            let _ = writeln!(
+                w,
+                "t_s,x,y,z,roll,pitch,yaw,u,v,w,p,q,r,pwm1,pwm2,pwm3,pwm4,pwm5,pwm6,pwm7,pwm8"
+            );
+            Some(w)
+        }
+        None => None,
+    };
+    log(&format!(
+        "JSON physics for ArduSub SITL on {} (vehicle: {}), waiting for servo packets",
+        cfg.bind,
+        cfg.sim.plant.name()
+    ));
+    let mut stats = JsonSitlStats::default();
+    let mut sim: Option<Simulator> = None;
+    let mut last_frame: Option<u32> = None;
+    let mut buf = [0u8; 512];
+    let mut last_reply: Option<(SocketAddr, String)> = None;
+    // Physics time (kept here: the plant is rebuilt when SITL changes its frame rate).
+    let mut t_s = 0.0_f64;
+    while !cancel.is_cancelled() {
+        let (n, from) = match sock.recv_from(&mut buf) {
+            Ok(x) => x,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                continue;
+            }
+            Err(e) => {
+                return Err(LinkError::Mavlink {
+                    what: "receive servo packets",
+                    why: e.to_string(),
+                });
+            }
+        };
+        let Some(pkt) = parse_servo_packet(&buf[..n]) else {
+            stats.bad_packets += 1;
+            continue;
+        };
+        if last_frame == Some(pkt.frame_count) {
+            // SITL resends when it missed our answer: answer again, do not step again.
+            stats.repeated += 1;
+            if let Some((to, msg)) = &last_reply {
+                let _ = sock.send_to(msg.as_bytes(), to);
+            }
+            continue;
+        }
+        if last_frame.is_some_and(|f| pkt.frame_count < f) {
+            log("SITL restarted (frame count went back): the plant starts again");
+            sim = None;
+        }
+        last_frame = Some(pkt.frame_count);
+        let dt = 1.0 / f64::from(pkt.frame_rate);
+        let rebuild = sim.as_ref().is_none_or(|s| (s.dt_s() - dt).abs() > 1e-12);
+        if rebuild {
+            let state = match &sim {
+                Some(s) => *s.state(),
+                None => {
+                    t_s = 0.0;
+                    cfg.sim.initial
+                }
+            };
+            sim = Some(
+                Simulator::new(cfg.sim.plant.clone(), cfg.sim.env, state, dt)
+                    .map_err(LinkError::Vehicle)?,
+            );
+            stats.frame_rate_hz = pkt.frame_rate;
+        }
+        let Some(s) = sim.as_mut() else { continue };
+        let u = thruster_commands(&map, &pkt.pwm);
+        let nu0 = s.state().nu;
+        s.step(&Actuation::Thrusters(u))
+            .map_err(LinkError::Vehicle)?;
+        t_s += dt;
+        let st = s.state();
+        let nu = st.nu;
+        // Specific force in BODY: f = (ν̇₁ + ω × ν₁) − Rᵀ g_ned (Fossen 2.34 kinematics).
+        let v = nu.fixed_rows::<3>(0).into_owned();
+        let w = nu.fixed_rows::<3>(3).into_owned();
+        let dv = (v - nu0.fixed_rows::<3>(0).into_owned()) / dt;
+        let g_body = st.ned_from_body.inverse() * Vector3::new(0.0, 0.0, G);
+        let accel_body = dv + w.cross(&v) - g_body;
+        let eta = st.eta();
+        let q = st.ned_from_body;
+        let msg = state_json(
+            t_s,
+            &w,
+            &accel_body,
+            &Vector3::new(eta[0], eta[1], eta[2]),
+            &(st.ned_from_body * v),
+            [q.w, q.i, q.j, q.k],
+        );
+        let _ = sock.send_to(msg.as_bytes(), from);
+        last_reply = Some((from, msg));
+        stats.packets += 1;
+        if let Some(t) = trace.as_mut()
+            && stats.packets % u64::from(cfg.trace_every.max(1)) == 0
+        {
+            let p = pkt.pwm;
+            let _ = writeln!(
+                t,
+                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{},{},{},{},{}",
+                t_s,
+                eta[0],
+                eta[1],
+                eta[2],
+                eta[3],
+                eta[4],
+                eta[5],
+                nu[0],
+                nu[1],
+                nu[2],
+                nu[3],
+                nu[4],
+                nu[5],
+                p[0],
+                p[1],
+                p[2],
+                p[3],
+                p[4],
+                p[5],
+                p[6],
+                p[7]
+            );
+        }
+    }
+    if let Some(t) = trace.as_mut() {
+        let _ = t.flush();
+    }
+    if let Some(s) = &sim {
+        stats.t_s = t_s;
+        stats.eta = s.state().eta().into();
+    }
+    Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tether_plant::Params;
+
+    fn packet(magic: u16, rate: u16, frame: u32, pwm: &[u16]) -> Vec<u8> {
+        let mut b = Vec::new();
+        b.extend(magic.to_le_bytes());
+        b.extend(rate.to_le_bytes());
+        b.extend(frame.to_le_bytes());
+        for p in pwm {
+            b.extend(p.to_le_bytes());
+        }
+        b
+    }
+
+    #[test]
+    fn servo_packets_parse_and_anything_else_is_refused() {
+        let mut pwm = [1500u16; 16];
+        pwm[0] = 1400;
+        let p = parse_servo_packet(&packet(MAGIC_16, 1200, 7, &pwm)).unwrap();
+        assert_eq!(
+            (p.frame_rate, p.frame_count, p.pwm[0], p.pwm[7]),
+            (1200, 7, 1400, 1500)
+        );
+        let p32 = parse_servo_packet(&packet(MAGIC_32, 400, 1, &[1600u16; 32])).unwrap();
+        assert_eq!(p32.pwm, [1600; 8]);
+        assert!(parse_servo_packet(&packet(MAGIC_16, 1200, 7, &[1500u16; 15])).is_none());
+        assert!(parse_servo_packet(&packet(1234, 1200, 7, &pwm)).is_none());
+        assert!(parse_servo_packet(&packet(MAGIC_16, 0, 7, &pwm)).is_none());
+        assert!(parse_servo_packet(&[]).is_none());
+    }
+
+    #[test]
+    fn ardusubs_forward_pwm_drives_the_thesis_thrusters_forward() {
+        let p = Params::bluerov2_heavy();
+        let map = MotorMap::from_geometry(p.t()).unwrap();
+        // x = 500 at gain 0.5: channels 1..4 = 1400, 1400, 1600, 1600 (README, observed).
+        let u = thruster_commands(&map, &[1400, 1400, 1600, 1600, 1500, 1500, 1500, 1500]);
+        let tau = p.t() * p.thrust_curve().forces_n(&u);
+        assert!(
+            tau[0] > 20.0 && tau[1].abs() < 1e-9 && tau[5].abs() < 1e-9,
+            "{tau:?}"
+        );
+        // z = 250: channels 5..8 at 1600 push down (+Z).
+        let u = thruster_commands(&map, &[1500, 1500, 1500, 1500, 1600, 1600, 1600, 1600]);
+        let tau = p.t() * p.thrust_curve().forces_n(&u);
+        assert!(
+            tau[2] > 10.0 && tau[3].abs() < 1e-9 && tau[4].abs() < 1e-9,
+            "{tau:?}"
+        );
+        assert_eq!(thruster_commands(&map, &[0; 8]), Vector8::zeros());
+    }
+
+    #[test]
+    fn the_state_message_has_no_space_after_the_colons() {
+        let m = state_json(
+            1.5,
+            &Vector3::zeros(),
+            &Vector3::new(0.0, 0.0, -9.80665),
+            &Vector3::new(1.0, 2.0, 3.0),
+            &Vector3::zeros(),
+            [1.0, 0.0, 0.0, 0.0],
+        );
+        assert!(m.starts_with('\n') && m.ends_with('\n'));
+        assert!(!m.contains(": "), "{m}");
+        assert!(
+            m.contains("\"accel_body\":[0.000000000, 0.000000000, -9.806650000]"),
+            "{m}"
+        );
+        assert!(
+            m.contains("\"position\":[1.000000000, 2.000000000, 3.000000000]"),
+            "{m}"
+        );
+    }
+}
