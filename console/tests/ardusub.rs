@@ -41,13 +41,25 @@ fn python() -> PathBuf {
 /// its physics; both stopped by their process groups on drop.
 struct Sitl {
     _physics: Proc,
-    _firmware: Proc,
+    firmware: Proc,
     trace: PathBuf,
     port: u16,
 }
 
 impl Sitl {
     fn start(bin: &Path, tag: &str, instance: u16, speedup: u32, eta0: &str) -> Sitl {
+        Sitl::start_with(bin, tag, instance, speedup, eta0, &[])
+    }
+
+    /// With extra parameter lines (`NAME VALUE`) after ArduPilot's sub-6dof defaults.
+    fn start_with(
+        bin: &Path,
+        tag: &str,
+        instance: u16,
+        speedup: u32,
+        eta0: &str,
+        params: &[&str],
+    ) -> Sitl {
         let dir = temp_dir(tag);
         let trace = dir.join("trace.csv");
         let physics = Proc::spawn(
@@ -65,7 +77,12 @@ impl Sitl {
                 .stderr(std::fs::File::create(dir.join("physics.log")).unwrap()),
             &format!("tether sim --ardupilot-json ({tag})"),
         );
-        let parm = bin.with_file_name("sub-6dof.parm");
+        let mut parm = bin.with_file_name("sub-6dof.parm").display().to_string();
+        if !params.is_empty() {
+            let extra = dir.join("extra.parm");
+            std::fs::write(&extra, params.join("\n") + "\n").unwrap();
+            parm = format!("{parm},{}", extra.display());
+        }
         let firmware = Proc::spawn(
             Command::new(bin)
                 .current_dir(&dir)
@@ -87,7 +104,7 @@ impl Sitl {
         }
         Sitl {
             _physics: physics,
-            _firmware: firmware,
+            firmware,
             trace,
             port,
         }
@@ -95,9 +112,12 @@ impl Sitl {
 
     /// The plant's truth so far: (t, row by column name).
     fn trace(&self) -> Vec<std::collections::BTreeMap<String, f64>> {
-        let text = std::fs::read_to_string(&self.trace).unwrap();
+        let text = std::fs::read_to_string(&self.trace).unwrap_or_default();
         let mut lines = text.lines();
-        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let Some(head) = lines.next() else {
+            return Vec::new();
+        };
+        let head: Vec<&str> = head.split(',').collect();
         lines
             .filter_map(|l| {
                 let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
@@ -307,4 +327,66 @@ fn the_console_holds_depth_through_ardusubs_manual_mode() {
     eprintln!(
         "tether's depth hold through ArduSub MANUAL: entered at {z_hold:.3} m, then {lo:.3}..{hi:.3} m"
     );
+}
+
+#[test]
+fn the_console_declares_link_lost_when_the_firmware_dies() {
+    let Some(bin) = sitl_binary("the_console_declares_link_lost_when_the_firmware_dies") else {
+        return;
+    };
+    let mut sitl = Sitl::start(&bin, "sitl-linklost", 4, 1, "0,0,0,0,0,0");
+    let dir = temp_dir("sitl-linklost-console");
+    let script = dir.join("arm.jsonl");
+    std::fs::write(
+        &script,
+        "{\"t_s\":0.1,\"kind\":\"action\",\"action\":\"arm\"}\n\
+         {\"t_s\":0.5,\"kind\":\"action\",\"action\":{\"nudge\":{\"dof\":\"heave\",\"step\":0.25}}}\n",
+    )
+    .unwrap();
+    let rrd = dir.join("linklost.rrd");
+    let link = format!("mavlink:tcpout:127.0.0.1:{}", sitl.port);
+    let mut console = Proc::spawn(
+        common::tether_cmd()
+            .args([
+                "pilot",
+                "--headless",
+                "--realtime",
+                "--no-gamepad",
+                "--duration",
+                "90",
+            ])
+            .args(["--link", &link, "--link-timeout", "30", "--input"])
+            .arg(&script)
+            .arg("--rrd")
+            .arg(&rrd)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+        "tether pilot --link mavlink (SITL)",
+    );
+    // Armed and pushing down: the pilot's heave stick at 25 % is z = 375, which ArduSub turns
+    // into 1550 µs on channels 5..8 (its gain 0.5).
+    let deadline = Instant::now() + Duration::from_secs(40);
+    while !sitl
+        .trace()
+        .iter()
+        .rev()
+        .take(50)
+        .any(|r| r["pwm5"] == 1550.0)
+    {
+        assert!(Instant::now() < deadline, "channel 5 never at 1550 µs");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // The firmware dies (SIGTERM, then SIGKILL): telemetry stops.
+    sitl.firmware.stop();
+    std::thread::sleep(Duration::from_secs(2));
+    console.signal(libc::SIGINT);
+    assert!(console.wait_timeout(Duration::from_secs(10)).is_some());
+    let events: Vec<String> = common::review_events(&rrd)
+        .into_iter()
+        .map(|(t, _, _)| t)
+        .collect();
+    let has = |s: &str| events.iter().any(|e| e.contains(s));
+    assert!(has("vehicle MANUAL, armed"), "{events:?}");
+    assert!(has("LINK LOST: no telemetry for"), "{events:?}");
+    assert!(has("mode manual → disarmed: link lost"), "{events:?}");
 }

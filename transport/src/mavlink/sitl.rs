@@ -150,6 +150,7 @@ pub fn serve_ardupilot_json(
                 why: format!("{}: {e}", p.display()),
             })?;
             let mut w = std::io::BufWriter::new(f);
+            let _ = w.flush();
             let _ = writeln!(
                 w,
                 "t_s,x,y,z,roll,pitch,yaw,u,v,w,p,q,r,pwm1,pwm2,pwm3,pwm4,pwm5,pwm6,pwm7,pwm8"
@@ -277,6 +278,8 @@ pub fn serve_ardupilot_json(
                 p[6],
                 p[7]
             );
+            // Readable while it runs (tests poll it).
+            let _ = t.flush();
         }
     }
     if let Some(t) = trace.as_mut() {
