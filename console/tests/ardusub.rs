@@ -390,3 +390,63 @@ fn the_console_declares_link_lost_when_the_firmware_dies() {
     assert!(has("LINK LOST: no telemetry for"), "{events:?}");
     assert!(has("mode manual → disarmed: link lost"), "{events:?}");
 }
+
+#[test]
+fn the_scripted_gamepad_flies_the_firmware_with_its_own_buttons() {
+    let Some(bin) = sitl_binary("the_scripted_gamepad_flies_the_firmware_with_its_own_buttons")
+    else {
+        return;
+    };
+    let sitl = Sitl::start(&bin, "sitl-gamepad", 5, 1, "0,0,0,0,0,0");
+    let dir = temp_dir("sitl-gamepad-console");
+    let rrd = dir.join("gamepad.rrd");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/sitl-gamepad.jsonl");
+    let link = format!("mavlink:tcpout:127.0.0.1:{}", sitl.port);
+    let out = tether(&[
+        "pilot",
+        "--headless",
+        "--realtime",
+        "--no-gamepad",
+        "--link",
+        &link,
+        "--link-timeout",
+        "30",
+        "--input",
+        script.to_str().unwrap(),
+        "--duration",
+        "26",
+        "--rrd",
+        rrd.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let events: Vec<String> = common::review_events(&rrd)
+        .into_iter()
+        .map(|(t, _, _)| t)
+        .collect();
+    // The vehicle's own mapping did it; the console followed.
+    let order = [
+        "Start (button 6) to the vehicle: its BTN6_FUNCTION",
+        "vehicle MANUAL, armed",
+        "North (button 3) to the vehicle: its BTN3_FUNCTION",
+        "vehicle ALT_HOLD, armed",
+        "vehicle ALT_HOLD, disarmed",
+    ];
+    let mut i = 0;
+    for want in order {
+        i += events[i..]
+            .iter()
+            .position(|e| e.contains(want))
+            .unwrap_or_else(|| panic!("{want:?} after event {i} in {events:#?}"));
+    }
+    // The right stick surged the plant; ALT_HOLD then held its depth.
+    let trace = sitl.trace();
+    let fwd = trace
+        .iter()
+        .map(|r| r["x"])
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(fwd > 0.3, "surged {fwd} m");
+}

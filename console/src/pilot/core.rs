@@ -365,10 +365,12 @@ impl PilotCore {
                 self.event(Level::Info, format!("gamepad connected: {name}"));
                 false
             }
-            InputOutcome::ToVehicle(button, f) => {
+            InputOutcome::ToVehicle(button, _) => {
+                // The vehicle's BTNn_FUNCTION decides (it may differ from this mapping's name).
+                let n = button.sdl_index();
                 self.event(
                     Level::Info,
-                    format!("{button:?}: {f:?} — the vehicle's own button function"),
+                    format!("{button:?} (button {n}) to the vehicle: its BTN{n}_FUNCTION"),
                 );
                 true
             }
