@@ -18,7 +18,7 @@ use crate::layout;
 #[derive(Debug, thiserror::Error)]
 pub enum ReviewError {
     /// The file could not be opened.
-    #[error("{file}: cannot open: {source}")]
+    #[error("{file}: cannot open")]
     Io {
         /// Path.
         file: String,
