@@ -489,29 +489,69 @@ fn link(b: &LinkBench, cancel: &CancelToken) -> anyhow::Result<()> {
     }
     let wall = t0.elapsed().as_secs_f64();
     let rtts = l.round_trips_s();
-    let p = crate::pilot::live::Percentiles::of(rtts.iter().map(|s| s * 1e6).collect());
     l.release()?;
-    let h = l.health();
-    if b.json {
-        let doc = json!({
-            "link": b.link.to_string(),
-            "round_trip": p,
-            "exchanges": b.exchanges,
-            "echoes_missing": lost_echoes,
-            "exchanges_per_s": rtts.len() as f64 / wall,
-            "telemetry_hz": telemetry_hz,
-            "telemetry_received": h.received,
-            "lost": h.lost,
-            "malformed": h.malformed,
-        });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
-    } else {
-        println!(
-            "{}: command → telemetry round trip p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} exchanges, {} without echo); telemetry {telemetry_hz:.0} Hz, {} lost",
-            b.link, p.p50_us, p.p99_us, p.max_us, p.n, lost_echoes, h.lost
-        );
+    let report = RoundTrips {
+        what: "command → telemetry round trip",
+        missing_what: "without echo",
+        rtts_s: &rtts,
+        missing: lost_echoes,
+        wall_s: wall,
+        telemetry_hz,
+        health: l.health(),
+        extra: None,
+    };
+    report.print(b)
+}
+
+/// What `tether bench link` reports of either link.
+struct RoundTrips<'a> {
+    what: &'static str,
+    missing_what: &'static str,
+    rtts_s: &'a [f64],
+    missing: usize,
+    wall_s: f64,
+    telemetry_hz: f64,
+    health: tether_transport::LinkHealth,
+    extra: Option<(&'static str, serde_json::Value)>,
+}
+
+impl RoundTrips<'_> {
+    fn print(&self, b: &LinkBench) -> anyhow::Result<()> {
+        let p = crate::pilot::live::Percentiles::of(self.rtts_s.iter().map(|s| s * 1e6).collect());
+        let h = &self.health;
+        if b.json {
+            let mut doc = json!({
+                "link": b.link.to_string(),
+                "round_trip": p,
+                "exchanges": b.exchanges,
+                "echoes_missing": self.missing,
+                "exchanges_per_s": self.rtts_s.len() as f64 / self.wall_s,
+                "telemetry_hz": self.telemetry_hz,
+                "telemetry_received": h.received,
+                "lost": h.lost,
+                "malformed": h.malformed,
+            });
+            if let Some((k, v)) = &self.extra {
+                doc[*k] = v.clone();
+            }
+            println!("{}", serde_json::to_string_pretty(&doc)?);
+        } else {
+            println!(
+                "{}: {} p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} exchanges, {} {}); telemetry {:.0} Hz, {} lost",
+                b.link,
+                self.what,
+                p.p50_us,
+                p.p99_us,
+                p.max_us,
+                p.n,
+                self.missing,
+                self.missing_what,
+                self.telemetry_hz,
+                h.lost
+            );
+        }
+        Ok(())
     }
-    Ok(())
 }
 
 /// The MAVLink round trip: COMMAND_LONG → COMMAND_ACK, and the ATTITUDE rate.
@@ -532,30 +572,18 @@ fn mavlink_link(b: &LinkBench, address: &str) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let rtts = l.command_round_trips(b.exchanges, Duration::from_secs(1));
     let wall = t0.elapsed().as_secs_f64();
-    let p = crate::pilot::live::Percentiles::of(rtts.iter().map(|s| s * 1e6).collect());
     let h = l.health().unwrap_or_default();
-    let missing = b.exchanges - rtts.len();
-    if b.json {
-        let doc = json!({
-            "link": b.link.to_string(),
-            "round_trip": p,
-            "exchanges": b.exchanges,
-            "echoes_missing": missing,
-            "exchanges_per_s": rtts.len() as f64 / wall,
-            "telemetry_hz": telemetry_hz,
-            "telemetry_received": h.received,
-            "lost": h.lost,
-            "malformed": h.malformed,
-            "timesync_rtt_us": h.last_rtt_s.map(|s| s * 1e6),
-        });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
-    } else {
-        println!(
-            "{}: command → answer (COMMAND_LONG → COMMAND_ACK) round trip p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} exchanges, {missing} unanswered); ATTITUDE {telemetry_hz:.0} Hz, {} frames lost",
-            b.link, p.p50_us, p.p99_us, p.max_us, p.n, h.lost
-        );
-    }
-    Ok(())
+    let report = RoundTrips {
+        what: "command → answer (COMMAND_LONG → COMMAND_ACK) round trip",
+        missing_what: "unanswered",
+        rtts_s: &rtts,
+        missing: b.exchanges - rtts.len(),
+        wall_s: wall,
+        telemetry_hz,
+        health: h,
+        extra: Some(("timesync_rtt_us", json!(h.last_rtt_s.map(|s| s * 1e6)))),
+    };
+    report.print(b)
 }
 
 fn pilot(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {

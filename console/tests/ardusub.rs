@@ -31,12 +31,6 @@ fn sitl_binary(test: &str) -> Option<PathBuf> {
     }
 }
 
-fn python() -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
-    assert!(p.exists(), "{} missing: run scripts/setup.sh", p.display());
-    p
-}
-
 /// ArduSub SITL instance `n` (MAVLink TCP 5760 + 10n, JSON 9002 + 10n) with tether's plant as
 /// its physics; both stopped by their process groups on drop.
 struct Sitl {
@@ -127,20 +121,6 @@ impl Sitl {
     }
 }
 
-fn peer(args: &[&str]) -> Value {
-    let out = Command::new(python())
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/sitl_peer.py"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "sitl_peer {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
-}
-
 fn at(
     trace: &[std::collections::BTreeMap<String, f64>],
     t: f64,
@@ -156,7 +136,7 @@ fn ardusub_firmware_flies_tethers_plant_as_the_plant_predicts() {
         return;
     };
     let sitl = Sitl::start(&bin, "sitl-fly", 1, 1, "0,0,0,0,0,0");
-    let v = peer(&["fly", &sitl.port.to_string()]);
+    let v = common::run_peer("sitl_peer.py", &["fly", &sitl.port.to_string()]);
     assert_eq!(v["heartbeat"]["type"], 12, "ArduSub's heartbeat: {v}");
     assert_eq!(v["heartbeat"]["autopilot"], 3);
     assert_eq!(v["heartbeat"]["mode"], "MANUAL");
@@ -235,7 +215,7 @@ fn ardusubs_alt_hold_holds_tethers_buoyant_plant_for_60_s() {
     };
     // Speedup 4: the pair runs in lock-step on the physics clock, 60 s in ≈ 15 s.
     let sitl = Sitl::start(&bin, "sitl-althold", 2, 4, "0,0,0,0,0,0");
-    let v = peer(&["althold", &sitl.port.to_string(), "60"]);
+    let v = common::run_peer("sitl_peer.py", &["althold", &sitl.port.to_string(), "60"]);
     assert_eq!(v["armed"], true, "{v}");
     assert_eq!(v["alt_hold"], true, "{v}");
     let samples = v["depth"].as_array().unwrap();
@@ -381,10 +361,7 @@ fn the_console_declares_link_lost_when_the_firmware_dies() {
     std::thread::sleep(Duration::from_secs(2));
     console.signal(libc::SIGINT);
     assert!(console.wait_timeout(Duration::from_secs(10)).is_some());
-    let events: Vec<String> = common::review_events(&rrd)
-        .into_iter()
-        .map(|(t, _, _)| t)
-        .collect();
+    let events = common::event_texts(&rrd);
     let has = |s: &str| events.iter().any(|e| e.contains(s));
     assert!(has("vehicle MANUAL, armed"), "{events:?}");
     assert!(has("LINK LOST: no telemetry for"), "{events:?}");
@@ -423,10 +400,7 @@ fn the_scripted_gamepad_flies_the_firmware_with_its_own_buttons() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let events: Vec<String> = common::review_events(&rrd)
-        .into_iter()
-        .map(|(t, _, _)| t)
-        .collect();
+    let events = common::event_texts(&rrd);
     // The vehicle's own mapping did it; the console followed.
     let order = [
         "Start (button 6) to the vehicle: its BTN6_FUNCTION",

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{Proc, temp_dir, tether};
+use common::{Proc, run_peer, temp_dir, tether};
 use serde_json::Value;
 
 fn free_udp_port() -> u16 {
@@ -17,16 +17,6 @@ fn free_udp_port() -> u16 {
         .local_addr()
         .unwrap()
         .port()
-}
-
-fn python() -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
-    assert!(p.exists(), "{} missing: run scripts/setup.sh", p.display());
-    p
-}
-
-fn peer() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/mav_peer.py")
 }
 
 /// `tether sim --mavlink udpin:127.0.0.1:PORT` with `args`, its stderr in a file.
@@ -76,24 +66,10 @@ impl MavSim {
     }
 }
 
-fn run_peer(args: &[&str]) -> Value {
-    let out = Command::new(python())
-        .arg(peer())
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "mav_peer {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
-}
-
 #[test]
 fn pymavlink_flies_the_simulated_ardusub_as_ardusub_would() {
     let sim = MavSim::start("mav-ground", &[]);
-    let v = run_peer(&["ground", &sim.port.to_string()]);
+    let v = run_peer("mav_peer.py", &["ground", &sim.port.to_string()]);
     // The submarine heartbeat, with ArduSub's mode numbers (pymavlink names MANUAL itself).
     assert_eq!(v["heartbeat"]["type"], 12, "MAV_TYPE_SUBMARINE: {v}");
     assert_eq!(v["heartbeat"]["autopilot"], 3, "ARDUPILOTMEGA");
@@ -167,7 +143,10 @@ fn with_a_key_unsigned_and_replayed_commands_do_not_move_the_vehicle() {
     let key = dir.join("key.txt");
     std::fs::write(&key, "correct horse battery staple\n").unwrap();
     let sim = MavSim::start("mav-signing-sim", &["--mavlink-key", key.to_str().unwrap()]);
-    let v = run_peer(&["signing", &sim.port.to_string(), key.to_str().unwrap()]);
+    let v = run_peer(
+        "mav_peer.py",
+        &["signing", &sim.port.to_string(), key.to_str().unwrap()],
+    );
     assert_eq!(v["unsigned_armed"], false, "{v}");
     assert!(
         v["unsigned_pwm"].is_null()
@@ -401,10 +380,7 @@ fn pad_buttons_reach_the_vehicle_as_bits_and_its_own_layout_acts() {
         at += i + want.len();
     }
     assert_eq!(stats["button_presses"], 5, "{stats}");
-    let events: Vec<String> = common::review_events(&rrd)
-        .into_iter()
-        .map(|(t, _, _)| t)
-        .collect();
+    let events = common::event_texts(&rrd);
     let has = |s: &str| events.iter().any(|e| e.contains(s));
     assert!(
         has("East (button 1) to the vehicle: its BTN1_FUNCTION"),

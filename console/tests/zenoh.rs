@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{Proc, ok_json, temp_dir, tether};
+use common::{Proc, ok_json, python, temp_dir, tether};
 use serde_json::Value;
 
 /// A loopback port nobody listens on now (bound and released).
@@ -22,12 +22,6 @@ fn free_port() -> u16 {
 
 fn endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
-}
-
-fn python() -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
-    assert!(p.exists(), "{} missing: run scripts/setup.sh", p.display());
-    p
 }
 
 fn peer() -> PathBuf {

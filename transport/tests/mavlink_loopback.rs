@@ -63,6 +63,17 @@ impl Drop for Vehicle {
     }
 }
 
+/// The ground station of the vehicle listening on `port`.
+fn ground_station(port: u16) -> MavlinkLink {
+    MavlinkLink::connect(
+        &format!("udpout:127.0.0.1:{port}"),
+        &MavlinkOptions::default(),
+        &Params::bluerov2_heavy(),
+        Duration::from_secs(5),
+    )
+    .unwrap()
+}
+
 fn newest(link: &mut MavlinkLink, for_s: f64, cmd: &Command) -> tether_transport::Telemetry {
     let t0 = Instant::now();
     let mut last = None;
@@ -79,13 +90,7 @@ fn newest(link: &mut MavlinkLink, for_s: f64, cmd: &Command) -> tether_transport
 fn the_ground_station_arms_flies_and_reads_the_vehicle_over_udp() {
     let port = free_udp_port();
     let v = Vehicle::start(format!("udpin:127.0.0.1:{port}"), vec![]);
-    let mut link = MavlinkLink::connect(
-        &format!("udpout:127.0.0.1:{port}"),
-        &MavlinkOptions::default(),
-        &Params::bluerov2_heavy(),
-        Duration::from_secs(5),
-    )
-    .unwrap();
+    let mut link = ground_station(port);
     assert!(link.capabilities().position);
     assert!(!link.capabilities().thruster_commands);
     let notices = link.notices();
@@ -170,13 +175,7 @@ mod bad_input {
     fn garbage_bad_frames_and_foreign_commands_are_counted_and_never_move_the_vehicle() {
         let port = free_udp_port();
         let v = Vehicle::start(format!("udpin:127.0.0.1:{port}"), vec![]);
-        let mut link = MavlinkLink::connect(
-            &format!("udpout:127.0.0.1:{port}"),
-            &MavlinkOptions::default(),
-            &Params::bluerov2_heavy(),
-            Duration::from_secs(5),
-        )
-        .unwrap();
+        let mut link = ground_station(port);
         // The ground station arms the vehicle and holds the sticks neutral.
         let hold = Command::wrench(true, Vector6::zeros());
         assert!(newest(&mut link, 0.6, &hold).armed);

@@ -41,6 +41,40 @@ pub fn review(path: &Path) -> Value {
     ok_json(&tether(&["review", "--json", path.to_str().unwrap()]))
 }
 
+/// The venv's Python (the test peers' interpreter; scripts/setup.sh makes it).
+pub fn python() -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    assert!(p.exists(), "{} missing: run scripts/setup.sh", p.display());
+    p
+}
+
+/// A test peer script in tests/peers/.
+pub fn peer_script(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/peers")
+        .join(name)
+}
+
+/// Runs the Python peer `script` with `args`; its stdout as JSON (the stderr shown if it fails).
+pub fn run_peer(script: &str, args: &[&str]) -> Value {
+    let out = Command::new(python())
+        .arg(peer_script(script))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{script} {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// The event texts of a recording.
+pub fn event_texts(path: &Path) -> Vec<String> {
+    review_events(path).into_iter().map(|(t, _, _)| t).collect()
+}
+
 /// The events of a recording as (text, level, t_s).
 pub fn review_events(path: &Path) -> Vec<(String, String, f64)> {
     review(path)["events"]

@@ -152,13 +152,28 @@ impl Parser {
         stream: bool,
         out: &mut Vec<Received>,
     ) {
-        let mut buf = if stream {
-            let mut b = self.partial.remove(&peer).unwrap_or_default();
-            b.extend_from_slice(bytes);
-            b
-        } else {
-            bytes.to_vec()
-        };
+        if !stream {
+            // A datagram is parsed where it lies; one cut short is counted.
+            if self.scan(peer, bytes, out).is_some() {
+                self.counters.truncated += 1;
+            }
+            return;
+        }
+        let mut buf = self.partial.remove(&peer).unwrap_or_default();
+        buf.extend_from_slice(bytes);
+        if let Some(i) = self.scan(peer, &buf, out) {
+            let rest = buf.split_off(i);
+            if rest.len() <= MAX_PARTIAL {
+                self.partial.insert(peer, rest);
+            } else {
+                self.counters.garbage_bytes += rest.len() as u64;
+            }
+        }
+    }
+
+    /// Reads every whole frame of `buf` into `out`; the offset of a frame cut short at the end,
+    /// if there is one.
+    fn scan(&mut self, peer: PeerId, buf: &[u8], out: &mut Vec<Received>) -> Option<usize> {
         let mut i = 0;
         while i < buf.len() {
             match self.step(&buf[i..]) {
@@ -180,21 +195,10 @@ impl Parser {
                     self.counters.garbage_bytes += 1;
                     i += 1;
                 }
-                Step::Incomplete => {
-                    if stream {
-                        let rest = buf.split_off(i);
-                        if rest.len() <= MAX_PARTIAL {
-                            self.partial.insert(peer, rest);
-                        } else {
-                            self.counters.garbage_bytes += rest.len() as u64;
-                        }
-                    } else {
-                        self.counters.truncated += 1;
-                    }
-                    return;
-                }
+                Step::Incomplete => return Some(i),
             }
         }
+        None
     }
 
     fn step(&mut self, b: &[u8]) -> Step {
@@ -242,25 +246,12 @@ impl Parser {
                 return Step::Frame(total, None);
             }
         }
-        match MavMessage::parse(MavlinkVersion::V2, id, raw.payload()) {
-            Ok(msg) => Step::Frame(
-                total,
-                Some(Box::new((
-                    MavHeader {
-                        system_id: raw.system_id(),
-                        component_id: raw.component_id(),
-                        sequence: raw.sequence(),
-                    },
-                    MavlinkVersion::V2,
-                    signed,
-                    msg,
-                ))),
-            ),
-            Err(_) => {
-                self.counters.malformed += 1;
-                Step::Frame(total, None)
-            }
-        }
+        let header = MavHeader {
+            system_id: raw.system_id(),
+            component_id: raw.component_id(),
+            sequence: raw.sequence(),
+        };
+        self.decode(total, header, MavlinkVersion::V2, signed, id, raw.payload())
     }
 
     fn v1(&mut self, b: &[u8]) -> Step {
@@ -287,20 +278,27 @@ impl Parser {
             self.counters.unsigned += 1;
             return Step::Frame(total, None);
         }
-        match MavMessage::parse(MavlinkVersion::V1, id, raw.payload()) {
-            Ok(msg) => Step::Frame(
-                total,
-                Some(Box::new((
-                    MavHeader {
-                        system_id: u32::from(raw.system_id()),
-                        component_id: raw.component_id(),
-                        sequence: raw.sequence(),
-                    },
-                    MavlinkVersion::V1,
-                    false,
-                    msg,
-                ))),
-            ),
+        let header = MavHeader {
+            system_id: u32::from(raw.system_id()),
+            component_id: raw.component_id(),
+            sequence: raw.sequence(),
+        };
+        self.decode(total, header, MavlinkVersion::V1, false, id, raw.payload())
+    }
+
+    /// The message of a checked frame of `total` bytes (counted malformed when its payload
+    /// does not decode).
+    fn decode(
+        &mut self,
+        total: usize,
+        header: MavHeader,
+        version: MavlinkVersion,
+        signed: bool,
+        id: u32,
+        payload: &[u8],
+    ) -> Step {
+        match MavMessage::parse(version, id, payload) {
+            Ok(msg) => Step::Frame(total, Some(Box::new((header, version, signed, msg)))),
             Err(_) => {
                 self.counters.malformed += 1;
                 Step::Frame(total, None)

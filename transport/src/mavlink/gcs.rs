@@ -831,7 +831,7 @@ impl Station {
                 }
             }
             MavMessage::TIMESYNC(ts)
-                if ts.tc1 != 0 && ts.target_system == self.writer_system_id() =>
+                if ts.tc1 != 0 && ts.target_system == self.writer.system_id() =>
             {
                 let now_ns = self.started.elapsed().as_nanos() as i64;
                 let rtt = (now_ns - ts.ts1) as f64 * 1e-9;
@@ -841,10 +841,6 @@ impl Station {
             }
             _ => {}
         }
-    }
-
-    fn writer_system_id(&self) -> u8 {
-        self.writer.system_id()
     }
 }
 

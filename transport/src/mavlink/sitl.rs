@@ -74,18 +74,16 @@ pub struct ServoPacket {
 pub fn parse_servo_packet(b: &[u8]) -> Option<ServoPacket> {
     let u16_at = |i: usize| b.get(i..i + 2).map(|s| u16::from_le_bytes([s[0], s[1]]));
     let magic = u16_at(0)?;
-    let channels = match (magic, b.len()) {
-        (MAGIC_16, 40) => 16,
-        (MAGIC_32, 72) => 32,
-        _ => return None,
-    };
+    // 16 channels (40 bytes) or, with SERVO_32_ENABLE, 32 (72 bytes); tether reads 1..8.
+    if !matches!((magic, b.len()), (MAGIC_16, 40) | (MAGIC_32, 72)) {
+        return None;
+    }
     let frame_rate = u16_at(2)?;
     let frame_count = u32::from_le_bytes([b[4], b[5], b[6], b[7]]);
     let mut pwm = [0u16; 8];
     for (k, p) in pwm.iter_mut().enumerate() {
         *p = u16_at(8 + 2 * k)?;
     }
-    let _ = channels;
     (frame_rate > 0).then_some(ServoPacket {
         frame_rate,
         frame_count,
