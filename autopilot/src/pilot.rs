@@ -210,6 +210,24 @@ impl Autopilot {
         Ok((old, new))
     }
 
+    /// Moves the held setpoint by `delta` (NED m, rad) in station keeping or a hold — a depth
+    /// step in depth hold, as ArduSub's pilot does with the throttle stick. The controller keeps
+    /// its state (a step of the reference, not a new mode). Refused outside those modes.
+    pub fn shift_hold(&mut self, delta: &Vector6<f64>) -> Result<Vector6<f64>, AutopilotError> {
+        if !delta.iter().all(|x| x.is_finite()) {
+            return Err(AutopilotError::InvalidGoal("hold shift is not finite"));
+        }
+        match (&mut self.target, self.mode) {
+            (Target::Hold(eta), Mode::StationKeep | Mode::Hold(_)) => {
+                *eta += delta;
+                Ok(*eta)
+            }
+            _ => Err(AutopilotError::InvalidGoal(
+                "a hold shift needs station keeping or a hold",
+            )),
+        }
+    }
+
     fn enter(&mut self, new: Mode) {
         self.mode = new;
         for c in &mut self.controllers {

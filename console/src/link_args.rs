@@ -63,6 +63,11 @@ pub struct MavlinkArgs {
     #[arg(long = "mavlink-sysid", value_name = "ID", default_value_t = 255,
           value_parser = clap::value_parser!(u8).range(1..))]
     pub system_id: u8,
+    /// The simulator control port of the physics behind ArduSub SITL (`tether sim
+    /// --ardupilot-json` takes them on 127.0.0.1:9003 + 10 per instance): a mission's current
+    /// and uncertainty steps go there. Outages work without it (the link drops telemetry).
+    #[arg(long = "sim-control", value_name = "HOST:PORT")]
+    pub sim_control: Option<std::net::SocketAddr>,
 }
 
 /// Loads a MAVLink signing key file, naming the file in errors.
@@ -77,6 +82,7 @@ impl MavlinkArgs {
     /// Applies these options to `opts`.
     pub fn apply(&self, mut opts: ConnectOptions) -> anyhow::Result<ConnectOptions> {
         opts.mavlink.system_id = self.system_id;
+        opts.mavlink.sim_control = self.sim_control;
         opts.mavlink.key = self.key.as_deref().map(load_key).transpose()?;
         Ok(opts)
     }

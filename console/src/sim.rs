@@ -14,6 +14,7 @@ use tether_transport::zenoh_link::{self, DEFAULT_ENDPOINT};
 use tether_transport::{CancelToken, ServeConfig, SimConfig, ZenohOptions};
 
 use crate::args::{VehicleArgs, parse3, parse6};
+use crate::record::RecordArgs;
 
 /// Run the simulated vehicle as a Zenoh vehicle server or an ArduSub-like MAVLink vehicle
 /// until SIGINT/SIGTERM/SIGHUP.
@@ -61,6 +62,14 @@ pub struct SimCmd {
     /// Physics steps between trace lines.
     #[arg(long, value_name = "N", default_value_t = 12, requires = "trace")]
     trace_every: u32,
+    /// With --ardupilot-json: no simulator controls during the run (by default they are taken
+    /// on 127.0.0.1:9003 + 10·N, where `--sim-control` of the console sends them).
+    #[arg(long, requires = "ardupilot_json")]
+    no_sim_control: bool,
+    /// With --ardupilot-json, --rrd/--rerun record the physics side: the plant's truth,
+    /// ArduSub's PWM and the thrust it gives, the current, the controls applied (100 Hz).
+    #[command(flatten)]
+    record: RecordArgs,
     /// The vehicle id: one key chunk (no / * $ ? # @), e.g. rov1 (Zenoh).
     #[arg(long, value_name = "ID")]
     vehicle_id: Option<String>,
@@ -127,6 +136,12 @@ commands ignored by reason).";
 
 /// Runs `tether sim`.
 pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
+    if cmd.record.enabled() && !cmd.ardupilot_json {
+        bail!(
+            "--rrd/--rerun record `tether sim --ardupilot-json` only; a Zenoh or MAVLink vehicle \
+             is recorded by the console flying it (`tether pilot --rrd`)"
+        );
+    }
     if let Some(address) = &cmd.mavlink {
         return run_mavlink(cmd, address, cancel);
     }
@@ -216,21 +231,94 @@ fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Res
 }
 
 fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
-    use tether_transport::mavlink::sitl::{JsonSitlConfig, serve_ardupilot_json};
+    use tether_recordings::{Event, Frame, Level, Logger};
+    use tether_transport::mavlink::sitl::{
+        JsonSitlConfig, PhysicsSample, control_address, serve_ardupilot_json,
+    };
     let plant = cmd.vehicle.load()?;
     let mut sim = SimConfig::new(plant, State::at_rest(&Vector6::from(cmd.eta0)));
     sim.env = Environment::with_current(Vector3::from(cmd.current));
-    let port = 9002u16
-        .checked_add(10 * cmd.instance)
+    let port = 10u16
+        .checked_mul(cmd.instance)
+        .and_then(|o| 9002u16.checked_add(o))
         .with_context(|| format!("--instance {}: port out of range", cmd.instance))?;
+    let control = if cmd.no_sim_control {
+        None
+    } else {
+        Some(
+            control_address(cmd.instance)
+                .with_context(|| format!("--instance {}: port out of range", cmd.instance))?,
+        )
+    };
+    let logger = match cmd
+        .record
+        .start(&format!("ardupilot-json-{}", cmd.instance), &sim.plant)?
+    {
+        Some(r) => Some(Logger::spawn(r, 4096).context("starting the logger thread")?),
+        None => None,
+    };
     let cfg = JsonSitlConfig {
         bind: std::net::SocketAddr::from(([127, 0, 0, 1], port)),
         sim,
         trace: cmd.trace.clone(),
         trace_every: cmd.trace_every.max(1),
+        control,
+        // 100 Hz at SITL's default 1200 Hz physics.
+        observe_every: 12,
     };
-    let stats = serve_ardupilot_json(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
-        .with_context(|| format!("JSON physics on 127.0.0.1:{port}"))?;
+    let last = std::cell::Cell::new((0u64, 0.0f64));
+    let mut log = |line: &str| {
+        eprintln!("tether sim: {line}");
+        if let Some(l) = &logger {
+            let (tick, t_s) = last.get();
+            let level = if line.contains("refused") {
+                Level::Warn
+            } else {
+                Level::Info
+            };
+            l.event(Event {
+                tick,
+                t_s,
+                level,
+                text: line.to_owned(),
+            });
+        }
+    };
+    let mut observe = |s: &PhysicsSample<'_>| {
+        let Some(l) = &logger else { return };
+        let tick = last.get().0 + 1;
+        last.set((tick, s.t_s));
+        let q = s.state.ned_from_body.coords;
+        let c = s.current_ned_m_s;
+        let pwm_us = s.pwm_by_thruster.map(f64::from);
+        let saturated = s.u.iter().filter(|u| u.abs() >= 1.0).count() as u8;
+        l.frame(Frame {
+            tick,
+            t_s: s.t_s,
+            eta: s.state.eta(),
+            nu: s.state.nu,
+            quaternion_xyzw: [q[0], q[1], q[2], q[3]],
+            goal: None,
+            // ArduSub's mixer is the allocation: commanded = achieved from the physics' side.
+            tau_commanded: s.tau,
+            tau_achieved: s.tau,
+            thrust_n: s.thrust_n.into(),
+            pwm_us,
+            saturated,
+            current_ned_m_s: [c.x, c.y, c.z],
+            link_rtt_s: None,
+            link_lost: None,
+        });
+    };
+    let res = serve_ardupilot_json(&cfg, cancel, &mut log, &mut observe);
+    if let Some(l) = logger {
+        let st = l.shutdown().context("finishing the recording")?;
+        eprintln!(
+            "tether sim: recorded {} frames, {} events ({} frames dropped)",
+            st.frames, st.events, st.dropped_frames
+        );
+    }
+    let stats = res.with_context(|| format!("JSON physics on 127.0.0.1:{port}"))?;
     eprintln!(
         "tether sim: stopped; {}",
         serde_json::to_string(&stats).context("encoding the counters")?

@@ -34,18 +34,21 @@ fn sitl_binary(test: &str) -> Option<PathBuf> {
 /// ArduSub SITL instance `n` (MAVLink TCP 5760 + 10n, JSON 9002 + 10n) with tether's plant as
 /// its physics; both stopped by their process groups on drop.
 struct Sitl {
-    _physics: Proc,
+    physics: Proc,
     firmware: Proc,
     trace: PathBuf,
+    dir: PathBuf,
     port: u16,
 }
 
 impl Sitl {
     fn start(bin: &Path, tag: &str, instance: u16, speedup: u32, eta0: &str) -> Sitl {
-        Sitl::start_with(bin, tag, instance, speedup, eta0, &[])
+        Sitl::start_with(bin, tag, instance, speedup, eta0, &[], &[], &[])
     }
 
-    /// With extra parameter lines (`NAME VALUE`) after ArduPilot's sub-6dof defaults.
+    /// With extra parameter lines (`NAME VALUE`) after ArduPilot's sub-6dof defaults, extra
+    /// arguments of the firmware and of `tether sim --ardupilot-json`.
+    #[allow(clippy::too_many_arguments)]
     fn start_with(
         bin: &Path,
         tag: &str,
@@ -53,6 +56,8 @@ impl Sitl {
         speedup: u32,
         eta0: &str,
         params: &[&str],
+        firmware_args: &[&str],
+        physics_args: &[&str],
     ) -> Sitl {
         let dir = temp_dir(tag);
         let trace = dir.join("trace.csv");
@@ -67,6 +72,7 @@ impl Sitl {
                 .args(["--eta0", eta0, "--trace"])
                 .arg(&trace)
                 .args(["--trace-every", "12"])
+                .args(physics_args)
                 .stdout(Stdio::null())
                 .stderr(std::fs::File::create(dir.join("physics.log")).unwrap()),
             &format!("tether sim --ardupilot-json ({tag})"),
@@ -85,6 +91,7 @@ impl Sitl {
                 .args(["--home", "33.810313,-118.393867,0,185", "--defaults"])
                 .arg(&parm)
                 .arg("--sim-address=127.0.0.1")
+                .args(firmware_args)
                 .stdout(std::fs::File::create(dir.join("sitl.log")).unwrap())
                 .stderr(Stdio::null()),
             &format!("ardusub SITL ({tag})"),
@@ -97,9 +104,10 @@ impl Sitl {
             std::thread::sleep(Duration::from_millis(50));
         }
         Sitl {
-            _physics: physics,
+            physics,
             firmware,
             trace,
+            dir,
             port,
         }
     }
@@ -127,6 +135,66 @@ fn at(
 ) -> &std::collections::BTreeMap<String, f64> {
     let i = trace.partition_point(|r| r["t_s"] < t).min(trace.len() - 1);
     &trace[i]
+}
+
+/// `tether pilot --headless` on `link` (its recording at `rrd`), armed by a script at 0.1 s
+/// with the heave stick at 25 % from 0.5 s (ArduSub at gain 0.5: 1550 µs on channels 5..8).
+fn pilot_arm_and_descend(link: &str, dir: &Path, rrd: &Path, duration_s: u32) -> Proc {
+    let script = dir.join("arm.jsonl");
+    std::fs::write(
+        &script,
+        "{\"t_s\":0.1,\"kind\":\"action\",\"action\":\"arm\"}\n\
+         {\"t_s\":0.5,\"kind\":\"action\",\"action\":{\"nudge\":{\"dof\":\"heave\",\"step\":0.25}}}\n",
+    )
+    .unwrap();
+    Proc::spawn(
+        common::tether_cmd()
+            .args(["pilot", "--headless", "--realtime", "--no-gamepad"])
+            .args(["--duration", &duration_s.to_string()])
+            .args(["--link", link, "--link-timeout", "30", "--input"])
+            .arg(&script)
+            .arg("--rrd")
+            .arg(rrd)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+        &format!("tether pilot --link {link} (SITL)"),
+    )
+}
+
+/// A mission that arms in manual, descends at half stick, enters depth hold at `hold_s`, runs
+/// `extra` steps (TOML) and expects depth hold still armed at `duration_s`.
+fn descend_then_hold(name: &str, hold_s: f64, duration_s: f64, extra: &str) -> String {
+    format!(
+        "name = \"{name}\"\ncontroller = \"model-based\"\nseed = 1\nduration_s = {duration_s:.1}\n\n\
+         [[step]]\nat_s = 0.0\nmode = \"manual\"\nmanual = [0.0, 0.0, 0.5, 0.0, 0.0, 0.0]\n\n\
+         [[step]]\nat_s = {hold_s:.1}\nmode = \"hold\"\nhold = [\"heave\", \"roll\", \"pitch\"]\n\
+         manual = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n\n{extra}\
+         [[expect]]\nat_s = {duration_s:.1}\narmed = true\nmode = \"depth-hold\"\n"
+    )
+}
+
+/// `tether run` of the mission `text` against this SITL's MAVLink port (plus `extra`
+/// arguments): its JSON report, which must say it passed.
+fn run_mission(sitl: &Sitl, tag: &str, text: &str, extra: &[&str]) -> Value {
+    let dir = temp_dir(tag);
+    let mission = dir.join("mission.toml");
+    std::fs::write(&mission, text).unwrap();
+    let link = format!("mavlink:tcpout:127.0.0.1:{}", sitl.port);
+    let mut args = vec![
+        "run",
+        mission.to_str().unwrap(),
+        "--link",
+        &link,
+        "--link-timeout",
+        "30",
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let out = tether(&args);
+    let report: Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+    assert_eq!(report["passed"], true, "{report:#}");
+    report
 }
 
 #[test]
@@ -247,30 +315,12 @@ fn the_console_holds_depth_through_ardusubs_manual_mode() {
     // inverted mixer) to the end. The plant's truth (the trace) is what is held; the console
     // flies on ArduSub's own depth estimate.
     let sitl = Sitl::start(&bin, "sitl-console", 3, 1, "0,0,0,0,0,0");
-    let dir = temp_dir("sitl-console-mission");
-    let mission = dir.join("hold.toml");
-    std::fs::write(
-        &mission,
-        "name = \"sitl-depth-hold\"\ncontroller = \"model-based\"\nseed = 1\nduration_s = 36.0\n\n\
-         [[step]]\nat_s = 0.0\nmode = \"manual\"\nmanual = [0.0, 0.0, 0.5, 0.0, 0.0, 0.0]\n\n\
-         [[step]]\nat_s = 12.0\nmode = \"hold\"\nhold = [\"heave\", \"roll\", \"pitch\"]\n\
-         manual = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n\n\
-         [[expect]]\nat_s = 36.0\narmed = true\nmode = \"depth-hold\"\n",
-    )
-    .unwrap();
-    let link = format!("mavlink:tcpout:127.0.0.1:{}", sitl.port);
-    let out = tether(&[
-        "run",
-        mission.to_str().unwrap(),
-        "--link",
-        &link,
-        "--link-timeout",
-        "30",
-        "--json",
-    ]);
-    let report: Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
-    assert_eq!(report["passed"], true, "{report:#}");
+    let report = run_mission(
+        &sitl,
+        "sitl-console-mission",
+        &descend_then_hold("sitl-depth-hold", 12.0, 36.0, ""),
+        &[],
+    );
     let events = report["events"].to_string();
     assert!(events.contains("vehicle MANUAL, armed"), "{events}");
     assert!(events.contains("mode manual → depth-hold"), "{events}");
@@ -316,33 +366,9 @@ fn the_console_declares_link_lost_when_the_firmware_dies() {
     };
     let mut sitl = Sitl::start(&bin, "sitl-linklost", 4, 1, "0,0,0,0,0,0");
     let dir = temp_dir("sitl-linklost-console");
-    let script = dir.join("arm.jsonl");
-    std::fs::write(
-        &script,
-        "{\"t_s\":0.1,\"kind\":\"action\",\"action\":\"arm\"}\n\
-         {\"t_s\":0.5,\"kind\":\"action\",\"action\":{\"nudge\":{\"dof\":\"heave\",\"step\":0.25}}}\n",
-    )
-    .unwrap();
     let rrd = dir.join("linklost.rrd");
     let link = format!("mavlink:tcpout:127.0.0.1:{}", sitl.port);
-    let mut console = Proc::spawn(
-        common::tether_cmd()
-            .args([
-                "pilot",
-                "--headless",
-                "--realtime",
-                "--no-gamepad",
-                "--duration",
-                "90",
-            ])
-            .args(["--link", &link, "--link-timeout", "30", "--input"])
-            .arg(&script)
-            .arg("--rrd")
-            .arg(&rrd)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null()),
-        "tether pilot --link mavlink (SITL)",
-    );
+    let mut console = pilot_arm_and_descend(&link, &dir, &rrd, 90);
     // Armed and pushing down: the pilot's heave stick at 25 % is z = 375, which ArduSub turns
     // into 1550 µs on channels 5..8 (its gain 0.5).
     let deadline = Instant::now() + Duration::from_secs(40);
@@ -391,7 +417,7 @@ fn the_scripted_gamepad_flies_the_firmware_with_its_own_buttons() {
         "--input",
         script.to_str().unwrap(),
         "--duration",
-        "26",
+        "30",
         "--rrd",
         rrd.to_str().unwrap(),
     ]);
@@ -423,4 +449,370 @@ fn the_scripted_gamepad_flies_the_firmware_with_its_own_buttons() {
         .map(|r| r["x"])
         .fold(f64::NEG_INFINITY, f64::max);
     assert!(fwd > 0.3, "surged {fwd} m");
+    // The left stick took it down (ArduSub's throttle: channels 5..8 well above 1500); from
+    // 4 s after it let go (Y pressed 1 s after) until just before the disarm, ALT_HOLD held
+    // the plant's depth.
+    let end = trace
+        .iter()
+        .rposition(|r| r["pwm5"] >= 1560.0)
+        .expect("the left stick descended");
+    let t_end = trace[end]["t_s"];
+    let held: Vec<f64> = trace
+        .iter()
+        .filter(|r| r["t_s"] >= t_end + 4.0 && r["t_s"] <= t_end + 11.0)
+        .map(|r| r["z"])
+        .collect();
+    assert!(held.len() > 500, "{} rows in ALT_HOLD", held.len());
+    let (lo, hi) = held
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), z| {
+            (a.min(*z), b.max(*z))
+        });
+    assert!(lo > 0.5, "it went down: {lo} m");
+    assert!(hi - lo < 0.1, "ALT_HOLD kept {lo:.3}..{hi:.3} m");
+}
+
+/// The truth's response to a 1 m depth step: it starts at the first trace row after `after_s`
+/// where the plant is 3 cm deeper than its mean over the 2 s before (the same mark for any
+/// autopilot; the few tenths of a second before it are not counted): (t0, z0 = that mean,
+/// metrics over the next `window_s` with the ±5 cm band, the span of the last 10 s).
+fn depth_step_response(
+    trace: &[std::collections::BTreeMap<String, f64>],
+    after_s: f64,
+    window_s: f64,
+) -> (f64, f64, tether_autopilot::metrics::StepMetrics, f64) {
+    let mean_before = |i: usize| {
+        let t = trace[i]["t_s"];
+        let w: Vec<f64> = trace[..i]
+            .iter()
+            .filter(|r| r["t_s"] >= t - 2.0)
+            .map(|r| r["z"])
+            .collect();
+        w.iter().sum::<f64>() / w.len().max(1) as f64
+    };
+    let i0 = (1..trace.len())
+        .find(|&i| trace[i]["t_s"] > after_s && trace[i]["z"] - mean_before(i) > 0.03)
+        .unwrap_or_else(|| panic!("no depth step after {after_s} s"));
+    let (t0, z0) = (trace[i0]["t_s"], mean_before(i0));
+    let rows: Vec<_> = trace[i0..]
+        .iter()
+        .filter(|r| r["t_s"] <= t0 + window_s)
+        .collect();
+    let times: Vec<f64> = rows.iter().map(|r| r["t_s"] - t0).collect();
+    let values: Vec<f64> = rows.iter().map(|r| r["z"] - z0).collect();
+    assert!(
+        times.last().copied().unwrap_or(0.0) >= window_s - 0.5,
+        "the trace covers {window_s} s after the step"
+    );
+    let m = tether_autopilot::metrics::step_metrics(&times, &values, 0.0, 1.0, 0.05);
+    let tail: Vec<f64> = rows
+        .iter()
+        .filter(|r| r["t_s"] >= t0 + window_s - 10.0)
+        .map(|r| r["z"])
+        .collect();
+    let span = tail.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - tail.iter().copied().fold(f64::INFINITY, f64::min);
+    (t0, z0, m, span)
+}
+
+#[test]
+fn simulator_controls_and_the_physics_recording_work_behind_the_firmware() {
+    let test = "simulator_controls_and_the_physics_recording_work_behind_the_firmware";
+    let Some(bin) = sitl_binary(test) else {
+        return;
+    };
+    let dir = temp_dir("sitl-controls-run");
+    let rrd = dir.join("physics.rrd");
+    let mut sitl = Sitl::start_with(
+        &bin,
+        "sitl-controls",
+        6,
+        1,
+        "0,0,0,0,0,0",
+        &[],
+        &[],
+        &["--rrd", rrd.to_str().unwrap()],
+    );
+    // Armed in MANUAL with neutral sticks (ArduSub: 1500 µs, no thrust) at the surface: a
+    // 0.3 m/s northward current at 2 s carries the plant with it; ±10 % uncertainty at 3 s; a
+    // 1.5 s telemetry outage of the console's link at 12 s (LINK LOST, the console disarms).
+    let mission = dir.join("controls.toml");
+    std::fs::write(
+        &mission,
+        "name = \"sitl-controls\"\ncontroller = \"model-based\"\nseed = 3\nduration_s = 15.0\n\n\
+         [[step]]\nat_s = 0.0\nmode = \"manual\"\nmanual = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n\n\
+         [[step]]\nat_s = 2.0\ncurrent = [0.3, 0.0, 0.0]\n\n\
+         [[step]]\nat_s = 3.0\nuncertainty = 0.1\n\n\
+         [[step]]\nat_s = 12.0\noutage_s = 1.5\n\n\
+         [[expect]]\nat_s = 11.5\narmed = true\nmode = \"manual\"\n",
+    )
+    .unwrap();
+    let link = format!("mavlink:tcpout:127.0.0.1:{}", sitl.port);
+    // Without --sim-control the MAVLink link is no simulator: the mission says how to fix it.
+    let refused = tether(&["run", mission.to_str().unwrap(), "--link", &link, "--json"]);
+    let text = String::from_utf8_lossy(&refused.stdout).to_string()
+        + &String::from_utf8_lossy(&refused.stderr);
+    assert!(text.contains("give --sim-control"), "{text}");
+    let report = run_mission(
+        &sitl,
+        "sitl-controls-mission",
+        &std::fs::read_to_string(&mission).unwrap(),
+        &["--sim-control", "127.0.0.1:9063"],
+    );
+    let events = report["events"].to_string();
+    for want in [
+        "physics: current set to [0.300, 0.000, 0.000] m/s NED",
+        "physics: model uncertainty ±10 % (seed 3)",
+        "LINK LOST: no telemetry for",
+    ] {
+        assert!(events.contains(want), "{want:?} in {events}");
+    }
+    // The physics' own log says when (its clock): the plant drifts with the water from then.
+    let log = std::fs::read_to_string(sitl.dir.join("physics.log")).unwrap();
+    let t_c: f64 = log
+        .lines()
+        .find_map(|l| {
+            l.split_once("t = ")?
+                .1
+                .split_once(" s: current set to")?
+                .0
+                .parse()
+                .ok()
+        })
+        .unwrap_or_else(|| panic!("no current in {log}"));
+    let trace = sitl.trace();
+    let x_at = |t: f64| at(&trace, t)["x"];
+    assert!(
+        x_at(t_c).abs() < 0.01,
+        "still before the current: {}",
+        x_at(t_c)
+    );
+    // Neutral thrust: the relative velocity decays (X_u, X_u|u|), the ground speed → 0.3 m/s.
+    let speed = x_at(t_c + 8.0) - x_at(t_c + 7.0);
+    assert!(
+        (speed - 0.3).abs() < 0.03,
+        "ground speed {speed} m/s 7..8 s into a 0.3 m/s current"
+    );
+    // The physics' recording: stopping the physics closes it; rerun-sdk reads it back, with
+    // the truth and ArduSub's PWM of every step (100 Hz) and the controls as events.
+    let last_x = trace.last().unwrap()["x"];
+    sitl.firmware.stop();
+    sitl.physics.stop();
+    let log = std::fs::read_to_string(sitl.dir.join("physics.log")).unwrap();
+    assert!(log.contains("recorded "), "{log}");
+    let peer = common::run_peer(
+        "rrd_check.py",
+        &[rrd.to_str().unwrap(), "/pose/x", "/pwm/T1", "/pwm/T5"],
+    );
+    let rows = |e: &str| peer["rows"][e].as_u64().unwrap_or(0);
+    let t_end = trace.last().unwrap()["t_s"];
+    assert!(
+        rows("/pose/x") as f64 > 0.9 * 100.0 * t_end,
+        "{} pose rows over {t_end} s",
+        rows("/pose/x")
+    );
+    assert_eq!(rows("/pwm/T1"), rows("/pose/x"));
+    assert!(
+        (peer["final"]["/pose/x"].as_f64().unwrap() - last_x).abs() < 0.05,
+        "{peer}"
+    );
+    assert_eq!(peer["final"]["/pwm/T5"].as_f64().unwrap(), 1500.0, "{peer}");
+    let events = common::event_texts(&rrd);
+    assert!(
+        events
+            .iter()
+            .any(|e| e.contains("current set to [0.300, 0.000, 0.000]")),
+        "{events:?}"
+    );
+}
+
+#[test]
+fn ardusubs_gcs_failsafe_disarms_and_the_console_says_why() {
+    let test = "ardusubs_gcs_failsafe_disarms_and_the_console_says_why";
+    let Some(bin) = sitl_binary(test) else {
+        return;
+    };
+    // The console on a UDP port of the firmware (SERIAL1), as over a tether: frozen, its
+    // datagrams wait in the socket (TCP would make SITL close the link instead); a passive
+    // observer on SERIAL0 (system 254, sends nothing) times what the firmware does.
+    let udp = 14771;
+    let sitl = Sitl::start_with(
+        &bin,
+        "sitl-fsgcs",
+        7,
+        1,
+        "0,0,0,0,0,0",
+        &[],
+        &["--serial1", &format!("udpclient:127.0.0.1:{udp}")],
+        &[],
+    );
+    let watch_log = sitl.dir.join("watch.jsonl");
+    let _watch = Proc::spawn(
+        Command::new(common::python())
+            .arg(common::peer_script("sitl_peer.py"))
+            .args(["watch", &sitl.port.to_string()])
+            .stdout(std::fs::File::create(&watch_log).unwrap())
+            .stderr(Stdio::null()),
+        "sitl_peer.py watch",
+    );
+    let dir = temp_dir("sitl-fsgcs-console");
+    let rrd = dir.join("fsgcs.rrd");
+    let link = format!("mavlink:udpin:127.0.0.1:{udp}");
+    let mut console = pilot_arm_and_descend(&link, &dir, &rrd, 120);
+    // Armed and pushing down (1550 µs), and 32 s after boot: ArduSub's "heartbeat lost"
+    // warning is held back in its first 30 s (failsafe.cpp).
+    let deadline = Instant::now() + Duration::from_secs(90);
+    loop {
+        let tr = sitl.trace();
+        if tr
+            .last()
+            .is_some_and(|r| r["t_s"] > 32.0 && r["pwm5"] == 1550.0)
+        {
+            break;
+        }
+        assert!(Instant::now() < deadline, "never armed and descending");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let frozen = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64();
+    console.signal(libc::SIGSTOP);
+    // FS_GCS_TIMEOUT is 5 s: the firmware must have acted by 8 s.
+    std::thread::sleep(Duration::from_secs(8));
+    console.signal(libc::SIGCONT);
+    std::thread::sleep(Duration::from_millis(1500));
+    console.signal(libc::SIGINT);
+    assert!(console.wait_timeout(Duration::from_secs(10)).is_some());
+    let seen: Vec<Value> = std::fs::read_to_string(&watch_log)
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    // "Disarming motors" goes out as the firmware disarms (its HEARTBEAT up to 1 s later).
+    let after_freeze = |v: &&Value| v["wall_s"].as_f64().unwrap() > frozen;
+    let disarm = seen
+        .iter()
+        .filter(after_freeze)
+        .find(|v| v["text"] == "Disarming motors")
+        .unwrap_or_else(|| panic!("no disarm after the freeze: {seen:?}"))["wall_s"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        seen.iter()
+            .filter(after_freeze)
+            .any(|v| v["armed"] == false),
+        "{seen:?}"
+    );
+    let after = disarm - frozen;
+    assert!(
+        (4.5..6.0).contains(&after),
+        "ArduSub disarmed {after:.2} s after the console's last heartbeat (FS_GCS_TIMEOUT 5)"
+    );
+    let events = common::event_texts(&rrd);
+    let has = |s: &str| events.iter().any(|e| e.contains(s));
+    assert!(
+        has("vehicle says: MYGCS: 255, heartbeat lost"),
+        "{events:#?}"
+    );
+    assert!(has("vehicle MANUAL, disarmed"), "{events:#?}");
+    eprintln!("ArduSub's GCS failsafe disarmed {after:.2} s after the console froze");
+}
+
+#[test]
+fn tethers_depth_hold_takes_a_1_m_step_through_ardusub_manual() {
+    let test = "tethers_depth_hold_takes_a_1_m_step_through_ardusub_manual";
+    let Some(bin) = sitl_binary(test) else {
+        return;
+    };
+    // Down at half stick, tether's depth hold at 10 s; at 30 s (the EKF's origin is set by
+    // then, ~20 s after boot) the held depth moves 1 m down.
+    let sitl = Sitl::start(&bin, "sitl-tether-step", 8, 1, "0,0,0,0,0,0");
+    let report = run_mission(
+        &sitl,
+        "sitl-tether-step-mission",
+        &descend_then_hold(
+            "sitl-depth-step",
+            10.0,
+            55.0,
+            "[[step]]\nat_s = 30.0\nhold_shift = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]\n\n",
+        ),
+        &[],
+    );
+    assert!(
+        report["events"]
+            .to_string()
+            .contains("hold moved by (0.00, 0.00, 1.00) m"),
+        "{report:#}"
+    );
+    // The console's own view (ArduSub's depth estimate) has the step in its metrics.
+    let steps = report["metrics"]["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 1, "{steps:?}");
+    assert_eq!(steps[0]["dof"], "heave");
+    // The truth: the plant moved 1 m and settled. tether holds ArduSub's depth *estimate*, so
+    // the truth follows the EKF's drift later on (≈ 0.2 m over 10 s was seen ~17 s after a
+    // step): the window is the 16 s after the step.
+    let trace = sitl.trace();
+    let (t0, z0, m, span) = depth_step_response(&trace, 28.0, 16.0);
+    let later = at(&trace, trace.last().unwrap()["t_s"])["z"] - z0;
+    eprintln!(
+        "tether's hold, 1 m step through ArduSub MANUAL (truth): from {z0:.3} m at {t0:.2} s, \
+         settling (±5 cm) {:?} s, overshoot {:.1} %, error at 16 s {:.3} m, span 6..16 s \
+         {span:.3} m, at the end {later:.3} m; the console's own view (ArduSub's estimate): {}",
+        m.settling_time_s, m.overshoot_pct, m.steady_state_error, steps[0]
+    );
+    // Reached: first inside ±5 cm of the new depth within 8 s; from then to 16 s within
+    // ±10 cm (what follows the EKF's drift is the estimate's, not the hold's).
+    let rows: Vec<_> = trace
+        .iter()
+        .filter(|r| r["t_s"] >= t0 && r["t_s"] <= t0 + 16.0)
+        .collect();
+    let reach = rows
+        .iter()
+        .position(|r| (r["z"] - z0 - 1.0).abs() < 0.05)
+        .expect("reached the new depth");
+    let t_reach = rows[reach]["t_s"] - t0;
+    let worst = rows[reach..]
+        .iter()
+        .map(|r| (r["z"] - z0 - 1.0).abs())
+        .fold(0.0, f64::max);
+    eprintln!("reached ±5 cm in {t_reach:.2} s, then within {worst:.3} m to 16 s");
+    assert!(t_reach < 8.0, "reached after {t_reach} s");
+    assert!(worst < 0.1, "then off by up to {worst} m");
+    assert!(m.overshoot_pct < 15.0, "{m:?}");
+    assert!(span < 0.15, "held within {span} m");
+}
+
+#[test]
+fn ardusubs_alt_hold_takes_a_1_m_depth_target_on_tethers_plant() {
+    let test = "ardusubs_alt_hold_takes_a_1_m_depth_target_on_tethers_plant";
+    let Some(bin) = sitl_binary(test) else {
+        return;
+    };
+    // Lock-step on the physics clock: 4× real time.
+    let sitl = Sitl::start(&bin, "sitl-ardusub-step", 9, 4, "0,0,0,0,0,0");
+    let v = common::run_peer("sitl_peer.py", &["depthstep", &sitl.port.to_string()]);
+    assert_eq!(v["armed"], true, "{v}");
+    assert_eq!(v["alt_hold"], true, "{v}");
+    let t_cmd = v["step_boot_ms"].as_f64().unwrap() / 1000.0;
+    let trace = sitl.trace();
+    let (t0, z0, m, span) = depth_step_response(&trace, t_cmd - 1.0, 25.0);
+    // What ArduSub itself believes (relative_alt): from the step to the end.
+    let est: Vec<f64> = v["depth"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s[2].as_f64().unwrap())
+        .collect();
+    let moved_truth = at(&trace, t0 + 25.0)["z"] - z0;
+    let moved_est = est[est.len() - 1] - est[0];
+    eprintln!(
+        "ArduSub ALT_HOLD, target 1 m deeper (truth): from {z0:.3} m at {t0:.2} s, moved \
+         {moved_truth:.3} m (its estimate {moved_est:.3} m), settling (±5 cm of 1 m) {:?} s, \
+         overshoot {:.1} %, last-10-s span {span:.3} m",
+        m.settling_time_s, m.overshoot_pct
+    );
+    // It goes down and holds what it reaches (see the note: it stops short of the target).
+    assert!(moved_truth > 0.3, "moved {moved_truth} m");
+    assert!(span < 0.1, "held within {span} m");
 }

@@ -4,6 +4,12 @@
     sitl_peer.py fly PORT        heartbeat, arm, z = 250 (descend) 4 s, x = 500 (forward) 1 s,
                                  disarm; SERVO_OUTPUT_RAW of each, depth samples throughout
     sitl_peer.py althold PORT S  arm, ALT_HOLD, S seconds with neutral sticks: depth samples
+    sitl_peer.py depthstep PORT  arm, down a little, ALT_HOLD; 10 s later a target depth 1 m
+                                 deeper (SET_POSITION_TARGET_GLOBAL_INT, as Blue Robotics'
+                                 examples set it in depth hold), 30 s more: the step's time
+    sitl_peer.py watch PORT      a passive observer (system 254, sends nothing): one JSON line
+                                 per arming change and STATUSTEXT, with the wall clock, until
+                                 killed
 
 PORT is SITL's MAVLink TCP port (5760 + 10 per instance), MAVLink 2.
 """
@@ -135,10 +141,69 @@ def althold(port, seconds):
     print(json.dumps(out))
 
 
+def depthstep(port):
+    g = Gcs(port)
+    g.pump(4.0)
+    out = {"armed": g.arm()}
+    g.stick = [0, 0, 250, 0]
+    g.pump(3.0)
+    g.stick = [0, 0, 500, 0]
+    # The EKF's vertical origin moves when it is set (GPS lock, ~20 s after boot): step after.
+    while not any("origin set" in t for t in g.texts):
+        g.pump(0.2)
+    out["alt_hold"] = g.mode("ALT_HOLD")
+    g.pump_sim(10.0)
+    # ArduSub's ALT_HOLD takes the position target's alt as its depth target (the EKF's
+    # vertical frame; after the origin is set, relative_alt is in it).
+    gp = g.last["GLOBAL_POSITION_INT"]
+    z = -gp.relative_alt / 1000
+    out["step_boot_ms"] = gp.time_boot_ms
+    out["target_depth_m"] = z + 1.0
+    yaw = g.last["ATTITUDE"].yaw
+    for _ in range(3):
+        g.m.mav.set_position_target_global_int_send(
+            0, g.m.target_system, g.m.target_component,
+            int(os.environ.get("SITL_PEER_FRAME", M.MAV_FRAME_GLOBAL_INT)),
+            0b110111111000,  # position only
+            0, 0, -(z + 1.0), 0, 0, 0, 0, 0, 0, yaw, 0,
+        )
+        g.pump(0.05)
+    g.depth.clear()
+    g.pump_sim(30.0)
+    out["end_boot_ms"] = g.last["ATTITUDE"].time_boot_ms
+    out["depth"] = g.depth
+    out["texts"] = g.texts
+    print(json.dumps(out))
+
+
+def watch(port):
+    m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=254, source_component=1)
+    armed = None
+    while True:
+        msg = m.recv_match(blocking=True, timeout=0.2)
+        if msg is None or msg.get_srcSystem() != 1:
+            continue
+        t = msg.get_type()
+        line = None
+        if t == "HEARTBEAT":
+            a = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+            if a != armed:
+                armed = a
+                line = {"wall_s": time.time(), "armed": a, "mode": msg.custom_mode}
+        elif t == "STATUSTEXT":
+            line = {"wall_s": time.time(), "text": msg.text, "severity": msg.severity}
+        if line is not None:
+            print(json.dumps(line), flush=True)
+
+
 if __name__ == "__main__":
     if sys.argv[1] == "fly":
         fly(int(sys.argv[2]))
     elif sys.argv[1] == "althold":
         althold(int(sys.argv[2]), float(sys.argv[3]))
+    elif sys.argv[1] == "depthstep":
+        depthstep(int(sys.argv[2]))
+    elif sys.argv[1] == "watch":
+        watch(int(sys.argv[2]))
     else:
         raise SystemExit(f"unknown command {sys.argv[1]}")

@@ -41,7 +41,7 @@ pub struct ExperimentCmd {
 enum Experiment {
     /// Step responses (1 m or 0.5 rad from η0 = [0 0 10 0 0 0], one DoF at a time) with settling
     /// time, overshoot and steady-state error beside the thesis's Table 6.3.
-    Step(step::StepArgs),
+    Step(Box<step::StepArgs>),
     /// Follow the thesis path (6.13) (0,0,10) → (5,0,10) → (5,5,10) → (0,5,10); cross-track error.
     Path(path::PathArgs),
     /// Monte Carlo robustness (§6.3): mean and standard deviation of the step metrics per DoF.

@@ -94,6 +94,8 @@ fn run_over_link(
             manual: None,
             current: None,
             uncertainty: None,
+            outage_s: None,
+            hold_shift: None,
             commands: None,
         };
         steps.push(mk(at, goal));

@@ -58,6 +58,8 @@ struct RawStep {
     manual: Option<V6>,
     current: Option<[f64; 3]>,
     uncertainty: Option<f64>,
+    outage_s: Option<f64>,
+    hold_shift: Option<V6>,
     commands: Option<String>,
 }
 
@@ -113,6 +115,10 @@ pub struct Step {
     pub current: Option<[f64; 3]>,
     /// Model uncertainty fraction (simulator links only).
     pub uncertainty: Option<f64>,
+    /// A telemetry outage of this long from now, s (simulator links and MAVLink links).
+    pub outage_s: Option<f64>,
+    /// Move the held setpoint by this much (m, rad), e.g. a depth step in depth hold.
+    pub hold_shift: Option<V6>,
     /// Stop (false) or resume (true) sending commands.
     pub commands: Option<bool>,
 }
@@ -435,6 +441,17 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
             }
             needs_simulator = true;
         }
+        if let Some(o) = s.outage_s {
+            if !(o.is_finite() && (0.0..=600.0).contains(&o)) {
+                return Err(e("outage_s", format!("{o}: seconds in 0..600")));
+            }
+            needs_simulator = true;
+        }
+        if let Some(d) = &s.hold_shift
+            && (!finite(d) || d[..3].iter().any(|x| x.abs() > 100.0))
+        {
+            return Err(e("hold_shift", format!("{d:?}: finite, m within ±100")));
+        }
         let commands = match s.commands.as_deref() {
             None => None,
             Some("stop") => Some(false),
@@ -452,6 +469,8 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
             manual: s.manual,
             current: s.current,
             uncertainty: s.uncertainty,
+            outage_s: s.outage_s,
+            hold_shift: s.hold_shift,
             commands,
         });
     }

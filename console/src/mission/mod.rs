@@ -105,8 +105,13 @@ fn run_one(
     };
     if m.needs_simulator && !link.capabilities().sim_control {
         return Ok(Outcome::Invalid(format!(
-            "{}: this mission sets the current, the uncertainty or an outage; link {spec} is not a simulator",
-            path.display()
+            "{}: this mission sets the current, the uncertainty or an outage; link {spec} is not a simulator{}",
+            path.display(),
+            if spec.to_string().starts_with("mavlink:") {
+                " (ArduSub SITL on tether's physics: give --sim-control 127.0.0.1:9003, +10 per instance)"
+            } else {
+                ""
+            }
         )));
     }
     let mut recorder = match rrd {

@@ -270,15 +270,41 @@ fn apply(
         })
         .with_context(|| format!("step at {t} s: uncertainty"))?;
     }
+    if let Some(duration_s) = step.outage_s {
+        link.sim_control(&SimControl::Outage { duration_s })
+            .with_context(|| format!("step at {t} s: outage"))?;
+    }
     if let Some(on) = step.commands {
         *commands_on = on;
     }
     if let Some(w) = step.manual {
         core.set_pilot_override(Some(w));
     }
-    let Some(mode) = step.mode else {
-        return Ok(());
-    };
+    if let Some(mode) = step.mode {
+        apply_mode(mode, step, m, core, now, paths, goals)?;
+    }
+    if let Some(d) = step.hold_shift {
+        let from: Eta = core.telemetry().map_or(Eta::from(m.eta0), |t| t.eta);
+        if let Some(held) = core.shift_hold(d, now) {
+            // Measured like a goal step, in the shifted DoFs only.
+            let to = Eta::from_fn(|i, _| if d[i] == 0.0 { f64::NAN } else { held[i] });
+            goals.push(GoalChange { t_s: t, from, to });
+        }
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn apply_mode(
+    mode: StepMode,
+    step: &Step,
+    m: &Mission,
+    core: &mut PilotCore,
+    now: f64,
+    paths: &mut Vec<PathSeg>,
+    goals: &mut Vec<GoalChange>,
+) -> anyhow::Result<()> {
+    let t = step.at_s;
     if mode != StepMode::Disarm && !core.autopilot().mode().armed() {
         core.select(ModeEvent::Arm, now);
     }

@@ -310,6 +310,28 @@ impl PilotCore {
         }
     }
 
+    /// Moves the held setpoint by `delta` (missions' `hold_shift`): the new setpoint, or None
+    /// (refused, and the event says why).
+    pub fn shift_hold(&mut self, delta: [f64; 6], now_s: f64) -> Option<Vector6<f64>> {
+        self.now_s = now_s;
+        match self.autopilot.shift_hold(&Vector6::from(delta)) {
+            Ok(eta) => {
+                let text = format!(
+                    "hold moved by {} to {}",
+                    fmt_pose(&Vector6::from(delta)),
+                    fmt_pose(&eta)
+                );
+                self.event(Level::Info, text);
+                Some(eta)
+            }
+            Err(e) => {
+                self.stats.refusals += 1;
+                self.event(Level::Warn, format!("refused: {e}"));
+                None
+            }
+        }
+    }
+
     /// Sets a goal (missions): a pose or waypoints.
     pub fn set_goal(&mut self, goal: Goal, now_s: f64) {
         self.now_s = now_s;

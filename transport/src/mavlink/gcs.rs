@@ -25,6 +25,10 @@
 //!   LOCAL_POSITION_NED when the vehicle has one (else the depth of GLOBAL_POSITION_INT), the
 //!   thruster commands of SERVO_OUTPUT_RAW through the motor map, the arming state of
 //!   HEARTBEAT. The link's health: frames lost (sequence gaps), dropped, TIMESYNC round trip.
+//! - Simulator controls: with [`MavlinkOptions::sim_control`] (the control port of `tether sim
+//!   --ardupilot-json` behind ArduSub SITL) the current and model uncertainty go there as the
+//!   Zenoh wire's sim message, each answered within [`SIM_ACK_WAIT`]; an outage is the link's
+//!   own (its telemetry is dropped for that long, the vehicle keeps running), with or without.
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -43,8 +47,11 @@ use super::frame::{Parser, SigningKey, Writer};
 use super::socket::{Address, Endpoint};
 use super::vehicle::{nu_from, param_name, quaternion_xyzw};
 use crate::link::{
-    Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint, Telemetry,
+    Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint, SimControl, Telemetry,
 };
+
+/// How long a simulator control waits for the physics' answer.
+pub const SIM_ACK_WAIT: Duration = Duration::from_secs(1);
 
 /// How the console speaks MAVLink.
 #[derive(Debug, Clone)]
@@ -58,6 +65,9 @@ pub struct MavlinkOptions {
     pub key: Option<SigningKey>,
     /// Rate asked for ATTITUDE and LOCAL_POSITION_NED, Hz (ArduSub allows up to 50).
     pub telemetry_hz: f64,
+    /// The simulator control port of the physics behind the vehicle (`tether sim
+    /// --ardupilot-json`: 127.0.0.1:9003 + 10 per SITL instance); None: a real vehicle.
+    pub sim_control: Option<std::net::SocketAddr>,
 }
 
 impl Default for MavlinkOptions {
@@ -67,6 +77,7 @@ impl Default for MavlinkOptions {
             component_id: 190,
             key: None,
             telemetry_hz: 50.0,
+            sim_control: None,
         }
     }
 }
@@ -104,6 +115,10 @@ struct Shared {
     wish: Option<(Command, Instant)>,
     /// The vehicle disarmed itself while commanded armed: no re-arming until a disarm.
     self_disarmed: bool,
+    /// When the vehicle disarmed on its side without a failsafe text (yet).
+    unexplained_disarm: Option<Instant>,
+    /// Warnings already shown, and when (the same text is shown once per 10 s).
+    warned: VecDeque<(Instant, String)>,
     we_disarmed: bool,
     last_seq: Option<u8>,
     /// Round-trip probes asked by [`MavlinkLink::command_round_trips`]: how many are left,
@@ -125,6 +140,10 @@ pub struct MavlinkLink {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     caps: Capabilities,
+    /// The physics' control port and a socket to reach it.
+    sim_control: Option<(std::net::UdpSocket, std::net::SocketAddr)>,
+    /// Telemetry is dropped until then (a [`SimControl::Outage`]).
+    outage_until: Option<Instant>,
 }
 
 impl MavlinkLink {
@@ -152,7 +171,22 @@ impl MavlinkLink {
                 what: "vehicle geometry",
                 why,
             })?;
-        let ep = Endpoint::open(&addr, 1024)?;
+        let sim_control = match opts.sim_control {
+            Some(a) => {
+                let sock = std::net::UdpSocket::bind(("127.0.0.1", 0))
+                    .and_then(|s| s.set_read_timeout(Some(SIM_ACK_WAIT)).map(|()| s))
+                    .map_err(|e| LinkError::Mavlink {
+                        what: "open the simulator control socket",
+                        why: e.to_string(),
+                    })?;
+                Some((sock, a))
+            }
+            None => None,
+        };
+        // ~30 s of ArduSub's streams at the rates asked (≈ 250 datagrams/s over UDP): a
+        // ground station that stalls (a frozen process) reads what the vehicle said meanwhile,
+        // its failsafe's STATUSTEXT included, instead of dropping it.
+        let ep = Endpoint::open(&addr, 8192)?;
         let shared: Arc<(Mutex<Shared>, Condvar)> = Arc::default();
         let stop = Arc::new(AtomicBool::new(false));
         let mut station = Station {
@@ -194,12 +228,14 @@ impl MavlinkLink {
             stop,
             thread: Some(thread),
             caps: Capabilities {
-                sim_control: false,
+                sim_control: sim_control.is_some(),
                 position: false,
                 thruster_commands: false,
                 wrench_commands: true,
                 vehicle_buttons: true,
             },
+            sim_control,
+            outage_until: None,
         };
         let t0 = Instant::now();
         let no_vehicle = |link: &MavlinkLink| LinkError::NoVehicle {
@@ -344,6 +380,16 @@ impl Link for MavlinkLink {
     }
 
     fn recv(&mut self, timeout: Duration) -> Result<Option<Telemetry>, LinkError> {
+        if let Some(until) = self.outage_until {
+            let now = Instant::now();
+            if now < until {
+                // An outage: what arrives is dropped; the caller waits as for silence.
+                std::thread::sleep(timeout.min(until - now));
+                lock(&self.shared.0).newest = None;
+                return Ok(None);
+            }
+            self.outage_until = None;
+        }
         let (m, cv) = &*self.shared;
         let mut g = lock(m);
         if g.newest.is_none() && !timeout.is_zero() {
@@ -367,6 +413,63 @@ impl Link for MavlinkLink {
 
     fn notices(&mut self) -> Vec<String> {
         std::mem::take(&mut lock(&self.shared.0).notices)
+    }
+
+    fn sim_control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {
+        if let SimControl::Outage { duration_s } = *ctl {
+            if !(duration_s.is_finite() && (0.0..=3600.0).contains(&duration_s)) {
+                return Err(LinkError::Invalid {
+                    what: "simulator control",
+                    why: format!("outage = {duration_s} s must be in 0..3600"),
+                });
+            }
+            self.outage_until = Some(Instant::now() + Duration::from_secs_f64(duration_s));
+            return Ok(());
+        }
+        let Some((sock, to)) = &self.sim_control else {
+            return Err(LinkError::NotASimulator {
+                what: ctl.describe(),
+                link: format!(
+                    "{} (give --sim-control ADDRESS for the physics behind ArduSub SITL)",
+                    self.describe
+                ),
+            });
+        };
+        let msg = crate::wire::SimMsg::of(ctl, super::sitl::PHYSICS_ID, "console");
+        let bytes = serde_json::to_vec(&msg).map_err(|e| LinkError::Mavlink {
+            what: "encode the simulator control",
+            why: e.to_string(),
+        })?;
+        let failed = |why: String| LinkError::Mavlink {
+            what: "simulator control",
+            why: format!("{to}: {why}"),
+        };
+        sock.send_to(&bytes, to)
+            .map_err(|e| failed(e.to_string()))?;
+        let mut buf = [0u8; 1024];
+        let n = match sock.recv_from(&mut buf) {
+            Ok((n, from)) if from == *to => n,
+            Ok((_, from)) => return Err(failed(format!("an answer from {from}"))),
+            Err(e) => {
+                return Err(failed(format!(
+                    "no answer within {:.1} s ({e}): is `tether sim --ardupilot-json` there?",
+                    SIM_ACK_WAIT.as_secs_f64()
+                )));
+            }
+        };
+        let ack: super::sitl::SimAck = serde_json::from_slice(&buf[..n])
+            .map_err(|e| failed(format!("unreadable answer: {e}")))?;
+        if ack.ok {
+            lock(&self.shared.0)
+                .notices
+                .push(format!("physics: {}", ack.text));
+            Ok(())
+        } else {
+            Err(LinkError::Invalid {
+                what: "simulator control",
+                why: ack.text,
+            })
+        }
     }
 }
 
@@ -690,9 +793,7 @@ impl Station {
                             .iter()
                             .rev()
                             .filter(|(t, _)| now.duration_since(*t) < Duration::from_secs(2))
-                            .find(|(_, s)| {
-                                s.contains("ailsafe") || s.contains("Lost manual control")
-                            })
+                            .find(|(_, s)| is_failsafe_text(s))
                             .map(|(_, s)| s.clone());
                         match why {
                             Some(why) => {
@@ -700,9 +801,13 @@ impl Station {
                                 g.notices
                                     .push(format!("the vehicle disarmed itself: {why}"));
                             }
-                            None => g
-                                .notices
-                                .push("the vehicle was disarmed on its side".into()),
+                            None => {
+                                // ArduSub may say why just after (its GCS failsafe disarms,
+                                // then warns): a failsafe text soon after names it.
+                                g.unexplained_disarm = Some(now);
+                                g.notices
+                                    .push("the vehicle was disarmed on its side".into());
+                            }
                         }
                     }
                 }
@@ -774,7 +879,29 @@ impl Station {
                 if g.statustext.len() >= 16 {
                     g.statustext.pop_front();
                 }
-                g.statustext.push_back((now, text));
+                g.statustext.push_back((now, text.clone()));
+                if let Some(t) = g.unexplained_disarm
+                    && is_failsafe_text(&text)
+                {
+                    g.unexplained_disarm = None;
+                    if now.duration_since(t) < Duration::from_secs(3) {
+                        g.notices
+                            .push(format!("the vehicle disarmed itself: {text}"));
+                        if g.wish.is_some_and(|(c, _)| c.armed) {
+                            g.self_disarmed = true;
+                        }
+                    }
+                }
+                // Warnings and worse are the pilot's to see, as a ground station shows them
+                // (MAV_SEVERITY 0..4); the same text at most once per 10 s.
+                if (s.severity as u8) <= apm::MavSeverity::MAV_SEVERITY_WARNING as u8 {
+                    g.warned
+                        .retain(|(t, _)| now.duration_since(*t) < Duration::from_secs(10));
+                    if !g.warned.iter().any(|(_, w)| *w == text) {
+                        g.warned.push_back((now, text.clone()));
+                        g.notices.push(format!("vehicle says: {text}"));
+                    }
+                }
             }
             MavMessage::COMMAND_ACK(a) => {
                 if a.command == apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM {
@@ -845,6 +972,15 @@ impl Station {
 }
 
 /// The pilot gain of ArduSub's "#Gain is 75%" (gain buttons) or "#Gain: 50%" (gain toggle).
+/// ArduSub's failsafe texts ("GCS Failsafe", "MYGCS: 255, heartbeat lost" — ArduSub's GCS
+/// failsafe, failsafe.cpp, at most every 30 s and not in the first 30 s after boot — "Lost
+/// manual control").
+/// Not "… Failsafe Cleared", which ends one.
+fn is_failsafe_text(s: &str) -> bool {
+    (s.contains("ailsafe") || s.contains("Lost manual control") || s.contains("heartbeat lost"))
+        && !s.contains("Cleared")
+}
+
 fn gain_of_statustext(text: &str) -> Option<f64> {
     let rest = text
         .strip_prefix("#Gain is ")

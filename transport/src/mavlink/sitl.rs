@@ -11,6 +11,13 @@
 //! (s), `imu.gyro` (BODY rates, rad/s), `imu.accel_body` (specific force in BODY, m/s²: at rest
 //! level [0, 0, −9.81]), `position` and `velocity` (NED, m, m/s), `quaternion` [w x y z]. SITL's
 //! clock follows `timestamp`, so the pair runs in lock-step on the physics clock.
+//!
+//! Simulator controls during a run (current, model uncertainty) come as the Zenoh wire's sim
+//! message (`transport/ZENOH.md`, vehicle id [`PHYSICS_ID`]) in UDP datagrams on
+//! [`JsonSitlConfig::control`] (127.0.0.1:9003 + 10 per instance by default); each one is
+//! answered with a [`SimAck`]. The console's MAVLink link sends them (`--sim-control`), so a
+//! mission's `current` and `uncertainty` steps work through ArduSub as on the other simulators.
+//! Outages are the link's: the console's MAVLink link drops the telemetry itself.
 
 use std::io::Write as _;
 use std::net::{SocketAddr, UdpSocket};
@@ -18,11 +25,26 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use nalgebra::Vector3;
-use tether_plant::{Actuation, Simulator, Vector8};
+use tether_plant::{Actuation, Params, Simulator, State, Vector8};
 
 use super::ardusub::{MotorMap, motor_out_of_pwm};
-use crate::link::{CancelToken, LinkError};
+use crate::link::{CancelToken, LinkError, SimControl};
 use crate::sim::SimConfig;
+use crate::wire::SimMsg;
+
+/// The vehicle id the JSON physics answers to in sim messages (the address names the instance).
+pub const PHYSICS_ID: &str = "ardupilot-json";
+
+/// The answer to a sim message on the control port.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SimAck {
+    /// Schema version (1).
+    pub v: u32,
+    /// The control was applied.
+    pub ok: bool,
+    /// What was applied, or why not.
+    pub text: String,
+}
 
 /// The JSON physics server's set-up.
 #[derive(Debug, Clone)]
@@ -36,6 +58,35 @@ pub struct JsonSitlConfig {
     pub trace: Option<PathBuf>,
     /// Packets between trace lines (1 = every physics step).
     pub trace_every: u32,
+    /// Where sim messages (current, uncertainty) are taken during the run; None: no control.
+    pub control: Option<SocketAddr>,
+    /// Packets between two [`PhysicsSample`]s handed to the observer (1 = every step).
+    pub observe_every: u32,
+}
+
+/// The control port of SITL instance `n`: 127.0.0.1:9003 + 10·n.
+pub fn control_address(instance: u16) -> Option<SocketAddr> {
+    let port = 9003u16.checked_add(instance.checked_mul(10)?)?;
+    Some(SocketAddr::from(([127, 0, 0, 1], port)))
+}
+
+/// One physics step as an observer (the recording) sees it: the truth and ArduSub's outputs.
+#[derive(Debug, Clone, Copy)]
+pub struct PhysicsSample<'a> {
+    /// Physics time, s.
+    pub t_s: f64,
+    /// The plant's state after the step.
+    pub state: &'a State,
+    /// ArduSub's PWM of thrusters T1..T8 (the channel of each through the motor map), µs.
+    pub pwm_by_thruster: [u16; 8],
+    /// The thesis thruster commands T1..T8 they map to (−1..1).
+    pub u: Vector8,
+    /// Thruster forces T1..T8, N.
+    pub thrust_n: Vector8,
+    /// The achieved wrench T·F(u) (BODY, N, N·m).
+    pub tau: [f64; 6],
+    /// The NED current, m/s.
+    pub current_ned_m_s: Vector3<f64>,
 }
 
 /// What the physics server counted, returned when it stops.
@@ -53,6 +104,10 @@ pub struct JsonSitlStats {
     pub eta: [f64; 6],
     /// Frame rate SITL asked for, Hz.
     pub frame_rate_hz: u16,
+    /// Sim messages applied.
+    pub controls_applied: u64,
+    /// Sim messages refused (malformed, out of range, an outage).
+    pub controls_refused: u64,
 }
 
 const MAGIC_16: u16 = 18458;
@@ -122,11 +177,63 @@ pub fn state_json(
     )
 }
 
-/// Runs the physics on the calling thread until `cancel`.
+/// The water and the vehicle the plant runs with now (controls change them during a run).
+#[derive(Debug, Clone)]
+struct Plant {
+    nominal: Params,
+    params: Params,
+    env: tether_plant::Environment,
+}
+
+impl Plant {
+    /// Applies one sim message: what was done, or why not.
+    fn apply(&mut self, bytes: &[u8], sim: Option<&mut Simulator>) -> Result<String, String> {
+        let msg = SimMsg::parse(bytes, PHYSICS_ID).map_err(|e| e.to_string())?;
+        let ctl = msg
+            .control()
+            .ok_or_else(|| "no control in the message".to_owned())?;
+        let text = match ctl {
+            SimControl::SetCurrent(c) => {
+                if !c.iter().all(|x| x.is_finite()) {
+                    return Err(format!("current {c:?} is not finite"));
+                }
+                self.env.current_ned_m_s = c;
+                format!(
+                    "current set to [{:.3}, {:.3}, {:.3}] m/s NED",
+                    c.x, c.y, c.z
+                )
+            }
+            SimControl::SetUncertainty { fraction, seed } => {
+                if !(0.0..1.0).contains(&fraction) {
+                    return Err(format!("uncertainty = {fraction} must be in 0..1"));
+                }
+                self.params = self.nominal.with_uncertainty(fraction, seed);
+                format!("model uncertainty ±{:.0} % (seed {seed})", fraction * 100.0)
+            }
+            SimControl::Outage { .. } => {
+                return Err(
+                    "an outage is the link's: the console's MAVLink link drops the \
+                            telemetry itself (ArduSub cannot run without its physics)"
+                        .into(),
+                );
+            }
+        };
+        if let Some(s) = sim {
+            s.set_params(self.params.clone());
+            s.set_current(self.env.current_ned_m_s)
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(text)
+    }
+}
+
+/// Runs the physics on the calling thread until `cancel`. `log` gets what happens (controls
+/// applied, SITL restarting); `observe` every `observe_every`-th step.
 pub fn serve_ardupilot_json(
     cfg: &JsonSitlConfig,
     cancel: &CancelToken,
     log: &mut dyn FnMut(&str),
+    observe: &mut dyn FnMut(&PhysicsSample<'_>),
 ) -> Result<JsonSitlStats, LinkError> {
     let map = MotorMap::from_geometry(cfg.sim.plant.t()).map_err(|why| LinkError::Invalid {
         what: "vehicle geometry",
@@ -157,10 +264,32 @@ pub fn serve_ardupilot_json(
         }
         None => None,
     };
+    let control = match cfg.control {
+        Some(a) => {
+            let c = UdpSocket::bind(a).map_err(|e| LinkError::Mavlink {
+                what: "bind the simulator control port",
+                why: format!("{a}: {e}"),
+            })?;
+            c.set_nonblocking(true).map_err(|e| LinkError::Mavlink {
+                what: "control socket",
+                why: e.to_string(),
+            })?;
+            Some(c)
+        }
+        None => None,
+    };
+    let mut plant = Plant {
+        nominal: cfg.sim.plant.clone(),
+        params: cfg.sim.plant.clone(),
+        env: cfg.sim.env,
+    };
     log(&format!(
-        "JSON physics for ArduSub SITL on {} (vehicle: {}), waiting for servo packets",
+        "JSON physics for ArduSub SITL on {} (vehicle: {}), waiting for servo packets{}",
         cfg.bind,
-        cfg.sim.plant.name()
+        cfg.sim.plant.name(),
+        cfg.control
+            .map(|a| format!("; simulator controls on {a}"))
+            .unwrap_or_default()
     ));
     let mut stats = JsonSitlStats::default();
     let mut sim: Option<Simulator> = None;
@@ -169,7 +298,38 @@ pub fn serve_ardupilot_json(
     let mut last_reply: Option<(SocketAddr, String)> = None;
     // Physics time (kept here: the plant is rebuilt when SITL changes its frame rate).
     let mut t_s = 0.0_f64;
+    let mut ctl_buf = [0u8; 2048];
     while !cancel.is_cancelled() {
+        // Controls first (a non-blocking read: nothing waiting costs one syscall).
+        while let Some(c) = control.as_ref()
+            && let Ok((n, from)) = c.recv_from(&mut ctl_buf)
+        {
+            let ack = match plant.apply(&ctl_buf[..n], sim.as_mut()) {
+                Ok(text) => {
+                    stats.controls_applied += 1;
+                    log(&format!("t = {t_s:.2} s: {text}"));
+                    SimAck {
+                        v: 1,
+                        ok: true,
+                        text,
+                    }
+                }
+                Err(text) => {
+                    stats.controls_refused += 1;
+                    log(&format!(
+                        "t = {t_s:.2} s: simulator control refused: {text}"
+                    ));
+                    SimAck {
+                        v: 1,
+                        ok: false,
+                        text,
+                    }
+                }
+            };
+            if let Ok(b) = serde_json::to_vec(&ack) {
+                let _ = c.send_to(&b, from);
+            }
+        }
         let (n, from) = match sock.recv_from(&mut buf) {
             Ok(x) => x,
             Err(e)
@@ -215,7 +375,7 @@ pub fn serve_ardupilot_json(
                 }
             };
             sim = Some(
-                Simulator::new(cfg.sim.plant.clone(), cfg.sim.env, state, dt)
+                Simulator::new(plant.params.clone(), plant.env, state, dt)
                     .map_err(LinkError::Vehicle)?,
             );
             stats.frame_rate_hz = pkt.frame_rate;
@@ -247,6 +407,24 @@ pub fn serve_ardupilot_json(
         let _ = sock.send_to(msg.as_bytes(), from);
         last_reply = Some((from, msg));
         stats.packets += 1;
+        if stats.packets % u64::from(cfg.observe_every.max(1)) == 0 {
+            let p = s.params();
+            let thrust_n = p.thrust_curve().forces_n(&u);
+            let tau = p.t() * thrust_n;
+            let mut pwm_by_thruster = [0u16; 8];
+            for (i, &k) in map.thruster.iter().enumerate() {
+                pwm_by_thruster[k] = pkt.pwm[i];
+            }
+            observe(&PhysicsSample {
+                t_s,
+                state: st,
+                pwm_by_thruster,
+                u,
+                thrust_n,
+                tau: tau.into(),
+                current_ned_m_s: s.env().current_ned_m_s,
+            });
+        }
         if let Some(t) = trace.as_mut()
             && stats.packets % u64::from(cfg.trace_every.max(1)) == 0
         {
@@ -342,6 +520,66 @@ mod tests {
             "{tau:?}"
         );
         assert_eq!(thruster_commands(&map, &[0; 8]), Vector8::zeros());
+    }
+
+    #[test]
+    fn sim_messages_change_the_running_plant_and_outages_are_refused() {
+        let p = Params::bluerov2_heavy();
+        let mut plant = Plant {
+            nominal: p.clone(),
+            params: p.clone(),
+            env: tether_plant::Environment::still(),
+        };
+        let mut sim = Simulator::new(
+            p.clone(),
+            plant.env,
+            State::at_rest(&Default::default()),
+            1e-3,
+        )
+        .unwrap();
+        let msg = |c: &SimControl| serde_json::to_vec(&SimMsg::of(c, PHYSICS_ID, "t")).unwrap();
+        let current = SimControl::SetCurrent(Vector3::new(0.3, -0.1, 0.05));
+        let text = plant.apply(&msg(&current), Some(&mut sim)).unwrap();
+        assert_eq!(text, "current set to [0.300, -0.100, 0.050] m/s NED");
+        assert_eq!(sim.env().current_ned_m_s, Vector3::new(0.3, -0.1, 0.05));
+        let unc = SimControl::SetUncertainty {
+            fraction: 0.1,
+            seed: 7,
+        };
+        plant.apply(&msg(&unc), Some(&mut sim)).unwrap();
+        assert_eq!(sim.params(), &p.with_uncertainty(0.1, 7));
+        assert_ne!(sim.params(), &p);
+        // An outage would stop ArduSub's clock: refused, saying whose it is.
+        let why = plant
+            .apply(
+                &msg(&SimControl::Outage { duration_s: 1.0 }),
+                Some(&mut sim),
+            )
+            .unwrap_err();
+        assert!(why.contains("the link's"), "{why}");
+        // Another vehicle's message, and garbage: refused, the plant unchanged.
+        let other = serde_json::to_vec(&SimMsg::of(&current, "rov1", "t")).unwrap();
+        assert!(plant.apply(&other, Some(&mut sim)).is_err());
+        assert!(plant.apply(b"{", Some(&mut sim)).is_err());
+        let bad = SimControl::SetUncertainty {
+            fraction: 1.5,
+            seed: 1,
+        };
+        assert!(plant.apply(&msg(&bad), Some(&mut sim)).is_err());
+        assert_eq!(sim.params(), &p.with_uncertainty(0.1, 7));
+        // Before SITL's first packet the plant does not exist yet: kept for when it does.
+        let mut later = plant.clone();
+        later
+            .apply(&msg(&SimControl::SetCurrent(Vector3::x())), None)
+            .unwrap();
+        assert_eq!(later.env.current_ned_m_s, Vector3::x());
+    }
+
+    #[test]
+    fn control_ports_follow_the_sitl_instance() {
+        assert_eq!(control_address(0).unwrap().port(), 9003);
+        assert_eq!(control_address(2).unwrap().port(), 9023);
+        assert!(control_address(7000).is_none());
     }
 
     #[test]

@@ -134,8 +134,11 @@ fn spawn(
         })
 }
 
+/// Receive buffer asked for UDP sockets, bytes.
+const UDP_RECV_BUFFER: usize = 4 << 20;
+
 impl Endpoint {
-    /// Opens `addr`. Inbound bytes queue up to `queue` reads (older reads are dropped when the
+    /// Opens `addr`. Inbound bytes queue up to `queue` reads (newer reads are dropped when the
     /// owner falls behind, counted by the caller as lost).
     pub(crate) fn open(addr: &Address, queue: usize) -> Result<Endpoint, LinkError> {
         let (tx, rx) = bounded::<Inbound>(queue);
@@ -165,6 +168,12 @@ impl Endpoint {
                 };
                 sock.set_read_timeout(Some(POLL))
                     .map_err(|e| io_err("timeout", a, e))?;
+                // A stalled ground station (a frozen process, a suspended laptop) must find the
+                // vehicle's messages of the stall when it wakes — its failsafe's STATUSTEXT
+                // above all. The default 208 KiB holds about 2 s of ArduSub's streams (each
+                // small datagram costs ~1 KiB of buffer); ask for 4 MiB (the kernel caps it at
+                // net.core.rmem_max; less is no error).
+                let _ = socket2::SockRef::from(&sock).set_recv_buffer_size(UDP_RECV_BUFFER);
                 let local = sock.local_addr().ok();
                 let out = Arc::new(Out::Udp {
                     sock: sock.try_clone().map_err(|e| io_err("clone", a, e))?,
