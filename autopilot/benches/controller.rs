@@ -16,6 +16,7 @@ fn benches(c: &mut Criterion) {
         reference: Reference::hold(Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.5)),
         current_ned_m_s: Vector3::new(0.2, 0.2, 0.0),
         mask: HoldMask::ALL,
+        tau_achieved: Some(Vector6::new(5.0, -2.0, 3.0, 0.1, 0.0, 0.4)),
     };
     for kind in ControllerKind::ALL {
         let mut ctl = ControllerSpec::thesis(kind).build();

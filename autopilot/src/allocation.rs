@@ -4,7 +4,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use nalgebra::{SMatrix, Vector6};
+use nalgebra::{Matrix6, SMatrix, Vector6};
 use serde::{Deserialize, Serialize};
 use tether_plant::{Matrix6x8, Matrix8x6, Params, ThrustCurve, Vector8};
 
@@ -21,14 +21,21 @@ pub enum AllocationMethod {
     /// Null-space redistribution (redistributed pseudo-inverse): saturated thrusters are fixed at
     /// their limit and the remainder of the wrench is re-solved over the free ones, repeatedly.
     Redistributed,
+    /// The box-constrained optimum: min (T f − τ)ᵀ W (T f − τ) + ε‖f‖² over f_rev ≤ f ≤ f_fwd
+    /// (the thrusters' own limits, asymmetric) by the Clarabel interior-point solver, with
+    /// W = diag(1, 1, 1, w, w, w) putting the moments first (w = [`OPTIMAL_MOMENT_WEIGHT`]) and
+    /// ε = 10⁻⁶ making it the least-effort f among the best fits. When T⁺τ is inside the box it
+    /// is the answer (an exact fit, exactly the thesis's, and no solve).
+    Optimal,
 }
 
 impl AllocationMethod {
     /// All methods.
-    pub const ALL: [AllocationMethod; 3] = [
+    pub const ALL: [AllocationMethod; 4] = [
         AllocationMethod::Pinv,
         AllocationMethod::Scaled,
         AllocationMethod::Redistributed,
+        AllocationMethod::Optimal,
     ];
 
     /// Command-line name.
@@ -37,6 +44,7 @@ impl AllocationMethod {
             AllocationMethod::Pinv => "pinv",
             AllocationMethod::Scaled => "scaled",
             AllocationMethod::Redistributed => "redistributed",
+            AllocationMethod::Optimal => "optimal",
         }
     }
 }
@@ -49,7 +57,7 @@ impl fmt::Display for AllocationMethod {
 
 /// Error of [`AllocationMethod::from_str`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown allocation {0:?} (expected pinv, scaled or redistributed)")]
+#[error("unknown allocation {0:?} (expected pinv, scaled, redistributed or optimal)")]
 pub struct UnknownAllocation(pub String);
 
 impl FromStr for AllocationMethod {
@@ -95,6 +103,23 @@ pub struct Allocator {
 
 const SATURATION_EPS: f64 = 1e-9;
 
+/// ε of [`AllocationMethod::Optimal`] (1/N² against the residual's N²): far below the smallest
+/// non-zero eigenvalue of TᵀT for the thesis geometry, so the fit comes first and the effort
+/// only chooses among equally good fits.
+const OPTIMAL_EFFORT_WEIGHT: f64 = 1e-6;
+
+/// w of [`AllocationMethod::Optimal`]: the residual's moment rows weigh w against its force
+/// rows (1 N·m short costs as much as √w = 10 N short). Attitude first, as ArduPilot's mixers
+/// keep roll and pitch before throttle: the thesis vehicle's Munk moment makes pitch and roll
+/// open-loop unstable in a current, so a moment shortfall diverges while a force shortfall only
+/// slows a translation. With w = 1 the solver gave up pitch moment for heave force in a 1.2 m/s
+/// current and the vehicle pitched away to 0.9 rad.
+pub const OPTIMAL_MOMENT_WEIGHT: f64 = 100.0;
+
+/// A solver's force this close to a limit (N) is at the limit (interior-point solutions reach
+/// a bound only to the solver's tolerance).
+const OPTIMAL_SNAP_N: f64 = 1e-4;
+
 impl Allocator {
     /// Allocator for a vehicle (its T, T⁺ and thrust curve).
     pub fn new(params: &Params, method: AllocationMethod) -> Allocator {
@@ -130,6 +155,16 @@ impl Allocator {
                 f / worst
             }
             AllocationMethod::Redistributed => self.redistribute(tau, f),
+            AllocationMethod::Optimal => {
+                let inside = f.iter().all(|x| (-neg..=pos).contains(x));
+                if inside {
+                    f
+                } else {
+                    // A solver failure (not seen) falls back to redistribution.
+                    self.optimal(tau)
+                        .unwrap_or_else(|| self.redistribute(tau, f))
+                }
+            }
         };
         let u = forces.map(|x| self.curve.command_for_force(x));
         let achieved = self.curve.forces_n(&u);
@@ -143,6 +178,76 @@ impl Allocator {
             tau_commanded: *tau,
             tau_achieved: self.t * achieved,
             saturated,
+        }
+    }
+
+    /// The box-constrained least-squares forces (see [`AllocationMethod::Optimal`]) in Clarabel's
+    /// form: min ½fᵀPf + qᵀf with P = 2(TᵀWT + εI) (upper triangle), q = −2TᵀWτ, subject to
+    /// [I; −I] f + s = [f_fwd; f_rev], s ≥ 0. None if the solver does not report a solution.
+    fn optimal(&self, tau: &Vector6<f64>) -> Option<Vector8> {
+        use clarabel::algebra::CscMatrix;
+        use clarabel::solver::{
+            DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
+        };
+        let (neg, pos) = self.limits();
+        let w = Vector6::new(
+            1.0,
+            1.0,
+            1.0,
+            OPTIMAL_MOMENT_WEIGHT,
+            OPTIMAL_MOMENT_WEIGHT,
+            OPTIMAL_MOMENT_WEIGHT,
+        );
+        let tw = self.t.transpose() * Matrix6::from_diagonal(&w);
+        let tt = tw * self.t;
+        // Upper triangle of P, column by column.
+        let mut colptr = vec![0usize];
+        let mut rowval = Vec::with_capacity(36);
+        let mut nzval = Vec::with_capacity(36);
+        for j in 0..8 {
+            for i in 0..=j {
+                rowval.push(i);
+                let eps = if i == j { OPTIMAL_EFFORT_WEIGHT } else { 0.0 };
+                nzval.push(2.0 * (tt[(i, j)] + eps));
+            }
+            colptr.push(rowval.len());
+        }
+        let p = CscMatrix::new(8, 8, colptr, rowval, nzval);
+        let q: Vec<f64> = (-2.0 * tw * tau).iter().copied().collect();
+        // [I; −I]: column j has +1 in row j and −1 in row 8 + j.
+        let a = CscMatrix::new(
+            16,
+            8,
+            (0..=8).map(|j| 2 * j).collect(),
+            (0..8).flat_map(|j| [j, 8 + j]).collect(),
+            (0..8).flat_map(|_| [1.0, -1.0]).collect(),
+        );
+        let b: Vec<f64> = std::iter::repeat_n(pos, 8)
+            .chain(std::iter::repeat_n(neg, 8))
+            .collect();
+        let cones = [NonnegativeConeT(16)];
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(50)
+            .build()
+            .ok()?;
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let x = &solver.solution.x;
+                Some(Vector8::from_fn(|i, _| {
+                    let f = x[i].clamp(-neg, pos);
+                    if f >= pos - OPTIMAL_SNAP_N {
+                        pos
+                    } else if f <= -neg + OPTIMAL_SNAP_N {
+                        -neg
+                    } else {
+                        f
+                    }
+                }))
+            }
+            _ => None,
         }
     }
 
@@ -252,6 +357,69 @@ mod tests {
             err(&pinv)
         );
         assert!(red.u.iter().all(|x| x.abs() <= 1.0 + 1e-12));
+    }
+
+    #[test]
+    fn optimal_allocation_is_the_weighted_box_optimum_and_beats_every_other_method() {
+        let p = params();
+        let opt = Allocator::new(&p, AllocationMethod::Optimal);
+        let (neg, pos) = opt.limits();
+        let w = Vector6::new(1.0, 1.0, 1.0, 100.0, 100.0, 100.0);
+        let cost = |a: &Allocation, tau: &Vector6<f64>| {
+            let r = a.tau_achieved - tau;
+            r.component_mul(&r).dot(&w)
+        };
+        // Saturating wrenches: surge + yaw, heave + pitch against each other, everything.
+        let taus = [
+            Vector6::new(150.0, 0.0, 30.0, 0.0, 0.0, 0.0),
+            Vector6::new(90.0, 0.0, 0.0, 0.0, 0.0, 10.0),
+            Vector6::new(-31.0, -38.7, -150.0, 2.7, -20.0, 10.7),
+            Vector6::new(60.0, -80.0, 90.0, 8.0, -6.0, -12.0),
+        ];
+        for tau in &taus {
+            let a = opt.allocate(tau);
+            let at_limit = a
+                .forces_n
+                .iter()
+                .filter(|f| **f >= pos - 1e-6 || **f <= -neg + 1e-6)
+                .count();
+            assert_eq!(
+                usize::from(a.saturated),
+                at_limit,
+                "{tau}: saturation counted"
+            );
+            for m in [
+                AllocationMethod::Pinv,
+                AllocationMethod::Scaled,
+                AllocationMethod::Redistributed,
+            ] {
+                let other = Allocator::new(&p, m).allocate(tau);
+                assert!(
+                    cost(&a, tau) <= cost(&other, tau) + 1e-6,
+                    "{tau}: optimal {} vs {m} {}",
+                    cost(&a, tau),
+                    cost(&other, tau)
+                );
+            }
+            // First-order optimality (KKT) of min (Tf − τ)ᵀW(Tf − τ) on the box, checked here
+            // without the solver: the gradient pushes every free force nowhere and every force
+            // at a limit outwards.
+            let g = 2.0 * p.t().transpose() * Matrix6::from_diagonal(&w) * (a.tau_achieved - tau);
+            for i in 0..8 {
+                let f = a.forces_n[i];
+                assert!(f <= pos + 1e-9 && f >= -neg - 1e-9);
+                let at_max = f >= pos - 1e-6;
+                let at_min = f <= -neg + 1e-6;
+                let ok = if at_max {
+                    g[i] <= 1e-3
+                } else if at_min {
+                    g[i] >= -1e-3
+                } else {
+                    g[i].abs() <= 1e-3
+                };
+                assert!(ok, "{tau}: thruster {i} force {f} gradient {}", g[i]);
+            }
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@ use nalgebra::{Vector3, Vector6};
 use tether_plant::{Actuation, Environment, Params, SimError, Simulator, State};
 
 use crate::allocation::{Allocation, AllocationMethod, Allocator};
-use crate::controller::{ControlInput, Controller, ControllerSpec};
+use crate::controller::{ControlInput, Controller, ControllerSpec, DisturbanceEstimate};
 use crate::reference::{HoldMask, Reference};
 
 /// Rates and allocation of a closed loop.
@@ -129,6 +129,7 @@ impl ClosedLoop {
             reference: *reference,
             current_ned_m_s: self.current_estimate_ned_m_s,
             mask: *mask,
+            tau_achieved: (self.ticks > 0).then_some(self.last.tau_achieved),
         };
         let tau = self.controller.update(self.controller_dt_s, &input) + extra_tau;
         if !tau.iter().all(|x| x.is_finite()) {
@@ -164,6 +165,21 @@ impl ClosedLoop {
     /// The last allocation.
     pub fn last_allocation(&self) -> &Allocation {
         &self.last
+    }
+    /// Changes the water current (NED, m/s) from the next tick on, and what the controller is
+    /// told of it.
+    pub fn set_current(
+        &mut self,
+        current_ned_m_s: Vector3<f64>,
+        estimate_ned_m_s: Vector3<f64>,
+    ) -> Result<(), SimError> {
+        self.sim.set_current(current_ned_m_s)?;
+        self.current_estimate_ned_m_s = estimate_ned_m_s;
+        Ok(())
+    }
+    /// The controller's disturbance estimate, if it keeps one (model-based-dob).
+    pub fn disturbance_estimate(&self) -> Option<DisturbanceEstimate> {
+        self.controller.disturbance_estimate()
     }
 }
 

@@ -1,5 +1,6 @@
 //! Controllers (thesis §6.1): the linear PID (6.1–6.3) and the nonlinear model-based PID
-//! (6.4–6.11), both producing a BODY wrench τ from the pose error.
+//! (6.4–6.11), both producing a BODY wrench τ from the pose error; the robust ones of thesis
+//! §7.3.2's outlook (sliding mode, a disturbance observer) are in [`crate::robust`].
 
 use std::fmt;
 use std::str::FromStr;
@@ -25,6 +26,10 @@ pub struct ControlInput {
     pub current_ned_m_s: Vector3<f64>,
     /// DoFs under control; the others get zero error, zero output and a reset integrator.
     pub mask: HoldMask,
+    /// The wrench the thrusters produced for the previous tick's command, T·F(u) (BODY, N,
+    /// N·m): saturation shows as a shortfall against what the controller asked. None when
+    /// unknown (the first tick; a vehicle that allocates itself).
+    pub tau_achieved: Option<Vector6<f64>>,
 }
 
 /// A controller: explicit, resettable state, one `update` per control tick.
@@ -38,7 +43,74 @@ pub trait Controller: Send + fmt::Debug {
     /// Sets the integrators so that, at `input`, the output equals `tau` (bumpless transfer
     /// when switching controllers or entering a hold).
     fn preload(&mut self, input: &ControlInput, tau: &Vector6<f64>);
+    /// What the controller estimates of the disturbance, if it estimates it (the thesis
+    /// controllers do not).
+    fn disturbance_estimate(&self) -> Option<DisturbanceEstimate> {
+        None
+    }
 }
+
+/// A controller's estimate of what acts on the vehicle besides its thrusters and its model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DisturbanceEstimate {
+    /// The lumped disturbance d̂ (BODY, N and N·m): current forces, model error, anything.
+    pub wrench_body: Vector6<f64>,
+    /// The water current that would explain d̂'s force by the model's damping (NED, m/s).
+    pub current_ned_m_s: Vector3<f64>,
+}
+
+/// Integrator hygiene when the thrusters cannot give what is asked.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AntiWindup {
+    /// Integrate always (the thesis).
+    #[default]
+    None,
+    /// Conditional integration (clamping): a DoF's integrator stops while the previous tick's
+    /// wrench in that DoF fell short of what was asked (|τ_cmd − τ_achieved| > 1 mN or mN·m)
+    /// and its error would push the integral further that way (e·(τ_cmd − τ_achieved) > 0).
+    Conditional,
+}
+
+impl AntiWindup {
+    /// Command-line name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            AntiWindup::None => "none",
+            AntiWindup::Conditional => "conditional",
+        }
+    }
+
+    /// The DoFs whose integrators stop this tick, given the error `e` and the last command.
+    pub fn frozen(
+        self,
+        e: &Vector6<f64>,
+        last_tau: Option<&Vector6<f64>>,
+        tau_achieved: Option<&Vector6<f64>>,
+    ) -> [bool; 6] {
+        let mut frozen = [false; 6];
+        if let (AntiWindup::Conditional, Some(cmd), Some(got)) = (self, last_tau, tau_achieved) {
+            for (i, f) in frozen.iter_mut().enumerate() {
+                let short = cmd[i] - got[i];
+                *f = short.abs() > SHORTFALL_TOL && e[i] * short > 0.0;
+            }
+        }
+        frozen
+    }
+}
+
+impl FromStr for AntiWindup {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [AntiWindup::None, AntiWindup::Conditional]
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| format!("unknown anti-windup {s:?} (expected none or conditional)"))
+    }
+}
+
+/// A wrench shortfall below this is no saturation (N or N·m).
+const SHORTFALL_TOL: f64 = 1e-3;
 
 /// PID gains per DoF (thesis Tables 6.1 and 6.2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -89,18 +161,37 @@ pub enum ControllerKind {
     Linear,
     /// Thesis nonlinear model-based PID (6.4–6.11), Table 6.2 gains.
     ModelBased,
+    /// Integral sliding-mode control on the model-based terms ([`crate::robust::SlidingMode`]).
+    SlidingMode,
+    /// The model-based PID with a nonlinear disturbance observer
+    /// ([`crate::robust::ModelBasedDob`]): the current need not be told.
+    ModelBasedDob,
 }
 
 impl ControllerKind {
-    /// Both, in the order of the thesis.
-    pub const ALL: [ControllerKind; 2] = [ControllerKind::Linear, ControllerKind::ModelBased];
+    /// The thesis's two, in its order.
+    pub const THESIS: [ControllerKind; 2] = [ControllerKind::Linear, ControllerKind::ModelBased];
+    /// All four: the thesis's, then the robust ones.
+    pub const ALL: [ControllerKind; 4] = [
+        ControllerKind::Linear,
+        ControllerKind::ModelBased,
+        ControllerKind::SlidingMode,
+        ControllerKind::ModelBasedDob,
+    ];
 
     /// Command-line name.
     pub const fn name(self) -> &'static str {
         match self {
             ControllerKind::Linear => "linear",
             ControllerKind::ModelBased => "model-based",
+            ControllerKind::SlidingMode => "sliding-mode",
+            ControllerKind::ModelBasedDob => "model-based-dob",
         }
+    }
+
+    /// True for the thesis's controllers.
+    pub const fn is_thesis(self) -> bool {
+        matches!(self, ControllerKind::Linear | ControllerKind::ModelBased)
     }
 }
 
@@ -112,7 +203,7 @@ impl fmt::Display for ControllerKind {
 
 /// Error of [`ControllerKind::from_str`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown controller {0:?} (expected linear or model-based)")]
+#[error("unknown controller {0:?} (expected linear, model-based, sliding-mode or model-based-dob)")]
 pub struct UnknownController(pub String);
 
 impl FromStr for ControllerKind {
@@ -121,6 +212,8 @@ impl FromStr for ControllerKind {
         match s {
             "linear" => Ok(ControllerKind::Linear),
             "model-based" | "model_based" | "modelbased" => Ok(ControllerKind::ModelBased),
+            "sliding-mode" | "sliding_mode" | "smc" => Ok(ControllerKind::SlidingMode),
+            "model-based-dob" | "model_based_dob" | "dob" => Ok(ControllerKind::ModelBasedDob),
             _ => Err(UnknownController(s.to_owned())),
         }
     }
@@ -143,21 +236,35 @@ pub struct ControllerSpec {
     pub lambda: f64,
     /// The model-based controller's own copy of the vehicle model.
     pub model: Params,
+    /// Integrator hygiene (the thesis: none; the robust controllers: conditional).
+    pub anti_windup: AntiWindup,
+    /// Gains and boundary layer of `sliding-mode`.
+    pub smc: crate::robust::SmcGains,
+    /// Observer gain L of `model-based-dob`, 1/s.
+    pub observer_gain: f64,
 }
 
 impl ControllerSpec {
     /// The thesis configuration of `kind`: its gain table, velocity derivative, λ = 1 and the
-    /// nominal thesis vehicle as the model.
+    /// nominal thesis vehicle as the model (the robust controllers: their defaults, with the
+    /// model-based PID's gains where they use them, and conditional anti-windup).
     pub fn thesis(kind: ControllerKind) -> ControllerSpec {
         ControllerSpec {
             kind,
             gains: match kind {
                 ControllerKind::Linear => PidGains::THESIS_LINEAR,
-                ControllerKind::ModelBased => PidGains::THESIS_MODEL_BASED,
+                _ => PidGains::THESIS_MODEL_BASED,
             },
             derivative: Derivative::Velocity,
             lambda: DEFAULT_LAMBDA,
             model: Params::bluerov2_heavy(),
+            anti_windup: if kind.is_thesis() {
+                AntiWindup::None
+            } else {
+                AntiWindup::Conditional
+            },
+            smc: crate::robust::SmcGains::DEFAULT,
+            observer_gain: crate::robust::DEFAULT_OBSERVER_GAIN,
         }
     }
 
@@ -165,12 +272,32 @@ impl ControllerSpec {
     pub fn build(&self) -> Box<dyn Controller> {
         let pid = Pid::new(self.gains, self.derivative);
         match self.kind {
-            ControllerKind::Linear => Box::new(LinearPid { pid }),
-            ControllerKind::ModelBased => Box::new(ModelBasedPid {
+            ControllerKind::Linear => Box::new(LinearPid {
                 pid,
-                lambda: self.lambda,
-                model: self.model.clone(),
+                anti_windup: self.anti_windup,
+                last_tau: None,
             }),
+            ControllerKind::ModelBased => Box::new(self.model_based_pid()),
+            ControllerKind::SlidingMode => Box::new(crate::robust::SlidingMode::new(
+                self.smc,
+                self.model.clone(),
+                self.anti_windup,
+            )),
+            ControllerKind::ModelBasedDob => Box::new(crate::robust::ModelBasedDob::new(
+                self.model_based_pid(),
+                self.observer_gain,
+            )),
+        }
+    }
+
+    /// The model-based PID of this spec (also the core of `model-based-dob`).
+    pub fn model_based_pid(&self) -> ModelBasedPid {
+        ModelBasedPid {
+            pid: Pid::new(self.gains, self.derivative),
+            lambda: self.lambda,
+            model: self.model.clone(),
+            anti_windup: self.anti_windup,
+            last_tau: None,
         }
     }
 }
@@ -207,15 +334,21 @@ impl Pid {
     }
 
     /// τ_PID = K_P e_b + K_I ∫e_b + K_D ė_b (6.2). `e_b_rate_velocity` is ė_b from measured
-    /// velocities (used with [`Derivative::Velocity`]). Integrators outside `mask` are reset.
+    /// velocities (used with [`Derivative::Velocity`]). Integrators outside `mask` are reset;
+    /// those `frozen` (anti-windup) keep their value this tick.
     pub fn update(
         &mut self,
         dt_s: f64,
         e_b: &Vector6<f64>,
         e_b_rate_velocity: &Vector6<f64>,
         mask: &HoldMask,
+        frozen: &[bool; 6],
     ) -> Vector6<f64> {
-        self.integral += e_b * dt_s;
+        for ((acc, e), f) in self.integral.iter_mut().zip(e_b.iter()).zip(frozen) {
+            if !f {
+                *acc += e * dt_s;
+            }
+        }
         self.integral = mask.apply(&self.integral);
         let rate = match self.derivative {
             Derivative::Velocity => *e_b_rate_velocity,
@@ -265,7 +398,7 @@ impl Pid {
 /// BODY error e_b = Jᵀ(η) e (6.3) and its rate from measured velocities,
 /// ė_b ≈ Jᵀ(η)(η̇_d − J(η)ν) with η̇_d = J(η_d)ν_d (the J̇ term is neglected). In DoFs outside the
 /// mask the desired rate is the measured one, so free motion (the pilot's) leaves no error rate.
-fn body_error(input: &ControlInput) -> (Vector6<f64>, Vector6<f64>) {
+pub(crate) fn body_error(input: &ControlInput) -> (Vector6<f64>, Vector6<f64>) {
     let e = pose_error(&input.reference.eta_d, &input.eta, &input.mask);
     let j = j_euler(&input.eta);
     let jt = j.transpose();
@@ -285,6 +418,8 @@ fn body_error(input: &ControlInput) -> (Vector6<f64>, Vector6<f64>) {
 #[derive(Debug, Clone)]
 pub struct LinearPid {
     pid: Pid,
+    anti_windup: AntiWindup,
+    last_tau: Option<Vector6<f64>>,
 }
 
 impl Controller for LinearPid {
@@ -294,16 +429,23 @@ impl Controller for LinearPid {
 
     fn update(&mut self, dt_s: f64, input: &ControlInput) -> Vector6<f64> {
         let (e_b, rate) = body_error(input);
-        self.pid.update(dt_s, &e_b, &rate, &input.mask)
+        let frozen =
+            self.anti_windup
+                .frozen(&e_b, self.last_tau.as_ref(), input.tau_achieved.as_ref());
+        let tau = self.pid.update(dt_s, &e_b, &rate, &input.mask, &frozen);
+        self.last_tau = Some(tau);
+        tau
     }
 
     fn reset(&mut self) {
         self.pid.reset();
+        self.last_tau = None;
     }
 
     fn preload(&mut self, input: &ControlInput, tau: &Vector6<f64>) {
         let (e_b, rate) = body_error(input);
         self.pid.preload(&e_b, &rate, tau);
+        self.last_tau = Some(*tau);
     }
 }
 
@@ -318,11 +460,18 @@ pub struct ModelBasedPid {
     pid: Pid,
     lambda: f64,
     model: Params,
+    anti_windup: AntiWindup,
+    last_tau: Option<Vector6<f64>>,
 }
 
 impl ModelBasedPid {
+    /// The controller's model.
+    pub fn model(&self) -> &Params {
+        &self.model
+    }
+
     /// The predictive force τ_M of (6.9), outside the mask zeroed.
-    fn predictive(&self, input: &ControlInput, e_b: &Vector6<f64>) -> Vector6<f64> {
+    pub(crate) fn predictive(&self, input: &ControlInput, e_b: &Vector6<f64>) -> Vector6<f64> {
         let m = &self.model;
         let eta = &input.eta;
         let nu = &input.nu;
@@ -361,17 +510,24 @@ impl Controller for ModelBasedPid {
     fn update(&mut self, dt_s: f64, input: &ControlInput) -> Vector6<f64> {
         let (e_b, rate) = body_error(input);
         let tau_m = self.predictive(input, &e_b);
-        tau_m + self.pid.update(dt_s, &e_b, &rate, &input.mask)
+        let frozen =
+            self.anti_windup
+                .frozen(&e_b, self.last_tau.as_ref(), input.tau_achieved.as_ref());
+        let tau = tau_m + self.pid.update(dt_s, &e_b, &rate, &input.mask, &frozen);
+        self.last_tau = Some(tau);
+        tau
     }
 
     fn reset(&mut self) {
         self.pid.reset();
+        self.last_tau = None;
     }
 
     fn preload(&mut self, input: &ControlInput, tau: &Vector6<f64>) {
         let (e_b, rate) = body_error(input);
         let tau_m = self.predictive(input, &e_b);
         self.pid.preload(&e_b, &rate, &(tau - tau_m));
+        self.last_tau = Some(*tau);
     }
 }
 
@@ -386,7 +542,55 @@ mod tests {
             reference: Reference::hold(goal),
             current_ned_m_s: Vector3::zeros(),
             mask: HoldMask::ALL,
+            tau_achieved: None,
         }
+    }
+
+    #[test]
+    fn conditional_anti_windup_stops_the_integral_only_while_the_wrench_falls_short() {
+        // A constant 1 m surge error for 1 s; the thrusters deliver nothing (total shortfall)
+        // or everything. Thesis default (none): the surge integral grows by K_I·e·t either way.
+        let eta = Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0);
+        let goal = Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.0);
+        for kind in ControllerKind::ALL {
+            for (aw, delivered) in [
+                (AntiWindup::None, false),
+                (AntiWindup::Conditional, false),
+                (AntiWindup::Conditional, true),
+            ] {
+                let spec = ControllerSpec {
+                    anti_windup: aw,
+                    ..ControllerSpec::thesis(kind)
+                };
+                let mut c = spec.build();
+                let mut input = input_at(eta, goal);
+                let first = c.update(0.01, &input);
+                let mut last = first;
+                for _ in 0..100 {
+                    input.tau_achieved = Some(if delivered { last } else { Vector6::zeros() });
+                    last = c.update(0.01, &input);
+                }
+                let growth = last[0] - first[0];
+                let frozen = aw == AntiWindup::Conditional && !delivered;
+                if frozen {
+                    assert!(growth.abs() < 1e-9, "{kind} {aw:?}: surge grew {growth}");
+                } else {
+                    assert!(
+                        growth > 1e-4,
+                        "{kind} {aw:?} delivered {delivered}: {growth}"
+                    );
+                }
+            }
+        }
+        // The thesis controllers keep no anti-windup by default; the robust ones do.
+        assert_eq!(
+            ControllerSpec::thesis(ControllerKind::ModelBased).anti_windup,
+            AntiWindup::None
+        );
+        assert_eq!(
+            ControllerSpec::thesis(ControllerKind::SlidingMode).anti_windup,
+            AntiWindup::Conditional
+        );
     }
 
     #[test]

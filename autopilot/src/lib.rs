@@ -13,6 +13,7 @@ pub mod metrics;
 pub mod modes;
 pub mod pilot;
 pub mod reference;
+pub mod robust;
 pub mod sysid;
 
 pub use allocation::{Allocation, AllocationMethod, Allocator};

@@ -120,6 +120,11 @@ impl Autopilot {
         self.controllers[self.active].name()
     }
 
+    /// The active controller's disturbance estimate, if it keeps one (model-based-dob).
+    pub fn disturbance_estimate(&self) -> Option<crate::controller::DisturbanceEstimate> {
+        self.controllers[self.active].disturbance_estimate()
+    }
+
     /// Index of the active controller.
     pub fn active_controller(&self) -> usize {
         self.active
@@ -277,6 +282,7 @@ impl Autopilot {
                     reference,
                     current_ned_m_s: self.current_estimate_ned_m_s,
                     mask,
+                    tau_achieved: self.last_input.is_some().then_some(self.last.tau_achieved),
                 };
                 let tau = self.controllers[self.active].update(dt_s, &input);
                 self.last_input = Some(input);

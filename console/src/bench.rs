@@ -207,6 +207,7 @@ fn controller(b: &ControllerBench) -> anyhow::Result<()> {
         reference: Reference::hold(Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.5)),
         current_ned_m_s: Vector3::new(0.2, 0.2, 0.0),
         mask: HoldMask::ALL,
+        tau_achieved: Some(Vector6::new(5.0, -2.0, 3.0, 0.1, 0.0, 0.4)),
     };
     let mut results = Vec::new();
     for kind in ControllerKind::ALL {

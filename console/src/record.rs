@@ -140,5 +140,13 @@ pub fn frame_of(
         current_ned_m_s: [c.x, c.y, c.z],
         link_rtt_s: None,
         link_lost: None,
+        disturbance_body: view.disturbance.map(|d| d.wrench_body.into()),
+        current_estimate_ned_m_s: view.disturbance.map(|d| {
+            [
+                d.current_ned_m_s.x,
+                d.current_ned_m_s.y,
+                d.current_ned_m_s.z,
+            ]
+        }),
     }
 }

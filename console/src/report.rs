@@ -322,14 +322,17 @@ fn markdown(
         let mut row = format!("| {} |", d.name());
         for c in all {
             let r = &c.steps[i];
-            let (ts, os) = thesis_entry(c.kind, d);
+            let thesis = thesis_entry(c.kind, d).map_or("--".to_owned(), |(ts, os)| {
+                format!(
+                    "{ts} s, {}",
+                    os.map_or("--".to_owned(), |o| format!("{o} %"))
+                )
+            });
             write!(
                 row,
-                " {} | {:.2} % | {} s, {} |",
+                " {} | {:.2} % | {thesis} |",
                 crate::experiment::fmt_opt_s(r.metrics.settling_time_s),
                 r.metrics.overshoot_pct,
-                ts,
-                os.map_or("--".to_owned(), |o| format!("{o} %"))
             )?;
         }
         writeln!(md, "{row}")?;
@@ -403,8 +406,9 @@ fn markdown(
         )?;
         for c in all {
             let thesis = match c.kind {
-                ControllerKind::Linear => 0.4,
-                ControllerKind::ModelBased => 1.1,
+                ControllerKind::Linear => "0.4",
+                ControllerKind::ModelBased => "1.1",
+                ControllerKind::SlidingMode | ControllerKind::ModelBasedDob => "-",
             };
             writeln!(
                 md,

@@ -308,6 +308,8 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
             current_ned_m_s: [c.x, c.y, c.z],
             link_rtt_s: None,
             link_lost: None,
+            disturbance_body: None,
+            current_estimate_ned_m_s: None,
         });
     };
     let res = serve_ardupilot_json(&cfg, cancel, &mut log, &mut observe);

@@ -92,6 +92,8 @@ fn frame(
         current_ned_m_s: [c.x, c.y, c.z],
         link_rtt_s: None,
         link_lost: None,
+        disturbance_body: None,
+        current_estimate_ned_m_s: None,
     }
 }
 

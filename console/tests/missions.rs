@@ -62,6 +62,45 @@ fn mission_station_keeping_in_current_passes() {
 }
 
 #[test]
+fn mission_robust_station_keep_passes_with_sliding_mode() {
+    passes("robust-station-keep.toml");
+}
+
+#[test]
+fn mission_robust_station_keep_dob_passes_and_its_observer_finds_the_current() {
+    let run = passes("robust-station-keep-dob.toml");
+    let c = run
+        .checks
+        .iter()
+        .find(|c| c.key.ends_with("current_estimate_ned_m_s"))
+        .unwrap();
+    let err = c.json["error_m_s"].as_f64().unwrap();
+    assert!(err < 0.034, "{err}");
+}
+
+#[test]
+fn robust_station_keep_mission_fails_with_the_thesis_model_based_pid() {
+    // Issue 16's case: the thesis gains never cancel the mismatched Munk moments.
+    let mut m = file::load(&missions_dir().join("robust-station-keep.toml")).unwrap();
+    m.controller = tether_autopilot::ControllerKind::ModelBased;
+    let run = run_lockstep(&m);
+    let eta = run.checks.iter().find(|c| c.key.ends_with(".eta")).unwrap();
+    assert!(!eta.pass);
+    let roll_err = eta.json["error"][3].as_f64().unwrap().abs();
+    assert!(roll_err > 0.3, "roll error {roll_err} rad");
+    // And the estimate check refuses a controller without an observer.
+    let mut d = file::load(&missions_dir().join("robust-station-keep-dob.toml")).unwrap();
+    d.controller = tether_autopilot::ControllerKind::SlidingMode;
+    let run = run_lockstep(&d);
+    let c = run
+        .checks
+        .iter()
+        .find(|c| c.key.ends_with("current_estimate_ned_m_s"))
+        .unwrap();
+    assert!(!c.pass && c.got.contains("no estimate"), "{}", c.got);
+}
+
+#[test]
 fn mission_thesis_path_linear_passes() {
     let run = passes("thesis-path-linear.toml");
     // The linear PID lags the moving reference: tens of cm off the path (thesis Fig. 6.9).

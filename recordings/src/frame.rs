@@ -34,6 +34,11 @@ pub struct Frame {
     pub link_rtt_s: Option<f64>,
     /// A remote link's telemetry lost so far (sequence gaps).
     pub link_lost: Option<u64>,
+    /// The controller's disturbance estimate d̂ (BODY, N, N·m), if it keeps one
+    /// (model-based-dob).
+    pub disturbance_body: Option<[f64; 6]>,
+    /// The water current that estimate implies (NED, m/s).
+    pub current_estimate_ned_m_s: Option<[f64; 3]>,
 }
 
 /// Severity of an event.

@@ -78,6 +78,14 @@ pub fn tau_achieved(i: usize) -> String {
 pub fn thrust(k: usize) -> String {
     format!("thrust/{}", THRUSTER_NAMES[k])
 }
+/// `estimate/disturbance/<name>`: a disturbance observer's d̂ (BODY, N, N·m).
+pub fn disturbance(i: usize) -> String {
+    format!("estimate/disturbance/{}", TAU_NAMES[i])
+}
+/// `estimate/current/<x|y|z>`: the current the observer's d̂ implies (NED, m/s).
+pub fn current_estimate(i: usize) -> String {
+    format!("estimate/current/{}", ETA_NAMES[i])
+}
 /// `pwm/T<k>` (µs).
 pub fn pwm(k: usize) -> String {
     format!("pwm/{}", THRUSTER_NAMES[k])

@@ -87,8 +87,9 @@ pub const COLUMN_BATCH: usize = 1000;
 
 /// Scalar series logged per frame, in a fixed order: pose 6, goal 6, error 6, τ commanded 6,
 /// τ achieved 6, thrust 8, pwm 8, saturation 1, ν 6, link round trip and loss 2 (remote links
-/// only: not logged on the embedded one).
-const SERIES: usize = 55;
+/// only: not logged on the embedded one), disturbance estimate 6 and the current it implies 3
+/// (only for a controller with an observer).
+const SERIES: usize = 64;
 
 fn series_paths() -> Vec<String> {
     let mut p = Vec::with_capacity(SERIES);
@@ -103,6 +104,8 @@ fn series_paths() -> Vec<String> {
     p.extend((0..6).map(layout::nu));
     p.push(layout::LINK_RTT.to_owned());
     p.push(layout::LINK_LOST.to_owned());
+    p.extend((0..6).map(layout::disturbance));
+    p.extend((0..3).map(layout::current_estimate));
     p
 }
 
@@ -131,6 +134,12 @@ fn series_values(f: &Frame) -> [Option<f64>; SERIES] {
     }
     v[53] = f.link_rtt_s.map(|s| s * 1e3);
     v[54] = f.link_lost.map(|n| n as f64);
+    for i in 0..6 {
+        v[55 + i] = f.disturbance_body.map(|d| d[i]);
+    }
+    for i in 0..3 {
+        v[61 + i] = f.current_estimate_ned_m_s.map(|c| c[i]);
+    }
     v
 }
 
@@ -156,6 +165,7 @@ pub fn blueprint() -> Blueprint {
     let thrust = TimeSeriesView::new("thrust (N)").with_origin("/thrust");
     let tau = TimeSeriesView::new("tau").with_origin("/tau");
     let pwm = TimeSeriesView::new("pwm (µs)").with_contents(["/pwm/**", "/saturation/**"]);
+    let estimate = TimeSeriesView::new("disturbance estimate").with_origin("/estimate");
     let events = TextLogView::new("events").with_origin("/events");
     Blueprint::new(Horizontal::new([
         // Centred on the vehicle (the camera follows it), showing the whole NED world around it.
@@ -172,6 +182,7 @@ pub fn blueprint() -> Blueprint {
                 thrust.into(),
                 tau.into(),
                 pwm.into(),
+                estimate.into(),
             ])
             .into(),
             events.into(),

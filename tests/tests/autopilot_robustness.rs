@@ -91,6 +91,9 @@ fn model_based_sweep_limit_is_at_least_twice_the_linear_one() {
         (0.2..=0.5).contains(&lin),
         "linear limit {lin} m/s (thesis 0.4)"
     );
+    // Today's limits, kept by the thesis variants (issue 16 must not move them).
+    assert!((lin - 0.3).abs() < 1e-9, "linear limit {lin}");
+    assert!((mb - 1.0).abs() < 1e-9, "model-based limit {mb}");
     assert!(
         mb >= 2.0 * lin,
         "model-based limit {mb} m/s vs linear {lin} m/s"

@@ -78,8 +78,11 @@ fn controller_iterations_and_allocation_do_not_allocate() {
         .iter()
         .map(|k| ControllerSpec::thesis(*k).build())
         .collect();
+    // The optimal allocation builds a Clarabel problem when T⁺τ saturates (it allocates; its
+    // cost is in `tether bench controller`): every other method is allocation-free.
     let allocators: Vec<_> = AllocationMethod::ALL
         .iter()
+        .filter(|m| **m != AllocationMethod::Optimal)
         .map(|m| Allocator::new(&params, *m))
         .collect();
     let mut input = ControlInput {
@@ -88,6 +91,7 @@ fn controller_iterations_and_allocation_do_not_allocate() {
         reference: Reference::hold(Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.5)),
         current_ned_m_s: Vector3::new(0.2, 0.2, 0.0),
         mask: HoldMask::ALL,
+        tau_achieved: Some(Vector6::new(5.0, -2.0, 3.0, 0.1, 0.0, 0.4)),
     };
     counting(true);
     let before = allocations();

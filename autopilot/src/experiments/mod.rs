@@ -1,11 +1,12 @@
 //! The thesis experiments (§6.2–6.3) as pure, single-threaded functions: step responses
 //! ([`step`]), path following ([`path`]), Monte Carlo trials and their statistics
-//! ([`montecarlo`]), the current sweep ([`sweep`]) and the thesis's own figures ([`thesis`]).
+//! ([`montecarlo`]), station keeping in unknown currents ([`station`]), the current sweep ([`sweep`]) and the thesis's own figures ([`thesis`]).
 //! Independent runs are spread over threads by the caller through [`TrialMap`]: the console
 //! passes its parallel map, tests may pass [`Sequential`].
 
 pub mod montecarlo;
 pub mod path;
+pub mod station;
 pub mod step;
 pub mod sweep;
 pub mod thesis;
@@ -21,8 +22,12 @@ pub use montecarlo::{
     run_montecarlo, splitmix64, trial_seed,
 };
 pub use path::{PathRun, path_following, path_following_observed};
+pub use station::{
+    STATION_GOAL_OFFSET_M, StationResult, StationSpec, StationTrial, run_station_keeping,
+    station_keeping_trial, station_trial,
+};
 pub use step::{StepGoal, StepRun, six_steps, step_response, step_response_observed};
-pub use sweep::{SweepLevel, run_sweep};
+pub use sweep::{SweepLevel, hold_limit_m_s, hold_wrench, run_sweep, thesis_step_goals};
 pub use thesis::{THESIS_TABLE_6_3, ThesisEntry, thesis_entry};
 
 /// Initial pose of all thesis simulations (6.12).
@@ -117,6 +122,8 @@ pub struct TickView<'a> {
     pub allocation: &'a crate::Allocation,
     /// The water.
     pub env: &'a Environment,
+    /// The controller's disturbance estimate, if it keeps one.
+    pub disturbance: Option<crate::controller::DisturbanceEstimate>,
 }
 
 impl<'a> TickView<'a> {
@@ -129,6 +136,7 @@ impl<'a> TickView<'a> {
             reference,
             allocation: lp.last_allocation(),
             env: lp.env(),
+            disturbance: lp.disturbance_estimate(),
         }
     }
 }

@@ -21,6 +21,13 @@ pub struct StepRun {
     pub metrics: StepMetrics,
     /// Seconds with at least one thruster saturated.
     pub saturated_s: f64,
+    /// Control effort: the mean over ticks of Σ|F_i|, the eight thrusters' force magnitudes, N.
+    #[serde(default)]
+    pub mean_thrust_n: f64,
+    /// Chattering: the mean over ticks of (1/8) Σ|u_i(k) − u_i(k−1)|, the thruster commands'
+    /// change per tick (normalised, 1 = full range per tick).
+    #[serde(default)]
+    pub mean_abs_du: f64,
     /// Sample times, s (empty unless a trace was asked for).
     pub times_s: Vec<f64>,
     /// The stepped coordinate of η relative to its initial value (empty unless asked for).
@@ -103,15 +110,19 @@ pub fn step_response_observed(
     values.push(0.0);
     let i = dof.index();
     let mut saturated_ticks = 0usize;
+    let (mut thrust_sum, mut du_sum, mut done) = (0.0, 0.0, 0usize);
+    let mut last_u = lp.last_allocation().u;
     let mut unwrapped = 0.0;
     if observer(&TickView::of(&lp, &reference)) == Flow::Continue {
         for _ in 0..ticks {
-            if lp
-                .tick(&reference, &HoldMask::ALL, &Vector6::zeros())?
-                .is_saturated()
-            {
+            let a = lp.tick(&reference, &HoldMask::ALL, &Vector6::zeros())?;
+            if a.is_saturated() {
                 saturated_ticks += 1;
             }
+            thrust_sum += a.forces_n.abs().sum();
+            du_sum += (a.u - last_u).abs().sum() / 8.0;
+            last_u = a.u;
+            done += 1;
             let eta = lp.state().eta();
             let v = if dof.is_rotation() {
                 // Unwrap relative to the previous sample so a yaw of 0.5 rad never jumps by 2π.
@@ -139,6 +150,8 @@ pub fn step_response_observed(
         size,
         metrics,
         saturated_s: saturated_ticks as f64 / cfg.controller_rate_hz,
+        mean_thrust_n: thrust_sum / done.max(1) as f64,
+        mean_abs_du: du_sum / done.max(1) as f64,
         times_s,
         values,
         final_eta: lp.state().eta(),

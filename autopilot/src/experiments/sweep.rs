@@ -1,12 +1,14 @@
 //! The current sweep (thesis §6.3.2): raise an equal current [c c c] until some DoF no longer
 //! settles.
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::Serialize;
 use tether_plant::{Dof, Environment, Params};
 
 use super::step::{StepGoal, StepRun, step_response};
 use super::{ExperimentError, Scenario, TrialMap, trial_seed};
+use super::{thesis_eta0, thesis_step_size};
+use crate::allocation::{AllocationMethod, Allocator};
 use crate::closed_loop::LoopConfig;
 use crate::controller::ControllerSpec;
 
@@ -79,4 +81,103 @@ pub fn run_sweep(
         k += 1;
     }
     Ok((limit, levels))
+}
+
+/// The goal poses of the six thesis steps (what a sweep level must hold at its end).
+pub fn thesis_step_goals() -> [Vector6<f64>; 6] {
+    Dof::ALL.map(|d| {
+        let mut g = thesis_eta0();
+        g[d.index()] += thesis_step_size(d);
+        g
+    })
+}
+
+/// The wrench that holds `plant` at rest at pose `eta` in the NED current `current_ned_m_s`:
+/// τ = C_A(ν_r)ν_r + D(ν_r)ν_r + g(η) with ν = 0, ν_r = −ν_c (thesis 4.36 at rest), taken from
+/// the plant's own derivative as τ = −M ν̇(τ = 0).
+pub fn hold_wrench(
+    plant: &Params,
+    eta: &Vector6<f64>,
+    current_ned_m_s: &Vector3<f64>,
+) -> Vector6<f64> {
+    let q = UnitQuaternion::from_euler_angles(eta[3], eta[4], eta[5]);
+    let env = Environment::with_current(*current_ned_m_s);
+    let d = tether_plant::sim::derivative(
+        q.quaternion(),
+        &Vector6::zeros(),
+        &Vector6::zeros(),
+        plant,
+        &env,
+    );
+    -(plant.m() * d.nu)
+}
+
+/// Whether `method`'s thrusters reach every hold wrench of `poses` in [c c c] to 0.01 N.
+fn holdable(alloc: &Allocator, plant: &Params, poses: &[Vector6<f64>], c: f64) -> bool {
+    poses.iter().all(|eta| {
+        let tau = hold_wrench(plant, eta, &Vector3::repeat(c));
+        (alloc.allocate(&tau).tau_achieved - tau).amax() < 1e-2
+    })
+}
+
+/// The sweep's physical limit for an allocation: the largest c ≤ `max_m_s` (to 10⁻⁴ m/s) at
+/// which the thrusters, allocated by `method`, can hold the vehicle at rest at every one of
+/// `poses` in the current [c c c]. No controller can settle a level above it. With
+/// [`AllocationMethod::Optimal`] this is the limit of any allocation (its box-constrained fit
+/// is exact whenever an exact fit exists). Bisection, assuming the hold wrench grows with c.
+pub fn hold_limit_m_s(
+    plant: &Params,
+    method: AllocationMethod,
+    poses: &[Vector6<f64>],
+    max_m_s: f64,
+) -> f64 {
+    let alloc = Allocator::new(plant, method);
+    if holdable(&alloc, plant, poses, max_m_s) {
+        return max_m_s;
+    }
+    let (mut lo, mut hi) = (0.0, max_m_s);
+    while hi - lo > 1e-4 {
+        let mid = 0.5 * (lo + hi);
+        if holdable(&alloc, plant, poses, mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hold_limits_of_the_thesis_steps_are_the_thrusters_not_the_controller() {
+        let p = Params::bluerov2_heavy();
+        let goals = thesis_step_goals();
+        let pinv = hold_limit_m_s(&p, AllocationMethod::Pinv, &goals, 3.0);
+        let optimal = hold_limit_m_s(&p, AllocationMethod::Optimal, &goals, 3.0);
+        // The roll-stepped pose binds: 1.03 m/s clipped pinv, 1.16 m/s for any allocation.
+        assert!((1.03..1.04).contains(&pinv), "pinv {pinv}");
+        assert!((1.16..1.17).contains(&optimal), "optimal {optimal}");
+        // Level attitude alone (the translation steps) reaches ≈ 1.22 and ≈ 1.26 m/s.
+        let level = &goals[..3];
+        let pinv_level = hold_limit_m_s(&p, AllocationMethod::Pinv, level, 3.0);
+        let opt_level = hold_limit_m_s(&p, AllocationMethod::Optimal, level, 3.0);
+        assert!(
+            (1.22..1.23).contains(&pinv_level),
+            "pinv level {pinv_level}"
+        );
+        assert!(
+            (1.26..1.27).contains(&opt_level),
+            "optimal level {opt_level}"
+        );
+        // In still water the hold wrench is +Z (down) against the 2 N net buoyancy.
+        let still = hold_wrench(&p, &thesis_eta0(), &Vector3::zeros());
+        let b = p.hydrostatics();
+        assert!(
+            (still[2] - (b.buoyancy_n - b.weight_n)).abs() < 1e-9,
+            "{still}"
+        );
+    }
 }

@@ -17,12 +17,13 @@ pub const THESIS_TABLE_6_3: [(Dof, ThesisEntry, ThesisEntry); 6] = [
     (Dof::Yaw, (16.0, Some(6.6)), (5.2, Some(2.51))),
 ];
 
-/// Table 6.3 entry of a controller and DoF.
-pub fn thesis_entry(kind: ControllerKind, dof: Dof) -> ThesisEntry {
+/// Table 6.3 entry of a controller and DoF (None for controllers the thesis did not run).
+pub fn thesis_entry(kind: ControllerKind, dof: Dof) -> Option<ThesisEntry> {
     let row = &THESIS_TABLE_6_3[dof.index()];
     match kind {
-        ControllerKind::Linear => row.1,
-        ControllerKind::ModelBased => row.2,
+        ControllerKind::Linear => Some(row.1),
+        ControllerKind::ModelBased => Some(row.2),
+        ControllerKind::SlidingMode | ControllerKind::ModelBasedDob => None,
     }
 }
 
@@ -37,11 +38,12 @@ mod tests {
         }
         assert_eq!(
             thesis_entry(ControllerKind::ModelBased, Dof::Yaw),
-            (5.2, Some(2.51))
+            Some((5.2, Some(2.51)))
         );
         assert_eq!(
             thesis_entry(ControllerKind::Linear, Dof::Heave),
-            (49.0, None)
+            Some((49.0, None))
         );
+        assert_eq!(thesis_entry(ControllerKind::SlidingMode, Dof::Surge), None);
     }
 }

@@ -6,6 +6,7 @@
 
 pub mod montecarlo;
 pub mod path;
+pub mod station;
 pub mod step;
 pub mod sweep;
 
@@ -48,6 +49,10 @@ enum Experiment {
     Montecarlo(montecarlo::McArgs),
     /// Current sweep (§6.3.2): raise the current [c c c] until some DoF no longer settles.
     Sweep(sweep::SweepArgs),
+    /// Station keeping in currents the controller is not told (random speed up to 0.7 m/s in
+    /// any direction, random heading, ±10 % hydrodynamics): how many trials stay within
+    /// 0.1 m / 0.05 rad after 40 s, and the worst.
+    StationKeep(station::StationArgs),
     /// Both controllers side by side: a Markdown report with tables and SVG plots.
     Compare(crate::report::CompareArgs),
 }
@@ -64,8 +69,9 @@ pub enum DerivativeArg {
 /// How the controller is built and the loop is run.
 #[derive(Debug, Clone, Args)]
 pub struct ControlArgs {
-    /// Controller: `linear` (thesis 6.1–6.3, Table 6.1 gains) or `model-based` (6.4–6.11,
-    /// Table 6.2 gains).
+    /// Controller: the thesis's `linear` (6.1–6.3, Table 6.1 gains) or `model-based` (6.4–6.11,
+    /// Table 6.2 gains), or the robust `sliding-mode` (integral SMC on the same model terms) or
+    /// `model-based-dob` (model-based PID + disturbance observer; needs no current estimate).
     #[arg(long, default_value = "model-based")]
     pub controller: ControllerKind,
     /// Bandwidth λ of the model-based PID, 1/s.
@@ -77,11 +83,29 @@ pub struct ControlArgs {
     /// Filter coefficient N (1/s) of `--derivative filtered`.
     #[arg(long, default_value_t = 100.0)]
     pub derivative_n: f64,
+    /// Boundary layer Φ of `sliding-mode` (m/s, rad/s, all DoFs): inside it the switching
+    /// term is linear in s (no chattering); smaller Φ is stiffer.
+    #[arg(long, default_value_t = tether_autopilot::robust::SmcGains::DEFAULT.phi[0])]
+    pub smc_phi: f64,
+    /// Switching gain K of `sliding-mode`, as a multiple of its defaults (10 N translations,
+    /// 1 N·m rotations).
+    #[arg(long, default_value_t = 1.0)]
+    pub smc_k_scale: f64,
+    /// Observer gain L of `model-based-dob`, 1/s (the estimate's time constant is 1/L).
+    #[arg(long, default_value_t = tether_autopilot::robust::DEFAULT_OBSERVER_GAIN)]
+    pub observer_gain: f64,
+    /// Integrator hygiene when allocation saturates: `none` (integrate always) or
+    /// `conditional` (a DoF's integrator stops while its wrench falls short in the error's
+    /// direction). Default: `none` for the thesis controllers (unchanged), `conditional` for
+    /// sliding-mode and model-based-dob.
+    #[arg(long)]
+    pub anti_windup: Option<tether_autopilot::controller::AntiWindup>,
     /// Controller rate, Hz (divides the plant rate).
     #[arg(long, default_value_t = 100.0)]
     pub rate_hz: f64,
     /// Control allocation: `pinv` (thesis 4.65, clip each thruster), `scaled`
-    /// (direction-preserving) or `redistributed` (null-space redistribution).
+    /// (direction-preserving), `redistributed` (null-space redistribution) or `optimal` (the
+    /// box-constrained least-squares optimum, moments first, by the Clarabel solver).
     #[arg(long, default_value = "pinv")]
     pub allocation: AllocationMethod,
     #[command(flatten)]
@@ -172,8 +196,23 @@ impl ControlArgs {
             }
             None => plant.clone(),
         };
+        for (flag, v) in [
+            ("--smc-phi", self.smc_phi),
+            ("--smc-k-scale", self.smc_k_scale),
+            ("--observer-gain", self.observer_gain),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                bail!("{flag} {v}: expected a number > 0");
+            }
+        }
         let mut spec = ControllerSpec::thesis(self.controller);
         spec.model = model;
+        spec.smc.phi = [self.smc_phi; 6];
+        spec.smc.k = spec.smc.k.map(|k| k * self.smc_k_scale);
+        spec.observer_gain = self.observer_gain;
+        if let Some(a) = self.anti_windup {
+            spec.anti_windup = a;
+        }
         spec.lambda = self.lambda;
         spec.derivative = match self.derivative {
             DerivativeArg::Velocity => Derivative::Velocity,
@@ -263,6 +302,7 @@ pub fn run(cmd: &ExperimentCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode
         Experiment::Path(a) => path::run(a, cancel),
         Experiment::Montecarlo(a) => montecarlo::run(a, cancel),
         Experiment::Sweep(a) => sweep::run(a, cancel),
+        Experiment::StationKeep(a) => station::run(a, cancel),
         Experiment::Compare(a) => crate::report::compare(a, cancel),
     }
 }

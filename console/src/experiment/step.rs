@@ -126,6 +126,7 @@ fn run_over_link(
             max_thrust_saturation_s: None,
             settled: None,
             max_cross_track_m: None,
+            current_estimate: None,
             relative: false,
             settle_tolerance: None,
             line: None,
@@ -144,7 +145,7 @@ fn run_over_link(
                 x["dof"] == d.name() && (x["at_s"].as_f64().unwrap_or(f64::NAN) - at_s).abs() < 1e-6
             })
         });
-        let (ts, os) = thesis_entry(s.spec.kind, *d);
+        let (ts, os) = thesis_entry(s.spec.kind, *d).map_or((None, None), |(t, o)| (Some(t), o));
         dofs_json.insert(
             d.name().to_owned(),
             json!({
@@ -368,9 +369,9 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         let mut map = serde_json::Map::new();
         for r in &runs {
             let mut v = metrics_json(r);
-            let (ts, os) = thesis_entry(kind, r.dof);
-            v["thesis_settling_time_s"] = json!(ts);
-            v["thesis_overshoot_pct"] = json!(os.unwrap_or(0.0));
+            let entry = thesis_entry(kind, r.dof);
+            v["thesis_settling_time_s"] = json!(entry.map(|e| e.0));
+            v["thesis_overshoot_pct"] = json!(entry.map(|e| e.1.unwrap_or(0.0)));
             if a.trace {
                 v["times_s"] = json!(r.times_s);
                 v["values"] = json!(r.values);
@@ -408,10 +409,12 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             "DoF", "step", "settling", "overshoot", "ss error", "thesis ts", "thesis os"
         );
         for (r, d) in runs.iter().zip(&dofs) {
-            let (ts, os) = thesis_entry(kind, *d);
+            let entry = thesis_entry(kind, *d);
+            let ts = entry.map_or("--".to_owned(), |e| format!("{:.1} s", e.0));
+            let os = entry.and_then(|e| e.1);
             let unit = if d.is_rotation() { "rad" } else { "m" };
             println!(
-                "  {:<6} {:>4} {:<3} {:>13} {:>10.2}% {:>8.1e} {:<3} | {:>7.1} s {:>9}",
+                "  {:<6} {:>4} {:<3} {:>13} {:>10.2}% {:>8.1e} {:<3} | {:>9} {:>9}",
                 d.name(),
                 r.size,
                 unit,

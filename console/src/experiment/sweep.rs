@@ -7,7 +7,7 @@ use anyhow::bail;
 use clap::Args;
 use indicatif::ProgressBar;
 use serde_json::json;
-use tether_autopilot::experiments::{self, SweepLevel};
+use tether_autopilot::experiments::{self, SweepLevel, hold_limit_m_s, thesis_step_goals};
 use tether_transport::CancelToken;
 
 use super::{ControlArgs, Setup, check_seconds, metrics_json, progress};
@@ -28,7 +28,9 @@ pub struct SweepArgs {
     /// Add the thesis's ±10 % noise to each level's current, seeded (default: exact levels).
     #[arg(long)]
     seed: Option<u64>,
-    /// Print JSON: {"limit_m_s": .., "levels": [{"current_m_s", "settled", "dofs": {..}}, ..]}.
+    /// Print JSON: {"limit_m_s": .., "hold_limit_m_s": .., "levels": [{"current_m_s", "settled",
+    /// "dofs": {..}}, ..]}; hold_limit_m_s is the current up to which the thrusters can hold the
+    /// six goal poses at rest at all (with this allocation, and with any).
     #[arg(long)]
     json: bool,
 }
@@ -68,6 +70,15 @@ pub fn run(a: &SweepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
     let (limit, levels) = run_sweep(&s, a.step, a.seconds, a.max, a.seed, &bar)?;
     bar.finish_and_clear();
+    // What the thrusters can hold at all at the six goal poses with this allocation (and with
+    // the best one): no controller settles a level above it.
+    let physical = hold_limit_m_s(&s.plant, s.cfg.allocation, &thesis_step_goals(), a.max);
+    let physical_best = hold_limit_m_s(
+        &s.plant,
+        tether_autopilot::AllocationMethod::Optimal,
+        &thesis_step_goals(),
+        a.max,
+    );
     if a.json {
         let lv: Vec<_> = levels
             .iter()
@@ -82,6 +93,9 @@ pub fn run(a: &SweepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         let doc = json!({
             "controller": s.spec.kind.name(),
             "limit_m_s": limit,
+            "allocation": s.cfg.allocation.name(),
+            "hold_limit_m_s": physical,
+            "hold_limit_any_allocation_m_s": physical_best,
             "step_m_s": a.step,
             "seconds": a.seconds,
             "wall_seconds": t0.elapsed().as_secs_f64(),
@@ -120,6 +134,10 @@ pub fn run(a: &SweepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             );
         }
         println!("  limit: {limit:.2} m/s (thesis: 0.4 m/s linear, 1.1 m/s model-based)");
+        println!(
+            "  the thrusters can hold the six goal poses at rest up to {physical:.3} m/s with --allocation {} ({physical_best:.3} m/s with any allocation)",
+            s.cfg.allocation
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -78,6 +78,8 @@ struct RawExpect {
     max_thrust_saturation_s: Option<f64>,
     settled: Option<bool>,
     max_cross_track_m: Option<f64>,
+    current_estimate_ned_m_s: Option<[f64; 3]>,
+    current_estimate_tolerance_m_s: Option<f64>,
     relative: Option<bool>,
 }
 
@@ -150,6 +152,9 @@ pub struct Expect {
     pub settled: Option<bool>,
     /// Largest distance from the waypoint path over the window, m.
     pub max_cross_track_m: Option<f64>,
+    /// The current the controller's disturbance observer estimates over the window (NED, m/s)
+    /// and the tolerance on its distance (m/s; default 0.05).
+    pub current_estimate: Option<([f64; 3], f64)>,
     /// `eta` is an offset from the pose of the run's first telemetry (a remote vehicle is
     /// wherever it is when the run starts), not a pose.
     pub relative: bool,
@@ -557,9 +562,32 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
                 ));
             }
         }
+        let current_estimate = match (x.current_estimate_ned_m_s, x.current_estimate_tolerance_m_s)
+        {
+            (Some(c), tol) => {
+                if !c.iter().all(|v| v.is_finite()) {
+                    return Err(e(
+                        "current_estimate_ned_m_s",
+                        format!("{c:?}: expected three finite numbers"),
+                    ));
+                }
+                Some((c, tol.unwrap_or(0.05)))
+            }
+            (None, Some(_)) => {
+                return Err(e(
+                    "current_estimate_tolerance_m_s",
+                    "given without current_estimate_ned_m_s".into(),
+                ));
+            }
+            (None, None) => None,
+        };
         for (key, v) in [
             ("max_thrust_saturation_s", x.max_thrust_saturation_s),
             ("max_cross_track_m", x.max_cross_track_m),
+            (
+                "current_estimate_tolerance_m_s",
+                x.current_estimate_tolerance_m_s,
+            ),
         ] {
             if let Some(v) = v
                 && !(v.is_finite() && v >= 0.0)
@@ -575,6 +603,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
             max_thrust_saturation_s: x.max_thrust_saturation_s,
             settled: x.settled,
             max_cross_track_m: x.max_cross_track_m,
+            current_estimate,
             relative: x.relative.unwrap_or(false),
             settle_tolerance,
             line: ctx.line_of("expect", Some(i), ""),
@@ -585,10 +614,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
             && ex.max_thrust_saturation_s.is_none()
             && ex.settled.is_none()
             && ex.max_cross_track_m.is_none()
+            && ex.current_estimate.is_none()
         {
             return Err(e(
                 "",
-                "expects nothing: give eta, mode, armed, max_thrust_saturation_s, settled or max_cross_track_m".into(),
+                "expects nothing: give eta, mode, armed, max_thrust_saturation_s, settled, max_cross_track_m or current_estimate_ned_m_s".into(),
             ));
         }
         expects.push(ex);

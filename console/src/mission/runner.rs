@@ -35,6 +35,8 @@ pub struct Sample {
     pub vehicle_armed: bool,
     /// Thrusters saturated.
     pub saturated: u8,
+    /// The current the controller's disturbance observer estimates (NED, m/s), if it has one.
+    pub current_estimate_ned_m_s: Option<[f64; 3]>,
 }
 
 /// The result of one check.
@@ -170,6 +172,10 @@ pub fn run(
             } else {
                 0
             },
+            current_estimate_ned_m_s: core.autopilot().disturbance_estimate().map(|d| {
+                let c = d.current_ned_m_s;
+                [c.x, c.y, c.z]
+            }),
         });
         crate::pilot::session::log_tick(&mut core, recorder.as_deref_mut(), &mut events)?;
         if now - start - last_progress >= 1.0 {
@@ -537,6 +543,44 @@ fn check_all(m: &Mission, samples: &[Sample], paths: &[PathSeg], dt: f64) -> Vec
                 json!({"expected": want, "got": is, "moved": span, "tolerance": tol}),
                 is == want,
             ));
+        }
+        if let Some((want, tol)) = x.current_estimate {
+            // The worst sample: the largest distance from the expected current.
+            let worst = w
+                .iter()
+                .map(|s| {
+                    let d = s.current_estimate_ned_m_s.map(|c| {
+                        ((c[0] - want[0]).powi(2)
+                            + (c[1] - want[1]).powi(2)
+                            + (c[2] - want[2]).powi(2))
+                        .sqrt()
+                    });
+                    (s, d)
+                })
+                .max_by(|a, b| {
+                    a.1.unwrap_or(f64::INFINITY)
+                        .total_cmp(&b.1.unwrap_or(f64::INFINITY))
+                });
+            if let Some((s, d)) = worst {
+                let got = match s.current_estimate_ned_m_s {
+                    Some(c) => format!(
+                        "({:.3}, {:.3}, {:.3}) m/s at {:.2} s",
+                        c[0], c[1], c[2], s.t_s
+                    ),
+                    None => format!(
+                        "no estimate at {:.2} s (the controller has no observer: use model-based-dob)",
+                        s.t_s
+                    ),
+                };
+                out.push(mk(
+                    "current_estimate_ned_m_s",
+                    format!("({:.3}, {:.3}, {:.3}) ± {tol:.3} m/s", want[0], want[1], want[2]),
+                    got,
+                    d.map_or("-".into(), |d| format!("{d:.3} m/s")),
+                    json!({"expected": want, "tolerance_m_s": tol, "got": s.current_estimate_ned_m_s, "t_s": s.t_s, "error_m_s": d}),
+                    d.is_some_and(|d| d <= tol),
+                ));
+            }
         }
         if let Some(max) = x.max_cross_track_m {
             let t0 = w[0].t_s;

@@ -85,6 +85,9 @@ pub struct Snapshot {
     pub u: [f64; 8],
     /// Saturated thrusters.
     pub saturated: u8,
+    /// The active controller's disturbance estimate (model-based-dob): d̂ in BODY and the
+    /// current it implies in NED.
+    pub disturbance: Option<tether_autopilot::controller::DisturbanceEstimate>,
     /// Pilot gain (fraction).
     pub gain: f64,
     /// Pilot normalised wrench.
@@ -628,6 +631,14 @@ impl PilotCore {
             current_ned_m_s: [c.x, c.y, c.z],
             link_rtt_s: self.link_health.and_then(|h| h.last_rtt_s),
             link_lost: self.link_health.map(|h| h.lost),
+            disturbance_body: self
+                .autopilot
+                .disturbance_estimate()
+                .map(|d| d.wrench_body.into()),
+            current_estimate_ned_m_s: self.autopilot.disturbance_estimate().map(|d| {
+                let c = d.current_ned_m_s;
+                [c.x, c.y, c.z]
+            }),
         })
     }
 
@@ -658,6 +669,7 @@ impl PilotCore {
                 _ => a.u.into(),
             },
             saturated: a.saturated,
+            disturbance: self.autopilot.disturbance_estimate(),
             gain: self.input.gain(),
             pilot: self.input.wrench(),
             pads: self.input.pads(),

@@ -14,17 +14,19 @@ use super::core::{CoreConfig, PilotCore};
 use super::input::{InputState, Mapping};
 use super::script::TimedEvent;
 
-/// Both thesis controllers, `first` active, sharing derivative form, λ and model of `spec`.
+/// `spec` active and a second controller to switch to, sharing derivative form, λ and model of
+/// `spec`: the other thesis controller, or for a robust controller the model-based PID.
 pub fn controller_set(spec: &ControllerSpec) -> Vec<ControllerSpec> {
     let mut other = spec.clone();
     other.kind = match spec.kind {
-        ControllerKind::Linear => ControllerKind::ModelBased,
         ControllerKind::ModelBased => ControllerKind::Linear,
+        _ => ControllerKind::ModelBased,
     };
     other.gains = match other.kind {
         ControllerKind::Linear => PidGains::THESIS_LINEAR,
-        ControllerKind::ModelBased => PidGains::THESIS_MODEL_BASED,
+        _ => PidGains::THESIS_MODEL_BASED,
     };
+    other.anti_windup = ControllerSpec::thesis(other.kind).anti_windup;
     vec![spec.clone(), other]
 }
 

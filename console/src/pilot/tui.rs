@@ -504,6 +504,14 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
         })
         .collect();
     tl.push(Line::from(format!("saturated {}/8", s.saturated)));
+    if let Some(d) = &s.disturbance {
+        let c = d.current_ned_m_s;
+        let w = d.wrench_body;
+        tl.push(Line::from(format!(
+            "observer: current ({:+.2}, {:+.2}, {:+.2}) m/s NED  d̂ [{:+.1} {:+.1} {:+.1} N {:+.2} {:+.2} {:+.2} N·m]",
+            c.x, c.y, c.z, w[0], w[1], w[2], w[3], w[4], w[5]
+        )));
+    }
     tl.push(Line::from(format!(
         "pilot gain {:.0} %   pilot {}",
         s.gain * 100.0,

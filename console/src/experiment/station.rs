@@ -1,0 +1,166 @@
+//! `tether experiment station-keep`: station keeping in currents the controller is not told,
+//! with model error — random currents (any direction), headings and ±10 % hydrodynamics.
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::bail;
+use clap::Args;
+use serde_json::json;
+use tether_autopilot::experiments::{self, StationResult, StationSpec};
+use tether_transport::CancelToken;
+
+use super::{ControlArgs, check_seconds, progress};
+
+#[derive(Debug, Args)]
+pub struct StationArgs {
+    #[command(flatten)]
+    control: ControlArgs,
+    /// Number of trials.
+    #[arg(long, default_value_t = StationSpec::DEFAULT.trials)]
+    trials: usize,
+    /// Seed: trial i depends only on (seed, i), whatever --threads.
+    #[arg(long, default_value_t = StationSpec::DEFAULT.seed)]
+    seed: u64,
+    /// Simulated seconds per trial.
+    #[arg(long, default_value_t = StationSpec::DEFAULT.seconds)]
+    seconds: f64,
+    /// Judge the errors from this time to the end, s.
+    #[arg(long, default_value_t = StationSpec::DEFAULT.check_from_s)]
+    check_from: f64,
+    /// Largest current, m/s: each trial draws a speed in U(0, max) and a direction uniform on
+    /// the sphere (NED).
+    #[arg(long, default_value_t = StationSpec::DEFAULT.max_current_m_s)]
+    max_current: f64,
+    /// Hydrodynamic uncertainty of the plant (0.1: each parameter ±10 %).
+    #[arg(long, default_value_t = StationSpec::DEFAULT.uncertainty)]
+    uncertainty: f64,
+    /// Tell the controller each trial's current (default: it is told 0, as a real vehicle).
+    #[arg(long)]
+    current_known: bool,
+    /// Position tolerance, m.
+    #[arg(long, default_value_t = StationSpec::DEFAULT.tolerance_m)]
+    tolerance_m: f64,
+    /// Attitude tolerance per angle, rad.
+    #[arg(long, default_value_t = StationSpec::DEFAULT.tolerance_rad)]
+    tolerance_rad: f64,
+    /// Print JSON: {"controller", "spec", "passed", "worst", "trials": [{"trial",
+    /// "current_ned_m_s", "heading_rad", "position_error_m", "attitude_error_rad", "passed",
+    /// "saturated_s"}, ..]}.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `tether experiment station-keep`.
+pub fn run(a: &StationArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
+    check_seconds("--seconds", a.seconds)?;
+    if a.trials == 0 {
+        bail!("--trials 0: expected at least one trial");
+    }
+    if !(a.check_from.is_finite() && a.check_from >= 0.0 && a.check_from <= a.seconds) {
+        bail!(
+            "--check-from {}: expected a time in [0, --seconds {}]",
+            a.check_from,
+            a.seconds
+        );
+    }
+    if !(a.max_current.is_finite() && a.max_current >= 0.0) {
+        bail!(
+            "--max-current {}: expected a speed >= 0 (m/s)",
+            a.max_current
+        );
+    }
+    if !(a.uncertainty.is_finite() && (0.0..1.0).contains(&a.uncertainty)) {
+        bail!(
+            "--uncertainty {}: expected a fraction in [0, 1)",
+            a.uncertainty
+        );
+    }
+    for (flag, v) in [
+        ("--tolerance-m", a.tolerance_m),
+        ("--tolerance-rad", a.tolerance_rad),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{flag} {v}: expected a number > 0");
+        }
+    }
+    let s = a.control.setup(cancel)?;
+    let spec = StationSpec {
+        trials: a.trials,
+        seed: a.seed,
+        seconds: a.seconds,
+        check_from_s: a.check_from,
+        max_current_m_s: a.max_current,
+        uncertainty: a.uncertainty,
+        current_known: a.current_known,
+        tolerance_m: a.tolerance_m,
+        tolerance_rad: a.tolerance_rad,
+    };
+    let bar = progress(a.trials as u64, "station-keep", a.json);
+    let t0 = Instant::now();
+    let r = experiments::run_station_keeping(&s.spec, &s.cfg, &s.plant, &spec, &s.parallel(&bar))?;
+    bar.finish_and_clear();
+    if a.json {
+        let mut doc = json!(r);
+        doc["wall_seconds"] = json!(t0.elapsed().as_secs_f64());
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        print_station(&r);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Human summary: pass count, the worst trial and the error distribution.
+pub fn print_station(r: &StationResult) {
+    let sp = &r.spec;
+    println!(
+        "{} station keeping, {} trials (seed {}): currents up to {} m/s in any direction ({}), ±{:.0} % hydrodynamics, random heading; goal 3/1/1 m away, judged {}–{} s",
+        r.controller,
+        sp.trials,
+        sp.seed,
+        sp.max_current_m_s,
+        if sp.current_known {
+            "told to the controller"
+        } else {
+            "not told"
+        },
+        sp.uncertainty * 100.0,
+        sp.check_from_s,
+        sp.seconds
+    );
+    println!(
+        "  within {} m and {} rad: {}/{}",
+        sp.tolerance_m, sp.tolerance_rad, r.passed, sp.trials
+    );
+    let pct = |v: &mut Vec<f64>, p: f64| {
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * p).round() as usize]
+    };
+    let mut pos: Vec<f64> = r.trials.iter().map(|t| t.position_error_m).collect();
+    let mut att: Vec<f64> = r.trials.iter().map(|t| t.attitude_error_rad).collect();
+    println!(
+        "  position error m: median {:.4}, 95 % {:.4}, max {:.4}",
+        pct(&mut pos, 0.5),
+        pct(&mut pos, 0.95),
+        pct(&mut pos, 1.0)
+    );
+    println!(
+        "  attitude error rad: median {:.4}, 95 % {:.4}, max {:.4}",
+        pct(&mut att, 0.5),
+        pct(&mut att, 0.95),
+        pct(&mut att, 1.0)
+    );
+    if let Some(w) = r.trials.get(r.worst) {
+        println!(
+            "  worst trial {}: current ({:.2}, {:.2}, {:.2}) m/s, heading {:.2} rad → {:.4} m, {:.4} rad, saturated {:.1} s",
+            w.trial,
+            w.current_ned_m_s[0],
+            w.current_ned_m_s[1],
+            w.current_ned_m_s[2],
+            w.heading_rad,
+            w.position_error_m,
+            w.attitude_error_rad,
+            w.saturated_s
+        );
+    }
+}
