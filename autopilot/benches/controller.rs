@@ -31,7 +31,7 @@ fn benches(c: &mut Criterion) {
         c.bench_function(&format!("allocation/{m}"), |b| {
             b.iter(|| a.allocate(black_box(&tau)))
         });
-        let saturating = Vector6::new(90.0, 0.0, 0.0, 0.0, 0.0, 10.0);
+        let saturating = Vector6::new(-31.0, -38.7, -150.0, 2.7, -20.0, 10.7);
         c.bench_function(&format!("allocation/{m}/saturated"), |b| {
             b.iter(|| a.allocate(black_box(&saturating)))
         });

@@ -99,6 +99,31 @@ pub struct Allocator {
     t_pinv: Matrix8x6,
     curve: ThrustCurve,
     method: AllocationMethod,
+    qp: QpCache,
+}
+
+/// The optimal allocation's Clarabel solver, set up once (P, A, b and the cones never change;
+/// each solve only overwrites q, without allocating) and built on first use. A clone starts
+/// without one; it takes no part in equality.
+#[derive(Default)]
+struct QpCache(std::sync::Mutex<Option<clarabel::solver::DefaultSolver<f64>>>);
+
+impl Clone for QpCache {
+    fn clone(&self) -> Self {
+        QpCache::default()
+    }
+}
+
+impl PartialEq for QpCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl fmt::Debug for QpCache {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("QpCache")
+    }
 }
 
 const SATURATION_EPS: f64 = 1e-9;
@@ -118,7 +143,7 @@ pub const OPTIMAL_MOMENT_WEIGHT: f64 = 100.0;
 
 /// A solver's force this close to a limit (N) is at the limit (interior-point solutions reach
 /// a bound only to the solver's tolerance).
-const OPTIMAL_SNAP_N: f64 = 1e-4;
+const OPTIMAL_SNAP_N: f64 = 1e-2;
 
 impl Allocator {
     /// Allocator for a vehicle (its T, T⁺ and thrust curve).
@@ -128,6 +153,7 @@ impl Allocator {
             t_pinv: *params.t_pinv(),
             curve: *params.thrust_curve(),
             method,
+            qp: QpCache::default(),
         }
     }
 
@@ -181,15 +207,8 @@ impl Allocator {
         }
     }
 
-    /// The box-constrained least-squares forces (see [`AllocationMethod::Optimal`]) in Clarabel's
-    /// form: min ½fᵀPf + qᵀf with P = 2(TᵀWT + εI) (upper triangle), q = −2TᵀWτ, subject to
-    /// [I; −I] f + s = [f_fwd; f_rev], s ≥ 0. None if the solver does not report a solution.
-    fn optimal(&self, tau: &Vector6<f64>) -> Option<Vector8> {
-        use clarabel::algebra::CscMatrix;
-        use clarabel::solver::{
-            DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
-        };
-        let (neg, pos) = self.limits();
+    /// The weights W and the matrix TᵀW of the optimal allocation's objective.
+    fn weighted_t_transpose(&self) -> SMatrix<f64, 8, 6> {
         let w = Vector6::new(
             1.0,
             1.0,
@@ -198,7 +217,17 @@ impl Allocator {
             OPTIMAL_MOMENT_WEIGHT,
             OPTIMAL_MOMENT_WEIGHT,
         );
-        let tw = self.t.transpose() * Matrix6::from_diagonal(&w);
+        self.t.transpose() * Matrix6::from_diagonal(&w)
+    }
+
+    /// Sets up the optimal allocation's problem in Clarabel's form: min ½fᵀPf + qᵀf with
+    /// P = 2(TᵀWT + εI) (upper triangle), q = −2TᵀWτ, subject to [I; −I] f + s = [f_fwd; f_rev],
+    /// s ≥ 0. Presolve is off so that q can be updated in place.
+    fn build_qp(&self) -> Option<clarabel::solver::DefaultSolver<f64>> {
+        use clarabel::algebra::CscMatrix;
+        use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, NonnegativeConeT};
+        let (neg, pos) = self.limits();
+        let tw = self.weighted_t_transpose();
         let tt = tw * self.t;
         // Upper triangle of P, column by column.
         let mut colptr = vec![0usize];
@@ -213,7 +242,6 @@ impl Allocator {
             colptr.push(rowval.len());
         }
         let p = CscMatrix::new(8, 8, colptr, rowval, nzval);
-        let q: Vec<f64> = (-2.0 * tw * tau).iter().copied().collect();
         // [I; −I]: column j has +1 in row j and −1 in row 8 + j.
         let a = CscMatrix::new(
             16,
@@ -229,9 +257,36 @@ impl Allocator {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .max_iter(50)
+            .presolve_enable(false)
+            // 10⁻⁶ relative on forces of tens of N is micro-newtons: far below anything the
+            // thrusters resolve, and a third fewer iterations than Clarabel's 10⁻⁸ defaults.
+            .tol_gap_abs(1e-6)
+            .tol_gap_rel(1e-6)
+            .tol_feas(1e-6)
+            .tol_ktratio(1e-5)
+            .input_sparse_dropzeros(false)
             .build()
             .ok()?;
-        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+        DefaultSolver::new(&p, &[0.0; 8], &a, &b, &cones, settings).ok()
+    }
+
+    /// The box-constrained weighted least-squares forces (see [`AllocationMethod::Optimal`]).
+    /// None if the solver does not report a solution.
+    fn optimal(&self, tau: &Vector6<f64>) -> Option<Vector8> {
+        use clarabel::solver::{IPSolver, SolverStatus};
+        let (neg, pos) = self.limits();
+        let q = -2.0 * self.weighted_t_transpose() * tau;
+        // A poisoned lock only means another thread panicked mid-solve: the solver's data are
+        // overwritten before each solve anyway.
+        let mut guard = self.qp.0.lock().unwrap_or_else(|e| e.into_inner());
+        if guard.is_none() {
+            *guard = self.build_qp();
+        }
+        let solver = guard.as_mut()?;
+        const INDEX: [usize; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
+        solver
+            .update_q(&INDEX.iter().zip(q.as_slice().iter()))
+            .ok()?;
         solver.solve();
         match solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
@@ -404,18 +459,21 @@ mod tests {
             // First-order optimality (KKT) of min (Tf − τ)ᵀW(Tf − τ) on the box, checked here
             // without the solver: the gradient pushes every free force nowhere and every force
             // at a limit outwards.
-            let g = 2.0 * p.t().transpose() * Matrix6::from_diagonal(&w) * (a.tau_achieved - tau);
+            let twt = 2.0 * p.t().transpose() * Matrix6::from_diagonal(&w);
+            let g = twt * (a.tau_achieved - tau);
+            // The solver's tolerance, relative to the objective's linear term 2TᵀWτ.
+            let tol = 1e-4 * (twt * tau).amax();
             for i in 0..8 {
                 let f = a.forces_n[i];
                 assert!(f <= pos + 1e-9 && f >= -neg - 1e-9);
-                let at_max = f >= pos - 1e-6;
-                let at_min = f <= -neg + 1e-6;
+                let at_max = f >= pos - 1e-9;
+                let at_min = f <= -neg + 1e-9;
                 let ok = if at_max {
-                    g[i] <= 1e-3
+                    g[i] <= tol
                 } else if at_min {
-                    g[i] >= -1e-3
+                    g[i] >= -tol
                 } else {
-                    g[i].abs() <= 1e-3
+                    g[i].abs() <= tol
                 };
                 assert!(ok, "{tau}: thruster {i} force {f} gradient {}", g[i]);
             }

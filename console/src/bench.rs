@@ -23,7 +23,8 @@ pub struct BenchCmd {
 enum BenchTarget {
     /// RK4 plant steps per second on one core (median of several runs), tumbling in a current.
     Plant(PlantBench),
-    /// Nanoseconds per iteration of the linear PID, the model-based PID and allocation.
+    /// Nanoseconds per iteration of each controller (thesis and robust) and each allocation
+    /// (the optimal one also with a saturating wrench, when it solves its QP).
     Controller(ControllerBench),
     /// Cost of recording: a 60 s step experiment with no sink vs --rrd (rows and columns),
     /// frames and events per second, bytes per simulated minute.
@@ -170,7 +171,8 @@ struct ControllerBench {
     /// Number of runs; the median is reported.
     #[arg(long, default_value_t = 5)]
     runs: usize,
-    /// Print JSON: {"linear_step_ns", "model_based_step_ns", "allocation_ns", ...}.
+    /// Print JSON: {"linear_step_ns", "model_based_step_ns", "sliding_mode_step_ns",
+    /// "model_based_dob_step_ns", "allocation_ns", "allocation_optimal_saturated_ns", ...}.
     #[arg(long)]
     json: bool,
 }
@@ -234,10 +236,20 @@ fn controller(b: &ControllerBench) -> anyhow::Result<()> {
         let tau = Vector6::new(90.0 + (i & 7) as f64, 0.0, 0.0, 0.0, 0.0, 10.0);
         black_box(red.allocate(black_box(&tau)));
     });
+    // Saturating wrench: the optimal allocation solves its QP (Clarabel), each call afresh.
+    let opt = Allocator::new(&params, AllocationMethod::Optimal);
+    let opt_sat = time_ns(b.iterations / 100 + 1, b.runs, |i| {
+        let tau = Vector6::new(-31.0 - (i & 7) as f64, -38.7, -150.0, 2.7, -20.0, 10.7);
+        black_box(opt.allocate(black_box(&tau)));
+    });
     if b.json {
         let doc = json!({
             "linear_step_ns": results[0],
             "model_based_step_ns": results[1],
+            "sliding_mode_step_ns": results[2],
+            "model_based_dob_step_ns": results[3],
+            "allocation_optimal_ns": alloc[3],
+            "allocation_optimal_saturated_ns": opt_sat,
             "allocation_ns": alloc[0],
             "allocation_scaled_ns": alloc[1],
             "allocation_redistributed_ns": alloc[2],
@@ -261,12 +273,22 @@ fn controller(b: &ControllerBench) -> anyhow::Result<()> {
             "{:<34} {:>9.0} ns {:>19.3} ms",
             "model-based PID", results[1], THESIS_MODEL_BASED_MS
         );
+        println!("{:<34} {:>9.0} ns", "sliding mode", results[2]);
+        println!(
+            "{:<34} {:>9.0} ns",
+            "model-based PID + observer", results[3]
+        );
         println!("{:<34} {:>9.0} ns", "allocation pinv (thesis)", alloc[0]);
         println!("{:<34} {:>9.0} ns", "allocation scaled", alloc[1]);
         println!("{:<34} {:>9.0} ns", "allocation redistributed", alloc[2]);
         println!(
             "{:<34} {:>9.0} ns",
             "allocation redistributed, saturated", red_sat
+        );
+        println!("{:<34} {:>9.0} ns", "allocation optimal", alloc[3]);
+        println!(
+            "{:<34} {:>9.0} ns",
+            "allocation optimal, saturated (QP)", opt_sat
         );
     }
     Ok(())

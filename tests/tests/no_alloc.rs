@@ -111,7 +111,7 @@ fn controller_iterations_and_allocation_do_not_allocate() {
     assert_eq!(
         after - before,
         0,
-        "heap allocations in 12 000 controller + allocation iterations"
+        "heap allocations in 8 000 controller iterations (4 controllers) and their allocations"
     );
     assert!(sum.is_finite());
 }
