@@ -198,12 +198,17 @@ impl ControlArgs {
         };
         for (flag, v) in [
             ("--smc-phi", self.smc_phi),
-            ("--smc-k-scale", self.smc_k_scale),
             ("--observer-gain", self.observer_gain),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 bail!("{flag} {v}: expected a number > 0");
             }
+        }
+        if !(self.smc_k_scale.is_finite() && self.smc_k_scale >= 0.0) {
+            bail!(
+                "--smc-k-scale {}: expected a number >= 0 (0: no switching term)",
+                self.smc_k_scale
+            );
         }
         let mut spec = ControllerSpec::thesis(self.controller);
         spec.model = model;
@@ -286,6 +291,8 @@ pub fn metrics_json(r: &StepRun) -> serde_json::Value {
         "settled": r.metrics.settled(),
         "step_size": r.size,
         "saturated_s": r.saturated_s,
+        "mean_thrust_n": r.mean_thrust_n,
+        "mean_abs_du": r.mean_abs_du,
         "final_eta": r.final_eta,
     })
 }

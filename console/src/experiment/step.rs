@@ -405,8 +405,16 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             }
         );
         println!(
-            "  {:<6} {:>8} {:>13} {:>11} {:>12} | {:>9} {:>9}",
-            "DoF", "step", "settling", "overshoot", "ss error", "thesis ts", "thesis os"
+            "  {:<6} {:>8} {:>13} {:>11} {:>12} {:>9} {:>9} | {:>9} {:>9}",
+            "DoF",
+            "step",
+            "settling",
+            "overshoot",
+            "ss error",
+            "effort N",
+            "mean|du|",
+            "thesis ts",
+            "thesis os"
         );
         for (r, d) in runs.iter().zip(&dofs) {
             let entry = thesis_entry(kind, *d);
@@ -414,7 +422,7 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             let os = entry.and_then(|e| e.1);
             let unit = if d.is_rotation() { "rad" } else { "m" };
             println!(
-                "  {:<6} {:>4} {:<3} {:>13} {:>10.2}% {:>8.1e} {:<3} | {:>9} {:>9}",
+                "  {:<6} {:>4} {:<3} {:>13} {:>10.2}% {:>8.1e} {:<3} {:>9.2} {:>9.1e} | {:>9} {:>9}",
                 d.name(),
                 r.size,
                 unit,
@@ -422,6 +430,8 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
                 r.metrics.overshoot_pct,
                 r.metrics.steady_state_error,
                 unit,
+                r.mean_thrust_n,
+                r.mean_abs_du,
                 ts,
                 os.map_or("--".to_owned(), |o| format!("{o:.2}%"))
             );
