@@ -1,5 +1,5 @@
-//! Lock-step closed loop on simulated time: controller at its rate, plant at 1 kHz, in one
-//! thread, so the same inputs always give the same bits.
+//! Lock-step closed loop on simulated time: controller at its rate, the plant in whole RK4 steps
+//! of each held command, in one thread, so the same inputs always give the same bits.
 
 use nalgebra::{Vector3, Vector6};
 use tether_plant::{Actuation, Environment, Params, SimError, Simulator, State};
@@ -8,10 +8,17 @@ use crate::allocation::{Allocation, AllocationMethod, Allocator};
 use crate::controller::{ControlInput, Controller, ControllerSpec, DisturbanceEstimate};
 use crate::reference::{HoldMask, Reference};
 
+/// The default plant step of lock-step runs, s: the 100 Hz controller period, which
+/// [`tether_plant::sim::accurate_dt_s`] picks for the thesis vehicle at
+/// [`tether_plant::sim::PLANT_STEP_TOLERANCE`] (step doubling on probe runs: 2.9·10⁻⁵ at 10 ms
+/// against the 10⁻⁴ tolerance; a test holds it). The thesis figures move by less than 0.01 s /
+/// 0.01 points from the 1 ms step (tested); the real-time simulator keeps 1 kHz.
+pub const LOOP_PLANT_DT_S: f64 = 0.01;
+
 /// Rates and allocation of a closed loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoopConfig {
-    /// Plant step, s (default 1 ms).
+    /// Plant step, s (default [`LOOP_PLANT_DT_S`]).
     pub plant_dt_s: f64,
     /// Controller rate, Hz (default 100); must divide the plant rate.
     pub controller_rate_hz: f64,
@@ -22,7 +29,7 @@ pub struct LoopConfig {
 impl Default for LoopConfig {
     fn default() -> Self {
         LoopConfig {
-            plant_dt_s: tether_plant::sim::DEFAULT_DT_S,
+            plant_dt_s: LOOP_PLANT_DT_S,
             controller_rate_hz: 100.0,
             allocation: AllocationMethod::Pinv,
         }
@@ -189,7 +196,10 @@ mod tests {
 
     #[test]
     fn rates_must_divide_the_plant_rate() {
-        let mut c = LoopConfig::default();
+        let mut c = LoopConfig {
+            plant_dt_s: 0.001,
+            ..LoopConfig::default()
+        };
         assert_eq!(c.substeps(), Ok(10));
         c.controller_rate_hz = 1000.0;
         assert_eq!(c.substeps(), Ok(1));
@@ -199,5 +209,7 @@ mod tests {
         assert!(c.substeps().is_err());
         c.controller_rate_hz = f64::NAN;
         assert!(c.substeps().is_err());
+        // The default: one 10 ms step per 100 Hz tick.
+        assert_eq!(LoopConfig::default().substeps(), Ok(1));
     }
 }

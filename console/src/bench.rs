@@ -34,9 +34,89 @@ enum BenchTarget {
     /// `--link mavlink:<address>` to `tether sim --mavlink` or ArduSub (COMMAND_LONG →
     /// COMMAND_ACK).
     Link(LinkBench),
+    /// Monte Carlo throughput on all cores: trials per second and simulated seconds per wall
+    /// second of `experiment montecarlo` (default: scenario both, 100 trials, 60 s responses).
+    Montecarlo(McBench),
     /// The pilot console's live threads in real time: pilot input → thruster command latency
     /// and 100 Hz tick lateness, with a scripted stick sweep (20 events/s) and optional sinks.
     Pilot(PilotBench),
+}
+
+#[derive(Debug, Args)]
+struct McBench {
+    #[command(flatten)]
+    control: crate::experiment::ControlArgs,
+    /// Trials (six step responses each).
+    #[arg(long, default_value_t = 100)]
+    trials: usize,
+    /// Simulated seconds per step response.
+    #[arg(long, default_value_t = 60.0)]
+    seconds: f64,
+    /// Runs; the median wall time is reported.
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Print JSON: {"trials_per_s", "sim_s_per_wall_s", "wall_s", "plant_dt_s", "threads", ..}.
+    #[arg(long)]
+    json: bool,
+}
+
+fn montecarlo(b: &McBench, cancel: &CancelToken) -> anyhow::Result<()> {
+    use tether_autopilot::experiments::{CurrentEstimate, McScenario};
+    anyhow::ensure!(
+        b.trials > 0 && b.runs > 0,
+        "--trials and --runs must be > 0"
+    );
+    crate::experiment::check_seconds("--seconds", b.seconds)?;
+    let s = b.control.setup(cancel)?;
+    let bar = indicatif::ProgressBar::hidden();
+    let mut walls = Vec::with_capacity(b.runs);
+    for _ in 0..b.runs {
+        let t0 = Instant::now();
+        crate::experiment::run_montecarlo(
+            &s,
+            McScenario::Both,
+            CurrentEstimate::True,
+            b.trials,
+            1,
+            b.seconds,
+            &bar,
+        )?;
+        walls.push(t0.elapsed().as_secs_f64());
+    }
+    let wall = median(&mut walls);
+    let sim_s = b.trials as f64 * 6.0 * b.seconds;
+    let trials_per_s = b.trials as f64 / wall;
+    if b.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "controller": s.spec.kind.name(),
+                "trials": b.trials,
+                "seconds": b.seconds,
+                "wall_s": wall,
+                "trials_per_s": trials_per_s,
+                "sim_s_per_wall_s": sim_s / wall,
+                "plant_dt_s": s.cfg.plant_dt_s,
+                "threads": s.threads,
+                "runs": b.runs,
+            }))?
+        );
+    } else {
+        println!(
+            "Monte Carlo both, {} trials × 6 × {} s, {} controller, plant step {} ms, {} threads (median of {}):",
+            b.trials,
+            b.seconds,
+            s.spec.kind,
+            s.cfg.plant_dt_s * 1e3,
+            s.threads,
+            b.runs
+        );
+        println!(
+            "  {wall:.3} s wall, {trials_per_s:.0} trials/s, {:.0} simulated s per wall s",
+            sim_s / wall
+        );
+    }
+    Ok(())
 }
 
 #[derive(Debug, Args)]
@@ -92,6 +172,7 @@ struct PlantBench {
 pub fn run(cmd: &BenchCmd, cancel: &CancelToken) -> anyhow::Result<std::process::ExitCode> {
     match &cmd.target {
         BenchTarget::Plant(b) => plant(b)?,
+        BenchTarget::Montecarlo(b) => montecarlo(b, cancel)?,
         BenchTarget::Controller(b) => controller(b)?,
         BenchTarget::Recording(b) => recording(b, cancel)?,
         BenchTarget::Pilot(b) => pilot(b, cancel)?,

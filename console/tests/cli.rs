@@ -232,8 +232,19 @@ fn experiment_options_are_validated() {
     let out = tether(&["experiment", "step", "--controller", "pid"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown controller \"pid\""));
-    let out = tether(&["experiment", "step", "--rate-hz", "300"]);
+    // A fixed 1 ms plant step cannot be held over a 300 Hz tick (the auto step can).
+    let out = tether(&[
+        "experiment",
+        "step",
+        "--rate-hz",
+        "300",
+        "--plant-dt-ms",
+        "1",
+    ]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("controller rate 300 Hz"));
+    let out = tether(&["experiment", "step", "--plant-dt-ms", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected `auto` or a step in ms"));
     let out = tether(&["experiment", "step", "--dof", "twist"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown degree of freedom \"twist\""));
 }
@@ -253,4 +264,138 @@ fn bench_controller_json_has_the_documented_keys() {
         assert!(v[k].as_f64().unwrap() > 0.0, "{k}");
     }
     assert_eq!(v["thesis_model_based_ms"], 1.563);
+}
+
+#[test]
+fn sharded_montecarlo_merges_to_the_whole_run_bit_for_bit() {
+    let dir = std::env::temp_dir().join(format!("tether-shards-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = |name: &str| dir.join(name).display().to_string();
+    let base = [
+        "experiment",
+        "montecarlo",
+        "--scenario",
+        "both",
+        "--trials",
+        "10",
+        "--seconds",
+        "20",
+        "--seed",
+        "3",
+        "--threads",
+        "2",
+    ];
+    let run = |extra: &[&str]| {
+        let args: Vec<&str> = base.iter().copied().chain(extra.iter().copied()).collect();
+        let out = tether(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    for k in 1..=4 {
+        run(&[
+            "--shard",
+            &format!("{k}/4"),
+            "--out",
+            &p(&format!("part-{k}.json")),
+        ]);
+    }
+    run(&["--out", &p("whole.json")]);
+    let parts: Vec<String> = [3, 1, 4, 2]
+        .iter()
+        .map(|k| p(&format!("part-{k}.json")))
+        .collect();
+    let merged = tether(
+        &["experiment", "merge", "--json"]
+            .iter()
+            .copied()
+            .chain(parts.iter().map(String::as_str))
+            .collect::<Vec<_>>(),
+    );
+    assert!(
+        merged.status.success(),
+        "{}",
+        String::from_utf8_lossy(&merged.stderr)
+    );
+    let whole = tether(&["experiment", "merge", "--json", &p("whole.json")]);
+    assert!(whole.status.success());
+    // The merged statistics are the whole run's, byte for byte (the shard count aside).
+    let mut a: Value = serde_json::from_slice(&merged.stdout).unwrap();
+    let mut b: Value = serde_json::from_slice(&whole.stdout).unwrap();
+    assert_eq!(
+        (a["shards"].as_u64(), b["shards"].as_u64()),
+        (Some(4), Some(1))
+    );
+    a["shards"] = Value::Null;
+    b["shards"] = Value::Null;
+    assert_eq!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&b).unwrap()
+    );
+    // … and those of an ordinary run.
+    let plain = json_of(&base.iter().copied().chain(["--json"]).collect::<Vec<_>>());
+    assert_eq!(a["dofs"], plain["dofs"]);
+    assert_eq!(a["trials"], 10);
+    // Clear errors: a malformed shard, a missing part, an overlapping part, another run's part.
+    let x = p("x.json");
+    for bad in ["0/4", "5/4", "2", "a/b"] {
+        let args: Vec<&str> = base
+            .iter()
+            .copied()
+            .chain(["--shard", bad, "--out", x.as_str()])
+            .collect();
+        let out = tether(&args);
+        assert_eq!(out.status.code(), Some(2), "--shard {bad}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("K/N"),
+            "--shard {bad}"
+        );
+    }
+    let err = |files: &[String]| {
+        let mut args = vec!["experiment", "merge"];
+        args.extend(files.iter().map(String::as_str));
+        let out = tether(&args);
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let e = err(&parts[..3]);
+    assert!(e.contains("missing shards 2/4"), "{e}");
+    let e = err(&[
+        parts[0].clone(),
+        parts[0].clone(),
+        parts[1].clone(),
+        parts[2].clone(),
+    ]);
+    assert!(e.contains("shard 3/4 given twice"), "{e}");
+    let other = p("other.json");
+    let out = tether(&[
+        "experiment",
+        "montecarlo",
+        "--scenario",
+        "both",
+        "--trials",
+        "10",
+        "--seconds",
+        "20",
+        "--seed",
+        "4",
+        "--shard",
+        "2/4",
+        "--out",
+        &other,
+    ]);
+    assert!(out.status.success());
+    let e = err(&[
+        parts[1].clone(),
+        p("other.json"),
+        parts[0].clone(),
+        parts[2].clone(),
+    ]);
+    assert!(
+        e.contains("different runs") && e.contains("seed: 3 vs 4"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

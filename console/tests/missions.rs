@@ -21,11 +21,13 @@ fn missions_dir() -> PathBuf {
 /// Runs mission `m` through the library on the lock-step embedded simulator.
 fn run_lockstep(m: &file::Mission) -> runner::MissionRun {
     let plant = Params::bluerov2_heavy();
-    let mut link = EmbeddedSim::lockstep(&SimConfig::new(
+    // The lock-step plant step of `tether run` (auto: sized to accuracy, as the experiments').
+    let mut cfg = SimConfig::new(
         plant.clone(),
         State::at_rest(&nalgebra::Vector6::from(m.eta0)),
-    ))
-    .unwrap();
+    );
+    cfg.plant_dt_s = tether_autopilot::closed_loop::LOOP_PLANT_DT_S;
+    let mut link = EmbeddedSim::lockstep(&cfg).unwrap();
     runner::run(m, &plant, &mut link, None, &CancelToken::new(), |_| {}).unwrap()
 }
 

@@ -116,3 +116,39 @@ fn model_based_settles_every_dof_in_a_quarter_metre_per_second_current() {
         surge.metrics
     );
 }
+
+#[test]
+fn the_accuracy_sized_plant_step_keeps_every_thesis_step_figure_of_the_1_ms_step() {
+    let default = LoopConfig::default();
+    assert_eq!(
+        default.plant_dt_s,
+        tether_plant::sim::accurate_dt_s(
+            &Params::bluerov2_heavy(),
+            default.controller_dt_s(),
+            tether_plant::sim::PLANT_STEP_TOLERANCE
+        ),
+        "the default is what the error bound picks for the thesis vehicle"
+    );
+    let fine = LoopConfig {
+        plant_dt_s: 0.001,
+        ..default
+    };
+    for kind in ControllerKind::THESIS {
+        let spec = ControllerSpec::thesis(kind);
+        let a = six_steps(&spec, &default, &Scenario::nominal(), 120.0, false).unwrap();
+        let b = six_steps(&spec, &fine, &Scenario::nominal(), 120.0, false).unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            let (tx, ty) = (
+                x.metrics.settling_time_s.unwrap(),
+                y.metrics.settling_time_s.unwrap(),
+            );
+            assert!(
+                (tx - ty).abs() <= 0.01 + 1e-9,
+                "{kind} {:?}: {tx} vs {ty}",
+                x.dof
+            );
+            let (ox, oy) = (x.metrics.overshoot_pct, y.metrics.overshoot_pct);
+            assert!((ox - oy).abs() <= 0.01, "{kind} {:?}: {ox} vs {oy}", x.dof);
+        }
+    }
+}

@@ -18,8 +18,9 @@ use crate::closed_loop::{ClosedLoop, LoopError};
 use crate::reference::Reference;
 
 pub use montecarlo::{
-    CurrentEstimate, DofStats, MC_CURRENT_M_S, MC_SPREAD, McResult, McScenario, mc_trial_scenario,
-    run_montecarlo, splitmix64, trial_seed,
+    CurrentEstimate, DofStats, MC_CURRENT_M_S, MC_SPREAD, McResult, McScenario,
+    mc_result_from_trials, mc_trial_scenario, run_montecarlo, run_montecarlo_trials, splitmix64,
+    trial_seed,
 };
 pub use path::{PathRun, path_following, path_following_observed};
 pub use station::{

@@ -174,19 +174,57 @@ pub fn run_montecarlo(
     seconds: f64,
     map: &impl TrialMap,
 ) -> Result<McResult, ExperimentError> {
-    let per_trial = map.map(trials, &|i| {
-        let sc = mc_trial_scenario(nominal, scenario, estimate, seed, i as u64);
-        six_steps(spec, cfg, &sc, seconds, false)
-    })?;
-    Ok(McResult {
-        controller: spec.kind.name().to_owned(),
+    let indices: Vec<usize> = (0..trials).collect();
+    let per_trial = run_montecarlo_trials(
+        spec, cfg, nominal, scenario, estimate, &indices, seed, seconds, map,
+    )?;
+    Ok(mc_result_from_trials(
+        spec.kind.name(),
         scenario,
-        trials,
+        &per_trial,
+        seed,
+        seconds,
+    ))
+}
+
+/// The six step runs of each trial in `indices` (a shard of a run: trial i depends only on
+/// (seed, i), so a shard's trials are bit for bit those of the whole run), in `indices` order.
+#[allow(clippy::too_many_arguments)]
+pub fn run_montecarlo_trials(
+    spec: &ControllerSpec,
+    cfg: &LoopConfig,
+    nominal: &Params,
+    scenario: McScenario,
+    estimate: CurrentEstimate,
+    indices: &[usize],
+    seed: u64,
+    seconds: f64,
+    map: &impl TrialMap,
+) -> Result<Vec<Vec<StepRun>>, ExperimentError> {
+    map.map(indices.len(), &|k| {
+        let sc = mc_trial_scenario(nominal, scenario, estimate, seed, indices[k] as u64);
+        six_steps(spec, cfg, &sc, seconds, false)
+    })
+}
+
+/// The statistics of a run from its trials' step runs, in trial order (a whole run, or merged
+/// shards: the same trials in the same order give the same bits).
+pub fn mc_result_from_trials(
+    controller: &str,
+    scenario: McScenario,
+    per_trial: &[Vec<StepRun>],
+    seed: u64,
+    seconds: f64,
+) -> McResult {
+    McResult {
+        controller: controller.to_owned(),
+        scenario,
+        trials: per_trial.len(),
         seed,
         seconds,
         dofs: Dof::ALL
             .iter()
-            .map(|&d| (d, DofStats::of(&per_trial, d)))
+            .map(|&d| (d, DofStats::of(per_trial, d)))
             .collect(),
-    })
+    }
 }

@@ -6,6 +6,7 @@
 
 pub mod montecarlo;
 pub mod path;
+pub mod shard;
 pub mod station;
 pub mod step;
 pub mod sweep;
@@ -31,7 +32,8 @@ pub use step::{RUN_GAP_S, run_steps, run_steps_recorded};
 pub use sweep::run_sweep;
 
 /// Reproduce the thesis experiments (chapter 6) on the embedded simulator, deterministic and
-/// fast: the plant at 1 kHz (RK4), the controller at 100 Hz, in lock-step on simulated time.
+/// fast: the plant in RK4 steps sized to accuracy (`--plant-dt-ms auto`: 10 ms for the thesis
+/// vehicle), the controller at 100 Hz, in lock-step on simulated time.
 #[derive(Debug, Args)]
 pub struct ExperimentCmd {
     #[command(subcommand)]
@@ -53,6 +55,10 @@ enum Experiment {
     /// any direction, random heading, ±10 % hydrodynamics): how many trials stay within
     /// 0.1 m / 0.05 rad after 40 s, and the worst.
     StationKeep(station::StationArgs),
+    /// Combine the part files of a sharded Monte Carlo run (`montecarlo --shard K/N --out
+    /// part-K.json`) into the whole run's statistics, bit for bit; refuses overlapping, missing
+    /// or mismatched parts.
+    Merge(shard::MergeArgs),
     /// Both controllers side by side: a Markdown report with tables and SVG plots.
     Compare(crate::report::CompareArgs),
 }
@@ -100,6 +106,12 @@ pub struct ControlArgs {
     /// sliding-mode and model-based-dob.
     #[arg(long)]
     pub anti_windup: Option<tether_autopilot::controller::AntiWindup>,
+    /// Plant RK4 step, ms: `auto` (default) picks the largest whole fraction of the controller
+    /// period whose step-doubling error on probe runs stays within 10⁻⁴ (thesis vehicle at
+    /// 100 Hz: 10 ms), or a number (e.g. 1 for the 1 kHz step of the real-time simulator). Must divide the
+    /// controller period.
+    #[arg(long, default_value = "auto", value_name = "MS|auto")]
+    pub plant_dt_ms: PlantDtArg,
     /// Controller rate, Hz (divides the plant rate).
     #[arg(long, default_value_t = 100.0)]
     pub rate_hz: f64,
@@ -116,6 +128,46 @@ pub struct ControlArgs {
     /// Worker threads for independent runs (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+}
+
+/// `--plant-dt-ms`: `auto` or a step in ms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlantDtArg {
+    /// Sized to accuracy.
+    Auto,
+    /// A fixed step, ms.
+    Ms(f64),
+}
+
+impl PlantDtArg {
+    /// The step in s for a run whose commands are held over `period_s`: `auto` sizes it to
+    /// accuracy in lock-step runs (`lockstep`) and keeps the real-time simulator's 1 ms.
+    pub fn resolve(self, plant: &Params, period_s: f64, lockstep: bool) -> f64 {
+        match self {
+            PlantDtArg::Auto if lockstep => tether_plant::sim::accurate_dt_s(
+                plant,
+                period_s,
+                tether_plant::sim::PLANT_STEP_TOLERANCE,
+            ),
+            PlantDtArg::Auto => tether_plant::sim::DEFAULT_DT_S,
+            PlantDtArg::Ms(ms) => ms / 1000.0,
+        }
+    }
+}
+
+impl std::str::FromStr for PlantDtArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "auto" {
+            return Ok(PlantDtArg::Auto);
+        }
+        match s.parse::<f64>() {
+            Ok(ms) if ms.is_finite() && ms > 0.0 && ms <= 100.0 => Ok(PlantDtArg::Ms(ms)),
+            _ => Err(format!(
+                "{s:?}: expected `auto` or a step in ms in (0, 100]"
+            )),
+        }
+    }
 }
 
 /// What [`ControlArgs`] resolves to.
@@ -225,12 +277,19 @@ impl ControlArgs {
                 n: self.derivative_n,
             },
         };
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 10_000.0) {
+            bail!(
+                "--rate-hz {}: expected a rate in (0, 10000] Hz",
+                self.rate_hz
+            );
+        }
+        let plant_dt_s = self.plant_dt_ms.resolve(&plant, 1.0 / self.rate_hz, true);
         let cfg = LoopConfig {
+            plant_dt_s,
             controller_rate_hz: self.rate_hz,
             allocation: self.allocation,
-            ..LoopConfig::default()
         };
-        cfg.substeps().context("--rate-hz")?;
+        cfg.substeps().context("--rate-hz and --plant-dt-ms")?;
         let threads = match self.threads {
             Some(0) => bail!("--threads 0: expected at least 1"),
             Some(n) => n,
@@ -310,6 +369,7 @@ pub fn run(cmd: &ExperimentCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode
         Experiment::Montecarlo(a) => montecarlo::run(a, cancel),
         Experiment::Sweep(a) => sweep::run(a, cancel),
         Experiment::StationKeep(a) => station::run(a, cancel),
+        Experiment::Merge(a) => shard::run_merge(a),
         Experiment::Compare(a) => crate::report::compare(a, cancel),
     }
 }

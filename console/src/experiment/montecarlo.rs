@@ -72,6 +72,14 @@ pub struct McArgs {
     /// "steady_state_error":{..},"unsettled":k},...},...}.
     #[arg(long)]
     json: bool,
+    /// Run only shard K of N (trials K−1, K−1+N, …, each with the whole run's seed) for a
+    /// cluster job array; needs --out. Combine the parts with `tether experiment merge`.
+    #[arg(long, value_name = "K/N", requires = "out")]
+    shard: Option<super::shard::Shard>,
+    /// Write the trials' results as a part file for `tether experiment merge` (without
+    /// --shard: the whole run as part 1/1).
+    #[arg(long, value_name = "FILE")]
+    out: Option<std::path::PathBuf>,
 }
 
 /// Runs `trials` Monte Carlo trials (six step responses each) on `s.threads` threads.
@@ -157,6 +165,9 @@ pub fn run(a: &McArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         bail!("--trials {}: expected 1..=100000", a.trials);
     }
     let s = a.control.setup(cancel)?;
+    if let Some(out) = &a.out {
+        return run_part(a, &s, out);
+    }
     let bar = progress(a.trials as u64, "trials", a.json);
     let t0 = Instant::now();
     let r = run_montecarlo(
@@ -175,6 +186,81 @@ pub fn run(a: &McArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     } else {
         print_mc(&r);
         println!("  ({wall:.1} s wall on {} threads)", s.threads);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Everything that determines a Monte Carlo run's trials: parts with equal settings are shards of
+/// one run.
+fn settings_json(a: &McArgs, s: &Setup) -> serde_json::Value {
+    let scenario: McScenario = a.scenario.into();
+    let estimate: CurrentEstimate = a.estimate.into();
+    json!({
+        "controller": s.spec.kind.name(),
+        "scenario": scenario,
+        "estimate": estimate,
+        "trials": a.trials,
+        "seed": a.seed,
+        "seconds": a.seconds,
+        "lambda": s.spec.lambda,
+        "anti_windup": s.spec.anti_windup.name(),
+        "smc_phi": s.spec.smc.phi[0],
+        "smc_k": s.spec.smc.k,
+        "observer_gain": s.spec.observer_gain,
+        "derivative": format!("{:?}", s.spec.derivative),
+        "rate_hz": s.cfg.controller_rate_hz,
+        "plant_dt_s": s.cfg.plant_dt_s,
+        "allocation": s.cfg.allocation.name(),
+        "vehicle": s.plant.file().name,
+        "model_vehicle": s.spec.model.file().name,
+    })
+}
+
+/// `--out` (with or without `--shard`): runs the shard's trials and writes the part file.
+fn run_part(a: &McArgs, s: &Setup, out: &std::path::Path) -> anyhow::Result<ExitCode> {
+    use super::shard::{PART_FORMAT, Part, PartTrial, Shard, write_part};
+    let shard = a.shard.unwrap_or(Shard::WHOLE);
+    let indices = shard.indices(a.trials);
+    let bar = progress(indices.len() as u64, "trials", a.json);
+    let t0 = Instant::now();
+    let runs = experiments::run_montecarlo_trials(
+        &s.spec,
+        &s.cfg,
+        &s.plant,
+        a.scenario.into(),
+        a.estimate.into(),
+        &indices,
+        a.seed,
+        a.seconds,
+        &s.parallel(&bar),
+    )?;
+    bar.finish_and_clear();
+    let part = Part {
+        format: PART_FORMAT.to_owned(),
+        settings: settings_json(a, s),
+        shard,
+        trials: indices
+            .iter()
+            .zip(runs)
+            .map(|(&trial, runs)| PartTrial { trial, runs })
+            .collect(),
+    };
+    write_part(out, &part)?;
+    let wall = t0.elapsed().as_secs_f64();
+    if a.json {
+        println!(
+            "{}",
+            json!({"part": out.display().to_string(), "shard": shard, "trials": indices.len(), "wall_seconds": wall})
+        );
+    } else {
+        println!(
+            "shard {}/{}: {} of {} trials → {} ({wall:.1} s wall)",
+            shard.k,
+            shard.n,
+            indices.len(),
+            a.trials,
+            out.display()
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

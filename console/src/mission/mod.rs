@@ -11,7 +11,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use clap::Args;
 use nalgebra::Vector6;
-use tether_plant::{Params, State};
+use tether_plant::{Params, Simulator, State};
 use tether_recordings::recorder::SeriesMode;
 use tether_recordings::{Recorder, SinkSpec};
 use tether_transport::{
@@ -44,6 +44,11 @@ pub struct RunCmd {
     /// Run in real time (the simulator on its own thread) instead of lock-step simulated time.
     #[arg(long)]
     realtime: bool,
+    /// Embedded simulator's RK4 step, ms: `auto` (default) sizes it to accuracy in lock-step
+    /// (10 ms for the thesis vehicle, see `tether experiment step --help`) and keeps 1 ms in
+    /// real time; or a number that divides the 10 ms command period.
+    #[arg(long, default_value = "auto", value_name = "MS|auto")]
+    plant_dt_ms: crate::experiment::PlantDtArg,
     /// Print the report as JSON on stdout instead of the table.
     #[arg(long)]
     json: bool,
@@ -88,8 +93,19 @@ fn run_one(
         },
         None => Params::bluerov2_heavy(),
     };
+    let mut sim = SimConfig::new(plant.clone(), State::at_rest(&Vector6::from(m.eta0)));
+    sim.plant_dt_s = cmd.plant_dt_ms.resolve(&plant, sim.period_s, !cmd.realtime);
+    if Simulator::new(plant.clone(), sim.env, sim.initial, sim.plant_dt_s)
+        .and_then(|s| s.substeps(sim.period_s))
+        .is_err()
+    {
+        anyhow::bail!(
+            "--plant-dt-ms {}: expected a step that divides the 10 ms command period",
+            sim.plant_dt_s * 1e3
+        );
+    }
     let opts = cmd.link_args.apply(ConnectOptions::new(
-        SimConfig::new(plant.clone(), State::at_rest(&Vector6::from(m.eta0))),
+        sim,
         if cmd.realtime {
             LinkClock::Realtime
         } else {

@@ -147,12 +147,17 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         None => Vec::new(),
     };
     let eta0 = cmd.eta0.map_or_else(thesis_eta0, Vector6::from);
+    let lockstep = cmd.headless && !cmd.realtime;
+    // `auto` sizes the step to accuracy for a lock-step replay; the live simulator keeps 1 ms.
+    let plant_dt_s =
+        cmd.control
+            .plant_dt_ms
+            .resolve(&setup.plant, setup.cfg.controller_dt_s(), lockstep);
     let sim_cfg = SimConfig {
         period_s: setup.cfg.controller_dt_s(),
-        plant_dt_s: setup.cfg.plant_dt_s,
+        plant_dt_s,
         ..SimConfig::new(setup.plant.clone(), State::at_rest(&eta0))
     };
-    let lockstep = cmd.headless && !cmd.realtime;
     if lockstep && script.is_empty() {
         bail!(
             "--headless without --realtime replays a script: give --input FILE (or add --realtime --duration S)"
