@@ -36,7 +36,8 @@ enum Command {
     /// Run the plant open loop with a constant wrench or constant thruster commands.
     Simulate(Box<simulate::SimulateCmd>),
     /// Reproduce the thesis experiments headless: step responses, path following, Monte Carlo,
-    /// current sweep, and a side-by-side report of both controllers.
+    /// current sweep, station keeping in unknown currents, sharded runs, and a side-by-side
+    /// report of the controllers.
     Experiment(Box<experiment::ExperimentCmd>),
     /// System identification (thesis chapter 5): static and dynamic experiments per DoF, bollard
     /// pull, least squares with σ and ς; or estimation from logged data; --write-vehicle.

@@ -59,7 +59,8 @@ enum Experiment {
     /// part-K.json`) into the whole run's statistics, bit for bit; refuses overlapping, missing
     /// or mismatched parts.
     Merge(shard::MergeArgs),
-    /// Both controllers side by side: a Markdown report with tables and SVG plots.
+    /// All four controllers (the thesis two, sliding-mode, model-based-dob) side by side: a
+    /// Markdown report with tables and SVG plots.
     Compare(crate::report::CompareArgs),
 }
 
