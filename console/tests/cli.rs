@@ -399,3 +399,62 @@ fn sharded_montecarlo_merges_to_the_whole_run_bit_for_bit() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn sharded_sweep_merges_to_the_whole_sweep() {
+    let dir = std::env::temp_dir().join(format!("tether-sweep-shards-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = |name: &str| dir.join(name).display().to_string();
+    let base = [
+        "experiment",
+        "sweep",
+        "--controller",
+        "model-based",
+        "--step",
+        "0.3",
+        "--seconds",
+        "60",
+        "--max",
+        "1.5",
+    ];
+    let run = |extra: &[&str]| {
+        let args: Vec<&str> = base.iter().copied().chain(extra.iter().copied()).collect();
+        let out = tether(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    for k in 1..=3 {
+        run(&[
+            "--shard",
+            &format!("{k}/3"),
+            "--out",
+            &p(&format!("s{k}.json")),
+        ]);
+    }
+    run(&["--out", &p("whole.json")]);
+    let merged = json_of(&[
+        "experiment",
+        "merge",
+        "--json",
+        &p("s2.json"),
+        &p("s3.json"),
+        &p("s1.json"),
+    ]);
+    let whole = json_of(&["experiment", "merge", "--json", &p("whole.json")]);
+    let plain = json_of(&base.iter().copied().chain(["--json"]).collect::<Vec<_>>());
+    assert_eq!(merged["levels"], whole["levels"]);
+    assert_eq!(merged["levels"], plain["levels"]);
+    assert_eq!(merged["limit_m_s"], plain["limit_m_s"]);
+    // 0.3, 0.6 and 0.9 m/s settle (shards 1, 2, 3), 1.2 m/s does not (shard 1 again): the
+    // merge stops there, whichever shard ran it, and shard 2's 1.5 m/s is left out.
+    let levels = merged["levels"].as_array().unwrap();
+    assert_eq!(levels.len(), 4, "{merged}");
+    assert_eq!(levels[3]["settled"], false);
+    assert!((merged["limit_m_s"].as_f64().unwrap() - 0.9).abs() < 1e-9);
+    let out = tether(&["experiment", "merge", &p("s1.json"), &p("s3.json")]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing shards 2/3"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

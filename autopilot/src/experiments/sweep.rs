@@ -2,7 +2,7 @@
 //! settles.
 
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tether_plant::{Dof, Environment, Params};
 
 use super::step::{StepGoal, StepRun, step_response};
@@ -13,7 +13,7 @@ use crate::closed_loop::LoopConfig;
 use crate::controller::ControllerSpec;
 
 /// One level of a sweep.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepLevel {
     /// Current per axis, m/s.
     pub current_m_s: f64,
@@ -43,37 +43,12 @@ pub fn run_sweep(
     let mut levels = Vec::new();
     let mut limit = 0.0;
     let mut k = 1u64;
-    loop {
-        let c = (k as f64 * step_m_s * 1e9).round() / 1e9;
-        if c > max_m_s + 1e-12 {
-            break;
-        }
-        let nominal = Vector3::repeat(c);
-        let env = match seed {
-            Some(sd) => Environment::with_noisy_current(nominal, 0.1, trial_seed(sd, k)),
-            None => Environment::with_current(nominal),
-        };
-        let scenario = Scenario {
-            plant: plant.clone(),
-            env,
-            current_estimate_ned_m_s: nominal,
-        };
-        on_level(c);
-        let runs = map.map(Dof::ALL.len(), &|i| {
-            step_response(
-                spec,
-                cfg,
-                &scenario,
-                &StepGoal::thesis(Dof::ALL[i], seconds),
-                false,
-            )
-        })?;
-        let settled = runs.iter().all(|r| r.metrics.settled());
-        levels.push(SweepLevel {
-            current_m_s: c,
-            settled,
-            runs,
-        });
+    while let Some(level) = sweep_level(
+        spec, cfg, plant, step_m_s, seconds, max_m_s, seed, k, map, on_level,
+    )? {
+        let settled = level.settled;
+        let c = level.current_m_s;
+        levels.push(level);
         if !settled {
             break;
         }
@@ -81,6 +56,53 @@ pub fn run_sweep(
         k += 1;
     }
     Ok((limit, levels))
+}
+
+/// Level `k` (1-based: c = k·step) of a sweep, or None above `max_m_s`. Level k depends only
+/// on (k, seed), so a shard of levels gives the whole run's levels bit for bit.
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_level(
+    spec: &ControllerSpec,
+    cfg: &LoopConfig,
+    plant: &Params,
+    step_m_s: f64,
+    seconds: f64,
+    max_m_s: f64,
+    seed: Option<u64>,
+    k: u64,
+    map: &impl TrialMap,
+    on_level: &mut dyn FnMut(f64),
+) -> Result<Option<SweepLevel>, ExperimentError> {
+    let c = (k as f64 * step_m_s * 1e9).round() / 1e9;
+    if c > max_m_s + 1e-12 {
+        return Ok(None);
+    }
+    let nominal = Vector3::repeat(c);
+    let env = match seed {
+        Some(sd) => Environment::with_noisy_current(nominal, 0.1, trial_seed(sd, k)),
+        None => Environment::with_current(nominal),
+    };
+    let scenario = Scenario {
+        plant: plant.clone(),
+        env,
+        current_estimate_ned_m_s: nominal,
+    };
+    on_level(c);
+    let runs = map.map(Dof::ALL.len(), &|i| {
+        step_response(
+            spec,
+            cfg,
+            &scenario,
+            &StepGoal::thesis(Dof::ALL[i], seconds),
+            false,
+        )
+    })?;
+    let settled = runs.iter().all(|r| r.metrics.settled());
+    Ok(Some(SweepLevel {
+        current_m_s: c,
+        settled,
+        runs,
+    }))
 }
 
 /// The goal poses of the six thesis steps (what a sweep level must hold at its end).

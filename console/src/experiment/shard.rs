@@ -80,11 +80,123 @@ pub fn write_part(path: &Path, part: &Part) -> anyhow::Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
+/// Format tag of a sweep part file.
+pub const SWEEP_PART_FORMAT: &str = "tether-sweep-part/1";
+
+/// One level of a sweep part.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PartLevel {
+    /// Level index k (c = k·step).
+    pub level: u64,
+    /// Its six runs.
+    pub result: tether_autopilot::experiments::SweepLevel,
+}
+
+/// A sweep part file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SweepPart {
+    /// [`SWEEP_PART_FORMAT`].
+    pub format: String,
+    /// Everything that determines the levels (must match across parts).
+    pub settings: Value,
+    /// Which shard: levels K, K+N, …
+    pub shard: Shard,
+    /// The shard's levels in order, up to its first that did not settle.
+    pub levels: Vec<PartLevel>,
+}
+
+/// Merges sweep parts: the whole sweep's levels in order up to the first that did not settle,
+/// as `sweep --json` gives them (without wall time and hold limits).
+pub fn merge_sweep(paths: &[PathBuf]) -> anyhow::Result<Value> {
+    let mut parts: Vec<(PathBuf, SweepPart)> = Vec::new();
+    for p in paths {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        let part: SweepPart = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a tether sweep part file", p.display()))?;
+        parts.push((p.clone(), part));
+    }
+    let (first_path, first) = &parts[0];
+    let n = first.shard.n;
+    let mut by_shard: Vec<Option<usize>> = vec![None; n];
+    for (i, (path, part)) in parts.iter().enumerate() {
+        if part.settings != first.settings {
+            bail!(
+                "{} and {} are parts of different runs ({})",
+                first_path.display(),
+                path.display(),
+                first_difference(&first.settings, &part.settings)
+            );
+        }
+        if part.shard.n != n || part.shard.k == 0 || part.shard.k > n {
+            bail!(
+                "{} is shard {}/{}, {} is shard {}/{n}: parts of one run share N",
+                path.display(),
+                part.shard.k,
+                part.shard.n,
+                first_path.display(),
+                first.shard.k
+            );
+        }
+        if let Some(j) = by_shard[part.shard.k - 1] {
+            bail!(
+                "shard {}/{n} given twice: {} and {} (overlapping parts)",
+                part.shard.k,
+                parts[j].0.display(),
+                path.display()
+            );
+        }
+        by_shard[part.shard.k - 1] = Some(i);
+    }
+    let missing: Vec<String> = (1..=n)
+        .filter(|k| by_shard[k - 1].is_none())
+        .map(|k| format!("{k}/{n}"))
+        .collect();
+    if !missing.is_empty() {
+        bail!("missing shards {} (give all {n} parts)", missing.join(", "));
+    }
+    let step = first.settings["step_m_s"]
+        .as_f64()
+        .context("settings.step_m_s")?;
+    let max = first.settings["max_m_s"]
+        .as_f64()
+        .context("settings.max_m_s")?;
+    let mut levels = Vec::new();
+    let mut limit = 0.0;
+    let mut k = 1u64;
+    while (k as f64 * step * 1e9).round() / 1e9 <= max + 1e-12 {
+        let shard = ((k - 1) as usize % n) + 1;
+        let (path, part) = &parts[by_shard[shard - 1].unwrap_or(0)];
+        let Some(l) = part.levels.iter().find(|l| l.level == k) else {
+            bail!(
+                "{}: shard {shard}/{n} lacks level {k} ({:.2} m/s) though no earlier level failed",
+                path.display(),
+                k as f64 * step
+            );
+        };
+        levels.push(l.result.clone());
+        if !l.result.settled {
+            break;
+        }
+        limit = l.result.current_m_s;
+        k += 1;
+    }
+    Ok(serde_json::json!({
+        "controller": first.settings["controller"],
+        "limit_m_s": limit,
+        "step_m_s": step,
+        "seconds": first.settings["seconds"],
+        "settings": first.settings,
+        "shards": n,
+        "levels": super::sweep::levels_json(&levels),
+    }))
+}
+
 /// `tether experiment merge`.
 #[derive(Debug, Args)]
 pub struct MergeArgs {
-    /// Part files written by `tether experiment montecarlo --shard K/N --out FILE` (all N of
-    /// one run, any order).
+    /// Part files written by `tether experiment montecarlo|sweep --shard K/N --out FILE` (all N
+    /// of one run, any order).
     #[arg(required = true, value_name = "PART.json")]
     parts: Vec<PathBuf>,
     /// Write the merged result (the JSON of `montecarlo --json`, without the wall time) here.
@@ -228,6 +340,28 @@ pub fn merged_json(r: &McResult, settings: &Value, shards: usize) -> Value {
 
 /// `tether experiment merge`.
 pub fn run_merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
+    let head = std::fs::read_to_string(&a.parts[0])
+        .with_context(|| format!("reading {}", a.parts[0].display()))?;
+    if head.contains(SWEEP_PART_FORMAT) {
+        let doc = merge_sweep(&a.parts)?;
+        if let Some(out) = &a.out {
+            let text = serde_json::to_string_pretty(&doc)?;
+            std::fs::write(out, text + "\n")
+                .with_context(|| format!("writing {}", out.display()))?;
+        }
+        if a.json {
+            println!("{}", serde_json::to_string_pretty(&doc)?);
+        } else {
+            println!(
+                "{} current sweep, merged from {} parts: limit {} m/s ({} levels)",
+                doc["controller"].as_str().unwrap_or("?"),
+                a.parts.len(),
+                doc["limit_m_s"],
+                doc["levels"].as_array().map_or(0, Vec::len)
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let (r, settings, n) = merge_result(&a.parts)?;
     let doc = merged_json(&r, &settings, n);
     if let Some(out) = &a.out {

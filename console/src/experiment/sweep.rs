@@ -3,7 +3,7 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 use clap::Args;
 use indicatif::ProgressBar;
 use serde_json::json;
@@ -33,6 +33,103 @@ pub struct SweepArgs {
     /// six goal poses at rest at all (with this allocation, and with any).
     #[arg(long)]
     json: bool,
+    /// Run only levels K, K+N, 2N+K, … (each as in the whole run; a shard stops at its own first
+    /// level that does not settle) for a cluster job array; needs --out. Combine the parts with
+    /// `tether experiment merge`.
+    #[arg(long, value_name = "K/N", requires = "out")]
+    shard: Option<super::shard::Shard>,
+    /// Write the levels as a part file for `tether experiment merge` (without --shard: the whole
+    /// sweep as part 1/1).
+    #[arg(long, value_name = "FILE")]
+    out: Option<std::path::PathBuf>,
+}
+
+/// Everything that determines a sweep's levels.
+fn settings_json(a: &SweepArgs, s: &Setup) -> serde_json::Value {
+    json!({
+        "controller": s.spec.kind.name(),
+        "step_m_s": a.step,
+        "seconds": a.seconds,
+        "max_m_s": a.max,
+        "seed": a.seed,
+        "lambda": s.spec.lambda,
+        "anti_windup": s.spec.anti_windup.name(),
+        "smc_phi": s.spec.smc.phi[0],
+        "smc_k": s.spec.smc.k,
+        "observer_gain": s.spec.observer_gain,
+        "derivative": format!("{:?}", s.spec.derivative),
+        "rate_hz": s.cfg.controller_rate_hz,
+        "plant_dt_s": s.cfg.plant_dt_s,
+        "allocation": s.cfg.allocation.name(),
+        "vehicle": s.plant.file().name,
+        "model_vehicle": s.spec.model.file().name,
+    })
+}
+
+/// `--out`: the shard's levels, in order, up to its first level that does not settle.
+fn run_part(a: &SweepArgs, s: &Setup, out: &std::path::Path) -> anyhow::Result<ExitCode> {
+    use super::shard::{SWEEP_PART_FORMAT, Shard, SweepPart};
+    let shard = a.shard.unwrap_or(Shard::WHOLE);
+    let bar = progress(
+        ((a.max / a.step).floor() as u64 / shard.n as u64 + 1) * 6,
+        "sweep",
+        a.json,
+    );
+    let mut levels = Vec::new();
+    let mut k = shard.k as u64;
+    while let Some(l) = experiments::sweep_level(
+        &s.spec,
+        &s.cfg,
+        &s.plant,
+        a.step,
+        a.seconds,
+        a.max,
+        a.seed,
+        k,
+        &s.parallel(&bar),
+        &mut |c| bar.set_message(format!("{c:.2} m/s")),
+    )? {
+        let settled = l.settled;
+        levels.push((k, l));
+        if !settled {
+            break;
+        }
+        k += shard.n as u64;
+    }
+    bar.finish_and_clear();
+    let part = SweepPart {
+        format: SWEEP_PART_FORMAT.to_owned(),
+        settings: settings_json(a, s),
+        shard,
+        levels: levels
+            .into_iter()
+            .map(|(level, l)| super::shard::PartLevel { level, result: l })
+            .collect(),
+    };
+    std::fs::write(out, serde_json::to_string(&part)?)
+        .with_context(|| format!("writing {}", out.display()))?;
+    println!(
+        "sweep shard {}/{}: {} levels → {}",
+        shard.k,
+        shard.n,
+        part.levels.len(),
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The sweep's JSON levels.
+pub fn levels_json(levels: &[SweepLevel]) -> Vec<serde_json::Value> {
+    levels
+        .iter()
+        .map(|l| {
+            let mut dofs = serde_json::Map::new();
+            for r in &l.runs {
+                dofs.insert(r.dof.name().to_owned(), metrics_json(r));
+            }
+            json!({"current_m_s": l.current_m_s, "settled": l.settled, "dofs": dofs})
+        })
+        .collect()
 }
 
 /// Runs the sweep; returns the levels run (the last one failed unless `max` was reached) and
@@ -65,6 +162,9 @@ pub fn run(a: &SweepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         bail!("--step {}: expected a number in (0, --max]", a.step);
     }
     let s = a.control.setup(cancel)?;
+    if let Some(out) = &a.out {
+        return run_part(a, &s, out);
+    }
     let levels_max = (a.max / a.step).floor() as u64;
     let bar = progress(levels_max * 6, "sweep", a.json);
     let t0 = Instant::now();
@@ -80,16 +180,7 @@ pub fn run(a: &SweepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         a.max,
     );
     if a.json {
-        let lv: Vec<_> = levels
-            .iter()
-            .map(|l| {
-                let mut dofs = serde_json::Map::new();
-                for r in &l.runs {
-                    dofs.insert(r.dof.name().to_owned(), metrics_json(r));
-                }
-                json!({"current_m_s": l.current_m_s, "settled": l.settled, "dofs": dofs})
-            })
-            .collect();
+        let lv = levels_json(&levels);
         let doc = json!({
             "controller": s.spec.kind.name(),
             "limit_m_s": limit,
