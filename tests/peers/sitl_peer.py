@@ -133,7 +133,7 @@ def althold(port, seconds):
     g.pump(3.0)  # down a little first
     g.stick = [0, 0, 500, 0]
     out["alt_hold"] = g.mode("ALT_HOLD")
-    g.pump_sim(2.0)  # the hold settles
+    g.pump_sim(5.0)  # the hold brakes the descent and settles (2 s left 0.1009 m once)
     g.depth.clear()
     g.pump_sim(seconds)
     out["depth"] = g.depth
