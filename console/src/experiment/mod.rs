@@ -187,6 +187,31 @@ pub struct Setup {
 }
 
 impl Setup {
+    /// `extra` (an object) with everything of this set-up that determines a run's results:
+    /// controller and its parameters, rates, allocation, vehicles. Parts of a sharded run must
+    /// agree on all of it.
+    pub fn settings_json(&self, mut extra: serde_json::Value) -> serde_json::Value {
+        let s = self;
+        let base = serde_json::json!({
+            "controller": s.spec.kind.name(),
+        "lambda": s.spec.lambda,
+        "anti_windup": s.spec.anti_windup.name(),
+        "smc_phi": s.spec.smc.phi[0],
+        "smc_k": s.spec.smc.k,
+        "observer_gain": s.spec.observer_gain,
+        "derivative": format!("{:?}", s.spec.derivative),
+        "rate_hz": s.cfg.controller_rate_hz,
+        "plant_dt_s": s.cfg.plant_dt_s,
+        "allocation": s.cfg.allocation.name(),
+        "vehicle": s.plant.file().name,
+        "model_vehicle": s.spec.model.file().name,
+        });
+        if let (serde_json::Value::Object(m), serde_json::Value::Object(b)) = (&mut extra, base) {
+            m.extend(b);
+        }
+        extra
+    }
+
     /// The parallel map of this set-up, counting progress on `bar`.
     pub fn parallel<'a>(&'a self, bar: &'a ProgressBar) -> Parallel<'a> {
         Parallel {

@@ -195,25 +195,13 @@ pub fn run(a: &McArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
 fn settings_json(a: &McArgs, s: &Setup) -> serde_json::Value {
     let scenario: McScenario = a.scenario.into();
     let estimate: CurrentEstimate = a.estimate.into();
-    json!({
-        "controller": s.spec.kind.name(),
+    s.settings_json(json!({
         "scenario": scenario,
         "estimate": estimate,
         "trials": a.trials,
         "seed": a.seed,
         "seconds": a.seconds,
-        "lambda": s.spec.lambda,
-        "anti_windup": s.spec.anti_windup.name(),
-        "smc_phi": s.spec.smc.phi[0],
-        "smc_k": s.spec.smc.k,
-        "observer_gain": s.spec.observer_gain,
-        "derivative": format!("{:?}", s.spec.derivative),
-        "rate_hz": s.cfg.controller_rate_hz,
-        "plant_dt_s": s.cfg.plant_dt_s,
-        "allocation": s.cfg.allocation.name(),
-        "vehicle": s.plant.file().name,
-        "model_vehicle": s.spec.model.file().name,
-    })
+    }))
 }
 
 /// `--out` (with or without `--shard`): runs the shard's trials and writes the part file.

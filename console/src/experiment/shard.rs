@@ -116,45 +116,14 @@ pub fn merge_sweep(paths: &[PathBuf]) -> anyhow::Result<Value> {
             .with_context(|| format!("{}: not a tether sweep part file", p.display()))?;
         parts.push((p.clone(), part));
     }
-    let (first_path, first) = &parts[0];
+    let order = check_shards(
+        &parts
+            .iter()
+            .map(|(p, part)| (p.as_path(), &part.settings, part.shard))
+            .collect::<Vec<_>>(),
+    )?;
+    let first = &parts[0].1;
     let n = first.shard.n;
-    let mut by_shard: Vec<Option<usize>> = vec![None; n];
-    for (i, (path, part)) in parts.iter().enumerate() {
-        if part.settings != first.settings {
-            bail!(
-                "{} and {} are parts of different runs ({})",
-                first_path.display(),
-                path.display(),
-                first_difference(&first.settings, &part.settings)
-            );
-        }
-        if part.shard.n != n || part.shard.k == 0 || part.shard.k > n {
-            bail!(
-                "{} is shard {}/{}, {} is shard {}/{n}: parts of one run share N",
-                path.display(),
-                part.shard.k,
-                part.shard.n,
-                first_path.display(),
-                first.shard.k
-            );
-        }
-        if let Some(j) = by_shard[part.shard.k - 1] {
-            bail!(
-                "shard {}/{n} given twice: {} and {} (overlapping parts)",
-                part.shard.k,
-                parts[j].0.display(),
-                path.display()
-            );
-        }
-        by_shard[part.shard.k - 1] = Some(i);
-    }
-    let missing: Vec<String> = (1..=n)
-        .filter(|k| by_shard[k - 1].is_none())
-        .map(|k| format!("{k}/{n}"))
-        .collect();
-    if !missing.is_empty() {
-        bail!("missing shards {} (give all {n} parts)", missing.join(", "));
-    }
     let step = first.settings["step_m_s"]
         .as_f64()
         .context("settings.step_m_s")?;
@@ -166,7 +135,7 @@ pub fn merge_sweep(paths: &[PathBuf]) -> anyhow::Result<Value> {
     let mut k = 1u64;
     while (k as f64 * step * 1e9).round() / 1e9 <= max + 1e-12 {
         let shard = ((k - 1) as usize % n) + 1;
-        let (path, part) = &parts[by_shard[shard - 1].unwrap_or(0)];
+        let (path, part) = &parts[order[shard - 1]];
         let Some(l) = part.levels.iter().find(|l| l.level == k) else {
             bail!(
                 "{}: shard {shard}/{n} lacks level {k} ({:.2} m/s) though no earlier level failed",
@@ -241,6 +210,54 @@ fn first_difference(a: &Value, b: &Value) -> String {
     format!("{a} vs {b}")
 }
 
+/// Checks that `parts` (file, settings, shard) are all N shards of one run: equal settings, one
+/// N, each K once, none missing. Returns, for K = 1..=N, the index of shard K's part.
+fn check_shards(parts: &[(&Path, &Value, Shard)]) -> anyhow::Result<Vec<usize>> {
+    let (first_path, first_settings, first_shard) = parts[0];
+    let n = first_shard.n;
+    let mut seen: Vec<Option<usize>> = vec![None; n];
+    for (i, &(path, settings, shard)) in parts.iter().enumerate() {
+        if settings != first_settings {
+            bail!(
+                "{} and {} are parts of different runs ({})",
+                first_path.display(),
+                path.display(),
+                first_difference(first_settings, settings)
+            );
+        }
+        if shard.n != n {
+            bail!(
+                "{} is shard {}/{} but {} is shard {}/{n}: parts of one run share N",
+                path.display(),
+                shard.k,
+                shard.n,
+                first_path.display(),
+                first_shard.k
+            );
+        }
+        let k = shard.k;
+        if k == 0 || k > n {
+            bail!("{}: shard {k}/{n} is out of range", path.display());
+        }
+        if let Some(other) = seen[k - 1] {
+            bail!(
+                "shard {k}/{n} given twice: {} and {} (overlapping parts)",
+                parts[other].0.display(),
+                path.display()
+            );
+        }
+        seen[k - 1] = Some(i);
+    }
+    let missing: Vec<String> = (1..=n)
+        .filter(|k| seen[k - 1].is_none())
+        .map(|k| format!("{k}/{n}"))
+        .collect();
+    if !missing.is_empty() {
+        bail!("missing shards {} (give all {n} parts)", missing.join(", "));
+    }
+    Ok(seen.into_iter().flatten().collect())
+}
+
 /// Merges parts into the whole run's result, its settings and the shard count.
 pub fn merge_result(paths: &[PathBuf]) -> anyhow::Result<(McResult, Value, usize)> {
     let mut parts: Vec<(PathBuf, Part)> = Vec::with_capacity(paths.len());
@@ -253,39 +270,14 @@ pub fn merge_result(paths: &[PathBuf]) -> anyhow::Result<(McResult, Value, usize
         .as_u64()
         .with_context(|| format!("{}: settings.trials missing", first_path.display()))?
         as usize;
-    let mut seen: Vec<Option<&Path>> = vec![None; n];
+    let order = check_shards(
+        &parts
+            .iter()
+            .map(|(p, part)| (p.as_path(), &part.settings, part.shard))
+            .collect::<Vec<_>>(),
+    )?;
     for (path, part) in &parts {
-        if part.settings != first.settings {
-            bail!(
-                "{} and {} are parts of different runs ({})",
-                first_path.display(),
-                path.display(),
-                first_difference(&first.settings, &part.settings)
-            );
-        }
-        if part.shard.n != n {
-            bail!(
-                "{} is shard {}/{} but {} is shard {}/{}: parts of one run share N",
-                path.display(),
-                part.shard.k,
-                part.shard.n,
-                first_path.display(),
-                first.shard.k,
-                n
-            );
-        }
-        let k = part.shard.k;
-        if k == 0 || k > n {
-            bail!("{}: shard {k}/{n} is out of range", path.display());
-        }
-        if let Some(other) = seen[k - 1] {
-            bail!(
-                "shard {k}/{n} given twice: {} and {} (overlapping parts)",
-                other.display(),
-                path.display()
-            );
-        }
-        seen[k - 1] = Some(path);
+        let Shard { k, n } = part.shard;
         let want = part.shard.indices(trials);
         let got: Vec<usize> = part.trials.iter().map(|t| t.trial).collect();
         if got != want {
@@ -297,19 +289,8 @@ pub fn merge_result(paths: &[PathBuf]) -> anyhow::Result<(McResult, Value, usize
             );
         }
     }
-    let missing: Vec<String> = (1..=n)
-        .filter(|k| seen[k - 1].is_none())
-        .map(|k| format!("{k}/{n}"))
-        .collect();
-    if !missing.is_empty() {
-        bail!("missing shards {} (give all {n} parts)", missing.join(", "));
-    }
     // Trial i of the whole run is in shard (i mod N) + 1 at position i / N.
-    let by_shard: Vec<&Part> = {
-        let mut v: Vec<&Part> = parts.iter().map(|(_, p)| p).collect();
-        v.sort_by_key(|p| p.shard.k);
-        v
-    };
+    let by_shard: Vec<&Part> = order.iter().map(|&i| &parts[i].1).collect();
     let per_trial: Vec<Vec<StepRun>> = (0..trials)
         .map(|i| by_shard[i % n].trials[i / n].runs.clone())
         .collect();

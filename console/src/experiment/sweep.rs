@@ -46,24 +46,12 @@ pub struct SweepArgs {
 
 /// Everything that determines a sweep's levels.
 fn settings_json(a: &SweepArgs, s: &Setup) -> serde_json::Value {
-    json!({
-        "controller": s.spec.kind.name(),
+    s.settings_json(json!({
         "step_m_s": a.step,
         "seconds": a.seconds,
         "max_m_s": a.max,
         "seed": a.seed,
-        "lambda": s.spec.lambda,
-        "anti_windup": s.spec.anti_windup.name(),
-        "smc_phi": s.spec.smc.phi[0],
-        "smc_k": s.spec.smc.k,
-        "observer_gain": s.spec.observer_gain,
-        "derivative": format!("{:?}", s.spec.derivative),
-        "rate_hz": s.cfg.controller_rate_hz,
-        "plant_dt_s": s.cfg.plant_dt_s,
-        "allocation": s.cfg.allocation.name(),
-        "vehicle": s.plant.file().name,
-        "model_vehicle": s.spec.model.file().name,
-    })
+    }))
 }
 
 /// `--out`: the shard's levels, in order, up to its first level that does not settle.
