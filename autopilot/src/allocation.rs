@@ -98,6 +98,8 @@ pub struct Allocator {
     t: Matrix6x8,
     t_pinv: Matrix8x6,
     curve: ThrustCurve,
+    /// (largest reverse, largest forward) thrust of `curve`, N.
+    limits: (f64, f64),
     method: AllocationMethod,
     qp: QpCache,
 }
@@ -152,9 +154,19 @@ impl Allocator {
             t: *params.t(),
             t_pinv: *params.t_pinv(),
             curve: *params.thrust_curve(),
+            limits: (
+                params.thrust_curve().max_negative_n(),
+                params.thrust_curve().max_positive_n(),
+            ),
             method,
             qp: QpCache::default(),
         }
+    }
+
+    /// Whether `params` has this allocator's thrusters (configuration matrix and thrust curve):
+    /// then the plant's τ = T F(u) of an allocation is its `tau_achieved`, bit for bit.
+    pub fn actuates_like(&self, params: &Params) -> bool {
+        self.t == *params.t() && self.curve == *params.thrust_curve()
     }
 
     /// The method.
@@ -163,7 +175,7 @@ impl Allocator {
     }
 
     fn limits(&self) -> (f64, f64) {
-        (self.curve.max_negative_n(), self.curve.max_positive_n())
+        self.limits
     }
 
     /// Thruster commands for `tau` (BODY, N and N·m).

@@ -92,6 +92,12 @@ pub struct ClosedLoop {
     ticks: u64,
     current_estimate_ned_m_s: Vector3<f64>,
     last: Allocation,
+    /// η of the plant state now (Euler angles from its quaternion), kept so a tick and its
+    /// observer convert the attitude once.
+    eta: Vector6<f64>,
+    /// The plant has the allocator's thrusters, so an allocation's τ_achieved is what the plant
+    /// would compute from its commands (the plant step is then given the wrench, not F(u) again).
+    same_thrusters: bool,
 }
 
 impl ClosedLoop {
@@ -110,6 +116,8 @@ impl ClosedLoop {
         let allocator = Allocator::new(&spec.model, cfg.allocation);
         let last = allocator.allocate(&Vector6::zeros());
         Ok(ClosedLoop {
+            eta: state.eta(),
+            same_thrusters: allocator.actuates_like(&plant),
             sim: Simulator::new(plant, env, state, cfg.plant_dt_s)?,
             controller: spec.build(),
             allocator,
@@ -131,7 +139,7 @@ impl ClosedLoop {
     ) -> Result<&Allocation, SimError> {
         let state = self.sim.state();
         let input = ControlInput {
-            eta: state.eta(),
+            eta: self.eta,
             nu: state.nu,
             reference: *reference,
             current_ned_m_s: self.current_estimate_ned_m_s,
@@ -143,8 +151,13 @@ impl ClosedLoop {
             return Err(SimError::NonFinite("controller output"));
         }
         self.last = self.allocator.allocate(&tau);
-        self.sim
-            .advance(&Actuation::Thrusters(self.last.u), self.substeps)?;
+        let actuation = if self.same_thrusters {
+            Actuation::BodyWrench(self.last.tau_achieved)
+        } else {
+            Actuation::Thrusters(self.last.u)
+        };
+        self.sim.advance(&actuation, self.substeps)?;
+        self.eta = self.sim.state().eta();
         self.ticks += 1;
         Ok(&self.last)
     }
@@ -152,6 +165,11 @@ impl ClosedLoop {
     /// Plant state now.
     pub fn state(&self) -> &State {
         self.sim.state()
+    }
+    /// η = [x y z φ θ ψ] of the plant state now (NED, rad; ZYX Euler angles, 4.17) — the same
+    /// as `state().eta()`, computed once per tick.
+    pub fn eta(&self) -> &Vector6<f64> {
+        &self.eta
     }
     /// The water.
     pub fn env(&self) -> &Environment {

@@ -5,11 +5,10 @@
 use std::fmt;
 use std::str::FromStr;
 
-use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix3, Rotation3, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 use tether_plant::Params;
-use tether_plant::kinematics::{j_euler, wrap_angle};
-use tether_plant::model::coriolis_force;
+use tether_plant::kinematics::{j_euler, j_euler_blocks, wrap_angle};
 
 use crate::reference::{HoldMask, Reference};
 
@@ -399,19 +398,39 @@ impl Pid {
 /// ė_b ≈ Jᵀ(η)(η̇_d − J(η)ν) with η̇_d = J(η_d)ν_d (the J̇ term is neglected). In DoFs outside the
 /// mask the desired rate is the measured one, so free motion (the pilot's) leaves no error rate.
 pub(crate) fn body_error(input: &ControlInput) -> (Vector6<f64>, Vector6<f64>) {
+    let (e_b, e_b_rate, _) = body_error_and_rotation(input);
+    (e_b, e_b_rate)
+}
+
+/// [`body_error`] and R_b^n(Θ) of the measured attitude (the rotation block of J(η)), so a
+/// controller that also needs R does not rebuild it from the Euler angles.
+pub(crate) fn body_error_and_rotation(
+    input: &ControlInput,
+) -> (Vector6<f64>, Vector6<f64>, Rotation3<f64>) {
     let e = pose_error(&input.reference.eta_d, &input.eta, &input.mask);
-    let j = j_euler(&input.eta);
-    let jt = j.transpose();
-    let eta_dot = j * input.nu;
-    let mut eta_d_dot = j_euler(&input.reference.eta_d) * input.reference.nu_d;
+    // J = diag(R, T_Θ): Jx and Jᵀx by blocks (the zero blocks add nothing).
+    let (r, t) = j_euler_blocks(&input.eta);
+    let by_j = |m1: &Matrix3<f64>, m2: &Matrix3<f64>, x: &Vector6<f64>| {
+        let a = m1 * x.fixed_rows::<3>(0);
+        let b = m2 * x.fixed_rows::<3>(3);
+        Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
+    };
+    let (rt, tt) = (r.transpose(), t.transpose());
+    let eta_dot = by_j(&r, &t, &input.nu);
+    // J(η_d)·0 = 0: a fixed goal (every step response) needs no second J.
+    let mut eta_d_dot = if input.reference.nu_d == Vector6::zeros() {
+        Vector6::zeros()
+    } else {
+        j_euler(&input.reference.eta_d) * input.reference.nu_d
+    };
     for (i, held) in input.mask.0.iter().enumerate() {
         if !held {
             eta_d_dot[i] = eta_dot[i];
         }
     }
-    let e_b = jt * e;
-    let e_b_rate = input.mask.apply(&(jt * (eta_d_dot - eta_dot)));
-    (e_b, e_b_rate)
+    let e_b = by_j(&rt, &tt, &e);
+    let e_b_rate = input.mask.apply(&by_j(&rt, &tt, &(eta_d_dot - eta_dot)));
+    (e_b, e_b_rate, Rotation3::from_matrix_unchecked(r))
 }
 
 /// Thesis linear PID: τ = K_P e_b + K_I ∫e_b + K_D ė_b with e_b = Jᵀ(η)(η_d − η) (6.1–6.3).
@@ -471,14 +490,17 @@ impl ModelBasedPid {
     }
 
     /// The predictive force τ_M of (6.9), outside the mask zeroed.
-    pub(crate) fn predictive(&self, input: &ControlInput, e_b: &Vector6<f64>) -> Vector6<f64> {
+    /// `rot` is R_b^n of the measured attitude.
+    pub(crate) fn predictive(
+        &self,
+        input: &ControlInput,
+        e_b: &Vector6<f64>,
+        rot: &Rotation3<f64>,
+    ) -> Vector6<f64> {
         let m = &self.model;
-        let eta = &input.eta;
         let nu = &input.nu;
         let r = &input.reference;
-        let q = UnitQuaternion::from_euler_angles(eta[3], eta[4], eta[5]);
-        let rot = q.to_rotation_matrix();
-        let nu_c = tether_plant::current_in_body(&rot, &input.current_ned_m_s);
+        let nu_c = tether_plant::current_in_body(rot, &input.current_ned_m_s);
         let nu_w = nu - nu_c;
         // Free DoFs: the desired velocity is the measured one (no virtual-reference pull on the
         // pilot's motion, and no coupling of it through M's off-diagonal into held DoFs).
@@ -493,12 +515,38 @@ impl ModelBasedPid {
         let nu_r_dot = nu_d_dot + (nu_d - nu) * self.lambda;
         let nu_wr = nu_d + e_b * self.lambda - nu_c;
         let d_diag = -(m.linear_damping() + m.quadratic_damping().component_mul(&nu_w.abs()));
+        let v = nu.fixed_rows::<3>(0).into_owned();
+        let omega = nu.fixed_rows::<3>(3).into_owned();
+        let v_w = nu_w.fixed_rows::<3>(0).into_owned();
+        // C_RB(ν)ν + C_A(ν_w)ν_w, by the structure of M_RB and M_A.
+        let (c_top, c_bottom) = m.kinetic_terms().coriolis_forces(&v, &omega, &v_w);
+        let coriolis = Vector6::new(
+            c_top.x, c_top.y, c_top.z, c_bottom.x, c_bottom.y, c_bottom.z,
+        );
         let tau_m = m.m() * nu_r_dot
-            + coriolis_force(m.m_rb(), nu)
-            + coriolis_force(m.m_a(), &nu_w)
+            + coriolis
             + d_diag.component_mul(&nu_wr)
-            + m.hydrostatics().restoring(&rot);
+            + m.hydrostatics().restoring(rot);
         input.mask.apply(&tau_m)
+    }
+
+    /// [`Controller::update`] with the body error, its rate and R_b^n already formed by
+    /// [`body_error_and_rotation`] (the observer variant forms them once for both).
+    pub(crate) fn update_with(
+        &mut self,
+        dt_s: f64,
+        input: &ControlInput,
+        e_b: &Vector6<f64>,
+        rate: &Vector6<f64>,
+        rot: &Rotation3<f64>,
+    ) -> Vector6<f64> {
+        let tau_m = self.predictive(input, e_b, rot);
+        let frozen =
+            self.anti_windup
+                .frozen(e_b, self.last_tau.as_ref(), input.tau_achieved.as_ref());
+        let tau = tau_m + self.pid.update(dt_s, e_b, rate, &input.mask, &frozen);
+        self.last_tau = Some(tau);
+        tau
     }
 }
 
@@ -508,14 +556,8 @@ impl Controller for ModelBasedPid {
     }
 
     fn update(&mut self, dt_s: f64, input: &ControlInput) -> Vector6<f64> {
-        let (e_b, rate) = body_error(input);
-        let tau_m = self.predictive(input, &e_b);
-        let frozen =
-            self.anti_windup
-                .frozen(&e_b, self.last_tau.as_ref(), input.tau_achieved.as_ref());
-        let tau = tau_m + self.pid.update(dt_s, &e_b, &rate, &input.mask, &frozen);
-        self.last_tau = Some(tau);
-        tau
+        let (e_b, rate, rot) = body_error_and_rotation(input);
+        self.update_with(dt_s, input, &e_b, &rate, &rot)
     }
 
     fn reset(&mut self) {
@@ -524,8 +566,8 @@ impl Controller for ModelBasedPid {
     }
 
     fn preload(&mut self, input: &ControlInput, tau: &Vector6<f64>) {
-        let (e_b, rate) = body_error(input);
-        let tau_m = self.predictive(input, &e_b);
+        let (e_b, rate, rot) = body_error_and_rotation(input);
+        let tau_m = self.predictive(input, &e_b, &rot);
         self.pid.preload(&e_b, &rate, &(tau - tau_m));
         self.last_tau = Some(*tau);
     }

@@ -4,13 +4,12 @@
 //! disturbance observer ([`ModelBasedDob`], `--controller model-based-dob`). Both keep the
 //! [`Controller`] interface, explicit resettable state and no heap allocation per tick.
 
-use nalgebra::{Matrix6, Rotation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
 use tether_plant::Params;
-use tether_plant::model::coriolis_force;
 
 use crate::controller::{
     AntiWindup, ControlInput, Controller, ControllerKind, DisturbanceEstimate, ModelBasedPid,
-    body_error,
+    body_error_and_rotation,
 };
 
 /// Gains of [`SlidingMode`], per DoF (surge, sway, heave, roll, pitch, yaw).
@@ -59,9 +58,13 @@ fn model_forces(
 ) -> (Vector6<f64>, Vector6<f64>) {
     let nu_w = nu - nu_c;
     let d_diag = -(m.linear_damping() + m.quadratic_damping().component_mul(&nu_w.abs()));
-    let n = coriolis_force(m.m_rb(), nu)
-        + coriolis_force(m.m_a(), &nu_w)
-        + d_diag.component_mul(&nu_w)
+    let v = nu.fixed_rows::<3>(0).into_owned();
+    let omega = nu.fixed_rows::<3>(3).into_owned();
+    let v_w = nu_w.fixed_rows::<3>(0).into_owned();
+    let (c_top, c_bottom) = m.kinetic_terms().coriolis_forces(&v, &omega, &v_w);
+    let n = Vector6::new(
+        c_top.x, c_top.y, c_top.z, c_bottom.x, c_bottom.y, c_bottom.z,
+    ) + d_diag.component_mul(&nu_w)
         + m.hydrostatics().restoring(rot);
     (n, d_diag)
 }
@@ -123,10 +126,8 @@ struct SmcTerms {
 
 impl SlidingMode {
     fn terms(&self, input: &ControlInput) -> SmcTerms {
-        let (e, e_dot) = body_error(input);
+        let (e, e_dot, rot) = body_error_and_rotation(input);
         let l = self.gains.lambda;
-        let eta = &input.eta;
-        let rot = UnitQuaternion::from_euler_angles(eta[3], eta[4], eta[5]).to_rotation_matrix();
         let nu_c = tether_plant::current_in_body(&rot, &input.current_ned_m_s);
         let mut nu_r_dot = Vector6::zeros();
         for i in 0..6 {
@@ -339,8 +340,7 @@ impl Controller for ModelBasedDob {
     }
 
     fn update(&mut self, dt_s: f64, input: &ControlInput) -> Vector6<f64> {
-        let eta = &input.eta;
-        let rot = UnitQuaternion::from_euler_angles(eta[3], eta[4], eta[5]).to_rotation_matrix();
+        let (e_b, rate, rot) = body_error_and_rotation(input);
         let nu_c = tether_plant::current_in_body(&rot, &input.current_ned_m_s);
         let model = self.mb.model();
         let (n, _) = model_forces(model, &rot, &input.nu, &nu_c);
@@ -364,7 +364,7 @@ impl Controller for ModelBasedDob {
         let mut mb_input = *input;
         mb_input.tau_achieved = input.tau_achieved.map(|t| t + self.last_d_applied);
         let d_applied = input.mask.apply(&d_hat);
-        let tau = self.mb.update(dt_s, &mb_input) - d_applied;
+        let tau = self.mb.update_with(dt_s, &mb_input, &e_b, &rate, &rot) - d_applied;
         self.last_d_applied = d_applied;
         self.last_tau = Some(tau);
         tau

@@ -458,3 +458,73 @@ fn sharded_sweep_merges_to_the_whole_sweep() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing shards 2/3"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn compare_runs_the_chosen_controllers_in_the_given_order() {
+    let out = std::env::temp_dir().join(format!("tether-compare-{}", std::process::id()));
+    let out_s = out.to_str().unwrap();
+    let v = json_of(&[
+        "experiment",
+        "compare",
+        "--controllers",
+        "model-based,linear",
+        "--trials",
+        "2",
+        "--mc-seconds",
+        "20",
+        "--step-seconds",
+        "60",
+        "--no-sweep",
+        "--out",
+        out_s,
+        "--json",
+    ]);
+    let names: Vec<&str> = v["controllers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["controller"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["model-based", "linear"]);
+    // The linear PID's surge step in the report is the one `experiment step` measures.
+    let step = json_of(&[
+        "experiment",
+        "step",
+        "--controller",
+        "linear",
+        "--dof",
+        "surge",
+        "--seconds",
+        "60",
+        "--json",
+    ]);
+    let in_report = &v["controllers"][1]["steps"]["surge"];
+    let alone = &step["dofs"]["surge"];
+    assert_eq!(in_report["settling_time_s"], alone["settling_time_s"]);
+    assert_eq!(in_report["overshoot_pct"], alone["overshoot_pct"]);
+    let ts = alone["settling_time_s"].as_f64().unwrap();
+    assert!((ts - 36.0).abs() < 0.15 * 36.0, "surge settling {ts}");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("--controllers model-based,linear"), "{md}");
+    assert!(md.starts_with("# tether: model-based vs linear"));
+    assert!(out.join("mc_uncertainty_settling.svg").exists());
+
+    let dup = tether(&[
+        "experiment",
+        "compare",
+        "--controllers",
+        "linear,linear",
+        "--out",
+        out_s,
+    ]);
+    assert!(!dup.status.success());
+    assert!(
+        String::from_utf8_lossy(&dup.stderr).contains("--controllers: linear is given twice"),
+        "{}",
+        String::from_utf8_lossy(&dup.stderr)
+    );
+    let bad = tether(&["experiment", "compare", "--controllers", "linear,pid"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown controller \"pid\""));
+    std::fs::remove_dir_all(&out).unwrap();
+}

@@ -45,6 +45,38 @@ pub fn euler_rates_from_body_rates(roll: f64, pitch: f64) -> Matrix3<f64> {
     )
 }
 
+/// The two blocks (R_b^n(Θ), T_Θ(Θ)) of J_Θ(η) (thesis 4.21, 4.23) with one sine and cosine of
+/// each angle: what the controllers multiply by, three-by-three, instead of the 6×6 J.
+pub fn j_euler_blocks(eta: &Vector6<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    let (sphi, cphi) = eta[3].sin_cos();
+    let (sth, cth) = eta[4].sin_cos();
+    let (spsi, cpsi) = eta[5].sin_cos();
+    let r = Matrix3::new(
+        cpsi * cth,
+        -spsi * cphi + cpsi * sth * sphi,
+        spsi * sphi + cpsi * cphi * sth,
+        spsi * cth,
+        cpsi * cphi + sphi * sth * spsi,
+        -cpsi * sphi + sth * spsi * cphi,
+        -sth,
+        cth * sphi,
+        cth * cphi,
+    );
+    let tth = sth / cth;
+    let t = Matrix3::new(
+        1.0,
+        sphi * tth,
+        cphi * tth,
+        0.0,
+        cphi,
+        -sphi,
+        0.0,
+        sphi / cth,
+        cphi / cth,
+    );
+    (r, t)
+}
+
 /// J_Θ(η) = diag(R_b^n(Θ), T_Θ(Θ)), with η̇ = J_Θ(η) ν (thesis 4.24–4.25).
 pub fn j_euler(eta: &Vector6<f64>) -> Matrix6<f64> {
     let mut j = Matrix6::zeros();
@@ -74,6 +106,10 @@ pub fn j_quaternion(q: &UnitQuaternion<f64>) -> SMatrix<f64, 7, 6> {
 
 /// Smallest signed angle: wraps `angle_rad` into [-π, π).
 pub fn wrap_angle(angle_rad: f64) -> f64 {
+    if (-std::f64::consts::PI..std::f64::consts::PI).contains(&angle_rad) {
+        // Already in the interval: returned exactly (the shift by π below would round it).
+        return angle_rad;
+    }
     let two_pi = std::f64::consts::TAU;
     let a = (angle_rad + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
     // rem_euclid can return exactly TAU for tiny negative inputs; keep the interval half-open.
@@ -124,6 +160,9 @@ mod tests {
             // And the translational blocks of the two J forms coincide.
             let eta = Vector6::new(0.0, 0.0, 0.0, roll, pitch, yaw);
             let je = j_euler(&eta);
+            let (r_block, t_block) = j_euler_blocks(&eta);
+            prop_assert_eq!(je.fixed_view::<3, 3>(0, 0).into_owned(), r_block);
+            prop_assert_eq!(je.fixed_view::<3, 3>(3, 3).into_owned(), t_block);
             let jq = j_quaternion(&q);
             prop_assert!((je.fixed_view::<3, 3>(0, 0) - jq.fixed_view::<3, 3>(0, 0)).amax() < 1e-12);
         }

@@ -69,6 +69,88 @@ fn momentum_halves(m: &Matrix6<f64>, nu: &Vector6<f64>) -> (Vector3<f64>, Vector
     )
 }
 
+/// The structure of the thesis vehicle's inertia, kept for the plant derivative's hot path: M_RB
+/// from m, r_g and the principal moments (4.38), M_A = diag(m_A) (4.43), and M⁻¹ row-major.
+/// [`RigidBodyTerms::coriolis_forces`] equals `coriolis_force(M_RB, ν) + coriolis_force(M_A, ν_r)`
+/// without the two 6×6 products (tested against them).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigidBodyTerms {
+    mass_kg: f64,
+    r_g_m: Vector3<f64>,
+    inertia_kg_m2: Vector3<f64>,
+    m_a_linear: Vector3<f64>,
+    m_a_angular: Vector3<f64>,
+    m_inv_rows: [[f64; 6]; 6],
+}
+
+impl RigidBodyTerms {
+    /// From m (kg), r_g (m), [I_x I_y I_z] (kg·m²), the added-mass diagonal m_A (kg, kg·m², the
+    /// positive diagonal of M_A) and M⁻¹.
+    pub fn new(
+        mass_kg: f64,
+        r_g_m: &Vector3<f64>,
+        inertia_kg_m2: &Vector3<f64>,
+        m_a_diagonal: &Vector6<f64>,
+        m_inv: &Matrix6<f64>,
+    ) -> RigidBodyTerms {
+        let mut m_inv_rows = [[0.0; 6]; 6];
+        for (i, row) in m_inv_rows.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = m_inv[(i, j)];
+            }
+        }
+        RigidBodyTerms {
+            mass_kg,
+            r_g_m: *r_g_m,
+            inertia_kg_m2: *inertia_kg_m2,
+            m_a_linear: Vector3::new(m_a_diagonal[0], m_a_diagonal[1], m_a_diagonal[2]),
+            m_a_angular: Vector3::new(m_a_diagonal[3], m_a_diagonal[4], m_a_diagonal[5]),
+            m_inv_rows,
+        }
+    }
+
+    /// C_RB(ν)ν + C_A(ν_r)ν_r (N, N·m) for ν = [v; ω] and ν_r = [v_r; ω] (an irrotational
+    /// current), by the construction of [`coriolis_force`] with the momenta written out:
+    /// M_RB ν = [m(v − r_g × ω); m r_g × v + I ω], M_A ν_r = [m_A,1:3 v_r; m_A,4:6 ω].
+    #[inline]
+    pub fn coriolis_forces(
+        &self,
+        v: &Vector3<f64>,
+        omega: &Vector3<f64>,
+        v_r: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let m = self.mass_kg;
+        let a1 = (v - self.r_g_m.cross(omega)) * m;
+        let a2 = self.r_g_m.cross(v) * m + self.inertia_kg_m2.component_mul(omega);
+        let b1 = self.m_a_linear.component_mul(v_r);
+        let b2 = self.m_a_angular.component_mul(omega);
+        let top = -(a1 + b1).cross(omega);
+        let bottom = -a1.cross(v) - b1.cross(v_r) - (a2 + b2).cross(omega);
+        (top, bottom)
+    }
+
+    /// M_A[:, 0:3] a for a linear acceleration a (m/s²): [m_A,1:3 ∘ a; 0], N.
+    #[inline]
+    pub fn added_mass_linear(&self, a: &Vector3<f64>) -> Vector3<f64> {
+        self.m_a_linear.component_mul(a)
+    }
+
+    /// M⁻¹ x.
+    #[inline]
+    pub fn m_inv_mul(&self, x: &[f64; 6]) -> Vector6<f64> {
+        let mut out = [0.0; 6];
+        for (o, row) in out.iter_mut().zip(&self.m_inv_rows) {
+            *o = row[0] * x[0]
+                + row[1] * x[1]
+                + row[2] * x[2]
+                + row[3] * x[3]
+                + row[4] * x[4]
+                + row[5] * x[5];
+        }
+        Vector6::from(out)
+    }
+}
+
 /// Damping D(ν) = −diag(X_u + X_u|u||u|, …, N_r + N_r|r||r|) (thesis 4.45–4.48), from the SNAME
 /// linear and quadratic derivatives (negative numbers).
 pub fn damping(linear: &Vector6<f64>, quadratic: &Vector6<f64>, nu: &Vector6<f64>) -> Matrix6<f64> {

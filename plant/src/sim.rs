@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::Vector8;
-use crate::model::{coriolis_force, damping_force};
+use crate::model::damping_force;
 use crate::vehicle::Params;
 
 /// Default plant time step, s (1 kHz).
@@ -38,8 +38,21 @@ impl State {
     }
 
     /// η = [x y z φ θ ψ] with Euler angles from the quaternion (ZYX, 4.17).
+    ///
+    /// φ = atan2(R₃₂, R₃₃), θ = −asin(R₃₁), ψ = atan2(R₂₁, R₁₁) (Fossen 2011, eq. 2.72 inverted);
+    /// at θ = ±90° (|R₃₁| = 1) nalgebra's gimbal-lock convention.
     pub fn eta(&self) -> Vector6<f64> {
-        let (roll, pitch, yaw) = self.ned_from_body.euler_angles();
+        let r = rotation_of(self.ned_from_body.quaternion());
+        let m = r.matrix();
+        let (roll, pitch, yaw) = if m[(2, 0)].abs() < 1.0 {
+            (
+                m[(2, 1)].atan2(m[(2, 2)]),
+                -m[(2, 0)].asin(),
+                m[(1, 0)].atan2(m[(0, 0)]),
+            )
+        } else {
+            self.ned_from_body.euler_angles()
+        };
         let p = self.position_ned_m;
         Vector6::new(p.x, p.y, p.z, roll, pitch, yaw)
     }
@@ -185,7 +198,8 @@ pub struct StateDot {
 ///
 /// with ν_r = ν − ν_c, ν_c = [Rᵀ v_c; 0] for the NED current v_c, and ν̇_c = [−ω × Rᵀv_c; 0] its
 /// rate in the rotating BODY frame (the current is constant in NED, so M_A ν̇_r = M_A ν̇ − M_A ν̇_c).
-/// `q` need not be exactly unit (RK4 stages): it is normalised here.
+/// `q` need not be exactly unit (RK4 stages): R is that of q/|q|, and q̇ = ½ q ⊗ [0, ω] is
+/// orthogonal to q, so the exact flow keeps |q|; the step normalises its result.
 #[inline]
 pub fn derivative(
     q: &Quaternion<f64>,
@@ -194,28 +208,72 @@ pub fn derivative(
     params: &Params,
     env: &Environment,
 ) -> StateDot {
-    let uq = UnitQuaternion::new_normalize(*q);
-    let rot = uq.to_rotation_matrix();
-    let v = nu.fixed_rows::<3>(0).into_owned();
-    let omega = nu.fixed_rows::<3>(3).into_owned();
-    let nu_c = current_in_body(&rot, &env.current_ned_m_s);
-    let nu_r = nu - nu_c;
-    let vc_dot = -omega.cross(&nu_c.fixed_rows::<3>(0).into_owned());
-    let nu_c_dot = Vector6::new(vc_dot.x, vc_dot.y, vc_dot.z, 0.0, 0.0, 0.0);
+    derivative_inlined(q, nu, tau, params, env)
+}
 
-    let rhs = tau
-        - coriolis_force(params.m_rb(), nu)
-        - coriolis_force(params.m_a(), &nu_r)
-        - damping_force(params.linear_damping(), params.quadratic_damping(), &nu_r)
-        - params.hydrostatics().restoring(&rot)
-        + params.m_a() * nu_c_dot;
-    let nu_dot = params.m_inv() * rhs;
-    let q_dot = uq.quaternion() * Quaternion::from_imag(omega) * 0.5;
+/// [`derivative`], always inlined (into the RK4 step, whichever instruction set it is built for).
+#[inline(always)]
+fn derivative_inlined(
+    q: &Quaternion<f64>,
+    nu: &Vector6<f64>,
+    tau: &Vector6<f64>,
+    params: &Params,
+    env: &Environment,
+) -> StateDot {
+    let rot = rotation_of(q);
+    let v = Vector3::new(nu[0], nu[1], nu[2]);
+    let omega = Vector3::new(nu[3], nu[4], nu[5]);
+    // Still water (most experiments): ν_c = 0 and ν̇_c = 0 exactly, without the rotation.
+    let (v_r, vc_dot) = if env.current_ned_m_s == Vector3::zeros() {
+        (v, Vector3::zeros())
+    } else {
+        let vc_b = rot.inverse_transform_vector(&env.current_ned_m_s);
+        (v - vc_b, -omega.cross(&vc_b))
+    };
+    let nu_r = Vector6::new(v_r.x, v_r.y, v_r.z, omega.x, omega.y, omega.z);
+
+    let k = params.kinetic_terms();
+    let (c_top, c_bottom) = k.coriolis_forces(&v, &omega, &v_r);
+    let d = damping_force(params.linear_damping(), params.quadratic_damping(), &nu_r);
+    let g = params.hydrostatics().restoring(&rot);
+    let m_a_vc_dot = k.added_mass_linear(&vc_dot);
+    let rhs = [
+        tau[0] - c_top.x - d[0] - g[0] + m_a_vc_dot.x,
+        tau[1] - c_top.y - d[1] - g[1] + m_a_vc_dot.y,
+        tau[2] - c_top.z - d[2] - g[2] + m_a_vc_dot.z,
+        tau[3] - c_bottom.x - d[3] - g[3],
+        tau[4] - c_bottom.y - d[4] - g[4],
+        tau[5] - c_bottom.z - d[5] - g[5],
+    ];
+    let nu_dot = k.m_inv_mul(&rhs);
+    let q_dot = q * Quaternion::from_imag(omega) * 0.5;
     StateDot {
         position_ned_m_s: rot * v,
         attitude: q_dot,
         nu: nu_dot,
     }
+}
+
+/// R_b^n of the unit quaternion q/|q| without the square root (Fossen 2011, eq. 2.72, with
+/// 2/|q|² in place of 2): one division per derivative instead of a normalisation.
+#[inline]
+fn rotation_of(q: &Quaternion<f64>) -> Rotation3<f64> {
+    let (w, x, y, z) = (q.w, q.i, q.j, q.k);
+    let s = 2.0 / (w * w + x * x + y * y + z * z);
+    let (xx, yy, zz) = (s * x * x, s * y * y, s * z * z);
+    let (xy, xz, yz) = (s * x * y, s * x * z, s * y * z);
+    let (wx, wy, wz) = (s * w * x, s * w * y, s * w * z);
+    Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+        1.0 - yy - zz,
+        xy - wz,
+        xz + wy,
+        xy + wz,
+        1.0 - xx - zz,
+        yz - wx,
+        xz - wy,
+        yz + wx,
+        1.0 - xx - yy,
+    ))
 }
 
 /// The current in BODY as a generalised velocity, ν_c = [Rᵀ(q) v_c; 0, 0, 0] (thesis 4.37,
@@ -278,7 +336,7 @@ pub fn step(
         return Err(SimError::NonFinite("state"));
     }
     let tau = actuation.tau(params);
-    let mut next = rk4_state(state, &tau, params, env, dt_s);
+    let mut next = rk4_state_dispatch(state, &tau, params, env, dt_s);
     if env.surface {
         at_surface(&mut next);
     }
@@ -305,57 +363,63 @@ where
     x0 + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0)
 }
 
-/// The plant's integration state: position, raw quaternion (normalised after the step), ν.
-#[derive(Debug, Clone, Copy)]
-struct Integrand {
-    p: Vector3<f64>,
-    q: Quaternion<f64>,
-    nu: Vector6<f64>,
-}
-
-impl std::ops::Add for Integrand {
-    type Output = Integrand;
-    #[inline]
-    fn add(self, o: Integrand) -> Integrand {
-        Integrand {
-            p: self.p + o.p,
-            q: self.q + o.q,
-            nu: self.nu + o.nu,
-        }
-    }
-}
-
-impl std::ops::Mul<f64> for Integrand {
-    type Output = Integrand;
-    #[inline]
-    fn mul(self, k: f64) -> Integrand {
-        Integrand {
-            p: self.p * k,
-            q: self.q * k,
-            nu: self.nu * k,
-        }
-    }
-}
-
+/// [`rk4_state`] compiled for AVX2 where the CPU has it (checked once, then a cached flag): the
+/// same IEEE operations in the same order (Rust never fuses a multiply and an add on its own), so
+/// the same bits, with fewer register moves than the baseline x86-64 build.
 #[inline]
-fn rk4_state(s: &State, tau: &Vector6<f64>, params: &Params, env: &Environment, h: f64) -> State {
-    let x0 = Integrand {
-        p: s.position_ned_m,
-        q: *s.ned_from_body.quaternion(),
-        nu: s.nu,
-    };
-    let x1 = rk4(x0, h, |x| {
-        let d = derivative(&x.q, &x.nu, tau, params, env);
-        Integrand {
-            p: d.position_ned_m_s,
-            q: d.attitude,
-            nu: d.nu,
+fn rk4_state_dispatch(
+    s: &State,
+    tau: &Vector6<f64>,
+    params: &Params,
+    env: &Environment,
+    h: f64,
+) -> State {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, the only feature `rk4_state_avx2` is compiled for.
+            #[allow(unsafe_code)]
+            return unsafe { rk4_state_avx2(s, tau, params, env, h) };
         }
-    });
+    }
+    rk4_state(s, tau, params, env, h)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn rk4_state_avx2(
+    s: &State,
+    tau: &Vector6<f64>,
+    params: &Params,
+    env: &Environment,
+    h: f64,
+) -> State {
+    rk4_state(s, tau, params, env, h)
+}
+
+/// [`rk4`] on (p, q, ν), written out: p does not enter the derivative, so the stages carry only
+/// q and ν, and p gets the weighted sum of the stage velocities.
+#[inline(always)]
+fn rk4_state(s: &State, tau: &Vector6<f64>, params: &Params, env: &Environment, h: f64) -> State {
+    let q0 = *s.ned_from_body.quaternion();
+    let nu0 = s.nu;
+    let f = |q: &Quaternion<f64>, nu: &Vector6<f64>| derivative_inlined(q, nu, tau, params, env);
+    let half = h / 2.0;
+    let k1 = f(&q0, &nu0);
+    let k2 = f(&(q0 + k1.attitude * half), &(nu0 + k1.nu * half));
+    let k3 = f(&(q0 + k2.attitude * half), &(nu0 + k2.nu * half));
+    let k4 = f(&(q0 + k3.attitude * h), &(nu0 + k3.nu * h));
+    let sixth = h / 6.0;
+    let p_dot = k1.position_ned_m_s
+        + (k2.position_ned_m_s + k3.position_ned_m_s) * 2.0
+        + k4.position_ned_m_s;
+    let q_dot = k1.attitude + (k2.attitude + k3.attitude) * 2.0 + k4.attitude;
+    let nu_dot = k1.nu + (k2.nu + k3.nu) * 2.0 + k4.nu;
+    let q1 = q0 + q_dot * sixth;
     State {
-        position_ned_m: x1.p,
-        ned_from_body: UnitQuaternion::new_normalize(x1.q),
-        nu: x1.nu,
+        position_ned_m: s.position_ned_m + p_dot * sixth,
+        ned_from_body: UnitQuaternion::new_unchecked(q1 * (1.0 / q1.norm())),
+        nu: nu0 + nu_dot * sixth,
     }
 }
 
@@ -639,6 +703,74 @@ mod tests {
             "z = {}",
             free.position_ned_m.z
         );
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn eta_round_trips_the_euler_angles(roll in -3.1..3.1f64, pitch in -1.55..1.55f64, yaw in -3.1..3.1f64) {
+            let eta = Vector6::new(1.0, 2.0, 3.0, roll, pitch, yaw);
+            let back = State::at_rest(&eta).eta();
+            proptest::prop_assert!((back - eta).amax() < 1e-9, "{} vs {}", back, eta);
+            let (r, p, y) = State::at_rest(&eta).ned_from_body.euler_angles();
+            proptest::prop_assert!((back - Vector6::new(1.0, 2.0, 3.0, r, p, y)).amax() < 1e-12);
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    proptest::proptest! {
+        #[test]
+        fn the_avx2_step_gives_the_baseline_steps_bits(
+            eta in proptest::array::uniform6(-1.2..1.2f64),
+            nu in proptest::array::uniform6(-1.0..1.0f64),
+            tau in proptest::array::uniform6(-40.0..40.0f64),
+            c in proptest::array::uniform3(-0.5..0.5f64),
+        ) {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let p = Params::bluerov2_heavy();
+                let env = Environment::with_current(Vector3::from(c));
+                let s = State::from_eta(&Vector6::from(eta), &Vector6::from(nu));
+                let tau = Vector6::from(tau);
+                let base = rk4_state(&s, &tau, &p, &env, 0.01);
+                #[allow(unsafe_code)]
+                // SAFETY: AVX2 is present (checked above).
+                let fast = unsafe { rk4_state_avx2(&s, &tau, &p, &env, 0.01) };
+                proptest::prop_assert_eq!(base, fast);
+            }
+        }
+    }
+
+    #[test]
+    fn derivative_equals_the_matrix_form_of_4_36() {
+        // The hot path writes M_RB, M_A and C(ν) out by structure; this is 4.36 with the 6×6
+        // matrices, as documented on `derivative`.
+        use crate::model::coriolis_force;
+        let p = Params::bluerov2_heavy().with_uncertainty(0.1, 7);
+        let env = Environment::with_current(Vector3::new(0.2, -0.1, 0.05));
+        let s = State::from_eta(
+            &Vector6::new(1.0, -2.0, 10.0, 0.1, -0.2, 0.3),
+            &Vector6::new(0.3, 0.1, -0.05, 0.2, -0.1, 0.3),
+        );
+        let tau = Vector6::new(10.0, -5.0, 3.0, 1.0, -0.5, 2.0);
+        let rot = s.ned_from_body.to_rotation_matrix();
+        let nu_c = current_in_body(&rot, &env.current_ned_m_s);
+        let nu_r = s.nu - nu_c;
+        let omega = s.nu.fixed_rows::<3>(3).into_owned();
+        let vc_dot = -omega.cross(&nu_c.fixed_rows::<3>(0).into_owned());
+        let nu_c_dot = Vector6::new(vc_dot.x, vc_dot.y, vc_dot.z, 0.0, 0.0, 0.0);
+        let rhs = tau
+            - coriolis_force(p.m_rb(), &s.nu)
+            - coriolis_force(p.m_a(), &nu_r)
+            - damping_force(p.linear_damping(), p.quadratic_damping(), &nu_r)
+            - p.hydrostatics().restoring(&rot)
+            + p.m_a() * nu_c_dot;
+        let expected = p.m_inv() * rhs;
+        let d = derivative(s.ned_from_body.quaternion(), &s.nu, &tau, &p, &env);
+        assert!((d.nu - expected).amax() < 1e-12, "{} vs {expected}", d.nu);
+        assert!((d.position_ned_m_s - rot * s.nu.fixed_rows::<3>(0)).amax() < 1e-14);
+        // A stage's quaternion is not unit: R is that of q/|q|.
+        let q2 = s.ned_from_body.quaternion() * 1.01;
+        let r2 = rotation_of(&q2);
+        assert!((r2.matrix() - rot.matrix()).amax() < 1e-14, "{r2} vs {rot}");
     }
 
     #[test]

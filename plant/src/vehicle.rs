@@ -267,12 +267,14 @@ pub struct Params {
     file: VehicleFile,
     m_rb: Matrix6<f64>,
     m_a: Matrix6<f64>,
+    m: Matrix6<f64>,
     m_inv: Matrix6<f64>,
     linear_damping: Vector6<f64>,
     quadratic_damping: Vector6<f64>,
     hydrostatics: Hydrostatics,
     t: Matrix6x8,
     t_pinv: Matrix8x6,
+    kinetics: model::RigidBodyTerms,
 }
 
 fn invalid(
@@ -459,8 +461,16 @@ impl Params {
                 r_g_m: r_g,
                 r_b_m: Vector3::from(rb.r_b_m),
             },
+            kinetics: model::RigidBodyTerms::new(
+                rb.mass_kg,
+                &r_g,
+                &Vector3::from(rb.inertia_kg_m2),
+                &(-added),
+                &m_inv,
+            ),
             m_rb,
             m_a,
+            m,
             m_inv,
             linear_damping: linear,
             quadratic_damping: quadratic,
@@ -513,13 +523,17 @@ impl Params {
     pub fn m_a(&self) -> &Matrix6<f64> {
         &self.m_a
     }
-    /// M = M_RB + M_A.
+    /// M = M_RB + M_A, precomputed.
     pub fn m(&self) -> Matrix6<f64> {
-        self.m_rb + self.m_a
+        self.m
     }
     /// M⁻¹, precomputed.
     pub fn m_inv(&self) -> &Matrix6<f64> {
         &self.m_inv
+    }
+    /// The structured terms of M_RB, M_A and M⁻¹ the plant derivative uses.
+    pub fn kinetic_terms(&self) -> &model::RigidBodyTerms {
+        &self.kinetics
     }
     /// SNAME linear damping derivatives [X_u … N_r] (negative).
     pub fn linear_damping(&self) -> &Vector6<f64> {

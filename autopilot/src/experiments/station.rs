@@ -160,7 +160,7 @@ pub fn station_keeping_trial(
             saturated += 1;
         }
         if lp.t_s() >= spec.check_from_s - 1e-9 {
-            let eta = lp.state().eta();
+            let eta = *lp.eta();
             pos = pos.max((eta.fixed_rows::<3>(0) - goal.fixed_rows::<3>(0)).norm());
             for i in 3..6 {
                 att = att.max(wrap_angle(eta[i] - goal[i]).abs());

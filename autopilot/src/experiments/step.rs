@@ -123,7 +123,7 @@ pub fn step_response_observed(
             du_sum += (a.u - last_u).abs().sum() / 8.0;
             last_u = a.u;
             done += 1;
-            let eta = lp.state().eta();
+            let eta = *lp.eta();
             let v = if dof.is_rotation() {
                 // Unwrap relative to the previous sample so a yaw of 0.5 rad never jumps by 2π.
                 let prev: f64 = unwrapped;
