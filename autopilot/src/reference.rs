@@ -113,6 +113,12 @@ impl PathReference {
         &self.waypoints
     }
 
+    /// Times at which the reference starts each leg (and, last, reaches the last waypoint), s
+    /// since the start of the path.
+    pub fn leg_start_s(&self) -> &[f64] {
+        &self.leg_start_s
+    }
+
     /// Time at which the reference reaches the last waypoint, s.
     pub fn arrival_s(&self) -> f64 {
         self.leg_start_s.last().copied().unwrap_or(0.0)

@@ -1,44 +1,109 @@
-//! `tether review FILE.rrd`: what a recording holds, with step metrics recomputed from it.
+//! `tether review FILE.rrd [MORE.rrd ...]`: what a recording holds, split into segments (modes,
+//! goal steps, path legs, holds) with their statistics recomputed from it; several recordings
+//! side by side.
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 use clap::Args;
-use tether_recordings::review_file;
+use tether_recordings::segments::{Segment, SegmentKind};
+use tether_recordings::{Review, review_file};
 
-/// Read a tether recording back (Rerun's own .rrd decoder): duration, entities, the event
-/// timeline, and for each goal step the settling time, overshoot and steady-state error
-/// recomputed from the logged pose; saturation time and failsafes.
+use crate::svg::{Panel, Series, line_panels};
+
+/// Read tether recordings back (Rerun's own .rrd decoder) and split each by what happened: mode
+/// changes, goal steps (settling time, overshoot, steady-state error recomputed from the logged
+/// pose), path legs (cross-track RMS/max, along-track speed), holds (error statistics) and manual
+/// flight (distance, speed); saturation, max depth and events. With two or more files the
+/// matching segments are put side by side (the same mission flown by two controllers, or before
+/// and after a change).
 #[derive(Debug, Args)]
 pub struct ReviewCmd {
-    /// The .rrd file.
-    file: PathBuf,
+    /// The .rrd file(s).
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Details of segment N (1-based): every figure and the events inside it.
+    #[arg(long)]
+    segment: Option<usize>,
+    /// List every event (default: up to 12, then a count).
+    #[arg(long)]
+    events: bool,
+    /// Write an SVG of the segments' responses, the files overlaid (steps: the stepped DoF;
+    /// path legs: cross-track distance; holds: position error).
+    #[arg(long, value_name = "OUT.svg")]
+    plot: Option<PathBuf>,
     /// Review a file that ends early (writer killed) up to its last complete message.
     #[arg(long)]
     partial: bool,
-    /// Also open the file in the Rerun viewer (`rerun FILE`, from PATH).
+    /// Also open the file(s) in the Rerun viewer (`rerun FILE`, from PATH).
     #[arg(long)]
     open: bool,
-    /// Print JSON: {"duration_s", "entities", "events", "steps": [{"t_s","dof","from","to",
-    /// "settling_time_s","overshoot_pct","steady_state_error"}], "saturated_s", "failsafes", ...}.
+    /// Print JSON: one review {"file", "duration_s", "segments": [{"index", "kind", "mode",
+    /// "t0_s", "t1_s", "steps", "leg", "hold", "manual", ...}], "steps", "events", "saturated_s",
+    /// "failsafes", ...} or, for several files, {"reviews": [...]}.
     #[arg(long)]
     json: bool,
 }
 
+const EVENTS_SHOWN: usize = 12;
+const COLORS: [&str; 6] = [
+    "#d62728", "#1f77b4", "#9467bd", "#ff7f0e", "#2ca02c", "#8c564b",
+];
+
 pub fn run(cmd: &ReviewCmd) -> anyhow::Result<ExitCode> {
-    let r = review_file(&cmd.file, cmd.partial)?;
+    let mut reviews = Vec::new();
+    for f in &cmd.files {
+        reviews.push(review_file(f, cmd.partial)?);
+    }
+    if let Some(n) = cmd.segment {
+        for r in &reviews {
+            if n == 0 || n > r.segments.len() {
+                bail!(
+                    "--segment {n}: {} has segments 1..={}",
+                    r.file,
+                    r.segments.len()
+                );
+            }
+        }
+    }
     if cmd.open {
-        std::process::Command::new("rerun")
-            .arg(&cmd.file)
-            .spawn()
-            .context("starting `rerun` (install: pip install rerun-sdk==0.36.3)")?;
+        for f in &cmd.files {
+            std::process::Command::new("rerun")
+                .arg(f)
+                .spawn()
+                .context("starting `rerun` (install: pip install rerun-sdk==0.36.3)")?;
+        }
+    }
+    if let Some(out) = &cmd.plot {
+        let svg = plot(&reviews, cmd.segment)?;
+        std::fs::write(out, svg).with_context(|| format!("writing {}", out.display()))?;
     }
     if cmd.json {
-        println!("{}", serde_json::to_string_pretty(&r)?);
+        let v = if reviews.len() == 1 {
+            serde_json::to_value(&reviews[0])?
+        } else {
+            serde_json::json!({ "reviews": reviews })
+        };
+        println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(ExitCode::SUCCESS);
     }
-    println!(
+    let text = if reviews.len() == 1 {
+        single(&reviews[0], cmd.segment, cmd.events)?
+    } else {
+        side_by_side(&reviews, cmd.segment)?
+    };
+    print!("{text}");
+    if let Some(out) = &cmd.plot {
+        println!("wrote {}", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn header(r: &Review, out: &mut String) -> std::fmt::Result {
+    writeln!(
+        out,
         "{}: {} recording, {:.2} s of sim_time, {} messages{}",
         r.file,
         r.application_id,
@@ -49,15 +114,18 @@ pub fn run(cmd: &ReviewCmd) -> anyhow::Result<ExitCode> {
         } else {
             " (INCOMPLETE: the writer did not finish)"
         }
-    );
-    println!(
-        "  {} entities; saturated {:.2} s; {} failsafes",
+    )?;
+    writeln!(
+        out,
+        "  {} entities; saturated {:.2} s; {} failsafes; {} segments",
         r.entities.len(),
         r.saturated_s,
-        r.failsafes.len()
-    );
+        r.failsafes.len(),
+        r.segments.len()
+    )?;
     if let Some(e) = r.final_eta {
-        println!(
+        writeln!(
+            out,
             "  final pose: x {:.4} y {:.4} z {:.4} m, roll {:.2} pitch {:.2} yaw {:.2} deg",
             e[0],
             e[1],
@@ -65,33 +133,392 @@ pub fn run(cmd: &ReviewCmd) -> anyhow::Result<ExitCode> {
             e[3].to_degrees(),
             e[4].to_degrees(),
             e[5].to_degrees()
-        );
+        )?;
     }
-    if !r.steps.is_empty() {
-        println!(
-            "  {:>9}  {:<6} {:>9} {:>9} {:>13} {:>11} {:>12}",
-            "t (s)", "DoF", "from", "to", "settling", "overshoot", "ss error"
-        );
-        for s in &r.steps {
-            println!(
-                "  {:>9.2}  {:<6} {:>9.3} {:>9.3} {:>13} {:>10.2}% {:>12.1e}",
-                s.t_s,
-                s.dof.name(),
-                s.from,
-                s.to,
-                s.metrics
-                    .settling_time_s
-                    .map_or("not settled".to_owned(), |t| format!("{t:.1} s")),
-                s.metrics.overshoot_pct,
-                s.metrics.steady_state_error
-            );
+    Ok(())
+}
+
+fn settling(s: &tether_autopilot::metrics::GoalStep) -> String {
+    s.metrics
+        .settling_time_s
+        .map_or("not settled".to_owned(), |t| format!("{t:.2} s"))
+}
+
+/// One line of figures for a segment.
+fn summary(s: &Segment) -> String {
+    let mut parts = Vec::new();
+    match s.kind {
+        SegmentKind::Manual => {
+            if let Some(m) = &s.manual {
+                parts.push(format!(
+                    "{:.2} m travelled, {:.2} m/s",
+                    m.distance_m, m.mean_speed_m_s
+                ));
+            }
         }
+        SegmentKind::PathLeg => {
+            if let Some(l) = &s.leg {
+                parts.push(format!(
+                    "leg {}/{} ({:.2}, {:.2}, {:.2}) → ({:.2}, {:.2}, {:.2}): cross-track rms {:.3} max {:.3} m, along-track {:.3} m/s (reference {:.3})",
+                    l.leg,
+                    l.legs,
+                    l.from_m[0],
+                    l.from_m[1],
+                    l.from_m[2],
+                    l.to_m[0],
+                    l.to_m[1],
+                    l.to_m[2],
+                    l.rms_cross_track_m,
+                    l.max_cross_track_m,
+                    l.along_track_speed_m_s,
+                    l.reference_speed_m_s
+                ));
+            }
+        }
+        SegmentKind::Step | SegmentKind::Hold => {
+            for st in &s.steps {
+                parts.push(format!(
+                    "{} {:.3} → {:.3}: settling {}, overshoot {:.2} %, ss error {:.1e}",
+                    st.dof.name(),
+                    st.from,
+                    st.to,
+                    settling(st),
+                    st.metrics.overshoot_pct,
+                    st.metrics.steady_state_error
+                ));
+            }
+            if let Some(h) = &s.hold {
+                parts.push(format!(
+                    "position error rms {:.3} max {:.3} m",
+                    h.rms_position_error_m, h.max_position_error_m,
+                ));
+            }
+        }
+    }
+    if s.saturated_s > 0.0 {
+        parts.push(format!("saturated {:.2} s", s.saturated_s));
+    }
+    parts.join("; ")
+}
+
+fn single(r: &Review, segment: Option<usize>, all_events: bool) -> Result<String, std::fmt::Error> {
+    let mut out = String::new();
+    header(r, &mut out)?;
+    if let Some(n) = segment {
+        let s = &r.segments[n - 1];
+        writeln!(
+            out,
+            "  segment {n}: {} in mode {}, {:.2}–{:.2} s ({} samples), max depth {:.2} m, saturated {:.2} s",
+            s.kind.name(),
+            s.mode,
+            s.t0_s,
+            s.t1_s,
+            s.samples,
+            s.max_depth_m,
+            s.saturated_s
+        )?;
+        for line in summary(s).split("; ") {
+            if !line.is_empty() {
+                writeln!(out, "    {line}")?;
+            }
+        }
+        if let Some(h) = &s.hold {
+            writeln!(
+                out,
+                "    goal {:.3} {:.3} {:.3} m, {:.2} {:.2} {:.2} deg; max |error| {:.3} {:.3} {:.3} m, {:.2} {:.2} {:.2} deg",
+                h.goal[0],
+                h.goal[1],
+                h.goal[2],
+                h.goal[3].to_degrees(),
+                h.goal[4].to_degrees(),
+                h.goal[5].to_degrees(),
+                h.max_abs_error[0],
+                h.max_abs_error[1],
+                h.max_abs_error[2],
+                h.max_abs_error[3].to_degrees(),
+                h.max_abs_error[4].to_degrees(),
+                h.max_abs_error[5].to_degrees()
+            )?;
+        }
+        let inside: Vec<_> = r
+            .events
+            .iter()
+            .filter(|e| e.t_s >= s.t0_s - 1e-9 && e.t_s < s.t1_s - 1e-9)
+            .collect();
+        writeln!(out, "    events: {}", inside.len())?;
+        for e in inside {
+            writeln!(out, "    {:>9.2}  {:<5} {}", e.t_s, e.level, e.text)?;
+        }
+        return Ok(out);
+    }
+    writeln!(
+        out,
+        "  {:>3}  {:>17}  {:<13} {:<9} figures",
+        "#", "t (s)", "mode", "kind"
+    )?;
+    for s in &r.segments {
+        writeln!(
+            out,
+            "  {:>3}  {:>8.2}–{:<8.2}  {:<13} {:<9} {}",
+            s.index,
+            s.t0_s,
+            s.t1_s,
+            s.mode,
+            s.kind.name(),
+            summary(s)
+        )?;
     }
     if !r.events.is_empty() {
-        println!("  events:");
-        for e in &r.events {
-            println!("  {:>9.2}  {:<5} {}", e.t_s, e.level, e.text);
+        let warn: Vec<_> = r.events.iter().filter(|e| e.level != "INFO").collect();
+        if all_events || r.events.len() <= EVENTS_SHOWN {
+            writeln!(out, "  events:")?;
+            for e in &r.events {
+                writeln!(out, "  {:>9.2}  {:<5} {}", e.t_s, e.level, e.text)?;
+            }
+        } else {
+            writeln!(
+                out,
+                "  {} events ({} warnings or worse; --events lists them all, --segment N those of one segment)",
+                r.events.len(),
+                warn.len()
+            )?;
+            for e in warn.iter().take(EVENTS_SHOWN) {
+                writeln!(out, "  {:>9.2}  {:<5} {}", e.t_s, e.level, e.text)?;
+            }
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(out)
+}
+
+/// Segment `i` of every review if all have it with the same kind.
+fn matching(reviews: &[Review], i: usize) -> Option<Vec<&Segment>> {
+    let segs: Option<Vec<&Segment>> = reviews.iter().map(|r| r.segments.get(i)).collect();
+    let segs = segs?;
+    segs.iter().all(|s| s.kind == segs[0].kind).then_some(segs)
+}
+
+fn side_by_side(reviews: &[Review], segment: Option<usize>) -> Result<String, std::fmt::Error> {
+    let mut out = String::new();
+    for (k, r) in reviews.iter().enumerate() {
+        writeln!(
+            out,
+            "[{}] {}: {:.2} s, {} segments, saturated {:.2} s, {} failsafes",
+            k + 1,
+            r.file,
+            r.duration_s,
+            r.segments.len(),
+            r.saturated_s,
+            r.failsafes.len()
+        )?;
+    }
+    let n = reviews.iter().map(|r| r.segments.len()).max().unwrap_or(0);
+    let range: Vec<usize> = match segment {
+        Some(s) => vec![s - 1],
+        None => (0..n).collect(),
+    };
+    // Recordings of step responses (`experiment step --rrd`): one table, a row per step.
+    let all_steps = range.iter().all(|i| {
+        matching(reviews, *i).is_some_and(|segs| {
+            segs[0].kind == SegmentKind::Step && segs.iter().all(|s| s.steps.len() == 1)
+        })
+    });
+    if all_steps && !range.is_empty() {
+        write!(out, "  {:>3}  {:<6}", "#", "DoF")?;
+        for k in 0..reviews.len() {
+            write!(out, " | [{}] {:>11} {:>10}", k + 1, "settling", "overshoot")?;
+        }
+        writeln!(out)?;
+        for i in &range {
+            let Some(segs) = matching(reviews, *i) else {
+                continue;
+            };
+            write!(out, "  {:>3}  {:<6}", i + 1, segs[0].steps[0].dof.name())?;
+            for s in &segs {
+                let x = &s.steps[0];
+                write!(
+                    out,
+                    " |     {:>11} {:>9.2}%",
+                    settling(x),
+                    x.metrics.overshoot_pct
+                )?;
+            }
+            writeln!(out)?;
+        }
+        return Ok(out);
+    }
+    for i in range {
+        let Some(segs) = matching(reviews, i) else {
+            writeln!(
+                out,
+                "segment {}: differs between the recordings ({})",
+                i + 1,
+                reviews
+                    .iter()
+                    .map(|r| r
+                        .segments
+                        .get(i)
+                        .map_or("-".to_owned(), |s| s.kind.name().to_owned()))
+                    .collect::<Vec<_>>()
+                    .join(" vs ")
+            )?;
+            continue;
+        };
+        let s0 = segs[0];
+        writeln!(
+            out,
+            "segment {}: {} in mode {}, from {:.2} s",
+            i + 1,
+            s0.kind.name(),
+            s0.mode,
+            s0.t0_s
+        )?;
+        match s0.kind {
+            SegmentKind::Step | SegmentKind::Hold if !s0.steps.is_empty() => {
+                write!(out, "  {:<6}", "DoF")?;
+                for k in 0..segs.len() {
+                    write!(out, " | [{}] {:>12} {:>10}", k + 1, "settling", "overshoot")?;
+                }
+                writeln!(out)?;
+                for (j, st) in s0.steps.iter().enumerate() {
+                    write!(out, "  {:<6}", st.dof.name())?;
+                    for s in &segs {
+                        match s.steps.get(j) {
+                            Some(x) if x.dof == st.dof => write!(
+                                out,
+                                " |     {:>12} {:>9.2}%",
+                                settling(x),
+                                x.metrics.overshoot_pct
+                            )?,
+                            _ => write!(out, " |     {:>12} {:>10}", "-", "-")?,
+                        }
+                    }
+                    writeln!(out)?;
+                }
+            }
+            _ => {
+                for (k, s) in segs.iter().enumerate() {
+                    writeln!(out, "  [{}] {}", k + 1, summary(s))?;
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The responses of the (matching) segments, one panel each, the files overlaid.
+fn plot(reviews: &[Review], segment: Option<usize>) -> anyhow::Result<String> {
+    let n = reviews.iter().map(|r| r.segments.len()).min().unwrap_or(0);
+    let range: Vec<usize> = match segment {
+        Some(s) => vec![s - 1],
+        None => (0..n).collect(),
+    };
+    let labels: Vec<String> = reviews
+        .iter()
+        .enumerate()
+        .map(|(k, r)| format!("[{}] {}", k + 1, r.file))
+        .collect();
+    let mut panels = Vec::new();
+    for i in range {
+        let Some(segs) = matching(reviews, i) else {
+            continue;
+        };
+        let s0 = segs[0];
+        let (title, y_label, band) = match s0.kind {
+            SegmentKind::Step => {
+                let Some(st) = s0.steps.first() else { continue };
+                let size = st.to - st.from;
+                (
+                    format!(
+                        "#{} {} step {:.3} → {:.3}",
+                        i + 1,
+                        st.dof.name(),
+                        st.from,
+                        st.to
+                    ),
+                    if st.dof.is_rotation() {
+                        "angle (rad)"
+                    } else {
+                        "position (m)"
+                    },
+                    Some((st.to - 0.02 * size.abs(), st.to + 0.02 * size.abs())),
+                )
+            }
+            SegmentKind::PathLeg => (
+                format!("#{} path leg: cross-track", i + 1),
+                "cross-track (m)",
+                None,
+            ),
+            SegmentKind::Hold => (
+                format!("#{} hold ({}): position error", i + 1, s0.mode),
+                "error (m)",
+                None,
+            ),
+            SegmentKind::Manual => (format!("#{} manual: depth", i + 1), "z (m)", None),
+        };
+        let series = reviews
+            .iter()
+            .zip(&segs)
+            .enumerate()
+            .map(|(k, (r, s))| Series {
+                label: &labels[k],
+                color: COLORS[k % COLORS.len()],
+                points: segment_curve(r, s),
+                dashed: false,
+            })
+            .collect();
+        panels.push(Panel {
+            title,
+            x_label: "time in segment (s)",
+            y_label,
+            series,
+            band,
+            legend_bottom: true,
+        });
+    }
+    if panels.is_empty() {
+        bail!("--plot: no segment matches between the recordings");
+    }
+    Ok(line_panels("tether review", &panels, 2)?)
+}
+
+/// The curve a segment is judged by, against time since its start.
+fn segment_curve(r: &Review, s: &Segment) -> Vec<(f64, f64)> {
+    let w: Vec<_> = r
+        .poses
+        .iter()
+        .filter(|p| p.t_s >= s.t0_s - 1e-9 && p.t_s < s.t1_s - 1e-9)
+        .collect();
+    let curve = |f: &dyn Fn(&tether_plant::Eta) -> f64| -> Vec<(f64, f64)> {
+        let step = (w.len() / 600).max(1);
+        w.iter()
+            .step_by(step)
+            .map(|p| (p.t_s - s.t0_s, f(&p.eta)))
+            .collect()
+    };
+    match s.kind {
+        SegmentKind::Step => match s.steps.first() {
+            Some(st) => {
+                let i = st.dof.index();
+                curve(&|e| e[i])
+            }
+            None => Vec::new(),
+        },
+        SegmentKind::PathLeg => match &s.leg {
+            Some(l) => {
+                let (a, b) = (l.from_m, l.to_m);
+                curve(&|e| tether_recordings::segments::cross_track_m(&[a, b], [e[0], e[1], e[2]]))
+            }
+            None => Vec::new(),
+        },
+        SegmentKind::Hold => match &s.hold {
+            Some(h) => {
+                let g = h.goal;
+                curve(&|e| {
+                    ((g[0] - e[0]).powi(2) + (g[1] - e[1]).powi(2) + (g[2] - e[2]).powi(2)).sqrt()
+                })
+            }
+            None => Vec::new(),
+        },
+        SegmentKind::Manual => curve(&|e| e[2]),
+    }
 }

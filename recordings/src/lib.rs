@@ -10,6 +10,7 @@ pub mod layout;
 pub mod logger;
 pub mod recorder;
 pub mod review;
+pub mod segments;
 
 pub use frame::{Event, Frame, Level};
 pub use logger::{Logger, LoggerStats};

@@ -9,10 +9,11 @@ use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 use rerun::{Scalars, StoreKind, TextLog, TimelineName};
 use serde::Serialize;
-use tether_autopilot::metrics::{GoalChange, GoalStep, PoseSample, goal_steps};
+use tether_autopilot::metrics::{GoalStep, PoseSample};
 use tether_plant::Eta;
 
 use crate::layout;
+use crate::segments::{Sample, Segment, mode_changes, segments};
 
 /// Why a file could not be reviewed.
 #[derive(Debug, thiserror::Error)]
@@ -92,7 +93,10 @@ pub struct Review {
     pub entities: Vec<String>,
     /// Event timeline.
     pub events: Vec<ReviewEvent>,
-    /// Goal steps with metrics.
+    /// The recording split by what happened (modes, goal steps, path legs, holds), each with
+    /// its statistics.
+    pub segments: Vec<Segment>,
+    /// Goal steps with metrics (those of the segments).
     pub steps: Vec<GoalStep>,
     /// Seconds with at least one saturated thruster.
     pub saturated_s: f64,
@@ -232,7 +236,10 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
         .max()
         .map_or(0.0, |ns| *ns as f64 * 1e-9);
     let poses = pose_samples(&series);
-    let steps = goal_steps(&poses, &goal_changes(&series));
+    let samples = samples_with_goals(&series, &poses);
+    let (initial_mode, modes) = mode_changes(events.iter().map(|e| (e.t_s, e.text.as_str())));
+    let segments = segments(&samples, initial_mode.as_deref(), &modes);
+    let steps = segments.iter().flat_map(|s| s.steps.clone()).collect();
     let saturated_s = saturation_time(series.get(layout::SATURATION));
     let final_eta = poses.last().map(|p| p.eta);
     let failsafes = events
@@ -248,6 +255,7 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
         duration_s,
         entities: entities.into_iter().collect(),
         events,
+        segments,
         steps,
         saturated_s,
         failsafes,
@@ -301,31 +309,26 @@ fn pose_samples(series: &BTreeMap<String, Series>) -> Vec<PoseSample> {
         .collect()
 }
 
-/// Goal changes: the instants where some `goal/*` value changes (or first appears), with the
-/// pose logged at that instant and the goal in force (NaN where a DoF has no goal yet).
-fn goal_changes(series: &BTreeMap<String, Series>) -> Vec<GoalChange> {
+/// The pose samples with the goal logged at the same instant (all six `goal/*`, NaN allowed) and
+/// the saturated thrusters.
+fn samples_with_goals(series: &BTreeMap<String, Series>, poses: &[PoseSample]) -> Vec<Sample> {
     let goals: Vec<Option<&Series>> = (0..6).map(|i| series.get(&layout::goal(i))).collect();
-    let poses: Vec<Option<&Series>> = (0..6).map(|i| series.get(&layout::pose(i))).collect();
-    let mut change_times = BTreeSet::new();
-    for g in goals.iter().flatten() {
-        let mut prev: Option<f64> = None;
-        for (t, v) in g.iter() {
-            if prev.is_none_or(|p| (p - v).abs() > 1e-12) {
-                change_times.insert(*t);
-            }
-            prev = Some(*v);
-        }
-    }
-    change_times
-        .into_iter()
-        .map(|t0| {
-            let at = |s: &[Option<&Series>], i: usize| {
-                s[i].and_then(|s| s.get(&t0)).copied().unwrap_or(f64::NAN)
-            };
-            GoalChange {
-                t_s: ns_to_s(t0),
-                from: Eta::from_fn(|i, _| at(&poses, i)),
-                to: Eta::from_fn(|i, _| at(&goals, i)),
+    let sat = series.get(layout::SATURATION);
+    poses
+        .iter()
+        .map(|p| {
+            let ns = (p.t_s * 1e9).round() as i64;
+            let goal: Option<Vec<f64>> = goals
+                .iter()
+                .map(|g| g.and_then(|g| g.get(&ns)).copied())
+                .collect();
+            Sample {
+                t_s: p.t_s,
+                eta: p.eta,
+                goal: goal.map(|v| Eta::from_column_slice(&v)),
+                saturated: sat
+                    .and_then(|s| s.get(&ns))
+                    .map_or(0, |x| x.clamp(0.0, 8.0) as u8),
             }
         })
         .collect()

@@ -647,7 +647,24 @@ fn metrics(samples: &[Sample], goals: &[GoalChange], paths: &[PathSeg], dt: f64)
                 .filter(|s| s.t_s >= p.at_s && s.t_s < end)
                 .map(|s| p.path.cross_track_m(&Vector3::new(s.eta[0], s.eta[1], s.eta[2])))
                 .fold(0.0, f64::max);
-            json!({"at_s": p.at_s, "max_cross_track_m": max, "arrival_s": p.at_s + p.path.arrival_s()})
+            // Per leg: the samples while the reference is on it, [start, next start).
+            let ls = p.path.leg_start_s();
+            let legs: Vec<Value> = ls
+                .windows(2)
+                .enumerate()
+                .map(|(k, w)| {
+                    let (t0, t1) = (p.at_s + w[0], (p.at_s + w[1]).min(end));
+                    let d: Vec<f64> = samples
+                        .iter()
+                        .filter(|s| s.t_s >= t0 - 1e-9 && s.t_s < t1 - 1e-9)
+                        .map(|s| p.path.cross_track_m(&Vector3::new(s.eta[0], s.eta[1], s.eta[2])))
+                        .collect();
+                    let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt();
+                    let max = d.iter().copied().fold(0.0, f64::max);
+                    json!({"leg": k + 1, "from_s": t0, "to_s": t1, "rms_cross_track_m": rms, "max_cross_track_m": max})
+                })
+                .collect();
+            json!({"at_s": p.at_s, "max_cross_track_m": max, "arrival_s": p.at_s + p.path.arrival_s(), "legs": legs})
         })
         .collect();
     json!({

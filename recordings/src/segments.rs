@@ -1,0 +1,693 @@
+//! A recording split by what happened: mode changes (from the event log), goal steps (a new
+//! target), path legs (a moving reference, split where its direction turns) and holds, each with
+//! the statistics that fit it. Pure functions of the logged samples, so `tether review` and the
+//! tests see the same numbers.
+
+use serde::Serialize;
+use tether_autopilot::metrics::{GoalChange, GoalStep, PoseSample, goal_steps};
+use tether_plant::Eta;
+use tether_plant::kinematics::wrap_angle;
+
+/// One logged controller sample: pose, goal (if any) and saturated thrusters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Time, s.
+    pub t_s: f64,
+    /// Pose η (NED, m, rad).
+    pub eta: Eta,
+    /// The goal in force (η_d; a moving reference on a path).
+    pub goal: Option<Eta>,
+    /// Saturated thrusters.
+    pub saturated: u8,
+}
+
+/// What a segment was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SegmentKind {
+    /// No goal: manual flight (or disarmed, when the mode says so).
+    Manual,
+    /// A fixed goal reached by a step (the goal jumped).
+    Step,
+    /// A fixed goal held from where the vehicle was (station keeping, depth hold, a path's
+    /// arrival).
+    Hold,
+    /// One straight leg of a moving reference.
+    PathLeg,
+}
+
+impl SegmentKind {
+    /// Its name in tables.
+    pub const fn name(self) -> &'static str {
+        match self {
+            SegmentKind::Manual => "manual",
+            SegmentKind::Step => "step",
+            SegmentKind::Hold => "hold",
+            SegmentKind::PathLeg => "path leg",
+        }
+    }
+}
+
+/// A path leg's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LegStats {
+    /// Leg of its path (1-based) and the path's legs.
+    pub leg: usize,
+    /// Legs of the path.
+    pub legs: usize,
+    /// Start and end of the leg (NED, m).
+    pub from_m: [f64; 3],
+    /// End of the leg.
+    pub to_m: [f64; 3],
+    /// RMS distance of the vehicle to the path's polyline over the leg's samples, m.
+    pub rms_cross_track_m: f64,
+    /// Largest distance, m.
+    pub max_cross_track_m: f64,
+    /// The vehicle's progress along the leg's direction per second, m/s.
+    pub along_track_speed_m_s: f64,
+    /// The reference's speed, m/s.
+    pub reference_speed_m_s: f64,
+}
+
+/// Error statistics of a held goal (goal − pose, angles wrapped).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HoldStats {
+    /// The goal.
+    pub goal: Eta,
+    /// RMS of the position error's norm, m.
+    pub rms_position_error_m: f64,
+    /// Largest position error norm, m.
+    pub max_position_error_m: f64,
+    /// Largest |error| per DoF (m, rad).
+    pub max_abs_error: Eta,
+}
+
+/// Manual flight's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ManualStats {
+    /// Distance travelled (sum of the position increments), m.
+    pub distance_m: f64,
+    /// Mean speed over ground, m/s.
+    pub mean_speed_m_s: f64,
+}
+
+/// One segment of a recording.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Segment {
+    /// 1-based index.
+    pub index: usize,
+    /// What it was.
+    pub kind: SegmentKind,
+    /// The console's mode then (`manual`, `station-keep`, `goal`, …; `-` if not logged).
+    pub mode: String,
+    /// Start, s.
+    pub t0_s: f64,
+    /// End (the next segment's start, or the last sample), s.
+    pub t1_s: f64,
+    /// Largest depth z, m.
+    pub max_depth_m: f64,
+    /// Seconds with a saturated thruster.
+    pub saturated_s: f64,
+    /// Step metrics of every stepped DoF (kind `step`, and the first tick of a hold that levels
+    /// the vehicle), exactly those of [`goal_steps`].
+    pub steps: Vec<GoalStep>,
+    /// Kind `path-leg`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub leg: Option<LegStats>,
+    /// Kinds `step` and `hold`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hold: Option<HoldStats>,
+    /// Kind `manual`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub manual: Option<ManualStats>,
+    /// Samples in it.
+    pub samples: usize,
+}
+
+/// Goals that differ by more than this (m, rad) in some DoF are different goals.
+const GOAL_EPS: f64 = 1e-12;
+/// A hold's roll or pitch levelling smaller than this (rad) is not reported as a step.
+const LEVELLING_RAD: f64 = 0.01;
+/// Increments whose directions differ by more than this (rad) belong to different legs.
+const TURN_RAD: f64 = 1e-6;
+
+fn differs(a: &Option<Eta>, b: &Option<Eta>) -> bool {
+    match (a, b) {
+        (Some(a), Some(b)) => (0..6).any(|i| {
+            let (x, y) = (a[i], b[i]);
+            let both_nan = x.is_nan() && y.is_nan();
+            let close = (x - y).abs() <= GOAL_EPS;
+            !(both_nan || close)
+        }),
+        (None, None) => false,
+        _ => true,
+    }
+}
+
+fn pose_error(goal: &Eta, eta: &Eta) -> Eta {
+    Eta::from_fn(|i, _| {
+        let e = goal[i] - eta[i];
+        if i >= 3 { wrap_angle(e) } else { e }
+    })
+}
+
+fn position(e: &Eta) -> [f64; 3] {
+    [e[0], e[1], e[2]]
+}
+
+/// The mode in force at each sample from `(t_s, mode)` changes (sorted).
+fn mode_at(changes: &[(f64, String)], initial: &str, t_s: f64) -> String {
+    changes
+        .iter()
+        .rev()
+        .find(|(t, _)| *t <= t_s + 1e-9)
+        .map_or(initial.to_owned(), |(_, m)| m.clone())
+}
+
+/// The console's mode changes from its event texts `mode A → B[: detail]`: (t, B), and the first
+/// A (the mode before any change).
+pub fn mode_changes<'a>(
+    events: impl IntoIterator<Item = (f64, &'a str)>,
+) -> (Option<String>, Vec<(f64, String)>) {
+    let mut first = None;
+    let mut out = Vec::new();
+    for (t, text) in events {
+        let Some(rest) = text.strip_prefix("mode ") else {
+            continue;
+        };
+        let Some((a, b)) = rest.split_once(" → ") else {
+            continue;
+        };
+        let b = b.split(':').next().unwrap_or(b).trim();
+        if first.is_none() {
+            first = Some(a.trim().to_owned());
+        }
+        out.push((t, b.to_owned()));
+    }
+    (first, out)
+}
+
+/// A piece of consecutive samples `lo..hi` with one kind.
+#[derive(Debug, Clone, Copy)]
+struct Piece {
+    lo: usize,
+    hi: usize,
+    kind: SegmentKind,
+    /// A hold entered with the mode (it may level roll and pitch first).
+    entered: bool,
+}
+
+/// The console's modes that hold a goal taken where the vehicle is (levelled): their first goal
+/// is a hold, not a step, even when the levelling moves roll or pitch.
+fn is_hold_mode(mode: &str) -> bool {
+    ["station", "hold", "stabili"]
+        .iter()
+        .any(|m| mode.contains(m))
+}
+
+/// Splits the samples of one mode span `lo..hi` (in mode `mode_name`) by goal behaviour.
+fn goal_pieces(s: &[Sample], lo: usize, hi: usize, mode_name: &str) -> Vec<Piece> {
+    let mode_name = mode_name.to_owned();
+    let changed = |j: usize| j > lo && j < hi && differs(&s[j].goal, &s[j - 1].goal);
+    let mut out: Vec<Piece> = Vec::new();
+    let mut j = lo;
+    while j < hi {
+        if s[j].goal.is_none() {
+            let mut k = j;
+            while k < hi && s[k].goal.is_none() {
+                k += 1;
+            }
+            out.push(Piece {
+                lo: j,
+                hi: k,
+                kind: SegmentKind::Manual,
+                entered: j == lo,
+            });
+            j = k;
+            continue;
+        }
+        // Moving: the goal changes into j + 1 and on (a reference that moves every tick).
+        if changed(j + 1) && changed(j + 2) {
+            let mut k = j + 1;
+            while changed(k) {
+                k += 1;
+            }
+            // Samples j..k-2 have an outgoing increment; k-1 is the arrival (a hold starts
+            // there), unless the motion runs to the end of the span.
+            let moving_hi = if k >= hi { hi } else { k - 1 };
+            for p in legs(s, j, moving_hi) {
+                out.push(p);
+            }
+            j = moving_hi;
+            continue;
+        }
+        // A fixed goal from j until it next changes.
+        let mut k = j + 1;
+        while k < hi && !changed(k) {
+            k += 1;
+        }
+        let arrival = j > lo + 1 && changed(j) && changed(j - 1);
+        // A goal elsewhere (position or heading) is a step; one taken where the vehicle is, at
+        // most levelled in roll and pitch, is a hold.
+        let elsewhere = s[j].goal.is_some_and(|g| {
+            let e = pose_error(&g, &s[j].eta);
+            (0..6).any(|i| e[i].abs() > 1e-9)
+        });
+        let kind = if elsewhere && !arrival && !is_hold_mode(&mode_name) {
+            SegmentKind::Step
+        } else {
+            SegmentKind::Hold
+        };
+        out.push(Piece {
+            lo: j,
+            hi: k,
+            kind,
+            entered: j == lo,
+        });
+        j = k;
+    }
+    out
+}
+
+/// The legs of a moving run `lo..hi` (each sample's outgoing increment s[j] → s[j+1] decides its
+/// leg; a lone sample whose increment turns half way, at a corner between ticks, stays with the
+/// leg before it).
+fn legs(s: &[Sample], lo: usize, hi: usize) -> Vec<Piece> {
+    let dir = |j: usize| -> Option<[f64; 6]> {
+        let (a, b) = (s[j].goal?, s.get(j + 1)?.goal?);
+        let d = Eta::from_fn(|i, _| {
+            if i >= 3 {
+                wrap_angle(b[i] - a[i])
+            } else {
+                b[i] - a[i]
+            }
+        });
+        let n = d.norm();
+        (n > 0.0).then(|| std::array::from_fn(|i| d[i] / n))
+    };
+    let same = |a: &Option<[f64; 6]>, b: &Option<[f64; 6]>| match (a, b) {
+        (Some(a), Some(b)) => {
+            let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+            dot.clamp(-1.0, 1.0).acos() <= TURN_RAD
+        }
+        _ => false,
+    };
+    let mut groups: Vec<(usize, usize, Option<[f64; 6]>)> = Vec::new();
+    for j in lo..hi {
+        let d = dir(j);
+        match groups.last_mut() {
+            Some(g) if same(&g.2, &d) => g.1 = j + 1,
+            _ => groups.push((j, j + 1, d)),
+        }
+    }
+    // A one-sample group between two legs is a corner between ticks: it is the earlier leg's.
+    let mut merged: Vec<(usize, usize, Option<[f64; 6]>)> = Vec::new();
+    for (k, g) in groups.iter().enumerate() {
+        let lone = g.1 - g.0 == 1 && k + 1 < groups.len();
+        match merged.last_mut() {
+            Some(m) if lone => m.1 = g.1,
+            _ => merged.push(*g),
+        }
+    }
+    merged
+        .into_iter()
+        .map(|(lo, hi, _)| Piece {
+            lo,
+            hi,
+            kind: SegmentKind::PathLeg,
+            entered: false,
+        })
+        .collect()
+}
+
+/// Closest point between the lines p + s·u and q + t·v (the corner of two legs).
+fn corner(p: [f64; 3], u: [f64; 3], q: [f64; 3], v: [f64; 3]) -> [f64; 3] {
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let w = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+    let (a, b, c, d, e) = (dot(u, u), dot(u, v), dot(v, v), dot(u, w), dot(v, w));
+    let den = a * c - b * b;
+    if den.abs() < 1e-18 * a.max(c).max(1e-300) {
+        return q;
+    }
+    let s = (b * e - c * d) / den;
+    let t = (a * e - b * d) / den;
+    let x = [p[0] + s * u[0], p[1] + s * u[1], p[2] + s * u[2]];
+    let y = [q[0] + t * v[0], q[1] + t * v[1], q[2] + t * v[2]];
+    [
+        (x[0] + y[0]) / 2.0,
+        (x[1] + y[1]) / 2.0,
+        (x[2] + y[2]) / 2.0,
+    ]
+}
+
+/// Distance from `p` to the polyline `pts` (as the mission runner's
+/// [`PathReference::cross_track_m`](tether_autopilot::reference::PathReference::cross_track_m)).
+pub fn cross_track_m(pts: &[[f64; 3]], p: [f64; 3]) -> f64 {
+    let v = |a: [f64; 3]| nalgebra::Vector3::new(a[0], a[1], a[2]);
+    let p = v(p);
+    if pts.len() == 1 {
+        return (p - v(pts[0])).norm();
+    }
+    pts.windows(2)
+        .map(|w| {
+            let (a, b) = (v(w[0]), v(w[1]));
+            let ab = b - a;
+            let len2 = ab.norm_squared();
+            let s = if len2 > 0.0 {
+                ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p - (a + ab * s)).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The polyline of consecutive leg pieces: the first goal, the corners, the arrival goal.
+fn polyline(s: &[Sample], legs: &[Piece]) -> Vec<[f64; 3]> {
+    let goal_p = |j: usize| s[j].goal.map_or([f64::NAN; 3], |g| position(&g));
+    let line = |p: &Piece| {
+        let a = goal_p(p.lo);
+        let b = goal_p((p.lo + 1).min(s.len() - 1));
+        (a, [b[0] - a[0], b[1] - a[1], b[2] - a[2]])
+    };
+    let mut pts = vec![goal_p(legs[0].lo)];
+    for w in legs.windows(2) {
+        let (p, u) = line(&w[0]);
+        let (q, v) = line(&w[1]);
+        pts.push(corner(p, u, q, v));
+    }
+    let last = legs[legs.len() - 1];
+    pts.push(goal_p(last.hi.min(s.len() - 1)));
+    pts
+}
+
+/// A leg's number, its path's legs and the path's polyline.
+type LegOfPath = (usize, usize, Vec<[f64; 3]>);
+
+/// The segments of a recording's samples (sorted by time), with the console's mode changes.
+pub fn segments(s: &[Sample], initial_mode: Option<&str>, modes: &[(f64, String)]) -> Vec<Segment> {
+    if s.is_empty() {
+        return Vec::new();
+    }
+    let initial = initial_mode.unwrap_or("-");
+    // Mode spans.
+    let mut spans = Vec::new();
+    let mut lo = 0;
+    for j in 1..s.len() {
+        if mode_at(modes, initial, s[j].t_s) != mode_at(modes, initial, s[j - 1].t_s) {
+            spans.push((lo, j));
+            lo = j;
+        }
+    }
+    spans.push((lo, s.len()));
+    let mut pieces = Vec::new();
+    for (lo, hi) in spans {
+        pieces.extend(goal_pieces(s, lo, hi, &mode_at(modes, initial, s[lo].t_s)));
+    }
+    // Runs of path legs: one polyline per run.
+    let mut polylines: Vec<Option<LegOfPath>> = vec![None; pieces.len()];
+    let mut k = 0;
+    while k < pieces.len() {
+        if pieces[k].kind != SegmentKind::PathLeg {
+            k += 1;
+            continue;
+        }
+        let mut m = k;
+        while m < pieces.len()
+            && pieces[m].kind == SegmentKind::PathLeg
+            && (m == k || pieces[m].lo == pieces[m - 1].hi)
+        {
+            m += 1;
+        }
+        let pts = polyline(s, &pieces[k..m]);
+        for (n, slot) in polylines[k..m].iter_mut().enumerate() {
+            *slot = Some((n + 1, m - k, pts.clone()));
+        }
+        k = m;
+    }
+    let dt = |j: usize| {
+        if j + 1 < s.len() {
+            s[j + 1].t_s - s[j].t_s
+        } else {
+            0.0
+        }
+    };
+    pieces
+        .iter()
+        .enumerate()
+        .map(|(n, p)| {
+            let w = &s[p.lo..p.hi];
+            let t1 = s.get(p.hi).map_or(w[w.len() - 1].t_s, |x| x.t_s);
+            let saturated_s = (p.lo..p.hi)
+                .filter(|j| s[*j].saturated > 0)
+                .map(dt)
+                .fold(0.0, |a, b| a + b);
+            let max_depth_m = w.iter().map(|x| x.eta[2]).fold(f64::NEG_INFINITY, f64::max);
+            let mut seg = Segment {
+                index: n + 1,
+                kind: p.kind,
+                mode: mode_at(modes, initial, w[0].t_s),
+                t0_s: w[0].t_s,
+                t1_s: t1,
+                max_depth_m,
+                saturated_s,
+                steps: Vec::new(),
+                leg: None,
+                hold: None,
+                manual: None,
+                samples: w.len(),
+            };
+            match p.kind {
+                SegmentKind::Manual => {
+                    let distance_m: f64 = w
+                        .windows(2)
+                        .map(|a| {
+                            let d = a[1].eta.fixed_rows::<3>(0) - a[0].eta.fixed_rows::<3>(0);
+                            d.norm()
+                        })
+                        .sum();
+                    let span = t1 - w[0].t_s;
+                    seg.manual = Some(ManualStats {
+                        distance_m,
+                        mean_speed_m_s: if span > 0.0 { distance_m / span } else { 0.0 },
+                    });
+                }
+                SegmentKind::Step | SegmentKind::Hold => {
+                    if let Some(g) = w[0].goal {
+                        let poses: Vec<PoseSample> = w
+                            .iter()
+                            .map(|x| PoseSample {
+                                t_s: x.t_s,
+                                eta: x.eta,
+                            })
+                            .collect();
+                        seg.steps = goal_steps(
+                            &poses,
+                            &[GoalChange {
+                                t_s: w[0].t_s,
+                                from: w[0].eta,
+                                to: g,
+                            }],
+                        );
+                        if p.kind == SegmentKind::Hold {
+                            // A hold starts where the vehicle is; only a levelling of roll or
+                            // pitch by more than LEVELLING_RAD (station keeping) is a step worth
+                            // its metrics.
+                            seg.steps.retain(|st| {
+                                p.entered
+                                    && matches!(
+                                        st.dof,
+                                        tether_plant::Dof::Roll | tether_plant::Dof::Pitch
+                                    )
+                                    && (st.to - st.from).abs() > LEVELLING_RAD
+                            });
+                        }
+                        let errs: Vec<Eta> = w.iter().map(|x| pose_error(&g, &x.eta)).collect();
+                        let pos: Vec<f64> = errs
+                            .iter()
+                            .map(|e| {
+                                let v: f64 = (0..3)
+                                    .filter(|i| !e[*i].is_nan())
+                                    .map(|i| e[i] * e[i])
+                                    .sum();
+                                v.sqrt()
+                            })
+                            .collect();
+                        seg.hold = Some(HoldStats {
+                            goal: g,
+                            rms_position_error_m: (pos.iter().map(|x| x * x).sum::<f64>()
+                                / pos.len() as f64)
+                                .sqrt(),
+                            max_position_error_m: pos.iter().copied().fold(0.0, f64::max),
+                            max_abs_error: Eta::from_fn(|i, _| {
+                                errs.iter()
+                                    .map(|e| e[i].abs())
+                                    .filter(|x| !x.is_nan())
+                                    .fold(0.0, f64::max)
+                            }),
+                        });
+                    }
+                }
+                SegmentKind::PathLeg => {
+                    if let Some(Some((leg, legs, pts))) = polylines.get(n) {
+                        let d: Vec<f64> = w
+                            .iter()
+                            .map(|x| cross_track_m(pts, position(&x.eta)))
+                            .collect();
+                        let (a, b) = (pts[leg - 1], pts[*leg]);
+                        let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+                        let len = (ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2]).sqrt();
+                        let along = |e: &Eta| {
+                            if len > 0.0 {
+                                ((e[0] - a[0]) * ab[0]
+                                    + (e[1] - a[1]) * ab[1]
+                                    + (e[2] - a[2]) * ab[2])
+                                    / len
+                            } else {
+                                0.0
+                            }
+                        };
+                        let end = s.get(p.hi).unwrap_or(&w[w.len() - 1]);
+                        let span = end.t_s - w[0].t_s;
+                        let ref_len = end.goal.map_or(0.0, |g| {
+                            let g0 = w[0].goal.map_or([0.0; 3], |x| position(&x));
+                            let gp = position(&g);
+                            ((gp[0] - g0[0]).powi(2)
+                                + (gp[1] - g0[1]).powi(2)
+                                + (gp[2] - g0[2]).powi(2))
+                            .sqrt()
+                        });
+                        seg.leg = Some(LegStats {
+                            leg: *leg,
+                            legs: *legs,
+                            from_m: a,
+                            to_m: b,
+                            rms_cross_track_m: (d.iter().map(|x| x * x).sum::<f64>()
+                                / d.len() as f64)
+                                .sqrt(),
+                            max_cross_track_m: d.iter().copied().fold(0.0, f64::max),
+                            along_track_speed_m_s: if span > 0.0 {
+                                (along(&end.eta) - along(&w[0].eta)) / span
+                            } else {
+                                0.0
+                            },
+                            reference_speed_m_s: if span > 0.0 { ref_len / span } else { 0.0 },
+                        });
+                    }
+                }
+            }
+            seg
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tether_autopilot::reference::PathReference;
+
+    fn sample(t_s: f64, eta: Eta, goal: Option<Eta>) -> Sample {
+        Sample {
+            t_s,
+            eta,
+            goal,
+            saturated: 0,
+        }
+    }
+
+    #[test]
+    fn a_moving_reference_is_legs_not_thousands_of_steps() {
+        let start = Eta::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0);
+        let path = PathReference::new(
+            vec![
+                start,
+                Eta::new(5.0, 0.0, 10.0, 0.0, 0.0, 0.0),
+                Eta::new(5.0, 5.0, 10.0, 0.0, 0.0, 0.0),
+                Eta::new(0.0, 5.0, 10.0, 0.0, 0.0, 0.0),
+            ],
+            0.3,
+        );
+        // The vehicle trails the reference 0.1 m to the side; 100 Hz samples.
+        let s: Vec<Sample> = (0..9000)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                let g = path.at(t).eta_d;
+                let mut eta = g;
+                eta[2] += 0.1;
+                sample(t, eta, Some(g))
+            })
+            .collect();
+        let seg = segments(&s, Some("manual"), &[(0.0, "goal".to_owned())]);
+        let kinds: Vec<SegmentKind> = seg.iter().map(|x| x.kind).collect();
+        assert_eq!(
+            kinds,
+            [
+                SegmentKind::PathLeg,
+                SegmentKind::PathLeg,
+                SegmentKind::PathLeg,
+                SegmentKind::Hold
+            ]
+        );
+        for (k, x) in seg[..3].iter().enumerate() {
+            let l = x.leg.as_ref().unwrap();
+            assert_eq!((l.leg, l.legs), (k + 1, 3));
+            assert!((l.max_cross_track_m - 0.1).abs() < 1e-9, "{l:?}");
+            assert!((l.reference_speed_m_s - 0.3).abs() < 1e-3, "{l:?}");
+            assert!((l.along_track_speed_m_s - 0.3).abs() < 1e-3, "{l:?}");
+        }
+        // The corners are the waypoints (5 m / 0.3 m/s is not a whole number of ticks).
+        let l2 = seg[1].leg.as_ref().unwrap();
+        assert!(
+            (l2.from_m[0] - 5.0).abs() < 1e-9 && l2.from_m[1].abs() < 1e-9,
+            "{l2:?}"
+        );
+        assert!((l2.to_m[1] - 5.0).abs() < 1e-9, "{l2:?}");
+        // Leg windows follow the reference's leg times.
+        assert!((seg[1].t0_s - 5.0 / 0.3).abs() < 0.011, "{}", seg[1].t0_s);
+        assert!(seg[3].hold.as_ref().unwrap().max_position_error_m - 0.1 < 1e-9);
+    }
+
+    #[test]
+    fn goal_steps_and_holds_by_mode() {
+        let at = |z: f64| Eta::new(0.0, 0.0, z, 0.0, 0.0, 0.0);
+        let mut s = Vec::new();
+        for k in 0..300 {
+            let t = k as f64 * 0.1;
+            let (eta, goal) = if t < 10.0 {
+                (at(10.0), None)
+            } else if t < 20.0 {
+                (at(10.0), Some(at(10.0)))
+            } else {
+                (at(10.0 + (t - 20.0) / 10.0), Some(at(11.0)))
+            };
+            s.push(sample(t, eta, goal));
+        }
+        let modes = [(10.0, "station-keep".to_owned()), (20.0, "goal".to_owned())];
+        let seg = segments(&s, Some("manual"), &modes);
+        let kinds: Vec<(SegmentKind, &str)> =
+            seg.iter().map(|x| (x.kind, x.mode.as_str())).collect();
+        assert_eq!(
+            kinds,
+            [
+                (SegmentKind::Manual, "manual"),
+                (SegmentKind::Hold, "station-keep"),
+                (SegmentKind::Step, "goal")
+            ]
+        );
+        assert_eq!(seg[2].steps.len(), 1);
+        assert_eq!(seg[2].steps[0].dof, tether_plant::Dof::Heave);
+        assert!((seg[1].t1_s - 20.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn mode_changes_are_read_from_the_event_texts() {
+        let (first, ch) = mode_changes([
+            (0.5, "mode disarmed → manual"),
+            (1.0, "gamepad connected"),
+            (4.0, "mode manual → goal: 3 waypoints"),
+        ]);
+        assert_eq!(first.as_deref(), Some("disarmed"));
+        assert_eq!(ch, [(0.5, "manual".to_owned()), (4.0, "goal".to_owned())]);
+    }
+}
