@@ -3,7 +3,7 @@ SHELL := /bin/bash
 CARGO ?= cargo
 export PATH := $(CURDIR)/.venv/bin:$(PATH)
 
-.PHONY: pilot test setup lint unit bench
+.PHONY: pilot test setup lint unit bench screenshots
 
 ## pilot: build tether (release) and fly the embedded simulator from the terminal UI
 ## (gamepad if one is connected, keyboard otherwise; Rerun viewer when there is a display)
@@ -30,3 +30,8 @@ bench:
 	$(CARGO) run --release --quiet --bin tether -- bench plant
 	$(CARGO) run --release --quiet --bin tether -- bench pilot
 	scripts/bench-link.sh
+
+## screenshots: the default blueprint in rerun's native viewer under Xvfb (docs/screenshots/viewer.png),
+## checked: the hull's yellow covers 0.1–10 % of the 3D view
+screenshots: setup
+	scripts/screenshot.sh

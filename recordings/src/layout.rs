@@ -24,6 +24,8 @@ pub const THRUSTERS: &str = "world/vehicle/thrusters";
 pub const GOAL: &str = "world/goal";
 /// Decimated trail of positions.
 pub const TRAIL: &str = "world/trail";
+/// A 6 m grid 1.5 m below the vehicle's first position: scale and floor of the 3D view.
+pub const SEABED: &str = "world/seabed";
 /// Current arrow at the vehicle.
 pub const CURRENT: &str = "world/current";
 /// Text log of mode changes, arming, failsafes, saturation.

@@ -9,8 +9,9 @@ use rerun::blueprint::{
 use rerun::external::re_uri::ProxyUri;
 use rerun::sink::{FileSink, GrpcSink, LogSink};
 use rerun::{
-    Arrows3D, Boxes3D, Color, LineStrips3D, Quaternion, RecordingStream, RecordingStreamBuilder,
-    Scalars, SeriesLines, TextLog, TextLogLevel, Transform3D, ViewCoordinates,
+    Arrows3D, Boxes3D, Color, FillMode, LineStrips3D, Quaternion, RecordingStream,
+    RecordingStreamBuilder, Scalars, SeriesLines, TextLog, TextLogLevel, Transform3D,
+    ViewCoordinates,
 };
 use tether_plant::Params;
 
@@ -286,6 +287,27 @@ impl Recorder {
         Ok(r)
     }
 
+    /// A static 6 m × 6 m grid (1 m squares) 1.5 m below where the first frame finds the vehicle:
+    /// it gives the 3D view a scale and a floor (NED: down is down) and makes the viewer frame the
+    /// vehicle with a few metres around it.
+    fn log_seabed(&self, f: &Frame) -> Result<(), RecordingError> {
+        let (x0, y0, z) = (f.eta[0] as f32, f.eta[1] as f32, (f.eta[2] + 1.5) as f32);
+        let mut strips = Vec::new();
+        for k in -3..=3 {
+            let d = k as f32;
+            strips.push(vec![[x0 + d, y0 - 3.0, z], [x0 + d, y0 + 3.0, z]]);
+            strips.push(vec![[x0 - 3.0, y0 + d, z], [x0 + 3.0, y0 + d, z]]);
+        }
+        self.rec
+            .log_static(
+                layout::SEABED,
+                &LineStrips3D::new(strips)
+                    .with_colors([Color::from_unmultiplied_rgba(150, 170, 190, 140)])
+                    .with_radii([0.004]),
+            )
+            .map_err(sdk)
+    }
+
     fn log_static(&self, vehicle: &Params) -> Result<(), RecordingError> {
         let rec = &self.rec;
         rec.log_static(layout::WORLD, &ViewCoordinates::FRD())
@@ -293,8 +315,12 @@ impl Recorder {
         let [l, b, h] = layout::HULL_SIZE_M;
         rec.log_static(
             layout::HULL,
+            // Edges over a see-through fill: the hull reads as a body from outside and does not
+            // hide the scene when the camera is close.
             &Boxes3D::from_half_sizes([[l / 2.0, b / 2.0, h / 2.0]])
                 .with_colors([Color::from_rgb(240, 200, 40)])
+                .with_fill_mode(FillMode::TransparentFillMajorWireframe)
+                .with_radii([0.006])
                 .with_labels([vehicle.name()]),
         )
         .map_err(sdk)?;
@@ -342,6 +368,9 @@ impl Recorder {
     /// (thrust arrows at 10 Hz, trail at 2 Hz).
     pub fn log_frame(&mut self, f: &Frame) -> Result<(), RecordingError> {
         self.frames += 1;
+        if self.frames == 1 {
+            self.log_seabed(f)?;
+        }
         let rec = &self.rec;
         rec.set_duration_secs(layout::TIMELINE_SIM, f.t_s);
         rec.set_time_sequence(layout::TIMELINE_TICK, f.tick as i64);
