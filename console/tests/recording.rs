@@ -419,3 +419,100 @@ fn connect_streams_to_a_real_rerun_server_and_fails_fast_without_one() {
     assert!(rrd_verify(&rrd).status.success());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Xvfb and Mesa's software Vulkan (lavapipe), which the native viewer needs without a screen.
+fn headless_display_tools() -> Result<(), String> {
+    let xvfb = std::env::var_os("PATH")
+        .map(|p| std::env::split_paths(&p).any(|d| d.join("Xvfb").is_file()))
+        .unwrap_or(false);
+    let lavapipe = std::fs::read_dir("/usr/share/vulkan/icd.d")
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .any(|e| e.file_name().to_string_lossy().starts_with("lvp_icd"))
+        })
+        .unwrap_or(false);
+    match (xvfb, lavapipe) {
+        (true, true) => Ok(()),
+        _ => Err(
+            "Xvfb or mesa-vulkan-drivers not installed (`make screenshots` installs them)".into(),
+        ),
+    }
+}
+
+#[test]
+fn the_default_blueprint_shows_the_vehicle_in_the_3d_view() {
+    if let Err(why) = headless_display_tools() {
+        eprintln!("skipped: {why}");
+        return;
+    }
+    let dir = temp_dir("screenshot");
+    let rrd = dir.join("path.rrd");
+    let out = tether(&[
+        "run",
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../missions/thesis-path-linear-current.toml")
+            .to_str()
+            .unwrap(),
+        "--rrd",
+        rrd.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A display number and a gRPC port of this test only.
+    let display = format!(":{}", 90 + std::process::id() % 100);
+    let mut xvfb = Proc::spawn(
+        Command::new("Xvfb")
+            .args([display.as_str(), "-screen", "0", "1600x900x24"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+        "Xvfb",
+    );
+    let socket = PathBuf::from(format!("/tmp/.X11-unix/X{}", &display[1..]));
+    let t0 = Instant::now();
+    while !socket.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(10), "Xvfb did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let shot = dir.join("shot.png");
+    let mut viewer = Proc::spawn(
+        Command::new(rerun_native())
+            .env("DISPLAY", &display)
+            .args(["--bind", "127.0.0.1", "--port", &port.to_string()])
+            .args(["--window-size", "1600x900", "--screenshot-to"])
+            .arg(&shot)
+            .arg(&rrd)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+        "rerun --screenshot-to",
+    );
+    // It exits (102) once the screenshot is written.
+    assert!(
+        viewer.wait_timeout(Duration::from_secs(120)).is_some(),
+        "the viewer did not exit"
+    );
+    viewer.stop();
+    xvfb.stop();
+    assert!(shot.is_file(), "no screenshot");
+    let check = Command::new(venv_bin("python"))
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/check_screenshot.py"))
+        .arg(&shot)
+        .arg(dir.join("small.png"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&check.stdout);
+    assert!(
+        check.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    assert!(text.contains("hull yellow covers"), "{text}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
