@@ -602,21 +602,26 @@ fn simulator_controls_and_the_physics_recording_work_behind_the_firmware() {
     assert!(log.contains("recorded "), "{log}");
     let peer = common::run_peer(
         "rrd_check.py",
-        &[rrd.to_str().unwrap(), "/pose/x", "/pwm/T1", "/pwm/T5"],
+        &[
+            rrd.to_str().unwrap(),
+            "/pose/position#0",
+            "/pwm#0",
+            "/pwm#4",
+        ],
     );
     let rows = |e: &str| peer["rows"][e].as_u64().unwrap_or(0);
     let t_end = trace.last().unwrap()["t_s"];
     assert!(
-        rows("/pose/x") as f64 > 0.9 * 100.0 * t_end,
+        rows("/pose/position#0") as f64 > 0.9 * 100.0 * t_end,
         "{} pose rows over {t_end} s",
-        rows("/pose/x")
+        rows("/pose/position#0")
     );
-    assert_eq!(rows("/pwm/T1"), rows("/pose/x"));
+    assert_eq!(rows("/pwm#0"), rows("/pose/position#0"));
     assert!(
-        (peer["final"]["/pose/x"].as_f64().unwrap() - last_x).abs() < 0.05,
+        (peer["final"]["/pose/position#0"].as_f64().unwrap() - last_x).abs() < 0.05,
         "{peer}"
     );
-    assert_eq!(peer["final"]["/pwm/T5"].as_f64().unwrap(), 1500.0, "{peer}");
+    assert_eq!(peer["final"]["/pwm#4"].as_f64().unwrap(), 1500.0, "{peer}");
     let events = common::event_texts(&rrd);
     assert!(
         events

@@ -87,7 +87,7 @@ fn step_recording_verifies_and_an_independent_reader_sees_the_simulated_depth() 
         String::from_utf8_lossy(&v.stdout),
         String::from_utf8_lossy(&v.stderr)
     );
-    let py = python_read(&rrd, &["/pose/z", "/pose/yaw"]);
+    let py = python_read(&rrd, &["/pose/position#2", "/pose/attitude#2"]);
     let entities: Vec<&str> = py["entities"]
         .as_array()
         .unwrap()
@@ -102,14 +102,16 @@ fn step_recording_verifies_and_an_independent_reader_sees_the_simulated_depth() 
         "/world/goal",
         "/world/trail",
         "/world/current",
-        "/pose/x",
-        "/pose/yaw",
-        "/goal/z",
-        "/error/roll",
-        "/tau/commanded/X",
-        "/tau/achieved/N",
-        "/thrust/T1",
-        "/pwm/T8",
+        "/world/seabed",
+        "/pose/position",
+        "/pose/attitude",
+        "/goal/position",
+        "/error/attitude",
+        "/tau/commanded",
+        "/tau/achieved",
+        "/thrust",
+        "/pwm",
+        "/nu",
         "/saturation/thrusters",
         "/events",
     ] {
@@ -117,13 +119,13 @@ fn step_recording_verifies_and_an_independent_reader_sees_the_simulated_depth() 
     }
     // The last recorded depth is the final depth the simulator reported for the last run (yaw).
     let final_depth = live["dofs"]["yaw"]["final_eta"][2].as_f64().unwrap();
-    let recorded = py["final"]["/pose/z"].as_f64().unwrap();
+    let recorded = py["final"]["/pose/position#2"].as_f64().unwrap();
     assert!(
         (recorded - final_depth).abs() < 1e-12,
         "recorded {recorded} vs simulated {final_depth}"
     );
     // 6 runs × (30 s × 100 Hz + the initial sample).
-    assert_eq!(py["rows"]["/pose/z"], 6 * 3001);
+    assert_eq!(py["rows"]["/pose/position#2"], 6 * 3001);
 
     // tether review recomputes the live metrics from the recording.
     let review = ok_json(&tether(&["review", rrd.to_str().unwrap(), "--json"]));
@@ -257,8 +259,8 @@ fn kill_9_leaves_a_file_readable_up_to_the_last_flush() {
     assert_eq!(partial["complete"], false);
     let duration = partial["duration_s"].as_f64().unwrap();
     assert!(duration > 10.0, "only {duration} s readable");
-    let py = python_read(&rrd, &["/pose/z"]);
-    let rows = py["rows"]["/pose/z"].as_u64().unwrap();
+    let py = python_read(&rrd, &["/pose/position#2"]);
+    let rows = py["rows"]["/pose/position#2"].as_u64().unwrap();
     // Both readers see the same complete chunks of the truncated file (the series are
     // flushed in batches of 1000 ticks, so pose/z may end a batch before other series).
     assert_eq!(

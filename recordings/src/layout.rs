@@ -52,6 +52,44 @@ pub const TAU_NAMES: [&str; 6] = ["X", "Y", "Z", "K", "M", "N"];
 /// Thruster names used under `thrust/` and `pwm/`.
 pub const THRUSTER_NAMES: [&str; 8] = ["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8"];
 
+/// The scalar series as logged: one entity per group, one instance per series, so a group's
+/// samples share one set of time columns and row ids (a third of the bytes of one entity per
+/// series). Each entry: entity path, the prefix of its series' flat names (`pose` → `pose/x`, …;
+/// what `tether review` and its JSON call them) and the series' names (empty: a single series
+/// whose flat name is the entity path).
+pub const SERIES_GROUPS: [(&str, &str, &[&str]); 16] = [
+    ("pose/position", "pose", &["x", "y", "z"]),
+    ("pose/attitude", "pose", &["roll", "pitch", "yaw"]),
+    ("goal/position", "goal", &["x", "y", "z"]),
+    ("goal/attitude", "goal", &["roll", "pitch", "yaw"]),
+    ("error/position", "error", &["x", "y", "z"]),
+    ("error/attitude", "error", &["roll", "pitch", "yaw"]),
+    ("tau/commanded", "tau/commanded", &TAU_NAMES),
+    ("tau/achieved", "tau/achieved", &TAU_NAMES),
+    ("thrust", "thrust", &THRUSTER_NAMES),
+    ("pwm", "pwm", &THRUSTER_NAMES),
+    (SATURATION, SATURATION, &[]),
+    ("nu", "nu", &NU_NAMES),
+    (LINK_RTT, LINK_RTT, &[]),
+    (LINK_LOST, LINK_LOST, &[]),
+    ("estimate/disturbance", "estimate/disturbance", &TAU_NAMES),
+    ("estimate/current", "estimate/current", &["x", "y", "z"]),
+];
+
+/// The flat names (`pose/x`, …) of the series of group entity `entity`, if it is one.
+pub fn flat_names(entity: &str) -> Option<Vec<String>> {
+    SERIES_GROUPS
+        .iter()
+        .find(|(e, _, _)| *e == entity)
+        .map(|(e, prefix, names)| {
+            if names.is_empty() {
+                vec![(*e).to_owned()]
+            } else {
+                names.iter().map(|n| format!("{prefix}/{n}")).collect()
+            }
+        })
+}
+
 /// `pose/<name>` for η component `i`.
 pub fn pose(i: usize) -> String {
     format!("pose/{}", ETA_NAMES[i])
@@ -106,5 +144,23 @@ mod tests {
         assert_eq!(pwm(0), "pwm/T1");
         assert_eq!(nu(4), "nu/q");
         assert!(HULL.starts_with(VEHICLE) && VEHICLE.starts_with(WORLD));
+    }
+
+    #[test]
+    fn the_groups_name_the_flat_series_in_order() {
+        let flat: Vec<String> = SERIES_GROUPS
+            .iter()
+            .flat_map(|(e, _, _)| flat_names(e).unwrap())
+            .collect();
+        assert_eq!(flat.len(), 64);
+        assert_eq!(flat[2], pose(2));
+        assert_eq!(flat[17], error(5));
+        assert_eq!(flat[29], tau_achieved(5));
+        assert_eq!(flat[45], pwm(7));
+        assert_eq!(flat[46], SATURATION);
+        assert_eq!(flat[52], nu(5));
+        assert_eq!(flat[60], disturbance(5));
+        assert_eq!(flat[63], current_estimate(2));
+        assert_eq!(flat_names("pose/z"), None);
     }
 }

@@ -16,7 +16,7 @@ use rerun::{
 use tether_plant::Params;
 
 use crate::frame::{Event, Frame, Level};
-use crate::layout::{self, ETA_NAMES, NU_NAMES, TAU_NAMES, THRUSTER_NAMES};
+use crate::layout;
 
 /// Default viewer address (Rerun's default gRPC proxy port).
 pub const DEFAULT_VIEWER_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
@@ -92,6 +92,7 @@ pub const COLUMN_BATCH: usize = 1000;
 /// (only for a controller with an observer).
 const SERIES: usize = 64;
 
+#[cfg(test)]
 fn series_paths() -> Vec<String> {
     let mut p = Vec::with_capacity(SERIES);
     p.extend((0..6).map(layout::pose));
@@ -151,21 +152,14 @@ fn sdk<E: std::fmt::Display>(e: E) -> RecordingError {
 /// The default blueprint: the 3D view beside tabs of pose/goal (position and attitude), error,
 /// thrust, τ and PWM over the event log; the time panel on `sim_time`.
 pub fn blueprint() -> Blueprint {
-    let position = TimeSeriesView::new("position & goal (m)").with_contents([
-        "/pose/x", "/pose/y", "/pose/z", "/goal/x", "/goal/y", "/goal/z",
-    ]);
-    let attitude = TimeSeriesView::new("attitude & goal (rad)").with_contents([
-        "/pose/roll",
-        "/pose/pitch",
-        "/pose/yaw",
-        "/goal/roll",
-        "/goal/pitch",
-        "/goal/yaw",
-    ]);
+    let position = TimeSeriesView::new("position & goal (m)")
+        .with_contents(["/pose/position", "/goal/position"]);
+    let attitude = TimeSeriesView::new("attitude & goal (rad)")
+        .with_contents(["/pose/attitude", "/goal/attitude"]);
     let error = TimeSeriesView::new("error").with_origin("/error");
     let thrust = TimeSeriesView::new("thrust (N)").with_origin("/thrust");
     let tau = TimeSeriesView::new("tau").with_origin("/tau");
-    let pwm = TimeSeriesView::new("pwm (µs)").with_contents(["/pwm/**", "/saturation/**"]);
+    let pwm = TimeSeriesView::new("pwm (µs)").with_contents(["/pwm", "/saturation/**"]);
     let estimate = TimeSeriesView::new("disturbance estimate").with_origin("/estimate");
     let events = TextLogView::new("events").with_origin("/events");
     Blueprint::new(Horizontal::new([
@@ -198,7 +192,6 @@ pub fn blueprint() -> Blueprint {
 pub struct Recorder {
     rec: RecordingStream,
     mode: SeriesMode,
-    paths: Vec<String>,
     thruster_pos_m: [[f32; 3]; 8],
     thruster_dir: [[f32; 3]; 8],
     trail: Vec<[f32; 3]>,
@@ -271,7 +264,6 @@ impl Recorder {
         let r = Recorder {
             rec,
             mode,
-            paths: series_paths(),
             thruster_pos_m,
             thruster_dir,
             trail: Vec::new(),
@@ -324,41 +316,29 @@ impl Recorder {
                 .with_labels([vehicle.name()]),
         )
         .map_err(sdk)?;
-        let names = |prefix: &str, names: &[&str]| -> Vec<(String, String)> {
-            names
-                .iter()
-                .map(|n| (format!("{prefix}/{n}"), (*n).to_owned()))
-                .collect()
-        };
-        let mut all = Vec::new();
-        all.extend(names("pose", &ETA_NAMES));
-        all.extend(
-            names("goal", &ETA_NAMES)
-                .into_iter()
-                .map(|(p, n)| (p, format!("goal {n}"))),
-        );
-        all.extend(names("error", &ETA_NAMES));
-        all.extend(
-            names("tau/commanded", &TAU_NAMES)
-                .into_iter()
-                .map(|(p, n)| (p, format!("{n} commanded"))),
-        );
-        all.extend(
-            names("tau/achieved", &TAU_NAMES)
-                .into_iter()
-                .map(|(p, n)| (p, format!("{n} achieved"))),
-        );
-        all.extend(names("thrust", &THRUSTER_NAMES));
-        all.extend(names("pwm", &THRUSTER_NAMES));
-        all.push((
-            layout::SATURATION.to_owned(),
-            "saturated thrusters".to_owned(),
-        ));
-        all.extend(names("nu", &NU_NAMES));
-        all.push((layout::LINK_RTT.to_owned(), "round trip (ms)".to_owned()));
-        all.push((layout::LINK_LOST.to_owned(), "telemetry lost".to_owned()));
-        for (path, name) in all {
-            rec.log_static(path, &SeriesLines::new().with_names([name]))
+        // Legend names per group, in group order.
+        for (entity, prefix, names) in layout::SERIES_GROUPS {
+            let legend: Vec<String> = if names.is_empty() {
+                vec![
+                    match entity {
+                        layout::SATURATION => "saturated thrusters",
+                        layout::LINK_RTT => "round trip (ms)",
+                        _ => "telemetry lost",
+                    }
+                    .to_owned(),
+                ]
+            } else {
+                names
+                    .iter()
+                    .map(|n| match prefix {
+                        "goal" => format!("goal {n}"),
+                        "tau/commanded" => format!("{n} commanded"),
+                        "tau/achieved" => format!("{n} achieved"),
+                        _ => (*n).to_owned(),
+                    })
+                    .collect()
+            };
+            rec.log_static(entity, &SeriesLines::new().with_names(legend))
                 .map_err(sdk)?;
         }
         Ok(())
@@ -455,9 +435,14 @@ impl Recorder {
         }
         match self.mode {
             SeriesMode::Rows => {
-                for (path, v) in self.paths.iter().zip(series_values(f)) {
-                    if let Some(v) = v {
-                        rec.log(path.as_str(), &Scalars::single(v)).map_err(sdk)?;
+                let v = series_values(f);
+                let mut lo = 0;
+                for (entity, _, names) in layout::SERIES_GROUPS {
+                    let n = names.len().max(1);
+                    let group: Option<Vec<f64>> = v[lo..lo + n].iter().copied().collect();
+                    lo += n;
+                    if let Some(values) = group {
+                        rec.log(entity, &Scalars::new(values)).map_err(sdk)?;
                     }
                 }
             }
@@ -476,26 +461,32 @@ impl Recorder {
             return Ok(());
         }
         let rows: Vec<[Option<f64>; SERIES]> = self.buffer.iter().map(series_values).collect();
-        for (j, path) in self.paths.iter().enumerate() {
-            let (mut ts, mut ticks, mut vs) = (Vec::new(), Vec::new(), Vec::new());
+        let mut lo = 0;
+        for (entity, _, names) in layout::SERIES_GROUPS {
+            let n = names.len().max(1);
+            let (mut ts, mut vs) = (Vec::new(), Vec::new());
             for (f, row) in self.buffer.iter().zip(&rows) {
-                if let Some(v) = row[j] {
+                let group: Option<Vec<f64>> = row[lo..lo + n].iter().copied().collect();
+                if let Some(values) = group {
                     ts.push(f.t_s);
-                    ticks.push(f.tick as i64);
-                    vs.push(v);
+                    vs.extend(values);
                 }
             }
-            if vs.is_empty() {
+            lo += n;
+            if ts.is_empty() {
                 continue;
             }
-            let columns = Scalars::new(vs).columns_of_unit_batches().map_err(sdk)?;
+            let lengths = vec![n; ts.len()];
+            let columns = Scalars::new(vs).columns(lengths).map_err(sdk)?;
             self.rec
                 .send_columns(
-                    path.as_str(),
-                    [
-                        rerun::TimeColumn::new_duration_secs(layout::TIMELINE_SIM, ts),
-                        rerun::TimeColumn::new_sequence(layout::TIMELINE_TICK, ticks),
-                    ],
+                    entity,
+                    // sim_time only: the tick timeline (the 3D scene and the events keep it)
+                    // would add 8 bytes to every row of every group.
+                    [rerun::TimeColumn::new_duration_secs(
+                        layout::TIMELINE_SIM,
+                        ts,
+                    )],
                     columns,
                 )
                 .map_err(sdk)?;

@@ -202,10 +202,12 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
                     }
                     continue;
                 }
-                let s = series.entry(path).or_default();
+                // A group entity (`pose/position`: x, y, z per row) is read back as its flat
+                // series (`pose/x`, …); an entity of one series (older recordings) as itself.
+                let names = layout::flat_names(&path).unwrap_or_else(|| vec![path.clone()]);
                 for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(scalar)) {
-                    if let Some(x) = v.first() {
-                        s.insert(*ns, *x);
+                    for (name, x) in names.iter().zip(v.iter()) {
+                        series.entry(name.clone()).or_default().insert(*ns, *x);
                     }
                 }
             }

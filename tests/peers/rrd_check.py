@@ -1,7 +1,8 @@
 """Independent reader of a tether .rrd (rerun-sdk's RrdReader, not tether's decoder).
 
-Prints JSON: {"entities": [...], "final": {"<entity>": value at the largest sim_time}, "rows": {..}}
-for the scalar entities named on the command line (default /pose/z).
+Prints JSON: {"entities": [...], "final": {"<spec>": value at the largest sim_time}, "rows": {..}}
+for the scalar series named on the command line as ENTITY or ENTITY#K (instance K of a
+multi-instance Scalars entity, e.g. /pose/position#2 for z; default /pose/position#2).
 """
 import json
 import sys
@@ -11,7 +12,11 @@ from rerun.experimental import RrdReader
 
 def main() -> None:
     path = sys.argv[1]
-    wanted = sys.argv[2:] or ["/pose/z"]
+    specs = sys.argv[2:] or ["/pose/position#2"]
+    wanted = {}
+    for spec in specs:
+        ent, _, k = spec.partition("#")
+        wanted.setdefault(ent, []).append((spec, int(k or 0)))
     entities = set()
     last = {}
     rows = {}
@@ -28,11 +33,14 @@ def main() -> None:
         for t, v in zip(times, values):
             if v is None or t is None:
                 continue
-            rows[ent] = rows.get(ent, 0) + 1
             # sim_time is a duration: pyarrow gives a timedelta.
             key = t.total_seconds() if hasattr(t, "total_seconds") else float(t)
-            if ent not in last or key >= last[ent][0]:
-                last[ent] = (key, v[0])
+            for spec, k in wanted[ent]:
+                if k >= len(v):
+                    continue
+                rows[spec] = rows.get(spec, 0) + 1
+                if spec not in last or key >= last[spec][0]:
+                    last[spec] = (key, v[k])
     print(json.dumps({
         "entities": sorted(entities),
         "final": {k: v[1] for k, v in last.items()},
