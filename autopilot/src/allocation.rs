@@ -83,6 +83,8 @@ pub struct Allocation {
     pub tau_achieved: Vector6<f64>,
     /// Number of thrusters at their limit.
     pub saturated: u8,
+    /// Which thrusters are at their limit: bit k for thruster T(k+1).
+    pub saturated_mask: u8,
 }
 
 impl Allocation {
@@ -206,16 +208,19 @@ impl Allocator {
         };
         let u = forces.map(|x| self.curve.command_for_force(x));
         let achieved = self.curve.forces_n(&u);
-        let saturated = achieved
+        let saturated_mask = achieved
             .iter()
-            .filter(|x| **x >= pos - SATURATION_EPS || **x <= -neg + SATURATION_EPS)
-            .count() as u8;
+            .enumerate()
+            .filter(|(_, x)| **x >= pos - SATURATION_EPS || **x <= -neg + SATURATION_EPS)
+            .fold(0u8, |m, (k, _)| m | (1 << k));
+        let saturated = saturated_mask.count_ones() as u8;
         Allocation {
             u,
             forces_n: achieved,
             tau_commanded: *tau,
             tau_achieved: self.t * achieved,
             saturated,
+            saturated_mask,
         }
     }
 

@@ -206,6 +206,10 @@ impl ClosedLoop {
     pub fn disturbance_estimate(&self) -> Option<DisturbanceEstimate> {
         self.controller.disturbance_estimate()
     }
+    /// The controller's last tick from the inside (integrators, feedforward, feedback).
+    pub fn controller_internals(&self) -> crate::controller::ControllerInternals {
+        self.controller.internals()
+    }
 }
 
 #[cfg(test)]

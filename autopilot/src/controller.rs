@@ -47,6 +47,22 @@ pub trait Controller: Send + fmt::Debug {
     fn disturbance_estimate(&self) -> Option<DisturbanceEstimate> {
         None
     }
+    /// The last tick's inside view: integrator state and the split of τ into the model's
+    /// feedforward and the error feedback.
+    fn internals(&self) -> ControllerInternals;
+}
+
+/// What a controller did at its last tick, for recordings: why a response looks as it does.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControllerInternals {
+    /// Integrator state ∫e_b dt per DoF (BODY, m·s and rad·s; the PID's, or the sliding
+    /// surface's).
+    pub integral: Vector6<f64>,
+    /// The model's share of τ (N, N·m): τ_M of the model-based PID (6.9), the sliding mode's
+    /// M ν̇_r + n, minus the observer's d̂ for model-based-dob; zero for the linear PID.
+    pub feedforward: Vector6<f64>,
+    /// The rest of τ: the error feedback (PID terms, or the sliding mode's reaching terms).
+    pub feedback: Vector6<f64>,
 }
 
 /// A controller's estimate of what acts on the vehicle besides its thrusters and its model.
@@ -297,6 +313,7 @@ impl ControllerSpec {
             model: self.model.clone(),
             anti_windup: self.anti_windup,
             last_tau: None,
+            last_feedforward: Vector6::zeros(),
         }
     }
 }
@@ -466,6 +483,14 @@ impl Controller for LinearPid {
         self.pid.preload(&e_b, &rate, tau);
         self.last_tau = Some(*tau);
     }
+
+    fn internals(&self) -> ControllerInternals {
+        ControllerInternals {
+            integral: *self.pid.integral(),
+            feedforward: Vector6::zeros(),
+            feedback: self.last_tau.unwrap_or_else(Vector6::zeros),
+        }
+    }
 }
 
 /// Thesis nonlinear model-based PID (6.11):
@@ -481,6 +506,7 @@ pub struct ModelBasedPid {
     model: Params,
     anti_windup: AntiWindup,
     last_tau: Option<Vector6<f64>>,
+    last_feedforward: Vector6<f64>,
 }
 
 impl ModelBasedPid {
@@ -546,6 +572,7 @@ impl ModelBasedPid {
                 .frozen(e_b, self.last_tau.as_ref(), input.tau_achieved.as_ref());
         let tau = tau_m + self.pid.update(dt_s, e_b, rate, &input.mask, &frozen);
         self.last_tau = Some(tau);
+        self.last_feedforward = tau_m;
         tau
     }
 }
@@ -563,6 +590,7 @@ impl Controller for ModelBasedPid {
     fn reset(&mut self) {
         self.pid.reset();
         self.last_tau = None;
+        self.last_feedforward = Vector6::zeros();
     }
 
     fn preload(&mut self, input: &ControlInput, tau: &Vector6<f64>) {
@@ -570,6 +598,16 @@ impl Controller for ModelBasedPid {
         let tau_m = self.predictive(input, &e_b, &rot);
         self.pid.preload(&e_b, &rate, &(tau - tau_m));
         self.last_tau = Some(*tau);
+        self.last_feedforward = tau_m;
+    }
+
+    fn internals(&self) -> ControllerInternals {
+        let tau = self.last_tau.unwrap_or_else(Vector6::zeros);
+        ControllerInternals {
+            integral: *self.pid.integral(),
+            feedforward: self.last_feedforward,
+            feedback: tau - self.last_feedforward,
+        }
     }
 }
 
@@ -644,6 +682,38 @@ mod tests {
         let tau = c.update(0.01, &input_at(eta, goal));
         assert!(tau[0].abs() < 1e-12, "{tau}");
         assert!((tau[1] - (-3.0 - 0.2 * 0.01)).abs() < 1e-9, "{tau}");
+    }
+
+    #[test]
+    fn internals_split_tau_into_feedforward_and_feedback_for_every_controller() {
+        let eta = Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.3);
+        let goal = Vector6::new(1.0, -0.5, 10.5, 0.0, 0.0, 0.6);
+        for kind in ControllerKind::ALL {
+            let mut c = ControllerSpec::thesis(kind).build();
+            let mut tau = Vector6::zeros();
+            for _ in 0..50 {
+                tau = c.update(0.01, &input_at(eta, goal));
+            }
+            let i = c.internals();
+            assert!(
+                (i.feedforward + i.feedback - tau).amax() < 1e-9,
+                "{kind}: {i:?} vs {tau}"
+            );
+            // 50 ticks of a surge error: the integrator moved (the sliding mode's starts where
+            // s = 0, the PIDs' at zero and grows with the positive error).
+            assert!(i.integral[0].abs() > 1e-3, "{kind}: {i:?}");
+            match kind {
+                ControllerKind::Linear => assert_eq!(i.feedforward, Vector6::zeros()),
+                // The model cancels g(η): +2 N of net buoyancy in heave.
+                _ => assert!(i.feedforward[2] > 1.0, "{kind}: {i:?}"),
+            }
+            c.reset();
+            let r = c.internals();
+            assert_eq!(
+                (r.integral, r.feedforward),
+                (Vector6::zeros(), Vector6::zeros())
+            );
+        }
     }
 
     #[test]

@@ -125,6 +125,11 @@ impl Autopilot {
         self.controllers[self.active].disturbance_estimate()
     }
 
+    /// The active controller's last tick from the inside (integrators, feedforward, feedback).
+    pub fn controller_internals(&self) -> crate::controller::ControllerInternals {
+        self.controllers[self.active].internals()
+    }
+
     /// Index of the active controller.
     pub fn active_controller(&self) -> usize {
         self.active

@@ -8,8 +8,8 @@ use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
 use tether_plant::Params;
 
 use crate::controller::{
-    AntiWindup, ControlInput, Controller, ControllerKind, DisturbanceEstimate, ModelBasedPid,
-    body_error_and_rotation,
+    AntiWindup, ControlInput, Controller, ControllerInternals, ControllerKind, DisturbanceEstimate,
+    ModelBasedPid, body_error_and_rotation,
 };
 
 /// Gains of [`SlidingMode`], per DoF (surge, sway, heave, roll, pitch, yaw).
@@ -89,6 +89,7 @@ pub struct SlidingMode {
     integral: Vector6<f64>,
     started: bool,
     last_tau: Option<Vector6<f64>>,
+    last_feedforward: Vector6<f64>,
 }
 
 impl SlidingMode {
@@ -104,6 +105,7 @@ impl SlidingMode {
             integral: Vector6::zeros(),
             started: false,
             last_tau: None,
+            last_feedforward: Vector6::zeros(),
         }
     }
 
@@ -182,6 +184,7 @@ impl Controller for SlidingMode {
         let s = input.mask.apply(&self.surface(&t.e, &t.e_dot));
         let tau = input.mask.apply(&self.law(&t, &s));
         self.last_tau = Some(tau);
+        self.last_feedforward = input.mask.apply(&t.base);
         tau
     }
 
@@ -189,6 +192,16 @@ impl Controller for SlidingMode {
         self.integral = Vector6::zeros();
         self.started = false;
         self.last_tau = None;
+        self.last_feedforward = Vector6::zeros();
+    }
+
+    fn internals(&self) -> ControllerInternals {
+        let tau = self.last_tau.unwrap_or_else(Vector6::zeros);
+        ControllerInternals {
+            integral: self.integral,
+            feedforward: self.last_feedforward,
+            feedback: tau - self.last_feedforward,
+        }
     }
 
     fn preload(&mut self, input: &ControlInput, tau: &Vector6<f64>) {
@@ -382,6 +395,16 @@ impl Controller for ModelBasedDob {
         self.mb
             .preload(input, &(tau + input.mask.apply(self.observer.estimate())));
         self.last_tau = Some(*tau);
+    }
+
+    fn internals(&self) -> ControllerInternals {
+        // The observer's compensation −d̂ is feedforward; the PID's feedback is unchanged.
+        let mb = self.mb.internals();
+        ControllerInternals {
+            integral: mb.integral,
+            feedforward: mb.feedforward - self.last_d_applied,
+            feedback: mb.feedback,
+        }
     }
 
     fn disturbance_estimate(&self) -> Option<DisturbanceEstimate> {

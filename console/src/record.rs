@@ -137,9 +137,13 @@ pub fn frame_of(
         thrust_n: a.forces_n.into(),
         pwm_us: pwm,
         saturated: a.saturated,
+        saturated_mask: a.saturated_mask,
         current_ned_m_s: [c.x, c.y, c.z],
         link_rtt_s: None,
         link_lost: None,
+        integral_body: Some(view.internals.integral.into()),
+        tau_feedforward: Some(view.internals.feedforward.into()),
+        tau_feedback: Some(view.internals.feedback.into()),
         disturbance_body: view.disturbance.map(|d| d.wrench_body.into()),
         current_estimate_ned_m_s: view.disturbance.map(|d| {
             [

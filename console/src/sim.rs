@@ -291,7 +291,12 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
         let q = s.state.ned_from_body.coords;
         let c = s.current_ned_m_s;
         let pwm_us = s.pwm_by_thruster.map(f64::from);
-        let saturated = s.u.iter().filter(|u| u.abs() >= 1.0).count() as u8;
+        let saturated_mask =
+            s.u.iter()
+                .enumerate()
+                .filter(|(_, u)| u.abs() >= 1.0)
+                .fold(0u8, |m, (k, _)| m | (1 << k));
+        let saturated = saturated_mask.count_ones() as u8;
         l.frame(Frame {
             tick,
             t_s: s.t_s,
@@ -305,11 +310,15 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
             thrust_n: s.thrust_n.into(),
             pwm_us,
             saturated,
+            saturated_mask,
             current_ned_m_s: [c.x, c.y, c.z],
             link_rtt_s: None,
             link_lost: None,
             disturbance_body: None,
             current_estimate_ned_m_s: None,
+            integral_body: None,
+            tau_feedforward: None,
+            tau_feedback: None,
         });
     };
     let res = serve_ardupilot_json(&cfg, cancel, &mut log, &mut observe);

@@ -89,11 +89,15 @@ fn frame(
         thrust_n: forces.into(),
         pwm_us: pwm.into(),
         saturated: 0,
+        saturated_mask: 0,
         current_ned_m_s: [c.x, c.y, c.z],
         link_rtt_s: None,
         link_lost: None,
         disturbance_body: None,
         current_estimate_ned_m_s: None,
+        integral_body: None,
+        tau_feedforward: None,
+        tau_feedback: None,
     }
 }
 

@@ -126,6 +126,34 @@ fn step_recording_verifies_and_an_independent_reader_sees_the_simulated_depth() 
     );
     // 6 runs × (30 s × 100 Hz + the initial sample).
     assert_eq!(py["rows"]["/pose/position#2"], 6 * 3001);
+    // The controller's internals at 10 Hz: the linear PID's τ is all feedback.
+    let internals = python_read(
+        &rrd,
+        &[
+            "/controller/feedforward#0",
+            "/controller/feedback#0",
+            "/controller/integral#0",
+            "/tau/commanded#0",
+            "/saturation/mask",
+        ],
+    );
+    let rows = internals["rows"]["/controller/feedback#0"]
+        .as_u64()
+        .unwrap();
+    assert!(
+        (6 * 300..=6 * 301).contains(&rows),
+        "{rows} internals samples"
+    );
+    assert_eq!(internals["final"]["/controller/feedforward#0"], 0.0);
+    // The last internals sample is at most 90 ms before the last τ sample, at the end of a
+    // settled response: the feedback is the commanded surge force.
+    let t_of = |e: &str| internals["final_t"][e].as_f64().unwrap();
+    let dt = t_of("/tau/commanded#0") - t_of("/controller/feedback#0");
+    assert!((0.0..0.095).contains(&dt), "{dt}");
+    let v_of = |e: &str| internals["final"][e].as_f64().unwrap();
+    let (fb, tau) = (v_of("/controller/feedback#0"), v_of("/tau/commanded#0"));
+    assert!((fb - tau).abs() < 1e-3, "feedback {fb} vs τ {tau}");
+    assert_eq!(internals["rows"]["/saturation/mask"], 6 * 3001);
 
     // tether review recomputes the live metrics from the recording.
     let review = ok_json(&tether(&["review", rrd.to_str().unwrap(), "--json"]));

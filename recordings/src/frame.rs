@@ -28,6 +28,8 @@ pub struct Frame {
     pub pwm_us: [f64; 8],
     /// Saturated thrusters.
     pub saturated: u8,
+    /// Which thrusters are saturated: bit k for T(k+1).
+    pub saturated_mask: u8,
     /// Current in NED, m/s.
     pub current_ned_m_s: [f64; 3],
     /// A remote link's last command → telemetry round trip, s (None on the embedded link).
@@ -39,6 +41,12 @@ pub struct Frame {
     pub disturbance_body: Option<[f64; 6]>,
     /// The water current that estimate implies (NED, m/s).
     pub current_estimate_ned_m_s: Option<[f64; 3]>,
+    /// The controller's integrator state ∫e_b (BODY), when a controller ran this tick.
+    pub integral_body: Option<[f64; 6]>,
+    /// Its feedforward (model) share of τ, N and N·m.
+    pub tau_feedforward: Option<[f64; 6]>,
+    /// Its feedback share of τ.
+    pub tau_feedback: Option<[f64; 6]>,
 }
 
 /// Severity of an event.

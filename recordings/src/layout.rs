@@ -57,7 +57,7 @@ pub const THRUSTER_NAMES: [&str; 8] = ["T1", "T2", "T3", "T4", "T5", "T6", "T7",
 /// series). Each entry: entity path, the prefix of its series' flat names (`pose` → `pose/x`, …;
 /// what `tether review` and its JSON call them) and the series' names (empty: a single series
 /// whose flat name is the entity path).
-pub const SERIES_GROUPS: [(&str, &str, &[&str]); 16] = [
+pub const SERIES_GROUPS: [(&str, &str, &[&str]); 20] = [
     ("pose/position", "pose", &["x", "y", "z"]),
     ("pose/attitude", "pose", &["roll", "pitch", "yaw"]),
     ("goal/position", "goal", &["x", "y", "z"]),
@@ -74,7 +74,23 @@ pub const SERIES_GROUPS: [(&str, &str, &[&str]); 16] = [
     (LINK_LOST, LINK_LOST, &[]),
     ("estimate/disturbance", "estimate/disturbance", &TAU_NAMES),
     ("estimate/current", "estimate/current", &["x", "y", "z"]),
+    (SATURATION_MASK, SATURATION_MASK, &[]),
+    ("controller/integral", "controller/integral", &DOF_NAMES),
+    (
+        "controller/feedforward",
+        "controller/feedforward",
+        &TAU_NAMES,
+    ),
+    ("controller/feedback", "controller/feedback", &TAU_NAMES),
 ];
+
+/// Which thrusters are saturated, a bit mask (bit k: T(k+1)), per tick.
+pub const SATURATION_MASK: &str = "saturation/mask";
+/// Every how many ticks the controller's internals are logged (10 Hz at 100 Hz): they explain a
+/// response, which takes seconds, and at the full rate they would add 30 % to a file.
+pub const INTERNALS_EVERY_TICKS: u64 = 10;
+/// Names of the six DoFs under `controller/integral/` (BODY, like e_b).
+pub const DOF_NAMES: [&str; 6] = ["surge", "sway", "heave", "roll", "pitch", "yaw"];
 
 /// The flat names (`pose/x`, …) of the series of group entity `entity`, if it is one.
 pub fn flat_names(entity: &str) -> Option<Vec<String>> {
@@ -152,7 +168,10 @@ mod tests {
             .iter()
             .flat_map(|(e, _, _)| flat_names(e).unwrap())
             .collect();
-        assert_eq!(flat.len(), 64);
+        assert_eq!(flat.len(), 83);
+        assert_eq!(flat[64], SATURATION_MASK);
+        assert_eq!(flat[65], "controller/integral/surge");
+        assert_eq!(flat[82], "controller/feedback/N");
         assert_eq!(flat[2], pose(2));
         assert_eq!(flat[17], error(5));
         assert_eq!(flat[29], tau_achieved(5));

@@ -89,8 +89,10 @@ pub const COLUMN_BATCH: usize = 1000;
 /// Scalar series logged per frame, in a fixed order: pose 6, goal 6, error 6, τ commanded 6,
 /// τ achieved 6, thrust 8, pwm 8, saturation 1, ν 6, link round trip and loss 2 (remote links
 /// only: not logged on the embedded one), disturbance estimate 6 and the current it implies 3
-/// (only for a controller with an observer).
-const SERIES: usize = 64;
+/// (only for a controller with an observer), the saturated thrusters' bit mask 1, and the
+/// controller's integrators, feedforward and feedback 6 + 6 + 6 (every
+/// [`layout::INTERNALS_EVERY_TICKS`] ticks, when a controller ran).
+const SERIES: usize = 83;
 
 #[cfg(test)]
 fn series_paths() -> Vec<String> {
@@ -108,6 +110,15 @@ fn series_paths() -> Vec<String> {
     p.push(layout::LINK_LOST.to_owned());
     p.extend((0..6).map(layout::disturbance));
     p.extend((0..3).map(layout::current_estimate));
+    p.push(layout::SATURATION_MASK.to_owned());
+    for g in ["integral", "feedforward", "feedback"] {
+        let names: &[&str] = if g == "integral" {
+            &layout::DOF_NAMES
+        } else {
+            &layout::TAU_NAMES
+        };
+        p.extend(names.iter().map(|n| format!("controller/{g}/{n}")));
+    }
     p
 }
 
@@ -142,6 +153,14 @@ fn series_values(f: &Frame) -> [Option<f64>; SERIES] {
     for i in 0..3 {
         v[61 + i] = f.current_estimate_ned_m_s.map(|c| c[i]);
     }
+    v[64] = Some(f64::from(f.saturated_mask));
+    if f.tick.is_multiple_of(layout::INTERNALS_EVERY_TICKS) {
+        for i in 0..6 {
+            v[65 + i] = f.integral_body.map(|x| x[i]);
+            v[71 + i] = f.tau_feedforward.map(|x| x[i]);
+            v[77 + i] = f.tau_feedback.map(|x| x[i]);
+        }
+    }
     v
 }
 
@@ -161,6 +180,10 @@ pub fn blueprint() -> Blueprint {
     let tau = TimeSeriesView::new("tau").with_origin("/tau");
     let pwm = TimeSeriesView::new("pwm (µs)").with_contents(["/pwm", "/saturation/**"]);
     let estimate = TimeSeriesView::new("disturbance estimate").with_origin("/estimate");
+    let velocity = TimeSeriesView::new("ν (m/s, rad/s)").with_origin("/nu");
+    let wrench_split = TimeSeriesView::new("feedforward vs feedback (N, N·m)")
+        .with_contents(["/controller/feedforward", "/controller/feedback"]);
+    let integrals = TimeSeriesView::new("integrators").with_origin("/controller/integral");
     let events = TextLogView::new("events").with_origin("/events");
     Blueprint::new(Horizontal::new([
         // Centred on the vehicle (the camera follows it), showing the whole NED world around it.
@@ -177,6 +200,9 @@ pub fn blueprint() -> Blueprint {
                 thrust.into(),
                 tau.into(),
                 pwm.into(),
+                Vertical::new([velocity.into(), wrench_split.into(), integrals.into()])
+                    .with_name("controller")
+                    .into(),
                 estimate.into(),
             ])
             .into(),
@@ -322,6 +348,7 @@ impl Recorder {
                 vec![
                     match entity {
                         layout::SATURATION => "saturated thrusters",
+                        layout::SATURATION_MASK => "saturated (bit k: T(k+1))",
                         layout::LINK_RTT => "round trip (ms)",
                         _ => "telemetry lost",
                     }
@@ -334,6 +361,9 @@ impl Recorder {
                         "goal" => format!("goal {n}"),
                         "tau/commanded" => format!("{n} commanded"),
                         "tau/achieved" => format!("{n} achieved"),
+                        "controller/integral" => format!("∫e {n}"),
+                        "controller/feedforward" => format!("{n} feedforward"),
+                        "controller/feedback" => format!("{n} feedback"),
                         _ => (*n).to_owned(),
                     })
                     .collect()

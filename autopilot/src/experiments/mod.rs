@@ -127,6 +127,8 @@ pub struct TickView<'a> {
     pub env: &'a Environment,
     /// The controller's disturbance estimate, if it keeps one.
     pub disturbance: Option<crate::controller::DisturbanceEstimate>,
+    /// The controller's last tick from the inside.
+    pub internals: crate::controller::ControllerInternals,
 }
 
 impl<'a> TickView<'a> {
@@ -140,6 +142,7 @@ impl<'a> TickView<'a> {
             allocation: lp.last_allocation(),
             env: lp.env(),
             disturbance: lp.disturbance_estimate(),
+            internals: lp.controller_internals(),
         }
     }
 }

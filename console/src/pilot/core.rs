@@ -612,6 +612,8 @@ impl PilotCore {
         // A vehicle that allocates itself says what its thrusters do (SERVO_OUTPUT_RAW).
         let own = !self.caps.thruster_commands;
         let u = if own { t.u } else { a.u };
+        let closed = self.autopilot.mode().mask() != tether_autopilot::reference::HoldMask::NONE;
+        let internals = self.autopilot.controller_internals();
         Some(Frame {
             tick: self.stats.ticks,
             t_s: t.t_s,
@@ -628,6 +630,7 @@ impl PilotCore {
             },
             pwm_us: std::array::from_fn(|k| self.curve.pwm_us(u[k])),
             saturated: a.saturated,
+            saturated_mask: a.saturated_mask,
             current_ned_m_s: [c.x, c.y, c.z],
             link_rtt_s: self.link_health.and_then(|h| h.last_rtt_s),
             link_lost: self.link_health.map(|h| h.lost),
@@ -639,6 +642,10 @@ impl PilotCore {
                 let c = d.current_ned_m_s;
                 [c.x, c.y, c.z]
             }),
+            // The controller's view only while it holds something (manual: no controller).
+            integral_body: closed.then(|| internals.integral.into()),
+            tau_feedforward: closed.then(|| internals.feedforward.into()),
+            tau_feedback: closed.then(|| internals.feedback.into()),
         })
     }
 
