@@ -179,23 +179,30 @@ impl PathReference {
             .iter()
             .map(|w| w.fixed_rows::<3>(0).into_owned())
             .collect();
-        if pts.len() == 1 {
-            return (p - pts[0]).norm();
-        }
-        pts.windows(2)
-            .map(|w| {
-                let (a, b) = (w[0], w[1]);
-                let ab = b - a;
-                let len2 = ab.norm_squared();
-                let s = if len2 > 0.0 {
-                    ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                (p - (a + ab * s)).norm()
-            })
-            .fold(f64::INFINITY, f64::min)
+        distance_to_polyline_m(&pts, p)
     }
+}
+
+/// Distance from `p` to the polyline through `points` (NED, m): the nearest of its segments, or
+/// the distance to the only point. The cross-track of a path, here and in `tether review`.
+pub fn distance_to_polyline_m(points: &[Vector3<f64>], p: &Vector3<f64>) -> f64 {
+    if points.len() == 1 {
+        return (p - points[0]).norm();
+    }
+    points
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (w[0], w[1]);
+            let ab = b - a;
+            let len2 = ab.norm_squared();
+            let s = if len2 > 0.0 {
+                ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p - (a + ab * s)).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 #[cfg(test)]

@@ -8,6 +8,8 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::Args;
+use nalgebra::Vector3;
+use tether_autopilot::reference::distance_to_polyline_m;
 use tether_recordings::segments::{Segment, SegmentKind};
 use tether_recordings::{Review, review_file};
 
@@ -505,8 +507,8 @@ fn segment_curve(r: &Review, s: &Segment) -> Vec<(f64, f64)> {
         },
         SegmentKind::PathLeg => match &s.leg {
             Some(l) => {
-                let (a, b) = (l.from_m, l.to_m);
-                curve(&|e| tether_recordings::segments::cross_track_m(&[a, b], [e[0], e[1], e[2]]))
+                let leg = [Vector3::from(l.from_m), Vector3::from(l.to_m)];
+                curve(&|e| distance_to_polyline_m(&leg, &Vector3::new(e[0], e[1], e[2])))
             }
             None => Vec::new(),
         },

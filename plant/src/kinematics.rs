@@ -10,9 +10,15 @@ pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
 
 /// Rotation R_b^n(Θ) = R_z(ψ) R_y(θ) R_x(φ) from BODY to NED (thesis 4.17–4.21).
 pub fn ned_from_body_euler(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
-    let (sphi, cphi) = roll.sin_cos();
-    let (sth, cth) = pitch.sin_cos();
-    let (spsi, cpsi) = yaw.sin_cos();
+    rotation_of_sin_cos(roll.sin_cos(), pitch.sin_cos(), yaw.sin_cos())
+}
+
+/// R_b^n from (sin, cos) of roll, pitch and yaw.
+fn rotation_of_sin_cos(
+    (sphi, cphi): (f64, f64),
+    (sth, cth): (f64, f64),
+    (spsi, cpsi): (f64, f64),
+) -> Matrix3<f64> {
     Matrix3::new(
         cpsi * cth,
         -spsi * cphi + cpsi * sth * sphi,
@@ -29,8 +35,11 @@ pub fn ned_from_body_euler(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
 /// Angular-velocity transformation T_Θ(Θ) with Θ̇ = T_Θ ω (thesis 4.23). Singular at θ = ±π/2:
 /// the plant integrates a quaternion instead and only the controllers use this form.
 pub fn euler_rates_from_body_rates(roll: f64, pitch: f64) -> Matrix3<f64> {
-    let (sphi, cphi) = roll.sin_cos();
-    let (sth, cth) = pitch.sin_cos();
+    rates_of_sin_cos(roll.sin_cos(), pitch.sin_cos())
+}
+
+/// T_Θ from (sin, cos) of roll and pitch.
+fn rates_of_sin_cos((sphi, cphi): (f64, f64), (sth, cth): (f64, f64)) -> Matrix3<f64> {
     let tth = sth / cth;
     Matrix3::new(
         1.0,
@@ -48,42 +57,19 @@ pub fn euler_rates_from_body_rates(roll: f64, pitch: f64) -> Matrix3<f64> {
 /// The two blocks (R_b^n(Θ), T_Θ(Θ)) of J_Θ(η) (thesis 4.21, 4.23) with one sine and cosine of
 /// each angle: what the controllers multiply by, three-by-three, instead of the 6×6 J.
 pub fn j_euler_blocks(eta: &Vector6<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
-    let (sphi, cphi) = eta[3].sin_cos();
-    let (sth, cth) = eta[4].sin_cos();
-    let (spsi, cpsi) = eta[5].sin_cos();
-    let r = Matrix3::new(
-        cpsi * cth,
-        -spsi * cphi + cpsi * sth * sphi,
-        spsi * sphi + cpsi * cphi * sth,
-        spsi * cth,
-        cpsi * cphi + sphi * sth * spsi,
-        -cpsi * sphi + sth * spsi * cphi,
-        -sth,
-        cth * sphi,
-        cth * cphi,
-    );
-    let tth = sth / cth;
-    let t = Matrix3::new(
-        1.0,
-        sphi * tth,
-        cphi * tth,
-        0.0,
-        cphi,
-        -sphi,
-        0.0,
-        sphi / cth,
-        cphi / cth,
-    );
-    (r, t)
+    let (roll, pitch) = (eta[3].sin_cos(), eta[4].sin_cos());
+    (
+        rotation_of_sin_cos(roll, pitch, eta[5].sin_cos()),
+        rates_of_sin_cos(roll, pitch),
+    )
 }
 
 /// J_Θ(η) = diag(R_b^n(Θ), T_Θ(Θ)), with η̇ = J_Θ(η) ν (thesis 4.24–4.25).
 pub fn j_euler(eta: &Vector6<f64>) -> Matrix6<f64> {
+    let (r, t) = j_euler_blocks(eta);
     let mut j = Matrix6::zeros();
-    j.fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&ned_from_body_euler(eta[3], eta[4], eta[5]));
-    j.fixed_view_mut::<3, 3>(3, 3)
-        .copy_from(&euler_rates_from_body_rates(eta[3], eta[4]));
+    j.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+    j.fixed_view_mut::<3, 3>(3, 3).copy_from(&t);
     j
 }
 

@@ -494,12 +494,12 @@ impl Recorder {
         let mut lo = 0;
         for (entity, _, names) in layout::SERIES_GROUPS {
             let n = names.len().max(1);
-            let (mut ts, mut vs) = (Vec::new(), Vec::new());
+            let (mut ts, mut vs): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
             for (f, row) in self.buffer.iter().zip(&rows) {
-                let group: Option<Vec<f64>> = row[lo..lo + n].iter().copied().collect();
-                if let Some(values) = group {
+                let group = &row[lo..lo + n];
+                if group.iter().all(Option::is_some) {
                     ts.push(f.t_s);
-                    vs.extend(values);
+                    vs.extend(group.iter().flatten());
                 }
             }
             lo += n;

@@ -3,8 +3,10 @@
 //! the statistics that fit it. Pure functions of the logged samples, so `tether review` and the
 //! tests see the same numbers.
 
+use nalgebra::Vector3;
 use serde::Serialize;
 use tether_autopilot::metrics::{GoalChange, GoalStep, PoseSample, goal_steps};
+use tether_autopilot::reference::distance_to_polyline_m;
 use tether_plant::Eta;
 use tether_plant::kinematics::wrap_angle;
 
@@ -207,7 +209,6 @@ fn is_hold_mode(mode: &str) -> bool {
 
 /// Splits the samples of one mode span `lo..hi` (in mode `mode_name`) by goal behaviour.
 fn goal_pieces(s: &[Sample], lo: usize, hi: usize, mode_name: &str) -> Vec<Piece> {
-    let mode_name = mode_name.to_owned();
     let changed = |j: usize| j > lo && j < hi && differs(&s[j].goal, &s[j - 1].goal);
     let mut out: Vec<Piece> = Vec::new();
     let mut j = lo;
@@ -253,7 +254,7 @@ fn goal_pieces(s: &[Sample], lo: usize, hi: usize, mode_name: &str) -> Vec<Piece
             let e = pose_error(&g, &s[j].eta);
             (0..6).any(|i| e[i].abs() > 1e-9)
         });
-        let kind = if elsewhere && !arrival && !is_hold_mode(&mode_name) {
+        let kind = if elsewhere && !arrival && !is_hold_mode(mode_name) {
             SegmentKind::Step
         } else {
             SegmentKind::Hold
@@ -338,29 +339,6 @@ fn corner(p: [f64; 3], u: [f64; 3], q: [f64; 3], v: [f64; 3]) -> [f64; 3] {
         (x[1] + y[1]) / 2.0,
         (x[2] + y[2]) / 2.0,
     ]
-}
-
-/// Distance from `p` to the polyline `pts` (as the mission runner's
-/// [`PathReference::cross_track_m`](tether_autopilot::reference::PathReference::cross_track_m)).
-pub fn cross_track_m(pts: &[[f64; 3]], p: [f64; 3]) -> f64 {
-    let v = |a: [f64; 3]| nalgebra::Vector3::new(a[0], a[1], a[2]);
-    let p = v(p);
-    if pts.len() == 1 {
-        return (p - v(pts[0])).norm();
-    }
-    pts.windows(2)
-        .map(|w| {
-            let (a, b) = (v(w[0]), v(w[1]));
-            let ab = b - a;
-            let len2 = ab.norm_squared();
-            let s = if len2 > 0.0 {
-                ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (p - (a + ab * s)).norm()
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 /// The polyline of consecutive leg pieces: the first goal, the corners, the arrival goal.
@@ -531,9 +509,14 @@ pub fn segments(s: &[Sample], initial_mode: Option<&str>, modes: &[(f64, String)
                 }
                 SegmentKind::PathLeg => {
                     if let Some(Some((leg, legs, pts))) = polylines.get(n) {
+                        let polyline: Vec<Vector3<f64>> =
+                            pts.iter().map(|a| Vector3::from(*a)).collect();
                         let d: Vec<f64> = w
                             .iter()
-                            .map(|x| cross_track_m(pts, position(&x.eta)))
+                            .map(|x| {
+                                let p = Vector3::new(x.eta[0], x.eta[1], x.eta[2]);
+                                distance_to_polyline_m(&polyline, &p)
+                            })
                             .collect();
                         let (a, b) = (pts[leg - 1], pts[*leg]);
                         let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
