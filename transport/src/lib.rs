@@ -17,6 +17,6 @@ pub use link::{
     SimControl, StopReason, Telemetry, VehicleMode,
 };
 pub use mavlink::{MavlinkLink, MavlinkOptions, SigningKey};
-pub use sim::{EmbeddedSim, SimConfig};
+pub use sim::{EmbeddedSim, SensorSetup, SimConfig};
 pub use spec::{ConnectOptions, LinkSpec, connect};
 pub use zenoh_link::{ServeConfig, VehicleInfo, ZenohLink, ZenohOptions};

@@ -5,6 +5,7 @@ use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::Duration;
 
 use nalgebra::{Vector3, Vector6};
+use tether_plant::sensors::{Sample, SensorKind};
 use tether_plant::{Eta, SimError, Vector8};
 
 /// What a command asks the thrusters for.
@@ -162,6 +163,14 @@ pub enum SimControl {
         /// Seconds.
         duration_s: f64,
     },
+    /// One instrument delivers nothing for this long (a DVL's bottom lock lost, a USBL
+    /// shadowed): fault injection on a simulator with sensors.
+    SensorOutage {
+        /// The instrument.
+        sensor: SensorKind,
+        /// Seconds.
+        duration_s: f64,
+    },
 }
 
 impl SimControl {
@@ -171,6 +180,7 @@ impl SimControl {
             SimControl::SetCurrent(_) => "setting the current",
             SimControl::SetUncertainty { .. } => "model uncertainty",
             SimControl::Outage { .. } => "a link outage",
+            SimControl::SensorOutage { .. } => "a sensor outage",
         }
     }
 }
@@ -202,6 +212,10 @@ pub struct Capabilities {
     /// arming, gain, trims, input hold): the console then does not.
     #[serde(default)]
     pub vehicle_buttons: bool,
+    /// Delivers its instruments' samples ([`Link::sensor_samples`]): the topside can run its
+    /// own navigation filter on them.
+    #[serde(default)]
+    pub sensors: bool,
 }
 
 impl Capabilities {
@@ -212,6 +226,7 @@ impl Capabilities {
         thruster_commands: true,
         wrench_commands: true,
         vehicle_buttons: false,
+        sensors: false,
     };
 }
 
@@ -341,6 +356,10 @@ pub trait Link: Send {
     fn notices(&mut self) -> Vec<String> {
         Vec::new()
     }
+    /// Moves the instruments' samples received since the last call to `out` (each stamped
+    /// with the vehicle time it was taken); nothing for a link without
+    /// [`Capabilities::sensors`].
+    fn sensor_samples(&mut self, _out: &mut Vec<Sample>) {}
     /// A simulator-only change; other links return [`LinkError::NotASimulator`].
     fn sim_control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {
         Err(LinkError::NotASimulator {

@@ -12,6 +12,7 @@ use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
 use nalgebra::Vector6;
 use tether_autopilot::pilot::max_pure_wrench;
 use tether_autopilot::{AllocationMethod, Allocator};
+use tether_plant::sensors::{Sample, SensorBank, SensorSuite};
 use tether_plant::{Actuation, Environment, Params, Simulator, State, Vector8};
 
 use crate::link::{
@@ -33,7 +34,25 @@ pub struct SimConfig {
     pub period_s: f64,
     /// Armed and no command for this long → the vehicle disarms itself, s (default 1 s).
     pub command_timeout_s: f64,
+    /// The instruments fitted, whose samples the link delivers ([`Link::sensor_samples`]);
+    /// None: none (the topside flies on the telemetry's η and ν, the simulator's truth).
+    pub sensors: Option<SensorSetup>,
 }
+
+/// The simulated vehicle's instruments: a [`SensorBank`] sampled every telemetry period.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorSetup {
+    /// The suite (not `truth`: that is no sensors).
+    pub suite: SensorSuite,
+    /// Seed of the instruments' noise and biases.
+    pub seed: u64,
+    /// Depth of the seabed the DVL locks on when the environment sets none, m.
+    pub seabed_depth_m: f64,
+}
+
+/// Samples a real-time simulator holds for the topside before it drops the newest: 4 s of
+/// every instrument at its rate (the topside drains them every tick).
+const SAMPLE_QUEUE: usize = 1024;
 
 impl SimConfig {
     /// The thesis vehicle at rest at `eta0`, in still water, 1 kHz plant, 100 Hz telemetry.
@@ -45,6 +64,7 @@ impl SimConfig {
             plant_dt_s: tether_plant::sim::DEFAULT_DT_S,
             period_s: 0.01,
             command_timeout_s: 1.0,
+            sensors: None,
         }
     }
 }
@@ -67,6 +87,11 @@ pub(crate) struct Vehicle {
     command_timeout_s: f64,
     timed_out: bool,
     outage_until_s: f64,
+    /// The instruments, and what they delivered since the topside last took it.
+    bank: Option<SensorBank>,
+    samples: Vec<Sample>,
+    /// Samples dropped because the topside did not take them (a real-time queue full).
+    samples_dropped: u64,
 }
 
 impl Vehicle {
@@ -80,7 +105,27 @@ impl Vehicle {
                 why: format!("command_timeout_s = {} must be > 0", cfg.command_timeout_s),
             });
         }
+        let bank = match &cfg.sensors {
+            Some(setup) if !setup.suite.is_truth() => {
+                setup
+                    .suite
+                    .validate("the simulator's sensors")
+                    .map_err(|e| LinkError::Invalid {
+                        what: "simulator sensors",
+                        why: e.to_string(),
+                    })?;
+                let mut bank =
+                    SensorBank::new(setup.suite.clone(), cfg.plant.gravity_m_s2(), setup.seed);
+                bank.start_at(sim.t_s());
+                bank.set_default_seabed_depth(setup.seabed_depth_m);
+                Some(bank)
+            }
+            _ => None,
+        };
         Ok(Vehicle {
+            bank,
+            samples: Vec::with_capacity(64),
+            samples_dropped: 0,
             nominal: cfg.plant.clone(),
             allocator: Allocator::new(&cfg.plant, AllocationMethod::Pinv),
             wrench_max: max_pure_wrench(&cfg.plant),
@@ -103,6 +148,16 @@ impl Vehicle {
 
     pub(crate) fn armed(&self) -> bool {
         self.armed
+    }
+
+    /// The instruments fitted (None: the simulator's truth only).
+    pub(crate) fn sensors(&self) -> Option<&SensorBank> {
+        self.bank.as_ref()
+    }
+
+    /// Moves what the instruments delivered since the last call to `out`.
+    pub(crate) fn take_samples(&mut self, out: &mut Vec<Sample>) {
+        out.append(&mut self.samples);
     }
 
     /// True once its own command-timeout failsafe disarmed it (until the next arm).
@@ -176,6 +231,30 @@ impl Vehicle {
                 }
                 self.outage_until_s = self.t_s() + duration_s;
             }
+            SimControl::SensorOutage { sensor, duration_s } => {
+                if !(duration_s.is_finite() && duration_s >= 0.0) {
+                    return bad(format!("sensor outage = {duration_s} s must be >= 0"));
+                }
+                let t = self.t_s();
+                match self.bank.as_mut() {
+                    Some(bank) if bank.suite().has(sensor) => {
+                        bank.set_outage(sensor, t, duration_s);
+                    }
+                    Some(bank) => {
+                        return bad(format!(
+                            "sensor outage of the {}: the suite `{}` has none",
+                            sensor.name(),
+                            bank.suite().name
+                        ));
+                    }
+                    None => {
+                        return bad(format!(
+                            "sensor outage of the {}: the simulator has no sensors (give it a suite)",
+                            sensor.name()
+                        ));
+                    }
+                }
+            }
         }
         Ok(())
     }
@@ -194,7 +273,16 @@ impl Vehicle {
                 .map_err(LinkError::Vehicle)?;
         }
         self.started = true;
-        if self.t_s() < self.outage_until_s {
+        let silent = self.t_s() < self.outage_until_s;
+        if let Some(bank) = self.bank.as_mut() {
+            let t_s = self.sim.t_s();
+            let delivered = bank.sample(t_s, self.sim.state(), self.sim.env());
+            // The samples travel on the telemetry's link: an outage loses them too.
+            if !silent {
+                self.samples.extend_from_slice(delivered.as_slice());
+            }
+        }
+        if silent {
             return Ok(None);
         }
         self.seq += 1;
@@ -219,6 +307,7 @@ struct Realtime {
     to_vehicle: Sender<ToVehicle>,
     telemetry: Receiver<Telemetry>,
     errors: Receiver<LinkError>,
+    samples: Receiver<Sample>,
     thread: Option<JoinHandle<()>>,
 }
 
@@ -230,6 +319,7 @@ enum Inner {
 /// The embedded simulator link (`sim`).
 pub struct EmbeddedSim {
     inner: Inner,
+    has_sensors: bool,
 }
 
 impl std::fmt::Debug for EmbeddedSim {
@@ -243,8 +333,10 @@ impl std::fmt::Debug for EmbeddedSim {
 impl EmbeddedSim {
     /// A lock-step simulator: every `recv` advances one period of simulated time.
     pub fn lockstep(cfg: &SimConfig) -> Result<EmbeddedSim, LinkError> {
+        let v = Vehicle::new(cfg)?;
         Ok(EmbeddedSim {
-            inner: Inner::Lockstep(Box::new(Vehicle::new(cfg)?)),
+            has_sensors: v.sensors().is_some(),
+            inner: Inner::Lockstep(Box::new(v)),
         })
     }
 
@@ -252,11 +344,14 @@ impl EmbeddedSim {
     /// The thread ends when the link is dropped.
     pub fn realtime(cfg: &SimConfig) -> Result<EmbeddedSim, LinkError> {
         let mut vehicle = Vehicle::new(cfg)?;
+        let has_sensors = vehicle.sensors().is_some();
         let period = Duration::from_secs_f64(cfg.period_s);
         let (to_vehicle, from_topside) = bounded::<ToVehicle>(256);
         let (tel_tx, telemetry) = bounded::<Telemetry>(8);
         let (err_tx, errors) = bounded::<LinkError>(1);
+        let (sample_tx, samples) = bounded::<Sample>(SAMPLE_QUEUE);
         let drain = telemetry.clone();
+        let mut delivered = Vec::with_capacity(64);
         let thread = std::thread::Builder::new()
             .name("tether-sim".into())
             .spawn(move || {
@@ -279,7 +374,16 @@ impl EmbeddedSim {
                             Err(TryRecvError::Disconnected) => return,
                         }
                     }
-                    match vehicle.advance() {
+                    let advanced = vehicle.advance();
+                    vehicle.take_samples(&mut delivered);
+                    for s in delivered.drain(..) {
+                        // A full queue: the topside stopped draining; the newest is dropped
+                        // and counted (every sample is stamped, so the rest stay usable).
+                        if sample_tx.try_send(s).is_err() {
+                            vehicle.samples_dropped += 1;
+                        }
+                    }
+                    match advanced {
                         Ok(Some(t)) => {
                             // Drop-oldest: the topside wants the newest telemetry.
                             let mut t = t;
@@ -315,10 +419,12 @@ impl EmbeddedSim {
                 source,
             })?;
         Ok(EmbeddedSim {
+            has_sensors,
             inner: Inner::Realtime(Realtime {
                 to_vehicle,
                 telemetry,
                 errors,
+                samples,
                 thread: Some(thread),
             }),
         })
@@ -353,7 +459,17 @@ impl Link for EmbeddedSim {
     }
 
     fn capabilities(&self) -> Capabilities {
-        Capabilities::SIMULATOR
+        Capabilities {
+            sensors: self.has_sensors,
+            ..Capabilities::SIMULATOR
+        }
+    }
+
+    fn sensor_samples(&mut self, out: &mut Vec<Sample>) {
+        match &mut self.inner {
+            Inner::Lockstep(v) => v.take_samples(out),
+            Inner::Realtime(rt) => out.extend(rt.samples.try_iter()),
+        }
     }
 
     fn clock(&self) -> LinkClock {

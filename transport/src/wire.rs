@@ -11,6 +11,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::link::{Capabilities, Command, Setpoint, SimControl};
 
+mod sensors;
+pub use sensors::{MAX_SAMPLES_PER_MSG, SampleMsg, SensorOutageMsg, SensorsMsg, sensors_key};
+
 /// The schema version this build speaks.
 pub const SCHEMA_VERSION: u32 = 1;
 
@@ -136,6 +139,10 @@ pub struct SimMsg {
     /// Drop telemetry for this long, s.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub outage_s: Option<f64>,
+    /// One instrument silent for a while (schema v1 addition; a vehicle without sensors
+    /// rejects it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_outage: Option<SensorOutageMsg>,
 }
 
 /// Rejected messages by reason.
@@ -330,11 +337,16 @@ impl SimMsg {
         }
         let n = usize::from(m.set_current_ned_m_s.is_some())
             + usize::from(m.set_uncertainty.is_some())
-            + usize::from(m.outage_s.is_some());
+            + usize::from(m.outage_s.is_some())
+            + usize::from(m.sensor_outage.is_some());
         if n != 1 {
             return Err(WireError::OutOfRange(
-                "give exactly one of set_current_ned_m_s, set_uncertainty, outage_s".into(),
+                "give exactly one of set_current_ned_m_s, set_uncertainty, outage_s, sensor_outage"
+                    .into(),
             ));
+        }
+        if let Some(o) = &m.sensor_outage {
+            o.kind()?;
         }
         Ok(m)
     }
@@ -348,6 +360,7 @@ impl SimMsg {
             set_current_ned_m_s: None,
             set_uncertainty: None,
             outage_s: None,
+            sensor_outage: None,
         };
         match *ctl {
             SimControl::SetCurrent(c) => m.set_current_ned_m_s = Some(c.into()),
@@ -355,6 +368,12 @@ impl SimMsg {
                 m.set_uncertainty = Some((fraction, seed));
             }
             SimControl::Outage { duration_s } => m.outage_s = Some(duration_s),
+            SimControl::SensorOutage { sensor, duration_s } => {
+                m.sensor_outage = Some(SensorOutageMsg {
+                    sensor: sensor.name().to_owned(),
+                    s: duration_s,
+                });
+            }
         }
         m
     }
@@ -366,6 +385,12 @@ impl SimMsg {
         }
         if let Some((fraction, seed)) = self.set_uncertainty {
             return Some(SimControl::SetUncertainty { fraction, seed });
+        }
+        if let Some(o) = &self.sensor_outage {
+            return o.kind().ok().map(|sensor| SimControl::SensorOutage {
+                sensor,
+                duration_s: o.s,
+            });
         }
         self.outage_s
             .map(|duration_s| SimControl::Outage { duration_s })

@@ -21,9 +21,10 @@ use crate::link::{
 use crate::sim::{SimConfig, Vehicle};
 use crate::spec::validate_vehicle_id;
 use crate::wire::{
-    self, CommandMsg, FailsafeFlags, Rejected, SCHEMA_VERSION, SimMsg, StatusMsg, TelemetryMsg,
-    WireError, unix_now_s,
+    self, CommandMsg, FailsafeFlags, Rejected, SCHEMA_VERSION, SensorsMsg, SimMsg, StatusMsg,
+    TelemetryMsg, WireError, unix_now_s,
 };
+use tether_plant::sensors::Sample;
 
 /// Where and how to open the Zenoh session.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -131,9 +132,15 @@ struct Shared {
     telemetry_seq: u64,
     telemetry_hz: f64,
     command_timeout_s: f64,
+    /// The vehicle has instruments (it publishes `tether/<id>/sensors`).
+    sensors: bool,
 }
 
 const CAPS: Capabilities = Capabilities::SIMULATOR;
+
+/// Samples the console holds for its filter before it drops the newest (4 s of every
+/// instrument at its rate; the console drains them every tick).
+const SAMPLE_INBOX: usize = 1024;
 
 impl Shared {
     fn mode(&self) -> &'static str {
@@ -165,7 +172,7 @@ impl Shared {
                 command_timeout: t.command_timeout,
                 console_lost: self.console_lost,
             },
-            capabilities: CAPS,
+            capabilities: self.capabilities(),
             commander: self.commander.clone(),
             command_seq: self.command_seq,
             current_ned_m_s: t.current_ned_m_s.map(Into::into),
@@ -188,7 +195,14 @@ impl Shared {
             commands_accepted: self.accepted,
             rejected: self.rejected,
             telemetry_sent: self.telemetry_seq,
-            capabilities: CAPS,
+            capabilities: self.capabilities(),
+        }
+    }
+
+    fn capabilities(&self) -> Capabilities {
+        Capabilities {
+            sensors: self.sensors,
+            ..CAPS
         }
     }
 
@@ -300,6 +314,7 @@ pub fn serve(
     let id = cfg.vehicle_id.as_str();
     let session = open_session(&cfg.zenoh)?;
     let vehicle = Vehicle::new(&cfg.sim)?;
+    let sensors = vehicle.sensors().is_some();
     let period = Duration::from_secs_f64(cfg.sim.period_s);
     let every = ((1.0 / cfg.telemetry_hz) / cfg.sim.period_s)
         .round()
@@ -318,6 +333,7 @@ pub fn serve(
         telemetry_seq: 0,
         telemetry_hz: cfg.telemetry_hz,
         command_timeout_s: cfg.sim.command_timeout_s,
+        sensors,
     }));
     let telemetry = session
         .declare_publisher(wire::telemetry_key(id))
@@ -326,6 +342,12 @@ pub fn serve(
         .express(true)
         .wait()
         .map_err(zerr("declaring the telemetry publisher"))?;
+    let sensors_pub = session
+        .declare_publisher(wire::sensors_key(id))
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::RealTime)
+        .wait()
+        .map_err(zerr("declaring the sensors publisher"))?;
     let status_pub = session
         .declare_publisher(wire::status_key(id))
         .wait()
@@ -457,9 +479,12 @@ pub fn serve(
         let mut k: u32 = 0;
         let mut last_status = Instant::now();
         let mut was_armed = false;
+        let mut samples = Vec::with_capacity(64);
+        let mut sensors_seq = 0;
         while !cancel.is_cancelled() && !cmd_thread.is_finished() {
             let mut g = lock(&shared);
             let t = g.vehicle.advance()?;
+            g.vehicle.take_samples(&mut samples);
             g.note_timeout();
             let armed = g.vehicle.armed();
             let msg = match t {
@@ -472,6 +497,14 @@ pub fn serve(
             if let Some(m) = &msg {
                 publish(m);
             }
+            for chunk in samples.chunks(wire::MAX_SAMPLES_PER_MSG) {
+                sensors_seq += 1;
+                if let Ok(bytes) = serde_json::to_vec(&SensorsMsg::of(chunk, id, sensors_seq)) {
+                    // Congestion control Drop: like telemetry, never blocks the vehicle.
+                    sensors_pub.put(bytes).wait().ok();
+                }
+            }
+            samples.clear();
             if let Some(st) = &st {
                 last_status = Instant::now();
                 publish_status(st);
@@ -583,6 +616,8 @@ struct Inbox {
     /// Sent commands awaiting their echo: seq → send instant (bounded).
     in_flight: VecDeque<(u64, Instant)>,
     rtts_s: Vec<f64>,
+    /// Sensor samples dropped because the console's queue was full.
+    samples_dropped: u64,
 }
 
 /// The console's link to a Zenoh vehicle (`zenoh:<vehicle-id>`).
@@ -594,6 +629,8 @@ pub struct ZenohLink {
     _token: zenoh::liveliness::LivelinessToken,
     _telemetry: zenoh::pubsub::Subscriber<()>,
     _status: zenoh::pubsub::Subscriber<()>,
+    _sensors: zenoh::pubsub::Subscriber<()>,
+    samples: crossbeam_channel::Receiver<Sample>,
     inbox: Arc<(Mutex<Inbox>, std::sync::Condvar)>,
     seq: u64,
     simulator: bool,
@@ -680,6 +717,28 @@ impl ZenohLink {
                 .wait()
                 .map_err(zerr("subscribing to status"))?
         };
+        let (sample_tx, samples) = crossbeam_channel::bounded::<Sample>(SAMPLE_INBOX);
+        let sensors = {
+            let inbox = inbox.clone();
+            let id = id.to_owned();
+            session
+                .declare_subscriber(wire::sensors_key(&id))
+                .callback(
+                    move |s| match SensorsMsg::parse(&s.payload().to_bytes(), &id) {
+                        Ok(m) => {
+                            for x in &m.samples {
+                                if sample_tx.try_send(x.sample()).is_err() {
+                                    // The console stopped draining: counted as lost.
+                                    inbox_lock(&inbox.0).samples_dropped += 1;
+                                }
+                            }
+                        }
+                        Err(_) => inbox_lock(&inbox.0).health.malformed += 1,
+                    },
+                )
+                .wait()
+                .map_err(zerr("subscribing to sensor samples"))?
+        };
         let token = session
             .liveliness()
             .declare_token(wire::console_key(id, console))
@@ -724,6 +783,8 @@ impl ZenohLink {
             _token: token,
             _telemetry: telemetry,
             _status: status,
+            _sensors: sensors,
+            samples,
             inbox,
             seq: 0,
             simulator: st.kind == "simulator",
@@ -840,6 +901,10 @@ impl Link for ZenohLink {
 
     fn health(&self) -> Option<LinkHealth> {
         Some(ZenohLink::health(self))
+    }
+
+    fn sensor_samples(&mut self, out: &mut Vec<Sample>) {
+        out.extend(self.samples.try_iter());
     }
 
     fn sim_control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {

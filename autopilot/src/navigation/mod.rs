@@ -3,6 +3,7 @@
 //! on a real ROV's topside computer.
 
 pub mod ekf;
+pub mod topside;
 
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use rand::SeedableRng;
@@ -12,6 +13,7 @@ use tether_plant::sensors::{SensorBank, SensorKind, SensorSuite};
 use tether_plant::{Environment, Params, State};
 
 pub use ekf::{Ekf, EkfTuning, Fusion, InnovationStats, Nees};
+pub use topside::{NavChange, NavChanges, NavStatus, TopsideNavigator};
 
 /// What the autopilot is fed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

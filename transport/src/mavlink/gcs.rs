@@ -239,6 +239,8 @@ impl MavlinkLink {
                 thruster_commands: false,
                 wrench_commands: true,
                 vehicle_buttons: true,
+                // Over MAVLink the vehicle's own estimate is what it flies on.
+                sensors: false,
             },
             sim_control,
             outage_until: None,

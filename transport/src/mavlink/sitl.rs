@@ -217,6 +217,13 @@ impl Plant {
                         .into(),
                 );
             }
+            SimControl::SensorOutage { .. } => {
+                return Err(
+                    "a sensor outage: ArduSub's JSON physics carries no DVL or USBL \
+                            here, and its own sensors are the firmware's"
+                        .into(),
+                );
+            }
         };
         if let Some(s) = sim {
             s.set_params(self.params.clone());
