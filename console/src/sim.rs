@@ -101,6 +101,17 @@ pub struct SimCmd {
     /// Constant NED current, m/s (a console can change it over `tether/<id>/sim`).
     #[arg(long, value_parser = parse3, allow_hyphen_values = true, default_value = "0,0,0")]
     current: [f64; 3],
+    /// With --zenoh: the vehicle's instruments (`full`, `no-position` or a sensors TOML file),
+    /// whose samples it publishes on tether/<id>/sensors, so a console flies it with
+    /// `--navigation ekf` on its own topside filter. Default: none (telemetry only).
+    #[arg(long, value_name = "SUITE|FILE", requires = "zenoh")]
+    sensors: Option<String>,
+    /// Seed of the instruments' noise and biases.
+    #[arg(long, value_name = "N", default_value_t = 1, requires = "sensors")]
+    sensor_seed: u64,
+    /// Depth of the flat seabed the DVL locks on, m (NED z, in (0, 6000]).
+    #[arg(long, value_name = "M", default_value_t = tether_plant::sensors::DEFAULT_SEABED_DEPTH_M, requires = "sensors")]
+    seabed_depth: f64,
     #[command(flatten)]
     vehicle: VehicleArgs,
 }
@@ -165,6 +176,21 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     sim.env = Environment::with_current(Vector3::from(cmd.current));
     sim.period_s = sim.plant_dt_s;
     sim.command_timeout_s = cmd.command_timeout;
+    if let Some(name) = &cmd.sensors {
+        let suite = tether_plant::sensors::SensorSuite::load(name)
+            .with_context(|| format!("--sensors {name}"))?;
+        if !(cmd.seabed_depth.is_finite() && cmd.seabed_depth > 0.0 && cmd.seabed_depth <= 6000.0) {
+            bail!(
+                "--seabed-depth {}: expected a depth in (0, 6000] m",
+                cmd.seabed_depth
+            );
+        }
+        sim.sensors = (!suite.is_truth()).then(|| tether_transport::SensorSetup {
+            suite,
+            seed: cmd.sensor_seed,
+            seabed_depth_m: cmd.seabed_depth,
+        });
+    }
     let cfg = ServeConfig {
         vehicle_id: vehicle_id.clone(),
         zenoh: ZenohOptions {

@@ -525,3 +525,45 @@ fn experiment_step_over_zenoh_matches_the_lockstep_response() {
     assert!((zo - lo).abs() <= 0.5, "overshoot {zo} % vs {lo} %");
     assert_eq!(z["link"], "zenoh:step1");
 }
+
+/// Station keeping on the console's own EKF (issue #27): the vehicle publishes its instruments'
+/// samples, not truth, for the topside filter.
+const NAV_HOLD: &str = "name = \"zenoh-nav\"\ncontroller = \"sliding-mode\"\nseed = 1\nduration_s = 25.0\n\
+current_known = false\nnavigation = \"ekf\"\nsensors = \"full\"\n\n\
+[[step]]\nat_s = 0.0\ncurrent = [0.2, 0.1, 0.0]\ngoal = [0.0, 0.0, 10.0, 0.0, 0.0, 0.0]\n\n\
+[[expect]]\nfrom_s = 15.0\nto_s = 25.0\neta = [0.0, 0.0, 10.0, 0.0, 0.0, 0.0]\n\
+tolerance = [0.15, 0.15, 0.05, 0.05, 0.05, 0.05]\n";
+
+#[test]
+fn a_zenoh_vehicle_publishes_its_sensor_samples_and_the_console_flies_on_its_own_ekf() {
+    let dir = temp_dir("zenoh-nav");
+    let m = dir.join("nav.toml");
+    std::fs::write(&m, NAV_HOLD).unwrap();
+    let port = free_port();
+    let ep = endpoint(port);
+    let _sim = sim("nav1", &["--listen", &ep, "--sensors", "full"], &ep, &[]);
+    assert_eq!(status_of(&ep, "nav1")["capabilities"]["sensors"], true);
+    // An independent peer reads the samples as transport/ZENOH.md documents them.
+    let py = common::run_peer("zenoh_peer.py", &["sensors", &ep, "nav1", "2"]);
+    let n = |k: &str| py["per_sensor"][k].as_u64().unwrap_or(0);
+    // In 2 s: IMU at 100 Hz, depth and compass at 10 Hz or more, DVL pings, USBL at 1 Hz.
+    assert!(n("imu") >= 150, "{py}");
+    assert!(n("depth") >= 15 && n("compass") >= 15, "{py}");
+    assert!(n("dvl") >= 5 && n("usbl") >= 1, "{py}");
+    assert_eq!(py["monotonic"], true, "{py}");
+    let depth = py["last"]["depth"]["depth_m"].as_f64().unwrap();
+    assert!((depth - 10.0).abs() < 0.5, "{py}");
+    let z = ok_json(&tether(&[
+        "run",
+        m.to_str().unwrap(),
+        "--link",
+        "zenoh:nav1",
+        "--zenoh-connect",
+        &ep,
+        "--json",
+    ]));
+    assert_eq!(z["passed"], true, "{z}");
+    let events = z["events"].to_string();
+    assert!(events.contains("EKF on `full` started"), "{events}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -9,6 +9,10 @@ Usage:
       {"received": n, "last": telemetry or null}
   zenoh_peer.py router ENDPOINT
       run a zenoh router (zenoh's own router mode) listening on ENDPOINT until killed
+  zenoh_peer.py sensors ENDPOINT VEHICLE SECONDS
+      read tether/<id>/sensors (schema v1 addition) for SECONDS; print JSON {"messages": n,
+      "per_sensor": {name: count}, "monotonic": bool (taken_s never decreases per sensor),
+      "last": {name: sample}}
   zenoh_peer.py rtt ENDPOINT VEHICLE N
       N disarmed commands, each waiting for its echo in telemetry; print JSON
       {"rtt_us": [..]} (the Python round trip beside tether bench link)
@@ -122,6 +126,32 @@ def rtt(endpoint, vehicle, n):
     s.close()
 
 
+def sensors(endpoint, vehicle, seconds):
+    s = session(endpoint)
+    lock = threading.Lock()
+    out = {"messages": 0, "per_sensor": {}, "monotonic": True, "last": {}}
+
+    def on(sample):
+        m = json.loads(bytes(sample.payload))
+        with lock:
+            out["messages"] += 1
+            assert m["v"] == 1 and m["vehicle"] == vehicle
+            for x in m["samples"]:
+                name = x["sensor"]
+                out["per_sensor"][name] = out["per_sensor"].get(name, 0) + 1
+                prev = out["last"].get(name)
+                if prev is not None and x["taken_s"] < prev["taken_s"]:
+                    out["monotonic"] = False
+                out["last"][name] = x
+
+    sub = s.declare_subscriber(f"tether/{vehicle}/sensors", on)
+    time.sleep(seconds)
+    sub.undeclare()
+    with lock:
+        print(json.dumps(out))
+    s.close()
+
+
 def main():
     what = sys.argv[1]
     if what == "fly":
@@ -130,6 +160,8 @@ def main():
         listen(sys.argv[2], sys.argv[3], float(sys.argv[4]), sys.argv[5] if len(sys.argv) > 5 else None)
     elif what == "router":
         router(sys.argv[2])
+    elif what == "sensors":
+        sensors(sys.argv[2], sys.argv[3], float(sys.argv[4]))
     elif what == "rtt":
         rtt(sys.argv[2], sys.argv[3], int(sys.argv[4]))
     else:

@@ -139,6 +139,14 @@ pub struct ControlArgs {
     /// Worker threads for independent runs (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    pub nav: NavigationArgs,
+}
+
+/// `--navigation`, `--sensors`, `--seabed-depth`: what the autopilot flies on (experiments,
+/// `tether run`, `tether pilot`) and what a simulator's instruments are (`tether sim`).
+#[derive(Debug, Clone, Args)]
+pub struct NavigationArgs {
     /// What the controller flies on: `truth` (the simulator's true η and ν, as the thesis) or
     /// `ekf` (the navigation filter's estimate from the vehicle's instruments, --sensors; the
     /// figures then include navigation error). Default: `truth`, or `ekf` when --sensors names
@@ -167,9 +175,21 @@ pub enum NavigationArg {
 }
 
 impl ControlArgs {
+    /// The navigation `--navigation` and `--sensors` ask for.
+    pub fn navigation_spec(&self) -> anyhow::Result<NavigationSpec> {
+        self.nav.spec()
+    }
+}
+
+impl NavigationArgs {
+    /// True when neither flag was given (a mission's keys then decide).
+    pub fn is_default(&self) -> bool {
+        self.navigation.is_none() && self.sensors.is_none()
+    }
+
     /// The navigation `--navigation` and `--sensors` ask for (an error names a bad suite or
     /// file, or an EKF without the sensors it needs).
-    pub fn navigation_spec(&self) -> anyhow::Result<NavigationSpec> {
+    pub fn spec(&self) -> anyhow::Result<NavigationSpec> {
         let suite = match &self.sensors {
             Some(s) => Some(SensorSuite::load(s).with_context(|| {
                 format!(

@@ -74,7 +74,7 @@ pub fn run(a: &NavArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     }
     let mut s = a.control.setup(cancel)?;
     if !s.spec.navigation.is_ekf() {
-        if a.control.navigation.is_some() || a.control.sensors.is_some() {
+        if !a.control.nav.is_default() {
             bail!(
                 "--navigation truth: the navigation experiment measures the EKF (use --navigation ekf or --sensors SUITE|FILE)"
             );

@@ -95,6 +95,7 @@ fn run_over_link(
             current: None,
             uncertainty: None,
             outage_s: None,
+            sensor_outage: None,
             hold_shift: None,
             commands: None,
         };
@@ -117,6 +118,7 @@ fn run_over_link(
         link: spec_link.clone(),
         eta0: p0.into(),
         current_known: true,
+        navigation: s.spec.navigation.clone(),
         steps,
         expects: vec![Expect {
             window: Window::At(at),

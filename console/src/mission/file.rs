@@ -7,8 +7,10 @@ use tether_transport::{LinkError, LinkSpec};
 use serde::Deserialize;
 use tether_autopilot::controller::ControllerKind;
 use tether_autopilot::modes::Mode;
+use tether_autopilot::navigation::{NavigationKind, NavigationSpec};
 use tether_autopilot::reference::HoldMask;
 use tether_plant::Dof;
+use tether_plant::sensors::{SensorKind, SensorSuite};
 
 /// An invalid mission (exit code 2).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -38,6 +40,8 @@ struct RawMission {
     eta0: Option<V6>,
     eta0_deg: Option<V6>,
     current_known: Option<bool>,
+    navigation: Option<String>,
+    sensors: Option<String>,
     description: Option<String>,
     #[serde(default)]
     step: Vec<RawStep>,
@@ -60,8 +64,17 @@ struct RawStep {
     current: Option<[f64; 3]>,
     uncertainty: Option<f64>,
     outage_s: Option<f64>,
+    sensor_outage: Option<RawSensorOutage>,
     hold_shift: Option<V6>,
     commands: Option<String>,
+}
+
+/// `sensor_outage = { sensor = "dvl", s = 20 }`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensorOutage {
+    sensor: String,
+    s: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -118,6 +131,8 @@ pub struct Step {
     pub uncertainty: Option<f64>,
     /// A telemetry outage of this long from now, s (simulator links and MAVLink links).
     pub outage_s: Option<f64>,
+    /// One instrument silent for this long from now, s (simulators with sensors).
+    pub sensor_outage: Option<(SensorKind, f64)>,
     /// Move the held setpoint by this much (m, rad), e.g. a depth step in depth hold.
     pub hold_shift: Option<V6>,
     /// Stop (false) or resume (true) sending commands.
@@ -184,14 +199,62 @@ pub struct Mission {
     pub link: LinkSpec,
     /// Initial pose (radians).
     pub eta0: V6,
-    /// Tell the model-based PID the current set by the steps (the thesis does, Fig. 6.4).
+    /// Tell the model-based PID the current set by the steps (the thesis does, Fig. 6.4);
+    /// on `navigation = "ekf"` the filter's own estimate is used instead.
     pub current_known: bool,
+    /// What the autopilot flies on (`navigation`, `sensors`): the truth, or the topside EKF on
+    /// the simulator's instruments.
+    pub navigation: NavigationSpec,
     /// Steps, by time.
     pub steps: Vec<Step>,
     /// Expectations.
     pub expects: Vec<Expect>,
     /// True if any step needs a simulator link.
     pub needs_simulator: bool,
+}
+
+/// The mission's `navigation` ("truth" | "ekf") and `sensors` (a suite name, or a sensors
+/// file beside the mission): Err((key, reason)).
+fn navigation_of(
+    navigation: &Option<String>,
+    sensors: &Option<String>,
+    mission: &Path,
+) -> Result<NavigationSpec, (&'static str, String)> {
+    let kind = match navigation.as_deref() {
+        None => None,
+        Some(n) => Some(NavigationKind::parse(n).ok_or_else(|| {
+            (
+                "navigation",
+                format!("{n:?}: expected \"truth\" or \"ekf\""),
+            )
+        })?),
+    };
+    let suite = match sensors.as_deref() {
+        None => None,
+        Some(s) => {
+            let beside = mission.parent().map(|d| d.join(s));
+            let name = match beside {
+                Some(b) if SensorSuite::builtin(s).is_none() && b.exists() => {
+                    b.display().to_string()
+                }
+                _ => s.to_owned(),
+            };
+            Some(SensorSuite::load(&name).map_err(|e| ("sensors", e.to_string()))?)
+        }
+    };
+    match (kind, suite) {
+        (None | Some(NavigationKind::Truth), None) => Ok(NavigationSpec::truth()),
+        (Some(NavigationKind::Truth), Some(_)) => Err((
+            "sensors",
+            "sensors go with navigation = \"ekf\" (the truth needs none)".into(),
+        )),
+        (None | Some(NavigationKind::Ekf), Some(suite)) => {
+            NavigationSpec::ekf(suite).map_err(|e| ("sensors", e.to_string()))
+        }
+        (Some(NavigationKind::Ekf), None) => {
+            NavigationSpec::ekf(SensorSuite::full()).map_err(|e| ("navigation", e.to_string()))
+        }
+    }
 }
 
 fn deg(v: V6) -> V6 {
@@ -336,6 +399,9 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
         }
     });
 
+    let navigation = navigation_of(&raw.navigation, &raw.sensors, path)
+        .map_err(|(key, reason)| top(key, reason))?;
+
     let mut steps = Vec::new();
     let mut last_t = 0.0;
     let mut needs_simulator = false;
@@ -456,6 +522,32 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
             }
             needs_simulator = true;
         }
+        let sensor_outage = match &s.sensor_outage {
+            None => None,
+            Some(o) => {
+                let Some(kind) = SensorKind::parse(&o.sensor) else {
+                    return Err(e(
+                        "sensor_outage.sensor",
+                        format!("{:?}: expected depth, imu, compass, dvl or usbl", o.sensor),
+                    ));
+                };
+                if !(o.s.is_finite() && (0.0..=3600.0).contains(&o.s)) {
+                    return Err(e("sensor_outage.s", format!("{}: seconds in 0..3600", o.s)));
+                }
+                if !navigation.suite.has(kind) {
+                    return Err(e(
+                        "sensor_outage.sensor",
+                        format!(
+                            "{:?}: the vehicle has none (navigation {}; give navigation = \"ekf\" and a sensors suite with it)",
+                            o.sensor,
+                            navigation.label()
+                        ),
+                    ));
+                }
+                needs_simulator = true;
+                Some((kind, o.s))
+            }
+        };
         if let Some(d) = &s.hold_shift
             && (!finite(d) || d[..3].iter().any(|x| x.abs() > 100.0))
         {
@@ -479,6 +571,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
             current: s.current,
             uncertainty: s.uncertainty,
             outage_s: s.outage_s,
+            sensor_outage,
             hold_shift: s.hold_shift,
             commands,
         });
@@ -644,6 +737,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
         link,
         eta0,
         current_known: raw.current_known.unwrap_or(true),
+        navigation,
         steps,
         expects,
         needs_simulator,

@@ -54,6 +54,9 @@ pub struct RunCmd {
     json: bool,
     #[command(flatten)]
     link_args: crate::link_args::LinkArgs,
+    /// Overrides the mission's `navigation` and `sensors` keys when given.
+    #[command(flatten)]
+    nav: crate::experiment::NavigationArgs,
 }
 
 const RUN_HELP: &str = "\
@@ -76,10 +79,13 @@ fn run_one(
     show_progress: bool,
     cancel: &CancelToken,
 ) -> anyhow::Result<Outcome> {
-    let m = match file::load(path) {
+    let mut m = match file::load(path) {
         Ok(m) => m,
         Err(e) => return Ok(Outcome::Invalid(e.to_string())),
     };
+    if !cmd.nav.is_default() {
+        m.navigation = cmd.nav.spec()?;
+    }
     let spec = cmd.link.clone().unwrap_or_else(|| m.link.clone());
     let plant = match &m.vehicle {
         Some(v) => match tether_plant::vehicle::load_vehicle_file(v) {
@@ -95,6 +101,7 @@ fn run_one(
     };
     let mut sim = SimConfig::new(plant.clone(), State::at_rest(&Vector6::from(m.eta0)));
     sim.plant_dt_s = cmd.plant_dt_ms.resolve(&plant, sim.period_s, !cmd.realtime);
+    sim.sensors = crate::pilot::session::sensors_for(&m.navigation);
     if Simulator::new(plant.clone(), sim.env, sim.initial, sim.plant_dt_s)
         .and_then(|s| s.substeps(sim.period_s))
         .is_err()

@@ -5,7 +5,7 @@
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use nalgebra::Vector3;
+use nalgebra::{Vector3, Vector6};
 use serde_json::{Value, json};
 use tether_autopilot::LoopConfig;
 use tether_autopilot::controller::{ControllerSpec, pose_error};
@@ -109,6 +109,14 @@ pub fn run(
         link.describe(),
         link.capabilities(),
     )?;
+    crate::pilot::session::attach_navigation(
+        &mut core,
+        &m.navigation,
+        plant,
+        &Vector6::from(m.eta0),
+        &link.describe(),
+        link.capabilities(),
+    )?;
     let realtime = link.clock() == LinkClock::Realtime;
     let wait = if realtime {
         Duration::from_millis(50)
@@ -121,6 +129,7 @@ pub fn run(
         if let Some(t) = link.recv(wait).context("waiting for the first telemetry")? {
             now = t.t_s;
             core.on_telemetry(t, now);
+            core.receive_samples(link);
             break;
         }
     }
@@ -139,9 +148,26 @@ pub fn run(
     let mut goals: Vec<GoalChange> = Vec::new();
     let mut last_progress = 0.0;
     let mut stopped = None;
+    let mut waited = false;
     loop {
+        // On estimates the steps wait until the topside filter has started (its first USBL
+        // fix, ≤ 1.5 s): a hold asked for before would be refused.
+        let nav_waits = core.navigator().and_then(|n| n.waiting_for());
+        if let Some(w) = nav_waits
+            && !waited
+            && m.steps
+                .first()
+                .is_some_and(|s| s.at_s <= now - start + 1e-9)
+        {
+            waited = true;
+            core.note(
+                Level::Info,
+                format!("mission: the steps wait for the navigation filter ({w})"),
+                now,
+            );
+        }
         while let Some(step) = m.steps.get(next) {
-            if step.at_s > now - start + 1e-9 {
+            if step.at_s > now - start + 1e-9 || nav_waits.is_some() {
                 break;
             }
             apply(
@@ -212,6 +238,7 @@ pub fn run(
             }
             None => now += dt,
         }
+        core.receive_samples(link);
         core.set_link_health(link.health());
         core.link_notices(link.notices(), now);
     }
@@ -279,6 +306,15 @@ fn apply(
     if let Some(duration_s) = step.outage_s {
         link.sim_control(&SimControl::Outage { duration_s })
             .with_context(|| format!("step at {t} s: outage"))?;
+    }
+    if let Some((sensor, duration_s)) = step.sensor_outage {
+        link.sim_control(&SimControl::SensorOutage { sensor, duration_s })
+            .with_context(|| format!("step at {t} s: sensor_outage"))?;
+        core.note(
+            Level::Warn,
+            format!("mission: {} silent for {duration_s} s", sensor.name()),
+            now,
+        );
     }
     if let Some(on) = step.commands {
         *commands_on = on;

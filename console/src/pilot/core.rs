@@ -18,6 +18,9 @@ use tether_transport::{Capabilities, Command, LinkHealth, Telemetry, VehicleMode
 use super::input::{Action, InputEvent, InputOutcome, InputState};
 pub use super::view::{CoreStats, Snapshot};
 
+mod nav;
+pub use nav::NavView;
+
 /// Core settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoreConfig {
@@ -65,6 +68,8 @@ pub struct PilotCore {
     last_holds: Option<PilotStatus>,
     /// The mode the vehicle is asked to fly itself (see [`Command::vehicle_mode`]).
     vehicle_mode: Option<VehicleMode>,
+    /// The topside navigation filter, when the console flies on estimates.
+    nav: Option<Box<nav::ConsoleNav>>,
 }
 
 const RECENT: usize = 8;
@@ -106,6 +111,7 @@ impl PilotCore {
             vehicle_armed: None,
             last_holds: None,
             vehicle_mode: None,
+            nav: None,
         }
     }
 
@@ -183,11 +189,7 @@ impl PilotCore {
         if self.link_lost {
             return None;
         }
-        self.telemetry.map(|t| Measurement {
-            t_s: t.t_s,
-            eta: t.eta,
-            nu: t.nu,
-        })
+        self.nav_measurement()
     }
 
     fn telemetry_ok(&self) -> bool {
@@ -205,6 +207,11 @@ impl PilotCore {
             Mode::Hold(mask) => mask.0[0] || mask.0[1],
             Mode::Disarmed | Mode::Manual | Mode::Stabilise | Mode::DepthHold => false,
         };
+        if let Some(why) = self.nav_refusal(mode) {
+            self.stats.refusals += 1;
+            self.event(Level::Warn, why);
+            return true;
+        }
         if needs_position && !self.caps.position {
             self.stats.refusals += 1;
             self.event(
@@ -241,6 +248,9 @@ impl PilotCore {
                 };
                 self.event(level, format!("mode {old} → {new}{why}{flown}"));
                 self.follow_vehicle_mode(new);
+                if matches!(ev, ModeEvent::Select(_)) {
+                    self.nav_entered(new);
+                }
             }
             Ok(_) => {}
             Err(e) => {
@@ -378,7 +388,10 @@ impl PilotCore {
             InputOutcome::GamepadLost => {
                 self.stats.failsafes += 1;
                 // Station keeping needs the position: without it the pad's loss goes neutral.
-                let telemetry_ok = self.telemetry_ok() && self.caps.position;
+                let telemetry_ok = self.telemetry_ok()
+                    && self.caps.position
+                    && self.nav_measurement().is_some()
+                    && self.navigator().is_none_or(|n| n.status().position_ok);
                 let before = self.autopilot.mode();
                 self.mode_event(
                     ModeEvent::Failsafe(Failsafe::GamepadLost { telemetry_ok }),
@@ -555,6 +568,10 @@ impl PilotCore {
             self.stats.silent_ticks += 1;
             return None;
         }
+        self.nav_tick();
+        if let Some(c) = self.nav_current() {
+            self.autopilot.set_current_estimate(c);
+        }
         let pilot = self.pilot_wrench();
         match self.measurement() {
             Some(m) => {
@@ -564,6 +581,7 @@ impl PilotCore {
                 self.autopilot.reallocate(&pilot);
             }
         }
+        self.nav_applied();
         self.hold_events();
         Some(self.command())
     }
@@ -576,6 +594,7 @@ impl PilotCore {
         }
         let pilot = self.pilot_wrench();
         self.autopilot.reallocate(&pilot);
+        self.nav_applied();
         Some(self.command())
     }
 
@@ -646,7 +665,7 @@ impl PilotCore {
             integral_body: closed.then(|| internals.integral.into()),
             tau_feedforward: closed.then(|| internals.feedforward.into()),
             tau_feedback: closed.then(|| internals.feedback.into()),
-            navigation: None,
+            navigation: self.nav_frame(),
         })
     }
 
@@ -655,9 +674,11 @@ impl PilotCore {
         let t = self.telemetry;
         let a = self.autopilot.last_allocation();
         let mode = self.autopilot.mode();
-        let error = t.and_then(|t| {
-            let r = self.autopilot.reference(t.t_s)?;
-            Some(pose_error(&r.eta_d, &t.eta, &mode.mask()))
+        // On estimates the pilot sees what the topside believes (the truth is recorded).
+        let flown = self.nav_measurement();
+        let error = flown.as_ref().and_then(|m| {
+            let r = self.autopilot.reference(m.t_s)?;
+            Some(pose_error(&r.eta_d, &m.eta, &mode.mask()))
         });
         Snapshot {
             mode: mode.name(),
@@ -668,8 +689,9 @@ impl PilotCore {
             telemetry_age_s: self.last_telemetry_s.map(|s| self.now_s - s),
             link_health: self.link_health,
             t_s: t.map_or(0.0, |t| t.t_s),
-            eta: t.map_or(Eta::zeros(), |t| t.eta),
-            nu: t.map_or(Vector6::zeros(), |t| t.nu),
+            eta: flown.as_ref().map_or(Eta::zeros(), |m| m.eta),
+            nu: flown.as_ref().map_or(Vector6::zeros(), |m| m.nu),
+            navigation: self.nav_view(),
             error,
             // A vehicle that allocates itself says what its thrusters do.
             u: match t {

@@ -237,6 +237,7 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         if let Some(t) = link.recv(Duration::ZERO).context("receiving telemetry")? {
             core.on_telemetry(t, now);
         }
+        core.receive_samples(link.as_mut());
         core.set_link_health(link.health());
         core.link_notices(link.notices(), now);
         if let Some(c) = core.tick(now) {

@@ -152,13 +152,6 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     let setup = cmd
         .control
         .setup_or(tether_autopilot::ControllerKind::SlidingMode, cancel)?;
-    if setup.spec.navigation.is_ekf() {
-        bail!(
-            "--navigation ekf on `tether pilot`: not available yet — the console flies on the \
-             vehicle's telemetry; the EKF runs in the headless experiments (`tether experiment \
-             navigation`, `--navigation ekf` on step, path, montecarlo, station-keep)"
-        );
-    }
     let script = match &cmd.input {
         Some(p) => script::load(p)?,
         None => Vec::new(),
@@ -173,6 +166,7 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     let sim_cfg = SimConfig {
         period_s: setup.cfg.controller_dt_s(),
         plant_dt_s,
+        sensors: session::sensors_for(&setup.spec.navigation),
         ..SimConfig::new(setup.plant.clone(), State::at_rest(&eta0))
     };
     if lockstep && script.is_empty() {
@@ -189,12 +183,20 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         },
     ))?;
     let link = connect(&cmd.link, &opts).with_context(|| format!("--link {}", cmd.link))?;
-    let core = session::build_core(
+    let mut core = session::build_core(
         &setup.spec.model,
         &setup.spec,
         &setup.cfg,
         mapping,
         link.describe(),
+        link.capabilities(),
+    )?;
+    session::attach_navigation(
+        &mut core,
+        &setup.spec.navigation,
+        &setup.spec.model,
+        &eta0,
+        &link.describe(),
         link.capabilities(),
     )?;
 

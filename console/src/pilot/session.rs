@@ -5,10 +5,11 @@ use nalgebra::Vector6;
 use tether_autopilot::LoopConfig;
 use tether_autopilot::controller::{ControllerKind, ControllerSpec, PidGains};
 use tether_autopilot::modes::Mode;
+use tether_autopilot::navigation::{NavigationSpec, TopsideNavigator};
 use tether_autopilot::pilot::Autopilot;
 use tether_plant::{Params, Vector8};
 use tether_recordings::{Event, Recorder};
-use tether_transport::{CancelToken, Capabilities, Command, Link};
+use tether_transport::{CancelToken, Capabilities, Command, Link, SensorSetup};
 
 use super::core::{CoreConfig, PilotCore};
 use super::input::{InputState, Mapping};
@@ -53,6 +54,40 @@ pub fn build_core(
         link_name,
         caps,
     ))
+}
+
+/// The instruments a simulator link must carry for `nav` (None: it flies on the truth).
+pub fn sensors_for(nav: &NavigationSpec) -> Option<SensorSetup> {
+    nav.is_ekf().then(|| SensorSetup {
+        suite: nav.suite.clone(),
+        seed: nav.seed,
+        seabed_depth_m: nav.seabed_depth_m,
+    })
+}
+
+/// Makes `core` fly on the topside EKF when `nav` asks for it: the link (`link_name`, able to
+/// do `caps`) must deliver sensor samples. `launch_eta` is the start pose the topside is told
+/// (used only without a USBL fix).
+pub fn attach_navigation(
+    core: &mut PilotCore,
+    nav: &NavigationSpec,
+    model: &Params,
+    launch_eta: &Vector6<f64>,
+    link_name: &str,
+    caps: Capabilities,
+) -> anyhow::Result<()> {
+    if !nav.is_ekf() {
+        return Ok(());
+    }
+    anyhow::ensure!(
+        caps.sensors,
+        "--navigation ekf: {link_name} delivers no sensor samples (over MAVLink the vehicle flies \
+         on its own estimate: use --navigation truth; a Zenoh vehicle needs `tether sim --zenoh \
+         --sensors SUITE`)"
+    );
+    let launch = nalgebra::Vector3::new(launch_eta[0], launch_eta[1], launch_eta[2]);
+    core.fly_on_estimates(TopsideNavigator::new(nav, model.clone(), launch));
+    Ok(())
 }
 
 /// One tick of a lock-step run, for observers and tests.
@@ -104,6 +139,7 @@ pub fn run_lockstep(
     {
         // The vehicle's state at the start (a lock-step link's first telemetry).
         core.on_telemetry(t, t.t_s);
+        core.receive_samples(link);
     }
     let mut now_s = core.telemetry().map_or(0.0, |t| t.t_s);
     let ticks = ((duration_s - now_s) / dt_s).round().max(0.0) as u64;
@@ -156,6 +192,7 @@ pub fn run_lockstep(
             Ok(None) => now_s += dt_s,
             Err(e) => return Err(e.into()),
         }
+        core.receive_samples(link);
     }
     Ok(events)
 }

@@ -72,4 +72,7 @@ pub struct Snapshot {
     pub events: Vec<String>,
     /// Counters.
     pub stats: CoreStats,
+    /// The topside filter's state when the console flies on estimates (then `eta` and `nu` are
+    /// its estimate).
+    pub navigation: Option<super::core::NavView>,
 }
