@@ -152,13 +152,27 @@ pub fn frame_of(
                 d.current_ned_m_s.z,
             ]
         }),
-        navigation: view.navigator.map(|nav| nav_frame(nav.ekf(), view.state)),
+        navigation: view.navigator.map(|nav| {
+            nav_frame(
+                nav.ekf(),
+                view.state,
+                nav.sample_ages(view.t_s),
+                nav.delivered(),
+            )
+        }),
     }
 }
 
-/// The filter's estimate, 1σ and NEES against the true `state`.
-pub fn nav_frame(ekf: &tether_autopilot::navigation::Ekf, state: &tether_plant::State) -> NavFrame {
+/// The filter's estimate, 1σ and NEES against the true `state`, its NIS, the instruments'
+/// sample ages and the readings `delivered` at this tick.
+pub fn nav_frame(
+    ekf: &tether_autopilot::navigation::Ekf,
+    state: &tether_plant::State,
+    age_s: [Option<f64>; 5],
+    delivered: &[Option<tether_plant::sensors::Sample>; 5],
+) -> NavFrame {
     use tether_autopilot::navigation::ekf::{I_ATTITUDE, I_POSITION};
+    use tether_plant::sensors::Reading;
     let eta = ekf.eta();
     let c = ekf.current_ned_m_s();
     let nees = ekf.nees(state);
@@ -170,10 +184,31 @@ pub fn nav_frame(ekf: &tether_autopilot::navigation::Ekf, state: &tether_plant::
             ekf.sigma(I_ATTITUDE + i - 3)
         };
     }
-    NavFrame {
+    let mut f = NavFrame {
         eta_hat: eta.into(),
         sigma,
         current_ned_m_s: [c.x, c.y, c.z],
         nees: [nees.position, nees.attitude, nees.velocity],
+        age_s,
+        nis: std::array::from_fn(|i| {
+            let x = ekf.stats()[i].mean_nis();
+            if x.is_finite() { x } else { 0.0 }
+        }),
+        ..NavFrame::default()
+    };
+    for s in delivered.iter().flatten() {
+        match s.reading {
+            Reading::Depth { depth_m } => f.depth_m = Some(depth_m),
+            Reading::Compass { heading_rad } => f.heading_rad = Some(heading_rad),
+            Reading::Dvl {
+                velocity_body_m_s: v,
+                ..
+            } => f.dvl_body_m_s = Some([v.x, v.y, v.z]),
+            Reading::Usbl {
+                position_ned_m: p, ..
+            } => f.usbl_ned_m = Some([p.x, p.y, p.z]),
+            Reading::Imu { .. } => {}
+        }
     }
+    f
 }

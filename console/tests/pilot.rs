@@ -721,6 +721,27 @@ fn tui_in_tmux_shows_mode_and_depth_takes_keys_and_restores_the_terminal() {
 }
 
 #[test]
+fn tui_on_estimates_shows_the_suite_each_sensors_age_and_the_position_sigma() {
+    let tmux = common::Tmux::new("tui-nav", 150, 42);
+    let cmd = format!(
+        "{} pilot --no-gamepad --no-viewer --navigation ekf --sensors full; echo DONE-$((40+2))",
+        env!("CARGO_BIN_EXE_tether")
+    );
+    tmux.keys(&[&cmd, "Enter"]);
+    let s = tmux.wait_for(
+        &|s| s.contains("nav     ekf/full") && s.contains("usbl") && s.contains("σ_h"),
+        "the navigation line with the USBL's age",
+    );
+    assert!(s.contains("EKF on `full` started"), "{s}");
+    tmux.keys(&["Enter"]);
+    tmux.wait_for(&|s| s.contains(" ARMED "), "armed");
+    tmux.keys(&["2"]);
+    tmux.wait_for(&|s| s.contains("STATION-KEEP"), "station keep on estimates");
+    tmux.keys(&["C-c"]);
+    tmux.wait_for(&|s| s.contains("DONE-42"), "the shell after quitting");
+}
+
+#[test]
 fn bench_pilot_reports_latency_and_tick_lateness() {
     let out = tether()
         .args(["bench", "pilot", "--seconds", "2", "--json"])

@@ -573,7 +573,14 @@ fn a_recording_on_estimates_carries_the_filter_beside_the_truth() {
         "/navigation/current#0",
         "/navigation/nees#0",
     ];
-    let py = python_read(&rrd, &series);
+    let health = [
+        "/navigation/age/usbl",
+        "/navigation/sample/usbl#0",
+        "/navigation/sample/depth",
+        "/navigation/nis#5",
+    ];
+    let all: Vec<&str> = series.iter().chain(&health).copied().collect();
+    let py = python_read(&rrd, &all);
     let entities: Vec<&str> = py["entities"]
         .as_array()
         .unwrap()
@@ -595,6 +602,23 @@ fn a_recording_on_estimates_carries_the_filter_beside_the_truth() {
         assert_eq!(py["rows"][s], 1001, "{s}");
     }
     let last = |s: &str| py["final"][s].as_f64().unwrap();
+    let rows = |s: &str| py["rows"][s].as_u64().unwrap();
+    // Each sensor's health every tick, its readings when they arrive (USBL at 1 Hz, depth at
+    // 10 Hz), the NIS at 10 Hz.
+    assert_eq!(rows("/navigation/age/usbl"), 1001);
+    assert!(
+        (9..=11).contains(&rows("/navigation/sample/usbl#0")),
+        "{py}"
+    );
+    assert!(
+        (95..=205).contains(&rows("/navigation/sample/depth")),
+        "{py}"
+    );
+    assert_eq!(rows("/navigation/nis#5"), 101);
+    let age = last("/navigation/age/usbl");
+    assert!((0.5..1.6).contains(&age), "USBL age {age} s");
+    let nis = last("/navigation/nis#5");
+    assert!(nis > 0.3 && nis < 10.0, "USBL NIS {nis}");
     // After a 0.5 rad yaw step: the estimate within centimetres and milliradians of the truth,
     // its σ a few centimetres, the NEES finite.
     assert!(last("/navigation/error/position#0").abs() < 0.1);

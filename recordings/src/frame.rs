@@ -62,6 +62,19 @@ pub struct NavFrame {
     pub current_ned_m_s: [f64; 3],
     /// NEES of position, attitude and linear velocity against the truth.
     pub nees: [f64; 3],
+    /// Age of each instrument's newest sample (depth, IMU, compass, DVL, USBL), s; None: not
+    /// fitted or nothing yet.
+    pub age_s: [Option<f64>; 5],
+    /// The depth reading delivered at this tick, m.
+    pub depth_m: Option<f64>,
+    /// The compass heading delivered at this tick, rad.
+    pub heading_rad: Option<f64>,
+    /// The DVL velocity (BODY) delivered at this tick, m/s.
+    pub dvl_body_m_s: Option<[f64; 3]>,
+    /// The USBL fix (NED) delivered at this tick, m.
+    pub usbl_ned_m: Option<[f64; 3]>,
+    /// Mean NIS so far of depth, gyro, accelerometer, compass, DVL and USBL (0: none fused).
+    pub nis: [f64; 6],
 }
 
 /// Severity of an event.

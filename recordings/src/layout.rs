@@ -57,7 +57,7 @@ pub const THRUSTER_NAMES: [&str; 8] = ["T1", "T2", "T3", "T4", "T5", "T6", "T7",
 /// series). Each entry: entity path, the prefix of its series' flat names (`pose` → `pose/x`, …;
 /// what `tether review` and its JSON call them) and the series' names (empty: a single series
 /// whose flat name is the entity path).
-pub const SERIES_GROUPS: [(&str, &str, &[&str]); 28] = [
+pub const SERIES_GROUPS: [(&str, &str, &[&str]); 38] = [
     ("pose/position", "pose", &["x", "y", "z"]),
     ("pose/attitude", "pose", &["roll", "pitch", "yaw"]),
     ("goal/position", "goal", &["x", "y", "z"]),
@@ -119,7 +119,40 @@ pub const SERIES_GROUPS: [(&str, &str, &[&str]); 28] = [
         "navigation/nees",
         &["position", "attitude", "velocity"],
     ),
+    (NAV_AGE[0], NAV_AGE[0], &[]),
+    (NAV_AGE[1], NAV_AGE[1], &[]),
+    (NAV_AGE[2], NAV_AGE[2], &[]),
+    (NAV_AGE[3], NAV_AGE[3], &[]),
+    (NAV_AGE[4], NAV_AGE[4], &[]),
+    (NAV_SAMPLE_DEPTH, NAV_SAMPLE_DEPTH, &[]),
+    (NAV_SAMPLE_HEADING, NAV_SAMPLE_HEADING, &[]),
+    (
+        "navigation/sample/dvl",
+        "navigation/sample/dvl",
+        &["u", "v", "w"],
+    ),
+    (
+        "navigation/sample/usbl",
+        "navigation/sample/usbl",
+        &["x", "y", "z"],
+    ),
+    ("navigation/nis", "navigation/nis", &NIS_NAMES),
 ];
+
+/// Each instrument's sample age, s (depth, IMU, compass, DVL, USBL).
+pub const NAV_AGE: [&str; 5] = [
+    "navigation/age/depth",
+    "navigation/age/imu",
+    "navigation/age/compass",
+    "navigation/age/dvl",
+    "navigation/age/usbl",
+];
+/// The depth readings, m.
+pub const NAV_SAMPLE_DEPTH: &str = "navigation/sample/depth";
+/// The compass readings, rad.
+pub const NAV_SAMPLE_HEADING: &str = "navigation/sample/compass";
+/// The filter's innovation streams (mean NIS, logged at 10 Hz).
+pub const NIS_NAMES: [&str; 6] = ["depth", "gyro", "accel", "compass", "dvl", "usbl"];
 
 /// Which thrusters are saturated, a bit mask (bit k: T(k+1)), per tick.
 pub const SATURATION_MASK: &str = "saturation/mask";
@@ -205,7 +238,9 @@ mod tests {
             .iter()
             .flat_map(|(e, _, _)| flat_names(e).unwrap())
             .collect();
-        assert_eq!(flat.len(), 107);
+        assert_eq!(flat.len(), 126);
+        assert_eq!(flat[107], NAV_AGE[0]);
+        assert_eq!(flat[125], "navigation/nis/usbl");
         assert_eq!(flat[83], "navigation/estimate/x");
         assert_eq!(flat[106], "navigation/nees/velocity");
         assert_eq!(flat[64], SATURATION_MASK);

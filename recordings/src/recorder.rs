@@ -93,8 +93,10 @@ pub const COLUMN_BATCH: usize = 1000;
 /// controller's integrators, feedforward and feedback 6 + 6 + 6 (every
 /// [`layout::INTERNALS_EVERY_TICKS`] ticks, when a controller ran), and the navigation
 /// filter's estimate, its error against the truth (estimate − truth, angles wrapped), its 1σ,
-/// its current and NEES 6 + 6 + 6 + 3 + 3 (only when the autopilot flies on estimates).
-const SERIES: usize = 107;
+/// its current and NEES 6 + 6 + 6 + 3 + 3, each instrument's sample age 5, the depth, compass,
+/// DVL and USBL readings when one arrives 1 + 1 + 3 + 3, and the mean NIS of the six streams 6
+/// (at 10 Hz) (only when the autopilot flies on estimates).
+const SERIES: usize = 126;
 
 #[cfg(test)]
 fn series_paths() -> Vec<String> {
@@ -130,6 +132,12 @@ fn series_paths() -> Vec<String> {
     }
     p.extend(["x", "y", "z"].map(|n| format!("navigation/current/{n}")));
     p.extend(["position", "attitude", "velocity"].map(|n| format!("navigation/nees/{n}")));
+    p.extend(layout::NAV_AGE.map(str::to_owned));
+    p.push(layout::NAV_SAMPLE_DEPTH.to_owned());
+    p.push(layout::NAV_SAMPLE_HEADING.to_owned());
+    p.extend(["u", "v", "w"].map(|n| format!("navigation/sample/dvl/{n}")));
+    p.extend(["x", "y", "z"].map(|n| format!("navigation/sample/usbl/{n}")));
+    p.extend(layout::NIS_NAMES.map(|n| format!("navigation/nis/{n}")));
     p
 }
 
@@ -185,6 +193,20 @@ fn series_values(f: &Frame) -> [Option<f64>; SERIES] {
         for i in 0..3 {
             v[101 + i] = Some(n.current_ned_m_s[i]);
             v[104 + i] = Some(n.nees[i]);
+        }
+        for i in 0..5 {
+            v[107 + i] = n.age_s[i];
+        }
+        v[112] = n.depth_m;
+        v[113] = n.heading_rad;
+        for i in 0..3 {
+            v[114 + i] = n.dvl_body_m_s.map(|d| d[i]);
+            v[117 + i] = n.usbl_ned_m.map(|p| p[i]);
+        }
+        if f.tick.is_multiple_of(layout::INTERNALS_EVERY_TICKS) {
+            for i in 0..6 {
+                v[120 + i] = Some(n.nis[i]);
+            }
         }
     }
     v
@@ -330,6 +352,9 @@ impl Recorder {
                         layout::SATURATION => "saturated thrusters",
                         layout::SATURATION_MASK => "saturated (bit k: T(k+1))",
                         layout::LINK_RTT => "round trip (ms)",
+                        layout::NAV_SAMPLE_DEPTH => "depth reading (m)",
+                        layout::NAV_SAMPLE_HEADING => "compass reading (rad)",
+                        e if e.starts_with("navigation/age/") => "sample age (s)",
                         _ => "telemetry lost",
                     }
                     .to_owned(),
@@ -344,6 +369,9 @@ impl Recorder {
                         "controller/integral" => format!("∫e {n}"),
                         "controller/feedforward" => format!("{n} feedforward"),
                         "controller/feedback" => format!("{n} feedback"),
+                        "navigation/nis" => format!("{n} NIS"),
+                        "navigation/sample/dvl" => format!("DVL {n}"),
+                        "navigation/sample/usbl" => format!("USBL {n}"),
                         _ => (*n).to_owned(),
                     })
                     .collect()
@@ -639,10 +667,23 @@ mod tests {
                 sigma: [0.02; 6],
                 current_ned_m_s: [0.3, 0.0, 0.0],
                 nees: [2.0, 3.0, 4.0],
+                age_s: [Some(0.01), Some(0.0), Some(0.05), None, Some(0.7)],
+                usbl_ned_m: Some([0.1, -0.2, 10.0]),
+                nis: [1.0, 3.0, 3.0, 1.0, 3.0, 3.0],
+                ..crate::NavFrame::default()
             }),
             ..f
         };
         let v = series_values(&g);
+        // The ages of the fitted instruments, the reading delivered, the NIS at tick 0 (10 Hz).
+        assert_eq!(p[110], "navigation/age/dvl");
+        assert_eq!((v[107], v[110], v[111]), (Some(0.01), None, Some(0.7)));
+        assert_eq!(p[118], "navigation/sample/usbl/y");
+        assert_eq!((v[112], v[118]), (None, Some(-0.2)));
+        assert_eq!(
+            (p[121].as_str(), v[121]),
+            ("navigation/nis/gyro", Some(3.0))
+        );
         assert!((v[89].unwrap() - 0.1).abs() < 1e-12);
         assert!((v[94].unwrap() - (6.1 - std::f64::consts::TAU)).abs() < 1e-12);
         assert_eq!(v[101], Some(0.3));

@@ -150,6 +150,7 @@ pub struct TopsideNavigator {
     position_ok: bool,
     ever_positioned: bool,
     now_s: f64,
+    delivered: [Option<Sample>; 5],
 }
 
 impl TopsideNavigator {
@@ -174,6 +175,7 @@ impl TopsideNavigator {
             position_ok: false,
             ever_positioned: false,
             now_s: 0.0,
+            delivered: [None; 5],
         }
     }
 
@@ -217,7 +219,9 @@ impl TopsideNavigator {
         let newest_sample = samples.iter().map(|s| s.taken_s).fold(f64::MIN, f64::max);
         let t = vehicle_t_s.max(newest_sample).max(self.now_s);
         self.now_s = t;
+        self.delivered = [None; 5];
         for s in samples {
+            self.delivered[s.reading.kind().index()] = Some(*s);
             let i = s.reading.kind().index();
             let st = &mut self.instruments[i];
             st.received += 1;
@@ -342,6 +346,12 @@ impl TopsideNavigator {
         self.ekf
             .as_ref()
             .map_or(f64::INFINITY, |e| e.horizontal_sigma_m())
+    }
+
+    /// The newest sample of each instrument received at the last step (by
+    /// [`SensorKind::index`]).
+    pub fn delivered(&self) -> &[Option<Sample>; 5] {
+        &self.delivered
     }
 
     /// The status now.

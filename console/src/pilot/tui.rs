@@ -250,6 +250,58 @@ struct Ui {
 
 /// The held targets of stabilise, depth hold and station keeping, and which sticks override
 /// them: "hold ψ 123.4° (yaw stick) · z 10.52 m · at (1.20, −0.40) m".
+/// The navigation lines: the suite and the position σ, then each instrument's age (red:
+/// stale).
+fn nav_lines(s: &Snapshot) -> Vec<Line<'static>> {
+    let Some(n) = s.navigation.as_ref() else {
+        return Vec::new();
+    };
+    let mut spans = vec![Span::raw(format!("nav     {}", n.label))];
+    if let Some(w) = n.waiting_for {
+        spans.push(Span::styled(
+            format!(" · starting: waiting for {w}"),
+            Style::new().fg(Color::Yellow),
+        ));
+        return vec![Line::from(spans)];
+    }
+    let st = &n.status;
+    let sigma_style = if st.position_ok {
+        Style::new()
+    } else {
+        Style::new().fg(Color::Red)
+    };
+    spans.push(Span::styled(
+        format!(
+            " · σ_h {:.2} m{}",
+            st.sigma_horizontal_m,
+            if st.position_ok { "" } else { " LOST" }
+        ),
+        sigma_style,
+    ));
+    if st.dead_reckoning_on_model {
+        spans.push(Span::styled(
+            " dead reckoning on the model",
+            Style::new().fg(Color::Yellow),
+        ));
+    }
+    let mut ages = vec![Span::raw("sensors")];
+    for k in tether_plant::sensors::SensorKind::ALL {
+        let i = &st.instruments[k.index()];
+        if !i.fitted {
+            continue;
+        }
+        let age = i.age_s.map_or("-".to_owned(), |a| format!("{a:.1}"));
+        let style = if i.fresh {
+            Style::new()
+        } else {
+            Style::new().fg(Color::Red)
+        };
+        ages.push(Span::styled(format!(" {} {age}", k.name()), style));
+    }
+    ages.push(Span::raw(" s old"));
+    vec![Line::from(spans), Line::from(ages)]
+}
+
 fn holds_line(s: &Snapshot) -> Line<'static> {
     if s.vehicle_flies {
         return Line::from("hold    flown by the vehicle (its own targets)");
@@ -510,6 +562,7 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
         )),
     ];
     lines.push(holds_line(s));
+    lines.extend(nav_lines(s));
     lines.push(Line::from(""));
     lines.push(Line::from(Span::styled(
         "error (goal − pose)",

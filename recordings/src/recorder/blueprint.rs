@@ -30,11 +30,17 @@ pub fn blueprint() -> Blueprint {
     let nav_current =
         TimeSeriesView::new("current estimate (m/s, NED)").with_origin("/navigation/current");
     let nees = TimeSeriesView::new("NEES (3 when consistent)").with_origin("/navigation/nees");
+    let nis = TimeSeriesView::new("mean NIS per sensor (its dof when consistent)")
+        .with_origin("/navigation/nis");
+    let ages = TimeSeriesView::new("sensor sample age (s): health").with_origin("/navigation/age");
+    let readings = TimeSeriesView::new("DVL and USBL readings")
+        .with_contents(["/navigation/sample/dvl", "/navigation/sample/usbl"]);
     let navigation = Vertical::new([
         nav_position.into(),
         nav_attitude.into(),
         nav_current.into(),
-        nees.into(),
+        Horizontal::new([nees.into(), nis.into()]).into(),
+        Horizontal::new([ages.into(), readings.into()]).into(),
     ])
     .with_name("navigation");
     Blueprint::new(Horizontal::new([

@@ -350,7 +350,8 @@ impl PilotCore {
     /// The recording's navigation frame: the estimate beside the telemetry's truth.
     pub(super) fn nav_frame(&self) -> Option<NavFrame> {
         let t = self.telemetry?;
-        let ekf = self.nav.as_deref()?.filter.ekf()?;
+        let filter = &self.nav.as_deref()?.filter;
+        let ekf = filter.ekf()?;
         let q = nalgebra::Quaternion::new(
             t.quaternion_xyzw[3],
             t.quaternion_xyzw[0],
@@ -362,7 +363,14 @@ impl PilotCore {
             ned_from_body: nalgebra::UnitQuaternion::from_quaternion(q),
             nu: t.nu,
         };
-        Some(crate::record::nav_frame(ekf, &truth))
+        let st = filter.status();
+        let ages = std::array::from_fn(|i| st.instruments[i].age_s);
+        Some(crate::record::nav_frame(
+            ekf,
+            &truth,
+            ages,
+            filter.delivered(),
+        ))
     }
 
     /// What the UI shows.
