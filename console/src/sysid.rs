@@ -24,10 +24,16 @@ pub struct SysidCmd {
     /// DoFs to identify: `all` or a comma-separated list (surge,sway,heave,roll,pitch,yaw).
     #[arg(long, default_value = "all")]
     dof: String,
-    /// `restrained` (the thesis's rig: the vehicle restrained to the DoF) or `held` (free
-    /// vehicle, the other DoFs held by the linear PID).
-    #[arg(long, default_value = "restrained")]
-    rig: Rig,
+    /// `restrained` (the thesis's rig: the vehicle restrained to the DoF; the default) or
+    /// `held` (free vehicle, the other DoFs held by the linear PID; the default with --sensors).
+    #[arg(long)]
+    rig: Option<Rig>,
+    /// Identify from the navigation filter's output instead of the truth (§7.3.1's proposal):
+    /// the vehicle carries these instruments (`full`, `no-position` or a sensors TOML file),
+    /// the EKF runs on them with the a priori model (the vehicle file's), and the experiments
+    /// measure its ν̂. Needs the free vehicle (--rig held).
+    #[arg(long, value_name = "SUITE|FILE")]
+    sensors: Option<String>,
     /// Add realistic sensor noise (DVL 5 mm/s, gyro 0.005 rad/s, accelerometer 0.02 m/s²,
     /// angular acceleration 0.02 rad/s², load cell 0.1 N), seeded.
     #[arg(long)]
@@ -227,6 +233,9 @@ fn print_table(params: &[Parameter]) {
 }
 
 /// Runs `tether sysid`.
+/// What the pitch damping on estimates is worth.
+const PITCH_ON_ESTIMATES: &str = "note: M_q and M_qq on estimates are not identified: the free vehicle's static pitch levels tumble it through θ = ±90°, where the held roll and yaw (ZYX angles) are singular; identify pitch damping on the restrained rig (the masses hold).";
+
 pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
     let wall = Instant::now();
     let dofs = crate::experiment::parse_dofs(&cmd.dof)?;
@@ -241,6 +250,33 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
+    let nav = match &cmd.sensors {
+        None => None,
+        Some(name) => {
+            let suite = tether_plant::sensors::SensorSuite::load(name)
+                .with_context(|| format!("--sensors {name}"))?;
+            let mut spec = tether_autopilot::navigation::NavigationSpec::ekf(suite)
+                .with_context(|| format!("--sensors {name}"))?;
+            spec.tuning = sysid::identification_tuning(spec.tuning);
+            spec.seabed_depth_m = sysid::ESTIMATE_SEABED_DEPTH_M;
+            Some(sysid::SysidNavigation {
+                spec,
+                model: nominal.clone(),
+                seed: cmd.seed,
+            })
+        }
+    };
+    let rig = match (cmd.rig, &nav) {
+        (Some(Rig::Restrained), Some(_)) => bail!(
+            "--rig restrained with --sensors: the navigation filter models a free-flying vehicle; use --rig held (the default with --sensors)"
+        ),
+        (Some(r), _) => r,
+        (None, Some(_)) => Rig::Held,
+        (None, None) => Rig::Restrained,
+    };
+    if cmd.from.is_some() && nav.is_some() {
+        bail!("--from with --sensors: logged data carry their own measurements");
+    }
     let mut params: Vec<Parameter> = Vec::new();
     let mut skipped: Vec<String> = Vec::new();
     let source;
@@ -273,11 +309,15 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
         }
     } else {
         source = format!(
-            "simulated {} rig",
-            match cmd.rig {
+            "simulated {} rig{}",
+            match rig {
                 Rig::Restrained => "restrained",
                 Rig::Held => "held",
-            }
+            },
+            nav.as_ref().map_or(String::new(), |n| format!(
+                ", on the EKF's estimates ({})",
+                n.spec.label()
+            ))
         );
         let noise = if cmd.noise {
             SensorNoise::REALISTIC
@@ -288,7 +328,7 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
         let results = crate::parallel::map_indexed(
             dofs.len(),
             threads,
-            |k| sysid::identify_dof(&plant, dofs[k], cmd.rig, &noise, cmd.seed),
+            |k| sysid::identify_dof_with(&plant, dofs[k], rig, &noise, cmd.seed, nav.as_ref()),
             || bar.inc(1),
         )?;
         bar.finish_and_clear();
@@ -321,7 +361,8 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
     if cmd.json {
         let j = json!({
             "source": source,
-            "rig": match cmd.rig { Rig::Restrained => "restrained", Rig::Held => "held" },
+            "rig": match rig { Rig::Restrained => "restrained", Rig::Held => "held" },
+            "navigation": nav.as_ref().map_or("truth".to_owned(), |n| n.spec.label()),
             "noise": if cmd.noise { serde_json::to_value(SensorNoise::REALISTIC)? } else { json!(null) },
             "load_cell_noise_n": if cmd.noise && cmd.thrusters { json!(LOAD_CELL_NOISE_N) } else { json!(null) },
             "seed": cmd.seed,
@@ -332,6 +373,7 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
                 v
             }).collect::<Vec<_>>(),
             "skipped_dofs": skipped,
+            "notes": if nav.is_some() && dofs.contains(&tether_plant::Dof::Pitch) { json!([PITCH_ON_ESTIMATES]) } else { json!([]) },
             "vehicle_written": written,
             "wall_seconds": wall.elapsed().as_secs_f64(),
         });
@@ -346,6 +388,9 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
             }
         );
         print_table(&params);
+        if nav.is_some() && dofs.contains(&tether_plant::Dof::Pitch) {
+            println!("{PITCH_ON_ESTIMATES}");
+        }
         if !skipped.is_empty() {
             println!("not excited in the data: {}", skipped.join(", "));
         }

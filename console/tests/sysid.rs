@@ -256,3 +256,37 @@ fn logged_csv_and_rrd_are_identified() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.csv:2: column X: \"zero\""), "{err}");
 }
+
+#[test]
+fn cli_sysid_on_the_filters_estimates_names_its_source_and_refuses_the_restrained_rig() {
+    let j = ok_json(&tether(&[
+        "sysid",
+        "--sensors",
+        "full",
+        "--dof",
+        "sway,pitch",
+        "--uncertainty",
+        "0.1",
+        "--seed",
+        "3",
+        "--json",
+    ]));
+    assert_eq!(j["rig"], "held");
+    assert_eq!(j["navigation"], "ekf/full");
+    assert!(j["notes"][0].as_str().unwrap().contains("M_q"), "{j}");
+    for p in params(&j) {
+        let name = p["name"].as_str().unwrap();
+        if name == "M_q" || name == "M_qq" {
+            continue;
+        }
+        let err = p["error_pct"].as_f64().unwrap().abs();
+        assert!(err < 10.0, "{name}: {err:.2} % off on estimates");
+    }
+    let out = tether(&["sysid", "--sensors", "full", "--rig", "restrained"]);
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--rig held"), "{err}");
+    let out = tether(&["sysid", "--sensors", "sonar.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--sensors sonar.toml"));
+}

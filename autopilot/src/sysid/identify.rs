@@ -9,8 +9,34 @@ use tether_plant::{Dof, Params};
 use super::SysidError;
 use super::least_squares::{LsEstimate, least_squares};
 use super::rigs::{
-    Rig, STATIC_SETTLE_S, STATIC_WINDOW_S, SensorNoise, dynamic_excitation, rig_run, static_levels,
+    Rig, STATIC_SETTLE_S, STATIC_WINDOW_S, SensorNoise, SysidNavigation, dynamic_excitation,
+    rig_run, static_levels,
 };
+
+/// Half-span of the central difference of ν̂ in the dynamic experiment on estimates, s.
+pub const ESTIMATE_DIFF_S: f64 = 0.25;
+
+/// Settle time of a static level on estimates, s: the thesis's [`STATIC_SETTLE_S`], but in
+/// heave ten time constants of the a priori `model` at the level's terminal speed,
+/// T = m/(d + 2 d_q |ξ|) with d |ξ| + d_q ξ² = |f| (5.7), within 15..40 s: 40 s at 20 N would
+/// carry the free vehicle 30 m up or down, out of the DVL's range of the seabed. (The other
+/// DoFs keep 40 s: in surge the held pitch's slow mode left the 20 N level 10 % short of its
+/// terminal speed after 15 s.)
+fn settle_on_estimates(model: &Params, dof: Dof, f: f64) -> f64 {
+    if dof != Dof::Heave {
+        return STATIC_SETTLE_S;
+    }
+    let i = dof.index();
+    let d = -model.linear_damping()[i];
+    let dq = -model.quadratic_damping()[i];
+    let v = if dq > 1e-12 {
+        (-d + (d * d + 4.0 * dq * f.abs()).sqrt()) / (2.0 * dq)
+    } else {
+        f.abs() / d.max(1e-12)
+    };
+    let tau_s = model.m()[(i, i)] / (d + 2.0 * dq * v).max(1e-12);
+    (10.0 * tau_s).clamp(15.0, STATIC_SETTLE_S)
+}
 use crate::closed_loop::LoopConfig;
 
 /// Result of identifying one DoF.
@@ -35,6 +61,22 @@ pub fn identify_dof(
     noise: &SensorNoise,
     seed: u64,
 ) -> Result<DofEstimate, SysidError> {
+    identify_dof_with(plant, dof, rig, noise, seed, None)
+}
+
+/// [`identify_dof`] measuring the navigation filter's ν̂ when `nav` is given (the sensors'
+/// noise is then the instruments'; `noise` adds to it). On estimates the dynamic experiment's
+/// acceleration is the central difference of ν̂ over ±[`ESTIMATE_DIFF_S`] instead of ±10 ms:
+/// between DVL pings ν̂ follows the filter's a priori model, and a span of several pings keeps
+/// that model out of the identified mass (the span's sinc bias, sin(ωh)/(ωh), is divided out).
+pub fn identify_dof_with(
+    plant: &Params,
+    dof: Dof,
+    rig: Rig,
+    noise: &SensorNoise,
+    seed: u64,
+    nav: Option<&SysidNavigation>,
+) -> Result<DofEstimate, SysidError> {
     let i = dof.index();
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ ((i as u64 + 1) << 32));
     let gauss = |s: f64| Normal::new(0.0, s.max(1e-300)).ok();
@@ -56,15 +98,20 @@ pub fn identify_dof(
         for f in [level, -level] {
             let mut k = 0usize;
             let mut window: Vec<f64> = Vec::with_capacity(128);
+            let settle_s = match nav {
+                Some(n) => settle_on_estimates(&n.model, dof, f),
+                None => STATIC_SETTLE_S,
+            };
             rig_run(
                 rig,
                 plant,
                 dof,
-                STATIC_SETTLE_S + STATIC_WINDOW_S,
+                settle_s + STATIC_WINDOW_S,
+                nav,
                 &mut |_| f,
                 &mut |t, s, _| {
                     k += 1;
-                    if t > STATIC_SETTLE_S && k.is_multiple_of(10) {
+                    if t > settle_s && k.is_multiple_of(10) {
                         window.push(s.nu[i] + draw(&nv, v_on, &mut rng));
                     }
                 },
@@ -109,24 +156,49 @@ pub fn identify_dof(
     // Dynamic: sinusoidal force; acceleration by central differences of the (true) velocity at
     // 100 Hz plus accelerometer noise; velocity with its own noise.
     let (amp, omega) = dynamic_excitation(dof);
-    let mut samples: Vec<(f64, f64)> = Vec::new(); // (ν_ξ, τ_ξ)
+    let mut samples: Vec<(nalgebra::Vector6<f64>, f64)> = Vec::new(); // (ν, τ_ξ)
     rig_run(
         rig,
         plant,
         dof,
         70.0,
+        nav,
         &mut |t| amp * (omega * t).sin(),
-        &mut |_, s, f| samples.push((s.nu[i], f)),
+        &mut |_, s, f| samples.push((s.nu, f)),
     )?;
+    // The free vehicle of the held rig moves in the other DoFs too (the PID holds them, not
+    // perfectly): its rigid-body coupling along ξ, [M_RB ν̇ + C_RB(ν)ν]_ξ − M_RB,ξξ ν̇_ξ, with
+    // the weighed mass and centre of gravity (known a priori, not identified), is removed
+    // from y (on the restrained rig it is the rig's reaction, zero along ξ).
+    let m_rb = *plant.m_rb();
+    let coupling = |nu: &nalgebra::Vector6<f64>, nu_dot: &nalgebra::Vector6<f64>| -> f64 {
+        if rig == Rig::Restrained {
+            return 0.0;
+        }
+        let c = tether_plant::model::coriolis_force(&m_rb, nu);
+        (m_rb * nu_dot)[i] - m_rb[(i, i)] * nu_dot[i] + c[i]
+    };
     let dt = LoopConfig::default().controller_dt_s();
     let (mut h_dyn, mut y_dyn) = (Vec::new(), Vec::new());
+    let span = if nav.is_some() {
+        (ESTIMATE_DIFF_S / dt).round() as usize
+    } else {
+        1
+    };
+    let half_s = span as f64 * dt;
+    let sinc = if span > 1 {
+        (omega * half_s).sin() / (omega * half_s)
+    } else {
+        1.0
+    };
     // The force of sample k acts over (t_{k−1}, t_k]; use the midpoint between k−1 and k+1.
-    for k in (1000..samples.len() - 1).step_by(2) {
-        let acc = (samples[k + 1].0 - samples[k - 1].0) / (2.0 * dt) + draw(&na, a_on, &mut rng);
-        let xi = samples[k].0 + draw(&nv, v_on, &mut rng);
+    for k in (1000..samples.len() - span).step_by(2) {
+        let nu_dot = (samples[k + span].0 - samples[k - span].0) / (2.0 * half_s * sinc);
+        let acc = nu_dot[i] + draw(&na, a_on, &mut rng);
+        let xi = samples[k].0[i] + draw(&nv, v_on, &mut rng);
         let tau = 0.5 * (samples[k].1 + samples[k + 1].1);
         h_dyn.push(acc);
-        y_dyn.push(tau - d1 * xi - d2 * xi.abs() * xi);
+        y_dyn.push(tau - d1 * xi - d2 * xi.abs() * xi - coupling(&samples[k].0, &nu_dot));
     }
     let h_dyn = DMatrix::from_column_slice(h_dyn.len(), 1, &h_dyn);
     let y_dyn = DVector::from_vec(y_dyn);

@@ -12,12 +12,13 @@ pub mod params;
 pub mod rigs;
 
 pub use bollard::{LOAD_CELL_NOISE_N, bollard_pull};
-pub use identify::{DofEstimate, identify_dof};
+pub use identify::{DofEstimate, ESTIMATE_DIFF_S, identify_dof, identify_dof_with};
 pub use least_squares::{LsEstimate, least_squares};
 pub use logged::{LoggedDof, LoggedSample, identify_logged, logged_from_nu, logged_from_pose};
 pub use params::{ParamId, Parameter, identified_vehicle, parameters};
 pub use rigs::{
-    Rig, STATIC_SETTLE_S, STATIC_WINDOW_S, SensorNoise, dynamic_excitation, static_levels,
+    ESTIMATE_SEABED_DEPTH_M, ESTIMATE_START_DEPTH_M, Rig, STATIC_SETTLE_S, STATIC_WINDOW_S,
+    SensorNoise, SysidNavigation, dynamic_excitation, identification_tuning, static_levels,
 };
 
 use crate::closed_loop::LoopError;
@@ -49,6 +50,11 @@ pub enum SysidError {
     /// The simulation diverged.
     #[error("simulation failed: {0}")]
     Sim(#[from] tether_plant::SimError),
+    /// Estimates asked of the restrained rig.
+    #[error(
+        "identification on estimates needs the free vehicle (--rig held): the navigation filter models a free-flying vehicle, not one restrained to one DoF"
+    )]
+    RigWithoutNavigation,
 }
 
 #[cfg(test)]
@@ -206,5 +212,55 @@ mod tests {
         assert!((get("Y_v") + d1).abs() < 0.02 * d1, "{}", get("Y_v"));
         assert!((get("Y_vv") + d2).abs() < 0.02 * d2, "{}", get("Y_vv"));
         assert!((get("m_sway") - m).abs() < 0.02 * m, "{}", get("m_sway"));
+    }
+
+    #[test]
+    fn on_the_filters_estimates_damping_and_added_mass_are_within_5_percent_of_the_truth() {
+        // §7.3.1's proposal: the free vehicle (held rig) with the `full` suite, the EKF on the
+        // a priori model, identifying a plant whose hydrodynamics are ±10 % off that model.
+        let model = Params::bluerov2_heavy();
+        let plant = model.with_uncertainty(0.1, 3);
+        let mut spec =
+            crate::navigation::NavigationSpec::ekf(tether_plant::sensors::SensorSuite::full())
+                .unwrap();
+        spec.tuning = identification_tuning(spec.tuning);
+        spec.seabed_depth_m = ESTIMATE_SEABED_DEPTH_M;
+        let nav = SysidNavigation {
+            spec,
+            model,
+            seed: 3,
+        };
+        assert!(matches!(
+            identify_dof_with(
+                &plant,
+                Dof::Sway,
+                Rig::Restrained,
+                &SensorNoise::NONE,
+                3,
+                Some(&nav)
+            ),
+            Err(SysidError::RigWithoutNavigation)
+        ));
+        for dof in Dof::ALL {
+            let e = identify_dof_with(&plant, dof, Rig::Held, &SensorNoise::NONE, 3, Some(&nav))
+                .unwrap();
+            for p in parameters(&plant, &e) {
+                let truth = p.truth.unwrap();
+                let err = (p.estimate - truth).abs() / truth.abs();
+                // Pitch damping is not identifiable on the free vehicle: its static levels
+                // tumble it through θ = ±90° (README "System identification on estimates").
+                if dof == Dof::Pitch && !p.name().starts_with("m_") && !p.name().ends_with("dot") {
+                    continue;
+                }
+                let bound = if dof == Dof::Pitch { 0.10 } else { 0.05 };
+                assert!(
+                    err < bound,
+                    "{}: {} vs {truth} ({:.2} %)",
+                    p.name(),
+                    p.estimate,
+                    100.0 * err
+                );
+            }
+        }
     }
 }

@@ -110,17 +110,52 @@ impl std::str::FromStr for Rig {
     }
 }
 
+/// Identification on estimates: the held rig flies on the navigation filter of `spec` (its
+/// process model the a priori `model`), and the experiments measure the filter's ν̂ instead of
+/// the truth — what the thesis proposes (§7.3.1) for a vehicle without a rig.
+#[derive(Debug, Clone)]
+pub struct SysidNavigation {
+    /// The filter and its sensors (`--sensors`).
+    pub spec: crate::navigation::NavigationSpec,
+    /// The a priori model the filter predicts with.
+    pub model: Params,
+    /// Seed of the sensors' noise.
+    pub seed: u64,
+}
+
+/// The filter's tuning for identification: the a priori model is what is being corrected, so
+/// the filter must not lean on it. Its unexplained linear acceleration is raised from the
+/// navigation tuning's 5·10⁻⁵ to 0.05 m/s² per √Hz (and the angular one's model share to 1):
+/// ν̂ then follows the DVL and the gyro, and the model only bridges the pings. With the
+/// navigation tuning, a 10 % damping error of the model showed as a velocity bias the current
+/// estimate takes tens of seconds to absorb (X_u 50 % off at the slow static levels).
+pub fn identification_tuning(t: crate::navigation::EkfTuning) -> crate::navigation::EkfTuning {
+    crate::navigation::EkfTuning {
+        linear_accel_noise: 0.05,
+        model_error_fraction: 0.2,
+        angular_model_error_fraction: 1.0,
+        ..t
+    }
+}
+
+/// Start depth of the held rig on estimates, m.
+pub const ESTIMATE_START_DEPTH_M: f64 = 22.0;
+/// The seabed under the held rig on estimates, m (NED z).
+pub const ESTIMATE_SEABED_DEPTH_M: f64 = 45.0;
+
 pub(crate) fn rig_run(
     rig: Rig,
     plant: &Params,
     dof: Dof,
     seconds: f64,
+    nav: Option<&SysidNavigation>,
     force: &mut dyn FnMut(f64) -> f64,
     sample: &mut dyn FnMut(f64, &State, f64),
 ) -> Result<(), SysidError> {
-    match rig {
-        Rig::Held => held_run(plant, dof, seconds, force, sample),
-        Rig::Restrained => restrained_run(plant, dof, seconds, force, sample),
+    match (rig, nav) {
+        (Rig::Held, _) => held_run(plant, dof, seconds, nav, force, sample),
+        (Rig::Restrained, None) => restrained_run(plant, dof, seconds, force, sample),
+        (Rig::Restrained, Some(_)) => Err(SysidError::RigWithoutNavigation),
     }
 }
 
@@ -188,6 +223,7 @@ fn held_run(
     plant: &Params,
     dof: Dof,
     seconds: f64,
+    nav: Option<&SysidNavigation>,
     force: &mut dyn FnMut(f64) -> f64,
     sample: &mut dyn FnMut(f64, &State, f64),
 ) -> Result<(), SysidError> {
@@ -197,18 +233,34 @@ fn held_run(
     let mask = HoldMask(mask);
     let spec = ControllerSpec {
         model: plant.clone(),
-        ..ControllerSpec::thesis(ControllerKind::Linear)
+        // On estimates the thesis's linear PID lets the held pitch limit-cycle at the fast
+        // surge levels (the Munk moment against the estimate's noise: 0.80 ± 0.09 m/s at
+        // 20 N instead of 0.97); sliding mode holds them (0.970 ± 0.00002).
+        ..ControllerSpec::thesis(if nav.is_some() {
+            ControllerKind::SlidingMode
+        } else {
+            ControllerKind::Linear
+        })
     };
     let cfg = LoopConfig::default();
+    // On estimates the rig starts mid-water (the DVL keeps its lock over the static levels'
+    // travel: ±16 m in heave, between 6 m and 38 m depth over the 45 m seabed).
+    let mut eta0 = thesis_eta0();
+    if nav.is_some() {
+        eta0[2] = ESTIMATE_START_DEPTH_M;
+    }
     let mut lp = ClosedLoop::new(
         plant.clone(),
         Environment::still(),
-        State::at_rest(&thesis_eta0()),
+        State::at_rest(&eta0),
         &spec,
         &cfg,
         Vector3::zeros(),
     )?;
-    let hold = Reference::hold(thesis_eta0());
+    if let Some(n) = nav {
+        lp.navigate(&n.spec, &n.model, n.seed ^ ((i as u64 + 1) << 40));
+    }
+    let hold = Reference::hold(eta0);
     let ticks = (seconds * cfg.controller_rate_hz).round() as usize;
     for _ in 0..ticks {
         let t = lp.t_s();
@@ -218,7 +270,10 @@ fn held_run(
         let mut extra = Vector6::zeros();
         extra[i] = f + g[i];
         lp.tick(&hold, &mask, &extra)?;
-        sample(lp.t_s(), lp.state(), f);
+        match lp.navigator() {
+            Some(n) => sample(lp.t_s(), &n.ekf().state(), f),
+            None => sample(lp.t_s(), lp.state(), f),
+        }
     }
     Ok(())
 }
