@@ -185,7 +185,7 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
                 cmd.seabed_depth
             );
         }
-        sim.sensors = (!suite.is_truth()).then(|| tether_transport::SensorSetup {
+        sim.sensors = (!suite.is_truth()).then_some(tether_transport::SensorSetup {
             suite,
             seed: cmd.sensor_seed,
             seabed_depth_m: cmd.seabed_depth,

@@ -373,7 +373,7 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
                 v
             }).collect::<Vec<_>>(),
             "skipped_dofs": skipped,
-            "notes": if nav.is_some() && dofs.contains(&tether_plant::Dof::Pitch) { json!([PITCH_ON_ESTIMATES]) } else { json!([]) },
+            "notes": if nav.is_some() && dofs.contains(&Dof::Pitch) { json!([PITCH_ON_ESTIMATES]) } else { json!([]) },
             "vehicle_written": written,
             "wall_seconds": wall.elapsed().as_secs_f64(),
         });
@@ -388,7 +388,7 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
             }
         );
         print_table(&params);
-        if nav.is_some() && dofs.contains(&tether_plant::Dof::Pitch) {
+        if nav.is_some() && dofs.contains(&Dof::Pitch) {
             println!("{PITCH_ON_ESTIMATES}");
         }
         if !skipped.is_empty() {

@@ -27,6 +27,7 @@ fn run_lockstep(m: &file::Mission) -> runner::MissionRun {
         State::at_rest(&nalgebra::Vector6::from(m.eta0)),
     );
     cfg.plant_dt_s = tether_autopilot::closed_loop::LOOP_PLANT_DT_S;
+    cfg.sensors = tether_console::pilot::session::sensors_for(&m.navigation);
     let mut link = EmbeddedSim::lockstep(&cfg).unwrap();
     runner::run(m, &plant, &mut link, None, &CancelToken::new(), |_| {}).unwrap()
 }
@@ -56,6 +57,36 @@ fn passes(name: &str) -> runner::MissionRun {
         m.duration_s
     );
     run
+}
+
+#[test]
+fn mission_navigation_outages_passes_on_the_topside_ekf_with_its_failsafe_events() {
+    let run = passes("navigation-outages.toml");
+    let texts: Vec<&str> = run.events.iter().map(|e| e.text.as_str()).collect();
+    let find = |what: &str| {
+        run.events
+            .iter()
+            .find(|e| e.text.contains(what))
+            .unwrap_or_else(|| panic!("no {what:?} in {texts:#?}"))
+    };
+    assert!(find("steps wait for the navigation filter").t_s < 0.1);
+    assert!(find("EKF on `full` started").t_s < 1.6);
+    // The USBL outage at 30 s: stale after its three missed fixes.
+    let usbl = find("USBL: no fix");
+    assert!((32.0..35.0).contains(&usbl.t_s), "{}", usbl.t_s);
+    assert!(
+        usbl.text.contains("dead reckoning on the DVL"),
+        "{}",
+        usbl.text
+    );
+    let dvl = find("DVL: no velocity");
+    assert!((60.0..62.5).contains(&dvl.t_s), "{}", dvl.t_s);
+    // Both out at 100 s: depth hold, then station keeping again when they are back.
+    let lost = find("position lost");
+    assert!((100.0..105.0).contains(&lost.t_s), "{}", lost.t_s);
+    assert!(lost.text.contains("→ depth-hold"), "{}", lost.text);
+    let back = find("resumed where the vehicle is");
+    assert!((115.0..118.0).contains(&back.t_s), "{}", back.t_s);
 }
 
 #[test]

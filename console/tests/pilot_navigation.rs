@@ -237,10 +237,7 @@ fn losing_position_then_depth_in_flight_are_failsafes_with_their_answers() {
         .iter()
         .find(|e| e.contains("Depth sensor error"))
         .unwrap_or_else(|| panic!("{log:#?}"));
-    assert!(
-        depth.contains(&format!("{}", Level::Error.name())),
-        "{depth}"
-    );
+    assert!(depth.contains(Level::Error.name()), "{depth}");
     assert!(depth.contains("→ manual"), "{depth}");
     assert_eq!(ticks.last().unwrap().mode, Mode::Manual);
     assert_eq!(core.stats().failsafes, 2, "{log:#?}");
@@ -267,4 +264,22 @@ fn a_suite_without_a_fix_says_what_station_keeping_holds_and_drifts_little() {
     assert!(drift < 0.3, "drifted {drift:.3} m in 120 s");
     assert!((end[2] - start[2]).abs() < 0.05);
     assert_eq!(ticks.last().unwrap().mode, Mode::StationKeep);
+}
+
+#[test]
+fn the_same_session_on_estimates_gives_the_same_result_bit_for_bit() {
+    let once = || {
+        let (mut core, mut link) = rig(SensorSuite::full(), Vector3::new(0.2, 0.0, 0.0));
+        let mut script = vec![act(0.0, Action::Arm), act(2.0, Action::StationKeep)];
+        script.extend(surge(5.0, 7.0, 0.5));
+        script.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+        let mut ticks = Vec::new();
+        run(&mut core, &mut link, &script, 15.0, &mut ticks);
+        let est = core.navigator().unwrap().estimate().unwrap();
+        (ticks.last().unwrap().eta, est.position_ned_m, est.nu)
+    };
+    let (a, b) = (once(), once());
+    assert_eq!(a.0, b.0);
+    assert_eq!(a.1, b.1);
+    assert_eq!(a.2, b.2);
 }

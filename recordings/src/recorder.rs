@@ -194,9 +194,7 @@ fn series_values(f: &Frame) -> [Option<f64>; SERIES] {
             v[101 + i] = Some(n.current_ned_m_s[i]);
             v[104 + i] = Some(n.nees[i]);
         }
-        for i in 0..5 {
-            v[107 + i] = n.age_s[i];
-        }
+        v[107..112].copy_from_slice(&n.age_s);
         v[112] = n.depth_m;
         v[113] = n.heading_rad;
         for i in 0..3 {

@@ -191,3 +191,39 @@ fn the_navigation_tick_does_not_allocate() {
     // It did fuse: every stream has samples.
     assert!(nav.ekf().stats().iter().all(|s| s.fused + s.rejected > 0));
 }
+
+#[test]
+fn the_topside_filters_step_does_not_allocate() {
+    use tether_autopilot::navigation::{NavigationSpec, TopsideNavigator};
+    use tether_plant::sensors::{SensorBank, SensorKind, SensorSuite};
+    let model = Params::bluerov2_heavy();
+    let env = Environment::with_current(Vector3::new(0.2, 0.1, 0.0));
+    let truth = State::from_eta(
+        &Vector6::new(1.0, 2.0, 10.0, 0.02, -0.01, 0.5),
+        &Vector6::new(0.1, 0.0, 0.0, 0.0, 0.0, 0.05),
+    );
+    let spec = NavigationSpec::ekf(SensorSuite::full()).unwrap();
+    let mut bank = SensorBank::new(spec.suite.clone(), model.gravity_m_s2(), 7);
+    bank.set_outage(SensorKind::Usbl, 2.5, 4.0);
+    let mut nav = TopsideNavigator::new(&spec, model.clone(), truth.position_ned_m);
+    let tau = Vector6::new(5.0, -2.0, 1.0, 0.1, 0.2, -0.3);
+    // Started (its first fix) before counting; then fixes, a USBL loss and its return.
+    for k in 0..200 {
+        let t = k as f64 * 0.01;
+        let s = bank.sample(t, &truth, &env);
+        nav.step(t, &tau, s.as_slice());
+    }
+    assert!(nav.ekf().is_some());
+    counting(true);
+    let before = allocations();
+    let mut changes = 0;
+    for k in 200..900 {
+        let t = k as f64 * 0.01;
+        let s = bank.sample(t, &truth, &env);
+        changes += nav.step(t, &tau, s.as_slice()).iter().count();
+    }
+    let n = allocations() - before;
+    counting(false);
+    assert_eq!(n, 0, "{n} allocations in 700 topside steps");
+    assert_eq!(changes, 2, "the USBL lost and back");
+}

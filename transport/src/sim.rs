@@ -719,4 +719,112 @@ mod tests {
         // Dropping joins the simulator thread (the test would hang if it did not end).
         drop(link);
     }
+
+    fn with_sensors(suite: SensorSuite) -> SimConfig {
+        SimConfig {
+            sensors: Some(SensorSetup {
+                suite,
+                seed: 4,
+                seabed_depth_m: 30.0,
+            }),
+            ..cfg()
+        }
+    }
+
+    #[test]
+    fn a_simulator_with_sensors_delivers_stamped_samples_and_takes_sensor_outages() {
+        use tether_plant::sensors::{Reading, SensorKind};
+        let mut link = EmbeddedSim::lockstep(&with_sensors(SensorSuite::full())).unwrap();
+        assert!(link.capabilities().sensors);
+        assert!(
+            !EmbeddedSim::lockstep(&cfg())
+                .unwrap()
+                .capabilities()
+                .sensors
+        );
+        let mut samples = Vec::new();
+        let mut per = [0usize; 5];
+        let mut newest_t = 0.0;
+        for _ in 0..300 {
+            let t = link.recv(Duration::ZERO).unwrap().unwrap();
+            newest_t = t.t_s;
+            link.sensor_samples(&mut samples);
+            for s in samples.drain(..) {
+                // Taken at or before the telemetry's time; the USBL's 0.5 s late.
+                assert!(s.taken_s <= t.t_s + 1e-9, "{s:?} at {}", t.t_s);
+                per[s.reading.kind().index()] += 1;
+                // The disarmed vehicle rises slowly: the reading follows the true depth.
+                if let Reading::Depth { depth_m } = s.reading {
+                    assert!(
+                        (depth_m - t.eta[2]).abs() < 0.02,
+                        "{depth_m} vs {}",
+                        t.eta[2]
+                    );
+                }
+            }
+        }
+        // 3 s: the IMU at 100 Hz, the USBL at 1 Hz (its first fix arrives at 0.5 s).
+        assert!(
+            (295..=301).contains(&per[SensorKind::Imu.index()]),
+            "{per:?}"
+        );
+        assert!((2..=4).contains(&per[SensorKind::Usbl.index()]), "{per:?}");
+        assert!(per.iter().all(|n| *n > 0), "{per:?}");
+        // A 1 s DVL outage: nothing from it, the others go on.
+        link.sim_control(&SimControl::SensorOutage {
+            sensor: SensorKind::Dvl,
+            duration_s: 1.0,
+        })
+        .unwrap();
+        let mut dvl = 0;
+        for _ in 0..90 {
+            link.recv(Duration::ZERO).unwrap();
+            link.sensor_samples(&mut samples);
+            dvl += samples
+                .drain(..)
+                .filter(|s| s.reading.kind() == SensorKind::Dvl && s.taken_s > newest_t)
+                .count();
+        }
+        assert_eq!(dvl, 0);
+        // An outage of a sensor the suite lacks, or on a simulator without sensors: refused.
+        let mut np = EmbeddedSim::lockstep(&with_sensors(SensorSuite::no_position())).unwrap();
+        let e = np
+            .sim_control(&SimControl::SensorOutage {
+                sensor: SensorKind::Usbl,
+                duration_s: 1.0,
+            })
+            .unwrap_err();
+        assert!(e.to_string().contains("`no-position` has none"), "{e}");
+        let e = EmbeddedSim::lockstep(&cfg())
+            .unwrap()
+            .sim_control(&SimControl::SensorOutage {
+                sensor: SensorKind::Depth,
+                duration_s: 1.0,
+            })
+            .unwrap_err();
+        assert!(e.to_string().contains("no sensors"), "{e}");
+    }
+
+    #[test]
+    fn a_realtime_simulator_queues_every_sample_for_the_topside() {
+        use tether_plant::sensors::SensorKind;
+        let mut link = EmbeddedSim::realtime(&with_sensors(SensorSuite::full())).unwrap();
+        let mut samples = Vec::new();
+        let until = Instant::now() + Duration::from_millis(300);
+        while Instant::now() < until {
+            // Telemetry is newest-only; samples are all kept.
+            let _newest = link.recv(Duration::from_millis(20)).unwrap();
+            link.sensor_samples(&mut samples);
+        }
+        let imu: Vec<f64> = samples
+            .iter()
+            .filter(|s| s.reading.kind() == SensorKind::Imu)
+            .map(|s| s.taken_s)
+            .collect();
+        assert!(imu.len() >= 20, "{} IMU samples in 0.3 s", imu.len());
+        // None lost between two drains: consecutive 10 ms apart.
+        for w in imu.windows(2) {
+            assert!((w[1] - w[0] - 0.01).abs() < 1e-6, "{w:?}");
+        }
+    }
 }

@@ -7,10 +7,10 @@ use tether_transport::{LinkError, LinkSpec};
 use serde::Deserialize;
 use tether_autopilot::controller::ControllerKind;
 use tether_autopilot::modes::Mode;
-use tether_autopilot::navigation::{NavigationKind, NavigationSpec};
+use tether_autopilot::navigation::NavigationSpec;
 use tether_autopilot::reference::HoldMask;
 use tether_plant::Dof;
-use tether_plant::sensors::{SensorKind, SensorSuite};
+use tether_plant::sensors::SensorKind;
 
 /// An invalid mission (exit code 2).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -213,50 +213,6 @@ pub struct Mission {
     pub needs_simulator: bool,
 }
 
-/// The mission's `navigation` ("truth" | "ekf") and `sensors` (a suite name, or a sensors
-/// file beside the mission): Err((key, reason)).
-fn navigation_of(
-    navigation: &Option<String>,
-    sensors: &Option<String>,
-    mission: &Path,
-) -> Result<NavigationSpec, (&'static str, String)> {
-    let kind = match navigation.as_deref() {
-        None => None,
-        Some(n) => Some(NavigationKind::parse(n).ok_or_else(|| {
-            (
-                "navigation",
-                format!("{n:?}: expected \"truth\" or \"ekf\""),
-            )
-        })?),
-    };
-    let suite = match sensors.as_deref() {
-        None => None,
-        Some(s) => {
-            let beside = mission.parent().map(|d| d.join(s));
-            let name = match beside {
-                Some(b) if SensorSuite::builtin(s).is_none() && b.exists() => {
-                    b.display().to_string()
-                }
-                _ => s.to_owned(),
-            };
-            Some(SensorSuite::load(&name).map_err(|e| ("sensors", e.to_string()))?)
-        }
-    };
-    match (kind, suite) {
-        (None | Some(NavigationKind::Truth), None) => Ok(NavigationSpec::truth()),
-        (Some(NavigationKind::Truth), Some(_)) => Err((
-            "sensors",
-            "sensors go with navigation = \"ekf\" (the truth needs none)".into(),
-        )),
-        (None | Some(NavigationKind::Ekf), Some(suite)) => {
-            NavigationSpec::ekf(suite).map_err(|e| ("sensors", e.to_string()))
-        }
-        (Some(NavigationKind::Ekf), None) => {
-            NavigationSpec::ekf(SensorSuite::full()).map_err(|e| ("navigation", e.to_string()))
-        }
-    }
-}
-
 fn deg(v: V6) -> V6 {
     [
         v[0],
@@ -399,7 +355,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
         }
     });
 
-    let navigation = navigation_of(&raw.navigation, &raw.sensors, path)
+    let navigation = super::nav_keys::navigation_of(&raw.navigation, &raw.sensors, path)
         .map_err(|(key, reason)| top(key, reason))?;
 
     let mut steps = Vec::new();
@@ -525,27 +481,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
         let sensor_outage = match &s.sensor_outage {
             None => None,
             Some(o) => {
-                let Some(kind) = SensorKind::parse(&o.sensor) else {
-                    return Err(e(
-                        "sensor_outage.sensor",
-                        format!("{:?}: expected depth, imu, compass, dvl or usbl", o.sensor),
-                    ));
-                };
-                if !(o.s.is_finite() && (0.0..=3600.0).contains(&o.s)) {
-                    return Err(e("sensor_outage.s", format!("{}: seconds in 0..3600", o.s)));
-                }
-                if !navigation.suite.has(kind) {
-                    return Err(e(
-                        "sensor_outage.sensor",
-                        format!(
-                            "{:?}: the vehicle has none (navigation {}; give navigation = \"ekf\" and a sensors suite with it)",
-                            o.sensor,
-                            navigation.label()
-                        ),
-                    ));
-                }
                 needs_simulator = true;
-                Some((kind, o.s))
+                Some(
+                    super::nav_keys::sensor_outage_of(&o.sensor, o.s, &navigation)
+                        .map_err(|(key, reason)| e(key, reason))?,
+                )
             }
         };
         if let Some(d) = &s.hold_shift

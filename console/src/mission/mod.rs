@@ -2,6 +2,7 @@
 //! a recording. Schema in [`file`] and the README ("Missions"); the run in [`runner`].
 
 pub mod file;
+mod nav_keys;
 pub mod runner;
 
 use std::path::{Path, PathBuf};
