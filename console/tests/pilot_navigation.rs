@@ -79,6 +79,11 @@ fn act(t_s: f64, action: Action) -> TimedEvent {
 /// The surge stick at `value` from `from_s` to `to_s` (re-sent every 0.5 s, as a pad's
 /// jitter does, so the input never goes stale), then released.
 fn surge(from_s: f64, to_s: f64, value: f32) -> Vec<TimedEvent> {
+    stick(PadAxis::RightStickY, from_s, to_s, value)
+}
+
+/// Stick `axis` at `value` from `from_s` to `to_s`, then released (see [`surge`]).
+fn stick(axis: PadAxis, from_s: f64, to_s: f64, value: f32) -> Vec<TimedEvent> {
     let mut v = vec![TimedEvent {
         t_s: 0.0,
         event: InputEvent::Connected {
@@ -93,7 +98,7 @@ fn surge(from_s: f64, to_s: f64, value: f32) -> Vec<TimedEvent> {
             t_s: t,
             event: InputEvent::Axis {
                 pad: 0,
-                axis: PadAxis::RightStickY,
+                axis,
                 value: value + if k % 2 == 0 { 0.0 } else { 0.01 },
             },
         });
@@ -104,7 +109,7 @@ fn surge(from_s: f64, to_s: f64, value: f32) -> Vec<TimedEvent> {
         t_s: to_s,
         event: InputEvent::Axis {
             pad: 0,
-            axis: PadAxis::RightStickY,
+            axis,
             value: 0.0,
         },
     });
@@ -282,4 +287,49 @@ fn the_same_session_on_estimates_gives_the_same_result_bit_for_bit() {
     assert_eq!(a.0, b.0);
     assert_eq!(a.1, b.1);
     assert_eq!(a.2, b.2);
+}
+
+#[test]
+fn depth_hold_on_estimates_holds_the_heading_where_the_yaw_stick_left_it_and_the_depth() {
+    // Depth hold (ALT_HOLD) on the EKF: 3 s of yaw stick, released; then 20 s of a quarter
+    // stick of surge through a 0.05 m/s cross current the controller is not told.
+    let (mut core, mut link) = rig(SensorSuite::full(), Vector3::new(0.0, 0.05, 0.0));
+    let mut script = vec![act(0.0, Action::Arm), act(2.0, Action::DepthHold)];
+    script.extend(stick(PadAxis::LeftStickX, 10.0, 13.0, 0.6));
+    script.extend(
+        stick(PadAxis::RightStickY, 20.0, 40.0, 0.25)
+            .into_iter()
+            .skip(1),
+    );
+    script.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let mut ticks = Vec::new();
+    let log = texts(&run(&mut core, &mut link, &script, 45.0, &mut ticks));
+    assert!(
+        ticks
+            .iter()
+            .filter(|r| r.t_s > 2.5)
+            .all(|r| r.mode == Mode::DepthHold),
+        "{log:#?}"
+    );
+    let z0 = ticks.iter().find(|r| r.t_s >= 2.5).unwrap().eta[2];
+    let psi = |t: f64| ticks.iter().find(|r| r.t_s >= t - 1e-9).unwrap().eta[5];
+    let turned = (psi(16.0) - psi(9.9)).to_degrees();
+    assert!(turned > 30.0, "the yaw stick turned it {turned:.1}°");
+    // Held where the turn stopped (from 16 s), also through the surge.
+    let held = psi(16.0);
+    let mut worst: f64 = 0.0;
+    for r in ticks.iter().filter(|r| r.t_s >= 16.0) {
+        let d = tether_plant::kinematics::wrap_angle(r.eta[5] - held).to_degrees();
+        worst = worst.max(d.abs());
+        assert!(
+            (r.eta[2] - z0).abs() < 0.05,
+            "t {:.2} depth {:.3}",
+            r.t_s,
+            r.eta[2]
+        );
+    }
+    eprintln!("depth hold on estimates: turned {turned:.1}°, heading held within {worst:.2}°");
+    assert!(worst < 2.0, "heading wandered {worst:.2}°");
+    let moved = ticks.last().unwrap().eta[0] - ticks.iter().find(|r| r.t_s >= 20.0).unwrap().eta[0];
+    assert!(moved.abs() > 1.0, "the surge stick moved it {moved:.2} m");
 }
