@@ -335,6 +335,8 @@ fn controller(b: &ControllerBench) -> anyhow::Result<()> {
             "ekf_update_dvl_ns": nav.updates[3],
             "ekf_update_usbl_ns": nav.updates[4],
             "navigation_tick_ns": nav.tick,
+            "navigation_sampling_ns": nav.sampling,
+            "navigation_filter_per_tick_ns": nav.tick - nav.sampling,
             "linear_step_ns": results[0],
             "model_based_step_ns": results[1],
             "sliding_mode_step_ns": results[2],
@@ -391,6 +393,15 @@ fn controller(b: &ControllerBench) -> anyhow::Result<()> {
         println!(
             "{:<34} {:>9.0} ns",
             "navigation tick (full suite, mean)", nav.tick
+        );
+        println!(
+            "{:<34} {:>9.0} ns",
+            "  of which the sensors' sampling", nav.sampling
+        );
+        println!(
+            "{:<34} {:>9.0} ns",
+            "  the filter (predict + updates)",
+            nav.tick - nav.sampling
         );
     }
     Ok(())

@@ -10,7 +10,7 @@
 //! ν̂⁺ = ν̂ + f(q̂, ν̂, v̂_c, τ) dt, p̂⁺ = p̂ + R(q̂) v̂ dt, q̂⁺ = q̂ ⊗ Exp(ω̂ dt), biases and current
 //! constant; P⁺ = Φ P Φᵀ + Q dt with Φ = I + A dt and the error dynamics
 //! δṗ = R δv − R [v̂]× δθ, δθ̇ = −[ω̂]× δθ + δω, δν̇ = ∂f/∂ν δν + ∂f/∂θ δθ + ∂f/∂v_c δv_c
-//! (the ν rows by forward differences of the model, 12 evaluations, refreshed at 25 Hz). Q carries the model's
+//! (the ν rows by forward differences of the model, 12 evaluations, refreshed at 12.5 Hz). Q carries the model's
 //! error (the ±10 % the controller's copy has) as white acceleration noise, random walks on the
 //! current and the biases, and on b_ψ a variance growth per radian turned (the hard-iron error
 //! changes with heading).
@@ -74,9 +74,9 @@ pub const I_HEADING_BIAS: usize = 21;
 /// not zero.
 const MOTION: usize = 12;
 
-/// The model's Jacobian is refreshed every this many predicts (25 Hz at 100 Hz): it follows the
+/// The model's Jacobian is refreshed every this many predicts (12.5 Hz at 100 Hz): it follows the
 /// state, whose time constants are seconds.
-const JACOBIAN_EVERY: u64 = 4;
+const JACOBIAN_EVERY: u64 = 8;
 
 /// Samples of p̂ and v̂ kept for late measurements (2.56 s at 100 Hz, above the 2 s latency a
 /// sensors file may set).
@@ -394,8 +394,15 @@ impl Ekf {
         }
         // The hard-iron heading error moves by up to b/H per radian turned.
         p[(I_HEADING_BIAS, I_HEADING_BIAS)] += hb * hb * w.z.abs() * dt_s + 1e-12 * dt_s;
-        // Symmetric again once per tick (the updates' P − K S Kᵀ drifts by rounding).
-        self.cov = (p + p.transpose()) * 0.5;
+        // Symmetric again once per tick (Φ P Φᵀ's two sides round differently), in place.
+        for row in 0..N {
+            for col in row + 1..N {
+                let m = 0.5 * (p[(row, col)] + p[(col, row)]);
+                p[(row, col)] = m;
+                p[(col, row)] = m;
+            }
+        }
+        self.cov = p;
         self.head = (self.head + 1) % HISTORY;
         self.history[self.head] = (self.t_s, self.dr_position, self.dr_velocity);
     }

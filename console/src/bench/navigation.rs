@@ -13,6 +13,8 @@ pub(super) struct NavTimes {
     pub(super) predict: f64,
     pub(super) updates: [f64; 5],
     pub(super) tick: f64,
+    /// The instruments' sampling alone (the simulator's share of `tick`).
+    pub(super) sampling: f64,
 }
 
 pub(super) fn navigation_ns(iterations: u64, runs: usize) -> NavTimes {
@@ -66,9 +68,18 @@ pub(super) fn navigation_ns(iterations: u64, runs: usize) -> NavTimes {
         k += 1;
         nav.tick(0.01, black_box(&tau), k as f64 * 0.01, &truth, &env);
     });
+    // The same ticks' sampling alone: the rest of `tick` is the filter's (predict + updates).
+    let mut bank =
+        tether_plant::sensors::SensorBank::new(spec.suite.clone(), model.gravity_m_s2(), 1);
+    let mut j = 0u64;
+    let sampling = time_ns(iterations, runs, |_| {
+        j += 1;
+        black_box(bank.sample(j as f64 * 0.01, &truth, &env));
+    });
     NavTimes {
         predict,
         updates,
         tick,
+        sampling,
     }
 }

@@ -153,6 +153,46 @@ impl Ekf {
         gyro
     }
 
+    /// P Hᵀ over the columns of H that are not zero (a sample sees few states: one for the
+    /// depth, six for the gyro), and S = H P Hᵀ + R from it.
+    fn innovation_covariance<const M: usize>(
+        &self,
+        h: &SMatrix<f64, M, N>,
+        r_diag: &SVector<f64, M>,
+    ) -> (SMatrix<f64, N, M>, SMatrix<f64, M, M>) {
+        let mut cols = [0usize; N];
+        let mut n = 0;
+        for c in 0..N {
+            if (0..M).any(|i| h[(i, c)] != 0.0) {
+                cols[n] = c;
+                n += 1;
+            }
+        }
+        let cols = &cols[..n];
+        let mut ph = SMatrix::<f64, N, M>::zeros();
+        for i in 0..M {
+            for row in 0..N {
+                let mut acc = 0.0;
+                for &c in cols {
+                    acc += self.cov[(row, c)] * h[(i, c)];
+                }
+                ph[(row, i)] = acc;
+            }
+        }
+        let mut s = SMatrix::<f64, M, M>::zeros();
+        for i in 0..M {
+            for j in 0..M {
+                let mut acc = 0.0;
+                for &c in cols {
+                    acc += h[(i, c)] * ph[(c, j)];
+                }
+                s[(i, j)] = acc;
+            }
+            s[(i, i)] += r_diag[i];
+        }
+        (ph, s)
+    }
+
     fn fuse<const M: usize>(
         &mut self,
         channel: Channel,
@@ -160,11 +200,7 @@ impl Ekf {
         h: &SMatrix<f64, M, N>,
         r_diag: &SVector<f64, M>,
     ) -> Fusion {
-        let ph = self.cov * h.transpose();
-        let mut s = h * ph;
-        for i in 0..M {
-            s[(i, i)] += r_diag[i];
-        }
+        let (ph, s) = self.innovation_covariance(h, r_diag);
         let Some(s_inv) = s.try_inverse() else {
             return Fusion::Ignored;
         };
@@ -205,11 +241,8 @@ impl Ekf {
                 hd.column_mut(c).fill(0.0);
             }
             self.cov += hd.transpose() * hd * alpha;
-            ph = self.cov * h.transpose();
-            let mut s2 = h * ph;
-            for i in 0..M {
-                s2[(i, i)] += r_diag[i];
-            }
+            let (ph2, s2) = self.innovation_covariance(h, r_diag);
+            ph = ph2;
             let Some(inv) = s2.try_inverse() else {
                 return Fusion::Ignored;
             };
@@ -231,10 +264,34 @@ impl Ekf {
             for c in I_CURRENT..I_CURRENT + 3 {
                 k.row_mut(c).fill(0.0);
             }
-            let k_hp = k * ph.transpose();
-            self.cov += k * s_mat * k.transpose() - k_hp - k_hp.transpose();
+            let ks = k * s_mat;
+            for row in 0..N {
+                for col in row..N {
+                    let mut acc = 0.0;
+                    for i in 0..M {
+                        acc += ks[(row, i)] * k[(col, i)]
+                            - k[(row, i)] * ph[(col, i)]
+                            - ph[(row, i)] * k[(col, i)];
+                    }
+                    let v = self.cov[(row, col)] + acc;
+                    self.cov[(row, col)] = v;
+                    self.cov[(col, row)] = v;
+                }
+            }
         } else {
-            self.cov -= k * ph.transpose();
+            // P −= K (PHᵀ)ᵀ = PHᵀ S⁻¹ HP: symmetric, so the upper triangle is formed and
+            // mirrored (half the work, and P stays exactly symmetric).
+            for row in 0..N {
+                for col in row..N {
+                    let mut acc = 0.0;
+                    for i in 0..M {
+                        acc += k[(row, i)] * ph[(col, i)];
+                    }
+                    let v = self.cov[(row, col)] - acc;
+                    self.cov[(row, col)] = v;
+                    self.cov[(col, row)] = v;
+                }
+            }
         }
         let dx = k * r;
         self.inject(&dx);
