@@ -1,0 +1,104 @@
+//! The vehicle panel's status lines: what the pilot's holds hold, and the navigation filter.
+
+use ratatui::style::{Color, Style};
+use ratatui::text::{Line, Span};
+
+use super::Snapshot;
+
+/// The navigation lines: the suite and the position σ, then each instrument's age (red:
+/// stale).
+pub(super) fn nav_lines(s: &Snapshot) -> Vec<Line<'static>> {
+    let Some(n) = s.navigation.as_ref() else {
+        return Vec::new();
+    };
+    let mut spans = vec![Span::raw(format!("nav     {}", n.label))];
+    if let Some(w) = n.waiting_for {
+        spans.push(Span::styled(
+            format!(" · starting: waiting for {w}"),
+            Style::new().fg(Color::Yellow),
+        ));
+        return vec![Line::from(spans)];
+    }
+    let st = &n.status;
+    let sigma_style = if st.position_ok {
+        Style::new()
+    } else {
+        Style::new().fg(Color::Red)
+    };
+    spans.push(Span::styled(
+        format!(
+            " · σ_h {:.2} m{}",
+            st.sigma_horizontal_m,
+            if st.position_ok { "" } else { " LOST" }
+        ),
+        sigma_style,
+    ));
+    if st.dead_reckoning_on_model {
+        spans.push(Span::styled(
+            " dead reckoning on the model",
+            Style::new().fg(Color::Yellow),
+        ));
+    }
+    let mut ages = vec![Span::raw("sensors")];
+    for k in tether_plant::sensors::SensorKind::ALL {
+        let i = &st.instruments[k.index()];
+        if !i.fitted {
+            continue;
+        }
+        let age = i.age_s.map_or("-".to_owned(), |a| format!("{a:.1}"));
+        let style = if i.fresh {
+            Style::new()
+        } else {
+            Style::new().fg(Color::Red)
+        };
+        ages.push(Span::styled(format!(" {} {age}", k.name()), style));
+    }
+    ages.push(Span::raw(" s old"));
+    vec![Line::from(spans), Line::from(ages)]
+}
+
+/// The held targets of stabilise, depth hold and station keeping, and which sticks override
+/// them: "hold ψ 123.4° (yaw stick) · z 10.52 m · at (1.20, −0.40) m".
+pub(super) fn holds_line(s: &Snapshot) -> Line<'static> {
+    if s.vehicle_flies {
+        return Line::from("hold    flown by the vehicle (its own targets)");
+    }
+    let Some(h) = s.holds else {
+        return Line::from("hold    —");
+    };
+    let tag = |on: bool, what: &str| {
+        if on {
+            format!(" ({what} stick)")
+        } else {
+            String::new()
+        }
+    };
+    let o = h.overrides;
+    let mut parts = vec![format!(
+        "ψ {:.1}°{}",
+        h.heading_rad.to_degrees().rem_euclid(360.0),
+        tag(o.heading, "yaw")
+    )];
+    if let Some(z) = h.depth_m {
+        let surface = if h.at_surface { " AT SURFACE" } else { "" };
+        parts.push(format!("z {z:.2} m{}{surface}", tag(o.depth, "heave")));
+    }
+    if let Some([x, y]) = h.position_ned_m {
+        parts.push(format!(
+            "at ({x:.2}, {y:.2}) m{}",
+            tag(o.position, "translation")
+        ));
+    }
+    if o.lean {
+        parts.push("leaning (roll/pitch stick)".into());
+    }
+    let style = if o.heading || o.depth || o.position || o.lean {
+        Style::new().fg(Color::Yellow)
+    } else {
+        Style::new()
+    };
+    Line::from(Span::styled(
+        format!("hold    {}", parts.join(" · ")),
+        style,
+    ))
+}
