@@ -528,3 +528,41 @@ fn compare_runs_the_chosen_controllers_in_the_given_order() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown controller \"pid\""));
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+#[test]
+fn experiment_moves_reports_percentiles_and_the_worst_trials_seed_and_refuses_absurd_draws() {
+    let j = json_of(&[
+        "experiment",
+        "moves",
+        "--controller",
+        "sliding-mode",
+        "--trials",
+        "4",
+        "--max-current",
+        "0.3",
+        "--json",
+    ]);
+    assert_eq!(j["spec"]["trials"], 4);
+    assert_eq!(j["passed"], 4, "{j}");
+    let worst = &j["trials"][j["worst"].as_u64().unwrap() as usize];
+    assert!(worst["trial_seed"].as_u64().is_some(), "{worst}");
+    assert!(
+        j["percentiles"]["position_error_m"]["p99"]
+            .as_f64()
+            .unwrap()
+            < 0.1
+    );
+    assert!(j["percentiles"]["settling_s"]["max"].as_f64().unwrap() < 45.0);
+    for (flag, v) in [
+        ("--max-current", "9"),
+        ("--max-turn", "4"),
+        ("--trials", "0"),
+    ] {
+        let out = tether(&["experiment", "moves", flag, v]);
+        assert_eq!(out.status.code(), Some(2), "{flag} {v}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(flag),
+            "{flag}"
+        );
+    }
+}

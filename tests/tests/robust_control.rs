@@ -221,3 +221,38 @@ fn robust_controllers_with_optimal_allocation_settle_the_sweep_up_to_the_thruste
     assert!(lim <= pinv_limit + 1e-9, "{lim} vs {pinv_limit}");
     assert!((lim - 1.0).abs() < 1e-9, "{lim}");
 }
+
+#[test]
+fn moves_in_moderate_untold_currents_settle_with_sliding_mode_and_replay_bit_for_bit() {
+    // Issue #32's study, small: 8 trials, currents up to 0.5 m/s, ±20 %, moves up to 3 m and
+    // 180°. Sliding mode settles every one; the thesis model-based PID does not.
+    let spec = tether_autopilot::experiments::MovesSpec {
+        trials: 8,
+        max_current_m_s: 0.5,
+        ..tether_autopilot::experiments::MovesSpec::DEFAULT
+    };
+    let p = Params::bluerov2_heavy();
+    let run = |kind, threads| {
+        tether_autopilot::experiments::run_moves(
+            &ControllerSpec::thesis(kind),
+            &LoopConfig::default(),
+            &p,
+            &spec,
+            &Threads(threads),
+        )
+        .unwrap()
+    };
+    let sm = run(ControllerKind::SlidingMode, 2);
+    assert_eq!(sm.passed, 8, "{:?}", sm.trials[sm.worst]);
+    for t in &sm.trials {
+        let s = t.settling_s.unwrap();
+        assert!(s < 30.0, "trial {}: settled after {s} s", t.trial);
+    }
+    assert_eq!(
+        sm,
+        run(ControllerKind::SlidingMode, 1),
+        "thread count changes nothing"
+    );
+    let mb = run(ControllerKind::ModelBased, 2);
+    assert!(mb.passed < 8, "the thesis PID fails some: {}", mb.passed);
+}

@@ -5,6 +5,7 @@
 //! passes its parallel map, tests may pass [`Sequential`].
 
 pub mod montecarlo;
+pub mod moves;
 pub mod navigation;
 pub mod path;
 pub mod station;
@@ -23,6 +24,7 @@ pub use montecarlo::{
     mc_result_from_trials, mc_trial_scenario, run_montecarlo, run_montecarlo_trials, splitmix64,
     trial_seed,
 };
+pub use moves::{MoveTrial, MovesResult, MovesSpec, move_trial, moves_trial, run_moves};
 pub use path::{PathRun, path_following, path_following_observed};
 pub use station::{
     STATION_GOAL_OFFSET_M, StationResult, StationSpec, StationTrial, run_station_keeping,

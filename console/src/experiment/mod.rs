@@ -5,6 +5,7 @@
 //! `compare` in `crate::report`).
 
 pub mod montecarlo;
+pub mod moves;
 pub mod navigation;
 pub mod path;
 pub mod shard;
@@ -58,6 +59,11 @@ enum Experiment {
     /// any direction, random heading, ±10 % hydrodynamics): how many trials stay within
     /// 0.1 m / 0.05 rad after 40 s, and the worst.
     StationKeep(station::StationArgs),
+    /// Moves in currents the controller is not told (issue #32): hold, then a random move (up
+    /// to 3 m in any direction and 180° of heading) in a random current up to 1.4 m/s, random
+    /// heading, ±20 % hydrodynamics: settling times, the error 40–45 s after the move, the
+    /// worst trial with its seed, percentiles.
+    Moves(moves::MovesArgs),
     /// Navigation: the EKF flown on its own estimate over a Monte Carlo of step goals in every
     /// DoF (untold currents, ±10 % hydrodynamics): its NEES and each sensor's NIS against their
     /// 95 % χ² bounds, and the estimate's accuracy. Sensors: --sensors (default `full`).
@@ -494,6 +500,7 @@ pub fn run(cmd: &ExperimentCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode
         Experiment::Montecarlo(a) => montecarlo::run(a, cancel),
         Experiment::Sweep(a) => sweep::run(a, cancel),
         Experiment::StationKeep(a) => station::run(a, cancel),
+        Experiment::Moves(a) => moves::run(a, cancel),
         Experiment::Navigation(a) => navigation::run(a, cancel),
         Experiment::Merge(a) => shard::run_merge(a),
         Experiment::Compare(a) => crate::report::compare(a, cancel),
