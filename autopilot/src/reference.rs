@@ -28,6 +28,99 @@ impl Reference {
     }
 }
 
+/// A goal step shaped into a smooth move: every DoF from `from` to `to` along the same cubic
+/// s(τ) = 3τ² − 2τ³ (τ = (t − t0)/T), so position, velocity and acceleration are continuous
+/// and all DoFs arrive together. T is set by the slowest DoF at its rate limit: the peak rate
+/// of the cubic is 1.5 Δ/T, so T = 1.5 max_i |Δ_i| / rate_i (translations at `rate_m_s`, angles
+/// at `rate_rad_s`), at least 1 s. Issue #32: a raw step of 2 m and 1.6 rad in a 0.9 m/s cross
+/// current asks for the impossible in the first second.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoalRamp {
+    from: Vector6<f64>,
+    delta: Vector6<f64>,
+    t0_s: f64,
+    duration_s: f64,
+}
+
+impl GoalRamp {
+    /// The move from `from` to `to` starting at `t0_s` with the rate limits.
+    pub fn new(
+        from: &Vector6<f64>,
+        to: &Vector6<f64>,
+        t0_s: f64,
+        rate_m_s: f64,
+        rate_rad_s: f64,
+    ) -> GoalRamp {
+        let delta = Vector6::from_fn(|i, _| {
+            if i < 3 {
+                to[i] - from[i]
+            } else {
+                wrap_angle(to[i] - from[i])
+            }
+        });
+        let mut t = 1.0f64;
+        for i in 0..6 {
+            let rate = if i < 3 { rate_m_s } else { rate_rad_s };
+            if rate > 0.0 {
+                t = t.max(1.5 * delta[i].abs() / rate);
+            }
+        }
+        GoalRamp {
+            from: *from,
+            delta,
+            t0_s,
+            duration_s: t,
+        }
+    }
+
+    /// How long the move takes, s.
+    pub fn duration_s(&self) -> f64 {
+        self.duration_s
+    }
+
+    /// The reference at `t_s`: η_d on the cubic, ν_d its rate (translation turned into BODY of
+    /// the desired attitude), ν̇_d its acceleration (likewise, the frame's rotation neglected).
+    pub fn at(&self, t_s: f64) -> Reference {
+        let tau = ((t_s - self.t0_s) / self.duration_s).clamp(0.0, 1.0);
+        let s = tau * tau * (3.0 - 2.0 * tau);
+        let inside = (0.0..1.0).contains(&tau);
+        let ds = if inside {
+            6.0 * tau * (1.0 - tau) / self.duration_s
+        } else {
+            0.0
+        };
+        let dds = if inside {
+            (6.0 - 12.0 * tau) / (self.duration_s * self.duration_s)
+        } else {
+            0.0
+        };
+        let eta_d = self.from + self.delta * s;
+        let q = nalgebra::UnitQuaternion::from_euler_angles(eta_d[3], eta_d[4], eta_d[5]);
+        let body = |k: f64| {
+            let v = q.inverse_transform_vector(&(self.delta.fixed_rows::<3>(0) * k));
+            Vector6::new(
+                v.x,
+                v.y,
+                v.z,
+                self.delta[3] * k,
+                self.delta[4] * k,
+                self.delta[5] * k,
+            )
+        };
+        Reference {
+            eta_d: Vector6::from_fn(|i, _| {
+                if i < 3 {
+                    eta_d[i]
+                } else {
+                    wrap_angle(eta_d[i])
+                }
+            }),
+            nu_d: body(ds),
+            nu_d_dot: body(dds),
+        }
+    }
+}
+
 /// Which DoFs the autopilot holds; the others are free (pilot or zero).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct HoldMask(pub [bool; 6]);
@@ -208,6 +301,46 @@ pub fn distance_to_polyline_m(points: &[Vector3<f64>], p: &Vector3<f64>) -> f64 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_goal_ramp_starts_and_ends_at_rest_on_its_poses_at_its_rate_limit() {
+        let from = Vector6::new(1.0, -1.0, 12.0, 0.0, 0.0, 3.0);
+        let to = Vector6::new(3.0, 1.0, 11.0, 0.0, 0.0, -3.0);
+        let r = GoalRamp::new(&from, &to, 5.0, 0.25, 0.25);
+        // The longest DoF: 2 m at 0.25 m/s peak → T = 1.5 · 2 / 0.25 = 12 s (the heading
+        // goes the short way, 0.28 rad, and is not the binding one).
+        assert!((r.duration_s() - 12.0).abs() < 1e-12);
+        let at = |t: f64| r.at(t);
+        assert_eq!(at(4.0).eta_d, from);
+        assert_eq!(at(5.0).nu_d, Vector6::zeros());
+        let end = at(17.0);
+        for i in 0..6 {
+            let d = if i < 3 {
+                end.eta_d[i] - to[i]
+            } else {
+                wrap_angle(end.eta_d[i] - to[i])
+            };
+            assert!(d.abs() < 1e-12, "{i}: {d}");
+        }
+        assert_eq!(end.nu_d, Vector6::zeros());
+        // Midway: the peak rate 1.5 Δ/T (BODY of the desired heading, |v| preserved), zero
+        // acceleration; the heading between the two the short way round (through ±π).
+        let mid = at(11.0);
+        let v = mid.nu_d.fixed_rows::<3>(0).norm();
+        let want = 1.5 * (2.0f64 * 2.0 + 2.0 * 2.0 + 1.0).sqrt() / 12.0;
+        assert!((v - want).abs() < 1e-12, "{v} vs {want}");
+        assert!(mid.nu_d_dot.norm() < 1e-12);
+        assert!(mid.eta_d[5].abs() > 3.0, "{}", mid.eta_d[5]);
+        // A pure turn of π at 0.25 rad/s: 1.5 π / 0.25 ≈ 18.8 s.
+        let turn = GoalRamp::new(
+            &from,
+            &Vector6::new(1.0, -1.0, 12.0, 0.0, 0.0, 3.0 - 3.1),
+            0.0,
+            0.25,
+            0.25,
+        );
+        assert!((turn.duration_s() - 1.5 * 3.1 / 0.25).abs() < 1e-9);
+    }
 
     #[test]
     fn path_reference_moves_at_speed_and_holds_at_the_end() {

@@ -16,7 +16,7 @@ use tether_plant::{Environment, Params, State};
 use super::{ExperimentError, Scenario, TrialMap, thesis_eta0, trial_seed};
 use crate::closed_loop::{ClosedLoop, LoopConfig};
 use crate::controller::ControllerSpec;
-use crate::reference::{HoldMask, Reference};
+use crate::reference::{GoalRamp, HoldMask, Reference};
 
 /// What a moves Monte Carlo draws and how it judges.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -43,6 +43,9 @@ pub struct MovesSpec {
     pub tolerance_m: f64,
     /// Attitude tolerance, rad (each of roll, pitch, yaw).
     pub tolerance_rad: f64,
+    /// How the move is given to the controller: None, a raw step (the goal at once); or the
+    /// rate limits (m/s, rad/s) of a [`GoalRamp`].
+    pub ramp: Option<[f64; 2]>,
 }
 
 impl MovesSpec {
@@ -60,6 +63,7 @@ impl MovesSpec {
         max_turn_rad: std::f64::consts::PI,
         tolerance_m: 0.1,
         tolerance_rad: 0.05,
+        ramp: None,
     };
 }
 
@@ -200,11 +204,17 @@ pub fn moves_trial(
     for _ in 0..(spec.hold_s * cfg.controller_rate_hz).round() as u64 {
         lp.tick(&hold, &HoldMask::ALL, &Vector6::zeros())?;
     }
-    let reference = Reference::hold(goal);
+    let ramp = spec
+        .ramp
+        .map(|[v, w]| GoalRamp::new(&eta0, &goal, lp.t_s(), v, w));
     let ticks = (spec.after_s * cfg.controller_rate_hz).round() as u64;
     let (mut pos, mut att, mut saturated) = (0.0f64, 0.0f64, 0u64);
     let mut last_outside: Option<f64> = Some(0.0);
     for k in 1..=ticks {
+        let reference = match &ramp {
+            Some(r) => r.at(lp.t_s()),
+            None => Reference::hold(goal),
+        };
         if lp
             .tick(&reference, &HoldMask::ALL, &Vector6::zeros())?
             .is_saturated()

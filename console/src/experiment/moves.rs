@@ -51,11 +51,36 @@ pub struct MovesArgs {
     /// Attitude tolerance per angle, rad.
     #[arg(long, default_value_t = MovesSpec::DEFAULT.tolerance_rad)]
     tolerance_rad: f64,
+    /// Shape the move into a smooth ramp (a cubic in time, every DoF arriving together) with
+    /// these rate limits, `M/S,RAD/S` (e.g. 0.25,0.25); default: the raw step.
+    #[arg(long, value_name = "M/S,RAD/S", value_parser = parse_ramp)]
+    ramp: Option<[f64; 2]>,
     /// Print JSON: {"controller", "spec", "passed", "worst", "percentiles", "trials": [{"trial",
     /// "trial_seed", "current_ned_m_s", "eta0", "goal", "settling_s", "position_error_m",
     /// "attitude_error_rad", "passed", "saturated_s"}, ..]}.
     #[arg(long)]
     json: bool,
+}
+
+fn parse_ramp(s: &str) -> Result<[f64; 2], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{s:?}: {e}; expected M/S,RAD/S"))?;
+    match v[..] {
+        [m, r]
+            if m.is_finite()
+                && r.is_finite()
+                && (0.01..=2.0).contains(&m)
+                && (0.01..=2.0).contains(&r) =>
+        {
+            Ok([m, r])
+        }
+        _ => Err(format!(
+            "{s:?}: expected two rates M/S,RAD/S, each in 0.01..=2"
+        )),
+    }
 }
 
 fn check(a: &MovesArgs) -> anyhow::Result<()> {
@@ -116,6 +141,7 @@ pub fn run(a: &MovesArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         max_turn_rad: a.max_turn,
         tolerance_m: a.tolerance_m,
         tolerance_rad: a.tolerance_rad,
+        ramp: a.ramp,
     };
     let bar = progress(a.trials as u64, "moves", a.json);
     let t0 = Instant::now();
