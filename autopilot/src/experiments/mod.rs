@@ -87,6 +87,21 @@ pub enum ExperimentError {
     Stopped,
 }
 
+/// The index of the trial with the largest error relative to its tolerance,
+/// max(position / tolerance_m, attitude / tolerance_rad), from (position m, attitude rad) per
+/// trial (0 when there are none; the last of equals).
+pub fn worst_trial(
+    errors: impl Iterator<Item = (f64, f64)>,
+    tolerance_m: f64,
+    tolerance_rad: f64,
+) -> usize {
+    errors
+        .map(|(p, a)| (p / tolerance_m).max(a / tolerance_rad))
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(0, |(i, _)| i)
+}
+
 /// Runs `f(i)` for `i` in `0..n` and returns the results in index order, whatever the order
 /// they were computed in (so results never depend on how work is spread). The console
 /// implements it with its worker threads and progress bar.

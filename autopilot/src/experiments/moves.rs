@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use tether_plant::kinematics::wrap_angle;
 use tether_plant::{Environment, Params, State};
 
-use super::{ExperimentError, Scenario, TrialMap, thesis_eta0, trial_seed};
+use super::{ExperimentError, Scenario, TrialMap, thesis_eta0, trial_seed, worst_trial};
 use crate::closed_loop::{ClosedLoop, LoopConfig};
 use crate::controller::ControllerSpec;
 use crate::reference::{GoalRamp, HoldMask, Reference};
@@ -260,14 +260,13 @@ pub fn run_moves(
     map: &impl TrialMap,
 ) -> Result<MovesResult, ExperimentError> {
     let trials = map.map(spec.trials, &|i| moves_trial(ctrl, cfg, nominal, spec, i))?;
-    let score = |t: &MoveTrial| {
-        (t.position_error_m / spec.tolerance_m).max(t.attitude_error_rad / spec.tolerance_rad)
-    };
-    let worst = trials
-        .iter()
-        .enumerate()
-        .max_by(|a, b| score(a.1).total_cmp(&score(b.1)))
-        .map_or(0, |(i, _)| i);
+    let worst = worst_trial(
+        trials
+            .iter()
+            .map(|t| (t.position_error_m, t.attitude_error_rad)),
+        spec.tolerance_m,
+        spec.tolerance_rad,
+    );
     Ok(MovesResult {
         controller: ctrl.kind.name().to_owned(),
         spec: *spec,
@@ -302,6 +301,15 @@ mod tests {
         }
         // The draws reach the bounds' neighbourhood.
         assert!(long > 2.7 && turned > 2.8, "{long} m, {turned} rad");
+    }
+
+    #[test]
+    fn the_worst_trial_is_the_largest_error_relative_to_its_tolerance() {
+        let e = [(0.05, 0.01), (0.02, 0.04), (0.09, 0.0)];
+        // 0.05/0.1 = 0.5, 0.04/0.05 = 0.8, 0.09/0.1 = 0.9.
+        assert_eq!(worst_trial(e.into_iter(), 0.1, 0.05), 2);
+        assert_eq!(worst_trial(e.into_iter(), 0.1, 0.01), 1);
+        assert_eq!(worst_trial(std::iter::empty(), 0.1, 0.05), 0);
     }
 
     #[test]

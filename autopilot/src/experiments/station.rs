@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use tether_plant::kinematics::wrap_angle;
 use tether_plant::{Environment, Params, State};
 
-use super::{ExperimentError, Scenario, TrialMap, thesis_eta0, trial_seed};
+use super::{ExperimentError, Scenario, TrialMap, thesis_eta0, trial_seed, worst_trial};
 use crate::closed_loop::{ClosedLoop, LoopConfig};
 use crate::controller::ControllerSpec;
 use crate::reference::{HoldMask, Reference};
@@ -192,14 +192,13 @@ pub fn run_station_keeping(
     let trials = map.map(spec.trials, &|i| {
         station_keeping_trial(ctrl, cfg, nominal, spec, i)
     })?;
-    let score = |t: &StationTrial| {
-        (t.position_error_m / spec.tolerance_m).max(t.attitude_error_rad / spec.tolerance_rad)
-    };
-    let worst = trials
-        .iter()
-        .enumerate()
-        .max_by(|a, b| score(a.1).total_cmp(&score(b.1)))
-        .map_or(0, |(i, _)| i);
+    let worst = worst_trial(
+        trials
+            .iter()
+            .map(|t| (t.position_error_m, t.attitude_error_rad)),
+        spec.tolerance_m,
+        spec.tolerance_rad,
+    );
     Ok(StationResult {
         controller: ctrl.kind.name().to_owned(),
         spec: *spec,
