@@ -24,6 +24,16 @@ fn benches(c: &mut Criterion) {
             b.iter(|| ctl.update(0.01, black_box(&input)))
         });
     }
+    let ramp = tether_autopilot::reference::GoalRamp::new(
+        &Vector6::new(0.0, 0.0, 12.0, 0.0, 0.0, -2.9),
+        &Vector6::new(0.8, 2.4, 11.6, 0.0, 0.0, 1.6),
+        0.0,
+        0.25,
+        0.25,
+    );
+    c.bench_function("reference/goal_ramp", |b| {
+        b.iter(|| ramp.at(black_box(7.3)))
+    });
     let params = Params::bluerov2_heavy();
     for m in AllocationMethod::ALL {
         let a = Allocator::new(&params, m);

@@ -31,9 +31,26 @@ pub struct SmcGains {
 impl SmcGains {
     /// The defaults, chosen from the table in README "Choosing a controller" (Λ: translations
     /// 0.8/s → 7.3 s, rotations 1.5/s → 3.9 s, inside the model-based PID's 9.9–10.7 s and
-    /// 4.4–4.5 s; k = 5/s; K ≈ 10 % of the thrusters' surge force and of the roll/pitch moment
-    /// the thesis's Munk moments reach at 0.7 m/s; Φ = 0.05).
+    /// 4.4–4.5 s; k = 5/s) and from issue #32's moves study (K and Φ: a boundary layer wide
+    /// enough to hold the disturbance in its linear part). Inside the layer the gain on s is
+    /// K_D + K/Φ (200 N·s/m, 20 N·m·s/rad with K_D); outside it falls to K_D alone. The Munk
+    /// moments of a 1.4 m/s relative flow reach ≈ 10 N·m, and they grow with the attitude error
+    /// (a negative stiffness ≈ (Z_ẇ − X_u̇)·u_r² ≈ 20 N·m/rad). With [`SmcGains::THIN_LAYER`]'s
+    /// K = 1 N·m the steady s sat outside the layer, the loop's stiffness there (2Λ·K_D ≈ 4
+    /// N·m/rad) lost to the Munk moment, and pitch and yaw limit-cycled by up to 1.2 rad; K
+    /// and Φ ten times larger keep the same gains inside a layer ten times wider: K = 100 N
+    /// (≈ the horizontal thrust), 10 N·m.
     pub const DEFAULT: SmcGains = SmcGains {
+        lambda: [0.8, 0.8, 0.8, 1.5, 1.5, 1.5],
+        reach_rate: 5.0,
+        k: [100.0, 100.0, 100.0, 10.0, 10.0, 10.0],
+        phi: [0.5; 6],
+    };
+
+    /// The defaults before issue #32 (K = 10 N / 1 N·m, Φ = 0.05): the same gains inside a
+    /// layer ten times thinner; kept to reproduce the figures measured with them
+    /// (`--smc-phi 0.05 --smc-k-scale 0.1`).
+    pub const THIN_LAYER: SmcGains = SmcGains {
         lambda: [0.8, 0.8, 0.8, 1.5, 1.5, 1.5],
         reach_rate: 5.0,
         k: [10.0, 10.0, 10.0, 1.0, 1.0, 1.0],

@@ -13,7 +13,10 @@ use tether_transport::CancelToken;
 use crate::args::VehicleArgs;
 
 /// Measure performance on one core of this machine.
+mod controller;
 mod navigation;
+
+use controller::controller;
 
 #[derive(Debug, Args)]
 pub struct BenchCmd {
@@ -276,137 +279,6 @@ fn time_ns(iterations: u64, runs: usize, mut f: impl FnMut(u64)) -> f64 {
     median(&mut per)
 }
 
-fn controller(b: &ControllerBench) -> anyhow::Result<()> {
-    use tether_autopilot::{
-        AllocationMethod, Allocator, ControlInput, ControllerKind, ControllerSpec, HoldMask,
-        Reference,
-    };
-    anyhow::ensure!(
-        b.iterations > 0 && b.runs > 0,
-        "--iterations and --runs must be > 0"
-    );
-    let params = tether_plant::Params::bluerov2_heavy();
-    let input = ControlInput {
-        eta: Vector6::new(0.3, -0.2, 10.4, 0.05, -0.03, 0.2),
-        nu: Vector6::new(0.1, 0.05, -0.02, 0.01, 0.02, -0.03),
-        reference: Reference::hold(Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.5)),
-        current_ned_m_s: Vector3::new(0.2, 0.2, 0.0),
-        mask: HoldMask::ALL,
-        tau_achieved: Some(Vector6::new(5.0, -2.0, 3.0, 0.1, 0.0, 0.4)),
-    };
-    let mut results = Vec::new();
-    for kind in ControllerKind::ALL {
-        let mut c = ControllerSpec::thesis(kind).build();
-        let ns = time_ns(b.iterations, b.runs, |i| {
-            let mut inp = input;
-            inp.eta[0] += (i & 7) as f64 * 1e-3;
-            black_box(c.update(0.01, black_box(&inp)));
-        });
-        results.push(ns);
-    }
-    let mut alloc = Vec::new();
-    for m in AllocationMethod::ALL {
-        let a = Allocator::new(&params, m);
-        let ns = time_ns(b.iterations, b.runs, |i| {
-            let tau = Vector6::new(30.0 + (i & 7) as f64, -10.0, 15.0, 0.5, -0.4, 3.0);
-            black_box(a.allocate(black_box(&tau)));
-        });
-        alloc.push(ns);
-    }
-    // Saturating wrench: the redistribution iterates.
-    let red = Allocator::new(&params, AllocationMethod::Redistributed);
-    let red_sat = time_ns(b.iterations / 10 + 1, b.runs, |i| {
-        let tau = Vector6::new(90.0 + (i & 7) as f64, 0.0, 0.0, 0.0, 0.0, 10.0);
-        black_box(red.allocate(black_box(&tau)));
-    });
-    // Saturating wrench: the optimal allocation solves its QP (Clarabel), each call afresh.
-    let opt = Allocator::new(&params, AllocationMethod::Optimal);
-    let opt_sat = time_ns(b.iterations / 100 + 1, b.runs, |i| {
-        let tau = Vector6::new(-31.0 - (i & 7) as f64, -38.7, -150.0, 2.7, -20.0, 10.7);
-        black_box(opt.allocate(black_box(&tau)));
-    });
-    let nav = navigation::navigation_ns(b.iterations / 10 + 1, b.runs);
-    if b.json {
-        let doc = json!({
-            "ekf_predict_ns": nav.predict,
-            "ekf_update_depth_ns": nav.updates[0],
-            "ekf_update_imu_ns": nav.updates[1],
-            "ekf_update_compass_ns": nav.updates[2],
-            "ekf_update_dvl_ns": nav.updates[3],
-            "ekf_update_usbl_ns": nav.updates[4],
-            "navigation_tick_ns": nav.tick,
-            "navigation_sampling_ns": nav.sampling,
-            "navigation_filter_per_tick_ns": nav.tick - nav.sampling,
-            "linear_step_ns": results[0],
-            "model_based_step_ns": results[1],
-            "sliding_mode_step_ns": results[2],
-            "model_based_dob_step_ns": results[3],
-            "allocation_optimal_ns": alloc[3],
-            "allocation_optimal_saturated_ns": opt_sat,
-            "allocation_ns": alloc[0],
-            "allocation_scaled_ns": alloc[1],
-            "allocation_redistributed_ns": alloc[2],
-            "allocation_redistributed_saturated_ns": red_sat,
-            "thesis_linear_ms": THESIS_LINEAR_MS,
-            "thesis_model_based_ms": THESIS_MODEL_BASED_MS,
-            "iterations": b.iterations,
-            "runs": b.runs,
-        });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
-    } else {
-        println!(
-            "{:<34} {:>12} {:>22}",
-            "per iteration (median)", "tether", "thesis (Simulink)"
-        );
-        println!(
-            "{:<34} {:>9.0} ns {:>19.3} ms",
-            "linear PID", results[0], THESIS_LINEAR_MS
-        );
-        println!(
-            "{:<34} {:>9.0} ns {:>19.3} ms",
-            "model-based PID", results[1], THESIS_MODEL_BASED_MS
-        );
-        println!("{:<34} {:>9.0} ns", "sliding mode", results[2]);
-        println!(
-            "{:<34} {:>9.0} ns",
-            "model-based PID + observer", results[3]
-        );
-        println!("{:<34} {:>9.0} ns", "allocation pinv (thesis)", alloc[0]);
-        println!("{:<34} {:>9.0} ns", "allocation scaled", alloc[1]);
-        println!("{:<34} {:>9.0} ns", "allocation redistributed", alloc[2]);
-        println!(
-            "{:<34} {:>9.0} ns",
-            "allocation redistributed, saturated", red_sat
-        );
-        println!("{:<34} {:>9.0} ns", "allocation optimal", alloc[3]);
-        println!(
-            "{:<34} {:>9.0} ns",
-            "allocation optimal, saturated (QP)", opt_sat
-        );
-        println!("{:<34} {:>9.0} ns", "EKF predict (22 states)", nav.predict);
-        for (name, ns) in ["depth", "IMU (gyro + accel)", "compass", "DVL", "USBL"]
-            .iter()
-            .zip(nav.updates)
-        {
-            println!("{:<34} {:>9.0} ns", format!("EKF update {name}"), ns);
-        }
-        println!(
-            "{:<34} {:>9.0} ns",
-            "navigation tick (full suite, mean)", nav.tick
-        );
-        println!(
-            "{:<34} {:>9.0} ns",
-            "  of which the sensors' sampling", nav.sampling
-        );
-        println!(
-            "{:<34} {:>9.0} ns",
-            "  the filter (predict + updates)",
-            nav.tick - nav.sampling
-        );
-    }
-    Ok(())
-}
-
 #[derive(Debug, Args)]
 struct RecordingBench {
     /// Simulated seconds per step response (six responses, as `tether experiment step`).
@@ -450,7 +322,7 @@ fn recording(b: &RecordingBench, cancel: &CancelToken) -> anyhow::Result<()> {
         &setup,
         &scenario,
         &Dof::ALL,
-        None,
+        crate::experiment::StepShape::THESIS,
         b.seconds,
         false,
         &bar,
@@ -464,7 +336,7 @@ fn recording(b: &RecordingBench, cancel: &CancelToken) -> anyhow::Result<()> {
             &setup,
             &scenario,
             &Dof::ALL,
-            None,
+            crate::experiment::StepShape::THESIS,
             b.seconds,
             &mut rec,
             &bar,

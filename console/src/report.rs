@@ -133,7 +133,7 @@ pub fn compare(a: &CompareArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode
             &s,
             &Scenario::in_current(s.plant.clone(), nalgebra::Vector3::zeros()),
             &Dof::ALL,
-            None,
+            crate::experiment::StepShape::THESIS,
             a.step_seconds,
             true,
             &bar,

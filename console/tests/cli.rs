@@ -566,3 +566,35 @@ fn experiment_moves_reports_percentiles_and_the_worst_trials_seed_and_refuses_ab
         );
     }
 }
+
+#[test]
+fn experiment_step_ramp_shapes_the_thesis_step_and_leaves_the_raw_step_unchanged() {
+    // Issue #32's reference shaping beside Table 6.3: the model-based PID's 1 m surge step
+    // settles in 9.9 s raw (this repository's Table 6.3 figure) and in the ramp's time
+    // (a 1 m cubic at 0.25 m/s, 6 s long: within 2 % after 5.5 s) when shaped.
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "experiment",
+            "step",
+            "--dof",
+            "surge",
+            "--seconds",
+            "30",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        json_of(&args)
+    };
+    let raw = run(&[]);
+    let ramped = run(&["--ramp", "0.25,0.25"]);
+    let ts = |j: &Value| j["dofs"]["surge"]["settling_time_s"].as_f64().unwrap();
+    assert!((ts(&raw) - 9.9).abs() < 0.06, "raw {}", ts(&raw));
+    assert!((ts(&ramped) - 5.5).abs() < 0.1, "ramped {}", ts(&ramped));
+    assert!(raw["ramp"].is_null());
+    assert_eq!(ramped["ramp"]["rate_m_s"], 0.25);
+    let over = ramped["dofs"]["surge"]["overshoot_pct"].as_f64().unwrap();
+    assert!(over < 0.2, "{over} %");
+    let bad = tether(&["experiment", "step", "--ramp", "0,1"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--ramp"));
+}

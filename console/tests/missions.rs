@@ -134,6 +134,20 @@ fn robust_station_keep_mission_fails_with_the_thesis_model_based_pid() {
 }
 
 #[test]
+fn missions_current_envelope_moves_pass_with_sliding_mode_and_fail_with_the_thesis_pid() {
+    // Issue #32's four survey moves (2.4 m and 92° in an untold current, ±10 %).
+    for n in 1..=4 {
+        let name = format!("current-envelope-move-{n}.toml");
+        passes(&name);
+        let mut m = file::load(&missions_dir().join(&name)).unwrap();
+        m.controller = tether_autopilot::ControllerKind::ModelBased;
+        let run = run_lockstep(&m);
+        let eta = run.checks.iter().find(|c| c.key.ends_with(".eta")).unwrap();
+        assert!(!eta.pass, "{name}: the thesis PID reached the goal");
+    }
+}
+
+#[test]
 fn mission_thesis_path_linear_passes() {
     let run = passes("thesis-path-linear.toml");
     // The linear PID lags the moving reference: tens of cm off the path (thesis Fig. 6.9).

@@ -256,3 +256,37 @@ fn moves_in_moderate_untold_currents_settle_with_sliding_mode_and_replay_bit_for
     let mb = run(ControllerKind::ModelBased, 2);
     assert!(mb.passed < 8, "the thesis PID fails some: {}", mb.passed);
 }
+
+#[test]
+fn moves_in_1_4_m_s_untold_currents_settle_with_the_wide_boundary_layer_where_the_thin_one_limit_cycled()
+ {
+    // Issue #32: four of the 14 moves-study trials (seed 1, ±20 %, up to 1.4 m/s) that the
+    // thin layer (K = 1 N·m, Φ = 0.05) left 0.7–1.2 rad off in pitch or yaw: outside the layer
+    // the Munk moment's negative stiffness beat the loop's K_D alone. The default layer (ten
+    // times K and Φ, the same gain inside) settles each within 0.1 m / 0.05 rad.
+    let spec = tether_autopilot::experiments::MovesSpec::DEFAULT;
+    let p = Params::bluerov2_heavy();
+    let cfg = LoopConfig::default();
+    let wide = ControllerSpec::thesis(ControllerKind::SlidingMode);
+    let thin = ControllerSpec {
+        smc: tether_autopilot::robust::SmcGains::THIN_LAYER,
+        ..wide.clone()
+    };
+    for trial in [3, 23, 43, 92] {
+        let run = |c: &ControllerSpec| {
+            tether_autopilot::experiments::moves_trial(c, &cfg, &p, &spec, trial).unwrap()
+        };
+        let (w, t) = (run(&wide), run(&thin));
+        let speed = Vector3::from(w.current_ned_m_s).norm();
+        assert!(speed > 1.1, "trial {trial}: {speed} m/s");
+        assert!(
+            w.passed && w.settling_s.is_some_and(|s| s < 15.0),
+            "trial {trial} wide: {w:?}"
+        );
+        assert!(
+            t.attitude_error_rad > 0.5,
+            "trial {trial} thin: {} rad",
+            t.attitude_error_rad
+        );
+    }
+}

@@ -8,7 +8,7 @@ use super::{ExperimentError, Flow, Scenario, TickView, thesis_eta0, thesis_step_
 use crate::closed_loop::{ClosedLoop, LoopConfig};
 use crate::controller::ControllerSpec;
 use crate::metrics::{SETTLING_BAND, StepMetrics, step_metrics};
-use crate::reference::{HoldMask, Reference};
+use crate::reference::{GoalRamp, HoldMask, Reference};
 
 /// One step response.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -47,6 +47,10 @@ pub struct StepGoal {
     pub size: f64,
     /// Simulated duration, s.
     pub seconds: f64,
+    /// None: the raw step (the thesis). Some([m/s, rad/s]): the goal reached along a
+    /// [`GoalRamp`] with these rate limits (issue #32's reference shaping); the settling time
+    /// still counts from the start of the move.
+    pub ramp: Option<[f64; 2]>,
 }
 
 impl StepGoal {
@@ -57,6 +61,7 @@ impl StepGoal {
             dof,
             size: thesis_step_size(dof),
             seconds,
+            ramp: None,
         }
     }
 }
@@ -90,11 +95,14 @@ pub fn step_response_observed(
         dof,
         size,
         seconds,
+        ramp,
     } = *goal_spec;
     let eta0 = &eta0;
     let mut goal = *eta0;
     goal[dof.index()] += size;
-    let reference = Reference::hold(goal);
+    let ramp = ramp.map(|[v, w]| GoalRamp::new(eta0, &goal, 0.0, v, w));
+    let reference_at = |t_s: f64| ramp.as_ref().map_or(Reference::hold(goal), |r| r.at(t_s));
+    let mut reference = reference_at(0.0);
     let mut lp = ClosedLoop::new(
         scenario.plant.clone(),
         scenario.env,
@@ -115,6 +123,7 @@ pub fn step_response_observed(
     let mut unwrapped = 0.0;
     if observer(&TickView::of(&lp, &reference)) == Flow::Continue {
         for _ in 0..ticks {
+            reference = reference_at(lp.t_s());
             let a = lp.tick(&reference, &HoldMask::ALL, &Vector6::zeros())?;
             if a.is_saturated() {
                 saturated_ticks += 1;

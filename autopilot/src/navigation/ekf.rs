@@ -73,6 +73,8 @@ pub const I_HEADING_BIAS: usize = 21;
 /// The motion states p, θ, ν (the first 12): the only rows of the error dynamics A that are
 /// not zero.
 const MOTION: usize = 12;
+/// Largest step of the current initialisation's Newton iteration, m/s.
+const MAX_NEWTON_STEP_M_S: f64 = 0.5;
 
 /// The model's Jacobian is refreshed every this many predicts (12.5 Hz at 100 Hz): it follows the
 /// state, whose time constants are seconds.
@@ -299,7 +301,7 @@ impl Ekf {
 
     /// Sets the current estimate to the one that explains a vehicle held still by `tau`: the
     /// root of the model's linear ν̇(q̂, ν̂, v_c, τ) = 0 by Newton's method (finite-difference
-    /// Jacobian, at most 20 steps, from the current estimate). A vehicle at rest in a current
+    /// Jacobian, steps of at most 0.5 m/s, at most 60, from the current estimate). A vehicle at rest in a current
     /// pushes against it with its thrust; starting from zero instead, the filter linearises
     /// the quadratic drag at zero relative speed, where it has no slope, and underrates what
     /// the current does (a 0.6 m/s current then drove the velocity out of the DVL's gate).
@@ -312,7 +314,7 @@ impl Ekf {
                 .into_owned()
         };
         let mut c = self.current_ned;
-        for _ in 0..20 {
+        for _ in 0..60 {
             let f = lin(self, &c);
             if f.norm() < 1e-9 {
                 break;
@@ -324,7 +326,9 @@ impl Ekf {
                 jac.set_column(j, &((lin(self, &cj) - f) / 1e-6));
             }
             let step = jac.try_inverse()? * f;
-            c -= step;
+            // Damped: the drag is nearly flat at zero relative speed, where a full step
+            // overshoots a strong current by several m/s.
+            c -= step * (MAX_NEWTON_STEP_M_S / step.norm()).min(1.0);
             if !c.iter().all(|x| x.is_finite()) || c.norm() > 5.0 {
                 return None;
             }

@@ -280,3 +280,33 @@ fn alignment_in_a_strong_current_starts_from_the_current_the_hold_thrust_explain
     assert_eq!(dvl.resets, 0);
     assert!(!e.dead_reckoning_on_model());
 }
+
+#[test]
+fn current_from_hold_finds_strong_and_vertical_currents() {
+    // Issue #32's moves trial 1: a 1.38 m/s current with −1.15 m/s vertical. The undamped
+    // Newton step from zero overshot to 9 m/s (no estimate at all; the filter, started at zero
+    // current, then gated its DVL out for good and drifted 5 m between USBL fixes).
+    let model = Params::bluerov2_heavy();
+    let mut eta = eta0();
+    eta[2] = 12.0;
+    eta[5] = -2.21;
+    for c in [
+        Vector3::new(-0.5497, -0.5334, -1.1525),
+        Vector3::new(0.978, -0.900, -0.254),
+        Vector3::new(1.4, 0.0, 0.0),
+        Vector3::new(0.0, 0.0, 1.0),
+        Vector3::new(0.05, -0.02, 0.0),
+    ] {
+        let tau = crate::experiments::hold_wrench(&model, &eta, &c);
+        let mut ekf = Ekf::new(
+            model.clone(),
+            SensorSuite::full(),
+            EkfTuning::default(),
+            &State::at_rest(&eta),
+            0.0,
+        );
+        let found = ekf.initialise_current_from_hold(&tau).unwrap();
+        assert!((found - c).norm() < 1e-6, "{c:?}: found {found:?}");
+        assert_eq!(ekf.current_ned_m_s(), &found);
+    }
+}

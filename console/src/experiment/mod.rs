@@ -32,7 +32,7 @@ use crate::parallel::{default_threads, map_indexed};
 
 pub use montecarlo::{mc_json, print_mc, run_montecarlo};
 pub use path::run_path;
-pub use step::{RUN_GAP_S, run_steps, run_steps_recorded};
+pub use step::{RUN_GAP_S, StepShape, run_steps, run_steps_recorded};
 pub use sweep::run_sweep;
 
 /// Reproduce the thesis experiments (chapter 6) on the embedded simulator, deterministic and
@@ -110,8 +110,9 @@ pub struct ControlArgs {
     /// term is linear in s (no chattering); smaller Φ is stiffer.
     #[arg(long, default_value_t = tether_autopilot::robust::SmcGains::DEFAULT.phi[0])]
     pub smc_phi: f64,
-    /// Switching gain K of `sliding-mode`, as a multiple of its defaults (10 N translations,
-    /// 1 N·m rotations).
+    /// Switching gain K of `sliding-mode`, as a multiple of its defaults (100 N translations,
+    /// 10 N·m rotations; `--smc-phi 0.05 --smc-k-scale 0.1` gives the thin layer before issue
+    /// #32, whose moves in strong currents limit-cycled).
     #[arg(long, default_value_t = 1.0)]
     pub smc_k_scale: f64,
     /// Observer gain L of `model-based-dob`, 1/s (the estimate's time constant is 1/L).

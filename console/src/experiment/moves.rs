@@ -62,7 +62,7 @@ pub struct MovesArgs {
     json: bool,
 }
 
-fn parse_ramp(s: &str) -> Result<[f64; 2], String> {
+pub(super) fn parse_ramp(s: &str) -> Result<[f64; 2], String> {
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>())

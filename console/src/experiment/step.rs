@@ -33,6 +33,11 @@ pub struct StepArgs {
     /// Step size override (m or rad). Default: 1 m for translations, 0.5 rad for rotations.
     #[arg(long, allow_negative_numbers = true)]
     size: Option<f64>,
+    /// Shape each step into a smooth ramp (a cubic in time, issue #32's `GoalRamp`) with these
+    /// rate limits, `M/S,RAD/S` (e.g. 0.25,0.25): settling then counts from the start of the
+    /// move. Default: the raw step of the thesis.
+    #[arg(long, value_name = "M/S,RAD/S", value_parser = super::moves::parse_ramp)]
+    ramp: Option<[f64; 2]>,
     /// Constant NED current, m/s (the model-based PID is told it).
     #[arg(long, value_parser = parse3, allow_hyphen_values = true, default_value = "0,0,0")]
     current: [f64; 3],
@@ -201,7 +206,7 @@ pub fn run_steps_recorded(
     s: &Setup,
     scenario: &Scenario,
     dofs: &[Dof],
-    size: Option<f64>,
+    shape: StepShape,
     seconds: f64,
     recorder: &mut Recorder,
     bar: &ProgressBar,
@@ -212,10 +217,7 @@ pub fn run_steps_recorded(
     let mut stopped = false;
     let mut failure: Option<tether_recordings::RecordingError> = None;
     for (k, d) in dofs.iter().enumerate() {
-        let mut goal = StepGoal::thesis(*d, seconds);
-        if let Some(sz) = size {
-            goal.size = sz;
-        }
+        let goal = shape.goal(*d, seconds);
         let t_off = k as f64 * (seconds + RUN_GAP_S);
         let tick_off = k as u64 * (ticks_per_run + (RUN_GAP_S * s.cfg.controller_rate_hz) as u64);
         let unit = if d.is_rotation() { "rad" } else { "m" };
@@ -302,21 +304,45 @@ pub fn run_steps_recorded(
     Ok((runs, stopped))
 }
 
+/// What each step response steps: the size (None: the thesis's 1 m / 0.5 rad) and the ramp
+/// (None: the raw step).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepShape {
+    /// Step size, m or rad.
+    pub size: Option<f64>,
+    /// Rate limits of a `GoalRamp`, m/s and rad/s.
+    pub ramp: Option<[f64; 2]>,
+}
+
+impl StepShape {
+    /// The thesis's steps: its sizes, raw.
+    pub const THESIS: StepShape = StepShape {
+        size: None,
+        ramp: None,
+    };
+
+    fn goal(&self, dof: Dof, seconds: f64) -> StepGoal {
+        let mut goal = StepGoal::thesis(dof, seconds);
+        if let Some(sz) = self.size {
+            goal.size = sz;
+        }
+        goal.ramp = self.ramp;
+        goal
+    }
+}
+
 /// Runs the given DoFs' step responses in parallel.
 pub fn run_steps(
     s: &Setup,
     scenario: &Scenario,
     dofs: &[Dof],
-    size: Option<f64>,
+    shape: StepShape,
     seconds: f64,
     trace: bool,
     bar: &ProgressBar,
 ) -> anyhow::Result<Vec<StepRun>> {
     Ok(s.parallel(bar).map(dofs.len(), &|i| {
-        let mut goal = StepGoal::thesis(dofs[i], seconds);
-        if let Some(sz) = size {
-            goal.size = sz;
-        }
+        let goal = shape.goal(dofs[i], seconds);
         step_response(&s.spec, &s.cfg, scenario, &goal, trace)
     })?)
 }
@@ -342,6 +368,10 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         return run_over_link(a, &s, &dofs, l, cancel);
     }
     let scenario = Scenario::in_current(s.plant.clone(), Vector3::from(a.current));
+    let shape = StepShape {
+        size: a.size,
+        ramp: a.ramp,
+    };
     let bar = progress(dofs.len() as u64, "steps", a.json);
     let t0 = Instant::now();
     let vehicle_name = a
@@ -355,11 +385,11 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         .record
         .start(&format!("step {} ({vehicle_name})", s.spec.kind), &s.plant)?
     {
-        None => run_steps(&s, &scenario, &dofs, a.size, a.seconds, a.trace, &bar)?,
+        None => run_steps(&s, &scenario, &dofs, shape, a.seconds, a.trace, &bar)?,
         Some(mut rec) => {
             // With a recording, trace so the recorded samples and the printed metrics agree.
             let (runs, st) =
-                run_steps_recorded(&s, &scenario, &dofs, a.size, a.seconds, &mut rec, &bar)?;
+                run_steps_recorded(&s, &scenario, &dofs, shape, a.seconds, &mut rec, &bar)?;
             stopped = st;
             rec.finish().context("closing the recording")?;
             runs
@@ -386,6 +416,7 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             "rate_hz": s.cfg.controller_rate_hz,
             "allocation": s.cfg.allocation.name(),
             "seconds": a.seconds,
+            "ramp": a.ramp.map(|[v, w]| json!({"rate_m_s": v, "rate_rad_s": w})),
             "current_ned_m_s": a.current,
             "wall_seconds": t0.elapsed().as_secs_f64(),
             "stopped_by_signal": stopped,
@@ -395,7 +426,7 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         println!(
-            "{} step responses ({} s each, {} Hz controller, {} allocation{}), thesis Table 6.3 beside:",
+            "{} step responses ({} s each, {} Hz controller, {} allocation{}{}), thesis Table 6.3 beside:",
             kind,
             a.seconds,
             s.cfg.controller_rate_hz,
@@ -404,7 +435,10 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
                 format!(", λ = {}", s.spec.lambda)
             } else {
                 String::new()
-            }
+            },
+            a.ramp.map_or(String::new(), |[v, w]| format!(
+                ", ramped at {v} m/s, {w} rad/s (the thesis: raw steps)"
+            ))
         );
         println!(
             "  {:<6} {:>8} {:>13} {:>11} {:>12} {:>9} {:>9} | {:>9} {:>9}",
