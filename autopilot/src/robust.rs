@@ -33,13 +33,13 @@ impl SmcGains {
     /// 0.8/s → 7.3 s, rotations 1.5/s → 3.9 s, inside the model-based PID's 9.9–10.7 s and
     /// 4.4–4.5 s; k = 5/s) and from issue #32's moves study (K and Φ: a boundary layer wide
     /// enough to hold the disturbance in its linear part). Inside the layer the gain on s is
-    /// K_D + K/Φ (200 N·s/m, 20 N·m·s/rad with K_D); outside it falls to K_D alone. The Munk
-    /// moments of a 1.4 m/s relative flow reach ≈ 10 N·m, and they grow with the attitude error
-    /// (a negative stiffness ≈ (Z_ẇ − X_u̇)·u_r² ≈ 20 N·m/rad). With [`SmcGains::THIN_LAYER`]'s
-    /// K = 1 N·m the steady s sat outside the layer, the loop's stiffness there (2Λ·K_D ≈ 4
-    /// N·m/rad) lost to the Munk moment, and pitch and yaw limit-cycled by up to 1.2 rad; K
-    /// and Φ ten times larger keep the same gains inside a layer ten times wider: K = 100 N
-    /// (≈ the horizontal thrust), 10 N·m.
+    /// K_D + K/Φ (200 N·s/m and 20 N·m·s/rad besides K_D); outside it falls to K_D alone. The
+    /// Munk moments of a 1.4 m/s relative flow reach ≈ 9 N·m and grow with the attitude error
+    /// (a negative stiffness ≈ (X_u̇ − Z_ẇ)·U² ≈ 18 N·m/rad against z_g·W ≈ 2.3). With
+    /// [`SmcGains::THIN_LAYER`]'s K = 1 N·m the steady s sat outside the layer, the loop's
+    /// stiffness there (2Λ·K_D ≈ 4 N·m/rad) lost to the Munk moment, and pitch and yaw
+    /// limit-cycled by up to 1.2 rad; K and Φ ten times larger keep the same gains inside a
+    /// layer ten times wider: K = 100 N (≈ the horizontal thrust), 10 N·m.
     pub const DEFAULT: SmcGains = SmcGains {
         lambda: [0.8, 0.8, 0.8, 1.5, 1.5, 1.5],
         reach_rate: 5.0,
