@@ -475,7 +475,7 @@ mod tests {
         let eta = Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0);
         let mut c = SlidingMode::new(g, model, AntiWindup::None);
         c.update(0.01, &input(eta, Vector6::zeros(), eta));
-        // The vehicle moving at 0.02 m/s in surge on goal: s = −0.02 (inside Φ = 0.05): the
+        // The vehicle moving at 0.02 m/s in surge on goal: s = −0.02 (inside Φ = 0.5): the
         // feedback is (K_D + K/Φ)·s on top of the model's damping feed-forward.
         let nu = Vector6::new(0.02, 0.0, 0.0, 0.0, 0.0, 0.0);
         let mut c2 = c.clone();
