@@ -9,6 +9,7 @@ pub mod allocation;
 pub mod closed_loop;
 pub mod controller;
 pub mod experiments;
+pub mod fixtures;
 pub mod metrics;
 pub mod modes;
 pub mod navigation;

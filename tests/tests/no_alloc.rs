@@ -7,9 +7,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use nalgebra::{Vector3, Vector6};
-use tether_autopilot::{
-    AllocationMethod, Allocator, ControlInput, ControllerKind, ControllerSpec, HoldMask, Reference,
-};
+use tether_autopilot::{AllocationMethod, Allocator, ControllerKind, ControllerSpec};
 use tether_plant::{Actuation, Environment, Params, State, Vector8, step};
 
 struct Counting;
@@ -85,14 +83,7 @@ fn controller_iterations_and_allocation_do_not_allocate() {
         .filter(|m| **m != AllocationMethod::Optimal)
         .map(|m| Allocator::new(&params, *m))
         .collect();
-    let mut input = ControlInput {
-        eta: Vector6::new(0.3, -0.2, 10.4, 0.05, -0.03, 0.2),
-        nu: Vector6::new(0.1, 0.05, -0.02, 0.01, 0.02, -0.03),
-        reference: Reference::hold(Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.5)),
-        current_ned_m_s: Vector3::new(0.2, 0.2, 0.0),
-        mask: HoldMask::ALL,
-        tau_achieved: Some(Vector6::new(5.0, -2.0, 3.0, 0.1, 0.0, 0.4)),
-    };
+    let mut input = tether_autopilot::fixtures::control_input();
     counting(true);
     let before = allocations();
     let mut sum = 0.0;

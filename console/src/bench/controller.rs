@@ -3,29 +3,19 @@
 
 use std::hint::black_box;
 
-use nalgebra::{Vector3, Vector6};
+use nalgebra::Vector6;
 use serde_json::json;
 
 use super::{ControllerBench, THESIS_LINEAR_MS, THESIS_MODEL_BASED_MS, navigation, time_ns};
 
 pub(super) fn controller(b: &ControllerBench) -> anyhow::Result<()> {
-    use tether_autopilot::{
-        AllocationMethod, Allocator, ControlInput, ControllerKind, ControllerSpec, HoldMask,
-        Reference,
-    };
+    use tether_autopilot::{AllocationMethod, Allocator, ControllerKind, ControllerSpec};
     anyhow::ensure!(
         b.iterations > 0 && b.runs > 0,
         "--iterations and --runs must be > 0"
     );
     let params = tether_plant::Params::bluerov2_heavy();
-    let input = ControlInput {
-        eta: Vector6::new(0.3, -0.2, 10.4, 0.05, -0.03, 0.2),
-        nu: Vector6::new(0.1, 0.05, -0.02, 0.01, 0.02, -0.03),
-        reference: Reference::hold(Vector6::new(1.0, 0.0, 10.0, 0.0, 0.0, 0.5)),
-        current_ned_m_s: Vector3::new(0.2, 0.2, 0.0),
-        mask: HoldMask::ALL,
-        tau_achieved: Some(Vector6::new(5.0, -2.0, 3.0, 0.1, 0.0, 0.4)),
-    };
+    let input = tether_autopilot::fixtures::control_input();
     let mut results = Vec::new();
     for kind in ControllerKind::ALL {
         let mut c = ControllerSpec::thesis(kind).build();
@@ -59,13 +49,7 @@ pub(super) fn controller(b: &ControllerBench) -> anyhow::Result<()> {
     });
     let nav = navigation::navigation_ns(b.iterations / 10 + 1, b.runs);
     // Issue #32's reference shaping: the goal ramp's reference at one tick's time.
-    let ramp = tether_autopilot::reference::GoalRamp::new(
-        &Vector6::new(0.0, 0.0, 12.0, 0.0, 0.0, -2.9),
-        &Vector6::new(0.8, 2.4, 11.6, 0.0, 0.0, 1.6),
-        0.0,
-        0.25,
-        0.25,
-    );
+    let ramp = tether_autopilot::fixtures::goal_ramp();
     let ramp_ns = time_ns(b.iterations, b.runs, |i| {
         black_box(ramp.at(black_box((i % 2000) as f64 * 0.01)));
     });
