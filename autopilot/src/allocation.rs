@@ -85,6 +85,10 @@ pub struct Allocation {
     pub saturated: u8,
     /// Which thrusters are at their limit: bit k for thruster T(k+1).
     pub saturated_mask: u8,
+    /// `optimal` only: the solver reported no solution and these forces are the null-space
+    /// redistribution's instead (never seen on the BlueROV2; counted by the callers that
+    /// report allocation, e.g. the closed loop's [`crate::ClosedLoop::solver_fallbacks`]).
+    pub solver_fallback: bool,
 }
 
 impl Allocation {
@@ -184,6 +188,7 @@ impl Allocator {
     pub fn allocate(&self, tau: &Vector6<f64>) -> Allocation {
         let (neg, pos) = self.limits();
         let f = self.t_pinv * tau;
+        let mut solver_fallback = false;
         let forces = match self.method {
             AllocationMethod::Pinv => f.map(|x| x.clamp(-neg, pos)),
             AllocationMethod::Scaled => {
@@ -200,9 +205,11 @@ impl Allocator {
                 if inside {
                     f
                 } else {
-                    // A solver failure (not seen) falls back to redistribution.
-                    self.optimal(tau)
-                        .unwrap_or_else(|| self.redistribute(tau, f))
+                    // A solver failure (not seen) falls back to redistribution, flagged.
+                    self.optimal(tau).unwrap_or_else(|| {
+                        solver_fallback = true;
+                        self.redistribute(tau, f)
+                    })
                 }
             }
         };
@@ -221,6 +228,7 @@ impl Allocator {
             tau_achieved: self.t * achieved,
             saturated,
             saturated_mask,
+            solver_fallback,
         }
     }
 
@@ -283,6 +291,8 @@ impl Allocator {
             .tol_ktratio(1e-5)
             .input_sparse_dropzeros(false)
             .build()
+            // Settings or a problem Clarabel refuses are a solver failure: `allocate` flags it
+            // (`Allocation::solver_fallback`) and redistributes instead.
             .ok()?;
         DefaultSolver::new(&p, &[0.0; 8], &a, &b, &cones, settings).ok()
     }
@@ -450,6 +460,7 @@ mod tests {
         ];
         for tau in &taus {
             let a = opt.allocate(tau);
+            assert!(!a.solver_fallback, "{tau}: the solver solved it");
             let at_limit = a
                 .forces_n
                 .iter()

@@ -101,6 +101,8 @@ pub struct ClosedLoop {
     same_thrusters: bool,
     /// The sensors and the EKF when the loop flies on estimates (`None`: on the truth).
     navigator: Option<Box<Navigator>>,
+    /// Ticks whose optimal allocation fell back to redistribution (its solver failed).
+    solver_fallbacks: u64,
 }
 
 impl ClosedLoop {
@@ -130,6 +132,7 @@ impl ClosedLoop {
             current_estimate_ned_m_s,
             last,
             navigator: None,
+            solver_fallbacks: 0,
         };
         if spec.navigation.is_ekf() {
             lp.navigate(&spec.navigation, &spec.model, spec.navigation.seed);
@@ -212,6 +215,7 @@ impl ClosedLoop {
             return Err(SimError::NonFinite("controller output"));
         }
         self.last = self.allocator.allocate(&tau);
+        self.solver_fallbacks += u64::from(self.last.solver_fallback);
         let actuation = if self.same_thrusters {
             Actuation::BodyWrench(self.last.tau_achieved)
         } else {
@@ -231,6 +235,12 @@ impl ClosedLoop {
             );
         }
         Ok(&self.last)
+    }
+
+    /// Ticks whose optimal allocation fell back to redistribution because its solver reported
+    /// no solution (0 in every run measured; see [`Allocation::solver_fallback`]).
+    pub fn solver_fallbacks(&self) -> u64 {
+        self.solver_fallbacks
     }
 
     /// Plant state now.

@@ -563,7 +563,7 @@ impl RoundTrips<'_> {
 }
 
 /// The MAVLink round trip: COMMAND_LONG → COMMAND_ACK, and the ATTITUDE rate.
-fn mavlink_link(b: &LinkBench, address: &str) -> anyhow::Result<()> {
+fn mavlink_link(b: &LinkBench, address: &tether_transport::Address) -> anyhow::Result<()> {
     use std::time::Duration;
     use tether_transport::{ConnectOptions, Link, LinkClock, MavlinkLink, SimConfig};
     let plant = tether_plant::Params::bluerov2_heavy();

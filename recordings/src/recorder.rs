@@ -605,14 +605,19 @@ fn parse_url(url: &str) -> Result<ProxyUri, RecordingError> {
     })
 }
 
+/// A `--rerun` value that is not `spawn`, `connect` or `connect=URL`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("expected spawn, connect or connect=URL, got {0:?}")]
+pub struct RerunArgError(pub String);
+
 /// Parses `spawn`, `connect` or `connect=URL` (the `--rerun` option).
-pub fn parse_rerun_arg(text: &str) -> Result<SinkSpec, String> {
+pub fn parse_rerun_arg(text: &str) -> Result<SinkSpec, RerunArgError> {
     match text {
         "spawn" => Ok(SinkSpec::Spawn),
         "connect" => Ok(SinkSpec::Connect(DEFAULT_VIEWER_URL.to_owned())),
         t => match t.strip_prefix("connect=") {
             Some(url) if !url.is_empty() => Ok(SinkSpec::Connect(url.to_owned())),
-            _ => Err(format!("expected spawn, connect or connect=URL, got {t:?}")),
+            _ => Err(RerunArgError(t.to_owned())),
         },
     }
 }

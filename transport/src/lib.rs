@@ -5,6 +5,7 @@
 //!
 //! Dependency direction: `plant` ← `autopilot` ← `transport` ← `console`.
 
+pub mod address;
 pub mod link;
 pub mod mavlink;
 pub mod sim;
@@ -12,6 +13,7 @@ pub mod spec;
 pub mod wire;
 pub mod zenoh_link;
 
+pub use address::{Address, AddressError};
 pub use link::{
     CancelToken, Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint,
     SimControl, StopReason, Telemetry, VehicleMode,

@@ -182,6 +182,15 @@ impl Vehicle {
         }
     }
 
+    /// Disarms with the thrusters neutral ([`Command::NEUTRAL`], which cannot fail the
+    /// validation of [`Vehicle::apply`]): what a vehicle does when its console is lost or it
+    /// stops.
+    pub(crate) fn neutral(&mut self) {
+        self.armed = false;
+        self.u = Vector8::zeros();
+        self.last_command_t_s = self.t_s();
+    }
+
     pub(crate) fn apply(&mut self, cmd: &Command) -> Result<(), LinkError> {
         cmd.validate()?;
         self.armed = cmd.armed;

@@ -5,6 +5,7 @@
 use std::fmt;
 use std::str::FromStr;
 
+use crate::address::Address;
 use crate::link::{Link, LinkClock, LinkError};
 use crate::mavlink::{MavlinkLink, MavlinkOptions};
 use crate::sim::{EmbeddedSim, SimConfig};
@@ -23,30 +24,47 @@ pub enum LinkSpec {
     /// A MAVLink (ArduSub) vehicle at a rust-mavlink address (`udpin:0.0.0.0:14550`, ...).
     Mavlink {
         /// The address, as rust-mavlink's `connect` takes it.
-        address: String,
+        address: Address,
     },
 }
 
 /// Characters a Zenoh key chunk (a vehicle id) may not contain.
 pub const FORBIDDEN_ID_CHARS: [char; 6] = ['/', '*', '$', '?', '#', '@'];
 
+/// Why a string is not a vehicle id.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum VehicleIdError {
+    /// The empty string.
+    #[error("the vehicle id is empty")]
+    Empty,
+    /// A character a Zenoh key chunk may not hold.
+    #[error(
+        "vehicle id {id:?} contains {found:?}; a vehicle id is one key chunk without / * $ ? # @ or spaces"
+    )]
+    Forbidden {
+        /// The id given.
+        id: String,
+        /// The first forbidden character.
+        found: char,
+    },
+}
+
 /// Checks a vehicle id: non-empty, one key chunk, no wildcard or reserved characters.
-pub fn validate_vehicle_id(id: &str) -> Result<(), String> {
+pub fn validate_vehicle_id(id: &str) -> Result<(), VehicleIdError> {
     if id.is_empty() {
-        return Err("the vehicle id is empty".into());
+        return Err(VehicleIdError::Empty);
     }
     if let Some(c) = id
         .chars()
         .find(|c| FORBIDDEN_ID_CHARS.contains(c) || c.is_whitespace() || c.is_control())
     {
-        return Err(format!(
-            "vehicle id {id:?} contains {c:?}; a vehicle id is one key chunk without / * $ ? # @ or spaces"
-        ));
+        return Err(VehicleIdError::Forbidden {
+            id: id.to_owned(),
+            found: c,
+        });
     }
     Ok(())
 }
-
-const MAVLINK_SCHEMES: [&str; 5] = ["udpin", "udpout", "udpbcast", "tcpin", "tcpout"];
 
 impl FromStr for LinkSpec {
     type Err = LinkError;
@@ -60,22 +78,19 @@ impl FromStr for LinkSpec {
             return Ok(LinkSpec::Sim);
         }
         if let Some(id) = s.strip_prefix("zenoh:") {
-            validate_vehicle_id(id).map_err(bad)?;
+            validate_vehicle_id(id).map_err(|e| bad(e.to_string()))?;
             return Ok(LinkSpec::Zenoh {
                 vehicle_id: id.to_owned(),
             });
         }
         if let Some(addr) = s.strip_prefix("mavlink:") {
-            let scheme = addr.split(':').next().unwrap_or_default();
-            if !MAVLINK_SCHEMES.contains(&scheme) || addr.split(':').count() != 3 {
-                return Err(bad(format!(
-                    "MAVLink address {addr:?}: expected <{}>:<host>:<port>",
-                    MAVLINK_SCHEMES.join("|")
-                )));
-            }
-            return Ok(LinkSpec::Mavlink {
-                address: addr.to_owned(),
-            });
+            let address = Address::parse(addr).map_err(|e| {
+                bad(format!(
+                    "{e}; expected <{}>:<host>:<port>",
+                    crate::address::MAVLINK_SCHEMES.join("|")
+                ))
+            })?;
+            return Ok(LinkSpec::Mavlink { address });
         }
         Err(bad("unknown link kind".into()))
     }
@@ -167,6 +182,8 @@ mod tests {
             "zenoh:rov1",
             "mavlink:udpin:0.0.0.0:14550",
             "mavlink:tcpout:127.0.0.1:5760",
+            // One address parser (socket's and the spec's disagreed on IPv6 before #28).
+            "mavlink:udpin:[::1]:14550",
         ] {
             let spec: LinkSpec = s.parse().unwrap();
             assert_eq!(spec.to_string(), s);

@@ -274,7 +274,7 @@ impl Shared {
             self.commander = None;
             if self.vehicle.armed() {
                 // Thrusters neutral, disarm.
-                self.vehicle.apply(&Command::NEUTRAL).ok();
+                self.vehicle.neutral();
                 self.needs_rearm = true;
                 self.console_lost = true;
                 self.failsafe_reason = Some(format!(
@@ -301,9 +301,9 @@ pub fn serve(
     cancel: &CancelToken,
     log: &mut dyn FnMut(&str),
 ) -> Result<StatusMsg, LinkError> {
-    validate_vehicle_id(&cfg.vehicle_id).map_err(|why| LinkError::BadSpec {
+    validate_vehicle_id(&cfg.vehicle_id).map_err(|e| LinkError::BadSpec {
         spec: cfg.vehicle_id.clone(),
-        why,
+        why: e.to_string(),
     })?;
     if !(cfg.telemetry_hz.is_finite() && cfg.telemetry_hz > 0.0) {
         return Err(LinkError::Invalid {
@@ -401,6 +401,8 @@ pub fn serve(
     };
     let publish_status = |st: &StatusMsg| {
         if let Ok(bytes) = serde_json::to_vec(st) {
+            // Status is republished every second and on every change; a dropped one is
+            // replaced by the next (queries are answered from the vehicle, not from this).
             status_pub.put(bytes).wait().ok();
         }
     };
@@ -533,7 +535,7 @@ pub fn serve(
             return Err(LinkError::Closed("the command thread panicked"));
         }
         let mut g = lock(&shared);
-        g.vehicle.apply(&Command::NEUTRAL).ok();
+        g.vehicle.neutral();
         let st = g.status();
         drop(g);
         publish_status(&st);
@@ -592,6 +594,7 @@ pub fn list_vehicles(
         let mut status = None;
         while let Ok(r) = replies.recv() {
             if let Ok(s) = r.result() {
+                // A reply that does not parse is a vehicle without a status (listed as such).
                 status = StatusMsg::parse(&s.payload().to_bytes()).ok();
             }
         }
@@ -659,9 +662,9 @@ impl ZenohLink {
         opts: &ZenohOptions,
         timeout: Duration,
     ) -> Result<ZenohLink, LinkError> {
-        validate_vehicle_id(id).map_err(|why| LinkError::BadSpec {
+        validate_vehicle_id(id).map_err(|e| LinkError::BadSpec {
             spec: format!("zenoh:{id}"),
-            why,
+            why: e.to_string(),
         })?;
         let session = open_session(opts)?;
         let inbox: Arc<(Mutex<Inbox>, std::sync::Condvar)> = Arc::default();
@@ -762,6 +765,7 @@ impl ZenohLink {
                 .map_err(zerr("querying the vehicle's status"))?;
             while let Ok(r) = replies.recv() {
                 if let Ok(s) = r.result() {
+                    // A reply that does not parse counts as none (the error below says so).
                     st = StatusMsg::parse(&s.payload().to_bytes()).ok();
                 }
             }

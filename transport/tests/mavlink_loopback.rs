@@ -66,7 +66,7 @@ impl Drop for Vehicle {
 /// The ground station of the vehicle listening on `port`.
 fn ground_station(port: u16) -> MavlinkLink {
     MavlinkLink::connect(
-        &format!("udpout:127.0.0.1:{port}"),
+        &tether_transport::Address::UdpOut(format!("127.0.0.1:{port}")),
         &MavlinkOptions::default(),
         &Params::bluerov2_heavy(),
         Duration::from_secs(5),

@@ -31,6 +31,7 @@ pub fn bollard_pull(
     let curve = *plant.thrust_curve();
     let t = plant.t();
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xB0_11A2D);
+    // σ > 0 and finite after the max (the option is checked by the caller): never None.
     let noise = Normal::new(0.0, load_cell_noise_n.max(1e-300)).ok();
     let mut out = Vec::new();
     for j in 0..tether_plant::THRUSTER_COUNT {

@@ -79,6 +79,7 @@ pub fn identify_dof_with(
 ) -> Result<DofEstimate, SysidError> {
     let i = dof.index();
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ ((i as u64 + 1) << 32));
+    // σ > 0 after the max; a non-finite σ (refused by the noise model's checks) gives None.
     let gauss = |s: f64| Normal::new(0.0, s.max(1e-300)).ok();
     let (nv, na) = (gauss(noise.velocity(dof)), gauss(noise.accel(dof)));
     let draw = |d: &Option<Normal<f64>>, on: bool, rng: &mut ChaCha8Rng| -> f64 {

@@ -131,7 +131,7 @@ fn run_one(
         return Ok(Outcome::Invalid(format!(
             "{}: this mission sets the current, the uncertainty or an outage; link {spec} is not a simulator{}",
             path.display(),
-            if spec.to_string().starts_with("mavlink:") {
+            if matches!(spec, LinkSpec::Mavlink { .. }) {
                 " (ArduSub SITL on tether's physics: give --sim-control 127.0.0.1:9003, +10 per instance)"
             } else {
                 ""

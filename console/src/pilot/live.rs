@@ -465,6 +465,7 @@ pub fn run(
     };
     let stop = match (&hangup, cfg.on_hangup) {
         (Some(why), OnHangup::StationKeep) => {
+            // The tick thread ended already if the send fails: nothing is left to hold.
             stop_tx
                 .send(TickMsg::HoldPosition(format!(
                     "failsafe: terminal lost ({why}): station keeping with nobody at the sticks until SIGINT/SIGTERM (--on-hangup station-keep)"

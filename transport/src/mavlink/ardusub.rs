@@ -10,6 +10,66 @@
 use nalgebra::{Matrix6, Vector6};
 use tether_plant::{Matrix6x8, Params, Vector8};
 
+/// What ArduSub's side of the link refuses: a MANUAL_CONTROL out of range, a vehicle geometry
+/// its motor layout cannot drive, a parameter it does not have or cannot take.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ArduSubError {
+    /// A MANUAL_CONTROL axis outside its range (the message must not move the vehicle).
+    #[error("{axis} = {value} outside {lo}..1000")]
+    StickOutOfRange {
+        /// The axis (`x`, `y`, `z`, `r`, `s`, `t`).
+        axis: &'static str,
+        /// The value sent.
+        value: i16,
+        /// The axis's lower bound (−1000, or 0 for the throttle z).
+        lo: i16,
+    },
+    /// No thruster of the geometry points like one of ArduSub's motors.
+    #[error("no thruster matches ArduSub motor M{motor} (factors {factors:?})")]
+    NoMotorMatch {
+        /// The motor, 1-based.
+        motor: usize,
+        /// Its mixer factors (roll, pitch, yaw, throttle, forward, lateral).
+        factors: [f64; 6],
+    },
+    /// Two of ArduSub's motors match the same thruster.
+    #[error("ArduSub motors M{first} and M{second} both match thruster T{thruster}")]
+    MotorsShareThruster {
+        /// The first motor, 1-based.
+        first: usize,
+        /// The second motor, 1-based.
+        second: usize,
+        /// The thruster, 1-based.
+        thruster: usize,
+    },
+    /// The mixer's wrench matrix is singular on this geometry.
+    #[error("ArduSub's mixer cannot give every wrench on this vehicle")]
+    MixerSingular,
+    /// A parameter this vehicle does not have.
+    #[error("unknown parameter {0:?}")]
+    UnknownParameter(String),
+    /// A parameter value outside its range (or not finite).
+    #[error("{name} = {value}: expected {min}..{max}")]
+    ParameterOutOfRange {
+        /// The parameter.
+        name: String,
+        /// The value sent.
+        value: f32,
+        /// Its range.
+        min: f32,
+        /// Its range.
+        max: f32,
+    },
+    /// A fractional value for an integer parameter.
+    #[error("{name} = {value}: expected a whole number")]
+    ParameterNotWhole {
+        /// The parameter.
+        name: String,
+        /// The value sent.
+        value: f32,
+    },
+}
+
 /// ArduSub's flight modes (ArduSub/mode.h), `custom_mode` of HEARTBEAT and SET_MODE.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SubMode {
@@ -204,14 +264,14 @@ impl Sticks {
         s: Option<i16>,
         t: Option<i16>,
         buttons: u16,
-    ) -> Result<Sticks, String> {
-        let axis = |name: &str, v: i16, lo: i16, neutral: i16| -> Result<i16, String> {
+    ) -> Result<Sticks, ArduSubError> {
+        let axis = |axis: &'static str, v: i16, lo: i16, neutral: i16| {
             if v == i16::MAX {
                 Ok(neutral)
             } else if (lo..=1000).contains(&v) {
                 Ok(v)
             } else {
-                Err(format!("{name} = {v} outside {lo}..1000"))
+                Err(ArduSubError::StickOutOfRange { axis, value: v, lo })
             }
         };
         Ok(Sticks {
@@ -649,7 +709,7 @@ pub struct MotorMap {
 impl MotorMap {
     /// The map for a vehicle with thrust configuration `t` (columns T1..T8); an error when
     /// the geometry does not have one thruster for each of ArduSub's motors.
-    pub fn from_geometry(t: &Matrix6x8) -> Result<MotorMap, String> {
+    pub fn from_geometry(t: &Matrix6x8) -> Result<MotorMap, ArduSubError> {
         let mut thruster = [usize::MAX; 8];
         let mut sign = [0i8; 8];
         for (i, f) in VECTORED_6DOF.iter().enumerate() {
@@ -670,18 +730,17 @@ impl MotorMap {
                 }
             }
             let Some((_, j, s)) = best else {
-                return Err(format!(
-                    "no thruster matches ArduSub motor M{} (factors {f:?})",
-                    i + 1
-                ));
+                return Err(ArduSubError::NoMotorMatch {
+                    motor: i + 1,
+                    factors: *f,
+                });
             };
             if let Some(k) = thruster.iter().position(|&x| x == j) {
-                return Err(format!(
-                    "ArduSub motors M{} and M{} both match thruster T{}",
-                    k + 1,
-                    i + 1,
-                    j + 1
-                ));
+                return Err(ArduSubError::MotorsShareThruster {
+                    first: k + 1,
+                    second: i + 1,
+                    thruster: j + 1,
+                });
             }
             thruster[i] = j;
             sign[i] = s;
@@ -736,11 +795,13 @@ pub struct WrenchMixer {
 impl WrenchMixer {
     /// For a vehicle `plant` whose full-stick wrench is `full`; an error when ArduSub's
     /// mixer cannot produce every wrench on this geometry.
-    pub fn new(plant: &Params, map: &MotorMap, full: Vector6<f64>) -> Result<WrenchMixer, String> {
+    pub fn new(
+        plant: &Params,
+        map: &MotorMap,
+        full: Vector6<f64>,
+    ) -> Result<WrenchMixer, ArduSubError> {
         let b = mixer_wrench_matrix(plant, map);
-        let b_inv = b
-            .try_inverse()
-            .ok_or_else(|| "ArduSub's mixer cannot give every wrench on this vehicle".to_owned())?;
+        let b_inv = b.try_inverse().ok_or(ArduSubError::MixerSingular)?;
         Ok(WrenchMixer { b_inv, full })
     }
 
@@ -993,16 +1054,22 @@ impl ParamSet {
 
     /// Sets `name` to `value`: an error naming the parameter, the value and the range when it
     /// is unknown, not finite, out of range or not a whole number for an integer parameter.
-    pub fn set(&mut self, name: &str, value: f32) -> Result<usize, String> {
-        let (i, def) = param(name).ok_or_else(|| format!("unknown parameter {name:?}"))?;
+    pub fn set(&mut self, name: &str, value: f32) -> Result<usize, ArduSubError> {
+        let (i, def) =
+            param(name).ok_or_else(|| ArduSubError::UnknownParameter(name.to_owned()))?;
         if !value.is_finite() || value < def.min || value > def.max {
-            return Err(format!(
-                "{name} = {value}: expected {}..{}",
-                def.min, def.max
-            ));
+            return Err(ArduSubError::ParameterOutOfRange {
+                name: name.to_owned(),
+                value,
+                min: def.min,
+                max: def.max,
+            });
         }
         if def.kind != ParamKind::Real32 && value.fract() != 0.0 {
-            return Err(format!("{name} = {value}: expected a whole number"));
+            return Err(ArduSubError::ParameterNotWhole {
+                name: name.to_owned(),
+                value,
+            });
         }
         self.values[i] = value;
         Ok(i)
@@ -1309,13 +1376,21 @@ mod tests {
         assert_eq!(p.get("FS_PILOT_TIMEOUT"), 3.0);
         assert!(p.set("FS_PILOT_TIMEOUT", 1.5).is_ok());
         assert_eq!(p.get("FS_PILOT_TIMEOUT"), 1.5);
-        let e = p.set("FS_PILOT_TIMEOUT", 9.0).unwrap_err();
+        let e = p.set("FS_PILOT_TIMEOUT", 9.0).unwrap_err().to_string();
         assert!(
             e.contains("FS_PILOT_TIMEOUT = 9") && e.contains("0.1..3"),
             "{e}"
         );
-        assert!(p.set("FS_GCS_ENABLE", 1.5).unwrap_err().contains("whole"));
-        assert!(p.set("NOPE", 1.0).unwrap_err().contains("unknown"));
+        assert!(
+            p.set("FS_GCS_ENABLE", 1.5)
+                .unwrap_err()
+                .to_string()
+                .contains("whole")
+        );
+        assert_eq!(
+            p.set("NOPE", 1.0),
+            Err(ArduSubError::UnknownParameter("NOPE".into()))
+        );
         assert!(p.set("JS_GAIN_DEFAULT", f32::NAN).is_err());
     }
 }

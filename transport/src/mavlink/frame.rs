@@ -62,6 +62,23 @@ const MAX_PARTIAL: usize = 1024;
 #[derive(Clone, PartialEq, Eq)]
 pub struct SigningKey(pub [u8; 32]);
 
+/// Why a key file holds no signing key.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum KeyFileError {
+    /// Not 32 bytes, and not UTF-8 text either.
+    #[error("{len} bytes: neither a 32-byte key nor a text passphrase")]
+    NotAKey {
+        /// The file's length.
+        len: usize,
+        /// Where the text is not UTF-8.
+        #[source]
+        source: std::str::Utf8Error,
+    },
+    /// Only whitespace.
+    #[error("the key file is empty")]
+    Empty,
+}
+
 impl std::fmt::Debug for SigningKey {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str("SigningKey(..)")
@@ -71,22 +88,20 @@ impl std::fmt::Debug for SigningKey {
 impl SigningKey {
     /// A key from a file: exactly 32 bytes are the key; anything else is a passphrase (its
     /// surrounding whitespace trimmed) hashed with SHA-256, as MAVProxy's `signing setup`.
-    pub fn from_file_bytes(bytes: &[u8]) -> Result<SigningKey, String> {
+    pub fn from_file_bytes(bytes: &[u8]) -> Result<SigningKey, KeyFileError> {
         if bytes.len() == 32 {
             let mut k = [0u8; 32];
             k.copy_from_slice(bytes);
             return Ok(SigningKey(k));
         }
         let text = std::str::from_utf8(bytes)
-            .map_err(|_| {
-                format!(
-                    "{} bytes: neither a 32-byte key nor a text passphrase",
-                    bytes.len()
-                )
+            .map_err(|source| KeyFileError::NotAKey {
+                len: bytes.len(),
+                source,
             })?
             .trim();
         if text.is_empty() {
-            return Err("the key file is empty".into());
+            return Err(KeyFileError::Empty);
         }
         Ok(SigningKey::from_passphrase(text))
     }

@@ -155,24 +155,20 @@ impl MavlinkLink {
     /// heartbeat and its first ATTITUDE. `plant` gives the thruster geometry that maps
     /// SERVO_OUTPUT_RAW onto T1..T8.
     pub fn connect(
-        address: &str,
+        addr: &Address,
         opts: &MavlinkOptions,
         plant: &Params,
         timeout: Duration,
     ) -> Result<MavlinkLink, LinkError> {
-        let describe = format!("mavlink:{address}");
-        let addr = Address::parse(address).map_err(|why| LinkError::BadSpec {
-            spec: describe.clone(),
-            why,
-        })?;
-        let map = MotorMap::from_geometry(plant.t()).map_err(|why| LinkError::Invalid {
+        let describe = format!("mavlink:{addr}");
+        let map = MotorMap::from_geometry(plant.t()).map_err(|e| LinkError::Invalid {
             what: "vehicle geometry",
-            why,
+            why: e.to_string(),
         })?;
         let mixer = WrenchMixer::new(plant, &map, tether_autopilot::pilot::max_pure_wrench(plant))
-            .map_err(|why| LinkError::Invalid {
+            .map_err(|e| LinkError::Invalid {
                 what: "vehicle geometry",
-                why,
+                why: e.to_string(),
             })?;
         let sim_control = match opts.sim_control {
             Some(a) => {
@@ -189,7 +185,7 @@ impl MavlinkLink {
         // ~30 s of ArduSub's streams at the rates asked (≈ 250 datagrams/s over UDP): a
         // ground station that stalls (a frozen process) reads what the vehicle said meanwhile,
         // its failsafe's STATUSTEXT included, instead of dropping it.
-        let ep = Endpoint::open(&addr, 8192)?;
+        let ep = Endpoint::open(addr, 8192)?;
         let shared: Arc<(Mutex<Shared>, Condvar)> = Arc::default();
         let stop = Arc::new(AtomicBool::new(false));
         let mut station = Station {
@@ -351,7 +347,7 @@ impl Drop for MavlinkLink {
         }
         self.stop.store(true, Ordering::SeqCst);
         if let Some(t) = self.thread.take() {
-            let _ = t.join();
+            super::socket::report_panic(t);
         }
     }
 }

@@ -108,6 +108,10 @@ pub struct JsonSitlStats {
     pub controls_applied: u64,
     /// Sim messages refused (malformed, out of range, an outage).
     pub controls_refused: u64,
+    /// Datagrams (state replies, control acks) the socket would not send.
+    pub send_failures: u64,
+    /// Trace rows that could not be written (the trace stops at the first).
+    pub trace_failures: u64,
 }
 
 const MAGIC_16: u16 = 18458;
@@ -177,6 +181,38 @@ pub fn state_json(
     )
 }
 
+/// Why the physics refused a simulator control (the text of its refusal ack).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+enum ControlRefusal {
+    /// Not a well-formed sim message for this vehicle.
+    #[error(transparent)]
+    Wire(#[from] crate::wire::WireError),
+    /// A message that carries no control.
+    #[error("no control in the message")]
+    NoControl,
+    /// A current with a non-finite component.
+    #[error("current {0:?} is not finite")]
+    CurrentNotFinite([f64; 3]),
+    /// A model uncertainty outside 0..1.
+    #[error("uncertainty = {0} must be in 0..1")]
+    Uncertainty(f64),
+    /// Link outages are the console's MAVLink link's, not the physics'.
+    #[error(
+        "an outage is the link's: the console's MAVLink link drops the telemetry itself \
+         (ArduSub cannot run without its physics)"
+    )]
+    LinkOutage,
+    /// Sensor outages: ArduSub's own sensors are the firmware's.
+    #[error(
+        "a sensor outage: ArduSub's JSON physics carries no DVL or USBL here, and its own \
+         sensors are the firmware's"
+    )]
+    SensorOutage,
+    /// The plant refused the new current.
+    #[error(transparent)]
+    Plant(#[from] tether_plant::SimError),
+}
+
 /// The water and the vehicle the plant runs with now (controls change them during a run).
 #[derive(Debug, Clone)]
 struct Plant {
@@ -187,15 +223,17 @@ struct Plant {
 
 impl Plant {
     /// Applies one sim message: what was done, or why not.
-    fn apply(&mut self, bytes: &[u8], sim: Option<&mut Simulator>) -> Result<String, String> {
-        let msg = SimMsg::parse(bytes, PHYSICS_ID).map_err(|e| e.to_string())?;
-        let ctl = msg
-            .control()
-            .ok_or_else(|| "no control in the message".to_owned())?;
+    fn apply(
+        &mut self,
+        bytes: &[u8],
+        sim: Option<&mut Simulator>,
+    ) -> Result<String, ControlRefusal> {
+        let msg = SimMsg::parse(bytes, PHYSICS_ID)?;
+        let ctl = msg.control().ok_or(ControlRefusal::NoControl)?;
         let text = match ctl {
             SimControl::SetCurrent(c) => {
                 if !c.iter().all(|x| x.is_finite()) {
-                    return Err(format!("current {c:?} is not finite"));
+                    return Err(ControlRefusal::CurrentNotFinite([c.x, c.y, c.z]));
                 }
                 self.env.current_ned_m_s = c;
                 format!(
@@ -205,30 +243,17 @@ impl Plant {
             }
             SimControl::SetUncertainty { fraction, seed } => {
                 if !(0.0..1.0).contains(&fraction) {
-                    return Err(format!("uncertainty = {fraction} must be in 0..1"));
+                    return Err(ControlRefusal::Uncertainty(fraction));
                 }
                 self.params = self.nominal.with_uncertainty(fraction, seed);
                 format!("model uncertainty ±{:.0} % (seed {seed})", fraction * 100.0)
             }
-            SimControl::Outage { .. } => {
-                return Err(
-                    "an outage is the link's: the console's MAVLink link drops the \
-                            telemetry itself (ArduSub cannot run without its physics)"
-                        .into(),
-                );
-            }
-            SimControl::SensorOutage { .. } => {
-                return Err(
-                    "a sensor outage: ArduSub's JSON physics carries no DVL or USBL \
-                            here, and its own sensors are the firmware's"
-                        .into(),
-                );
-            }
+            SimControl::Outage { .. } => return Err(ControlRefusal::LinkOutage),
+            SimControl::SensorOutage { .. } => return Err(ControlRefusal::SensorOutage),
         };
         if let Some(s) = sim {
             s.set_params(self.params.clone());
-            s.set_current(self.env.current_ned_m_s)
-                .map_err(|e| e.to_string())?;
+            s.set_current(self.env.current_ned_m_s)?;
         }
         Ok(text)
     }
@@ -242,9 +267,9 @@ pub fn serve_ardupilot_json(
     log: &mut dyn FnMut(&str),
     observe: &mut dyn FnMut(&PhysicsSample<'_>),
 ) -> Result<JsonSitlStats, LinkError> {
-    let map = MotorMap::from_geometry(cfg.sim.plant.t()).map_err(|why| LinkError::Invalid {
+    let map = MotorMap::from_geometry(cfg.sim.plant.t()).map_err(|e| LinkError::Invalid {
         what: "vehicle geometry",
-        why,
+        why: e.to_string(),
     })?;
     let sock = UdpSocket::bind(cfg.bind).map_err(|e| LinkError::Mavlink {
         what: "bind the JSON physics port",
@@ -262,11 +287,15 @@ pub fn serve_ardupilot_json(
                 why: format!("{}: {e}", p.display()),
             })?;
             let mut w = std::io::BufWriter::new(f);
-            let _ = w.flush();
-            let _ = writeln!(
+            writeln!(
                 w,
                 "t_s,x,y,z,roll,pitch,yaw,u,v,w,p,q,r,pwm1,pwm2,pwm3,pwm4,pwm5,pwm6,pwm7,pwm8"
-            );
+            )
+            .and_then(|()| w.flush())
+            .map_err(|e| LinkError::Mavlink {
+                what: "write the trace file",
+                why: format!("{}: {e}", p.display()),
+            })?;
             Some(w)
         }
         None => None,
@@ -321,7 +350,8 @@ pub fn serve_ardupilot_json(
                         text,
                     }
                 }
-                Err(text) => {
+                Err(why) => {
+                    let text = why.to_string();
                     stats.controls_refused += 1;
                     log(&format!(
                         "t = {t_s:.2} s: simulator control refused: {text}"
@@ -333,8 +363,11 @@ pub fn serve_ardupilot_json(
                     }
                 }
             };
-            if let Ok(b) = serde_json::to_vec(&ack) {
-                let _ = c.send_to(&b, from);
+            if let Ok(b) = serde_json::to_vec(&ack)
+                && c.send_to(&b, from).is_err()
+            {
+                // The sender is gone; it resends a control it wants acknowledged.
+                stats.send_failures += 1;
             }
         }
         let (n, from) = match sock.recv_from(&mut buf) {
@@ -361,8 +394,11 @@ pub fn serve_ardupilot_json(
         if last_frame == Some(pkt.frame_count) {
             // SITL resends when it missed our answer: answer again, do not step again.
             stats.repeated += 1;
-            if let Some((to, msg)) = &last_reply {
-                let _ = sock.send_to(msg.as_bytes(), to);
+            if let Some((to, msg)) = &last_reply
+                && sock.send_to(msg.as_bytes(), to).is_err()
+            {
+                // SITL resends again if it still wants the answer.
+                stats.send_failures += 1;
             }
             continue;
         }
@@ -411,7 +447,11 @@ pub fn serve_ardupilot_json(
             &(st.ned_from_body * v),
             [q.w, q.i, q.j, q.k],
         );
-        let _ = sock.send_to(msg.as_bytes(), from);
+        if sock.send_to(msg.as_bytes(), from).is_err() {
+            // SITL resends the frame when no answer comes; the repeat is answered from
+            // `last_reply` without stepping again.
+            stats.send_failures += 1;
+        }
         last_reply = Some((from, msg));
         stats.packets += 1;
         if stats.packets % u64::from(cfg.observe_every.max(1)) == 0 {
@@ -432,11 +472,10 @@ pub fn serve_ardupilot_json(
                 current_ned_m_s: s.env().current_ned_m_s,
             });
         }
-        if let Some(t) = trace.as_mut()
-            && stats.packets % u64::from(cfg.trace_every.max(1)) == 0
-        {
-            let p = pkt.pwm;
-            let _ = writeln!(
+        let traced = match trace.as_mut() {
+            Some(t) if stats.packets % u64::from(cfg.trace_every.max(1)) == 0 => {
+                let p = pkt.pwm;
+                writeln!(
                 t,
                 "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{},{},{},{},{}",
                 t_s,
@@ -460,13 +499,25 @@ pub fn serve_ardupilot_json(
                 p[5],
                 p[6],
                 p[7]
-            );
-            // Readable while it runs (tests poll it).
-            let _ = t.flush();
+            )
+                // Readable while it runs (tests poll it).
+                .and_then(|()| t.flush())
+            }
+            _ => Ok(()),
+        };
+        if let Err(e) = traced {
+            stats.trace_failures += 1;
+            log(&format!(
+                "t = {t_s:.2} s: trace file: {e}; the trace stops here"
+            ));
+            trace = None;
         }
     }
-    if let Some(t) = trace.as_mut() {
-        let _ = t.flush();
+    if let Some(t) = trace.as_mut()
+        && let Err(e) = t.flush()
+    {
+        stats.trace_failures += 1;
+        log(&format!("trace file: {e}; its last rows are lost"));
     }
     if let Some(s) = &sim {
         stats.t_s = t_s;
@@ -563,7 +614,8 @@ mod tests {
                 Some(&mut sim),
             )
             .unwrap_err();
-        assert!(why.contains("the link's"), "{why}");
+        assert_eq!(why, ControlRefusal::LinkOutage);
+        assert!(why.to_string().contains("the link's"), "{why}");
         // Another vehicle's message, and garbage: refused, the plant unchanged.
         let other = serde_json::to_vec(&SimMsg::of(&current, "rov1", "t")).unwrap();
         assert!(plant.apply(&other, Some(&mut sim)).is_err());

@@ -30,50 +30,7 @@ pub(crate) struct Inbound {
     pub(crate) stream: bool,
 }
 
-/// A parsed address.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Address {
-    /// Listen for datagrams on this address, answer whoever sent (udpin).
-    UdpIn(String),
-    /// Send datagrams to this address from an ephemeral port (udpout).
-    UdpOut(String),
-    /// Broadcast datagrams to this address (udpbcast).
-    UdpBcast(String),
-    /// Accept TCP clients on this address (tcpin).
-    TcpIn(String),
-    /// Connect to a TCP server (tcpout).
-    TcpOut(String),
-}
-
-impl Address {
-    /// Parses `udpin:HOST:PORT` and the other forms.
-    pub fn parse(s: &str) -> Result<Address, String> {
-        let (scheme, rest) = s
-            .split_once(':')
-            .ok_or_else(|| format!("MAVLink address {s:?}: expected <scheme>:<host>:<port>"))?;
-        let ok = rest
-            .rsplit_once(':')
-            .is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok());
-        if !ok {
-            return Err(format!(
-                "MAVLink address {s:?}: expected <scheme>:<host>:<port> with a port 0..65535"
-            ));
-        }
-        let a = rest.to_owned();
-        Ok(match scheme {
-            "udpin" => Address::UdpIn(a),
-            "udpout" => Address::UdpOut(a),
-            "udpbcast" => Address::UdpBcast(a),
-            "tcpin" => Address::TcpIn(a),
-            "tcpout" => Address::TcpOut(a),
-            _ => {
-                return Err(format!(
-                    "MAVLink address {s:?}: scheme {scheme:?} is not udpin, udpout, udpbcast, tcpin or tcpout"
-                ));
-            }
-        })
-    }
-}
+pub use crate::address::Address;
 
 const UDP_PEER_TTL: Duration = Duration::from_secs(10);
 const MAX_UDP_PEERS: usize = 8;
@@ -105,6 +62,7 @@ pub(crate) struct Endpoint {
 }
 
 fn resolve(a: &str) -> Result<SocketAddr, LinkError> {
+    // The resolver's error is replaced by ours, which names the address.
     a.to_socket_addrs()
         .ok()
         .and_then(|mut it| it.next())
@@ -174,6 +132,7 @@ impl Endpoint {
                 // small datagram costs ~1 KiB of buffer); ask for 4 MiB (the kernel caps it at
                 // net.core.rmem_max; less is no error).
                 let _ = socket2::SockRef::from(&sock).set_recv_buffer_size(UDP_RECV_BUFFER);
+                // The local address is for reporting (port 0 resolved); None if the OS won't say.
                 let local = sock.local_addr().ok();
                 let out = Arc::new(Out::Udp {
                     sock: sock.try_clone().map_err(|e| io_err("clone", a, e))?,
@@ -190,7 +149,9 @@ impl Endpoint {
                 let target = resolve(a)?;
                 let s = TcpStream::connect_timeout(&target, Duration::from_secs(3))
                     .map_err(|e| io_err("connect", a, e))?;
+                // Nagle off for latency only: a failure leaves it on and the link works.
                 let _ = s.set_nodelay(true);
+                // For reporting only, as above.
                 let local = s.local_addr().ok();
                 let out = Arc::new(Out::Tcp {
                     clients: Mutex::new(vec![(
@@ -208,6 +169,7 @@ impl Endpoint {
                 let l = TcpListener::bind(resolve(a)?).map_err(|e| io_err("listen", a, e))?;
                 l.set_nonblocking(true)
                     .map_err(|e| io_err("listen", a, e))?;
+                // For reporting only, as above.
                 let local = l.local_addr().ok();
                 let out = Arc::new(Out::Tcp {
                     clients: Mutex::new(Vec::new()),
@@ -235,11 +197,13 @@ impl Endpoint {
 
     /// The next read, waiting up to `timeout`.
     pub(crate) fn recv(&self, timeout: Duration) -> Option<Inbound> {
+        // Timeout and a closed channel (the readers ended) both mean nothing to read.
         self.inbound.recv_timeout(timeout).ok()
     }
 
     /// A read already waiting.
     pub(crate) fn try_recv(&self) -> Option<Inbound> {
+        // Empty and closed both mean nothing to read.
         self.inbound.try_recv().ok()
     }
 
@@ -300,12 +264,26 @@ impl Drop for Endpoint {
         if let Out::Tcp { clients } = &*self.out {
             let clients = clients.lock().unwrap_or_else(|p| p.into_inner());
             for (_, s) in clients.iter() {
+                // Ends the readers' blocking reads; a client already gone has nothing to end.
                 let _ = s.shutdown(std::net::Shutdown::Both);
             }
         }
         for t in self.threads.drain(..) {
-            let _ = t.join();
+            report_panic(t);
         }
+    }
+}
+
+/// Joins a socket thread; a panic (its message already on stderr through the panic hook) is
+/// said with the thread's name, not swallowed.
+pub(crate) fn report_panic(t: JoinHandle<()>) {
+    let name = t
+        .thread()
+        .name()
+        .unwrap_or("a MAVLink socket thread")
+        .to_owned();
+    if t.join().is_err() {
+        eprintln!("{name}: the thread panicked");
     }
 }
 
@@ -364,7 +342,11 @@ fn udp_reader(sock: UdpSocket, out: &Out, tx: &Sender<Inbound>, stop: &AtomicBoo
 }
 
 fn tcp_reader(mut s: TcpStream, peer: PeerId, tx: &Sender<Inbound>, stop: &AtomicBool) {
-    let _ = s.set_read_timeout(Some(POLL));
+    // Without the timeout the read blocks until the peer sends, and `stop` is not seen until
+    // then (or the socket is shut down by `Endpoint::drop`, which ends the read anyway).
+    if s.set_read_timeout(Some(POLL)).is_err() {
+        return;
+    }
     let mut buf = vec![0u8; 4096];
     while !stop.load(Ordering::Relaxed) {
         match s.read(&mut buf) {
@@ -392,11 +374,16 @@ fn tcp_acceptor(l: TcpListener, out: &Out, tx: &Sender<Inbound>, stop: &Arc<Atom
     while !stop.load(Ordering::Relaxed) {
         match l.accept() {
             Ok((s, _)) => {
-                let _ = s.set_nonblocking(false);
+                if s.set_nonblocking(false).is_err() {
+                    // A client socket that cannot block is dropped (closed) at once.
+                    continue;
+                }
+                // Nagle off for latency only: a failure leaves it on and the link works.
                 let _ = s.set_nodelay(true);
                 let mut c = clients.lock().unwrap_or_else(|p| p.into_inner());
                 c.retain(|(_, s)| s.peer_addr().is_ok());
                 if c.len() >= MAX_TCP_CLIENTS {
+                    // Refused: closing it is all there is to do (it closes on drop anyway).
                     let _ = s.shutdown(std::net::Shutdown::Both);
                     continue;
                 }
@@ -419,40 +406,13 @@ fn tcp_acceptor(l: TcpListener, out: &Out, tx: &Sender<Inbound>, stop: &Arc<Atom
         readers.retain(|h| !h.is_finished());
     }
     for h in readers {
-        let _ = h.join();
+        report_panic(h);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn addresses_parse_and_bad_ones_say_what_is_expected() {
-        assert_eq!(
-            Address::parse("udpin:0.0.0.0:14550").unwrap(),
-            Address::UdpIn("0.0.0.0:14550".into())
-        );
-        assert_eq!(
-            Address::parse("tcpout:127.0.0.1:5760").unwrap(),
-            Address::TcpOut("127.0.0.1:5760".into())
-        );
-        assert!(
-            Address::parse("udp:1.2.3.4:5")
-                .unwrap_err()
-                .contains("scheme")
-        );
-        assert!(
-            Address::parse("udpin:14550")
-                .unwrap_err()
-                .contains("<host>:<port>")
-        );
-        assert!(
-            Address::parse("udpin:h:99999")
-                .unwrap_err()
-                .contains("port")
-        );
-    }
 
     #[test]
     fn udp_endpoints_answer_the_last_sender() {

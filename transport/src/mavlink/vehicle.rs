@@ -114,6 +114,27 @@ const SURFACE_HPA: f64 = 1013.25;
 const HOME_LAT_DEG: f64 = 63.44;
 const HOME_LON_DEG: f64 = 10.40;
 
+/// Why the simulated vehicle refused to arm or to change mode: the text of its STATUSTEXT and
+/// of the ACK's reason, as ArduSub words them where it has them.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+enum VehicleRefusal {
+    /// A mode that needs a position estimate, and the vehicle has none (`--no-position`).
+    #[error("{} requires a position", .0.name())]
+    NeedsPosition(SubMode),
+    /// An ArduSub mode this simulator does not fly.
+    #[error("{} is not simulated", .0.name())]
+    NotSimulated(SubMode),
+    /// A `custom_mode` number ArduSub does not have.
+    #[error("mode {0} does not exist")]
+    NoSuchMode(u32),
+    /// Arming with the sticks off centre (ArduSub's pre-arm check).
+    #[error("PreArm: pilot input not neutral")]
+    PilotInputNotNeutral,
+    /// The autopilot refused the transition.
+    #[error(transparent)]
+    Autopilot(#[from] tether_autopilot::pilot::AutopilotError),
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Group {
     RawSens,
@@ -246,15 +267,15 @@ pub fn serve_mavlink(
     cancel: &CancelToken,
     log: &mut dyn FnMut(&str),
 ) -> Result<MavSimStats, LinkError> {
-    let addr = Address::parse(&cfg.address).map_err(|why| LinkError::BadSpec {
+    let addr = Address::parse(&cfg.address).map_err(|e| LinkError::BadSpec {
         spec: cfg.address.clone(),
-        why,
+        why: e.to_string(),
     })?;
     let mut params = ParamSet::default();
     for (name, v) in &cfg.params {
-        params.set(name, *v).map_err(|why| LinkError::Invalid {
+        params.set(name, *v).map_err(|e| LinkError::Invalid {
             what: "parameter",
-            why,
+            why: e.to_string(),
         })?;
     }
     let sim = Simulator::new(
@@ -265,9 +286,9 @@ pub fn serve_mavlink(
     )
     .map_err(LinkError::Vehicle)?;
     let substeps = sim.substeps(PERIOD_S).map_err(LinkError::Vehicle)?;
-    let map = MotorMap::from_geometry(cfg.sim.plant.t()).map_err(|why| LinkError::Invalid {
+    let map = MotorMap::from_geometry(cfg.sim.plant.t()).map_err(|e| LinkError::Invalid {
         what: "vehicle geometry",
-        why,
+        why: e.to_string(),
     })?;
     // STABILIZE and ALT_HOLD hold heading and depth in surge as ArduSub's own attitude and
     // depth controllers do: the sliding mode does (the thesis PID lets the depth go by 34 cm at
@@ -492,7 +513,11 @@ impl Sub<'_> {
                         "GCS Failsafe: depth hold",
                     );
                     self.rc = [1500; 6];
-                    let _ = self.set_mode(SubMode::AltHold);
+                    if let Err(why) = self.set_mode(SubMode::AltHold) {
+                        self.disarm(&format!(
+                            "GCS Failsafe: depth hold refused ({why}): disarming"
+                        ));
+                    }
                 }
                 _ => self.disarm("GCS Failsafe: disarming"),
             }
@@ -522,12 +547,13 @@ impl Sub<'_> {
         self.armed = false;
         self.rc = [1500; 6];
         let m = self.measurement();
+        // Disarm is accepted from every mode (`modes::transition`, tested there).
         let _ = self.autopilot.handle(ModeEvent::Disarm, Some(&m));
         self.status(apm::MavSeverity::MAV_SEVERITY_WARNING, why);
     }
 
     /// Enters `mode` (refusing what the simulator does not fly).
-    fn set_mode(&mut self, mode: SubMode) -> Result<(), String> {
+    fn set_mode(&mut self, mode: SubMode) -> Result<(), VehicleRefusal> {
         // ArduSub's STABILIZE and ALT_HOLD are tether's stabilise and depth hold: the same
         // autopilot, the sticks as rates (tether_autopilot::sticks).
         let target = match mode {
@@ -535,16 +561,14 @@ impl Sub<'_> {
             SubMode::Stabilize => Mode::Stabilise,
             SubMode::AltHold => Mode::DepthHold,
             other if other.needs_position() && !self.position => {
-                return Err(format!("{} requires a position", other.name()));
+                return Err(VehicleRefusal::NeedsPosition(other));
             }
-            other => return Err(format!("{} is not simulated", other.name())),
+            other => return Err(VehicleRefusal::NotSimulated(other)),
         };
         if self.armed {
             let m = self.measurement();
             let ev = ModeEvent::Select(target);
-            self.autopilot
-                .handle(ev, Some(&m))
-                .map_err(|e| e.to_string())?;
+            self.autopilot.handle(ev, Some(&m))?;
         }
         if mode != self.mode {
             (self.log)(&format!("mode {} → {}", self.mode.name(), mode.name()));
@@ -553,12 +577,12 @@ impl Sub<'_> {
         Ok(())
     }
 
-    fn arm(&mut self) -> Result<(), String> {
+    fn arm(&mut self) -> Result<(), VehicleRefusal> {
         let t = self.t_s();
         let recent = t - self.last_pilot_s < 1.0;
         let a = axis_inputs(&self.rc);
         if recent && a.iter().any(|x| x.abs() > 0.05) {
-            return Err("PreArm: pilot input not neutral".into());
+            return Err(VehicleRefusal::PilotInputNotNeutral);
         }
         self.armed = true;
         self.last_pilot_s = t;
@@ -566,6 +590,8 @@ impl Sub<'_> {
         self.gcs_failsafe = false;
         self.pilot_failsafe = false;
         let m = self.measurement();
+        // Arm is accepted from every mode (`modes::transition`); the mode is entered below,
+        // where a refusal disarms again and is reported.
         let _ = self.autopilot.handle(ModeEvent::Arm, Some(&m));
         let mode = self.mode;
         if let Err(e) = self.set_mode(mode) {
@@ -1045,7 +1071,7 @@ impl Sub<'_> {
         ack: Option<(PeerId, &mavlink::MavHeader, apm::MavCmd)>,
     ) {
         let result = match SubMode::from_number(custom_mode) {
-            None => Err(format!("mode {custom_mode} does not exist")),
+            None => Err(VehicleRefusal::NoSuchMode(custom_mode)),
             Some(m) => self.set_mode(m),
         };
         let r = match result {

@@ -292,3 +292,26 @@ fn a_realtime_simulator_queues_every_sample_for_the_topside() {
         assert!((w[1] - w[0] - 0.01).abs() < 1e-6, "{w:?}");
     }
 }
+
+#[test]
+fn neutral_disarms_exactly_as_the_neutral_command_does() {
+    // The Zenoh server's console-lost and stop paths call `neutral` (it cannot fail); it must
+    // leave the vehicle as `apply(&Command::NEUTRAL)` would.
+    let driven = || {
+        let mut v = Vehicle::new(&cfg()).unwrap();
+        v.apply(&vertical_down()).unwrap();
+        for _ in 0..10 {
+            v.advance().unwrap();
+        }
+        assert!(v.armed() && v.u != Vector8::zeros());
+        v
+    };
+    let (mut a, mut b) = (driven(), driven());
+    a.neutral();
+    b.apply(&Command::NEUTRAL).unwrap();
+    assert!(!a.armed());
+    assert_eq!(a.u, b.u);
+    assert_eq!(a.u, Vector8::zeros());
+    assert_eq!(a.last_command_t_s, b.last_command_t_s);
+    assert_eq!(a.armed(), b.armed());
+}
