@@ -1,515 +1,42 @@
-//! The console as a MAVLink ground station of an ArduSub vehicle (a real BlueROV2 behind
-//! BlueOS, ArduSub SITL, or `tether sim --mavlink`): [`MavlinkLink`].
-//!
-//! - HEARTBEAT at 1 Hz as a GCS (system id 255 by default); [`MavlinkLink::connect`] waits for
-//!   the vehicle's heartbeat, asks for the streams the autopilot needs (ATTITUDE and
-//!   LOCAL_POSITION_NED at 50 Hz, SERVO_OUTPUT_RAW at 10 Hz, by REQUEST_DATA_STREAM and
-//!   MAV_CMD_SET_MESSAGE_INTERVAL), reads JS_GAIN_DEFAULT, and waits for the first ATTITUDE.
-//! - Arming follows the console's command on change (MAV_CMD_COMPONENT_ARM_DISARM, retried
-//!   each second until accepted; MANUAL first, by MAV_CMD_DO_SET_MODE, when the autopilot holds
-//!   a DoF); the vehicle may arm or disarm on its own side and is not fought. A refusal's
-//!   COMMAND_ACK and the vehicle's STATUSTEXT reason become notices.
-//! - The pad's buttons go out as MANUAL_CONTROL bits; the vehicle's own layout applies them.
-//! - Pilot sticks alone go out as a joystick would (the vehicle's gain applies). The autopilot
-//!   holding a DoF flies the vehicle in MANUAL through MANUAL_CONTROL at 25 Hz: the
-//!   normalised wrench → the wrench τ → ArduSub's six mixer inputs by the inverse of its mixer
-//!   on this vehicle's geometry ([`super::ardusub::WrenchMixer`]: forward also pitches the
-//!   vehicle, the inverse compensates with the pitch input) → sticks. x, y, z and r are scaled
-//!   by the vehicle's pilot gain, so the autopilot's authority in surge, sway, heave and yaw is
-//!   that gain (0.5 by default) of full thrust; roll and pitch (s, t) are not; each input
-//!   saturates alone.
-//!   Sticks stay neutral until the vehicle is armed. When the console stops commanding (no
-//!   `send` for 0.5 s) the link stops sending MANUAL_CONTROL, so the vehicle's own
-//!   pilot-input failsafe acts.
-//! - Telemetry: one [`Telemetry`] per ATTITUDE (attitude and body rates), with the position of
-//!   LOCAL_POSITION_NED when the vehicle has one (else the depth of GLOBAL_POSITION_INT), the
-//!   thruster commands of SERVO_OUTPUT_RAW through the motor map, the arming state of
-//!   HEARTBEAT. The link's health: frames lost (sequence gaps), dropped, TIMESYNC round trip.
-//! - Simulator controls: with [`MavlinkOptions::sim_control`] (the control port of `tether sim
-//!   --ardupilot-json` behind ArduSub SITL) the current and model uncertainty go there as the
-//!   Zenoh wire's sim message, each answered within [`SIM_ACK_WAIT`]; an outage is the link's
-//!   own (its telemetry is dropped for that long, the vehicle keeps running), with or without.
+//! The ground station's thread: heartbeats, MANUAL_CONTROL at 25 Hz, arming and mode requests
+//! retried until the vehicle agrees, stream requests, and what the vehicle sends turned into
+//! tether's telemetry.
 
-use std::collections::VecDeque;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
-use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
-
-use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
-use nalgebra::{Vector3, Vector6};
-use tether_plant::{Eta, Params, Vector8};
-
-use super::ardusub::{
-    MotorMap, StickQuantizer, Sticks, SubMode, WrenchMixer, motor_out_of_pwm, pilot_sticks,
-};
-use super::frame::{Parser, SigningKey, Writer};
-use super::socket::{Address, Endpoint};
-use super::vehicle::{nu_from, param_name, quaternion_xyzw};
-use crate::link::{
-    Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint, SimControl, Telemetry,
-    VehicleMode,
-};
-
-/// How long a simulator control waits for the physics' answer.
-pub const SIM_ACK_WAIT: Duration = Duration::from_secs(1);
-
-/// How the console speaks MAVLink.
-#[derive(Debug, Clone)]
-pub struct MavlinkOptions {
-    /// This ground station's system id (ArduSub accepts piloting only from MAV_GCS_SYSID,
-    /// 255 by default).
-    pub system_id: u8,
-    /// Component id (190: MAV_COMP_ID_MISSIONPLANNER, as QGroundControl).
-    pub component_id: u8,
-    /// MAVLink 2 signing key: frames sent are signed, only validly signed frames are read.
-    pub key: Option<SigningKey>,
-    /// Rate asked for ATTITUDE and LOCAL_POSITION_NED, Hz (ArduSub allows up to 50).
-    pub telemetry_hz: f64,
-    /// The simulator control port of the physics behind the vehicle (`tether sim
-    /// --ardupilot-json`: 127.0.0.1:9003 + 10 per SITL instance); None: a real vehicle.
-    pub sim_control: Option<std::net::SocketAddr>,
-}
-
-impl Default for MavlinkOptions {
-    fn default() -> Self {
-        MavlinkOptions {
-            system_id: 255,
-            component_id: 190,
-            key: None,
-            telemetry_hz: 50.0,
-            sim_control: None,
-        }
-    }
-}
-
-const MANUAL_CONTROL_PERIOD: Duration = Duration::from_millis(40);
-const STALE_COMMAND: Duration = Duration::from_millis(500);
-const RETRY: Duration = Duration::from_secs(1);
-const POSITION_WAIT: Duration = Duration::from_millis(1500);
-
-#[derive(Debug, Clone, Copy)]
-struct Seen {
-    system_id: u8,
-    component_id: u8,
-    mode: u32,
-    armed: bool,
-}
-
-#[derive(Debug, Default)]
-struct Shared {
-    vehicle: Option<Seen>,
-    newest: Option<Telemetry>,
-    seq: u64,
-    received: u64,
-    lost: u64,
-    malformed: u64,
-    rtt_s: Option<f64>,
-    attitude: Option<apm::ATTITUDE_DATA>,
-    local: Option<(Instant, apm::LOCAL_POSITION_NED_DATA)>,
-    global: Option<apm::GLOBAL_POSITION_INT_DATA>,
-    servo: Option<[u16; 8]>,
-    gain: Option<f64>,
-    notices: Vec<String>,
-    statustext: VecDeque<(Instant, String)>,
-    /// The console's latest command and when it came.
-    wish: Option<(Command, Instant)>,
-    /// The vehicle disarmed itself while commanded armed: no re-arming until a disarm.
-    self_disarmed: bool,
-    /// When the vehicle disarmed on its side without a failsafe text (yet).
-    unexplained_disarm: Option<Instant>,
-    /// Warnings already shown, and when (the same text is shown once per 10 s).
-    warned: VecDeque<(Instant, String)>,
-    we_disarmed: bool,
-    /// The mode number of the last DO_SET_MODE sent (what an accepted COMMAND_ACK set).
-    mode_asked: Option<u32>,
-    last_seq: Option<u8>,
-    /// Round-trip probes asked by [`MavlinkLink::command_round_trips`]: how many are left,
-    /// the one in flight, the samples (s).
-    probes_left: usize,
-    probe_sent: Option<Instant>,
-    probe_samples: Vec<f64>,
-}
-
-fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
-    m.lock().unwrap_or_else(|p| p.into_inner())
-}
-
-/// A MAVLink link to an ArduSub vehicle.
-#[derive(Debug)]
-pub struct MavlinkLink {
-    describe: String,
-    shared: Arc<(Mutex<Shared>, Condvar)>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-    caps: Capabilities,
-    /// The physics' control port and a socket to reach it.
-    sim_control: Option<(std::net::UdpSocket, std::net::SocketAddr)>,
-    /// Telemetry is dropped until then (a [`SimControl::Outage`]).
-    outage_until: Option<Instant>,
-}
-
-impl MavlinkLink {
-    /// Opens `address` (rust-mavlink's forms: `udpin:0.0.0.0:14550` as BlueOS sends to the
-    /// topside, `udpout:HOST:PORT`, `tcpout:HOST:PORT`), waits up to `timeout` for a vehicle's
-    /// heartbeat and its first ATTITUDE. `plant` gives the thruster geometry that maps
-    /// SERVO_OUTPUT_RAW onto T1..T8.
-    pub fn connect(
-        addr: &Address,
-        opts: &MavlinkOptions,
-        plant: &Params,
-        timeout: Duration,
-    ) -> Result<MavlinkLink, LinkError> {
-        let describe = format!("mavlink:{addr}");
-        let map = MotorMap::from_geometry(plant.t()).map_err(|e| LinkError::Invalid {
-            what: "vehicle geometry",
-            why: e.to_string(),
-        })?;
-        let mixer = WrenchMixer::new(plant, &map, tether_autopilot::pilot::max_pure_wrench(plant))
-            .map_err(|e| LinkError::Invalid {
-                what: "vehicle geometry",
-                why: e.to_string(),
-            })?;
-        let sim_control = match opts.sim_control {
-            Some(a) => {
-                let sock = std::net::UdpSocket::bind(("127.0.0.1", 0))
-                    .and_then(|s| s.set_read_timeout(Some(SIM_ACK_WAIT)).map(|()| s))
-                    .map_err(|e| LinkError::Mavlink {
-                        what: "open the simulator control socket",
-                        why: e.to_string(),
-                    })?;
-                Some((sock, a))
-            }
-            None => None,
-        };
-        // ~30 s of ArduSub's streams at the rates asked (≈ 250 datagrams/s over UDP): a
-        // ground station that stalls (a frozen process) reads what the vehicle said meanwhile,
-        // its failsafe's STATUSTEXT included, instead of dropping it.
-        let ep = Endpoint::open(addr, 8192)?;
-        let shared: Arc<(Mutex<Shared>, Condvar)> = Arc::default();
-        let stop = Arc::new(AtomicBool::new(false));
-        let mut station = Station {
-            ep,
-            parser: Parser::new(opts.key.as_ref()),
-            writer: Writer::new(opts.system_id, opts.component_id, opts.key.as_ref()),
-            shared: shared.clone(),
-            map,
-            mixer,
-            quantizer: StickQuantizer::default(),
-            telemetry_hz: opts.telemetry_hz.clamp(1.0, 100.0),
-            started: Instant::now(),
-            next_heartbeat: Instant::now(),
-            next_manual: Instant::now(),
-            next_timesync: Instant::now(),
-            last_arm_try: None,
-            last_mode_try: None,
-            last_disarm_try: None,
-            streams_asked: None,
-            last_attitude: None,
-            last_refusal: None,
-            signing: opts.key.is_some(),
-            told_signed: false,
-            arm_unanswered: 0,
-            last_wish_armed: None,
-            arm_goal: None,
-            last_mode_wish: None,
-            mode_goal: None,
-            mode_tries: 0,
-        };
-        let st = stop.clone();
-        let thread = std::thread::Builder::new()
-            .name("tether-mav-gcs".into())
-            .spawn(move || station.run(&st))
-            .map_err(|source| LinkError::Spawn {
-                thread: "tether-mav-gcs",
-                source,
-            })?;
-        let mut link = MavlinkLink {
-            describe,
-            shared,
-            stop,
-            thread: Some(thread),
-            caps: Capabilities {
-                sim_control: sim_control.is_some(),
-                position: false,
-                thruster_commands: false,
-                wrench_commands: true,
-                vehicle_buttons: true,
-                // Over MAVLink the vehicle's own estimate is what it flies on.
-                sensors: false,
-            },
-            sim_control,
-            outage_until: None,
-        };
-        let t0 = Instant::now();
-        let no_vehicle = |link: &MavlinkLink| LinkError::NoVehicle {
-            link: link.describe.clone(),
-            waited_s: timeout.as_secs_f64(),
-        };
-        if !link.wait(timeout, |s| s.vehicle.is_some()) {
-            return Err(no_vehicle(&link));
-        }
-        let left = timeout.saturating_sub(t0.elapsed());
-        if !link.wait(left.max(Duration::from_millis(500)), |s| {
-            s.attitude.is_some()
-        }) {
-            return Err(no_vehicle(&link));
-        }
-        link.wait(POSITION_WAIT, |s| s.local.is_some() && s.gain.is_some());
-        let mut g = lock(&link.shared.0);
-        link.caps.position = g.local.is_some();
-        if g.gain.is_none() {
-            g.notices.push(
-                "the vehicle did not answer for JS_GAIN_DEFAULT: assuming pilot gain 0.5".into(),
-            );
-        }
-        let v = g.vehicle;
-        if let Some(v) = v {
-            let mode = SubMode::from_number(v.mode).map_or("?", SubMode::name);
-            let pos = if link.caps.position {
-                "with a position"
-            } else {
-                "without a position (depth and attitude only)"
-            };
-            g.notices.push(format!(
-                "vehicle {} ({mode}, {}) {pos}",
-                v.system_id,
-                if v.armed { "armed" } else { "disarmed" },
-            ));
-        }
-        drop(g);
-        Ok(link)
-    }
-
-    fn wait(&self, timeout: Duration, done: impl Fn(&Shared) -> bool) -> bool {
-        let (m, cv) = &*self.shared;
-        let g = lock(m);
-        let (g, _) = cv
-            .wait_timeout_while(g, timeout, |s| !done(s))
-            .unwrap_or_else(|e| e.into_inner());
-        done(&g)
-    }
-
-    /// `n` command round trips: COMMAND_LONG (MAV_CMD_REQUEST_MESSAGE of SYSTEM_TIME) → its
-    /// COMMAND_ACK, one after the other, timed on the link's thread from the send to the
-    /// receipt (s). Fewer come back when the vehicle does not answer within `timeout` each.
-    pub fn command_round_trips(&mut self, n: usize, timeout: Duration) -> Vec<f64> {
-        {
-            let mut g = lock(&self.shared.0);
-            g.probe_samples.clear();
-            g.probes_left = n;
-            g.probe_sent = None;
-        }
-        let mut last = (0usize, Instant::now());
-        loop {
-            let (left, done) = {
-                let g = lock(&self.shared.0);
-                (g.probes_left, g.probe_samples.len())
-            };
-            if left == 0 {
-                break;
-            }
-            if done != last.0 {
-                last = (done, Instant::now());
-            } else if last.1.elapsed() > timeout {
-                // The one in flight is lost: go on with the next.
-                let mut g = lock(&self.shared.0);
-                g.probe_sent = None;
-                g.probes_left = g.probes_left.saturating_sub(1);
-                last = (done, Instant::now());
-            }
-            std::thread::sleep(Duration::from_micros(200));
-        }
-        std::mem::take(&mut lock(&self.shared.0).probe_samples)
-    }
-
-    /// The vehicle's mode and arming state from its newest HEARTBEAT.
-    pub fn vehicle_mode(&self) -> Option<(Option<SubMode>, bool)> {
-        lock(&self.shared.0)
-            .vehicle
-            .map(|v| (SubMode::from_number(v.mode), v.armed))
-    }
-}
-
-impl Drop for MavlinkLink {
-    fn drop(&mut self) {
-        {
-            let mut g = lock(&self.shared.0);
-            g.wish = Some((Command::NEUTRAL, Instant::now()));
-        }
-        // The station sends the disarm on its next pass; give it a moment, then stop.
-        let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_millis(300) {
-            if lock(&self.shared.0).vehicle.is_none_or(|v| !v.armed) {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        self.stop.store(true, Ordering::SeqCst);
-        if let Some(t) = self.thread.take() {
-            super::socket::report_panic(t);
-        }
-    }
-}
-
-impl Link for MavlinkLink {
-    fn describe(&self) -> String {
-        self.describe.clone()
-    }
-
-    fn clock(&self) -> LinkClock {
-        LinkClock::Realtime
-    }
-
-    fn capabilities(&self) -> Capabilities {
-        self.caps
-    }
-
-    fn send(&mut self, cmd: &Command) -> Result<(), LinkError> {
-        cmd.validate()?;
-        if let Setpoint::Thrusters(u) = &cmd.setpoint
-            && (cmd.armed || u.iter().any(|x| *x != 0.0))
-        {
-            return Err(LinkError::NotSupported {
-                what: "thruster commands (ArduSub allocates: send a wrench)",
-                link: self.describe.clone(),
-            });
-        }
-        let mut g = lock(&self.shared.0);
-        if self.thread.as_ref().is_none_or(JoinHandle::is_finished) {
-            return Err(LinkError::Closed("the MAVLink station thread ended"));
-        }
-        g.wish = Some((*cmd, Instant::now()));
-        Ok(())
-    }
-
-    fn recv(&mut self, timeout: Duration) -> Result<Option<Telemetry>, LinkError> {
-        if let Some(until) = self.outage_until {
-            let now = Instant::now();
-            if now < until {
-                // An outage: what arrives is dropped; the caller waits as for silence.
-                std::thread::sleep(timeout.min(until - now));
-                lock(&self.shared.0).newest = None;
-                return Ok(None);
-            }
-            self.outage_until = None;
-        }
-        let (m, cv) = &*self.shared;
-        let mut g = lock(m);
-        if g.newest.is_none() && !timeout.is_zero() {
-            g = cv
-                .wait_timeout_while(g, timeout, |s| s.newest.is_none())
-                .map(|(g, _)| g)
-                .unwrap_or_else(|e| e.into_inner().0);
-        }
-        Ok(g.newest.take())
-    }
-
-    fn health(&self) -> Option<LinkHealth> {
-        let g = lock(&self.shared.0);
-        Some(LinkHealth {
-            received: g.received,
-            lost: g.lost,
-            malformed: g.malformed,
-            last_rtt_s: g.rtt_s,
-        })
-    }
-
-    fn notices(&mut self) -> Vec<String> {
-        std::mem::take(&mut lock(&self.shared.0).notices)
-    }
-
-    fn sim_control(&mut self, ctl: &SimControl) -> Result<(), LinkError> {
-        if let SimControl::Outage { duration_s } = *ctl {
-            if !(duration_s.is_finite() && (0.0..=3600.0).contains(&duration_s)) {
-                return Err(LinkError::Invalid {
-                    what: "simulator control",
-                    why: format!("outage = {duration_s} s must be in 0..3600"),
-                });
-            }
-            self.outage_until = Some(Instant::now() + Duration::from_secs_f64(duration_s));
-            return Ok(());
-        }
-        let Some((sock, to)) = &self.sim_control else {
-            return Err(LinkError::NotASimulator {
-                what: ctl.describe(),
-                link: format!(
-                    "{} (give --sim-control ADDRESS for the physics behind ArduSub SITL)",
-                    self.describe
-                ),
-            });
-        };
-        let msg = crate::wire::SimMsg::of(ctl, super::sitl::PHYSICS_ID, "console");
-        let bytes = serde_json::to_vec(&msg).map_err(|e| LinkError::Mavlink {
-            what: "encode the simulator control",
-            why: e.to_string(),
-        })?;
-        let failed = |why: String| LinkError::Mavlink {
-            what: "simulator control",
-            why: format!("{to}: {why}"),
-        };
-        sock.send_to(&bytes, to)
-            .map_err(|e| failed(e.to_string()))?;
-        let mut buf = [0u8; 1024];
-        let n = match sock.recv_from(&mut buf) {
-            Ok((n, from)) if from == *to => n,
-            Ok((_, from)) => return Err(failed(format!("an answer from {from}"))),
-            Err(e) => {
-                return Err(failed(format!(
-                    "no answer within {:.1} s ({e}): is `tether sim --ardupilot-json` there?",
-                    SIM_ACK_WAIT.as_secs_f64()
-                )));
-            }
-        };
-        let ack: super::sitl::SimAck = serde_json::from_slice(&buf[..n])
-            .map_err(|e| failed(format!("unreadable answer: {e}")))?;
-        if ack.ok {
-            lock(&self.shared.0)
-                .notices
-                .push(format!("physics: {}", ack.text));
-            Ok(())
-        } else {
-            Err(LinkError::Invalid {
-                what: "simulator control",
-                why: ack.text,
-            })
-        }
-    }
-}
+use super::*;
 
 /// The ground station's thread state.
-struct Station {
-    ep: Endpoint,
-    parser: Parser,
-    writer: Writer,
-    shared: Arc<(Mutex<Shared>, Condvar)>,
-    map: MotorMap,
-    mixer: WrenchMixer,
-    quantizer: StickQuantizer,
-    telemetry_hz: f64,
-    started: Instant,
-    next_heartbeat: Instant,
-    next_manual: Instant,
-    next_timesync: Instant,
-    last_arm_try: Option<Instant>,
-    last_mode_try: Option<Instant>,
-    last_disarm_try: Option<Instant>,
-    streams_asked: Option<Instant>,
-    last_attitude: Option<Instant>,
-    last_refusal: Option<(String, Instant)>,
-    signing: bool,
-    told_signed: bool,
-    arm_unanswered: u32,
-    last_wish_armed: Option<bool>,
-    arm_goal: Option<bool>,
+pub(super) struct Station {
+    pub(super) ep: Endpoint,
+    pub(super) parser: Parser,
+    pub(super) writer: Writer,
+    pub(super) shared: Arc<(Mutex<Shared>, Condvar)>,
+    pub(super) map: MotorMap,
+    pub(super) mixer: WrenchMixer,
+    pub(super) quantizer: StickQuantizer,
+    pub(super) telemetry_hz: f64,
+    pub(super) started: Instant,
+    pub(super) next_heartbeat: Instant,
+    pub(super) next_manual: Instant,
+    pub(super) next_timesync: Instant,
+    pub(super) last_arm_try: Option<Instant>,
+    pub(super) last_mode_try: Option<Instant>,
+    pub(super) last_disarm_try: Option<Instant>,
+    pub(super) streams_asked: Option<Instant>,
+    pub(super) last_attitude: Option<Instant>,
+    pub(super) last_refusal: Option<(String, Instant)>,
+    pub(super) signing: bool,
+    pub(super) told_signed: bool,
+    pub(super) arm_unanswered: u32,
+    pub(super) last_wish_armed: Option<bool>,
+    pub(super) arm_goal: Option<bool>,
     /// The console's last [`VehicleMode`] wish, and the mode number still to be set for it.
-    last_mode_wish: Option<VehicleMode>,
-    mode_goal: Option<u32>,
-    mode_tries: u32,
+    pub(super) last_mode_wish: Option<VehicleMode>,
+    pub(super) mode_goal: Option<u32>,
+    pub(super) mode_tries: u32,
 }
 
 impl Station {
-    fn run(&mut self, stop: &AtomicBool) {
+    pub(super) fn run(&mut self, stop: &AtomicBool) {
         let mut frames = Vec::new();
         while !stop.load(Ordering::Relaxed) {
             let now = Instant::now();
@@ -551,16 +78,16 @@ impl Station {
         }
     }
 
-    fn send(&mut self, msg: &MavMessage) {
+    pub(super) fn send(&mut self, msg: &MavMessage) {
         let b = self.writer.encode(msg);
         self.ep.send_all(&b);
     }
 
-    fn target(&self) -> Option<Seen> {
+    pub(super) fn target(&self) -> Option<Seen> {
         lock(&self.shared.0).vehicle
     }
 
-    fn command_long(&mut self, command: apm::MavCmd, p: [f32; 7]) {
+    pub(super) fn command_long(&mut self, command: apm::MavCmd, p: [f32; 7]) {
         let Some(v) = self.target() else { return };
         self.send(&MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
             param1: p[0],
@@ -577,7 +104,7 @@ impl Station {
         }));
     }
 
-    fn periodic(&mut self, now: Instant) {
+    pub(super) fn periodic(&mut self, now: Instant) {
         if now >= self.next_heartbeat {
             self.next_heartbeat = now + Duration::from_secs(1);
             self.send(&MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
@@ -742,7 +269,7 @@ impl Station {
 
     /// Asks the vehicle for mode number `mode` (DO_SET_MODE, custom mode), remembered for the
     /// COMMAND_ACK that accepts it.
-    fn set_mode(&mut self, mode: u32) {
+    pub(super) fn set_mode(&mut self, mode: u32) {
         lock(&self.shared.0).mode_asked = Some(mode);
         self.command_long(
             apm::MavCmd::MAV_CMD_DO_SET_MODE,
@@ -750,7 +277,7 @@ impl Station {
         );
     }
 
-    fn ask_streams(&mut self, v: Seen) {
+    pub(super) fn ask_streams(&mut self, v: Seen) {
         use apm::MavDataStream as S;
         let hz = self.telemetry_hz.round() as u16;
         for (stream, rate) in [
@@ -790,7 +317,7 @@ impl Station {
         ));
     }
 
-    fn handle(&mut self, h: &mavlink::MavHeader, msg: MavMessage) {
+    pub(super) fn handle(&mut self, h: &mavlink::MavHeader, msg: MavMessage) {
         let now = Instant::now();
         let shared = self.shared.clone();
         let (m, cv) = &*shared;
@@ -1019,12 +546,12 @@ impl Station {
 /// failsafe, failsafe.cpp, at most every 30 s and not in the first 30 s after boot — "Lost
 /// manual control").
 /// Not "… Failsafe Cleared", which ends one.
-fn is_failsafe_text(s: &str) -> bool {
+pub(super) fn is_failsafe_text(s: &str) -> bool {
     (s.contains("ailsafe") || s.contains("Lost manual control") || s.contains("heartbeat lost"))
         && !s.contains("Cleared")
 }
 
-fn gain_of_statustext(text: &str) -> Option<f64> {
+pub(super) fn gain_of_statustext(text: &str) -> Option<f64> {
     let rest = text
         .strip_prefix("#Gain is ")
         .or_else(|| text.strip_prefix("#Gain: "))?;
@@ -1033,7 +560,7 @@ fn gain_of_statustext(text: &str) -> Option<f64> {
 }
 
 /// ArduSub's mode for the console's pilot mode.
-fn sub_mode_of(m: VehicleMode) -> SubMode {
+pub(super) fn sub_mode_of(m: VehicleMode) -> SubMode {
     match m {
         VehicleMode::Manual => SubMode::Manual,
         VehicleMode::Stabilise => SubMode::Stabilize,
@@ -1042,7 +569,7 @@ fn sub_mode_of(m: VehicleMode) -> SubMode {
 }
 
 /// "vehicle MANUAL, armed".
-fn describe_vehicle(mode: u32, armed: bool) -> String {
+pub(super) fn describe_vehicle(mode: u32, armed: bool) -> String {
     let mode = SubMode::from_number(mode).map_or("?", SubMode::name);
     format!(
         "vehicle {mode}, {}",
@@ -1051,7 +578,12 @@ fn describe_vehicle(mode: u32, armed: bool) -> String {
 }
 
 /// The telemetry of the newest ATTITUDE with what else is known.
-fn telemetry(g: &Shared, a: &apm::ATTITUDE_DATA, map: &MotorMap, now: Instant) -> Telemetry {
+pub(super) fn telemetry(
+    g: &Shared,
+    a: &apm::ATTITUDE_DATA,
+    map: &MotorMap,
+    now: Instant,
+) -> Telemetry {
     let (roll, pitch, yaw) = (f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw));
     let local = g
         .local
