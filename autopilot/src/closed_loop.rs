@@ -168,7 +168,7 @@ impl ClosedLoop {
         let mut nav = Navigator::new(spec, self.sim.params(), model, &state, start_s, seed);
         nav.start(start_s, &state, self.sim.env());
         if align > 0.0 {
-            let hold = crate::experiments::hold_wrench(
+            let hold = tether_plant::hold_wrench(
                 self.sim.params(),
                 &state.eta(),
                 &self.sim.env().current_ned_m_s,

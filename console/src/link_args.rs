@@ -42,7 +42,7 @@ impl ZenohArgs {
     pub fn apply(&self, mut opts: ConnectOptions) -> anyhow::Result<ConnectOptions> {
         opts.zenoh = self.options();
         if let Some(id) = &self.console_id {
-            tether_transport::spec::validate_vehicle_id(id)
+            tether_transport::vehicle_id::validate_vehicle_id(id)
                 .map_err(|e| anyhow::anyhow!("--console-id: {e}"))?;
             opts.console_id = id.clone();
         }

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use common::{Proc, temp_dir, tether};
 use serde_json::Value;
 
-/// The SITL binary, or None (and the test says it is skipped).
+/// The SITL binary, or None (and the test says it is skipped; under `CI=true` it fails).
 fn sitl_binary(test: &str) -> Option<PathBuf> {
     let p = std::env::var_os("TETHER_ARDUSUB_SITL")
         .map(PathBuf::from)
@@ -23,10 +23,10 @@ fn sitl_binary(test: &str) -> Option<PathBuf> {
     if p.is_file() {
         Some(p)
     } else {
-        eprintln!(
-            "skipped: {test}: no ArduSub SITL binary at {} (set TETHER_ARDUSUB_SITL)",
+        common::skip_unless_ci(&format!(
+            "{test}: no ArduSub SITL binary at {} (set TETHER_ARDUSUB_SITL)",
             p.display()
-        );
+        ));
         None
     }
 }

@@ -598,3 +598,36 @@ fn experiment_step_ramp_shapes_the_thesis_step_and_leaves_the_raw_step_unchanged
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--ramp"));
 }
+
+#[test]
+fn same_seed_gives_byte_identical_reports_in_separate_processes() {
+    // Determinism across processes, not only inside one (issue #28): two `tether` processes,
+    // the same seed, the same JSON byte for byte; another seed, another result.
+    let run = |seed: &str| {
+        let out = tether(&[
+            "experiment",
+            "moves",
+            "--controller",
+            "sliding-mode",
+            "--trials",
+            "3",
+            "--after",
+            "10",
+            "--check-from",
+            "5",
+            "--seed",
+            seed,
+            "--json",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out.stdout
+    };
+    let a = run("5");
+    assert!(a.len() > 500, "{} bytes", a.len());
+    assert_eq!(a, run("5"));
+    assert_ne!(a, run("6"));
+}

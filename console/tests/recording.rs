@@ -472,7 +472,7 @@ fn headless_display_tools() -> Result<(), String> {
 #[test]
 fn the_default_blueprint_shows_the_vehicle_in_the_3d_view() {
     if let Err(why) = headless_display_tools() {
-        eprintln!("skipped: {why}");
+        common::skip_unless_ci(&why);
         return;
     }
     let dir = temp_dir("screenshot");

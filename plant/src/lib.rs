@@ -16,7 +16,9 @@ pub mod thrusters;
 pub mod vehicle;
 
 pub use dof::Dof;
-pub use sim::{Actuation, Environment, SimError, Simulator, State, current_in_body, step};
+pub use sim::{
+    Actuation, Environment, SimError, Simulator, State, current_in_body, hold_wrench, step,
+};
 pub use thrusters::{CurveKind, ThrustCurve};
 pub use vehicle::{Params, VehicleError, VehicleFile};
 

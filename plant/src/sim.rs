@@ -606,5 +606,25 @@ pub fn accurate_dt_s(params: &Params, period_s: f64, tolerance: f64) -> f64 {
     period_s / f64::from(max_n)
 }
 
+/// The wrench that holds `plant` at rest at pose `eta` in the NED current `current_ned_m_s`:
+/// τ = C_A(ν_r)ν_r + D(ν_r)ν_r + g(η) with ν = 0, ν_r = −ν_c (thesis 4.36 at rest), taken from
+/// the plant's own derivative as τ = −M ν̇(τ = 0).
+pub fn hold_wrench(
+    plant: &Params,
+    eta: &Vector6<f64>,
+    current_ned_m_s: &Vector3<f64>,
+) -> Vector6<f64> {
+    let q = UnitQuaternion::from_euler_angles(eta[3], eta[4], eta[5]);
+    let env = Environment::with_current(*current_ned_m_s);
+    let d = derivative(
+        q.quaternion(),
+        &Vector6::zeros(),
+        &Vector6::zeros(),
+        plant,
+        &env,
+    );
+    -(plant.m() * d.nu)
+}
+
 #[cfg(test)]
 mod tests;

@@ -10,6 +10,7 @@ pub mod link;
 pub mod mavlink;
 pub mod sim;
 pub mod spec;
+pub mod vehicle_id;
 pub mod wire;
 pub mod zenoh_link;
 

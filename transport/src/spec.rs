@@ -9,6 +9,7 @@ use crate::address::Address;
 use crate::link::{Link, LinkClock, LinkError};
 use crate::mavlink::{MavlinkLink, MavlinkOptions};
 use crate::sim::{EmbeddedSim, SimConfig};
+use crate::vehicle_id::validate_vehicle_id;
 use crate::zenoh_link::{ZenohLink, ZenohOptions};
 
 /// Which vehicle a link reaches.
@@ -26,44 +27,6 @@ pub enum LinkSpec {
         /// The address, as rust-mavlink's `connect` takes it.
         address: Address,
     },
-}
-
-/// Characters a Zenoh key chunk (a vehicle id) may not contain.
-pub const FORBIDDEN_ID_CHARS: [char; 6] = ['/', '*', '$', '?', '#', '@'];
-
-/// Why a string is not a vehicle id.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum VehicleIdError {
-    /// The empty string.
-    #[error("the vehicle id is empty")]
-    Empty,
-    /// A character a Zenoh key chunk may not hold.
-    #[error(
-        "vehicle id {id:?} contains {found:?}; a vehicle id is one key chunk without / * $ ? # @ or spaces"
-    )]
-    Forbidden {
-        /// The id given.
-        id: String,
-        /// The first forbidden character.
-        found: char,
-    },
-}
-
-/// Checks a vehicle id: non-empty, one key chunk, no wildcard or reserved characters.
-pub fn validate_vehicle_id(id: &str) -> Result<(), VehicleIdError> {
-    if id.is_empty() {
-        return Err(VehicleIdError::Empty);
-    }
-    if let Some(c) = id
-        .chars()
-        .find(|c| FORBIDDEN_ID_CHARS.contains(c) || c.is_whitespace() || c.is_control())
-    {
-        return Err(VehicleIdError::Forbidden {
-            id: id.to_owned(),
-            found: c,
-        });
-    }
-    Ok(())
 }
 
 impl FromStr for LinkSpec {

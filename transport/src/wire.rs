@@ -297,7 +297,7 @@ impl CommandMsg {
         if m.vehicle != id {
             return Err(WireError::WrongVehicle(m.vehicle));
         }
-        if crate::spec::validate_vehicle_id(&m.console).is_err() {
+        if crate::vehicle_id::validate_vehicle_id(&m.console).is_err() {
             return Err(WireError::Malformed(format!("console id {:?}", m.console)));
         }
         match (&m.thrusters, &m.wrench) {

@@ -31,9 +31,7 @@ pub use station::{
     station_keeping_trial, station_trial,
 };
 pub use step::{StepGoal, StepRun, six_steps, step_response, step_response_observed};
-pub use sweep::{
-    SweepLevel, hold_limit_m_s, hold_wrench, run_sweep, sweep_level, thesis_step_goals,
-};
+pub use sweep::{SweepLevel, hold_limit_m_s, run_sweep, sweep_level, thesis_step_goals};
 pub use thesis::{THESIS_TABLE_6_3, ThesisEntry, thesis_entry};
 
 /// Initial pose of all thesis simulations (6.12).

@@ -1,9 +1,9 @@
 //! The current sweep (thesis §6.3.2): raise an equal current [c c c] until some DoF no longer
 //! settles.
 
-use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
-use tether_plant::{Dof, Environment, Params};
+use tether_plant::{Dof, Environment, Params, hold_wrench};
 
 use super::step::{StepGoal, StepRun, step_response};
 use super::{ExperimentError, Scenario, TrialMap, trial_seed};
@@ -112,26 +112,6 @@ pub fn thesis_step_goals() -> [Vector6<f64>; 6] {
         g[d.index()] += thesis_step_size(d);
         g
     })
-}
-
-/// The wrench that holds `plant` at rest at pose `eta` in the NED current `current_ned_m_s`:
-/// τ = C_A(ν_r)ν_r + D(ν_r)ν_r + g(η) with ν = 0, ν_r = −ν_c (thesis 4.36 at rest), taken from
-/// the plant's own derivative as τ = −M ν̇(τ = 0).
-pub fn hold_wrench(
-    plant: &Params,
-    eta: &Vector6<f64>,
-    current_ned_m_s: &Vector3<f64>,
-) -> Vector6<f64> {
-    let q = UnitQuaternion::from_euler_angles(eta[3], eta[4], eta[5]);
-    let env = Environment::with_current(*current_ned_m_s);
-    let d = tether_plant::sim::derivative(
-        q.quaternion(),
-        &Vector6::zeros(),
-        &Vector6::zeros(),
-        plant,
-        &env,
-    );
-    -(plant.m() * d.nu)
 }
 
 /// Whether `method`'s thrusters reach every hold wrench of `poses` in [c c c] to 0.01 N.

@@ -297,7 +297,7 @@ fn current_from_hold_finds_strong_and_vertical_currents() {
         Vector3::new(0.0, 0.0, 1.0),
         Vector3::new(0.05, -0.02, 0.0),
     ] {
-        let tau = crate::experiments::hold_wrench(&model, &eta, &c);
+        let tau = tether_plant::hold_wrench(&model, &eta, &c);
         let mut ekf = Ekf::new(
             model.clone(),
             SensorSuite::full(),

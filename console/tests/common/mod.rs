@@ -343,3 +343,12 @@ pub fn headless_pilot(dir: &Path, extra: &[&str], stderr: std::process::Stdio) -
         "tether pilot --headless --realtime",
     )
 }
+
+/// A test that needs a tool the machine lacks: under `CI=true` (CI installs every tool) that is
+/// a failure naming the tool; on a user's fresh clone the test says "skipped: …" and passes.
+pub fn skip_unless_ci(why: &str) {
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("{why} — CI=true: the CI machine must have it (the setup step installs it)");
+    }
+    eprintln!("skipped: {why}");
+}

@@ -19,7 +19,7 @@ use crate::link::{
     Telemetry,
 };
 use crate::sim::{SimConfig, Vehicle};
-use crate::spec::validate_vehicle_id;
+use crate::vehicle_id::validate_vehicle_id;
 use crate::wire::{
     self, CommandMsg, FailsafeFlags, Rejected, SCHEMA_VERSION, SensorsMsg, SimMsg, StatusMsg,
     TelemetryMsg, WireError, unix_now_s,
