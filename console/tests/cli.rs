@@ -624,10 +624,14 @@ fn same_seed_gives_byte_identical_reports_in_separate_processes() {
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        out.stdout
+        // Everything but the wall-clock time, byte for byte as printed.
+        let mut j: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let wall = j.as_object_mut().unwrap().remove("wall_seconds");
+        assert!(wall.is_some_and(|w| w.as_f64().is_some()));
+        serde_json::to_string_pretty(&j).unwrap()
     };
     let a = run("5");
-    assert!(a.len() > 500, "{} bytes", a.len());
+    assert!(a.len() > 500 && a.contains("trial_seed"), "{a}");
     assert_eq!(a, run("5"));
     assert_ne!(a, run("6"));
 }
