@@ -5,7 +5,8 @@ use nalgebra::{Vector3, Vector6};
 use tether_plant::{Actuation, Environment, Params, SimError, Simulator, State};
 
 use crate::allocation::{Allocation, AllocationMethod, Allocator};
-use crate::controller::{ControlInput, Controller, ControllerSpec, DisturbanceEstimate};
+use crate::controller::{ControlInput, Controller, DisturbanceEstimate};
+use crate::controller_spec::ControllerSpec;
 use crate::navigation::{NavigationSpec, Navigator};
 use crate::reference::{HoldMask, Reference};
 

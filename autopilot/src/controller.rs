@@ -1,6 +1,7 @@
 //! Controllers (thesis §6.1): the linear PID (6.1–6.3) and the nonlinear model-based PID
 //! (6.4–6.11), both producing a BODY wrench τ from the pose error; the robust ones of thesis
-//! §7.3.2's outlook (sliding mode, a disturbance observer) are in [`crate::robust`].
+//! §7.3.2's outlook (sliding mode, a disturbance observer) are in [`crate::robust`]; the
+//! [`crate::controller_spec::ControllerSpec`] that builds any of them is beside both.
 
 use std::fmt;
 use std::str::FromStr;
@@ -238,90 +239,6 @@ impl FromStr for ControllerKind {
 /// step-response table in the README, "Choosing λ").
 pub const DEFAULT_LAMBDA: f64 = 1.0;
 
-/// Everything needed to build a controller.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ControllerSpec {
-    /// Which controller.
-    pub kind: ControllerKind,
-    /// PID gains.
-    pub gains: PidGains,
-    /// Derivative form.
-    pub derivative: Derivative,
-    /// λ of the model-based PID, 1/s (ignored by the linear PID).
-    pub lambda: f64,
-    /// The model-based controller's own copy of the vehicle model.
-    pub model: Params,
-    /// Integrator hygiene (the thesis: none; the robust controllers: conditional).
-    pub anti_windup: AntiWindup,
-    /// Gains and boundary layer of `sliding-mode`.
-    pub smc: crate::robust::SmcGains,
-    /// Observer gain L of `model-based-dob`, 1/s.
-    pub observer_gain: f64,
-    /// What the controller flies on: the truth (the thesis) or the EKF's estimate from a
-    /// sensor suite. Every loop built from this spec navigates so.
-    pub navigation: crate::navigation::NavigationSpec,
-}
-
-impl ControllerSpec {
-    /// The thesis configuration of `kind`: its gain table, velocity derivative, λ = 1 and the
-    /// nominal thesis vehicle as the model (the robust controllers: their defaults, with the
-    /// model-based PID's gains where they use them, and conditional anti-windup).
-    pub fn thesis(kind: ControllerKind) -> ControllerSpec {
-        ControllerSpec {
-            kind,
-            gains: match kind {
-                ControllerKind::Linear => PidGains::THESIS_LINEAR,
-                _ => PidGains::THESIS_MODEL_BASED,
-            },
-            derivative: Derivative::Velocity,
-            lambda: DEFAULT_LAMBDA,
-            model: Params::bluerov2_heavy(),
-            anti_windup: if kind.is_thesis() {
-                AntiWindup::None
-            } else {
-                AntiWindup::Conditional
-            },
-            smc: crate::robust::SmcGains::DEFAULT,
-            observer_gain: crate::robust::DEFAULT_OBSERVER_GAIN,
-            navigation: crate::navigation::NavigationSpec::truth(),
-        }
-    }
-
-    /// Builds the controller.
-    pub fn build(&self) -> Box<dyn Controller> {
-        let pid = Pid::new(self.gains, self.derivative);
-        match self.kind {
-            ControllerKind::Linear => Box::new(LinearPid {
-                pid,
-                anti_windup: self.anti_windup,
-                last_tau: None,
-            }),
-            ControllerKind::ModelBased => Box::new(self.model_based_pid()),
-            ControllerKind::SlidingMode => Box::new(crate::robust::SlidingMode::new(
-                self.smc,
-                self.model.clone(),
-                self.anti_windup,
-            )),
-            ControllerKind::ModelBasedDob => Box::new(crate::robust::ModelBasedDob::new(
-                self.model_based_pid(),
-                self.observer_gain,
-            )),
-        }
-    }
-
-    /// The model-based PID of this spec (also the core of `model-based-dob`).
-    pub fn model_based_pid(&self) -> ModelBasedPid {
-        ModelBasedPid {
-            pid: Pid::new(self.gains, self.derivative),
-            lambda: self.lambda,
-            model: self.model.clone(),
-            anti_windup: self.anti_windup,
-            last_tau: None,
-            last_feedforward: Vector6::zeros(),
-        }
-    }
-}
-
 /// Pose error e = η_d − η (6.1) with angles wrapped to [−π, π), zeroed outside the mask.
 pub fn pose_error(eta_d: &Vector6<f64>, eta: &Vector6<f64>, mask: &HoldMask) -> Vector6<f64> {
     let mut e = eta_d - eta;
@@ -462,6 +379,17 @@ pub struct LinearPid {
     last_tau: Option<Vector6<f64>>,
 }
 
+impl LinearPid {
+    /// A fresh linear PID on `pid` with integrator hygiene `anti_windup`.
+    pub fn new(pid: Pid, anti_windup: AntiWindup) -> LinearPid {
+        LinearPid {
+            pid,
+            anti_windup,
+            last_tau: None,
+        }
+    }
+}
+
 impl Controller for LinearPid {
     fn name(&self) -> &'static str {
         ControllerKind::Linear.name()
@@ -514,6 +442,18 @@ pub struct ModelBasedPid {
 }
 
 impl ModelBasedPid {
+    /// A fresh model-based PID on `pid` with bandwidth `lambda` (1/s) and its own `model`.
+    pub fn new(pid: Pid, lambda: f64, model: Params, anti_windup: AntiWindup) -> ModelBasedPid {
+        ModelBasedPid {
+            pid,
+            lambda,
+            model,
+            anti_windup,
+            last_tau: None,
+            last_feedforward: Vector6::zeros(),
+        }
+    }
+
     /// The controller's model.
     pub fn model(&self) -> &Params {
         &self.model

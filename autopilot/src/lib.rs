@@ -8,6 +8,7 @@
 pub mod allocation;
 pub mod closed_loop;
 pub mod controller;
+pub mod controller_spec;
 pub mod experiments;
 pub mod fixtures;
 pub mod metrics;
@@ -21,9 +22,8 @@ pub mod sysid;
 
 pub use allocation::{Allocation, AllocationMethod, Allocator};
 pub use closed_loop::{ClosedLoop, LoopConfig};
-pub use controller::{
-    ControlInput, Controller, ControllerKind, ControllerSpec, Derivative, PidGains,
-};
+pub use controller::{ControlInput, Controller, ControllerKind, Derivative, PidGains};
+pub use controller_spec::ControllerSpec;
 pub use metrics::StepMetrics;
 pub use modes::{Failsafe, Mode, ModeEvent};
 pub use pilot::{Autopilot, Goal, Measurement};

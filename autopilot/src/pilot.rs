@@ -7,7 +7,8 @@ use nalgebra::{Vector3, Vector6};
 use tether_plant::Params;
 
 use crate::allocation::{Allocation, AllocationMethod, Allocator};
-use crate::controller::{ControlInput, Controller, ControllerKind, ControllerSpec};
+use crate::controller::{ControlInput, Controller, ControllerKind};
+use crate::controller_spec::ControllerSpec;
 use crate::modes::{Mode, ModeEvent, Refusal, transition};
 use crate::reference::{HoldMask, PathReference, Reference};
 use crate::sticks::{PilotLimits, PilotStatus, StickTargets};

@@ -432,7 +432,7 @@ impl Controller for ModelBasedDob {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::ControllerSpec;
+    use crate::controller_spec::ControllerSpec;
     use crate::reference::{HoldMask, Reference};
 
     fn input(eta: Vector6<f64>, nu: Vector6<f64>, goal: Vector6<f64>) -> ControlInput {

@@ -597,7 +597,7 @@ fn mavlink_link(b: &LinkBench, address: &tether_transport::Address) -> anyhow::R
 fn pilot(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
     use crate::pilot::{input::Mapping, live, session};
     use tether_autopilot::LoopConfig;
-    use tether_autopilot::controller::{ControllerKind, ControllerSpec};
+    use tether_autopilot::{ControllerKind, ControllerSpec};
     use tether_transport::{EmbeddedSim, SimConfig};
     if !(b.seconds.is_finite() && (2.0..=3600.0).contains(&b.seconds)) {
         anyhow::bail!("--seconds {}: expected 2..3600", b.seconds);

@@ -10,9 +10,9 @@ use common::{ok_json, review_events, temp_dir as tempdir, tether_cmd as tether};
 
 use nalgebra::Vector6;
 use tether_autopilot::LoopConfig;
-use tether_autopilot::controller::{ControllerKind, ControllerSpec};
 use tether_autopilot::experiments::thesis_eta0;
 use tether_autopilot::modes::Mode;
+use tether_autopilot::{ControllerKind, ControllerSpec};
 use tether_console::pilot::core::PilotCore;
 use tether_console::pilot::input::{Action, InputEvent, Mapping, PadAxis, PadButton};
 use tether_console::pilot::script::{self, TimedEvent};

@@ -5,9 +5,9 @@
 
 use nalgebra::{Vector3, Vector6};
 use tether_autopilot::LoopConfig;
-use tether_autopilot::controller::{ControllerKind, ControllerSpec};
 use tether_autopilot::modes::Mode;
 use tether_autopilot::navigation::NavigationSpec;
+use tether_autopilot::{ControllerKind, ControllerSpec};
 use tether_console::pilot::core::PilotCore;
 use tether_console::pilot::input::{Action, InputEvent, Mapping, PadAxis};
 use tether_console::pilot::script::TimedEvent;

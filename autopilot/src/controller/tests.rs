@@ -1,6 +1,7 @@
 //! Tests of `controller`.
 
 use super::*;
+use crate::controller_spec::ControllerSpec;
 
 fn input_at(eta: Vector6<f64>, goal: Vector6<f64>) -> ControlInput {
     ControlInput {

@@ -7,7 +7,7 @@ use tether_plant::{Dof, Environment, Params};
 use super::step::{StepRun, six_steps};
 use super::{ExperimentError, Scenario, TrialMap};
 use crate::closed_loop::LoopConfig;
-use crate::controller::ControllerSpec;
+use crate::controller_spec::ControllerSpec;
 use crate::metrics::MeanStd;
 
 /// Monte Carlo scenarios of thesis §6.3.

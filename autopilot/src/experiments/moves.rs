@@ -15,7 +15,7 @@ use tether_plant::{Environment, Params, State};
 
 use super::{ExperimentError, Scenario, TrialMap, thesis_eta0, trial_seed, worst_trial};
 use crate::closed_loop::{ClosedLoop, LoopConfig};
-use crate::controller::ControllerSpec;
+use crate::controller_spec::ControllerSpec;
 use crate::reference::{GoalRamp, HoldMask, Reference};
 
 /// What a moves Monte Carlo draws and how it judges.

@@ -15,7 +15,7 @@ use tether_plant::{Dof, Environment, Params, State};
 
 use super::{ExperimentError, TrialMap, thesis_eta0, thesis_step_size, trial_seed};
 use crate::closed_loop::{ClosedLoop, LoopConfig};
-use crate::controller::ControllerSpec;
+use crate::controller_spec::ControllerSpec;
 use crate::navigation::ekf::Channel;
 use crate::reference::{HoldMask, Reference};
 

@@ -6,7 +6,7 @@ use tether_plant::State;
 
 use super::{ExperimentError, Flow, Scenario, TickView, thesis_eta0};
 use crate::closed_loop::{ClosedLoop, LoopConfig};
-use crate::controller::ControllerSpec;
+use crate::controller_spec::ControllerSpec;
 use crate::reference::{HoldMask, PathReference, thesis_path};
 
 /// Result of following a path.

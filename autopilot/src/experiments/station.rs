@@ -12,7 +12,7 @@ use tether_plant::{Environment, Params, State};
 
 use super::{ExperimentError, Scenario, TrialMap, thesis_eta0, trial_seed, worst_trial};
 use crate::closed_loop::{ClosedLoop, LoopConfig};
-use crate::controller::ControllerSpec;
+use crate::controller_spec::ControllerSpec;
 use crate::reference::{HoldMask, Reference};
 
 /// What a station-keeping Monte Carlo draws and how it judges.

@@ -6,7 +6,7 @@ use tether_plant::{Dof, Eta, State};
 
 use super::{ExperimentError, Flow, Scenario, TickView, thesis_eta0, thesis_step_size};
 use crate::closed_loop::{ClosedLoop, LoopConfig};
-use crate::controller::ControllerSpec;
+use crate::controller_spec::ControllerSpec;
 use crate::metrics::{SETTLING_BAND, StepMetrics, step_metrics};
 use crate::reference::{GoalRamp, HoldMask, Reference};
 

@@ -10,7 +10,7 @@ use super::{ExperimentError, Scenario, TrialMap, trial_seed};
 use super::{thesis_eta0, thesis_step_size};
 use crate::allocation::{AllocationMethod, Allocator};
 use crate::closed_loop::LoopConfig;
-use crate::controller::ControllerSpec;
+use crate::controller_spec::ControllerSpec;
 
 /// One level of a sweep.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

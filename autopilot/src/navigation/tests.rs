@@ -1,6 +1,7 @@
 use super::*;
 use crate::closed_loop::{ClosedLoop, LoopConfig};
-use crate::controller::{ControllerKind, ControllerSpec};
+use crate::controller::ControllerKind;
+use crate::controller_spec::ControllerSpec;
 use crate::reference::{HoldMask, Reference};
 use tether_plant::Eta;
 use tether_plant::sensors::{Reading, Sample};

@@ -374,7 +374,8 @@ impl TopsideNavigator {
 mod tests {
     use super::*;
     use crate::closed_loop::{ClosedLoop, LoopConfig};
-    use crate::controller::{ControllerKind, ControllerSpec};
+    use crate::controller::ControllerKind;
+    use crate::controller_spec::ControllerSpec;
     use crate::reference::{HoldMask, Reference};
     use tether_plant::Environment;
     use tether_plant::sensors::SensorBank;

@@ -8,7 +8,8 @@ use tether_plant::{Dof, Environment, Params, State};
 
 use super::SysidError;
 use crate::closed_loop::{ClosedLoop, LoopConfig};
-use crate::controller::{ControllerKind, ControllerSpec};
+use crate::controller::ControllerKind;
+use crate::controller_spec::ControllerSpec;
 use crate::experiments::thesis_eta0;
 use crate::reference::{HoldMask, Reference};
 

@@ -7,8 +7,9 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use nalgebra::{Vector3, Vector6};
 use serde_json::{Value, json};
+use tether_autopilot::ControllerSpec;
 use tether_autopilot::LoopConfig;
-use tether_autopilot::controller::{ControllerSpec, pose_error};
+use tether_autopilot::controller::pose_error;
 use tether_autopilot::metrics::{GoalChange, PoseSample, goal_steps};
 use tether_autopilot::modes::{Mode, ModeEvent};
 use tether_autopilot::pilot::Goal;
@@ -20,7 +21,7 @@ use tether_transport::{CancelToken, Link, LinkClock, LinkSpec, SimControl};
 use super::file::{Mission, Step, StepMode, Window};
 use crate::pilot::core::PilotCore;
 use crate::pilot::input::Mapping;
-use crate::pilot::session::build_core;
+use crate::pilot::session::{build_core, stopped_event};
 use checks::check_all;
 
 mod checks;
@@ -254,30 +255,6 @@ pub fn run(
         metrics,
         stopped,
     })
-}
-
-/// The event that says why a run stopped early (SIGINT, SIGTERM, SIGHUP), into the run's
-/// events and the recording; the vehicle is left disarmed by the caller's link drop.
-pub(crate) fn stopped_event(
-    core: &mut PilotCore,
-    why: tether_transport::StopReason,
-    now_s: f64,
-    recorder: Option<&mut Recorder>,
-    events: &mut Vec<Event>,
-) -> anyhow::Result<()> {
-    core.note(
-        Level::Warn,
-        format!("{}: run stopped early, recording closed", why.describe()),
-        now_s,
-    );
-    let new_events = core.drain_events();
-    if let Some(r) = recorder {
-        for e in &new_events {
-            r.log_event(e)?;
-        }
-    }
-    events.extend(new_events);
-    Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]

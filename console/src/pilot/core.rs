@@ -15,11 +15,10 @@ use tether_recordings::{Event, Level};
 use tether_transport::{Capabilities, Command, LinkHealth, Telemetry, VehicleMode};
 
 use super::input::{Action, InputEvent, InputOutcome, InputState};
-pub use super::view::{CoreStats, Snapshot};
+pub use super::view::{CoreStats, NavView, Snapshot};
 
 mod nav;
 mod output;
-pub use nav::NavView;
 
 /// Core settings.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,13 +2,14 @@
 //! simulated time: what `tether pilot --input FILE --headless` does and what the tests check.
 
 use nalgebra::Vector6;
+use tether_autopilot::ControllerSpec;
 use tether_autopilot::LoopConfig;
-use tether_autopilot::controller::{ControllerKind, ControllerSpec, PidGains};
+use tether_autopilot::controller::{ControllerKind, PidGains};
 use tether_autopilot::modes::Mode;
 use tether_autopilot::navigation::{NavigationSpec, TopsideNavigator};
 use tether_autopilot::pilot::Autopilot;
 use tether_plant::{Params, Vector8};
-use tether_recordings::{Event, Recorder};
+use tether_recordings::{Event, Level, Recorder};
 use tether_transport::{CancelToken, Capabilities, Command, Link, SensorSetup};
 
 use super::core::{CoreConfig, PilotCore};
@@ -172,13 +173,7 @@ pub fn run_lockstep(
         });
         log_tick(core, recorder.as_deref_mut(), &mut events)?;
         if let Some(why) = cancel.reason() {
-            crate::mission::runner::stopped_event(
-                core,
-                why,
-                now_s,
-                recorder.as_deref_mut(),
-                &mut events,
-            )?;
+            stopped_event(core, why, now_s, recorder.as_deref_mut(), &mut events)?;
             break;
         }
         if k == ticks {
@@ -209,6 +204,30 @@ pub fn log_tick(
         if let Some(f) = core.frame() {
             r.log_frame(&f)?;
         }
+        for e in &new_events {
+            r.log_event(e)?;
+        }
+    }
+    events.extend(new_events);
+    Ok(())
+}
+
+/// The event that says why a run stopped early (SIGINT, SIGTERM, SIGHUP), into the run's
+/// events and the recording; the vehicle is left disarmed by the caller's link drop.
+pub(crate) fn stopped_event(
+    core: &mut PilotCore,
+    why: tether_transport::StopReason,
+    now_s: f64,
+    recorder: Option<&mut Recorder>,
+    events: &mut Vec<Event>,
+) -> anyhow::Result<()> {
+    core.note(
+        Level::Warn,
+        format!("{}: run stopped early, recording closed", why.describe()),
+        now_s,
+    );
+    let new_events = core.drain_events();
+    if let Some(r) = recorder {
         for e in &new_events {
             r.log_event(e)?;
         }

@@ -2,6 +2,7 @@
 //! terminal UI draws.
 
 use nalgebra::Vector6;
+use tether_autopilot::navigation::NavStatus;
 use tether_autopilot::sticks::PilotStatus;
 use tether_plant::Eta;
 use tether_transport::LinkHealth;
@@ -74,5 +75,16 @@ pub struct Snapshot {
     pub stats: CoreStats,
     /// The topside filter's state when the console flies on estimates (then `eta` and `nu` are
     /// its estimate).
-    pub navigation: Option<super::core::NavView>,
+    pub navigation: Option<NavView>,
+}
+
+/// What the UI shows of navigation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NavView {
+    /// `ekf/<suite>`.
+    pub label: String,
+    /// The filter's status.
+    pub status: NavStatus,
+    /// What the start still waits for.
+    pub waiting_for: Option<&'static str>,
 }

@@ -21,6 +21,7 @@ use tether_plant::sensors::{Sample, SensorKind};
 use tether_recordings::{Level, NavFrame};
 
 use super::PilotCore;
+use crate::pilot::view::NavView;
 
 /// The console's navigation state.
 #[derive(Debug)]
@@ -43,17 +44,6 @@ impl ConsoleNav {
             resume: None,
         }
     }
-}
-
-/// What the UI shows of navigation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NavView {
-    /// `ekf/<suite>`.
-    pub label: String,
-    /// The filter's status.
-    pub status: NavStatus,
-    /// What the start still waits for.
-    pub waiting_for: Option<&'static str>,
 }
 
 fn needs_position(mode: Mode) -> bool {

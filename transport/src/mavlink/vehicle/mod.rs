@@ -31,9 +31,9 @@ use std::time::{Duration, Instant};
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use tether_autopilot::AllocationMethod;
-use tether_autopilot::controller::{ControllerKind, ControllerSpec};
 use tether_autopilot::modes::{Mode, ModeEvent};
 use tether_autopilot::pilot::{Autopilot, Measurement};
+use tether_autopilot::{ControllerKind, ControllerSpec};
 use tether_plant::{Actuation, Simulator, Vector8};
 
 use super::ardusub::{
