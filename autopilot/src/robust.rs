@@ -51,10 +51,9 @@ impl SmcGains {
     /// layer ten times thinner; kept to reproduce the figures measured with them
     /// (`--smc-phi 0.05 --smc-k-scale 0.1`).
     pub const THIN_LAYER: SmcGains = SmcGains {
-        lambda: [0.8, 0.8, 0.8, 1.5, 1.5, 1.5],
-        reach_rate: 5.0,
         k: [10.0, 10.0, 10.0, 1.0, 1.0, 1.0],
         phi: [0.05; 6],
+        ..SmcGains::DEFAULT
     };
 }
 

@@ -85,6 +85,16 @@ pub enum ExperimentError {
     Stopped,
 }
 
+/// How far pose `eta` is from `goal`: the Euclidean distance, m, and the largest roll, pitch or
+/// yaw error (wrapped), rad — what the station-keeping and moves studies judge.
+pub fn goal_errors(eta: &Vector6<f64>, goal: &Vector6<f64>) -> (f64, f64) {
+    let position = (eta.fixed_rows::<3>(0) - goal.fixed_rows::<3>(0)).norm();
+    let attitude = (3..6)
+        .map(|i| tether_plant::kinematics::wrap_angle(eta[i] - goal[i]).abs())
+        .fold(0.0, f64::max);
+    (position, attitude)
+}
+
 /// The index of the trial with the largest error relative to its tolerance,
 /// max(position / tolerance_m, attitude / tolerance_rad), from (position m, attitude rad) per
 /// trial (0 when there are none; the last of equals).

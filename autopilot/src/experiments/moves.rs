@@ -13,7 +13,9 @@ use serde::{Deserialize, Serialize};
 use tether_plant::kinematics::wrap_angle;
 use tether_plant::{Environment, Params, State};
 
-use super::{ExperimentError, Scenario, TrialMap, thesis_eta0, trial_seed, worst_trial};
+use super::{
+    ExperimentError, Scenario, TrialMap, goal_errors, thesis_eta0, trial_seed, worst_trial,
+};
 use crate::closed_loop::{ClosedLoop, LoopConfig};
 use crate::controller_spec::ControllerSpec;
 use crate::reference::{GoalRamp, HoldMask, Reference};
@@ -222,11 +224,7 @@ pub fn moves_trial(
             saturated += 1;
         }
         let t = k as f64 / cfg.controller_rate_hz;
-        let eta = *lp.eta();
-        let e_pos = (eta.fixed_rows::<3>(0) - goal.fixed_rows::<3>(0)).norm();
-        let e_att = (3..6)
-            .map(|i| wrap_angle(eta[i] - goal[i]).abs())
-            .fold(0.0, f64::max);
+        let (e_pos, e_att) = goal_errors(lp.eta(), &goal);
         if e_pos > spec.tolerance_m || e_att > spec.tolerance_rad {
             last_outside = Some(t);
         }

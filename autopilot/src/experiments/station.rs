@@ -7,10 +7,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
-use tether_plant::kinematics::wrap_angle;
 use tether_plant::{Environment, Params, State};
 
-use super::{ExperimentError, Scenario, TrialMap, thesis_eta0, trial_seed, worst_trial};
+use super::{
+    ExperimentError, Scenario, TrialMap, goal_errors, thesis_eta0, trial_seed, worst_trial,
+};
 use crate::closed_loop::{ClosedLoop, LoopConfig};
 use crate::controller_spec::ControllerSpec;
 use crate::reference::{HoldMask, Reference};
@@ -162,11 +163,9 @@ pub fn station_keeping_trial(
             saturated += 1;
         }
         if lp.t_s() >= spec.check_from_s - 1e-9 {
-            let eta = *lp.eta();
-            pos = pos.max((eta.fixed_rows::<3>(0) - goal.fixed_rows::<3>(0)).norm());
-            for i in 3..6 {
-                att = att.max(wrap_angle(eta[i] - goal[i]).abs());
-            }
+            let (p, a) = goal_errors(lp.eta(), &goal);
+            pos = pos.max(p);
+            att = att.max(a);
         }
     }
     let c = &scenario.env.current_ned_m_s;

@@ -465,6 +465,25 @@ pub fn parse_dofs(text: &str) -> anyhow::Result<Vec<Dof>> {
         .collect()
 }
 
+/// `--uncertainty`: a fraction of every hydrodynamic parameter, in [0, 1).
+pub(crate) fn check_uncertainty(v: f64) -> anyhow::Result<()> {
+    if v.is_finite() && (0.0..1.0).contains(&v) {
+        Ok(())
+    } else {
+        bail!("--uncertainty {v}: expected a fraction in [0, 1)")
+    }
+}
+
+/// Tolerances (`--tolerance-m`, `--tolerance-rad`, …): finite and > 0.
+pub(crate) fn check_tolerances(tolerances: &[(&str, f64)]) -> anyhow::Result<()> {
+    for (flag, v) in tolerances {
+        if !(v.is_finite() && *v > 0.0) {
+            bail!("{flag} {v}: expected a number > 0");
+        }
+    }
+    Ok(())
+}
+
 pub(crate) fn check_seconds(flag: &str, v: f64) -> anyhow::Result<()> {
     if v.is_finite() && v > 0.0 && v <= 24.0 * 3600.0 {
         Ok(())

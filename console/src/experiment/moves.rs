@@ -108,20 +108,11 @@ fn check(a: &MovesArgs) -> anyhow::Result<()> {
             bail!("{flag} {v}: expected {lo}..={hi} {unit}");
         }
     }
-    if !(a.uncertainty.is_finite() && (0.0..1.0).contains(&a.uncertainty)) {
-        bail!(
-            "--uncertainty {}: expected a fraction in [0, 1)",
-            a.uncertainty
-        );
-    }
-    for (flag, v) in [
+    super::check_uncertainty(a.uncertainty)?;
+    super::check_tolerances(&[
         ("--tolerance-m", a.tolerance_m),
         ("--tolerance-rad", a.tolerance_rad),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("{flag} {v}: expected a number > 0");
-        }
-    }
+    ])?;
     Ok(())
 }
 

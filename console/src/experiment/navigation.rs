@@ -66,12 +66,7 @@ pub fn run(a: &NavArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             a.max_current
         );
     }
-    if !(a.uncertainty.is_finite() && (0.0..1.0).contains(&a.uncertainty)) {
-        bail!(
-            "--uncertainty {}: expected a fraction in [0, 1)",
-            a.uncertainty
-        );
-    }
+    super::check_uncertainty(a.uncertainty)?;
     let mut s = a.control.setup(cancel)?;
     if !s.spec.navigation.is_ekf() {
         if !a.control.nav.is_default() {

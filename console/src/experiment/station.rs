@@ -70,20 +70,11 @@ pub fn run(a: &StationArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             a.max_current
         );
     }
-    if !(a.uncertainty.is_finite() && (0.0..1.0).contains(&a.uncertainty)) {
-        bail!(
-            "--uncertainty {}: expected a fraction in [0, 1)",
-            a.uncertainty
-        );
-    }
-    for (flag, v) in [
+    super::check_uncertainty(a.uncertainty)?;
+    super::check_tolerances(&[
         ("--tolerance-m", a.tolerance_m),
         ("--tolerance-rad", a.tolerance_rad),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("{flag} {v}: expected a number > 0");
-        }
-    }
+    ])?;
     let s = a.control.setup(cancel)?;
     let spec = StationSpec {
         trials: a.trials,
