@@ -180,24 +180,84 @@ pub fn goal_steps(samples: &[PoseSample], changes: &[GoalChange]) -> Vec<GoalSte
     steps
 }
 
-/// Quartiles and whiskers for a box plot: (min, q1, median, q3, max), linear interpolation.
+/// The `q`-quantile (0 ≤ q ≤ 1, clamped) of `values` by **nearest rank**: the ⌈q·n⌉-th
+/// smallest of the n values (the smallest for q = 0, the largest for q = 1); NaN when there are
+/// none. Every percentile tether reports (studies, tick latencies) is this one: it is always a
+/// value that occurred, so "p99 = 0.1 m" means a trial really ended 0.1 m off.
+pub fn quantile_nearest_rank(values: impl IntoIterator<Item = f64>, q: f64) -> f64 {
+    let mut v: Vec<f64> = values.into_iter().collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let k = ((q.clamp(0.0, 1.0) * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    v[k - 1]
+}
+
+/// The `q`-quantile (0 ≤ q ≤ 1, clamped) of `values` by **linear interpolation** between the
+/// closest ranks (position q·(n − 1) of the sorted values, numpy's default); NaN when there are
+/// none. The median (q = 0.5) averages the two middle values of an even count; box plots and
+/// benchmark medians use this one.
+pub fn quantile_linear(values: impl IntoIterator<Item = f64>, q: f64) -> f64 {
+    let mut v: Vec<f64> = values.into_iter().collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    linear_in_sorted(&v, q)
+}
+
+fn linear_in_sorted(sorted: &[f64], q: f64) -> f64 {
+    let x = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
+    let (lo, hi) = (x.floor() as usize, x.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (x - lo as f64)
+}
+
+/// Quartiles and whiskers for a box plot: (min, q1, median, q3, max), each
+/// [`quantile_linear`].
 pub fn five_numbers(values: &[f64]) -> Option<[f64; 5]> {
     if values.is_empty() {
         return None;
     }
     let mut v = values.to_vec();
     v.sort_by(f64::total_cmp);
-    let q = |p: f64| {
-        let x = p * (v.len() - 1) as f64;
-        let (lo, hi) = (x.floor() as usize, x.ceil() as usize);
-        v[lo] + (v[hi] - v[lo]) * (x - lo as f64)
-    };
-    Some([v[0], q(0.25), q(0.5), q(0.75), v[v.len() - 1]])
+    Some([0.0, 0.25, 0.5, 0.75, 1.0].map(|q| linear_in_sorted(&v, q)))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nearest_rank_quantiles_are_values_that_occurred() {
+        let v = [5.0, 1.0, 4.0, 2.0, 3.0];
+        assert_eq!(quantile_nearest_rank(v, 0.0), 1.0);
+        assert_eq!(quantile_nearest_rank(v, 0.5), 3.0);
+        assert_eq!(quantile_nearest_rank(v, 0.8), 4.0);
+        assert_eq!(quantile_nearest_rank(v, 0.81), 5.0);
+        assert_eq!(quantile_nearest_rank(v, 1.0), 5.0);
+        let hundred: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(quantile_nearest_rank(hundred.iter().copied(), 0.99), 99.0);
+        assert_eq!(quantile_nearest_rank(hundred.iter().copied(), 0.5), 50.0);
+        assert!(quantile_nearest_rank([], 0.5).is_nan());
+        assert_eq!(
+            quantile_nearest_rank([1.0, f64::INFINITY], 1.0),
+            f64::INFINITY
+        );
+    }
+
+    #[test]
+    fn linear_quantiles_interpolate_between_ranks() {
+        assert_eq!(quantile_linear([4.0, 1.0, 3.0, 2.0], 0.5), 2.5);
+        assert_eq!(quantile_linear([1.0, 2.0, 3.0], 0.5), 2.0);
+        assert_eq!(quantile_linear([0.0, 10.0], 0.25), 2.5);
+        assert_eq!(quantile_linear([7.0], 0.9), 7.0);
+        assert!(quantile_linear([], 0.5).is_nan());
+        assert_eq!(
+            five_numbers(&[1.0, 2.0, 3.0, 4.0, 5.0]),
+            Some([1.0, 2.0, 3.0, 4.0, 5.0])
+        );
+    }
 
     #[test]
     fn goal_steps_measure_each_moved_dof_until_the_next_goal() {

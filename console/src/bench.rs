@@ -8,6 +8,7 @@ use nalgebra::{Vector3, Vector6};
 use serde_json::json;
 use tether_plant::{Actuation, Environment, Simulator, State, Vector8};
 
+use tether_autopilot::metrics::quantile_linear;
 use tether_transport::CancelToken;
 
 use crate::args::VehicleArgs;
@@ -88,7 +89,7 @@ fn montecarlo(b: &McBench, cancel: &CancelToken) -> anyhow::Result<()> {
         )?;
         walls.push(t0.elapsed().as_secs_f64());
     }
-    let wall = median(&mut walls);
+    let wall = median(&walls);
     let sim_s = b.trials as f64 * 6.0 * b.seconds;
     let trials_per_s = b.trials as f64 / wall;
     if b.json {
@@ -186,14 +187,9 @@ pub fn run(cmd: &BenchCmd, cancel: &CancelToken) -> anyhow::Result<std::process:
     Ok(std::process::ExitCode::SUCCESS)
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+/// The median of `v` ([`quantile_linear`] at 0.5: the mean of the middle two of an even count).
+fn median(v: &[f64]) -> f64 {
+    quantile_linear(v.iter().copied(), 0.5)
 }
 
 fn plant(b: &PlantBench) -> anyhow::Result<()> {
@@ -222,7 +218,7 @@ fn plant(b: &PlantBench) -> anyhow::Result<()> {
         rates.push(b.steps as f64 / elapsed);
     }
     let runs = rates.clone();
-    let med = median(&mut rates);
+    let med = median(&rates);
     if b.json {
         let doc = json!({
             "plant_steps_per_s": med,
@@ -276,7 +272,7 @@ fn time_ns(iterations: u64, runs: usize, mut f: impl FnMut(u64)) -> f64 {
         }
         per.push(t0.elapsed().as_secs_f64() * 1e9 / iterations as f64);
     }
-    median(&mut per)
+    median(&per)
 }
 
 #[derive(Debug, Args)]

@@ -10,7 +10,6 @@ pub mod mission;
 pub mod parallel;
 pub mod pilot;
 pub mod record;
-pub mod report;
 pub mod review;
 pub mod sim;
 pub mod simulate;

@@ -8,6 +8,7 @@ pub mod montecarlo;
 pub mod moves;
 pub mod navigation;
 pub mod path;
+pub mod shard;
 pub mod station;
 pub mod step;
 pub mod sweep;
@@ -26,12 +27,18 @@ pub use montecarlo::{
 };
 pub use moves::{MoveTrial, MovesResult, MovesSpec, move_trial, moves_trial, run_moves};
 pub use path::{PathRun, path_following, path_following_observed};
+pub use shard::{
+    McMerge, McPart, McPartSettings, PartFile, PartLevel, PartTrial, Parts, Shard, ShardError,
+    SweepMerge, SweepPart, SweepPartSettings, merge_montecarlo, merge_sweep,
+};
 pub use station::{
     STATION_GOAL_OFFSET_M, StationResult, StationSpec, StationTrial, run_station_keeping,
     station_keeping_trial, station_trial,
 };
 pub use step::{StepGoal, StepRun, six_steps, step_response, step_response_observed};
-pub use sweep::{SweepLevel, hold_limit_m_s, run_sweep, sweep_level, thesis_step_goals};
+pub use sweep::{
+    SweepLevel, hold_limit_m_s, level_current_m_s, run_sweep, sweep_level, thesis_step_goals,
+};
 pub use thesis::{THESIS_TABLE_6_3, ThesisEntry, thesis_entry};
 
 /// Initial pose of all thesis simulations (6.12).

@@ -18,6 +18,7 @@ use super::{
 };
 use crate::closed_loop::{ClosedLoop, LoopConfig};
 use crate::controller_spec::ControllerSpec;
+use crate::metrics::quantile_nearest_rank;
 use crate::reference::{GoalRamp, HoldMask, Reference};
 
 /// What a moves Monte Carlo draws and how it judges.
@@ -112,31 +113,21 @@ pub struct MovesResult {
 impl MovesResult {
     /// The `q`-quantile (0..1) of the judged position errors, m (nearest rank).
     pub fn position_error_quantile(&self, q: f64) -> f64 {
-        quantile(self.trials.iter().map(|t| t.position_error_m), q)
+        quantile_nearest_rank(self.trials.iter().map(|t| t.position_error_m), q)
     }
     /// The `q`-quantile of the judged attitude errors, rad.
     pub fn attitude_error_quantile(&self, q: f64) -> f64 {
-        quantile(self.trials.iter().map(|t| t.attitude_error_rad), q)
+        quantile_nearest_rank(self.trials.iter().map(|t| t.attitude_error_rad), q)
     }
     /// The `q`-quantile of the settling times, s (a trial that never settles counts as ∞).
     pub fn settling_quantile(&self, q: f64) -> f64 {
-        quantile(
+        quantile_nearest_rank(
             self.trials
                 .iter()
                 .map(|t| t.settling_s.unwrap_or(f64::INFINITY)),
             q,
         )
     }
-}
-
-fn quantile(values: impl Iterator<Item = f64>, q: f64) -> f64 {
-    let mut v: Vec<f64> = values.collect();
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let k = ((q.clamp(0.0, 1.0) * v.len() as f64).ceil() as usize).clamp(1, v.len());
-    v[k - 1]
 }
 
 fn unit_on_sphere(rng: &mut ChaCha8Rng) -> Vector3<f64> {
@@ -313,10 +304,10 @@ mod tests {
     #[test]
     fn quantiles_are_nearest_rank() {
         let v = || (1..=10).map(f64::from);
-        assert_eq!(quantile(v(), 0.5), 5.0);
-        assert_eq!(quantile(v(), 0.9), 9.0);
-        assert_eq!(quantile(v(), 1.0), 10.0);
-        assert_eq!(quantile(v(), 0.0), 1.0);
-        assert!(quantile(std::iter::empty(), 0.5).is_nan());
+        assert_eq!(quantile_nearest_rank(v(), 0.5), 5.0);
+        assert_eq!(quantile_nearest_rank(v(), 0.9), 9.0);
+        assert_eq!(quantile_nearest_rank(v(), 1.0), 10.0);
+        assert_eq!(quantile_nearest_rank(v(), 0.0), 1.0);
+        assert!(quantile_nearest_rank(std::iter::empty(), 0.5).is_nan());
     }
 }

@@ -14,6 +14,7 @@ use super::{
 };
 use crate::closed_loop::{ClosedLoop, LoopConfig};
 use crate::controller_spec::ControllerSpec;
+use crate::metrics::quantile_nearest_rank;
 use crate::reference::{HoldMask, Reference};
 
 /// What a station-keeping Monte Carlo draws and how it judges.
@@ -90,6 +91,17 @@ pub struct StationResult {
     pub worst: usize,
     /// Every trial, in index order.
     pub trials: Vec<StationTrial>,
+}
+
+impl StationResult {
+    /// The `q`-quantile (0..1) of the trials' largest position errors, m (nearest rank).
+    pub fn position_error_quantile(&self, q: f64) -> f64 {
+        quantile_nearest_rank(self.trials.iter().map(|t| t.position_error_m), q)
+    }
+    /// The `q`-quantile of the trials' largest attitude errors, rad (nearest rank).
+    pub fn attitude_error_quantile(&self, q: f64) -> f64 {
+        quantile_nearest_rank(self.trials.iter().map(|t| t.attitude_error_rad), q)
+    }
 }
 
 /// The draw of trial `trial`: the scenario (perturbed plant, current, what the controller is

@@ -73,10 +73,9 @@ pub fn sweep_level(
     map: &impl TrialMap,
     on_level: &mut dyn FnMut(f64),
 ) -> Result<Option<SweepLevel>, ExperimentError> {
-    let c = (k as f64 * step_m_s * 1e9).round() / 1e9;
-    if c > max_m_s + 1e-12 {
+    let Some(c) = level_current_m_s(k, step_m_s, max_m_s) else {
         return Ok(None);
-    }
+    };
     let nominal = Vector3::repeat(c);
     let env = match seed {
         Some(sd) => Environment::with_noisy_current(nominal, 0.1, trial_seed(sd, k)),
@@ -103,6 +102,14 @@ pub fn sweep_level(
         settled,
         runs,
     }))
+}
+
+/// The current of sweep level `k` (1-based), m/s: c = k·`step_m_s` rounded to 10⁻⁹ m/s (so
+/// 3·0.3 is 0.9, not 0.8999…), or None above `max_m_s`. The sweep and the merge of its shards
+/// both count levels with this.
+pub fn level_current_m_s(k: u64, step_m_s: f64, max_m_s: f64) -> Option<f64> {
+    let c = (k as f64 * step_m_s * 1e9).round() / 1e9;
+    (c <= max_m_s + 1e-12).then_some(c)
 }
 
 /// The goal poses of the six thesis steps (what a sweep level must hold at its end).

@@ -1,9 +1,10 @@
 //! `tether experiment`: the thesis experiments headless (chapter 6), with tables, JSON and
 //! progress bars. The experiments and their statistics are pure functions of
 //! `tether_autopilot::experiments`; this module parses options, passes its parallel map
-//! ([`Parallel`]) and prints results: [`step`], [`path`], [`montecarlo`], [`sweep`] (and
-//! `compare` in `crate::report`).
+//! ([`Parallel`]) and prints results: [`step`], [`path`], [`montecarlo`], [`sweep`], the
+//! markdown report of [`compare`] and the part merging of [`shard`].
 
+pub mod compare;
 pub mod montecarlo;
 pub mod moves;
 pub mod navigation;
@@ -13,7 +14,7 @@ pub mod station;
 pub mod step;
 pub mod sweep;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand, ValueEnum};
@@ -74,7 +75,7 @@ enum Experiment {
     Merge(shard::MergeArgs),
     /// All four controllers (the thesis two, sliding-mode, model-based-dob) side by side: a
     /// Markdown report with tables and SVG plots.
-    Compare(crate::report::CompareArgs),
+    Compare(compare::CompareArgs),
 }
 
 /// Derivative forms on the command line.
@@ -283,6 +284,12 @@ pub struct Setup {
     pub threads: usize,
     /// Ctrl-C / SIGTERM / SIGHUP.
     pub cancel: CancelToken,
+}
+
+/// Writes a part file (compact JSON).
+pub fn write_part(path: &Path, part: &impl serde::Serialize) -> anyhow::Result<()> {
+    let text = serde_json::to_string(part)?;
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
 impl Setup {
@@ -523,6 +530,6 @@ pub fn run(cmd: &ExperimentCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode
         Experiment::Moves(a) => moves::run(a, cancel),
         Experiment::Navigation(a) => navigation::run(a, cancel),
         Experiment::Merge(a) => shard::run_merge(a),
-        Experiment::Compare(a) => crate::report::compare(a, cancel),
+        Experiment::Compare(a) => compare::compare(a, cancel),
     }
 }

@@ -3,11 +3,11 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use indicatif::ProgressBar;
 use serde_json::json;
-use tether_autopilot::experiments::{self, CurrentEstimate, McResult, McScenario};
+use tether_autopilot::experiments::{self, CurrentEstimate, McPartSettings, McResult, McScenario};
 use tether_transport::CancelToken;
 
 use super::{ControlArgs, Setup, check_seconds, progress};
@@ -75,7 +75,7 @@ pub struct McArgs {
     /// Run only shard K of N (trials K−1, K−1+N, …, each with the whole run's seed) for a
     /// cluster job array; needs --out. Combine the parts with `tether experiment merge`.
     #[arg(long, value_name = "K/N", requires = "out")]
-    shard: Option<super::shard::Shard>,
+    shard: Option<experiments::Shard>,
     /// Write the trials' results as a part file for `tether experiment merge` (without
     /// --shard: the whole run as part 1/1).
     #[arg(long, value_name = "FILE")]
@@ -192,21 +192,22 @@ pub fn run(a: &McArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
 
 /// Everything that determines a Monte Carlo run's trials: parts with equal settings are shards of
 /// one run.
-fn settings_json(a: &McArgs, s: &Setup) -> serde_json::Value {
+fn part_settings(a: &McArgs, s: &Setup) -> anyhow::Result<McPartSettings> {
     let scenario: McScenario = a.scenario.into();
     let estimate: CurrentEstimate = a.estimate.into();
-    s.settings_json(json!({
+    let v = s.settings_json(json!({
         "scenario": scenario,
         "estimate": estimate,
         "trials": a.trials,
         "seed": a.seed,
         "seconds": a.seconds,
-    }))
+    }));
+    serde_json::from_value(v).context("the run's settings as a part's (a bug)")
 }
 
 /// `--out` (with or without `--shard`): runs the shard's trials and writes the part file.
 fn run_part(a: &McArgs, s: &Setup, out: &std::path::Path) -> anyhow::Result<ExitCode> {
-    use super::shard::{PART_FORMAT, Part, PartTrial, Shard, write_part};
+    use experiments::{McPart, PartTrial, Shard};
     let shard = a.shard.unwrap_or(Shard::WHOLE);
     let indices = shard.indices(a.trials);
     let bar = progress(indices.len() as u64, "trials", a.json);
@@ -223,17 +224,13 @@ fn run_part(a: &McArgs, s: &Setup, out: &std::path::Path) -> anyhow::Result<Exit
         &s.parallel(&bar),
     )?;
     bar.finish_and_clear();
-    let part = Part {
-        format: PART_FORMAT.to_owned(),
-        settings: settings_json(a, s),
-        shard,
-        trials: indices
-            .iter()
-            .zip(runs)
-            .map(|(&trial, runs)| PartTrial { trial, runs })
-            .collect(),
-    };
-    write_part(out, &part)?;
+    let trials = indices
+        .iter()
+        .zip(runs)
+        .map(|(&trial, runs)| PartTrial { trial, runs })
+        .collect();
+    let part = McPart::new(part_settings(a, s)?, shard, trials);
+    super::write_part(out, &part)?;
     let wall = t0.elapsed().as_secs_f64();
     if a.json {
         println!(

@@ -123,23 +123,17 @@ pub fn print_station(r: &StationResult) {
         "  within {} m and {} rad: {}/{}",
         sp.tolerance_m, sp.tolerance_rad, r.passed, sp.trials
     );
-    let pct = |v: &mut Vec<f64>, p: f64| {
-        v.sort_by(f64::total_cmp);
-        v[((v.len() - 1) as f64 * p).round() as usize]
-    };
-    let mut pos: Vec<f64> = r.trials.iter().map(|t| t.position_error_m).collect();
-    let mut att: Vec<f64> = r.trials.iter().map(|t| t.attitude_error_rad).collect();
     println!(
         "  position error m: median {:.4}, 95 % {:.4}, max {:.4}",
-        pct(&mut pos, 0.5),
-        pct(&mut pos, 0.95),
-        pct(&mut pos, 1.0)
+        r.position_error_quantile(0.5),
+        r.position_error_quantile(0.95),
+        r.position_error_quantile(1.0)
     );
     println!(
         "  attitude error rad: median {:.4}, 95 % {:.4}, max {:.4}",
-        pct(&mut att, 0.5),
-        pct(&mut att, 0.95),
-        pct(&mut att, 1.0)
+        r.attitude_error_quantile(0.5),
+        r.attitude_error_quantile(0.95),
+        r.attitude_error_quantile(1.0)
     );
     if let Some(w) = r.trials.get(r.worst) {
         println!(

@@ -7,7 +7,9 @@ use anyhow::{Context, bail};
 use clap::Args;
 use indicatif::ProgressBar;
 use serde_json::json;
-use tether_autopilot::experiments::{self, SweepLevel, hold_limit_m_s, thesis_step_goals};
+use tether_autopilot::experiments::{
+    self, SweepLevel, SweepPartSettings, hold_limit_m_s, thesis_step_goals,
+};
 use tether_transport::CancelToken;
 
 use super::{ControlArgs, Setup, check_seconds, metrics_json, progress};
@@ -37,7 +39,7 @@ pub struct SweepArgs {
     /// level that does not settle) for a cluster job array; needs --out. Combine the parts with
     /// `tether experiment merge`.
     #[arg(long, value_name = "K/N", requires = "out")]
-    shard: Option<super::shard::Shard>,
+    shard: Option<experiments::Shard>,
     /// Write the levels as a part file for `tether experiment merge` (without --shard: the whole
     /// sweep as part 1/1).
     #[arg(long, value_name = "FILE")]
@@ -45,18 +47,19 @@ pub struct SweepArgs {
 }
 
 /// Everything that determines a sweep's levels.
-fn settings_json(a: &SweepArgs, s: &Setup) -> serde_json::Value {
-    s.settings_json(json!({
+fn part_settings(a: &SweepArgs, s: &Setup) -> anyhow::Result<SweepPartSettings> {
+    let v = s.settings_json(json!({
         "step_m_s": a.step,
         "seconds": a.seconds,
         "max_m_s": a.max,
         "seed": a.seed,
-    }))
+    }));
+    serde_json::from_value(v).context("the sweep's settings as a part's (a bug)")
 }
 
 /// `--out`: the shard's levels, in order, up to its first level that does not settle.
 fn run_part(a: &SweepArgs, s: &Setup, out: &std::path::Path) -> anyhow::Result<ExitCode> {
-    use super::shard::{SWEEP_PART_FORMAT, Shard, SweepPart};
+    use experiments::{PartLevel, Shard, SweepPart};
     let shard = a.shard.unwrap_or(Shard::WHOLE);
     let bar = progress(
         ((a.max / a.step).floor() as u64 / shard.n as u64 + 1) * 6,
@@ -85,17 +88,12 @@ fn run_part(a: &SweepArgs, s: &Setup, out: &std::path::Path) -> anyhow::Result<E
         k += shard.n as u64;
     }
     bar.finish_and_clear();
-    let part = SweepPart {
-        format: SWEEP_PART_FORMAT.to_owned(),
-        settings: settings_json(a, s),
-        shard,
-        levels: levels
-            .into_iter()
-            .map(|(level, l)| super::shard::PartLevel { level, result: l })
-            .collect(),
-    };
-    std::fs::write(out, serde_json::to_string(&part)?)
-        .with_context(|| format!("writing {}", out.display()))?;
+    let levels = levels
+        .into_iter()
+        .map(|(level, result)| PartLevel { level, result })
+        .collect();
+    let part = SweepPart::new(part_settings(a, s)?, shard, levels);
+    super::write_part(out, &part)?;
     println!(
         "sweep shard {}/{}: {} levels → {}",
         shard.k,

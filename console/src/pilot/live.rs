@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use crossbeam_channel::{Receiver, Sender, bounded, select};
+use tether_autopilot::metrics::quantile_nearest_rank;
 use tether_autopilot::modes::{Mode, ModeEvent};
 use tether_plant::Eta;
 use tether_recordings::Level;
@@ -36,12 +37,11 @@ pub struct Percentiles {
 
 impl Percentiles {
     /// Of `samples` (µs).
-    pub fn of(mut samples: Vec<f64>) -> Percentiles {
+    pub fn of(samples: Vec<f64>) -> Percentiles {
         if samples.is_empty() {
             return Percentiles::default();
         }
-        samples.sort_by(f64::total_cmp);
-        let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+        let at = |q: f64| quantile_nearest_rank(samples.iter().copied(), q);
         Percentiles {
             n: samples.len(),
             p50_us: at(0.5),

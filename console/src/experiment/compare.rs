@@ -16,7 +16,7 @@ use tether_autopilot::experiments::{CurrentEstimate, McScenario, PathRun, Scenar
 use tether_autopilot::metrics::five_numbers;
 use tether_plant::Dof;
 
-use crate::experiment::{
+use super::{
     ControlArgs, Setup, mc_json, metrics_json, progress, run_montecarlo, run_path, run_steps,
     run_sweep,
 };
@@ -133,7 +133,7 @@ pub fn compare(a: &CompareArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode
             &s,
             &Scenario::in_current(s.plant.clone(), nalgebra::Vector3::zeros()),
             &Dof::ALL,
-            crate::experiment::StepShape::THESIS,
+            super::StepShape::THESIS,
             a.step_seconds,
             true,
             &bar,
@@ -376,7 +376,7 @@ fn markdown(
             write!(
                 row,
                 " {} | {:.2} % | {thesis} |",
-                crate::experiment::fmt_opt_s(r.metrics.settling_time_s),
+                super::fmt_opt_s(r.metrics.settling_time_s),
                 r.metrics.overshoot_pct,
             )?;
         }
