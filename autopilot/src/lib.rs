@@ -11,6 +11,7 @@ pub mod controller;
 pub mod controller_spec;
 pub mod experiments;
 pub mod fixtures;
+pub mod joystick;
 pub mod metrics;
 pub mod modes;
 pub mod navigation;

@@ -8,6 +8,10 @@ use std::path::Path;
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
+use tether_autopilot::joystick::{
+    ButtonFunction, HoldChange, InputHold, TRIM_HALF_RANGE_US, TRIM_MAX_US, TRIM_STEP_US,
+    trim_stepped,
+};
 use tether_plant::Dof;
 
 pub use mapping::*;
@@ -117,10 +121,10 @@ impl InputEvent {
     }
 }
 
-/// ArduSub's trim step: 10 µs of the 400 µs half range.
-pub const TRIM_STEP: f64 = 10.0 / 400.0;
-/// ArduSub's trim limit: ±200 µs.
-pub const TRIM_MAX: f64 = 200.0 / 400.0;
+/// ArduSub's trim step in normalised units: 10 µs of the 400 µs half range.
+pub const TRIM_STEP: f64 = TRIM_STEP_US / TRIM_HALF_RANGE_US;
+/// ArduSub's trim limit in normalised units: ±200 µs.
+pub const TRIM_MAX: f64 = TRIM_MAX_US / TRIM_HALF_RANGE_US;
 
 /// What the input layer reports to the console core.
 #[derive(Debug, Clone, PartialEq)]
@@ -137,7 +141,7 @@ pub enum InputOutcome {
     Rejected(String),
     /// A button whose function the vehicle applies itself (ArduSub over MAVLink: the press
     /// reaches it as a MANUAL_CONTROL button bit).
-    ToVehicle(PadButton, ButtonFn),
+    ToVehicle(PadButton, ButtonFunction),
 }
 
 /// Stick, button and gain state; pure (time is passed in).
@@ -153,10 +157,8 @@ pub struct InputState {
     pressed: u32,
     /// Pitch and roll trim, normalised.
     trim: [f64; 2],
-    /// Input hold: surge, sway, heave held (pre-gain), and whether the sticks went back to
-    /// neutral since it was set (ArduSub's `controls_reset_since_input_hold`).
-    hold: [f64; 3],
-    controls_reset: bool,
+    /// Input hold of surge, sway, heave (pre-gain), normalised.
+    hold: InputHold,
     /// The vehicle applies ArduSub's button functions itself (MAVLink to ArduSub).
     vehicle_buttons: bool,
     /// Connected gamepads by gilrs id, with their names (a pad heard from without a
@@ -183,8 +185,7 @@ impl InputState {
             roll_pitch_held: false,
             pressed: 0,
             trim: [0.0; 2],
-            hold: [0.0; 3],
-            controls_reset: true,
+            hold: InputHold::NORMALISED,
             vehicle_buttons: false,
             pads: BTreeMap::new(),
             last_pad_event_s: 0.0,
@@ -224,33 +225,25 @@ impl InputState {
 
     /// Input hold (surge, sway, heave, pre-gain) if engaged.
     pub fn input_hold(&self) -> Option<[f64; 3]> {
-        self.hold.iter().any(|x| *x != 0.0).then_some(self.hold)
+        self.hold.engaged()
     }
 
-    /// ArduSub's input hold: the surge and sway sticks beyond 5 % and heave beyond 10 % (of
-    /// its half range) are held; the sticks are ignored until all three are back at neutral,
-    /// then add to the hold. Pressed again with the sticks neutral, it releases. Returns true
-    /// if a hold is now engaged.
+    /// ArduSub's input hold ([`InputHold::set`]) of the surge, sway and heave sticks. Returns
+    /// true if a hold is now engaged.
     pub fn set_input_hold(&mut self) -> bool {
+        let sticks = self.held_sticks();
+        self.hold.set(sticks) == HoldChange::Set
+    }
+
+    /// Surge, sway, heave of the pilot's sticks: what the input hold holds.
+    fn held_sticks(&self) -> [f64; 3] {
         let p = self.pilot_sticks();
-        let keep = |v: f64, t: f64| if v.abs() > t { v } else { 0.0 };
-        self.hold = [
-            keep(p[Dof::Surge.index()], 0.05),
-            keep(p[Dof::Sway.index()], 0.05),
-            keep(p[Dof::Heave.index()], 0.1),
-        ];
-        let engaged = self.input_hold().is_some();
-        self.controls_reset = !engaged;
-        engaged
+        [Dof::Surge, Dof::Sway, Dof::Heave].map(|d| p[d.index()])
     }
 
     fn update_controls_reset(&mut self) {
-        if !self.controls_reset {
-            let p = self.pilot_sticks();
-            self.controls_reset = p[Dof::Surge.index()].abs() < 0.05
-                && p[Dof::Sway.index()].abs() < 0.05
-                && p[Dof::Heave.index()].abs() < 0.1;
-        }
+        let sticks = self.held_sticks();
+        self.hold.update(sticks);
     }
 
     /// The right stick flies pitch and roll (toggled or held).
@@ -317,18 +310,23 @@ impl InputState {
                 }
                 let f = self.mapping.function(*button, self.shift);
                 match (pressed, f) {
-                    (false, Some(ButtonFn::RollPitchHold)) => {
+                    (false, Some(ButtonFunction::RollPitchHold)) => {
                         self.roll_pitch_held = false;
                         InputOutcome::Sticks
                     }
                     (true, Some(f)) if self.vehicle_buttons && f.ardusub_has() => {
                         InputOutcome::ToVehicle(*button, f)
                     }
-                    (true, Some(ButtonFn::RollPitchHold)) => {
+                    (true, Some(ButtonFunction::RollPitchHold)) => {
                         self.roll_pitch_held = true;
                         InputOutcome::Sticks
                     }
-                    (true, Some(f)) => self.act(action_of(f)),
+                    (true, Some(f)) => match action_of(f) {
+                        Some(a) => self.act(a),
+                        // Camera mount and lights: nothing on the console (over MAVLink to
+                        // ArduSub the press already went out as a button bit).
+                        None => InputOutcome::Sticks,
+                    },
                     _ => InputOutcome::Sticks,
                 }
             }
@@ -337,17 +335,10 @@ impl InputState {
     }
 
     fn act(&mut self, a: Action) -> InputOutcome {
-        let s = &self.mapping.shaping;
-        let step = self.mapping.gain_step();
         match a {
-            // ArduSub: gain ± (max − min)/(steps − 1), clamped; one step = the default.
-            Action::GainUp if s.gain_steps <= 1 => self.gain = s.gain_default,
-            Action::GainDown if s.gain_steps <= 1 => self.gain = s.gain_default,
-            Action::GainUp => {
-                self.gain = (self.gain + step).clamp(s.gain_min, s.gain_max);
-            }
-            Action::GainDown => {
-                self.gain = (self.gain - step).clamp(s.gain_min, s.gain_max);
+            Action::GainUp | Action::GainDown => {
+                let gains = self.mapping.shaping.pilot_gain();
+                self.gain = gains.stepped(self.gain, a == Action::GainUp);
             }
             Action::RollPitchToggle => self.roll_pitch_toggled = !self.roll_pitch_toggled,
             Action::Trim { dof, step } => {
@@ -365,7 +356,7 @@ impl InputState {
                     self.rejected += 1;
                     return InputOutcome::Rejected(format!("trim {dof} by {step}"));
                 }
-                self.trim[k] = (self.trim[k] + step).clamp(-TRIM_MAX, TRIM_MAX);
+                self.trim[k] = trim_stepped(self.trim[k], step, TRIM_MAX);
             }
             Action::Neutral => self.keys = [0.0; 6],
             Action::Nudge { dof, step } => {
@@ -447,15 +438,12 @@ impl InputState {
             return p.map(|x| x.clamp(-1.0, 1.0));
         }
         let held = [Dof::Surge, Dof::Sway, Dof::Heave];
+        let totals = self.hold.totals(held.map(|d| p[d.index()]));
         std::array::from_fn(|i| {
-            let mut v = p[i];
-            if let Some(k) = held.iter().position(|d| d.index() == i) {
-                v = if self.controls_reset {
-                    v + self.hold[k]
-                } else {
-                    self.hold[k]
-                };
-            }
+            let v = held
+                .iter()
+                .position(|d| d.index() == i)
+                .map_or(p[i], |k| totals[k]);
             let mut w = v * self.gain;
             if i == Dof::Pitch.index() {
                 w += self.trim[0];

@@ -2,6 +2,7 @@
 //! `BTNn_FUNCTION` layout), and the mapping file (TOML) that binds them, with stick shaping.
 
 use super::*;
+use tether_autopilot::joystick::{DEFAULT_BUTTONS, PilotGain};
 
 /// A gamepad axis (gilrs's names, kebab-case in files).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -96,55 +97,33 @@ impl PadButton {
             PadButton::Z => 18,
         }
     }
-}
 
-/// What a gamepad button does (ArduSub's `BTNn_FUNCTION` names where ArduSub has the function).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ButtonFn {
-    /// Arm (enters manual).
-    Arm,
-    /// Disarm.
-    Disarm,
-    /// Manual (ArduSub `mode_manual`).
-    Manual,
-    /// Depth hold (ArduSub `mode_depth_hold`).
-    DepthHold,
-    /// Stabilise (ArduSub `mode_stabilize`).
-    Stabilise,
-    /// Pilot gain one step up (ArduSub `gain_inc`).
-    GainUp,
-    /// Pilot gain one step down (ArduSub `gain_dec`).
-    GainDown,
-    /// Hold the surge, sway and heave sticks (ArduSub `input_hold_set`).
-    InputHold,
-    /// The right stick flies pitch and roll instead of surge and sway until pressed again
-    /// (ArduSub `roll_pitch_toggle`).
-    RollPitchToggle,
-    /// The right stick flies pitch and roll while held (tether 0.1's right shoulder).
-    RollPitchHold,
-    /// Pitch trim up / down by 10 µs of 400 (ArduSub `trim_pitch_inc` / `trim_pitch_dec`).
-    TrimPitchUp,
-    /// Pitch trim down.
-    TrimPitchDown,
-    /// Roll trim up / down by 10 µs of 400 (ArduSub `trim_roll_inc` / `trim_roll_dec`).
-    TrimRollUp,
-    /// Roll trim down.
-    TrimRollDown,
-    /// Station keep (tether).
-    StationKeep,
-    /// Next controller variant (tether).
-    NextController,
-}
-
-impl ButtonFn {
-    /// True for functions ArduSub's firmware has: over a MAVLink link to ArduSub the vehicle
-    /// applies them from MANUAL_CONTROL's button bits, so the console does not.
-    pub fn ardusub_has(self) -> bool {
-        !matches!(
-            self,
-            ButtonFn::StationKeep | ButtonFn::NextController | ButtonFn::RollPitchHold
-        )
+    /// The button with SDL number `i` ([`Self::sdl_index`]'s inverse).
+    pub fn from_sdl_index(i: usize) -> Option<PadButton> {
+        use PadButton as B;
+        [
+            B::South,
+            B::East,
+            B::West,
+            B::North,
+            B::Select,
+            B::Mode,
+            B::Start,
+            B::LeftThumb,
+            B::RightThumb,
+            B::LeftTrigger,
+            B::RightTrigger,
+            B::DPadUp,
+            B::DPadDown,
+            B::DPadLeft,
+            B::DPadRight,
+            B::LeftTrigger2,
+            B::RightTrigger2,
+            B::C,
+            B::Z,
+        ]
+        .get(i)
+        .copied()
     }
 }
 
@@ -176,10 +155,41 @@ pub struct ButtonMap {
     /// Held: buttons do their `shifted` function (ArduSub's `shift`, Guide by default).
     pub shift: Option<PadButton>,
     /// Function of each button.
-    pub press: BTreeMap<PadButton, ButtonFn>,
+    pub press: BTreeMap<PadButton, ButtonFunction>,
     /// Function of each button while `shift` is held.
     #[serde(default)]
-    pub shifted: BTreeMap<PadButton, ButtonFn>,
+    pub shifted: BTreeMap<PadButton, ButtonFunction>,
+}
+
+impl ButtonMap {
+    /// ArduSub's default layout ([`DEFAULT_BUTTONS`]) without the functions the console has
+    /// nothing to do for (camera mount, lights), plus tether's on buttons ArduSub leaves free:
+    /// A station keep, shift + A next controller, shift + left-stick click roll/pitch toggle.
+    pub fn ardusub_default() -> ButtonMap {
+        use ButtonFunction as F;
+        let mut m = ButtonMap {
+            shift: None,
+            press: BTreeMap::new(),
+            shifted: BTreeMap::new(),
+        };
+        for (i, &(f, shifted)) in DEFAULT_BUTTONS.iter().enumerate() {
+            let Some(b) = PadButton::from_sdl_index(i) else {
+                continue;
+            };
+            if f == F::Shift {
+                m.shift = Some(b);
+            }
+            for (table, f) in [(&mut m.press, f), (&mut m.shifted, shifted)] {
+                if !f.console_ignores() {
+                    table.insert(b, f);
+                }
+            }
+        }
+        m.press.insert(PadButton::South, F::StationKeep);
+        m.shifted.insert(PadButton::South, F::NextController);
+        m.shifted.insert(PadButton::LeftThumb, F::RollPitchToggle);
+        m
+    }
 }
 
 /// Stick shaping and pilot gain.
@@ -201,6 +211,18 @@ pub struct Shaping {
     pub gain_steps: u32,
     /// Axes held off neutral with no gamepad event for this long are stale (s).
     pub stale_after_s: f64,
+}
+
+impl Shaping {
+    /// The pilot-gain settings, as ArduSub's `JS_GAIN_*`.
+    pub fn pilot_gain(&self) -> PilotGain {
+        PilotGain {
+            default: self.gain_default,
+            min: self.gain_min,
+            max: self.gain_max,
+            steps: self.gain_steps,
+        }
+    }
 }
 
 /// The whole mapping (`tether pilot --mapping FILE`, `--print-mapping`).
@@ -225,8 +247,6 @@ impl Default for Mapping {
     /// click roll/pitch toggle. (ArduSub's camera tilt on LB/RB and lights on D-pad left/right
     /// have no function in tether; over MAVLink they reach the vehicle as button bits.)
     fn default() -> Self {
-        use ButtonFn as F;
-        use PadButton as B;
         Mapping {
             axes: AxisMap {
                 surge: PadAxis::RightStickY,
@@ -237,35 +257,14 @@ impl Default for Mapping {
                 roll: PadAxis::RightStickX,
                 invert: vec![Dof::Heave, Dof::Pitch],
             },
-            buttons: ButtonMap {
-                shift: Some(B::Mode),
-                press: BTreeMap::from([
-                    (B::South, F::StationKeep),
-                    (B::East, F::Manual),
-                    (B::West, F::DepthHold),
-                    (B::North, F::Stabilise),
-                    (B::Select, F::Disarm),
-                    (B::Start, F::Arm),
-                    (B::RightThumb, F::InputHold),
-                    (B::DPadUp, F::GainUp),
-                    (B::DPadDown, F::GainDown),
-                ]),
-                shifted: BTreeMap::from([
-                    (B::South, F::NextController),
-                    (B::LeftThumb, F::RollPitchToggle),
-                    (B::DPadUp, F::TrimPitchDown),
-                    (B::DPadDown, F::TrimPitchUp),
-                    (B::DPadLeft, F::TrimRollDown),
-                    (B::DPadRight, F::TrimRollUp),
-                ]),
-            },
+            buttons: ButtonMap::ardusub_default(),
             shaping: Shaping {
                 dead_zone: 0.1,
                 expo: 0.3,
-                gain_default: 0.5,
-                gain_min: 0.25,
-                gain_max: 1.0,
-                gain_steps: 4,
+                gain_default: PilotGain::ARDUSUB.default,
+                gain_min: PilotGain::ARDUSUB.min,
+                gain_max: PilotGain::ARDUSUB.max,
+                gain_steps: PilotGain::ARDUSUB.steps,
                 stale_after_s: 2.0,
             },
         }
@@ -331,7 +330,7 @@ impl Mapping {
     }
 
     /// The function of `b` (shifted or not).
-    pub fn function(&self, b: PadButton, shifted: bool) -> Option<ButtonFn> {
+    pub fn function(&self, b: PadButton, shifted: bool) -> Option<ButtonFunction> {
         let m = &self.buttons;
         if shifted {
             m.shifted.get(&b).copied()
@@ -340,46 +339,33 @@ impl Mapping {
         }
     }
 
-    /// The pilot-gain step (ArduSub: (max − min)/(steps − 1)).
+    /// The pilot-gain step ([`PilotGain::step`]).
     pub fn gain_step(&self) -> f64 {
-        let s = &self.shaping;
-        if s.gain_steps <= 1 {
-            0.0
-        } else {
-            (s.gain_max - s.gain_min) / f64::from(s.gain_steps - 1)
-        }
+        self.shaping.pilot_gain().step()
     }
 }
 
-/// The action of a button function.
-pub(super) fn action_of(f: ButtonFn) -> Action {
-    match f {
-        ButtonFn::Arm => Action::Arm,
-        ButtonFn::Disarm => Action::Disarm,
-        ButtonFn::Manual => Action::Manual,
-        ButtonFn::DepthHold => Action::DepthHold,
-        ButtonFn::Stabilise => Action::Stabilise,
-        ButtonFn::GainUp => Action::GainUp,
-        ButtonFn::GainDown => Action::GainDown,
-        ButtonFn::InputHold => Action::InputHold,
-        ButtonFn::RollPitchToggle | ButtonFn::RollPitchHold => Action::RollPitchToggle,
-        ButtonFn::TrimPitchUp => Action::Trim {
-            dof: Dof::Pitch,
-            step: TRIM_STEP,
-        },
-        ButtonFn::TrimPitchDown => Action::Trim {
-            dof: Dof::Pitch,
-            step: -TRIM_STEP,
-        },
-        ButtonFn::TrimRollUp => Action::Trim {
-            dof: Dof::Roll,
-            step: TRIM_STEP,
-        },
-        ButtonFn::TrimRollDown => Action::Trim {
-            dof: Dof::Roll,
-            step: -TRIM_STEP,
-        },
-        ButtonFn::StationKeep => Action::StationKeep,
-        ButtonFn::NextController => Action::NextController,
-    }
+/// The console action of a button function, or None for one the console has nothing to do for
+/// (camera mount, lights: [`ButtonFunction::console_ignores`]).
+pub(super) fn action_of(f: ButtonFunction) -> Option<Action> {
+    use ButtonFunction as F;
+    let trim = |dof, step| Action::Trim { dof, step };
+    Some(match f {
+        F::Arm => Action::Arm,
+        F::Disarm => Action::Disarm,
+        F::ModeManual => Action::Manual,
+        F::ModeDepthHold => Action::DepthHold,
+        F::ModeStabilize => Action::Stabilise,
+        F::GainInc => Action::GainUp,
+        F::GainDec => Action::GainDown,
+        F::InputHoldSet => Action::InputHold,
+        F::RollPitchToggle | F::RollPitchHold => Action::RollPitchToggle,
+        F::TrimPitchInc => trim(Dof::Pitch, TRIM_STEP),
+        F::TrimPitchDec => trim(Dof::Pitch, -TRIM_STEP),
+        F::TrimRollInc => trim(Dof::Roll, TRIM_STEP),
+        F::TrimRollDec => trim(Dof::Roll, -TRIM_STEP),
+        F::StationKeep => Action::StationKeep,
+        F::NextController => Action::NextController,
+        _ => return None,
+    })
 }

@@ -228,11 +228,11 @@ fn on_a_vehicle_with_its_own_buttons_only_tethers_extras_stay_local() {
     s.set_vehicle_buttons(true);
     assert_eq!(
         press(&mut s, PadButton::East),
-        InputOutcome::ToVehicle(PadButton::East, ButtonFn::Manual)
+        InputOutcome::ToVehicle(PadButton::East, ButtonFunction::ModeManual)
     );
     assert_eq!(
         press(&mut s, PadButton::DPadUp),
-        InputOutcome::ToVehicle(PadButton::DPadUp, ButtonFn::GainUp)
+        InputOutcome::ToVehicle(PadButton::DPadUp, ButtonFunction::GainInc)
     );
     assert_eq!(s.gain(), 1.0, "the vehicle's gain applies");
     assert_eq!(

@@ -1,4 +1,5 @@
 use super::*;
+use tether_autopilot::joystick::ButtonFunction;
 use tether_plant::Params;
 
 #[test]
@@ -215,7 +216,7 @@ fn quantised_sticks_carry_the_fraction_so_the_mean_yaw_is_exact() {
 fn ardusubs_default_buttons_do_what_its_joystick_cpp_says() {
     let mut js = Joystick::default();
     let mut gain = 0.5;
-    let gains = (0.25, 1.0, 4);
+    let gains = &tether_autopilot::joystick::PilotGain::ARDUSUB;
     let press = |js: &mut Joystick, gain: &mut f64, bits: u32| {
         let out = js.buttons(bits, gain, gains, true);
         js.buttons(0, gain, gains, true);
@@ -223,7 +224,11 @@ fn ardusubs_default_buttons_do_what_its_joystick_cpp_says() {
     };
     assert_eq!(
         press(&mut js, &mut gain, 1 << 1),
-        vec![(1, JsFn::ModeManual, JsEffect::Mode(SubMode::Manual))]
+        vec![(
+            1,
+            ButtonFunction::ModeManual,
+            JsEffect::Mode(SubMode::Manual)
+        )]
     );
     assert_eq!(
         press(&mut js, &mut gain, 1 << 2)[0].2,
@@ -286,7 +291,7 @@ fn ardusubs_default_buttons_do_what_its_joystick_cpp_says() {
     // Camera tilt on LB: no hardware here.
     assert_eq!(
         press(&mut js, &mut gain, 1 << 9)[0].2,
-        JsEffect::NoHardware(JsFn::MountTiltDown)
+        JsEffect::NoHardware(ButtonFunction::MountTiltDown)
     );
 }
 

@@ -2,6 +2,7 @@
 //! mode requests and COMMAND_LONG, each answered as ArduSub answers it.
 
 use super::*;
+use tether_autopilot::joystick::PilotGain;
 
 impl Sub<'_> {
     // ---------------------------------------------------------------- receiving
@@ -186,17 +187,18 @@ impl Sub<'_> {
 
     /// MANUAL_CONTROL's buttons through ArduSub's default layout.
     pub(super) fn buttons(&mut self, all: u32) {
-        let gains = (
-            f64::from(self.params.get("JS_GAIN_MIN")),
-            f64::from(self.params.get("JS_GAIN_MAX")),
-            self.params.get("JS_GAIN_STEPS") as u32,
-        );
+        let gains = PilotGain {
+            default: f64::from(self.params.get("JS_GAIN_DEFAULT")),
+            min: f64::from(self.params.get("JS_GAIN_MIN")),
+            max: f64::from(self.params.get("JS_GAIN_MAX")),
+            steps: self.params.get("JS_GAIN_STEPS") as u32,
+        };
         let mut gain = self.gain;
-        let effects = self.js.buttons(all, &mut gain, gains, self.armed);
+        let effects = self.js.buttons(all, &mut gain, &gains, self.armed);
         self.gain = gain;
         for (i, f, e) in effects {
             self.stats.button_presses += 1;
-            (self.log)(&format!("button {i}: {}", f.name()));
+            (self.log)(&format!("button {i}: {}", f.ardusub_name()));
             match e {
                 JsEffect::None => {}
                 JsEffect::Arm if !self.armed => {
@@ -224,7 +226,10 @@ impl Sub<'_> {
                 ),
                 JsEffect::Say(text) => self.status(apm::MavSeverity::MAV_SEVERITY_INFO, text),
                 JsEffect::NoHardware(f) => {
-                    (self.log)(&format!("{}: no such hardware on the simulator", f.name()));
+                    (self.log)(&format!(
+                        "{}: no such hardware on the simulator",
+                        f.ardusub_name()
+                    ));
                 }
             }
         }
