@@ -52,93 +52,6 @@ pub const TAU_NAMES: [&str; 6] = ["X", "Y", "Z", "K", "M", "N"];
 /// Thruster names used under `thrust/` and `pwm/`.
 pub const THRUSTER_NAMES: [&str; 8] = ["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8"];
 
-/// The scalar series as logged: one entity per group, one instance per series, so a group's
-/// samples share one set of time columns and row ids (a third of the bytes of one entity per
-/// series). Each entry: entity path, the prefix of its series' flat names (`pose` → `pose/x`, …;
-/// what `tether review` and its JSON call them) and the series' names (empty: a single series
-/// whose flat name is the entity path).
-pub const SERIES_GROUPS: [(&str, &str, &[&str]); 38] = [
-    ("pose/position", "pose", &["x", "y", "z"]),
-    ("pose/attitude", "pose", &["roll", "pitch", "yaw"]),
-    ("goal/position", "goal", &["x", "y", "z"]),
-    ("goal/attitude", "goal", &["roll", "pitch", "yaw"]),
-    ("error/position", "error", &["x", "y", "z"]),
-    ("error/attitude", "error", &["roll", "pitch", "yaw"]),
-    ("tau/commanded", "tau/commanded", &TAU_NAMES),
-    ("tau/achieved", "tau/achieved", &TAU_NAMES),
-    ("thrust", "thrust", &THRUSTER_NAMES),
-    ("pwm", "pwm", &THRUSTER_NAMES),
-    (SATURATION, SATURATION, &[]),
-    ("nu", "nu", &NU_NAMES),
-    (LINK_RTT, LINK_RTT, &[]),
-    (LINK_LOST, LINK_LOST, &[]),
-    ("estimate/disturbance", "estimate/disturbance", &TAU_NAMES),
-    ("estimate/current", "estimate/current", &["x", "y", "z"]),
-    (SATURATION_MASK, SATURATION_MASK, &[]),
-    ("controller/integral", "controller/integral", &DOF_NAMES),
-    (
-        "controller/feedforward",
-        "controller/feedforward",
-        &TAU_NAMES,
-    ),
-    ("controller/feedback", "controller/feedback", &TAU_NAMES),
-    // The navigation filter (only when the autopilot flies on estimates).
-    (
-        "navigation/estimate/position",
-        "navigation/estimate",
-        &["x", "y", "z"],
-    ),
-    (
-        "navigation/estimate/attitude",
-        "navigation/estimate",
-        &["roll", "pitch", "yaw"],
-    ),
-    (
-        "navigation/error/position",
-        "navigation/error",
-        &["x", "y", "z"],
-    ),
-    (
-        "navigation/error/attitude",
-        "navigation/error",
-        &["roll", "pitch", "yaw"],
-    ),
-    (
-        "navigation/sigma/position",
-        "navigation/sigma",
-        &["x", "y", "z"],
-    ),
-    (
-        "navigation/sigma/attitude",
-        "navigation/sigma",
-        &["roll", "pitch", "yaw"],
-    ),
-    ("navigation/current", "navigation/current", &["x", "y", "z"]),
-    (
-        "navigation/nees",
-        "navigation/nees",
-        &["position", "attitude", "velocity"],
-    ),
-    (NAV_AGE[0], NAV_AGE[0], &[]),
-    (NAV_AGE[1], NAV_AGE[1], &[]),
-    (NAV_AGE[2], NAV_AGE[2], &[]),
-    (NAV_AGE[3], NAV_AGE[3], &[]),
-    (NAV_AGE[4], NAV_AGE[4], &[]),
-    (NAV_SAMPLE_DEPTH, NAV_SAMPLE_DEPTH, &[]),
-    (NAV_SAMPLE_HEADING, NAV_SAMPLE_HEADING, &[]),
-    (
-        "navigation/sample/dvl",
-        "navigation/sample/dvl",
-        &["u", "v", "w"],
-    ),
-    (
-        "navigation/sample/usbl",
-        "navigation/sample/usbl",
-        &["x", "y", "z"],
-    ),
-    ("navigation/nis", "navigation/nis", &NIS_NAMES),
-];
-
 /// Each instrument's sample age, s (depth, IMU, compass, DVL, USBL).
 pub const NAV_AGE: [&str; 5] = [
     "navigation/age/depth",
@@ -161,20 +74,6 @@ pub const SATURATION_MASK: &str = "saturation/mask";
 pub const INTERNALS_EVERY_TICKS: u64 = 10;
 /// Names of the six DoFs under `controller/integral/` (BODY, like e_b).
 pub const DOF_NAMES: [&str; 6] = ["surge", "sway", "heave", "roll", "pitch", "yaw"];
-
-/// The flat names (`pose/x`, …) of the series of group entity `entity`, if it is one.
-pub fn flat_names(entity: &str) -> Option<Vec<String>> {
-    SERIES_GROUPS
-        .iter()
-        .find(|(e, _, _)| *e == entity)
-        .map(|(e, prefix, names)| {
-            if names.is_empty() {
-                vec![(*e).to_owned()]
-            } else {
-                names.iter().map(|n| format!("{prefix}/{n}")).collect()
-            }
-        })
-}
 
 /// `pose/<name>` for η component `i`.
 pub fn pose(i: usize) -> String {
@@ -230,30 +129,5 @@ mod tests {
         assert_eq!(pwm(0), "pwm/T1");
         assert_eq!(nu(4), "nu/q");
         assert!(HULL.starts_with(VEHICLE) && VEHICLE.starts_with(WORLD));
-    }
-
-    #[test]
-    fn the_groups_name_the_flat_series_in_order() {
-        let flat: Vec<String> = SERIES_GROUPS
-            .iter()
-            .flat_map(|(e, _, _)| flat_names(e).unwrap())
-            .collect();
-        assert_eq!(flat.len(), 126);
-        assert_eq!(flat[107], NAV_AGE[0]);
-        assert_eq!(flat[125], "navigation/nis/usbl");
-        assert_eq!(flat[83], "navigation/estimate/x");
-        assert_eq!(flat[106], "navigation/nees/velocity");
-        assert_eq!(flat[64], SATURATION_MASK);
-        assert_eq!(flat[65], "controller/integral/surge");
-        assert_eq!(flat[82], "controller/feedback/N");
-        assert_eq!(flat[2], pose(2));
-        assert_eq!(flat[17], error(5));
-        assert_eq!(flat[29], tau_achieved(5));
-        assert_eq!(flat[45], pwm(7));
-        assert_eq!(flat[46], SATURATION);
-        assert_eq!(flat[52], nu(5));
-        assert_eq!(flat[60], disturbance(5));
-        assert_eq!(flat[63], current_estimate(2));
-        assert_eq!(flat_names("pose/z"), None);
     }
 }

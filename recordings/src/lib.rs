@@ -1,4 +1,5 @@
-//! Rerun recordings of tether runs: the entity layout ([`layout`]), what is logged ([`Frame`],
+//! Rerun recordings of tether runs: the entity layout ([`layout`]) and its scalar series
+//! ([`series`]), what is logged ([`Frame`],
 //! [`Event`]), the sinks ([`Recorder`]: live viewer and/or `.rrd` file), a logger thread that
 //! never blocks the control tick ([`Logger`]), and reading a recording back ([`review`]).
 //!
@@ -11,6 +12,7 @@ pub mod logger;
 pub mod recorder;
 pub mod review;
 pub mod segments;
+pub mod series;
 
 pub use frame::{Event, Frame, Level, NavFrame};
 pub use logger::{Logger, LoggerStats};

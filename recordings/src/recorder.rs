@@ -14,6 +14,7 @@ use tether_plant::Params;
 
 use crate::frame::{Event, Frame, Level};
 use crate::layout;
+use crate::series::SERIES_GROUPS;
 
 mod blueprint;
 pub use blueprint::blueprint;
@@ -85,130 +86,6 @@ pub enum SeriesMode {
 
 /// Ticks buffered per `send_columns` batch.
 pub const COLUMN_BATCH: usize = 1000;
-
-/// Scalar series logged per frame, in a fixed order: pose 6, goal 6, error 6, τ commanded 6,
-/// τ achieved 6, thrust 8, pwm 8, saturation 1, ν 6, link round trip and loss 2 (remote links
-/// only: not logged on the embedded one), disturbance estimate 6 and the current it implies 3
-/// (only for a controller with an observer), the saturated thrusters' bit mask 1, and the
-/// controller's integrators, feedforward and feedback 6 + 6 + 6 (every
-/// [`layout::INTERNALS_EVERY_TICKS`] ticks, when a controller ran), and the navigation
-/// filter's estimate, its error against the truth (estimate − truth, angles wrapped), its 1σ,
-/// its current and NEES 6 + 6 + 6 + 3 + 3, each instrument's sample age 5, the depth, compass,
-/// DVL and USBL readings when one arrives 1 + 1 + 3 + 3, and the mean NIS of the six streams 6
-/// (at 10 Hz) (only when the autopilot flies on estimates).
-const SERIES: usize = 126;
-
-#[cfg(test)]
-fn series_paths() -> Vec<String> {
-    let mut p = Vec::with_capacity(SERIES);
-    p.extend((0..6).map(layout::pose));
-    p.extend((0..6).map(layout::goal));
-    p.extend((0..6).map(layout::error));
-    p.extend((0..6).map(layout::tau_commanded));
-    p.extend((0..6).map(layout::tau_achieved));
-    p.extend((0..8).map(layout::thrust));
-    p.extend((0..8).map(layout::pwm));
-    p.push(layout::SATURATION.to_owned());
-    p.extend((0..6).map(layout::nu));
-    p.push(layout::LINK_RTT.to_owned());
-    p.push(layout::LINK_LOST.to_owned());
-    p.extend((0..6).map(layout::disturbance));
-    p.extend((0..3).map(layout::current_estimate));
-    p.push(layout::SATURATION_MASK.to_owned());
-    for g in ["integral", "feedforward", "feedback"] {
-        let names: &[&str] = if g == "integral" {
-            &layout::DOF_NAMES
-        } else {
-            &layout::TAU_NAMES
-        };
-        p.extend(names.iter().map(|n| format!("controller/{g}/{n}")));
-    }
-    for g in ["estimate", "error", "sigma"] {
-        p.extend(
-            layout::ETA_NAMES
-                .iter()
-                .map(|n| format!("navigation/{g}/{n}")),
-        );
-    }
-    p.extend(["x", "y", "z"].map(|n| format!("navigation/current/{n}")));
-    p.extend(["position", "attitude", "velocity"].map(|n| format!("navigation/nees/{n}")));
-    p.extend(layout::NAV_AGE.map(str::to_owned));
-    p.push(layout::NAV_SAMPLE_DEPTH.to_owned());
-    p.push(layout::NAV_SAMPLE_HEADING.to_owned());
-    p.extend(["u", "v", "w"].map(|n| format!("navigation/sample/dvl/{n}")));
-    p.extend(["x", "y", "z"].map(|n| format!("navigation/sample/usbl/{n}")));
-    p.extend(layout::NIS_NAMES.map(|n| format!("navigation/nis/{n}")));
-    p
-}
-
-fn series_values(f: &Frame) -> [Option<f64>; SERIES] {
-    let mut v = [None; SERIES];
-    for i in 0..6 {
-        v[i] = Some(f.eta[i]);
-        if let Some(g) = f.goal {
-            v[6 + i] = Some(g[i]);
-            let mut e = g[i] - f.eta[i];
-            if i >= 3 {
-                e = tether_plant::kinematics::wrap_angle(e);
-            }
-            v[12 + i] = Some(e);
-        }
-        v[18 + i] = Some(f.tau_commanded[i]);
-        v[24 + i] = Some(f.tau_achieved[i]);
-    }
-    for k in 0..8 {
-        v[30 + k] = Some(f.thrust_n[k]);
-        v[38 + k] = Some(f.pwm_us[k]);
-    }
-    v[46] = Some(f64::from(f.saturated));
-    for i in 0..6 {
-        v[47 + i] = Some(f.nu[i]);
-    }
-    v[53] = f.link_rtt_s.map(|s| s * 1e3);
-    v[54] = f.link_lost.map(|n| n as f64);
-    for i in 0..6 {
-        v[55 + i] = f.disturbance_body.map(|d| d[i]);
-    }
-    for i in 0..3 {
-        v[61 + i] = f.current_estimate_ned_m_s.map(|c| c[i]);
-    }
-    v[64] = Some(f64::from(f.saturated_mask));
-    if f.tick.is_multiple_of(layout::INTERNALS_EVERY_TICKS) {
-        for i in 0..6 {
-            v[65 + i] = f.integral_body.map(|x| x[i]);
-            v[71 + i] = f.tau_feedforward.map(|x| x[i]);
-            v[77 + i] = f.tau_feedback.map(|x| x[i]);
-        }
-    }
-    if let Some(n) = &f.navigation {
-        for i in 0..6 {
-            v[83 + i] = Some(n.eta_hat[i]);
-            let mut e = n.eta_hat[i] - f.eta[i];
-            if i >= 3 {
-                e = tether_plant::kinematics::wrap_angle(e);
-            }
-            v[89 + i] = Some(e);
-            v[95 + i] = Some(n.sigma[i]);
-        }
-        for i in 0..3 {
-            v[101 + i] = Some(n.current_ned_m_s[i]);
-            v[104 + i] = Some(n.nees[i]);
-        }
-        v[107..112].copy_from_slice(&n.age_s);
-        v[112] = n.depth_m;
-        v[113] = n.heading_rad;
-        for i in 0..3 {
-            v[114 + i] = n.dvl_body_m_s.map(|d| d[i]);
-            v[117 + i] = n.usbl_ned_m.map(|p| p[i]);
-        }
-        if f.tick.is_multiple_of(layout::INTERNALS_EVERY_TICKS) {
-            for i in 0..6 {
-                v[120 + i] = Some(n.nis[i]);
-            }
-        }
-    }
-    v
-}
 
 fn sdk<E: std::fmt::Display>(e: E) -> RecordingError {
     RecordingError::Sdk(e.to_string())
@@ -343,38 +220,8 @@ impl Recorder {
         )
         .map_err(sdk)?;
         // Legend names per group, in group order.
-        for (entity, prefix, names) in layout::SERIES_GROUPS {
-            let legend: Vec<String> = if names.is_empty() {
-                vec![
-                    match entity {
-                        layout::SATURATION => "saturated thrusters",
-                        layout::SATURATION_MASK => "saturated (bit k: T(k+1))",
-                        layout::LINK_RTT => "round trip (ms)",
-                        layout::NAV_SAMPLE_DEPTH => "depth reading (m)",
-                        layout::NAV_SAMPLE_HEADING => "compass reading (rad)",
-                        e if e.starts_with("navigation/age/") => "sample age (s)",
-                        _ => "telemetry lost",
-                    }
-                    .to_owned(),
-                ]
-            } else {
-                names
-                    .iter()
-                    .map(|n| match prefix {
-                        "goal" => format!("goal {n}"),
-                        "tau/commanded" => format!("{n} commanded"),
-                        "tau/achieved" => format!("{n} achieved"),
-                        "controller/integral" => format!("∫e {n}"),
-                        "controller/feedforward" => format!("{n} feedforward"),
-                        "controller/feedback" => format!("{n} feedback"),
-                        "navigation/nis" => format!("{n} NIS"),
-                        "navigation/sample/dvl" => format!("DVL {n}"),
-                        "navigation/sample/usbl" => format!("USBL {n}"),
-                        _ => (*n).to_owned(),
-                    })
-                    .collect()
-            };
-            rec.log_static(entity, &SeriesLines::new().with_names(legend))
+        for g in &SERIES_GROUPS {
+            rec.log_static(g.entity, &SeriesLines::new().with_names(g.legend_labels()))
                 .map_err(sdk)?;
         }
         Ok(())
@@ -471,14 +318,10 @@ impl Recorder {
         }
         match self.mode {
             SeriesMode::Rows => {
-                let v = series_values(f);
-                let mut lo = 0;
-                for (entity, _, names) in layout::SERIES_GROUPS {
-                    let n = names.len().max(1);
-                    let group: Option<Vec<f64>> = v[lo..lo + n].iter().copied().collect();
-                    lo += n;
-                    if let Some(values) = group {
-                        rec.log(entity, &Scalars::new(values)).map_err(sdk)?;
+                for g in &SERIES_GROUPS {
+                    if let Some(v) = (g.values)(f) {
+                        rec.log(g.entity, &Scalars::new(v[..g.len()].iter().copied()))
+                            .map_err(sdk)?;
                     }
                 }
             }
@@ -496,19 +339,15 @@ impl Recorder {
         if self.buffer.is_empty() {
             return Ok(());
         }
-        let rows: Vec<[Option<f64>; SERIES]> = self.buffer.iter().map(series_values).collect();
-        let mut lo = 0;
-        for (entity, _, names) in layout::SERIES_GROUPS {
-            let n = names.len().max(1);
+        for g in &SERIES_GROUPS {
+            let n = g.len();
             let (mut ts, mut vs): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
-            for (f, row) in self.buffer.iter().zip(&rows) {
-                let group = &row[lo..lo + n];
-                if group.iter().all(Option::is_some) {
+            for f in &self.buffer {
+                if let Some(v) = (g.values)(f) {
                     ts.push(f.t_s);
-                    vs.extend(group.iter().flatten());
+                    vs.extend_from_slice(&v[..n]);
                 }
             }
-            lo += n;
             if ts.is_empty() {
                 continue;
             }
@@ -516,7 +355,7 @@ impl Recorder {
             let columns = Scalars::new(vs).columns(lengths).map_err(sdk)?;
             self.rec
                 .send_columns(
-                    entity,
+                    g.entity,
                     // sim_time only: the tick timeline (the 3D scene and the events keep it)
                     // would add 8 bytes to every row of every group.
                     [rerun::TimeColumn::new_duration_secs(

@@ -204,7 +204,7 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
                 }
                 // A group entity (`pose/position`: x, y, z per row) is read back as its flat
                 // series (`pose/x`, …); an entity of one series (older recordings) as itself.
-                let names = layout::flat_names(&path).unwrap_or_else(|| vec![path.clone()]);
+                let names = crate::series::flat_names(&path).unwrap_or_else(|| vec![path.clone()]);
                 for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(scalar)) {
                     for (name, x) in names.iter().zip(v.iter()) {
                         series.entry(name.clone()).or_default().insert(*ns, *x);

@@ -5,36 +5,44 @@ use rerun::blueprint::{
 };
 
 use crate::layout;
+use crate::series::SERIES_GROUPS;
 
 /// The default blueprint: the 3D view beside tabs of pose/goal (position and attitude), error,
 /// thrust, τ and PWM over the event log; the time panel on `sim_time`.
 pub fn blueprint() -> Blueprint {
     let position = TimeSeriesView::new("position & goal (m)")
-        .with_contents(["/pose/position", "/goal/position"]);
+        .with_contents([s("/pose/position"), s("/goal/position")]);
     let attitude = TimeSeriesView::new("attitude & goal (rad)")
-        .with_contents(["/pose/attitude", "/goal/attitude"]);
-    let error = TimeSeriesView::new("error").with_origin("/error");
-    let thrust = TimeSeriesView::new("thrust (N)").with_origin("/thrust");
-    let tau = TimeSeriesView::new("tau").with_origin("/tau");
-    let pwm = TimeSeriesView::new("pwm (µs)").with_contents(["/pwm", "/saturation/**"]);
-    let estimate = TimeSeriesView::new("disturbance estimate").with_origin("/estimate");
-    let velocity = TimeSeriesView::new("ν (m/s, rad/s)").with_origin("/nu");
+        .with_contents([s("/pose/attitude"), s("/goal/attitude")]);
+    let error = TimeSeriesView::new("error").with_origin(s("/error"));
+    let thrust = TimeSeriesView::new("thrust (N)").with_origin(s("/thrust"));
+    let tau = TimeSeriesView::new("tau").with_origin(s("/tau"));
+    let pwm = TimeSeriesView::new("pwm (µs)").with_contents([s("/pwm"), s("/saturation/**")]);
+    let estimate = TimeSeriesView::new("disturbance estimate").with_origin(s("/estimate"));
+    let velocity = TimeSeriesView::new("ν (m/s, rad/s)").with_origin(s("/nu"));
     let wrench_split = TimeSeriesView::new("feedforward vs feedback (N, N·m)")
-        .with_contents(["/controller/feedforward", "/controller/feedback"]);
-    let integrals = TimeSeriesView::new("integrators").with_origin("/controller/integral");
+        .with_contents([s("/controller/feedforward"), s("/controller/feedback")]);
+    let integrals = TimeSeriesView::new("integrators").with_origin(s("/controller/integral"));
     let events = TextLogView::new("events").with_origin("/events");
-    let nav_position = TimeSeriesView::new("estimate − truth and 1σ, position (m)")
-        .with_contents(["/navigation/error/position", "/navigation/sigma/position"]);
+    let nav_position =
+        TimeSeriesView::new("estimate − truth and 1σ, position (m)").with_contents([
+            s("/navigation/error/position"),
+            s("/navigation/sigma/position"),
+        ]);
     let nav_attitude = TimeSeriesView::new("estimate − truth and 1σ, attitude (rad)")
-        .with_contents(["/navigation/error/attitude", "/navigation/sigma/attitude"]);
+        .with_contents([
+            s("/navigation/error/attitude"),
+            s("/navigation/sigma/attitude"),
+        ]);
     let nav_current =
-        TimeSeriesView::new("current estimate (m/s, NED)").with_origin("/navigation/current");
-    let nees = TimeSeriesView::new("NEES (3 when consistent)").with_origin("/navigation/nees");
+        TimeSeriesView::new("current estimate (m/s, NED)").with_origin(s("/navigation/current"));
+    let nees = TimeSeriesView::new("NEES (3 when consistent)").with_origin(s("/navigation/nees"));
     let nis = TimeSeriesView::new("mean NIS per sensor (its dof when consistent)")
-        .with_origin("/navigation/nis");
-    let ages = TimeSeriesView::new("sensor sample age (s): health").with_origin("/navigation/age");
+        .with_origin(s("/navigation/nis"));
+    let ages =
+        TimeSeriesView::new("sensor sample age (s): health").with_origin(s("/navigation/age"));
     let readings = TimeSeriesView::new("DVL and USBL readings")
-        .with_contents(["/navigation/sample/dvl", "/navigation/sample/usbl"]);
+        .with_contents([s("/navigation/sample/dvl"), s("/navigation/sample/usbl")]);
     let navigation = Vertical::new([
         nav_position.into(),
         nav_attitude.into(),
@@ -71,4 +79,32 @@ pub fn blueprint() -> Blueprint {
         .into(),
     ]))
     .with_time_panel(TimePanel::new().with_timeline(layout::TIMELINE_SIM))
+}
+
+/// A series path of a view, checked (in debug builds, so by the tests) against the series
+/// table: the path is a group's entity or an entity prefix of one (`/tau`, `/saturation/**`).
+fn s(path: &'static str) -> &'static str {
+    debug_assert!(
+        {
+            let p = path.trim_start_matches('/').trim_end_matches("/**");
+            SERIES_GROUPS
+                .iter()
+                .any(|g| g.entity == p || g.entity.starts_with(&format!("{p}/")))
+        },
+        "blueprint view path {path} names no series group"
+    );
+    path
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_series_view_names_a_group_of_the_table() {
+        // `s` checks each path as the blueprint is built.
+        let _blueprint = super::blueprint();
+        if cfg!(debug_assertions) {
+            let r = std::panic::catch_unwind(|| super::s("/pose/velocity"));
+            assert!(r.is_err(), "a path outside the table is caught");
+        }
+    }
 }
