@@ -290,28 +290,33 @@ pub fn load(path: &Path) -> Result<Mission, MissionError> {
     parse(&text, path)
 }
 
-/// Parses and validates mission text (`path` names it and anchors relative vehicle paths).
-pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
-    let file = path.display().to_string();
-    let ctx = Ctx { file: &file, text };
+/// The mission's TOML as its raw schema: syntax and unknown keys, with the line.
+fn deserialize(text: &str, file: &str) -> Result<RawMission, MissionError> {
     let de = toml::Deserializer::parse(text).map_err(|e| MissionError {
-        file: file.clone(),
+        file: file.to_owned(),
         line: e.span().map(|s| text[..s.start].lines().count().max(1)),
         key: "(syntax)".into(),
         reason: e.message().to_owned(),
     })?;
-    let raw: RawMission = serde_path_to_error::deserialize(de).map_err(|e| {
+    serde_path_to_error::deserialize(de).map_err(|e| {
         let key = e.path().to_string();
         let inner = e.inner();
         MissionError {
-            file: file.clone(),
+            file: file.to_owned(),
             line: inner.span().map(|s| {
                 text[..s.start].lines().count() + usize::from(text[..s.start].ends_with('\n'))
             }),
             key,
             reason: inner.message().to_owned(),
         }
-    })?;
+    })
+}
+
+/// Parses and validates mission text (`path` names it and anchors relative vehicle paths).
+pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
+    let file = path.display().to_string();
+    let ctx = Ctx { file: &file, text };
+    let raw = deserialize(text, &file)?;
     let top = |key: &str, reason: String| ctx.err("", None, key, reason);
 
     let controller: ControllerKind =
@@ -361,305 +366,18 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
     let mut steps = Vec::new();
     let mut last_t = 0.0;
     let mut needs_simulator = false;
-    for (i, s) in raw.step.into_iter().enumerate() {
-        let e = |key: &str, reason: String| ctx.err("step", Some(i), key, reason);
-        if !(s.at_s.is_finite() && s.at_s >= 0.0 && s.at_s <= raw.duration_s) {
-            return Err(e(
-                "at_s",
-                format!(
-                    "{} must be within 0..duration_s ({})",
-                    s.at_s, raw.duration_s
-                ),
-            ));
-        }
-        if s.at_s < last_t {
-            return Err(e(
-                "at_s",
-                format!(
-                    "{} is before the previous step ({last_t}); steps go in time order",
-                    s.at_s
-                ),
-            ));
-        }
-        last_t = s.at_s;
-        let goal = match (s.goal, s.goal_deg) {
-            (Some(_), Some(_)) => {
-                return Err(e("goal_deg", "give goal or goal_deg, not both".into()));
-            }
-            (g, gd) => g.or(gd.map(deg)),
-        };
-        let waypoints = match (s.waypoints, s.waypoints_deg) {
-            (Some(_), Some(_)) => {
-                return Err(e(
-                    "waypoints_deg",
-                    "give waypoints or waypoints_deg, not both".into(),
-                ));
-            }
-            (w, wd) => w.or(wd.map(|w| w.into_iter().map(deg).collect())),
-        };
-        if goal.is_some() && waypoints.is_some() {
-            return Err(e("waypoints", "give goal or waypoints, not both".into()));
-        }
-        if goal.as_ref().is_some_and(|g| !finite(g)) {
-            return Err(e("goal", "must be finite".into()));
-        }
-        if let Some(w) = &waypoints
-            && (w.is_empty() || w.iter().any(|p| !finite(p)))
-        {
-            return Err(e("waypoints", "at least one waypoint, all finite".into()));
-        }
-        let speed_m_s = s.speed_m_s.unwrap_or(0.2);
-        if !(speed_m_s.is_finite() && speed_m_s > 0.0) {
-            return Err(e("speed_m_s", format!("{speed_m_s} must be > 0 m/s")));
-        }
-        let hold = match &s.hold {
-            Some(names) => {
-                let mut dofs = Vec::new();
-                for n in names {
-                    dofs.push(n.parse::<Dof>().map_err(|x| e("hold", x.to_string()))?);
-                }
-                if dofs.is_empty() {
-                    return Err(e("hold", "name at least one DoF".into()));
-                }
-                Some(HoldMask::of(&dofs))
-            }
-            None => None,
-        };
-        let mode = match s.mode.as_deref() {
-            None if goal.is_some() || waypoints.is_some() => Some(StepMode::Goal),
-            None => None,
-            Some("disarm") => Some(StepMode::Disarm),
-            Some("manual") => Some(StepMode::Select(Mode::Manual)),
-            Some("station-keep") => Some(StepMode::Select(Mode::StationKeep)),
-            Some("stabilise" | "stabilize") => Some(StepMode::Select(Mode::Stabilise)),
-            Some("depth-hold") => Some(StepMode::Select(Mode::DepthHold)),
-            Some("hold") => Some(StepMode::Select(Mode::Hold(hold.ok_or_else(|| {
-                e("hold", "mode = \"hold\" needs hold = [DoF names]".into())
-            })?))),
-            Some("goal") => {
-                if goal.is_none() && waypoints.is_none() {
-                    return Err(e("mode", "mode = \"goal\" needs goal or waypoints".into()));
-                }
-                Some(StepMode::Goal)
-            }
-            Some(other) => {
-                return Err(e(
-                    "mode",
-                    format!(
-                        "{other:?}: expected disarm, manual, stabilise, depth-hold, station-keep, \
-                         hold or goal"
-                    ),
-                ));
-            }
-        };
-        if hold.is_some() && !matches!(mode, Some(StepMode::Select(Mode::Hold(_)))) {
-            return Err(e("hold", "hold = [...] goes with mode = \"hold\"".into()));
-        }
-        if let Some(m) = &s.manual
-            && (!finite(m) || m.iter().any(|x| x.abs() > 1.0))
-        {
-            return Err(e("manual", format!("{m:?}: each entry in -1..1")));
-        }
-        if let Some(c) = &s.current {
-            if !finite(c) || c.iter().any(|x| x.abs() > 3.0) {
-                return Err(e("current", format!("{c:?}: m/s, each within ±3")));
-            }
-            needs_simulator = true;
-        }
-        if let Some(u) = s.uncertainty {
-            if !(0.0..1.0).contains(&u) {
-                return Err(e("uncertainty", format!("{u}: a fraction in 0..1")));
-            }
-            needs_simulator = true;
-        }
-        if let Some(o) = s.outage_s {
-            if !(o.is_finite() && (0.0..=600.0).contains(&o)) {
-                return Err(e("outage_s", format!("{o}: seconds in 0..600")));
-            }
-            needs_simulator = true;
-        }
-        let sensor_outage = match &s.sensor_outage {
-            None => None,
-            Some(o) => {
-                needs_simulator = true;
-                Some(
-                    super::nav_keys::sensor_outage_of(&o.sensor, o.s, &navigation)
-                        .map_err(|(key, reason)| e(key, reason))?,
-                )
-            }
-        };
-        if let Some(d) = &s.hold_shift
-            && (!finite(d) || d[..3].iter().any(|x| x.abs() > 100.0))
-        {
-            return Err(e("hold_shift", format!("{d:?}: finite, m within ±100")));
-        }
-        let commands = match s.commands.as_deref() {
-            None => None,
-            Some("stop") => Some(false),
-            Some("resume") => Some(true),
-            Some(other) => {
-                return Err(e("commands", format!("{other:?}: expected stop or resume")));
-            }
-        };
-        steps.push(Step {
-            at_s: s.at_s,
-            mode,
-            goal,
-            waypoints,
-            speed_m_s,
-            manual: s.manual,
-            current: s.current,
-            uncertainty: s.uncertainty,
-            outage_s: s.outage_s,
-            sensor_outage,
-            hold_shift: s.hold_shift,
-            commands,
-        });
+    for (i, raw_step) in raw.step.into_iter().enumerate() {
+        let (step, needs) = steps::step(&ctx, i, raw_step, raw.duration_s, last_t, &navigation)?;
+        last_t = step.at_s;
+        needs_simulator |= needs;
+        steps.push(step);
     }
-
-    let mut expects = Vec::new();
-    for (i, x) in raw.expect.into_iter().enumerate() {
-        let e = |key: &str, reason: String| ctx.err("expect", Some(i), key, reason);
-        let in_range = |t: f64| t.is_finite() && (0.0..=raw.duration_s).contains(&t);
-        let window = match (x.at_s, x.from_s, x.to_s) {
-            (Some(t), None, None) if in_range(t) => Window::At(t),
-            (None, Some(a), Some(b)) if in_range(a) && in_range(b) && a <= b => {
-                Window::Between(a, b)
-            }
-            (Some(t), None, None) => {
-                return Err(e(
-                    "at_s",
-                    format!("{t} must be within 0..duration_s ({})", raw.duration_s),
-                ));
-            }
-            (None, Some(a), Some(b)) => {
-                return Err(e(
-                    "from_s",
-                    format!(
-                        "[{a}, {b}] must be an interval within 0..duration_s ({})",
-                        raw.duration_s
-                    ),
-                ));
-            }
-            _ => return Err(e("at_s", "give at_s, or both from_s and to_s".into())),
-        };
-        let eta = match (x.eta, x.eta_deg) {
-            (Some(_), Some(_)) => return Err(e("eta_deg", "give eta or eta_deg, not both".into())),
-            (a, b) => a.or(b.map(deg)),
-        };
-        let tolerance = match (x.tolerance, x.tolerance_deg) {
-            (Some(_), Some(_)) => {
-                return Err(e(
-                    "tolerance_deg",
-                    "give tolerance or tolerance_deg, not both".into(),
-                ));
-            }
-            (a, b) => a.or(b.map(deg)),
-        };
-        if let Some(t) = &tolerance
-            && (!finite(t) || t.iter().any(|v| *v < 0.0))
-        {
-            return Err(e("tolerance", format!("{t:?}: each >= 0")));
-        }
-        let eta = match (eta, tolerance) {
-            (Some(v), Some(t)) => {
-                if !finite(&v) {
-                    return Err(e("eta", "must be finite".into()));
-                }
-                Some((v, t))
-            }
-            (Some(_), None) => return Err(e("tolerance", "eta needs a tolerance".into())),
-            (None, _) => None,
-        };
-        // A tolerance without a pose: how far `settled` lets the pose move.
-        let settle_tolerance = match (&eta, tolerance) {
-            (None, Some(t)) if x.settled.is_some() => Some(t),
-            (None, Some(_)) => {
-                return Err(e(
-                    "tolerance",
-                    "a tolerance needs eta, or settled (how far the pose may move)".into(),
-                ));
-            }
-            _ => None,
-        };
-        if let Some(m) = &x.mode {
-            let known = [
-                "disarmed",
-                "manual",
-                "station-keep",
-                "hold",
-                "depth-hold",
-                "stabilise",
-                "goal",
-            ];
-            if !known.contains(&m.as_str()) && !m.starts_with("hold(") {
-                return Err(e(
-                    "mode",
-                    format!("{m:?}: expected one of {}", known.join(", ")),
-                ));
-            }
-        }
-        let current_estimate = match (x.current_estimate_ned_m_s, x.current_estimate_tolerance_m_s)
-        {
-            (Some(c), tol) => {
-                if !c.iter().all(|v| v.is_finite()) {
-                    return Err(e(
-                        "current_estimate_ned_m_s",
-                        format!("{c:?}: expected three finite numbers"),
-                    ));
-                }
-                Some((c, tol.unwrap_or(0.05)))
-            }
-            (None, Some(_)) => {
-                return Err(e(
-                    "current_estimate_tolerance_m_s",
-                    "given without current_estimate_ned_m_s".into(),
-                ));
-            }
-            (None, None) => None,
-        };
-        for (key, v) in [
-            ("max_thrust_saturation_s", x.max_thrust_saturation_s),
-            ("max_cross_track_m", x.max_cross_track_m),
-            (
-                "current_estimate_tolerance_m_s",
-                x.current_estimate_tolerance_m_s,
-            ),
-        ] {
-            if let Some(v) = v
-                && !(v.is_finite() && v >= 0.0)
-            {
-                return Err(e(key, format!("{v}: expected a number >= 0")));
-            }
-        }
-        let ex = Expect {
-            window,
-            eta,
-            mode: x.mode,
-            armed: x.armed,
-            max_thrust_saturation_s: x.max_thrust_saturation_s,
-            settled: x.settled,
-            max_cross_track_m: x.max_cross_track_m,
-            current_estimate,
-            relative: x.relative.unwrap_or(false),
-            settle_tolerance,
-            line: ctx.line_of("expect", Some(i), ""),
-        };
-        if ex.eta.is_none()
-            && ex.mode.is_none()
-            && ex.armed.is_none()
-            && ex.max_thrust_saturation_s.is_none()
-            && ex.settled.is_none()
-            && ex.max_cross_track_m.is_none()
-            && ex.current_estimate.is_none()
-        {
-            return Err(e(
-                "",
-                "expects nothing: give eta, mode, armed, max_thrust_saturation_s, settled, max_cross_track_m or current_estimate_ned_m_s".into(),
-            ));
-        }
-        expects.push(ex);
-    }
+    let expects = raw
+        .expect
+        .into_iter()
+        .enumerate()
+        .map(|(i, x)| expects::expect(&ctx, i, x, raw.duration_s))
+        .collect::<Result<Vec<_>, _>>()?;
     if expects.is_empty() {
         return Err(top(
             "expect",
@@ -683,6 +401,9 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
         needs_simulator,
     })
 }
+
+mod expects;
+mod steps;
 
 #[cfg(test)]
 mod tests;
