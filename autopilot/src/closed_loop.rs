@@ -11,8 +11,8 @@ use crate::navigation::{NavigationSpec, Navigator};
 use crate::reference::{HoldMask, Reference};
 
 /// The default plant step of lock-step runs, s: the 100 Hz controller period, which
-/// [`tether_plant::sim::accurate_dt_s`] picks for the thesis vehicle at
-/// [`tether_plant::sim::PLANT_STEP_TOLERANCE`] (step doubling on probe runs: 2.9·10⁻⁵ at 10 ms
+/// [`tether_plant::simulator::accurate_dt_s`] picks for the thesis vehicle at
+/// [`tether_plant::simulator::PLANT_STEP_TOLERANCE`] (step doubling on probe runs: 2.9·10⁻⁵ at 10 ms
 /// against the 10⁻⁴ tolerance; a test holds it). The thesis figures move by less than 0.01 s /
 /// 0.01 points from the 1 ms step (tested); the real-time simulator keeps 1 kHz.
 pub const LOOP_PLANT_DT_S: f64 = 0.01;

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use tether_transport::zenoh_link::DEFAULT_ENDPOINT;
+use tether_transport::zenoh::DEFAULT_ENDPOINT;
 use tether_transport::{ConnectOptions, SigningKey, ZenohOptions};
 
 /// Where the Zenoh session connects (used with `--link zenoh:<vehicle-id>`).

@@ -10,7 +10,7 @@ use anyhow::{Context, bail};
 use clap::Args;
 use nalgebra::{Vector3, Vector6};
 use tether_plant::{Environment, State};
-use tether_transport::zenoh_link::{self, DEFAULT_ENDPOINT};
+use tether_transport::zenoh::{self, DEFAULT_ENDPOINT};
 use tether_transport::{CancelToken, ServeConfig, SimConfig, ZenohOptions};
 
 use crate::args::{VehicleArgs, parse3, parse6};
@@ -203,7 +203,7 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         sim,
         telemetry_hz: cmd.telemetry_hz,
     };
-    let status = zenoh_link::serve(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
+    let status = zenoh::serve(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
         .with_context(|| format!("serving vehicle {vehicle_id}"))?;
     eprintln!(
         "tether sim: stopped; {} commands accepted, {} rejected ({:?}), {} telemetry sent",
@@ -258,7 +258,7 @@ fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Res
 
 fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     use tether_recordings::{Event, Frame, Level, Logger};
-    use tether_transport::mavlink::sitl::{
+    use tether_transport::ardupilot_json::{
         JsonSitlConfig, PhysicsSample, control_address, serve_ardupilot_json,
     };
     let plant = cmd.vehicle.load()?;

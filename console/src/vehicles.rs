@@ -4,7 +4,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::Args;
-use tether_transport::zenoh_link;
+use tether_transport::zenoh;
 
 use crate::link_args::ZenohArgs;
 
@@ -28,7 +28,7 @@ pub fn run(cmd: &VehiclesCmd) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--timeout {}: expected seconds in (0, 60]", cmd.timeout);
     }
     let list =
-        zenoh_link::list_vehicles(&cmd.zenoh.options(), Duration::from_secs_f64(cmd.timeout))?;
+        zenoh::list_vehicles(&cmd.zenoh.options(), Duration::from_secs_f64(cmd.timeout))?;
     if cmd.json {
         println!("{}", serde_json::to_string_pretty(&list)?);
         return Ok(ExitCode::SUCCESS);

@@ -225,12 +225,12 @@ fn ardusub_firmware_flies_tethers_plant_as_the_plant_predicts() {
     let r0 = &trace[i0];
     let r1 = at(&trace, r0["t_s"] + 0.9);
     assert_eq!(r1["pwm1"], 1400.0, "still pushing at t0 + 0.9 s");
-    let map = tether_transport::mavlink::ardusub::MotorMap::from_geometry(
+    let map = tether_transport::ardusub::MotorMap::from_geometry(
         tether_plant::Params::bluerov2_heavy().t(),
     )
     .unwrap();
     let pwm: [u16; 8] = std::array::from_fn(|k| r0[&format!("pwm{}", k + 1)] as u16);
-    let u = tether_transport::mavlink::sitl::thruster_commands(&map, &pwm);
+    let u = tether_transport::ardupilot_json::thruster_commands(&map, &pwm);
     let list = |keys: &[&str]| {
         keys.iter()
             .map(|k| format!("{:.6}", r0[*k]))

@@ -5,7 +5,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Vector3, Vector6};
-use tether_plant::sim::derivative;
+use tether_plant::simulator::derivative;
 use tether_plant::{Actuation, Environment, Params, Simulator, State, Vector8, step};
 
 fn benches(c: &mut Criterion) {

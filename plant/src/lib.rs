@@ -5,18 +5,18 @@
 //! BODY, `tau = [X Y Z K M N]` in BODY. SI units and radians throughout.
 //!
 //! This crate is pure: no threads, no clocks, no I/O except [`vehicle::load_vehicle_file`].
-//! [`sim::step`] is a pure function of (state, actuation, params, environment, dt).
+//! [`simulator::step`] is a pure function of (state, actuation, params, environment, dt).
 
 pub mod dof;
 pub mod kinematics;
 pub mod model;
 pub mod sensors;
-pub mod sim;
+pub mod simulator;
 pub mod thrusters;
 pub mod vehicle;
 
 pub use dof::Dof;
-pub use sim::{
+pub use simulator::{
     Actuation, Environment, SimError, Simulator, State, current_in_body, hold_wrench, step,
 };
 pub use thrusters::{CurveKind, ThrustCurve};

@@ -122,10 +122,10 @@ fn the_accuracy_sized_plant_step_keeps_every_thesis_step_figure_of_the_1_ms_step
     let default = LoopConfig::default();
     assert_eq!(
         default.plant_dt_s,
-        tether_plant::sim::accurate_dt_s(
+        tether_plant::simulator::accurate_dt_s(
             &Params::bluerov2_heavy(),
             default.controller_dt_s(),
-            tether_plant::sim::PLANT_STEP_TOLERANCE
+            tether_plant::simulator::PLANT_STEP_TOLERANCE
         ),
         "the default is what the error bound picks for the thesis vehicle"
     );

@@ -10,7 +10,7 @@ use tether_autopilot::pilot::{Autopilot, Measurement};
 use tether_autopilot::sticks::PilotLimits;
 use tether_autopilot::{AllocationMethod, ControllerKind, ControllerSpec};
 use tether_plant::kinematics::wrap_angle;
-use tether_plant::sim::{Actuation, Simulator};
+use tether_plant::simulator::{Actuation, Simulator};
 use tether_plant::{Environment, Params, State};
 
 const DT: f64 = 0.01;

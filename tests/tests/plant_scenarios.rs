@@ -2,7 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 use nalgebra::{Vector3, Vector6};
-use tether_plant::sim::relative_velocity;
+use tether_plant::simulator::relative_velocity;
 use tether_plant::{Actuation, Environment, Params, State, Vector8, step};
 use tether_tests::{drag_balance_speed, run_open_loop, thesis_eta0};
 

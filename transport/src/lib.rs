@@ -1,18 +1,21 @@
-//! Links to a vehicle behind one [`Link`] trait: the embedded simulator, Zenoh and MAVLink
-//! (ArduSub dialect). Only this crate knows zenoh and mavlink types; the rest of the
+//! Links to a vehicle behind one [`Link`] trait: the embedded simulator ([`embedded`]), Zenoh
+//! ([`zenoh`]) and MAVLink (ArduSub dialect, [`mavlink`]); ArduSub's conventions as pure
+//! functions ([`ardusub`]) and tether's plant as ArduSub SITL's physics ([`ardupilot_json`]). Only this crate knows zenoh and mavlink types; the rest of the
 //! workspace sees tether's own message types ([`Command`], [`Telemetry`], [`SimControl`]) and
 //! opens links by name ([`LinkSpec`], [`connect`]).
 //!
 //! Dependency direction: `plant` ← `autopilot` ← `transport` ← `console`.
 
 pub mod address;
+pub mod ardupilot_json;
+pub mod ardusub;
+pub mod embedded;
 pub mod link;
 pub mod mavlink;
-pub mod sim;
 pub mod spec;
 pub mod vehicle_id;
 pub mod wire;
-pub mod zenoh_link;
+pub mod zenoh;
 
 pub use address::{Address, AddressError};
 pub use link::{
@@ -20,6 +23,6 @@ pub use link::{
     SimControl, StopReason, Telemetry, VehicleMode,
 };
 pub use mavlink::{MavlinkLink, MavlinkOptions, SigningKey};
-pub use sim::{EmbeddedSim, SensorSetup, SimConfig};
+pub use embedded::{EmbeddedSim, SensorSetup, SimConfig};
 pub use spec::{ConnectOptions, LinkSpec, connect};
-pub use zenoh_link::{ServeConfig, VehicleInfo, ZenohLink, ZenohOptions};
+pub use self::zenoh::{ServeConfig, VehicleInfo, ZenohLink, ZenohOptions};

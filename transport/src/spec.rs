@@ -8,9 +8,9 @@ use std::str::FromStr;
 use crate::address::Address;
 use crate::link::{Link, LinkClock, LinkError};
 use crate::mavlink::{MavlinkLink, MavlinkOptions};
-use crate::sim::{EmbeddedSim, SimConfig};
+use crate::embedded::{EmbeddedSim, SimConfig};
 use crate::vehicle_id::validate_vehicle_id;
-use crate::zenoh_link::{ZenohLink, ZenohOptions};
+use crate::zenoh::{ZenohLink, ZenohOptions};
 
 /// Which vehicle a link reaches.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -102,7 +102,7 @@ impl ConnectOptions {
             sim,
             clock,
             zenoh: ZenohOptions {
-                connect: vec![crate::zenoh_link::DEFAULT_ENDPOINT.to_owned()],
+                connect: vec![crate::zenoh::DEFAULT_ENDPOINT.to_owned()],
                 ..ZenohOptions::default()
             },
             mavlink: MavlinkOptions::default(),

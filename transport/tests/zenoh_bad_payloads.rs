@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector6;
 use tether_plant::{Params, State};
 use tether_transport::wire::{self, StatusMsg};
-use tether_transport::zenoh_link::{self, ServeConfig, ZenohOptions};
+use tether_transport::zenoh::{ServeConfig, ZenohOptions};
 use tether_transport::{CancelToken, Command, Link, SimConfig, ZenohLink};
 use zenoh::Wait;
 
@@ -92,15 +92,17 @@ fn ten_thousand_bad_payloads_are_rejected_counted_and_move_nothing() {
         let cancel = cancel.clone();
         std::thread::Builder::new()
             .name("test-vehicle".into())
-            .spawn(move || zenoh_link::serve(&cfg, &cancel, &mut |_| {}))
+            .spawn(move || tether_transport::zenoh::serve(&cfg, &cancel, &mut |_| {}))
             .unwrap()
     };
-    let opts = ZenohOptions {
-        connect: vec![ep.clone()],
-        ..ZenohOptions::default()
-    };
-    // The fuzzer is a console with a token (so its well-formed commands are judged on content).
-    let s = zenoh_link::open_session(&opts).unwrap();
+    // The fuzzer is a peer of its own (the zenoh crate's session, not tether's) and a console
+    // with a token (so its well-formed commands are judged on content).
+    let mut zcfg = zenoh::Config::default();
+    zcfg.insert_json5("connect/endpoints", &format!("[\"{ep}\"]"))
+        .unwrap();
+    zcfg.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    let s = zenoh::open(zcfg).wait().unwrap();
     let _token = s
         .liveliness()
         .declare_token(wire::console_key("bad1", "fuzz"))
@@ -166,6 +168,10 @@ fn ten_thousand_bad_payloads_are_rejected_counted_and_move_nothing() {
         "every reason exercised: {r:?}"
     );
     // Still running, and a good console flies it.
+    let opts = ZenohOptions {
+        connect: vec![ep.clone()],
+        ..ZenohOptions::default()
+    };
     let mut link = ZenohLink::connect("bad1", "good", &opts, Duration::from_secs(5)).unwrap();
     let t0 = link.recv(Duration::from_secs(2)).unwrap().unwrap();
     assert!(

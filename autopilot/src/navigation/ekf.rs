@@ -37,7 +37,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3, Vector6};
 use tether_plant::sensors::SensorSuite;
-use tether_plant::sim::derivative;
+use tether_plant::simulator::derivative;
 use tether_plant::{Environment, Eta, Params, State};
 
 mod types;

@@ -3,7 +3,7 @@
 
 use nalgebra::{Vector2, Vector3, Vector6};
 use serde::Serialize;
-use tether_plant::sim::rk4;
+use tether_plant::simulator::rk4;
 use tether_plant::{Dof, Environment, Params, State};
 
 use super::SysidError;

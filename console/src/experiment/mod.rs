@@ -245,12 +245,12 @@ impl PlantDtArg {
     /// accuracy in lock-step runs (`lockstep`) and keeps the real-time simulator's 1 ms.
     pub fn resolve(self, plant: &Params, period_s: f64, lockstep: bool) -> f64 {
         match self {
-            PlantDtArg::Auto if lockstep => tether_plant::sim::accurate_dt_s(
+            PlantDtArg::Auto if lockstep => tether_plant::simulator::accurate_dt_s(
                 plant,
                 period_s,
-                tether_plant::sim::PLANT_STEP_TOLERANCE,
+                tether_plant::simulator::PLANT_STEP_TOLERANCE,
             ),
-            PlantDtArg::Auto => tether_plant::sim::DEFAULT_DT_S,
+            PlantDtArg::Auto => tether_plant::simulator::DEFAULT_DT_S,
             PlantDtArg::Ms(ms) => ms / 1000.0,
         }
     }

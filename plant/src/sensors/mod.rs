@@ -30,7 +30,7 @@ pub use suite::{
     dvl_ping_rate_hz,
 };
 
-use crate::sim::{Environment, State};
+use crate::simulator::{Environment, State};
 
 /// Readings in flight per sensor (latency × rate must stay below this).
 pub const PENDING: usize = 4;

@@ -1,23 +1,21 @@
 //! MAVLink (ArduSub dialect, `ardupilotmega`) on both sides: the console as a ground station
 //! of an ArduSub vehicle ([`MavlinkLink`]) and `tether sim --mavlink`, an ArduSub-like simulated
-//! BlueROV2 Heavy ([`serve_mavlink`]). ArduSub's conventions are in [`ardusub`]; the protocol
+//! BlueROV2 Heavy ([`serve_mavlink`]). ArduSub's conventions are in [`crate::ardusub`]; the protocol
 //! as tether speaks it is in `transport/MAVLINK.md`. rust-mavlink types stay in this module.
 
-pub mod ardusub;
 mod frame;
 // ArduSub still speaks SET_MODE and REQUEST_DATA_STREAM (deprecated in the MAVLink XML since
 // 2015, and what QGroundControl, MAVProxy and pymavlink send to ArduPilot today).
 #[allow(deprecated)]
 mod gcs;
-pub mod sitl;
-mod socket;
 #[allow(deprecated)]
-mod vehicle;
+mod sim_vehicle;
+mod socket;
 
 pub use frame::{RxCounters, SigningKey};
 pub use gcs::{MavlinkLink, MavlinkOptions};
 pub use socket::Address;
-pub use vehicle::{Ignored, MavSimConfig, MavSimStats, serve_mavlink};
+pub use sim_vehicle::{Ignored, MavSimConfig, MavSimStats, serve_mavlink};
 
 /// Fuzzing and property tests: feeds `bytes` to the vehicle's frame parser as one datagram and
 /// as a byte stream (signed and unsigned), returning the frames accepted. Never panics.

@@ -13,7 +13,7 @@
 //! - Pilot sticks alone go out as a joystick would (the vehicle's gain applies). The autopilot
 //!   holding a DoF flies the vehicle in MANUAL through MANUAL_CONTROL at 25 Hz: the
 //!   normalised wrench → the wrench τ → ArduSub's six mixer inputs by the inverse of its mixer
-//!   on this vehicle's geometry ([`super::ardusub::WrenchMixer`]: forward also pitches the
+//!   on this vehicle's geometry ([`crate::ardusub::WrenchMixer`]: forward also pitches the
 //!   vehicle, the inverse compensates with the pitch input) → sticks. x, y, z and r are scaled
 //!   by the vehicle's pilot gain, so the autopilot's authority in surge, sway, heave and yaw is
 //!   that gain (0.5 by default) of full thrust; roll and pitch (s, t) are not; each input
@@ -40,12 +40,12 @@ use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::{Vector3, Vector6};
 use tether_plant::{Eta, Params, Vector8};
 
-use super::ardusub::{
+use crate::ardusub::{
     MotorMap, StickQuantizer, Sticks, SubMode, WrenchMixer, motor_out_of_pwm, pilot_sticks,
 };
 use super::frame::{Parser, SigningKey, Writer};
 use super::socket::{Address, Endpoint};
-use super::vehicle::{nu_from, param_name, quaternion_xyzw};
+use super::sim_vehicle::{nu_from, param_name, quaternion_xyzw};
 use crate::link::{
     Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint, SimControl, Telemetry,
     VehicleMode,
@@ -442,7 +442,7 @@ impl Link for MavlinkLink {
                 ),
             });
         };
-        let msg = crate::wire::SimMsg::of(ctl, super::sitl::PHYSICS_ID, "console");
+        let msg = crate::wire::SimMsg::of(ctl, crate::ardupilot_json::PHYSICS_ID, "console");
         let bytes = serde_json::to_vec(&msg).map_err(|e| LinkError::Mavlink {
             what: "encode the simulator control",
             why: e.to_string(),
@@ -464,7 +464,7 @@ impl Link for MavlinkLink {
                 )));
             }
         };
-        let ack: super::sitl::SimAck = serde_json::from_slice(&buf[..n])
+        let ack: crate::ardupilot_json::SimAck = serde_json::from_slice(&buf[..n])
             .map_err(|e| failed(format!("unreadable answer: {e}")))?;
         if ack.ok {
             lock(&self.shared.0)

@@ -61,7 +61,7 @@ impl SimConfig {
             plant,
             env: Environment::still(),
             initial,
-            plant_dt_s: tether_plant::sim::DEFAULT_DT_S,
+            plant_dt_s: tether_plant::simulator::DEFAULT_DT_S,
             period_s: 0.01,
             command_timeout_s: 1.0,
             sensors: None,

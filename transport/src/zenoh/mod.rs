@@ -18,7 +18,7 @@ use crate::link::{
     CancelToken, Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, SimControl,
     Telemetry,
 };
-use crate::sim::{SimConfig, Vehicle};
+use crate::embedded::{SimConfig, Vehicle};
 use crate::vehicle_id::validate_vehicle_id;
 use crate::wire::{
     self, CommandMsg, FailsafeFlags, Rejected, SCHEMA_VERSION, SensorsMsg, SimMsg, StatusMsg,
@@ -71,8 +71,9 @@ fn json_list(v: &[String]) -> String {
 }
 
 /// Opens a session with `opts`. The lease is shortened to 2 s so a crashed peer's liveliness
-/// token goes within seconds rather than the default 10 s.
-pub fn open_session(opts: &ZenohOptions) -> Result<zenoh::Session, LinkError> {
+/// token goes within seconds rather than the default 10 s. Crate-private: zenoh types never leave
+/// `transport` (a peer that wants its own session opens one with the zenoh crate).
+pub(crate) fn open_session(opts: &ZenohOptions) -> Result<zenoh::Session, LinkError> {
     let mut cfg = match &opts.config_file {
         Some(p) => zenoh::Config::from_file(p).map_err(|e| LinkError::Zenoh {
             what: "reading the zenoh configuration",

@@ -16,7 +16,7 @@
 //!   SERVO_OUTPUT_RAW and RC_CHANNELS 2, GLOBAL_POSITION_INT and LOCAL_POSITION_NED 3,
 //!   ATTITUDE 10, VFR_HUD 10, SYSTEM_TIME 3 Hz), changed by REQUEST_DATA_STREAM and
 //!   MAV_CMD_SET_MESSAGE_INTERVAL; MAV_CMD_REQUEST_MESSAGE and AUTOPILOT_VERSION on request.
-//! - Parameters of [`super::ardusub::PARAMS`] over PARAM_REQUEST_LIST / _READ / PARAM_SET.
+//! - Parameters of [`crate::ardusub::PARAMS`] over PARAM_REQUEST_LIST / _READ / PARAM_SET.
 //! - Failsafes: FS_GCS (no HEARTBEAT or MANUAL_CONTROL from the GCS for FS_GCS_TIMEOUT) and
 //!   FS_PILOT_INPUT (no MANUAL_CONTROL for FS_PILOT_TIMEOUT: sticks neutral, then disarm).
 //! - TIMESYNC answered at once (a round-trip probe).
@@ -36,14 +36,14 @@ use tether_autopilot::pilot::{Autopilot, Measurement};
 use tether_autopilot::{ControllerKind, ControllerSpec};
 use tether_plant::{Actuation, Simulator, Vector8};
 
-use super::ardusub::{
+use crate::ardusub::{
     self, Joystick, JsEffect, MotorMap, PARAMS, ParamKind, ParamSet, Sticks, SubMode, axis_inputs,
     mix, motor_pwm_us,
 };
 use super::frame::{Parser, Received, RxCounters, SigningKey, Writer};
 use super::socket::{Address, Endpoint, PeerId};
 use crate::link::{CancelToken, LinkError};
-use crate::sim::SimConfig;
+use crate::embedded::SimConfig;
 
 mod receive;
 mod telemetry;

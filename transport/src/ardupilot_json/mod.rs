@@ -27,9 +27,9 @@ use std::time::Duration;
 use nalgebra::Vector3;
 use tether_plant::{Actuation, Params, Simulator, State, Vector8};
 
-use super::ardusub::{MotorMap, motor_out_of_pwm};
+use crate::ardusub::{MotorMap, motor_out_of_pwm};
 use crate::link::{CancelToken, LinkError, SimControl};
-use crate::sim::SimConfig;
+use crate::embedded::SimConfig;
 use crate::wire::SimMsg;
 
 /// The vehicle id the JSON physics answers to in sim messages (the address names the instance).
