@@ -3,9 +3,8 @@
 use clap::{Parser, Subcommand};
 use tether_transport::CancelToken;
 
-use crate::{
-    bench, experiment, mission, pilot, record, review, sim, simulate, sysid, vehicle, vehicles,
-};
+use crate::cmd::{bench, experiment, record, review, sim, simulate, sysid, vehicle, vehicles};
+use crate::{mission, pilot};
 
 /// tether — topside console, autopilot and simulator for the BlueROV2 Heavy ROV.
 ///

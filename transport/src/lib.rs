@@ -17,12 +17,12 @@ pub mod vehicle_id;
 pub mod wire;
 pub mod zenoh;
 
+pub use self::zenoh::{ServeConfig, VehicleInfo, ZenohLink, ZenohOptions};
 pub use address::{Address, AddressError};
+pub use embedded::{EmbeddedSim, SensorSetup, SimConfig};
 pub use link::{
     CancelToken, Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint,
     SimControl, StopReason, Telemetry, VehicleMode,
 };
 pub use mavlink::{MavlinkLink, MavlinkOptions, SigningKey};
-pub use embedded::{EmbeddedSim, SensorSetup, SimConfig};
 pub use spec::{ConnectOptions, LinkSpec, connect};
-pub use self::zenoh::{ServeConfig, VehicleInfo, ZenohLink, ZenohOptions};

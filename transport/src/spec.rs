@@ -6,9 +6,9 @@ use std::fmt;
 use std::str::FromStr;
 
 use crate::address::Address;
+use crate::embedded::{EmbeddedSim, SimConfig};
 use crate::link::{Link, LinkClock, LinkError};
 use crate::mavlink::{MavlinkLink, MavlinkOptions};
-use crate::embedded::{EmbeddedSim, SimConfig};
 use crate::vehicle_id::validate_vehicle_id;
 use crate::zenoh::{ZenohLink, ZenohOptions};
 

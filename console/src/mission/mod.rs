@@ -49,7 +49,7 @@ pub struct RunCmd {
     /// (10 ms for the thesis vehicle, see `tether experiment step --help`) and keeps 1 ms in
     /// real time; or a number that divides the 10 ms command period.
     #[arg(long, default_value = "auto", value_name = "MS|auto")]
-    plant_dt_ms: crate::experiment::PlantDtArg,
+    plant_dt_ms: crate::cmd::experiment::PlantDtArg,
     /// Print the report as JSON on stdout instead of the table.
     #[arg(long)]
     json: bool,
@@ -57,7 +57,7 @@ pub struct RunCmd {
     link_args: crate::link_args::LinkArgs,
     /// Overrides the mission's `navigation` and `sensors` keys when given.
     #[command(flatten)]
-    nav: crate::experiment::NavigationArgs,
+    nav: crate::cmd::experiment::NavigationArgs,
 }
 
 const RUN_HELP: &str = "\
@@ -150,7 +150,7 @@ fn run_one(
         ),
         None => None,
     };
-    let bar = crate::experiment::progress(m.duration_s.ceil() as u64, &m.name, !show_progress);
+    let bar = crate::cmd::experiment::progress(m.duration_s.ceil() as u64, &m.name, !show_progress);
     let run = runner::run(&m, &plant, link.as_mut(), recorder.as_mut(), cancel, |t| {
         bar.set_position(t as u64)
     })?;

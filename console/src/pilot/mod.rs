@@ -32,8 +32,8 @@ use tether_transport::{
 };
 
 use crate::args::parse6;
-use crate::experiment::ControlArgs;
-use crate::record::RecordArgs;
+use crate::cmd::experiment::ControlArgs;
+use crate::cmd::record::RecordArgs;
 use input::Mapping;
 
 /// `tether pilot`.
@@ -316,7 +316,7 @@ fn run_lockstep(
     mut core: core::PilotCore,
     mut link: Box<dyn Link>,
     script: &[script::TimedEvent],
-    setup: &crate::experiment::Setup,
+    setup: &crate::cmd::experiment::Setup,
 ) -> anyhow::Result<ExitCode> {
     let wall = Instant::now();
     let duration_s = cmd

@@ -28,8 +28,8 @@ use nalgebra::Vector3;
 use tether_plant::{Actuation, Params, Simulator, State, Vector8};
 
 use crate::ardusub::{MotorMap, motor_out_of_pwm};
-use crate::link::{CancelToken, LinkError, SimControl};
 use crate::embedded::SimConfig;
+use crate::link::{CancelToken, LinkError, SimControl};
 use crate::wire::SimMsg;
 
 /// The vehicle id the JSON physics answers to in sim messages (the address names the instance).

@@ -14,8 +14,8 @@ mod socket;
 
 pub use frame::{RxCounters, SigningKey};
 pub use gcs::{MavlinkLink, MavlinkOptions};
-pub use socket::Address;
 pub use sim_vehicle::{Ignored, MavSimConfig, MavSimStats, serve_mavlink};
+pub use socket::Address;
 
 /// Fuzzing and property tests: feeds `bytes` to the vehicle's frame parser as one datagram and
 /// as a byte stream (signed and unsigned), returning the frames accepted. Never panics.

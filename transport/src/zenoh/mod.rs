@@ -14,11 +14,11 @@ use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
 
+use crate::embedded::{SimConfig, Vehicle};
 use crate::link::{
     CancelToken, Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, SimControl,
     Telemetry,
 };
-use crate::embedded::{SimConfig, Vehicle};
 use crate::vehicle_id::validate_vehicle_id;
 use crate::wire::{
     self, CommandMsg, FailsafeFlags, Rejected, SCHEMA_VERSION, SensorsMsg, SimMsg, StatusMsg,

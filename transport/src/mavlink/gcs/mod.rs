@@ -40,12 +40,12 @@ use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::{Vector3, Vector6};
 use tether_plant::{Eta, Params, Vector8};
 
+use super::frame::{Parser, SigningKey, Writer};
+use super::sim_vehicle::{nu_from, param_name, quaternion_xyzw};
+use super::socket::{Address, Endpoint};
 use crate::ardusub::{
     MotorMap, StickQuantizer, Sticks, SubMode, WrenchMixer, motor_out_of_pwm, pilot_sticks,
 };
-use super::frame::{Parser, SigningKey, Writer};
-use super::socket::{Address, Endpoint};
-use super::sim_vehicle::{nu_from, param_name, quaternion_xyzw};
 use crate::link::{
     Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint, SimControl, Telemetry,
     VehicleMode,

@@ -36,14 +36,14 @@ use tether_autopilot::pilot::{Autopilot, Measurement};
 use tether_autopilot::{ControllerKind, ControllerSpec};
 use tether_plant::{Actuation, Simulator, Vector8};
 
+use super::frame::{Parser, Received, RxCounters, SigningKey, Writer};
+use super::socket::{Address, Endpoint, PeerId};
 use crate::ardusub::{
     self, Joystick, JsEffect, MotorMap, PARAMS, ParamKind, ParamSet, Sticks, SubMode, axis_inputs,
     mix, motor_pwm_us,
 };
-use super::frame::{Parser, Received, RxCounters, SigningKey, Writer};
-use super::socket::{Address, Endpoint, PeerId};
-use crate::link::{CancelToken, LinkError};
 use crate::embedded::SimConfig;
+use crate::link::{CancelToken, LinkError};
 
 mod receive;
 mod telemetry;

@@ -14,7 +14,7 @@ use tether_transport::zenoh::{self, DEFAULT_ENDPOINT};
 use tether_transport::{CancelToken, ServeConfig, SimConfig, ZenohOptions};
 
 use crate::args::{VehicleArgs, parse3, parse6};
-use crate::record::RecordArgs;
+use crate::cmd::record::RecordArgs;
 
 /// Run the simulated vehicle as a Zenoh vehicle server or an ArduSub-like MAVLink vehicle
 /// until SIGINT/SIGTERM/SIGHUP.

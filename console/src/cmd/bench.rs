@@ -51,7 +51,7 @@ enum BenchTarget {
 #[derive(Debug, Args)]
 struct McBench {
     #[command(flatten)]
-    control: crate::experiment::ControlArgs,
+    control: crate::cmd::experiment::ControlArgs,
     /// Trials (six step responses each).
     #[arg(long, default_value_t = 100)]
     trials: usize,
@@ -72,13 +72,13 @@ fn montecarlo(b: &McBench, cancel: &CancelToken) -> anyhow::Result<()> {
         b.trials > 0 && b.runs > 0,
         "--trials and --runs must be > 0"
     );
-    crate::experiment::check_seconds("--seconds", b.seconds)?;
+    crate::cmd::experiment::check_seconds("--seconds", b.seconds)?;
     let s = b.control.setup(cancel)?;
     let bar = indicatif::ProgressBar::hidden();
     let mut walls = Vec::with_capacity(b.runs);
     for _ in 0..b.runs {
         let t0 = Instant::now();
-        crate::experiment::run_montecarlo(
+        crate::cmd::experiment::run_montecarlo(
             &s,
             McScenario::Both,
             CurrentEstimate::True,
@@ -296,7 +296,7 @@ fn recording(b: &RecordingBench, cancel: &CancelToken) -> anyhow::Result<()> {
     use tether_recordings::recorder::SeriesMode;
     use tether_recordings::{Event, Level, Recorder, SinkSpec};
 
-    use crate::experiment::{Setup, run_steps, run_steps_recorded};
+    use crate::cmd::experiment::{Setup, run_steps, run_steps_recorded};
 
     anyhow::ensure!(
         b.seconds > 0.0 && b.events > 0,
@@ -318,7 +318,7 @@ fn recording(b: &RecordingBench, cancel: &CancelToken) -> anyhow::Result<()> {
         &setup,
         &scenario,
         &Dof::ALL,
-        crate::experiment::StepShape::THESIS,
+        crate::cmd::experiment::StepShape::THESIS,
         b.seconds,
         false,
         &bar,
@@ -332,7 +332,7 @@ fn recording(b: &RecordingBench, cancel: &CancelToken) -> anyhow::Result<()> {
             &setup,
             &scenario,
             &Dof::ALL,
-            crate::experiment::StepShape::THESIS,
+            crate::cmd::experiment::StepShape::THESIS,
             b.seconds,
             &mut rec,
             &bar,
@@ -609,7 +609,7 @@ fn pilot(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
         "sim".into(),
         tether_transport::Capabilities::SIMULATOR,
     )?;
-    let record = crate::record::RecordArgs {
+    let record = crate::cmd::record::RecordArgs {
         rerun: b.rerun.clone(),
         rrd: b.rrd.clone(),
         series: None,

@@ -18,7 +18,7 @@ use tether_transport::CancelToken;
 
 use super::{ControlArgs, Setup, check_seconds, fmt_opt_s, metrics_json, parse_dofs, progress};
 use crate::args::parse3;
-use crate::record::{RecordArgs, log_or_stop};
+use crate::cmd::record::{RecordArgs, log_or_stop};
 
 #[derive(Debug, Args)]
 pub struct StepArgs {
@@ -242,7 +242,7 @@ pub fn run_steps_recorded(
             &goal,
             true,
             &mut |v| {
-                let f = crate::record::frame_of(v, &curve, t_off, tick_off);
+                let f = crate::cmd::record::frame_of(v, &curve, t_off, tick_off);
                 let mut res = recorder.log_frame(&f);
                 if res.is_ok() && (f.saturated > 0) != (saturated_before > 0) {
                     let (level, text) = if f.saturated > 0 {

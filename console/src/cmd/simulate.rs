@@ -52,7 +52,7 @@ pub struct SimulateCmd {
     #[arg(long)]
     no_surface: bool,
     #[command(flatten)]
-    record: crate::record::RecordArgs,
+    record: crate::cmd::record::RecordArgs,
     /// Print JSON: {"final":{"eta":[6],"nu":[6]},"steps","sim_seconds","wall_seconds",...}.
     #[arg(long)]
     json: bool,

@@ -11,7 +11,7 @@ use tether_transport::CancelToken;
 
 use super::{ControlArgs, Setup, progress};
 use crate::args::parse3;
-use crate::record::{RecordArgs, log_or_stop};
+use crate::cmd::record::{RecordArgs, log_or_stop};
 
 #[derive(Debug, Args)]
 pub struct PathArgs {
@@ -73,7 +73,7 @@ pub fn run(a: &PathArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
                 a.settle_s,
                 &mut |v| {
                     log_or_stop(
-                        rec.log_frame(&crate::record::frame_of(v, &curve, 0.0, 0)),
+                        rec.log_frame(&crate::cmd::record::frame_of(v, &curve, 0.0, 0)),
                         &mut failure,
                         &s.cancel,
                     )

@@ -238,7 +238,7 @@ const PITCH_ON_ESTIMATES: &str = "note: M_q and M_qq on estimates are not identi
 
 pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
     let wall = Instant::now();
-    let dofs = crate::experiment::parse_dofs(&cmd.dof)?;
+    let dofs = crate::cmd::experiment::parse_dofs(&cmd.dof)?;
     let nominal = cmd.vehicle.load()?;
     let plant = match cmd.uncertainty {
         Some(f) if (0.0..1.0).contains(&f) => nominal.with_uncertainty(f, cmd.seed),
@@ -324,7 +324,7 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
         } else {
             SensorNoise::NONE
         };
-        let bar = crate::experiment::progress(dofs.len() as u64, "identifying", cmd.json);
+        let bar = crate::cmd::experiment::progress(dofs.len() as u64, "identifying", cmd.json);
         let results = crate::parallel::map_indexed(
             dofs.len(),
             threads,
