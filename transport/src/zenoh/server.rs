@@ -165,6 +165,26 @@ impl Shared {
         Ok(())
     }
 
+    /// A simulator control, taken from the commanding console, or from any console with a
+    /// token while nobody commands (a mission sets the current before its first command);
+    /// refusals counted.
+    fn sim_control(&mut self, bytes: &[u8], id: &str) {
+        match SimMsg::parse(bytes, id) {
+            Ok(m)
+                if self.commander.as_deref() == Some(m.console.as_str())
+                    || (self.commander.is_none() && self.consoles.contains(&m.console)) =>
+            {
+                if let Some(ctl) = m.control()
+                    && self.vehicle.control(&ctl).is_err()
+                {
+                    self.rejected.out_of_range += 1;
+                }
+            }
+            Ok(_) => self.rejected.not_commander += 1,
+            Err(e) => e.count(&mut self.rejected),
+        }
+    }
+
     fn console_gone(&mut self, console: &str) {
         self.consoles.remove(console);
         if self.commander.as_deref() == Some(console) {
@@ -212,10 +232,6 @@ pub fn serve(
     let session = open_session(&cfg.zenoh)?;
     let vehicle = Vehicle::new(&cfg.sim)?;
     let sensors = vehicle.sensors().is_some();
-    let period = Duration::from_secs_f64(cfg.sim.period_s);
-    let every = ((1.0 / cfg.telemetry_hz) / cfg.sim.period_s)
-        .round()
-        .max(1.0) as u64;
     let shared = Arc::new(Mutex::new(Shared {
         id: id.to_owned(),
         vehicle,
@@ -232,57 +248,7 @@ pub fn serve(
         command_timeout_s: cfg.sim.command_timeout_s,
         sensors,
     }));
-    let telemetry = session
-        .declare_publisher(wire::telemetry_key(id))
-        .congestion_control(CongestionControl::Drop)
-        .priority(Priority::RealTime)
-        .express(true)
-        .wait()
-        .map_err(zerr("declaring the telemetry publisher"))?;
-    let sensors_pub = session
-        .declare_publisher(wire::sensors_key(id))
-        .congestion_control(CongestionControl::Drop)
-        .priority(Priority::RealTime)
-        .wait()
-        .map_err(zerr("declaring the sensors publisher"))?;
-    let status_pub = session
-        .declare_publisher(wire::status_key(id))
-        .wait()
-        .map_err(zerr("declaring the status publisher"))?;
-    let _alive = session
-        .liveliness()
-        .declare_token(wire::alive_key(id))
-        .wait()
-        .map_err(zerr("declaring the vehicle's liveliness token"))?;
-    let consoles = session
-        .liveliness()
-        .declare_subscriber(wire::console_key(id, "*"))
-        .history(true)
-        .wait()
-        .map_err(zerr("watching the consoles' liveliness"))?;
-    let commands = session
-        .declare_subscriber(wire::command_key(id))
-        .wait()
-        .map_err(zerr("subscribing to commands"))?;
-    let sims = session
-        .declare_subscriber(wire::sim_key(id))
-        .wait()
-        .map_err(zerr("subscribing to simulator controls"))?;
-    let status_q = {
-        let shared = shared.clone();
-        let key = wire::status_key(id);
-        session
-            .declare_queryable(wire::status_key(id))
-            .callback(move |q| {
-                let st = lock(&shared).status();
-                if let Ok(bytes) = serde_json::to_vec(&st) {
-                    // A failed reply means the querier went away: nothing to do.
-                    q.reply(key.clone(), bytes).wait().ok();
-                }
-            })
-            .wait()
-            .map_err(zerr("declaring the status queryable"))?
-    };
+    let ep = Endpoints::declare(&session, id, &shared)?;
     log(&format!(
         "vehicle {id} on zenoh (session {}), plant at {:.0} Hz, telemetry {} Hz, command timeout {} s",
         session.zid(),
@@ -290,160 +256,254 @@ pub fn serve(
         cfg.telemetry_hz,
         cfg.sim.command_timeout_s
     ));
-    let publish = |msg: &TelemetryMsg| {
-        if let Ok(bytes) = serde_json::to_vec(msg) {
-            // Congestion control Drop: a full link drops telemetry, never blocks the vehicle.
-            telemetry.put(bytes).wait().ok();
-        }
-    };
-    let publish_status = |st: &StatusMsg| {
-        if let Ok(bytes) = serde_json::to_vec(st) {
-            // Status is republished every second and on every change; a dropped one is
-            // replaced by the next (queries are answered from the vehicle, not from this).
-            status_pub.put(bytes).wait().ok();
-        }
-    };
-
-    std::thread::scope(|scope| -> Result<StatusMsg, LinkError> {
+    let st = std::thread::scope(|scope| -> Result<StatusMsg, LinkError> {
         // Commands and simulator controls on their own thread: an accepted command is applied
         // and echoed in telemetry at once (the round trip does not wait for the next period).
         let cmd_thread = std::thread::Builder::new()
             .name("tether-zenoh-cmd".into())
-            .spawn_scoped(scope, || {
-                let mut last_mode = String::new();
-                while !cancel.is_cancelled() {
-                    while let Ok(Some(s)) = consoles.try_recv() {
-                        let key = s.key_expr().as_str().to_owned();
-                        let console = key.rsplit('/').next().unwrap_or_default().to_owned();
-                        let mut g = lock(&shared);
-                        match s.kind() {
-                            SampleKind::Put => {
-                                g.consoles.insert(console);
-                            }
-                            SampleKind::Delete => g.console_gone(&console),
-                        }
-                        let st = g.status();
-                        drop(g);
-                        publish_status(&st);
-                    }
-                    while let Ok(Some(s)) = sims.try_recv() {
-                        let bytes = s.payload().to_bytes();
-                        let mut g = lock(&shared);
-                        match SimMsg::parse(&bytes, id) {
-                            // From the commanding console, or from any console with a
-                            // token while nobody commands (a mission sets the current before
-                            // its first command).
-                            Ok(m)
-                                if g.commander.as_deref() == Some(m.console.as_str())
-                                    || (g.commander.is_none()
-                                        && g.consoles.contains(&m.console)) =>
-                            {
-                                if let Some(ctl) = m.control()
-                                    && g.vehicle.control(&ctl).is_err()
-                                {
-                                    g.rejected.out_of_range += 1;
-                                }
-                            }
-                            Ok(_) => g.rejected.not_commander += 1,
-                            Err(e) => e.count(&mut g.rejected),
-                        }
-                    }
-                    let s = match commands.recv_timeout(Duration::from_millis(20)) {
-                        Ok(Some(s)) => s,
-                        Ok(None) => continue,
-                        Err(_) => break,
-                    };
-                    let bytes = s.payload().to_bytes();
-                    let mut g = lock(&shared);
-                    if g.command(&bytes).is_ok() {
-                        let t = g.vehicle.snapshot();
-                        let msg = g.telemetry(&t);
-                        let mode = g.mode().to_owned();
-                        let st = (mode != last_mode).then(|| g.status());
-                        drop(g);
-                        publish(&msg);
-                        if let Some(st) = st {
-                            publish_status(&st);
-                        }
-                        last_mode = mode;
-                    }
-                }
-            })
+            .spawn_scoped(scope, || command_loop(&ep, &shared, id, cancel))
             .map_err(|source| LinkError::Spawn {
                 thread: "tether-zenoh-cmd",
                 source,
             })?;
-        // The plant in real time on this thread.
-        let start = Instant::now();
-        let mut k: u32 = 0;
-        let mut last_status = Instant::now();
-        let mut was_armed = false;
-        let mut samples = Vec::with_capacity(64);
-        let mut sensors_seq = 0;
-        while !cancel.is_cancelled() && !cmd_thread.is_finished() {
-            let mut g = lock(&shared);
-            let t = g.vehicle.advance()?;
-            g.vehicle.take_samples(&mut samples);
-            g.note_timeout();
-            let armed = g.vehicle.armed();
-            let msg = match t {
-                Some(t) if u64::from(k).is_multiple_of(every) => Some(g.telemetry(&t)),
-                _ => None,
-            };
-            let st = (armed != was_armed || last_status.elapsed() >= Duration::from_secs(1))
-                .then(|| g.status());
-            drop(g);
-            if let Some(m) = &msg {
-                publish(m);
-            }
-            for chunk in samples.chunks(wire::MAX_SAMPLES_PER_MSG) {
-                sensors_seq += 1;
-                if let Ok(bytes) = serde_json::to_vec(&SensorsMsg::of(chunk, id, sensors_seq)) {
-                    // Congestion control Drop: like telemetry, never blocks the vehicle.
-                    sensors_pub.put(bytes).wait().ok();
-                }
-            }
-            samples.clear();
-            if let Some(st) = &st {
-                last_status = Instant::now();
-                publish_status(st);
-                if armed != was_armed {
-                    log(&format!(
-                        "{} ({})",
-                        st.mode,
-                        st.failsafe_reason
-                            .as_deref()
-                            .or(st.commander.as_deref())
-                            .unwrap_or("-")
-                    ));
-                }
-            }
-            was_armed = armed;
-            k = k.saturating_add(1);
-            let next = start + period * k;
-            let now = Instant::now();
-            if next > now {
-                std::thread::sleep(next - now);
-            }
-        }
+        let ran = plant_loop(&ep, &shared, cfg, cancel, &|| cmd_thread.is_finished(), log);
         // Leave the vehicle disarmed; the command thread ends on the token.
         cancel.cancel(crate::link::StopReason::Signal);
         if cmd_thread.join().is_err() {
             return Err(LinkError::Closed("the command thread panicked"));
         }
+        ran?;
         let mut g = lock(&shared);
         g.vehicle.neutral();
         let st = g.status();
         drop(g);
-        publish_status(&st);
+        ep.publish_status(&st);
         Ok(st)
-    })
-    .and_then(|st| {
-        drop(status_q);
-        session
-            .close()
+    })?;
+    drop(ep);
+    session
+        .close()
+        .wait()
+        .map_err(zerr("closing the session"))?;
+    Ok(st)
+}
+
+/// The vehicle's publishers, subscribers, token and status queryable.
+struct Endpoints {
+    telemetry: zenoh::pubsub::Publisher<'static>,
+    sensors: zenoh::pubsub::Publisher<'static>,
+    status: zenoh::pubsub::Publisher<'static>,
+    _alive: zenoh::liveliness::LivelinessToken,
+    consoles: Subscription,
+    commands: Subscription,
+    sims: Subscription,
+    _status_query: zenoh::query::Queryable<()>,
+}
+
+type Subscription =
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+impl Endpoints {
+    fn declare(
+        session: &zenoh::Session,
+        id: &str,
+        shared: &Arc<Mutex<Shared>>,
+    ) -> Result<Endpoints, LinkError> {
+        let telemetry = session
+            .declare_publisher(wire::telemetry_key(id))
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::RealTime)
+            .express(true)
             .wait()
-            .map_err(zerr("closing the session"))?;
-        Ok(st)
-    })
+            .map_err(zerr("declaring the telemetry publisher"))?;
+        let sensors = session
+            .declare_publisher(wire::sensors_key(id))
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::RealTime)
+            .wait()
+            .map_err(zerr("declaring the sensors publisher"))?;
+        let status = session
+            .declare_publisher(wire::status_key(id))
+            .wait()
+            .map_err(zerr("declaring the status publisher"))?;
+        let alive = session
+            .liveliness()
+            .declare_token(wire::alive_key(id))
+            .wait()
+            .map_err(zerr("declaring the vehicle's liveliness token"))?;
+        let consoles = session
+            .liveliness()
+            .declare_subscriber(wire::console_key(id, "*"))
+            .history(true)
+            .wait()
+            .map_err(zerr("watching the consoles' liveliness"))?;
+        let commands = session
+            .declare_subscriber(wire::command_key(id))
+            .wait()
+            .map_err(zerr("subscribing to commands"))?;
+        let sims = session
+            .declare_subscriber(wire::sim_key(id))
+            .wait()
+            .map_err(zerr("subscribing to simulator controls"))?;
+        let status_query = {
+            let shared = shared.clone();
+            let key = wire::status_key(id);
+            session
+                .declare_queryable(wire::status_key(id))
+                .callback(move |q| {
+                    let st = lock(&shared).status();
+                    if let Ok(bytes) = serde_json::to_vec(&st) {
+                        // A failed reply means the querier went away: nothing to do.
+                        q.reply(key.clone(), bytes).wait().ok();
+                    }
+                })
+                .wait()
+                .map_err(zerr("declaring the status queryable"))?
+        };
+        Ok(Endpoints {
+            telemetry,
+            sensors,
+            status,
+            _alive: alive,
+            consoles,
+            commands,
+            sims,
+            _status_query: status_query,
+        })
+    }
+
+    fn publish(&self, msg: &TelemetryMsg) {
+        if let Ok(bytes) = serde_json::to_vec(msg) {
+            // Congestion control Drop: a full link drops telemetry, never blocks the vehicle.
+            self.telemetry.put(bytes).wait().ok();
+        }
+    }
+
+    fn publish_status(&self, st: &StatusMsg) {
+        if let Ok(bytes) = serde_json::to_vec(st) {
+            // Status is republished every second and on every change; a dropped one is
+            // replaced by the next (queries are answered from the vehicle, not from this).
+            self.status.put(bytes).wait().ok();
+        }
+    }
+
+    /// The samples in messages of at most [`wire::MAX_SAMPLES_PER_MSG`], numbered from `seq`.
+    fn publish_samples(&self, samples: &[Sample], id: &str, seq: &mut u64) {
+        for chunk in samples.chunks(wire::MAX_SAMPLES_PER_MSG) {
+            *seq += 1;
+            if let Ok(bytes) = serde_json::to_vec(&SensorsMsg::of(chunk, id, *seq)) {
+                // Congestion control Drop: like telemetry, never blocks the vehicle.
+                self.sensors.put(bytes).wait().ok();
+            }
+        }
+    }
+}
+
+/// The command thread: consoles' tokens, simulator controls, commands (each accepted one
+/// echoed in telemetry at once, and in status when the mode changed), until `cancel`.
+fn command_loop(ep: &Endpoints, shared: &Mutex<Shared>, id: &str, cancel: &CancelToken) {
+    let mut last_mode = String::new();
+    while !cancel.is_cancelled() {
+        while let Ok(Some(s)) = ep.consoles.try_recv() {
+            let key = s.key_expr().as_str().to_owned();
+            let console = key.rsplit('/').next().unwrap_or_default().to_owned();
+            let mut g = lock(shared);
+            match s.kind() {
+                SampleKind::Put => {
+                    g.consoles.insert(console);
+                }
+                SampleKind::Delete => g.console_gone(&console),
+            }
+            let st = g.status();
+            drop(g);
+            ep.publish_status(&st);
+        }
+        while let Ok(Some(s)) = ep.sims.try_recv() {
+            lock(shared).sim_control(&s.payload().to_bytes(), id);
+        }
+        let s = match ep.commands.recv_timeout(Duration::from_millis(20)) {
+            Ok(Some(s)) => s,
+            Ok(None) => continue,
+            Err(_) => break,
+        };
+        let bytes = s.payload().to_bytes();
+        let mut g = lock(shared);
+        if g.command(&bytes).is_ok() {
+            let t = g.vehicle.snapshot();
+            let msg = g.telemetry(&t);
+            let mode = g.mode().to_owned();
+            let st = (mode != last_mode).then(|| g.status());
+            drop(g);
+            ep.publish(&msg);
+            if let Some(st) = st {
+                ep.publish_status(&st);
+            }
+            last_mode = mode;
+        }
+    }
+}
+
+/// The plant in real time on the calling thread until `cancel` or the command thread ends:
+/// telemetry every `1/telemetry_hz`, sensor samples as they come, status on arming changes and
+/// at 1 Hz.
+fn plant_loop(
+    ep: &Endpoints,
+    shared: &Mutex<Shared>,
+    cfg: &ServeConfig,
+    cancel: &CancelToken,
+    commands_done: &dyn Fn() -> bool,
+    log: &mut dyn FnMut(&str),
+) -> Result<(), LinkError> {
+    let id = cfg.vehicle_id.as_str();
+    let period = Duration::from_secs_f64(cfg.sim.period_s);
+    let every = ((1.0 / cfg.telemetry_hz) / cfg.sim.period_s)
+        .round()
+        .max(1.0) as u64;
+    let start = Instant::now();
+    let mut k: u32 = 0;
+    let mut last_status = Instant::now();
+    let mut was_armed = false;
+    let mut samples = Vec::with_capacity(64);
+    let mut sensors_seq = 0;
+    while !cancel.is_cancelled() && !commands_done() {
+        let mut g = lock(shared);
+        let t = g.vehicle.advance()?;
+        g.vehicle.take_samples(&mut samples);
+        g.note_timeout();
+        let armed = g.vehicle.armed();
+        let msg = match t {
+            Some(t) if u64::from(k).is_multiple_of(every) => Some(g.telemetry(&t)),
+            _ => None,
+        };
+        let st = (armed != was_armed || last_status.elapsed() >= Duration::from_secs(1))
+            .then(|| g.status());
+        drop(g);
+        if let Some(m) = &msg {
+            ep.publish(m);
+        }
+        ep.publish_samples(&samples, id, &mut sensors_seq);
+        samples.clear();
+        if let Some(st) = &st {
+            last_status = Instant::now();
+            ep.publish_status(st);
+            if armed != was_armed {
+                log(&format!(
+                    "{} ({})",
+                    st.mode,
+                    st.failsafe_reason
+                        .as_deref()
+                        .or(st.commander.as_deref())
+                        .unwrap_or("-")
+                ));
+            }
+        }
+        was_armed = armed;
+        k = k.saturating_add(1);
+        let next = start + period * k;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        }
+    }
+    Ok(())
 }
