@@ -101,47 +101,15 @@ pub fn run(
     cancel: &CancelToken,
     mut progress: impl FnMut(f64),
 ) -> anyhow::Result<MissionRun> {
-    let cfg = LoopConfig::default();
-    let dt = cfg.controller_dt_s();
-    let mut spec = ControllerSpec::thesis(m.controller);
-    spec.model = plant.clone();
-    let mut core = build_core(
-        plant,
-        &spec,
-        &cfg,
-        Mapping::default(),
-        link.describe(),
-        link.capabilities(),
-    )?;
-    crate::pilot::session::attach_navigation(
-        &mut core,
-        &m.navigation,
-        plant,
-        &Vector6::from(m.eta0),
-        &link.describe(),
-        link.capabilities(),
-    )?;
+    let dt = LoopConfig::default().controller_dt_s();
+    let mut core = mission_core(m, plant, link)?;
     let realtime = link.clock() == LinkClock::Realtime;
     let wait = if realtime {
         Duration::from_millis(50)
     } else {
         Duration::ZERO
     };
-    // First telemetry (one period in lock-step).
-    let mut now = 0.0;
-    for _ in 0..100 {
-        if let Some(t) = link.recv(wait).context("waiting for the first telemetry")? {
-            now = t.t_s;
-            core.on_telemetry(t, now);
-            core.receive_samples(link);
-            break;
-        }
-    }
-    anyhow::ensure!(
-        core.telemetry().is_some(),
-        "no telemetry from {}",
-        link.describe()
-    );
+    let mut now = first_telemetry(&mut core, link, wait)?;
     let start = now;
     let (wall_start, mut wall_tick) = (Instant::now(), 0u32);
     let mut commands_on = true;
@@ -190,23 +158,7 @@ pub fn run(
         if let (true, Some(c)) = (commands_on, cmd) {
             link.send(&c).context("sending a command")?;
         }
-        let t = core.telemetry().copied();
-        let a = core.autopilot().last_allocation();
-        samples.push(Sample {
-            t_s: now - start,
-            eta: t.map_or(Eta::zeros(), |t| t.eta),
-            mode: core.autopilot().mode(),
-            vehicle_armed: t.is_some_and(|t| t.armed),
-            saturated: if core.autopilot().mode().armed() {
-                a.saturated
-            } else {
-                0
-            },
-            current_estimate_ned_m_s: core.autopilot().disturbance_estimate().map(|d| {
-                let c = d.current_ned_m_s;
-                [c.x, c.y, c.z]
-            }),
-        });
+        samples.push(sample_now(&core, now - start));
         crate::pilot::session::log_tick(&mut core, recorder.as_deref_mut(), &mut events)?;
         if now - start - last_progress >= 1.0 {
             last_progress = now - start;
@@ -226,11 +178,9 @@ pub fn run(
         // each recv is one period.
         let received = if realtime {
             wall_tick += 1;
+            // Sleep to the next tick of the wall clock, then take the newest telemetry.
             let due = wall_start + Duration::from_secs_f64(dt) * wall_tick;
-            let left = due.saturating_duration_since(Instant::now());
-            if !left.is_zero() {
-                std::thread::sleep(left);
-            }
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
             link.recv(Duration::ZERO)
         } else {
             link.recv(wait)
@@ -255,6 +205,70 @@ pub fn run(
         metrics,
         stopped,
     })
+}
+
+/// The console core a mission flies with: the thesis controller `m.controller` on `plant` as
+/// its model, the default mapping, and the mission's navigation.
+fn mission_core(m: &Mission, plant: &Params, link: &dyn Link) -> anyhow::Result<PilotCore> {
+    let cfg = LoopConfig::default();
+    let mut spec = ControllerSpec::thesis(m.controller);
+    spec.model = plant.clone();
+    let mut core = build_core(
+        plant,
+        &spec,
+        &cfg,
+        Mapping::default(),
+        link.describe(),
+        link.capabilities(),
+    )?;
+    crate::pilot::session::attach_navigation(
+        &mut core,
+        &m.navigation,
+        plant,
+        &Vector6::from(m.eta0),
+        &link.describe(),
+        link.capabilities(),
+    )?;
+    Ok(core)
+}
+
+/// Waits for the first telemetry (one period in lock-step, up to 100 waits of `wait`); returns
+/// its time.
+fn first_telemetry(
+    core: &mut PilotCore,
+    link: &mut dyn Link,
+    wait: Duration,
+) -> anyhow::Result<f64> {
+    for _ in 0..100 {
+        if let Some(t) = link.recv(wait).context("waiting for the first telemetry")? {
+            let now = t.t_s;
+            core.on_telemetry(t, now);
+            core.receive_samples(link);
+            return Ok(now);
+        }
+    }
+    anyhow::bail!("no telemetry from {}", link.describe())
+}
+
+/// What the checks read of one tick, at mission time `t_s`.
+fn sample_now(core: &PilotCore, t_s: f64) -> Sample {
+    let t = core.telemetry().copied();
+    let a = core.autopilot().last_allocation();
+    Sample {
+        t_s,
+        eta: t.map_or(Eta::zeros(), |t| t.eta),
+        mode: core.autopilot().mode(),
+        vehicle_armed: t.is_some_and(|t| t.armed),
+        saturated: if core.autopilot().mode().armed() {
+            a.saturated
+        } else {
+            0
+        },
+        current_estimate_ned_m_s: core.autopilot().disturbance_estimate().map(|d| {
+            let c = d.current_ned_m_s;
+            [c.x, c.y, c.z]
+        }),
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
