@@ -52,6 +52,7 @@ use crate::link::{
 };
 use station::Station;
 
+mod receive;
 mod station;
 
 /// How long a simulator control waits for the physics' answer.
