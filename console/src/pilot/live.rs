@@ -194,13 +194,10 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
                     {
                         input_log_dropped += 1;
                     }
-                    if core.on_input(&st.event, secs(Instant::now()))
-                        && let Some(c) = core.fast_command()
+                    if let Some(us) = input_now(link.as_mut(), &mut core, &st, secs(Instant::now()))?
+                        && latencies_us.len() < 1_000_000
                     {
-                        link.send(&c).context("sending a command")?;
-                        if latencies_us.len() < 1_000_000 {
-                            latencies_us.push(st.at.elapsed().as_secs_f64() * 1e6);
-                        }
+                        latencies_us.push(us);
                     }
                 }
             }
@@ -233,16 +230,7 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         let behind = (late.as_secs_f64() / period.as_secs_f64()).floor() as u32;
         missed += u64::from(behind);
         k += 1 + behind;
-        let now = secs(Instant::now());
-        if let Some(t) = link.recv(Duration::ZERO).context("receiving telemetry")? {
-            core.on_telemetry(t, now);
-        }
-        core.receive_samples(link.as_mut());
-        core.set_link_health(link.health());
-        core.link_notices(link.notices(), now);
-        if let Some(c) = core.tick(now) {
-            link.send(&c).context("sending a command")?;
-        }
+        control_tick(link.as_mut(), &mut core, secs(Instant::now()))?;
         forward(&mut core, logger.as_deref(), true);
         n += 1;
         if n.is_multiple_of(5)
@@ -251,13 +239,69 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
             *g = Some(core.snapshot());
         }
     }
-    // Leave the vehicle disarmed, and wait briefly for its telemetry to say so.
+    let disarm_confirmed_s = final_disarm(link.as_mut(), &mut core, start, logger.as_deref())?;
+    if input_log_dropped > 0 {
+        eprintln!(
+            "--record-input: {input_log_dropped} input events dropped (the writer fell behind)"
+        );
+    }
+    Ok(TickOut {
+        missed,
+        disarm_confirmed_s,
+        core,
+        latencies_us,
+        jitter_us,
+    })
+}
+
+/// A pilot input at `now_s`: applied, and when it changes the command, sent at once (not at the
+/// next tick). Returns the input-to-command latency, µs, of a command sent.
+fn input_now(
+    link: &mut dyn Link,
+    core: &mut PilotCore,
+    st: &Stamped,
+    now_s: f64,
+) -> anyhow::Result<Option<f64>> {
+    if core.on_input(&st.event, now_s)
+        && let Some(c) = core.fast_command()
+    {
+        link.send(&c).context("sending a command")?;
+        return Ok(Some(st.at.elapsed().as_secs_f64() * 1e6));
+    }
+    Ok(None)
+}
+
+/// One control tick at `now_s`: the newest telemetry, samples, link health and notices in,
+/// the command out.
+fn control_tick(link: &mut dyn Link, core: &mut PilotCore, now_s: f64) -> anyhow::Result<()> {
+    if let Some(t) = link.recv(Duration::ZERO).context("receiving telemetry")? {
+        core.on_telemetry(t, now_s);
+    }
+    core.receive_samples(link);
+    core.set_link_health(link.health());
+    core.link_notices(link.notices(), now_s);
+    if let Some(c) = core.tick(now_s) {
+        link.send(&c).context("sending a command")?;
+    }
+    Ok(())
+}
+
+/// Leaves the vehicle disarmed and waits briefly for its telemetry to say so; the outcome is a
+/// note in the recording. Returns how long the confirmation took, s.
+fn final_disarm(
+    link: &mut dyn Link,
+    core: &mut PilotCore,
+    start: Instant,
+    logger: Option<&Logger>,
+) -> anyhow::Result<Option<f64>> {
     let disarm = link.send(&Command::NEUTRAL);
     let disarm_confirmed_s = match &disarm {
-        Ok(()) => await_disarm(link.as_mut(), &mut core, start),
+        Ok(()) => await_disarm(link, core, start),
         Err(_) => None,
     };
-    let now = secs(Instant::now());
+    let now = Instant::now()
+        .saturating_duration_since(start)
+        .as_secs_f64();
     match (&disarm, disarm_confirmed_s) {
         (Ok(()), Some(dt)) => core.note(
             Level::Info,
@@ -281,20 +325,9 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
             now,
         ),
     }
-    forward(&mut core, logger.as_deref(), false);
+    forward(core, logger, false);
     disarm.context("sending the final disarm")?;
-    if input_log_dropped > 0 {
-        eprintln!(
-            "--record-input: {input_log_dropped} input events dropped (the writer fell behind)"
-        );
-    }
-    Ok(TickOut {
-        missed,
-        disarm_confirmed_s,
-        core,
-        latencies_us,
-        jitter_us,
-    })
+    Ok(disarm_confirmed_s)
 }
 
 /// After the final disarm: telemetry until it says disarmed, at most [`DISARM_ACK_TIMEOUT`].
@@ -322,6 +355,131 @@ fn await_disarm(link: &mut dyn Link, core: &mut PilotCore, start: Instant) -> Op
     None
 }
 
+/// The `--record-input` writer thread: events sent to the returned channel go to `path`; the
+/// thread returns how many it wrote.
+fn spawn_input_recorder(
+    path: &std::path::Path,
+) -> anyhow::Result<(
+    Sender<TimedEvent>,
+    std::thread::JoinHandle<anyhow::Result<u64>>,
+)> {
+    let mut w = ScriptWriter::create(path)?;
+    let (tx, rx) = bounded::<TimedEvent>(65_536);
+    let h = std::thread::Builder::new()
+        .name("tether-input-log".into())
+        .spawn(move || -> anyhow::Result<u64> {
+            for ev in rx {
+                w.write(&ev)?;
+            }
+            w.finish()
+        })?;
+    Ok((tx, h))
+}
+
+/// The `--input` script thread: each event sent at its time after `start`; `done` set at the
+/// end; it stops early on `stop` or when the tick thread is gone.
+fn spawn_script(
+    events: Vec<TimedEvent>,
+    tx: Sender<Stamped>,
+    start: Instant,
+    done: Arc<AtomicBool>,
+    stop: Arc<AtomicBool>,
+) -> anyhow::Result<std::thread::JoinHandle<()>> {
+    Ok(std::thread::Builder::new()
+        .name("tether-script".into())
+        .spawn(move || {
+            for ev in events {
+                let due = start + Duration::from_secs_f64(ev.t_s);
+                while Instant::now() < due {
+                    if stop.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    std::thread::sleep((due - Instant::now()).min(Duration::from_millis(20)));
+                }
+                let st = Stamped {
+                    at: Instant::now(),
+                    event: ev.event,
+                };
+                if tx.send(st).is_err() {
+                    return;
+                }
+            }
+            done.store(true, Ordering::Relaxed);
+        })?)
+}
+
+/// Why the session stops, for the recording: after a hang-up, as `--on-hangup` says (station
+/// keeping until the next signal, or disarming now); else the signal, if one came.
+fn stop_note(
+    hangup: Option<&str>,
+    on_hangup: OnHangup,
+    cancel: &CancelToken,
+    stop_tx: &Sender<TickMsg>,
+    should_stop: &dyn Fn() -> bool,
+) -> Option<(Level, String)> {
+    match (hangup, on_hangup) {
+        (Some(why), OnHangup::StationKeep) => {
+            // The tick thread ended already if the send fails: nothing is left to hold.
+            stop_tx
+                .send(TickMsg::HoldPosition(format!(
+                    "failsafe: terminal lost ({why}): station keeping with nobody at the sticks until SIGINT/SIGTERM (--on-hangup station-keep)"
+                )))
+                .ok();
+            // The hang-up was taken as "hold": the next signal stops the session.
+            cancel.clear();
+            while !should_stop() {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Some((
+                Level::Error,
+                "stopped after the hang-up: disarming".to_owned(),
+            ))
+        }
+        (Some(why), OnHangup::Disarm) => Some((
+            Level::Error,
+            format!("failsafe: terminal lost ({why}): disarming the vehicle (--on-hangup disarm)"),
+        )),
+        (None, _) => cancel
+            .reason()
+            .map(|r| (Level::Warn, format!("{}: disarming", r.describe()))),
+    }
+}
+
+/// The terminal UI until it quits; a failure or panic of it is a lost terminal.
+fn run_tui(
+    snapshot: Arc<Mutex<Option<Snapshot>>>,
+    input_tx: Sender<Stamped>,
+    info: tui::UiInfo,
+    status: Option<Receiver<String>>,
+    should_stop: &dyn Fn() -> bool,
+) -> UiEnd {
+    let ui = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        tui::run(snapshot, input_tx, info, status, should_stop)
+    }));
+    match ui {
+        Ok(Ok(end)) => end,
+        Ok(Err(e)) => UiEnd::TerminalLost(format!("the terminal UI failed: {e:#}")),
+        Err(_) => UiEnd::TerminalLost("the terminal UI panicked".into()),
+    }
+}
+
+/// Joins the gamepad and script threads, reporting a panic of either.
+fn join_inputs(
+    pad: Option<std::thread::JoinHandle<()>>,
+    script: Option<std::thread::JoinHandle<()>>,
+) {
+    if let Some(h) = pad
+        && h.join().is_err()
+    {
+        eprintln!("tether-gamepad: the gamepad thread panicked");
+    }
+    if let Some(h) = script
+        && h.join().is_err()
+    {
+        eprintln!("tether-script: the script thread panicked");
+    }
+}
+
 /// Runs a live session until the UI quits, `--duration` passes, the script ends (headless) or
 /// SIGINT/SIGTERM arrives.
 pub fn run(
@@ -337,41 +495,27 @@ pub fn run(
     let logger = logger.map(Arc::new);
     let stop_flag = Arc::new(AtomicBool::new(false));
 
-    let (rec_tx, rec_thread) = match &cfg.record_input {
-        Some(path) => {
-            let mut w = ScriptWriter::create(path)?;
-            let (tx, rx) = bounded::<TimedEvent>(65_536);
-            let h = std::thread::Builder::new()
-                .name("tether-input-log".into())
-                .spawn(move || -> anyhow::Result<u64> {
-                    for ev in rx {
-                        w.write(&ev)?;
-                    }
-                    w.finish()
-                })?;
-            (Some(tx), Some(h))
-        }
+    let (rec_tx, rec_thread) = match cfg.record_input.as_deref().map(spawn_input_recorder) {
+        Some(r) => r.map(|(tx, h)| (Some(tx), Some(h)))?,
         None => (None, None),
     };
 
-    let tick = {
-        let (snapshot, logger, period) = (snapshot.clone(), logger.clone(), cfg.period);
-        std::thread::Builder::new()
-            .name("tether-tick".into())
-            .spawn(move || {
-                tick_thread(TickCtx {
-                    link,
-                    core,
-                    input: input_rx,
-                    stop: stop_rx,
-                    period,
-                    start,
-                    logger,
-                    record: rec_tx,
-                    snapshot,
-                })
-            })?
-    };
+    let tick = std::thread::Builder::new()
+        .name("tether-tick".into())
+        .spawn({
+            let ctx = TickCtx {
+                link,
+                core,
+                input: input_rx,
+                stop: stop_rx,
+                period: cfg.period,
+                start,
+                logger: logger.clone(),
+                record: rec_tx,
+                snapshot: snapshot.clone(),
+            };
+            move || tick_thread(ctx)
+        })?;
 
     let pad = if cfg.gamepad {
         let (h, status) = gamepad::spawn(input_tx.clone(), stop_flag.clone())?;
@@ -381,45 +525,15 @@ pub fn run(
     };
 
     let script_done = Arc::new(AtomicBool::new(cfg.script.is_empty()));
-    let script_end_s = cfg.script.last().map_or(0.0, |e| e.t_s);
-    let script = if cfg.script.is_empty() {
-        None
-    } else {
-        let (tx, events, done, stop) = (
-            input_tx.clone(),
-            cfg.script.clone(),
-            script_done.clone(),
-            stop_flag.clone(),
-        );
-        Some(
-            std::thread::Builder::new()
-                .name("tether-script".into())
-                .spawn(move || {
-                    for ev in events {
-                        let due = start + Duration::from_secs_f64(ev.t_s);
-                        while Instant::now() < due {
-                            if stop.load(Ordering::Relaxed) {
-                                return;
-                            }
-                            std::thread::sleep(
-                                (due - Instant::now()).min(Duration::from_millis(20)),
-                            );
-                        }
-                        let st = Stamped {
-                            at: Instant::now(),
-                            event: ev.event,
-                        };
-                        if tx.send(st).is_err() {
-                            return;
-                        }
-                    }
-                    done.store(true, Ordering::Relaxed);
-                })?,
-        )
-    };
+    let script = (!cfg.script.is_empty())
+        .then(|| {
+            let (tx, done) = (input_tx.clone(), script_done.clone());
+            spawn_script(cfg.script.clone(), tx, start, done, stop_flag.clone())
+        })
+        .transpose()?;
 
     let duration = cfg.duration_s;
-    let headless_end = script_end_s + 2.0;
+    let headless_end = cfg.script.last().map_or(0.0, |e| e.t_s) + 2.0;
     let has_script = !cfg.script.is_empty();
     let should_stop = || {
         let t = start.elapsed().as_secs_f64();
@@ -428,88 +542,49 @@ pub fn run(
     let ui_end = match cfg.tui {
         Some(info) => {
             let status = pad.as_ref().map(|(_, s)| s.clone());
-            let ui = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                tui::run(
-                    snapshot.clone(),
-                    input_tx.clone(),
-                    info,
-                    status,
-                    &should_stop,
-                )
-            }));
-            match ui {
-                Ok(Ok(end)) => end,
-                Ok(Err(e)) => UiEnd::TerminalLost(format!("the terminal UI failed: {e:#}")),
-                Err(_) => UiEnd::TerminalLost("the terminal UI panicked".into()),
-            }
+            run_tui(
+                snapshot.clone(),
+                input_tx.clone(),
+                info,
+                status,
+                &should_stop,
+            )
         }
         None => {
-            while !should_stop() {
-                let t = start.elapsed().as_secs_f64();
-                if duration.is_none()
-                    && (!has_script || (script_done.load(Ordering::Relaxed) && t >= headless_end))
-                {
-                    break;
-                }
+            let script_over = || {
+                !has_script
+                    || (script_done.load(Ordering::Relaxed)
+                        && start.elapsed().as_secs_f64() >= headless_end)
+            };
+            while !should_stop() && (duration.is_some() || !script_over()) {
                 std::thread::sleep(Duration::from_millis(10));
             }
             UiEnd::Stopped
         }
     };
+    // A hang-up: the terminal lost under the UI, or SIGHUP.
     let hangup = match ui_end {
         UiEnd::TerminalLost(why) => Some(why),
-        _ if cfg.cancel.reason() == Some(StopReason::HangUp) => {
-            Some(StopReason::HangUp.describe().to_owned())
-        }
-        _ => None,
+        _ => (cfg.cancel.reason() == Some(StopReason::HangUp))
+            .then(|| StopReason::HangUp.describe().to_owned()),
     };
-    let stop = match (&hangup, cfg.on_hangup) {
-        (Some(why), OnHangup::StationKeep) => {
-            // The tick thread ended already if the send fails: nothing is left to hold.
-            stop_tx
-                .send(TickMsg::HoldPosition(format!(
-                    "failsafe: terminal lost ({why}): station keeping with nobody at the sticks until SIGINT/SIGTERM (--on-hangup station-keep)"
-                )))
-                .ok();
-            // The hang-up was taken as "hold": the next signal stops the session.
-            cfg.cancel.clear();
-            while !should_stop() {
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            Some((
-                Level::Error,
-                "stopped after the hang-up: disarming".to_owned(),
-            ))
-        }
-        (Some(why), OnHangup::Disarm) => Some((
-            Level::Error,
-            format!("failsafe: terminal lost ({why}): disarming the vehicle (--on-hangup disarm)"),
-        )),
-        (None, _) => cfg
-            .cancel
-            .reason()
-            .map(|r| (Level::Warn, format!("{}: disarming", r.describe()))),
-    };
+    let stop = stop_note(
+        hangup.as_deref(),
+        cfg.on_hangup,
+        &cfg.cancel,
+        &stop_tx,
+        &should_stop,
+    );
 
     stop_flag.store(true, Ordering::Relaxed);
     // Fails only when the tick thread has already ended (its error is reported below).
     stop_tx.send(TickMsg::Stop(stop)).ok();
     let tick_result = tick.join();
     drop(input_tx);
-    if let Some((h, _)) = pad
-        && h.join().is_err()
-    {
-        eprintln!("tether-gamepad: the gamepad thread panicked");
-    }
-    if let Some(h) = script
-        && h.join().is_err()
-    {
-        eprintln!("tether-script: the script thread panicked");
-    }
+    join_inputs(pad.map(|(h, _)| h), script);
     let input_recorded = rec_thread.map(|h| {
         h.join()
-            .map_err(|_| anyhow::anyhow!("the input recorder panicked"))
-            .and_then(|r| r)
+            .unwrap_or_else(|_| Err(anyhow::anyhow!("the input recorder panicked")))
     });
     // The recording is finished on every path, also when the tick thread failed: the tick
     // thread's handle on the logger is gone once it has ended, however it ended.
@@ -519,20 +594,36 @@ pub fn run(
             .and_then(|l| l.shutdown().context("finishing the recording"))
     });
     let out = tick_result.map_err(|_| anyhow::anyhow!("the tick thread panicked"))??;
-    let input_recorded = input_recorded.transpose()?.unwrap_or(0);
-    let logger = logger.transpose()?;
-    let snap = out.core.snapshot();
-    Ok(LiveReport {
-        stats: out.core.stats(),
-        input_to_command: Percentiles::of(out.latencies_us),
-        tick_jitter: Percentiles::of(out.jitter_us),
-        missed_ticks: out.missed,
-        final_mode: snap.mode,
-        final_eta: snap.eta,
-        input_recorded,
-        logger,
-        wall_s: start.elapsed().as_secs_f64(),
+    Ok(LiveReport::of(
+        out,
+        input_recorded.transpose()?.unwrap_or(0),
+        logger.transpose()?,
+        start.elapsed().as_secs_f64(),
         hangup,
-        disarm_confirmed_s: out.disarm_confirmed_s,
-    })
+    ))
+}
+
+impl LiveReport {
+    fn of(
+        out: TickOut,
+        input_recorded: u64,
+        logger: Option<LoggerStats>,
+        wall_s: f64,
+        hangup: Option<String>,
+    ) -> LiveReport {
+        let snap = out.core.snapshot();
+        LiveReport {
+            stats: out.core.stats(),
+            input_to_command: Percentiles::of(out.latencies_us),
+            tick_jitter: Percentiles::of(out.jitter_us),
+            missed_ticks: out.missed,
+            final_mode: snap.mode,
+            final_eta: snap.eta,
+            input_recorded,
+            logger,
+            wall_s,
+            hangup,
+            disarm_confirmed_s: out.disarm_confirmed_s,
+        }
+    }
 }
