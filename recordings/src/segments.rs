@@ -387,7 +387,53 @@ pub fn segments(s: &[Sample], initial_mode: Option<&str>, modes: &[(f64, String)
         return Vec::new();
     }
     let initial = initial_mode.unwrap_or("-");
-    // Mode spans.
+    let mut pieces = Vec::new();
+    for (lo, hi) in mode_spans(s, initial, modes) {
+        pieces.extend(goal_pieces(s, lo, hi, &mode_at(modes, initial, s[lo].t_s)));
+    }
+    let polylines = path_polylines(s, &pieces);
+    pieces
+        .iter()
+        .enumerate()
+        .map(|(n, p)| {
+            let w = &s[p.lo..p.hi];
+            let t1 = s.get(p.hi).map_or(w[w.len() - 1].t_s, |x| x.t_s);
+            let mut seg = Segment {
+                index: n + 1,
+                kind: p.kind,
+                mode: mode_at(modes, initial, w[0].t_s),
+                t0_s: w[0].t_s,
+                t1_s: t1,
+                max_depth_m: w.iter().map(|x| x.eta[2]).fold(f64::NEG_INFINITY, f64::max),
+                saturated_s: saturated_s(s, p.lo, p.hi),
+                steps: Vec::new(),
+                leg: None,
+                hold: None,
+                manual: None,
+                estimate: estimate::estimate_stats(w),
+                samples: w.len(),
+            };
+            match p.kind {
+                SegmentKind::Manual => seg.manual = Some(stats::manual(w, t1)),
+                SegmentKind::Step | SegmentKind::Hold => {
+                    if let Some((steps, hold)) = stats::hold(p, w) {
+                        (seg.steps, seg.hold) = (steps, Some(hold));
+                    }
+                }
+                SegmentKind::PathLeg => {
+                    if let Some(Some((leg, legs, pts))) = polylines.get(n) {
+                        let end = s.get(p.hi).unwrap_or(&w[w.len() - 1]);
+                        seg.leg = Some(stats::leg(w, end, *leg, *legs, pts));
+                    }
+                }
+            }
+            seg
+        })
+        .collect()
+}
+
+/// The sample ranges [lo, hi) of constant console mode.
+fn mode_spans(s: &[Sample], initial: &str, modes: &[(f64, String)]) -> Vec<(usize, usize)> {
     let mut spans = Vec::new();
     let mut lo = 0;
     for j in 1..s.len() {
@@ -397,11 +443,12 @@ pub fn segments(s: &[Sample], initial_mode: Option<&str>, modes: &[(f64, String)
         }
     }
     spans.push((lo, s.len()));
-    let mut pieces = Vec::new();
-    for (lo, hi) in spans {
-        pieces.extend(goal_pieces(s, lo, hi, &mode_at(modes, initial, s[lo].t_s)));
-    }
-    // Runs of path legs: one polyline per run.
+    spans
+}
+
+/// For each piece that is a path leg: its leg number, its path's legs and the path's polyline
+/// (one per run of adjoining legs).
+fn path_polylines(s: &[Sample], pieces: &[Piece]) -> Vec<Option<LegOfPath>> {
     let mut polylines: Vec<Option<LegOfPath>> = vec![None; pieces.len()];
     let mut k = 0;
     while k < pieces.len() {
@@ -422,172 +469,18 @@ pub fn segments(s: &[Sample], initial_mode: Option<&str>, modes: &[(f64, String)
         }
         k = m;
     }
-    let dt = |j: usize| {
-        if j + 1 < s.len() {
-            s[j + 1].t_s - s[j].t_s
-        } else {
-            0.0
-        }
-    };
-    pieces
-        .iter()
-        .enumerate()
-        .map(|(n, p)| {
-            let w = &s[p.lo..p.hi];
-            let t1 = s.get(p.hi).map_or(w[w.len() - 1].t_s, |x| x.t_s);
-            let saturated_s = (p.lo..p.hi)
-                .filter(|j| s[*j].saturated > 0)
-                .map(dt)
-                .fold(0.0, |a, b| a + b);
-            let max_depth_m = w.iter().map(|x| x.eta[2]).fold(f64::NEG_INFINITY, f64::max);
-            let mut seg = Segment {
-                index: n + 1,
-                kind: p.kind,
-                mode: mode_at(modes, initial, w[0].t_s),
-                t0_s: w[0].t_s,
-                t1_s: t1,
-                max_depth_m,
-                saturated_s,
-                steps: Vec::new(),
-                leg: None,
-                hold: None,
-                manual: None,
-                estimate: estimate::estimate_stats(w),
-                samples: w.len(),
-            };
-            match p.kind {
-                SegmentKind::Manual => {
-                    let distance_m: f64 = w
-                        .windows(2)
-                        .map(|a| {
-                            let d = a[1].eta.fixed_rows::<3>(0) - a[0].eta.fixed_rows::<3>(0);
-                            d.norm()
-                        })
-                        .sum();
-                    let span = t1 - w[0].t_s;
-                    seg.manual = Some(ManualStats {
-                        distance_m,
-                        mean_speed_m_s: if span > 0.0 { distance_m / span } else { 0.0 },
-                    });
-                }
-                SegmentKind::Step | SegmentKind::Hold => {
-                    // The target at the end: where a hold's levelling (shaped over the first
-                    // second by the pilot's holds) goes.
-                    if let (Some(g), Some(last)) = (w[0].goal, w[w.len() - 1].goal) {
-                        let poses: Vec<PoseSample> = w
-                            .iter()
-                            .map(|x| PoseSample {
-                                t_s: x.t_s,
-                                eta: x.eta,
-                            })
-                            .collect();
-                        seg.steps = goal_steps(
-                            &poses,
-                            &[GoalChange {
-                                t_s: w[0].t_s,
-                                from: w[0].eta,
-                                to: last,
-                            }],
-                        );
-                        if p.kind == SegmentKind::Hold {
-                            // A hold starts where the vehicle is; only a levelling of roll or
-                            // pitch by more than LEVELLING_RAD (station keeping) is a step worth
-                            // its metrics.
-                            seg.steps.retain(|st| {
-                                p.entered
-                                    && matches!(
-                                        st.dof,
-                                        tether_plant::Dof::Roll | tether_plant::Dof::Pitch
-                                    )
-                                    && (st.to - st.from).abs() > LEVELLING_RAD
-                            });
-                        }
-                        let errs: Vec<Eta> = w
-                            .iter()
-                            .map(|x| pose_error(&x.goal.unwrap_or(g), &x.eta))
-                            .collect();
-                        let pos: Vec<f64> = errs
-                            .iter()
-                            .map(|e| {
-                                let v: f64 = (0..3)
-                                    .filter(|i| !e[*i].is_nan())
-                                    .map(|i| e[i] * e[i])
-                                    .sum();
-                                v.sqrt()
-                            })
-                            .collect();
-                        seg.hold = Some(HoldStats {
-                            goal: g,
-                            rms_position_error_m: (pos.iter().map(|x| x * x).sum::<f64>()
-                                / pos.len() as f64)
-                                .sqrt(),
-                            max_position_error_m: pos.iter().copied().fold(0.0, f64::max),
-                            max_abs_error: Eta::from_fn(|i, _| {
-                                errs.iter()
-                                    .map(|e| e[i].abs())
-                                    .filter(|x| !x.is_nan())
-                                    .fold(0.0, f64::max)
-                            }),
-                        });
-                    }
-                }
-                SegmentKind::PathLeg => {
-                    if let Some(Some((leg, legs, pts))) = polylines.get(n) {
-                        let polyline: Vec<Vector3<f64>> =
-                            pts.iter().map(|a| Vector3::from(*a)).collect();
-                        let d: Vec<f64> = w
-                            .iter()
-                            .map(|x| {
-                                let p = Vector3::new(x.eta[0], x.eta[1], x.eta[2]);
-                                distance_to_polyline_m(&polyline, &p)
-                            })
-                            .collect();
-                        let (a, b) = (pts[leg - 1], pts[*leg]);
-                        let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-                        let len = (ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2]).sqrt();
-                        let along = |e: &Eta| {
-                            if len > 0.0 {
-                                ((e[0] - a[0]) * ab[0]
-                                    + (e[1] - a[1]) * ab[1]
-                                    + (e[2] - a[2]) * ab[2])
-                                    / len
-                            } else {
-                                0.0
-                            }
-                        };
-                        let end = s.get(p.hi).unwrap_or(&w[w.len() - 1]);
-                        let span = end.t_s - w[0].t_s;
-                        let ref_len = end.goal.map_or(0.0, |g| {
-                            let g0 = w[0].goal.map_or([0.0; 3], |x| position(&x));
-                            let gp = position(&g);
-                            ((gp[0] - g0[0]).powi(2)
-                                + (gp[1] - g0[1]).powi(2)
-                                + (gp[2] - g0[2]).powi(2))
-                            .sqrt()
-                        });
-                        seg.leg = Some(LegStats {
-                            leg: *leg,
-                            legs: *legs,
-                            from_m: a,
-                            to_m: b,
-                            rms_cross_track_m: (d.iter().map(|x| x * x).sum::<f64>()
-                                / d.len() as f64)
-                                .sqrt(),
-                            max_cross_track_m: d.iter().copied().fold(0.0, f64::max),
-                            along_track_speed_m_s: if span > 0.0 {
-                                (along(&end.eta) - along(&w[0].eta)) / span
-                            } else {
-                                0.0
-                            },
-                            reference_speed_m_s: if span > 0.0 { ref_len / span } else { 0.0 },
-                        });
-                    }
-                }
-            }
-            seg
-        })
-        .collect()
+    polylines
 }
+
+/// Seconds with a thruster saturated over samples lo..hi (each sample until the next).
+fn saturated_s(s: &[Sample], lo: usize, hi: usize) -> f64 {
+    (lo..hi)
+        .filter(|j| s[*j].saturated > 0)
+        .map(|j| s.get(j + 1).map_or(0.0, |n| n.t_s - s[j].t_s))
+        .fold(0.0, |a, b| a + b)
+}
+
+mod stats;
 
 #[cfg(test)]
 mod tests;
