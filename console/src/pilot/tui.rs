@@ -403,6 +403,46 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
         );
         return;
     };
+    f.render_widget(
+        Paragraph::new(head_line(ui, s))
+            .block(Block::bordered().title(format!(" tether · {} ", ui.info.vehicle))),
+        top,
+    );
+    let [left, right] =
+        Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(mid);
+    f.render_widget(
+        Paragraph::new(vehicle_lines(s)).block(Block::bordered().title(" vehicle ")),
+        left,
+    );
+    f.render_widget(
+        Paragraph::new(thruster_lines(s)).block(Block::bordered().title(" thrusters ")),
+        right,
+    );
+    let mut ev: Vec<Line> = ui
+        .status
+        .iter()
+        .rev()
+        .take(2)
+        .map(|x| Line::from(x.clone()))
+        .collect();
+    ev.extend(s.events.iter().map(|x| Line::from(x.clone())));
+    f.render_widget(
+        Paragraph::new(ev)
+            .wrap(Wrap { trim: true })
+            .block(Block::bordered().title(" events ")),
+        events,
+    );
+    f.render_widget(
+        Paragraph::new(
+            " ? help · Enter arm · Esc disarm · 1 manual 2 station-keep 3 depth-hold 4 stabilise · wasd rf qe ik jl fly · Ctrl-C quit",
+        ),
+        keys,
+    );
+    draw_overlays(f, ui, area);
+}
+
+/// The top line: mode, arming, controller, link health, recording, time.
+fn head_line(ui: &Ui, s: &Snapshot) -> Line<'static> {
     let mode_style = if !s.armed {
         Style::new().fg(Color::Yellow).add_modifier(Modifier::BOLD)
     } else {
@@ -430,21 +470,17 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
         });
         Span::raw(format!(" link {} ok, age {age}{remote}", s.link))
     };
-    let head = Line::from(vec![
+    Line::from(vec![
         Span::styled(format!(" {} ", s.mode.to_uppercase()), mode_style),
         Span::raw(if s.armed { " ARMED " } else { " DISARMED " }),
         Span::raw(format!("│ controller {} │", s.controller)),
         link,
         Span::raw(format!(" │ rec {} │ t {:.1} s", ui.info.recording, s.t_s)),
-    ]);
-    f.render_widget(
-        Paragraph::new(head)
-            .block(Block::bordered().title(format!(" tether · {} ", ui.info.vehicle))),
-        top,
-    );
+    ])
+}
 
-    let [left, right] =
-        Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(mid);
+/// The vehicle panel: pose, body velocity, holds, navigation, the goal error.
+fn vehicle_lines(s: &Snapshot) -> Vec<Line<'static>> {
     let e = s.eta;
     let mut lines = vec![
         Line::from(format!(
@@ -487,11 +523,11 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
         }
         None => lines.push(Line::from("  (no goal in this mode)")),
     }
-    f.render_widget(
-        Paragraph::new(lines).block(Block::bordered().title(" vehicle ")),
-        left,
-    );
+    lines
+}
 
+/// The thrusters panel: each command as a bar, saturation, the observer, gain and gamepads.
+fn thruster_lines(s: &Snapshot) -> Vec<Line<'static>> {
     let mut tl: Vec<Line> = (0..8)
         .map(|k| {
             let u = s.u[k];
@@ -531,32 +567,11 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
     } else {
         format!("gamepad: {}", s.pads.join(", "))
     }));
-    f.render_widget(
-        Paragraph::new(tl).block(Block::bordered().title(" thrusters ")),
-        right,
-    );
+    tl
+}
 
-    let mut ev: Vec<Line> = ui
-        .status
-        .iter()
-        .rev()
-        .take(2)
-        .map(|x| Line::from(x.clone()))
-        .collect();
-    ev.extend(s.events.iter().map(|x| Line::from(x.clone())));
-    f.render_widget(
-        Paragraph::new(ev)
-            .wrap(Wrap { trim: true })
-            .block(Block::bordered().title(" events ")),
-        events,
-    );
-    f.render_widget(
-        Paragraph::new(
-            " ? help · Enter arm · Esc disarm · 1 manual 2 station-keep 3 depth-hold 4 stabilise · wasd rf qe ik jl fly · Ctrl-C quit",
-        ),
-        keys,
-    );
-
+/// The goal/move prompt and the help, over the rest.
+fn draw_overlays(f: &mut Frame, ui: &Ui, area: Rect) {
     if let Some((kind, text)) = &ui.prompt {
         let r = centered(area, 60, 3);
         f.render_widget(Clear, r);
