@@ -20,53 +20,7 @@ impl Sub<'_> {
                     self.gcs_contact();
                 }
             }
-            MavMessage::MANUAL_CONTROL(mc) => {
-                if !from_gcs {
-                    self.ignored(
-                        |i| &mut i.not_from_gcs,
-                        "MANUAL_CONTROL from a non-GCS system id",
-                    );
-                    return;
-                }
-                if u32::from(mc.target) != me {
-                    self.ignored(|i| &mut i.not_for_us, "MANUAL_CONTROL for another system");
-                    return;
-                }
-                let s = (mc.enabled_extensions & 1 != 0).then_some(mc.s);
-                let tt = (mc.enabled_extensions & 2 != 0).then_some(mc.t);
-                let st = match Sticks::from_message(mc.x, mc.y, mc.z, mc.r, s, tt, mc.buttons) {
-                    Ok(st) => st,
-                    Err(why) => {
-                        self.ignored(
-                            |i| &mut i.out_of_range,
-                            &format!("MANUAL_CONTROL refused: {why}"),
-                        );
-                        return;
-                    }
-                };
-                let t = self.t_s();
-                let fs_timeout = f64::from(self.params.get("FS_GCS_TIMEOUT"));
-                if let Some(p) = self.gcs_peer
-                    && p != f.peer
-                    && t - self.last_gcs_s < fs_timeout
-                {
-                    self.ignored(
-                        |i| &mut i.second_gcs,
-                        "MANUAL_CONTROL from a second ground station",
-                    );
-                    return;
-                }
-                self.gcs_peer = Some(f.peer);
-                let all = u32::from(mc.buttons) | (u32::from(mc.buttons2) << 16);
-                if all != 0 || self.js.buttons_prev != 0 {
-                    self.buttons(all);
-                }
-                self.rc = self.js.rc_channels(&st, self.gain);
-                self.stats.manual_control += 1;
-                self.last_pilot_s = t;
-                self.pilot_failsafe = false;
-                self.gcs_contact();
-            }
+            MavMessage::MANUAL_CONTROL(mc) => self.manual_control(f.peer, from_gcs, &mc),
             MavMessage::COMMAND_LONG(c) => {
                 if !for_us(c.target_system) {
                     self.ignored(|i| &mut i.not_for_us, "COMMAND_LONG for another system");
@@ -92,80 +46,9 @@ impl Sub<'_> {
                     }
                 }
             }
-            MavMessage::PARAM_REQUEST_READ(r) => {
-                if !for_us(r.target_system) {
-                    return;
-                }
-                let index = if r.param_index >= 0 {
-                    Some(r.param_index as usize).filter(|&i| i < PARAMS.len())
-                } else {
-                    ardusub::param(&param_name(&r.param_id)).map(|(i, _)| i)
-                };
-                match index {
-                    Some(i) => self.param_value(f.peer, i),
-                    None => self.ignored(
-                        |i| &mut i.refused,
-                        "PARAM_REQUEST_READ of an unknown parameter",
-                    ),
-                }
-            }
-            MavMessage::PARAM_SET(p) => {
-                if !for_us(p.target_system) {
-                    self.ignored(|i| &mut i.not_for_us, "PARAM_SET for another system");
-                    return;
-                }
-                if !from_gcs {
-                    self.ignored(
-                        |i| &mut i.not_from_gcs,
-                        "PARAM_SET from a non-GCS system id",
-                    );
-                    return;
-                }
-                let name = param_name(&p.param_id);
-                match self.params.set(&name, p.param_value) {
-                    Ok(i) => {
-                        self.stats.commands_accepted += 1;
-                        if name == "SYSID_THISMAV" {
-                            self.writer.set_system_id(self.sysid());
-                        }
-                        (self.log)(&format!("parameter {name} = {}", p.param_value));
-                        self.param_value(f.peer, i);
-                    }
-                    Err(why) => {
-                        self.stats.ignored.refused += 1;
-                        self.status(
-                            apm::MavSeverity::MAV_SEVERITY_WARNING,
-                            &format!("Param: {why}"),
-                        );
-                        if let Some((i, _)) = ardusub::param(&name) {
-                            self.param_value(f.peer, i);
-                        }
-                    }
-                }
-            }
-            MavMessage::REQUEST_DATA_STREAM(r) => {
-                if !for_us(r.target_system) {
-                    return;
-                }
-                let Some(groups) = Group::of_stream_id(r.req_stream_id) else {
-                    self.ignored(
-                        |i| &mut i.unhandled,
-                        "REQUEST_DATA_STREAM of an unknown stream",
-                    );
-                    return;
-                };
-                let rate = if r.start_stop == 0 {
-                    0.0
-                } else {
-                    f64::from(r.req_message_rate)
-                };
-                for (id, g) in STREAMED {
-                    if g.is_some_and(|g| groups.contains(&g)) {
-                        self.set_interval(id, (rate > 0.0).then(|| 1.0 / rate.min(100.0)));
-                    }
-                }
-                self.stats.commands_accepted += 1;
-            }
+            MavMessage::PARAM_REQUEST_READ(r) => self.param_request_read(f.peer, &r),
+            MavMessage::PARAM_SET(p) => self.param_set(f.peer, from_gcs, &p),
+            MavMessage::REQUEST_DATA_STREAM(r) => self.request_data_stream(&r),
             MavMessage::TIMESYNC(ts) => {
                 if ts.tc1 == 0 {
                     let now_ns = self.started.elapsed().as_nanos() as i64;
@@ -183,6 +66,144 @@ impl Sub<'_> {
             MavMessage::RADIO_STATUS(_) | MavMessage::SYSTEM_TIME(_) => {}
             _ => self.stats.ignored.unhandled += 1,
         }
+    }
+
+    /// MANUAL_CONTROL from the ground station: checked (from a GCS, for us, in range, from the
+    /// one ground station), its buttons through ArduSub's layout, its sticks as RC channels.
+    fn manual_control(&mut self, peer: PeerId, from_gcs: bool, mc: &apm::MANUAL_CONTROL_DATA) {
+        let me = u32::from(self.sysid());
+        if !from_gcs {
+            self.ignored(
+                |i| &mut i.not_from_gcs,
+                "MANUAL_CONTROL from a non-GCS system id",
+            );
+            return;
+        }
+        if u32::from(mc.target) != me {
+            self.ignored(|i| &mut i.not_for_us, "MANUAL_CONTROL for another system");
+            return;
+        }
+        let s = (mc.enabled_extensions & 1 != 0).then_some(mc.s);
+        let tt = (mc.enabled_extensions & 2 != 0).then_some(mc.t);
+        let st = match Sticks::from_message(mc.x, mc.y, mc.z, mc.r, s, tt, mc.buttons) {
+            Ok(st) => st,
+            Err(why) => {
+                self.ignored(
+                    |i| &mut i.out_of_range,
+                    &format!("MANUAL_CONTROL refused: {why}"),
+                );
+                return;
+            }
+        };
+        let t = self.t_s();
+        let fs_timeout = f64::from(self.params.get("FS_GCS_TIMEOUT"));
+        if let Some(p) = self.gcs_peer
+            && p != peer
+            && t - self.last_gcs_s < fs_timeout
+        {
+            self.ignored(
+                |i| &mut i.second_gcs,
+                "MANUAL_CONTROL from a second ground station",
+            );
+            return;
+        }
+        self.gcs_peer = Some(peer);
+        let all = u32::from(mc.buttons) | (u32::from(mc.buttons2) << 16);
+        if all != 0 || self.js.buttons_prev != 0 {
+            self.buttons(all);
+        }
+        self.rc = self.js.rc_channels(&st, self.gain);
+        self.stats.manual_control += 1;
+        self.last_pilot_s = t;
+        self.pilot_failsafe = false;
+        self.gcs_contact();
+    }
+
+    /// PARAM_SET from a ground station: the parameter set (or refused, said in a STATUSTEXT)
+    /// and its PARAM_VALUE sent back.
+    fn param_set(&mut self, peer: PeerId, from_gcs: bool, p: &apm::PARAM_SET_DATA) {
+        let me = u32::from(self.sysid());
+        let for_us = |target: u8| target == 0 || u32::from(target) == me;
+        if !for_us(p.target_system) {
+            self.ignored(|i| &mut i.not_for_us, "PARAM_SET for another system");
+            return;
+        }
+        if !from_gcs {
+            self.ignored(
+                |i| &mut i.not_from_gcs,
+                "PARAM_SET from a non-GCS system id",
+            );
+            return;
+        }
+        let name = param_name(&p.param_id);
+        match self.params.set(&name, p.param_value) {
+            Ok(i) => {
+                self.stats.commands_accepted += 1;
+                if name == "SYSID_THISMAV" {
+                    self.writer.set_system_id(self.sysid());
+                }
+                (self.log)(&format!("parameter {name} = {}", p.param_value));
+                self.param_value(peer, i);
+            }
+            Err(why) => {
+                self.stats.ignored.refused += 1;
+                self.status(
+                    apm::MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("Param: {why}"),
+                );
+                if let Some((i, _)) = ardusub::param(&name) {
+                    self.param_value(peer, i);
+                }
+            }
+        }
+    }
+
+    /// PARAM_REQUEST_READ by index or name.
+    fn param_request_read(&mut self, peer: PeerId, r: &apm::PARAM_REQUEST_READ_DATA) {
+        let me = u32::from(self.sysid());
+        let for_us = |target: u8| target == 0 || u32::from(target) == me;
+        if !for_us(r.target_system) {
+            return;
+        }
+        let index = if r.param_index >= 0 {
+            Some(r.param_index as usize).filter(|&i| i < PARAMS.len())
+        } else {
+            ardusub::param(&param_name(&r.param_id)).map(|(i, _)| i)
+        };
+        match index {
+            Some(i) => self.param_value(peer, i),
+            None => self.ignored(
+                |i| &mut i.refused,
+                "PARAM_REQUEST_READ of an unknown parameter",
+            ),
+        }
+    }
+
+    /// REQUEST_DATA_STREAM: the stream's messages at the rate asked (capped at 100 Hz), or off.
+    fn request_data_stream(&mut self, r: &apm::REQUEST_DATA_STREAM_DATA) {
+        let me = u32::from(self.sysid());
+        let for_us = |target: u8| target == 0 || u32::from(target) == me;
+        if !for_us(r.target_system) {
+            return;
+        }
+        let Some(groups) = Group::of_stream_id(r.req_stream_id) else {
+            self.ignored(
+                |i| &mut i.unhandled,
+                "REQUEST_DATA_STREAM of an unknown stream",
+            );
+            return;
+        };
+        let rate = if r.start_stop == 0 {
+            0.0
+        } else {
+            f64::from(r.req_message_rate)
+        };
+        for (id, g) in STREAMED {
+            if g.is_some_and(|g| groups.contains(&g)) {
+                self.set_interval(id, (rate > 0.0).then(|| 1.0 / rate.min(100.0)));
+            }
+        }
+        self.stats.commands_accepted += 1;
     }
 
     /// MANUAL_CONTROL's buttons through ArduSub's default layout.

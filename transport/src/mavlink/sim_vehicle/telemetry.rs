@@ -16,50 +16,8 @@ impl Sub<'_> {
             .map(|o| if self.armed { motor_pwm_us(o) } else { 1500 });
         let heading_deg = eta[5].to_degrees().rem_euclid(360.0);
         Some(match id {
-            0 => {
-                let mut base = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-                    | apm::MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
-                if self.mode != SubMode::Manual {
-                    base |= apm::MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
-                }
-                if self.armed {
-                    base |= apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
-                }
-                let status = if self.gcs_failsafe || self.pilot_failsafe {
-                    apm::MavState::MAV_STATE_CRITICAL
-                } else if self.armed {
-                    apm::MavState::MAV_STATE_ACTIVE
-                } else {
-                    apm::MavState::MAV_STATE_STANDBY
-                };
-                MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
-                    custom_mode: self.mode.number(),
-                    mavtype: apm::MavType::MAV_TYPE_SUBMARINE,
-                    autopilot: apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-                    base_mode: base,
-                    system_status: status,
-                    mavlink_version: 3,
-                })
-            }
-            1 => {
-                use apm::MavSysStatusSensor as S;
-                let sensors = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
-                    | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                    | S::MAV_SYS_STATUS_SENSOR_3D_MAG
-                    | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE;
-                let rx = self.parser.counters();
-                MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
-                    onboard_control_sensors_present: sensors,
-                    onboard_control_sensors_enabled: sensors,
-                    onboard_control_sensors_health: sensors,
-                    load: 100,
-                    voltage_battery: 16_000,
-                    current_battery: -1,
-                    battery_remaining: -1,
-                    errors_comm: (rx.dropped() + rx.garbage_bytes).min(u64::from(u16::MAX)) as u16,
-                    ..Default::default()
-                })
-            }
+            0 => self.heartbeat(),
+            1 => self.sys_status(),
             2 => MavMessage::SYSTEM_TIME(apm::SYSTEM_TIME_DATA {
                 time_unix_usec: std::time::SystemTime::now()
                     .duration_since(std::time::UNIX_EPOCH)
@@ -104,27 +62,7 @@ impl Sub<'_> {
                 rssi: 255,
                 ..Default::default()
             }),
-            33 => {
-                let (lat, lon) = if self.position {
-                    let lat = HOME_LAT_DEG + (eta[0] / 6_378_137.0).to_degrees();
-                    let lon = HOME_LON_DEG
-                        + (eta[1] / (6_378_137.0 * HOME_LAT_DEG.to_radians().cos())).to_degrees();
-                    ((lat * 1e7) as i32, (lon * 1e7) as i32)
-                } else {
-                    (0, 0)
-                };
-                MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
-                    time_boot_ms: boot,
-                    lat,
-                    lon,
-                    alt: (-depth * 1000.0) as i32,
-                    relative_alt: (-depth * 1000.0) as i32,
-                    vx: (v.x * 100.0) as i16,
-                    vy: (v.y * 100.0) as i16,
-                    vz: (v.z * 100.0) as i16,
-                    hdg: (heading_deg * 100.0) as u16 % 36_000,
-                })
-            }
+            33 => self.global_position(boot, &v),
             32 if self.position => MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
                 time_boot_ms: boot,
                 x: eta[0] as f32,
@@ -161,6 +99,81 @@ impl Sub<'_> {
                 ..Default::default()
             }),
             _ => return None,
+        })
+    }
+
+    /// HEARTBEAT: mode, arming, stabilised, failsafe state.
+    fn heartbeat(&self) -> MavMessage {
+        let mut base = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            | apm::MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
+        if self.mode != SubMode::Manual {
+            base |= apm::MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
+        }
+        if self.armed {
+            base |= apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+        }
+        let status = if self.gcs_failsafe || self.pilot_failsafe {
+            apm::MavState::MAV_STATE_CRITICAL
+        } else if self.armed {
+            apm::MavState::MAV_STATE_ACTIVE
+        } else {
+            apm::MavState::MAV_STATE_STANDBY
+        };
+        MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            custom_mode: self.mode.number(),
+            mavtype: apm::MavType::MAV_TYPE_SUBMARINE,
+            autopilot: apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base_mode: base,
+            system_status: status,
+            mavlink_version: 3,
+        })
+    }
+
+    /// SYS_STATUS: the sensors ArduSub reports, the battery, and the frames dropped.
+    fn sys_status(&self) -> MavMessage {
+        use apm::MavSysStatusSensor as S;
+        let sensors = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+            | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+            | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE;
+        let rx = self.parser.counters();
+        MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
+            onboard_control_sensors_present: sensors,
+            onboard_control_sensors_enabled: sensors,
+            onboard_control_sensors_health: sensors,
+            load: 100,
+            voltage_battery: 16_000,
+            current_battery: -1,
+            battery_remaining: -1,
+            errors_comm: (rx.dropped() + rx.garbage_bytes).min(u64::from(u16::MAX)) as u16,
+            ..Default::default()
+        })
+    }
+
+    /// GLOBAL_POSITION_INT: position about home (without a position fix, 0), depth, velocity,
+    /// heading.
+    fn global_position(&self, boot: u32, v: &Vector3<f64>) -> MavMessage {
+        let eta = self.sim.state().eta();
+        let depth = eta[2];
+        let heading_deg = eta[5].to_degrees().rem_euclid(360.0);
+        let (lat, lon) = if self.position {
+            let lat = HOME_LAT_DEG + (eta[0] / 6_378_137.0).to_degrees();
+            let lon = HOME_LON_DEG
+                + (eta[1] / (6_378_137.0 * HOME_LAT_DEG.to_radians().cos())).to_degrees();
+            ((lat * 1e7) as i32, (lon * 1e7) as i32)
+        } else {
+            (0, 0)
+        };
+        MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
+            time_boot_ms: boot,
+            lat,
+            lon,
+            alt: (-depth * 1000.0) as i32,
+            relative_alt: (-depth * 1000.0) as i32,
+            vx: (v.x * 100.0) as i16,
+            vy: (v.y * 100.0) as i16,
+            vz: (v.z * 100.0) as i16,
+            hdg: (heading_deg * 100.0) as u16 % 36_000,
         })
     }
 }
