@@ -287,25 +287,6 @@ pub struct Params {
     kinetics: model::RigidBodyTerms,
 }
 
-fn invalid(
-    file: &str,
-    key: impl Into<String>,
-    value: impl std::fmt::Display,
-    expected: &str,
-) -> VehicleError {
-    VehicleError::Invalid {
-        file: file.to_owned(),
-        key: key.into(),
-        value: value.to_string(),
-        expected: expected.to_owned(),
-    }
-}
-
-fn fmt_vec(v: &[f64]) -> String {
-    let items: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
-    format!("[{}]", items.join(", "))
-}
-
 impl Params {
     /// The embedded thesis BlueROV2 Heavy.
     pub fn bluerov2_heavy() -> Params {
@@ -321,149 +302,13 @@ impl Params {
 
     /// Validates a vehicle file and derives M_RB, M_A, M⁻¹, T and T⁺. `file` names it in errors.
     pub fn new(vf: VehicleFile, file: &str) -> Result<Params, VehicleError> {
+        validate::rigid_body(&vf.rigid_body, file)?;
+        let (added, linear, quadratic) = validate::hydrodynamics(&vf, file)?;
+        validate::thrust_curve(&vf.thrust_curve, file)?;
+        let (t, t_pinv) = validate::thruster_geometry(&vf.thrusters, file)?;
         let rb = &vf.rigid_body;
-        let pos = |key: &str, v: f64| -> Result<(), VehicleError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(invalid(file, key, v, "expected a finite number > 0"))
-            }
-        };
-        pos("rigid_body.mass_kg", rb.mass_kg)?;
-        pos("rigid_body.weight_n", rb.weight_n)?;
-        pos("rigid_body.buoyancy_n", rb.buoyancy_n)?;
-        for (i, v) in rb.inertia_kg_m2.iter().enumerate() {
-            pos(&format!("rigid_body.inertia_kg_m2[{i}]"), *v)?;
-        }
-        for (key, v) in [
-            ("rigid_body.r_g_m", &rb.r_g_m),
-            ("rigid_body.r_b_m", &rb.r_b_m),
-        ] {
-            if v.iter().any(|x| !x.is_finite()) {
-                return Err(invalid(
-                    file,
-                    key,
-                    fmt_vec(v),
-                    "expected three finite numbers (m)",
-                ));
-            }
-        }
-        let nonpositive = |section: &str,
-                           keys: &[&str; 6],
-                           v: &Vector6<f64>|
-         -> Result<(), VehicleError> {
-            for (k, x) in keys.iter().zip(v.iter()) {
-                if !x.is_finite() || *x > 0.0 {
-                    return Err(invalid(
-                        file,
-                        format!("{section}.{k}"),
-                        x,
-                        "expected a finite number <= 0 (SNAME sign: a positive value would feed energy in)",
-                    ));
-                }
-            }
-            Ok(())
-        };
-        let added = vf.added_mass_vector();
-        let linear = vf.linear_damping_vector();
-        let quadratic = vf.quadratic_damping_vector();
-        nonpositive("added_mass", &ADDED_MASS_KEYS, &added)?;
-        nonpositive("linear_damping", &LINEAR_DAMPING_KEYS, &linear)?;
-        nonpositive("quadratic_damping", &QUADRATIC_DAMPING_KEYS, &quadratic)?;
-
-        let tc = &vf.thrust_curve;
-        for (key, v) in [
-            ("thrust_curve.k_n", tc.k_n),
-            ("thrust_curve.max_forward_n", tc.max_forward_n),
-            ("thrust_curve.max_reverse_n", tc.max_reverse_n),
-        ] {
-            pos(key, v)?;
-        }
-        if !(tc.pwm_min_us < tc.pwm_neutral_us && tc.pwm_neutral_us < tc.pwm_max_us) {
-            return Err(invalid(
-                file,
-                "thrust_curve.pwm_neutral_us",
-                tc.pwm_neutral_us,
-                &format!(
-                    "expected pwm_min_us ({}) < pwm_neutral_us < pwm_max_us ({})",
-                    tc.pwm_min_us, tc.pwm_max_us
-                ),
-            ));
-        }
-        let half_range = (tc.pwm_max_us - tc.pwm_neutral_us).min(tc.pwm_neutral_us - tc.pwm_min_us);
-        if !(tc.dead_zone_us >= 0.0 && tc.dead_zone_us < half_range) {
-            return Err(invalid(
-                file,
-                "thrust_curve.dead_zone_us",
-                tc.dead_zone_us,
-                &format!("expected 0 <= dead_zone_us < {half_range} (half the PWM range)"),
-            ));
-        }
-
-        if vf.thrusters.len() != THRUSTER_COUNT {
-            return Err(invalid(
-                file,
-                "thrusters",
-                format!("{} entries", vf.thrusters.len()),
-                "expected exactly 8 [[thrusters]] tables (BlueROV2 Heavy)",
-            ));
-        }
-        let mut positions = [Vector3::zeros(); THRUSTER_COUNT];
-        let mut directions = [Vector3::zeros(); THRUSTER_COUNT];
-        for (i, th) in vf.thrusters.iter().enumerate() {
-            let p = Vector3::from(th.position_m);
-            if p.iter().any(|x| !x.is_finite()) {
-                return Err(invalid(
-                    file,
-                    format!("thrusters[{i}].position_m"),
-                    fmt_vec(&th.position_m),
-                    "expected three finite numbers (m)",
-                ));
-            }
-            let d = Vector3::from(th.direction);
-            let n = d.norm();
-            if !n.is_finite() || (n - 1.0).abs() > 1e-6 {
-                return Err(invalid(
-                    file,
-                    format!("thrusters[{i}].direction"),
-                    fmt_vec(&th.direction),
-                    &format!("expected a unit vector (its norm is {n})"),
-                ));
-            }
-            positions[i] = p;
-            directions[i] = d / n;
-        }
-        let t = thrusters::configuration_matrix(&positions, &directions);
-        let t_pinv = thrusters::pseudo_inverse(&t).ok_or_else(|| {
-            invalid(
-                file,
-                "thrusters",
-                "the given geometry",
-                "expected thrusters that can push in all six DoFs (T has rank < 6)",
-            )
-        })?;
-
         let r_g = Vector3::from(rb.r_g_m);
-        let m_rb = model::rigid_body_mass(rb.mass_kg, &r_g, &Vector3::from(rb.inertia_kg_m2));
-        let m_a = model::added_mass(&added);
-        let m = m_rb + m_a;
-        if m.cholesky().is_none() {
-            return Err(invalid(
-                file,
-                "rigid_body",
-                "mass and inertia",
-                "expected M = M_RB + M_A positive definite (CG too far from the origin for the inertia?)",
-            ));
-        }
-        let m_inv = m.try_inverse().ok_or_else(|| {
-            invalid(
-                file,
-                "rigid_body",
-                "mass and inertia",
-                "expected an invertible M",
-            )
-        })?;
-
+        let (m_rb, m_a, m, m_inv) = validate::mass_matrices(rb, &added, file)?;
         Ok(Params {
             hydrostatics: Hydrostatics {
                 weight_n: rb.weight_n,
@@ -580,6 +425,8 @@ impl Params {
         &self.file.thrusters
     }
 }
+
+mod validate;
 
 #[cfg(test)]
 mod tests {

@@ -1,0 +1,200 @@
+//! The vehicle file's checks, each naming the file, the key, the value and what was expected,
+//! and the matrices derived from it: T and T⁺ (thesis 4.58, 4.64), M_RB, M_A, M and M⁻¹.
+
+use super::*;
+
+pub(super) fn invalid(
+    file: &str,
+    key: impl Into<String>,
+    value: impl std::fmt::Display,
+    expected: &str,
+) -> VehicleError {
+    VehicleError::Invalid {
+        file: file.to_owned(),
+        key: key.into(),
+        value: value.to_string(),
+        expected: expected.to_owned(),
+    }
+}
+
+pub(super) fn fmt_vec(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// Added mass, linear damping, quadratic damping (thesis Tables 5.2, 5.3).
+pub(super) type Hydrodynamics = (Vector6<f64>, Vector6<f64>, Vector6<f64>);
+/// M_RB, M_A, M, M⁻¹.
+pub(super) type MassMatrices = (Matrix6<f64>, Matrix6<f64>, Matrix6<f64>, Matrix6<f64>);
+
+/// `v` a finite number > 0.
+fn positive(file: &str, key: &str, v: f64) -> Result<(), VehicleError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(file, key, v, "expected a finite number > 0"))
+    }
+}
+
+/// Mass, weight, buoyancy and inertia > 0; CG and CB finite.
+pub(super) fn rigid_body(rb: &RigidBody, file: &str) -> Result<(), VehicleError> {
+    positive(file, "rigid_body.mass_kg", rb.mass_kg)?;
+    positive(file, "rigid_body.weight_n", rb.weight_n)?;
+    positive(file, "rigid_body.buoyancy_n", rb.buoyancy_n)?;
+    for (i, v) in rb.inertia_kg_m2.iter().enumerate() {
+        positive(file, &format!("rigid_body.inertia_kg_m2[{i}]"), *v)?;
+    }
+    for (key, v) in [
+        ("rigid_body.r_g_m", &rb.r_g_m),
+        ("rigid_body.r_b_m", &rb.r_b_m),
+    ] {
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(invalid(
+                file,
+                key,
+                fmt_vec(v),
+                "expected three finite numbers (m)",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Added mass, linear and quadratic damping, each ≤ 0 (SNAME signs); returned as vectors.
+pub(super) fn hydrodynamics(vf: &VehicleFile, file: &str) -> Result<Hydrodynamics, VehicleError> {
+    let nonpositive = |section: &str,
+                       keys: &[&str; 6],
+                       v: &Vector6<f64>|
+     -> Result<(), VehicleError> {
+        for (k, x) in keys.iter().zip(v.iter()) {
+            if !x.is_finite() || *x > 0.0 {
+                return Err(invalid(
+                    file,
+                    format!("{section}.{k}"),
+                    x,
+                    "expected a finite number <= 0 (SNAME sign: a positive value would feed energy in)",
+                ));
+            }
+        }
+        Ok(())
+    };
+    let added = vf.added_mass_vector();
+    let linear = vf.linear_damping_vector();
+    let quadratic = vf.quadratic_damping_vector();
+    nonpositive("added_mass", &ADDED_MASS_KEYS, &added)?;
+    nonpositive("linear_damping", &LINEAR_DAMPING_KEYS, &linear)?;
+    nonpositive("quadratic_damping", &QUADRATIC_DAMPING_KEYS, &quadratic)?;
+    Ok((added, linear, quadratic))
+}
+
+/// Thrust gains > 0, PWM min < neutral < max, a dead zone inside half the range.
+pub(super) fn thrust_curve(tc: &ThrustCurve, file: &str) -> Result<(), VehicleError> {
+    for (key, v) in [
+        ("thrust_curve.k_n", tc.k_n),
+        ("thrust_curve.max_forward_n", tc.max_forward_n),
+        ("thrust_curve.max_reverse_n", tc.max_reverse_n),
+    ] {
+        positive(file, key, v)?;
+    }
+    if !(tc.pwm_min_us < tc.pwm_neutral_us && tc.pwm_neutral_us < tc.pwm_max_us) {
+        return Err(invalid(
+            file,
+            "thrust_curve.pwm_neutral_us",
+            tc.pwm_neutral_us,
+            &format!(
+                "expected pwm_min_us ({}) < pwm_neutral_us < pwm_max_us ({})",
+                tc.pwm_min_us, tc.pwm_max_us
+            ),
+        ));
+    }
+    let half_range = (tc.pwm_max_us - tc.pwm_neutral_us).min(tc.pwm_neutral_us - tc.pwm_min_us);
+    if !(tc.dead_zone_us >= 0.0 && tc.dead_zone_us < half_range) {
+        return Err(invalid(
+            file,
+            "thrust_curve.dead_zone_us",
+            tc.dead_zone_us,
+            &format!("expected 0 <= dead_zone_us < {half_range} (half the PWM range)"),
+        ));
+    }
+    Ok(())
+}
+
+/// Eight thrusters with finite positions and unit directions, able to push in all six DoFs:
+/// T (4.58) and its pseudo-inverse T⁺ (4.64).
+pub(super) fn thruster_geometry(
+    thrusters: &[ThrusterSpec],
+    file: &str,
+) -> Result<(Matrix6x8, Matrix8x6), VehicleError> {
+    if thrusters.len() != THRUSTER_COUNT {
+        return Err(invalid(
+            file,
+            "thrusters",
+            format!("{} entries", thrusters.len()),
+            "expected exactly 8 [[thrusters]] tables (BlueROV2 Heavy)",
+        ));
+    }
+    let mut positions = [Vector3::zeros(); THRUSTER_COUNT];
+    let mut directions = [Vector3::zeros(); THRUSTER_COUNT];
+    for (i, th) in thrusters.iter().enumerate() {
+        let p = Vector3::from(th.position_m);
+        if p.iter().any(|x| !x.is_finite()) {
+            return Err(invalid(
+                file,
+                format!("thrusters[{i}].position_m"),
+                fmt_vec(&th.position_m),
+                "expected three finite numbers (m)",
+            ));
+        }
+        let d = Vector3::from(th.direction);
+        let n = d.norm();
+        if !n.is_finite() || (n - 1.0).abs() > 1e-6 {
+            return Err(invalid(
+                file,
+                format!("thrusters[{i}].direction"),
+                fmt_vec(&th.direction),
+                &format!("expected a unit vector (its norm is {n})"),
+            ));
+        }
+        positions[i] = p;
+        directions[i] = d / n;
+    }
+    let t = thrusters::configuration_matrix(&positions, &directions);
+    let t_pinv = thrusters::pseudo_inverse(&t).ok_or_else(|| {
+        invalid(
+            file,
+            "thrusters",
+            "the given geometry",
+            "expected thrusters that can push in all six DoFs (T has rank < 6)",
+        )
+    })?;
+    Ok((t, t_pinv))
+}
+
+/// M_RB, M_A, M = M_RB + M_A (positive definite) and M⁻¹.
+pub(super) fn mass_matrices(
+    rb: &RigidBody,
+    added: &Vector6<f64>,
+    file: &str,
+) -> Result<MassMatrices, VehicleError> {
+    let r_g = Vector3::from(rb.r_g_m);
+    let m_rb = model::rigid_body_mass(rb.mass_kg, &r_g, &Vector3::from(rb.inertia_kg_m2));
+    let m_a = model::added_mass(added);
+    let m = m_rb + m_a;
+    if m.cholesky().is_none() {
+        return Err(invalid(
+            file,
+            "rigid_body",
+            "mass and inertia",
+            "expected M = M_RB + M_A positive definite (CG too far from the origin for the inertia?)",
+        ));
+    }
+    let m_inv = m.try_inverse().ok_or_else(|| {
+        invalid(
+            file,
+            "rigid_body",
+            "mass and inertia",
+            "expected an invertible M",
+        )
+    })?;
+    Ok((m_rb, m_a, m, m_inv))
+}
