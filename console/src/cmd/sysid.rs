@@ -232,10 +232,10 @@ fn print_table(params: &[Parameter]) {
     }
 }
 
-/// Runs `tether sysid`.
 /// What the pitch damping on estimates is worth.
 const PITCH_ON_ESTIMATES: &str = "note: M_q and M_qq on estimates are not identified: the free vehicle's static pitch levels tumble it through θ = ±90°, where the held roll and yaw (ZYX angles) are singular; identify pitch damping on the restrained rig (the masses hold).";
 
+/// Runs `tether sysid`.
 pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
     let wall = Instant::now();
     let dofs = crate::cmd::experiment::parse_dofs(&cmd.dof)?;
@@ -250,7 +250,81 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    let nav = match &cmd.sensors {
+    let nav = navigation(cmd, &nominal)?;
+    let rig = rig(cmd, nav.as_ref())?;
+    if cmd.from.is_some() && nav.is_some() {
+        bail!("--from with --sensors: logged data carry their own measurements");
+    }
+    let (params, skipped, source) = match &cmd.from {
+        Some(from) => from_logs(cmd, from, &plant, &dofs)?,
+        None => {
+            let source = format!(
+                "simulated {} rig{}",
+                match rig {
+                    Rig::Restrained => "restrained",
+                    Rig::Held => "held",
+                },
+                nav.as_ref().map_or(String::new(), |n| format!(
+                    ", on the EKF's estimates ({})",
+                    n.spec.label()
+                ))
+            );
+            let params = simulated(cmd, &plant, &dofs, rig, nav.as_ref(), threads)?;
+            (params, Vec::new(), source)
+        }
+    };
+    let written = write_vehicle(cmd, &plant, &params, &source)?;
+    let pitch_note = nav.is_some() && dofs.contains(&Dof::Pitch);
+    if cmd.json {
+        let navigation = nav.as_ref().map_or("truth".to_owned(), |n| n.spec.label());
+        let j = json!({
+            "source": source,
+            "rig": match rig { Rig::Restrained => "restrained", Rig::Held => "held" },
+            "navigation": navigation,
+            "noise": if cmd.noise { serde_json::to_value(SensorNoise::REALISTIC)? } else { json!(null) },
+            "load_cell_noise_n": if cmd.noise && cmd.thrusters { json!(LOAD_CELL_NOISE_N) } else { json!(null) },
+            "seed": cmd.seed,
+            "uncertainty": cmd.uncertainty,
+            "parameters": params.iter().map(|p| {
+                let mut v = serde_json::to_value(p).unwrap_or_default();
+                v["error_pct"] = json!(p.truth.map(|t| 100.0 * (p.estimate - t) / t.abs()));
+                v
+            }).collect::<Vec<_>>(),
+            "skipped_dofs": skipped,
+            "notes": if pitch_note { json!([PITCH_ON_ESTIMATES]) } else { json!([]) },
+            "vehicle_written": written,
+            "wall_seconds": wall.elapsed().as_secs_f64(),
+        });
+        println!("{}", serde_json::to_string_pretty(&j)?);
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    } else {
+        println!(
+            "system identification from the {source}{}",
+            if cmd.noise {
+                ", realistic sensor noise"
+            } else {
+                ""
+            }
+        );
+        print_table(&params);
+        if pitch_note {
+            println!("{PITCH_ON_ESTIMATES}");
+        }
+        if !skipped.is_empty() {
+            println!("not excited in the data: {}", skipped.join(", "));
+        }
+        if let Some(w) = written {
+            println!("vehicle file written: {w}");
+        }
+        eprintln!("({:.1} s)", wall.elapsed().as_secs_f64());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--sensors`: identification on the EKF's estimates of that suite (its identification
+/// tuning), with the nominal vehicle as the filter's model.
+fn navigation(cmd: &SysidCmd, nominal: &Params) -> anyhow::Result<Option<sysid::SysidNavigation>> {
+    Ok(match &cmd.sensors {
         None => None,
         Some(name) => {
             let suite = tether_plant::sensors::SensorSuite::load(name)
@@ -265,84 +339,107 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
                 seed: cmd.seed,
             })
         }
-    };
-    let rig = match (cmd.rig, &nav) {
+    })
+}
+
+/// The rig: as asked, else held on estimates and restrained on the truth; the restrained rig
+/// and a free-flying filter do not go together.
+fn rig(cmd: &SysidCmd, nav: Option<&sysid::SysidNavigation>) -> anyhow::Result<Rig> {
+    Ok(match (cmd.rig, nav) {
         (Some(Rig::Restrained), Some(_)) => bail!(
             "--rig restrained with --sensors: the navigation filter models a free-flying vehicle; use --rig held (the default with --sensors)"
         ),
         (Some(r), _) => r,
         (None, Some(_)) => Rig::Held,
         (None, None) => Rig::Restrained,
-    };
-    if cmd.from.is_some() && nav.is_some() {
-        bail!("--from with --sensors: logged data carry their own measurements");
-    }
-    let mut params: Vec<Parameter> = Vec::new();
-    let mut skipped: Vec<String> = Vec::new();
+    })
+}
+
+/// `--from`: the parameters of the excited DoFs of `dofs` in a recording or CSV; the DoFs not
+/// excited; the source's name.
+fn from_logs(
+    cmd: &SysidCmd,
+    from: &Path,
+    plant: &Params,
+    dofs: &[Dof],
+) -> anyhow::Result<(Vec<Parameter>, Vec<String>, String)> {
+    let mut params = Vec::new();
+    let mut skipped = Vec::new();
     let source;
-    if let Some(from) = &cmd.from {
-        let logs = if from.extension().is_some_and(|e| e == "rrd") {
-            source = format!("recording {}", from.display());
-            read_rrd(from, &plant)?
-        } else {
-            source = format!("CSV {}", from.display());
-            read_csv(from)?
-        };
-        for log in logs.iter().filter(|l| dofs.contains(&l.dof)) {
-            let excited =
-                log.tau.iter().any(|f| f.abs() > 1e-9) && log.nu.iter().any(|v| v.abs() > 1e-9);
-            if !excited {
-                skipped.push(log.dof.name().into());
-                continue;
-            }
-            params.extend(
-                sysid::identify_logged(log)
-                    .with_context(|| format!("{}: {}", from.display(), log.dof))?,
-            );
-        }
-        if params.is_empty() {
-            bail!(
-                "{}: no DoF of --dof {} is excited (force and velocity both non-zero)",
-                from.display(),
-                cmd.dof
-            );
-        }
+    let logs = if from.extension().is_some_and(|e| e == "rrd") {
+        source = format!("recording {}", from.display());
+        read_rrd(from, plant)?
     } else {
-        source = format!(
-            "simulated {} rig{}",
-            match rig {
-                Rig::Restrained => "restrained",
-                Rig::Held => "held",
-            },
-            nav.as_ref().map_or(String::new(), |n| format!(
-                ", on the EKF's estimates ({})",
-                n.spec.label()
-            ))
+        source = format!("CSV {}", from.display());
+        read_csv(from)?
+    };
+    for log in logs.iter().filter(|l| dofs.contains(&l.dof)) {
+        let excited =
+            log.tau.iter().any(|f| f.abs() > 1e-9) && log.nu.iter().any(|v| v.abs() > 1e-9);
+        if !excited {
+            skipped.push(log.dof.name().into());
+            continue;
+        }
+        params.extend(
+            sysid::identify_logged(log)
+                .with_context(|| format!("{}: {}", from.display(), log.dof))?,
         );
-        let noise = if cmd.noise {
-            SensorNoise::REALISTIC
-        } else {
-            SensorNoise::NONE
-        };
-        let bar = crate::cmd::experiment::progress(dofs.len() as u64, "identifying", cmd.json);
-        let results = crate::parallel::map_indexed(
-            dofs.len(),
-            threads,
-            |k| sysid::identify_dof_with(&plant, dofs[k], rig, &noise, cmd.seed, nav.as_ref()),
-            || bar.inc(1),
-        )?;
-        bar.finish_and_clear();
-        for e in &results {
-            params.extend(sysid::parameters(&plant, e));
-        }
-        if cmd.thrusters {
-            let n = if cmd.noise { LOAD_CELL_NOISE_N } else { 0.0 };
-            params.extend(sysid::bollard_pull(&plant, n, cmd.seed)?);
-        }
     }
-    let written = match &cmd.write_vehicle {
+    if params.is_empty() {
+        bail!(
+            "{}: no DoF of --dof {} is excited (force and velocity both non-zero)",
+            from.display(),
+            cmd.dof
+        );
+    }
+    Ok((params, skipped, source))
+}
+
+/// The parameters identified on the simulated rig, one DoF per worker, and the thrusters'
+/// bollard pull with `--thrusters`.
+fn simulated(
+    cmd: &SysidCmd,
+    plant: &Params,
+    dofs: &[Dof],
+    rig: Rig,
+    nav: Option<&sysid::SysidNavigation>,
+    threads: usize,
+) -> anyhow::Result<Vec<Parameter>> {
+    let mut params = Vec::new();
+    let noise = if cmd.noise {
+        SensorNoise::REALISTIC
+    } else {
+        SensorNoise::NONE
+    };
+    let bar = crate::cmd::experiment::progress(dofs.len() as u64, "identifying", cmd.json);
+    let results = crate::parallel::map_indexed(
+        dofs.len(),
+        threads,
+        |k| sysid::identify_dof_with(plant, dofs[k], rig, &noise, cmd.seed, nav),
+        || bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+    for e in &results {
+        params.extend(sysid::parameters(plant, e));
+    }
+    if cmd.thrusters {
+        let n = if cmd.noise { LOAD_CELL_NOISE_N } else { 0.0 };
+        params.extend(sysid::bollard_pull(plant, n, cmd.seed)?);
+    }
+    Ok(params)
+}
+
+/// `--write-vehicle`: the identified vehicle file (the plant's values where not identified),
+/// validated as every other command will read it. Returns where it went.
+fn write_vehicle(
+    cmd: &SysidCmd,
+    plant: &Params,
+    params: &[Parameter],
+    source: &str,
+) -> anyhow::Result<Option<String>> {
+    Ok(match &cmd.write_vehicle {
         Some(out) => {
-            let vf = sysid::identified_vehicle(&plant, &params);
+            let vf = sysid::identified_vehicle(plant, params);
             let text = format!(
                 "# Identified by `tether sysid` ({source}, seed {}, noise {}).\n# Parameters not identified are the plant's a priori values.\n{}",
                 cmd.seed,
@@ -357,47 +454,5 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
             Some(out.display().to_string())
         }
         None => None,
-    };
-    if cmd.json {
-        let j = json!({
-            "source": source,
-            "rig": match rig { Rig::Restrained => "restrained", Rig::Held => "held" },
-            "navigation": nav.as_ref().map_or("truth".to_owned(), |n| n.spec.label()),
-            "noise": if cmd.noise { serde_json::to_value(SensorNoise::REALISTIC)? } else { json!(null) },
-            "load_cell_noise_n": if cmd.noise && cmd.thrusters { json!(LOAD_CELL_NOISE_N) } else { json!(null) },
-            "seed": cmd.seed,
-            "uncertainty": cmd.uncertainty,
-            "parameters": params.iter().map(|p| {
-                let mut v = serde_json::to_value(p).unwrap_or_default();
-                v["error_pct"] = json!(p.truth.map(|t| 100.0 * (p.estimate - t) / t.abs()));
-                v
-            }).collect::<Vec<_>>(),
-            "skipped_dofs": skipped,
-            "notes": if nav.is_some() && dofs.contains(&Dof::Pitch) { json!([PITCH_ON_ESTIMATES]) } else { json!([]) },
-            "vehicle_written": written,
-            "wall_seconds": wall.elapsed().as_secs_f64(),
-        });
-        println!("{}", serde_json::to_string_pretty(&j)?);
-    } else {
-        println!(
-            "system identification from the {source}{}",
-            if cmd.noise {
-                ", realistic sensor noise"
-            } else {
-                ""
-            }
-        );
-        print_table(&params);
-        if nav.is_some() && dofs.contains(&Dof::Pitch) {
-            println!("{PITCH_ON_ESTIMATES}");
-        }
-        if !skipped.is_empty() {
-            println!("not excited in the data: {}", skipped.join(", "));
-        }
-        if let Some(w) = written {
-            println!("vehicle file written: {w}");
-        }
-        eprintln!("({:.1} s)", wall.elapsed().as_secs_f64());
-    }
-    Ok(ExitCode::SUCCESS)
+    })
 }
