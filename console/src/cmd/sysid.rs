@@ -296,7 +296,6 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
             "wall_seconds": wall.elapsed().as_secs_f64(),
         });
         println!("{}", serde_json::to_string_pretty(&j)?);
-        println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         println!(
             "system identification from the {source}{}",
