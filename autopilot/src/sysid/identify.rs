@@ -79,21 +79,62 @@ pub fn identify_dof_with(
 ) -> Result<DofEstimate, SysidError> {
     let i = dof.index();
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ ((i as u64 + 1) << 32));
-    // σ > 0 after the max; a non-finite σ (refused by the noise model's checks) gives None.
-    let gauss = |s: f64| Normal::new(0.0, s.max(1e-300)).ok();
-    let (nv, na) = (gauss(noise.velocity(dof)), gauss(noise.accel(dof)));
-    let draw = |d: &Option<Normal<f64>>, on: bool, rng: &mut ChaCha8Rng| -> f64 {
-        match d {
-            Some(n) if on => n.sample(rng),
-            _ => 0.0,
-        }
-    };
-    let v_on = noise.velocity(dof) > 0.0;
-    let a_on = noise.accel(dof) > 0.0;
+    let meas = Measurement::new(noise, dof);
+    let (static_rows, damping) = static_experiment(plant, dof, rig, nav, &meas, &mut rng)?;
+    let (dynamic_rows, inertia) =
+        dynamic_experiment(plant, dof, rig, nav, &meas, &damping, &mut rng)?;
+    Ok(DofEstimate {
+        dof,
+        rows: (static_rows, dynamic_rows),
+        damping,
+        inertia,
+    })
+}
 
-    // Static: constant forces; the steady velocity of each level is the mean of the window's
-    // 10 Hz measurements (one row of 5.7 per experiment, as the thesis records one steady
-    // velocity per force).
+/// The measurement noise of one DoF's experiments: velocity and acceleration, each Gaussian
+/// with the noise model's σ (off when σ = 0).
+struct Measurement {
+    velocity: Option<Normal<f64>>,
+    accel: Option<Normal<f64>>,
+    accel_sigma: f64,
+}
+
+impl Measurement {
+    fn new(noise: &SensorNoise, dof: Dof) -> Measurement {
+        // σ > 0 after the max; a non-finite σ (refused by the noise model's checks) gives None.
+        let gauss = |s: f64| {
+            (s > 0.0)
+                .then(|| Normal::new(0.0, s.max(1e-300)).ok())
+                .flatten()
+        };
+        Measurement {
+            velocity: gauss(noise.velocity(dof)),
+            accel: gauss(noise.accel(dof)),
+            accel_sigma: noise.accel(dof),
+        }
+    }
+
+    fn velocity_noise(&self, rng: &mut ChaCha8Rng) -> f64 {
+        self.velocity.map_or(0.0, |n| n.sample(rng))
+    }
+
+    fn accel_noise(&self, rng: &mut ChaCha8Rng) -> f64 {
+        self.accel.map_or(0.0, |n| n.sample(rng))
+    }
+}
+
+/// The static experiment (thesis 5.7): constant forces ±level; the steady velocity of each is
+/// the mean of the window's 10 Hz measurements (one row per experiment, as the thesis records
+/// one steady velocity per force). Returns the rows and the damping estimate [d, d_q].
+fn static_experiment(
+    plant: &Params,
+    dof: Dof,
+    rig: Rig,
+    nav: Option<&SysidNavigation>,
+    meas: &Measurement,
+    rng: &mut ChaCha8Rng,
+) -> Result<(usize, LsEstimate), SysidError> {
+    let i = dof.index();
     let (mut h_rows, mut y_rows, mut se_rows) = (Vec::new(), Vec::new(), Vec::new());
     for level in static_levels(dof) {
         for f in [level, -level] {
@@ -113,7 +154,7 @@ pub fn identify_dof_with(
                 &mut |t, s, _| {
                     k += 1;
                     if t > settle_s && k.is_multiple_of(10) {
-                        window.push(s.nu[i] + draw(&nv, v_on, &mut rng));
+                        window.push(s.nu[i] + meas.velocity_noise(rng));
                     }
                 },
             )?;
@@ -152,8 +193,25 @@ pub fn identify_dof_with(
                 .collect();
         }
     }
-    let (d1, d2) = (damping.theta[0], damping.theta[1]);
+    Ok((h.nrows(), damping))
+}
 
+/// The dynamic experiment (thesis 5.8): a sinusoidal force; acceleration by central
+/// differences of the velocity (over ±10 ms, or ±[`ESTIMATE_DIFF_S`] on estimates, the span's
+/// sinc bias divided out) plus accelerometer noise, velocity with its own noise; the known
+/// damping and the held rig's rigid-body coupling removed from the force. Returns the rows and
+/// the inertia estimate (errors-in-variables corrected when the accelerometer is noisy).
+fn dynamic_experiment(
+    plant: &Params,
+    dof: Dof,
+    rig: Rig,
+    nav: Option<&SysidNavigation>,
+    meas: &Measurement,
+    damping: &LsEstimate,
+    rng: &mut ChaCha8Rng,
+) -> Result<(usize, LsEstimate), SysidError> {
+    let i = dof.index();
+    let (d1, d2) = (damping.theta[0], damping.theta[1]);
     // Dynamic: sinusoidal force; acceleration by central differences of the (true) velocity at
     // 100 Hz plus accelerometer noise; velocity with its own noise.
     let (amp, omega) = dynamic_excitation(dof);
@@ -195,8 +253,8 @@ pub fn identify_dof_with(
     // The force of sample k acts over (t_{k−1}, t_k]; use the midpoint between k−1 and k+1.
     for k in (1000..samples.len() - span).step_by(2) {
         let nu_dot = (samples[k + span].0 - samples[k - span].0) / (2.0 * half_s * sinc);
-        let acc = nu_dot[i] + draw(&na, a_on, &mut rng);
-        let xi = samples[k].0[i] + draw(&nv, v_on, &mut rng);
+        let acc = nu_dot[i] + meas.accel_noise(rng);
+        let xi = samples[k].0[i] + meas.velocity_noise(rng);
         let tau = 0.5 * (samples[k].1 + samples[k + 1].1);
         h_dyn.push(acc);
         y_dyn.push(tau - d1 * xi - d2 * xi.abs() * xi - coupling(&samples[k].0, &nu_dot));
@@ -204,12 +262,12 @@ pub fn identify_dof_with(
     let h_dyn = DMatrix::from_column_slice(h_dyn.len(), 1, &h_dyn);
     let y_dyn = DVector::from_vec(y_dyn);
     let mut inertia = least_squares(&h_dyn, &y_dyn)?;
-    if a_on {
+    if meas.accel.is_some() {
         // The measured acceleration is the regressor: its noise biases plain least squares low by
         // the factor Σa²/(Σa² + nσ_a²). With the accelerometer's σ_a known (the simulated sensor),
         // remove nσ_a² from HᵀH.
         let n = h_dyn.nrows() as f64;
-        let sa2 = noise.accel(dof).powi(2);
+        let sa2 = meas.accel_sigma.powi(2);
         let hth = h_dyn.norm_squared() - n * sa2;
         let m = h_dyn.column(0).dot(&y_dyn) / hth;
         let r = &y_dyn - &h_dyn * m;
@@ -224,10 +282,5 @@ pub fn identify_dof_with(
             covariance: vec![vec![sigma * sigma]],
         };
     }
-    Ok(DofEstimate {
-        dof,
-        rows: (h.nrows(), h_dyn.len()),
-        damping,
-        inertia,
-    })
+    Ok((h_dyn.nrows(), inertia))
 }
