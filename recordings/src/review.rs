@@ -128,14 +128,7 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
         file: file.clone(),
         reason: e.to_string(),
     })?;
-    let sim = TimelineName::from(layout::TIMELINE_SIM);
-    let scalar = Scalars::descriptor_scalars().component;
-    let text = TextLog::descriptor_text().component;
-    let level = TextLog::descriptor_level().component;
-    let mut series: BTreeMap<String, Series> = BTreeMap::new();
-    let mut entities = BTreeSet::new();
-    let mut events = Vec::new();
-    let mut app: Option<String> = None;
+    let mut c = Contents::default();
     let mut messages = 0usize;
     let mut complete = true;
     for msg in it.by_ref() {
@@ -167,49 +160,14 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
                 if id != layout::APP_ID {
                     return Err(ReviewError::OtherApp { file, app: id });
                 }
-                app = Some(id);
+                c.app = Some(id);
             }
             LogMsg::ArrowMsg(store, am) if store.kind() == StoreKind::Recording => {
                 let chunk = Chunk::from_arrow_msg(&am).map_err(|e| ReviewError::Corrupt {
                     file: file.clone(),
                     reason: e.to_string(),
                 })?;
-                let path = chunk.entity_path().to_string();
-                let path = path.trim_start_matches('/').to_owned();
-                if path.starts_with("__") {
-                    continue;
-                }
-                entities.insert(path.clone());
-                let Some(times) = chunk.timelines().get(&sim) else {
-                    continue;
-                };
-                let times: Vec<i64> = times.times().map(|t| t.as_i64()).collect();
-                if path == layout::EVENTS {
-                    let texts: Vec<_> = chunk.iter_slices::<String>(text).collect();
-                    let levels: Vec<_> = chunk.iter_slices::<String>(level).collect();
-                    for (k, t) in texts.iter().enumerate() {
-                        if let (Some(s), Some(ns)) = (t.first(), times.get(k)) {
-                            let lv = levels
-                                .get(k)
-                                .and_then(|l| l.first())
-                                .map_or("INFO".to_owned(), |l| l.to_string());
-                            events.push(ReviewEvent {
-                                t_s: *ns as f64 * 1e-9,
-                                level: lv,
-                                text: s.to_string(),
-                            });
-                        }
-                    }
-                    continue;
-                }
-                // A group entity (`pose/position`: x, y, z per row) is read back as its flat
-                // series (`pose/x`, …); an entity of one series (older recordings) as itself.
-                let names = crate::series::flat_names(&path).unwrap_or_else(|| vec![path.clone()]);
-                for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(scalar)) {
-                    for (name, x) in names.iter().zip(v.iter()) {
-                        series.entry(name.clone()).or_default().insert(*ns, *x);
-                    }
-                }
+                c.take(&chunk);
             }
             _ => {}
         }
@@ -225,55 +183,131 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
         }
         complete = false;
     }
-    let Some(application_id) = app else {
-        return Err(ReviewError::NotRrd {
+    c.into_review(file, messages, complete)
+}
+
+/// What a recording holds, gathered chunk by chunk.
+#[derive(Default)]
+struct Contents {
+    series: BTreeMap<String, Series>,
+    entities: BTreeSet<String>,
+    events: Vec<ReviewEvent>,
+    app: Option<String>,
+}
+
+impl Contents {
+    /// One chunk of the recording: its entity, and its events or scalar series on `sim_time`.
+    fn take(&mut self, chunk: &Chunk) {
+        let sim = TimelineName::from(layout::TIMELINE_SIM);
+        let path = chunk.entity_path().to_string();
+        let path = path.trim_start_matches('/').to_owned();
+        if path.starts_with("__") {
+            return;
+        }
+        self.entities.insert(path.clone());
+        let Some(times) = chunk.timelines().get(&sim) else {
+            return;
+        };
+        let times: Vec<i64> = times.times().map(|t| t.as_i64()).collect();
+        if path == layout::EVENTS {
+            self.take_events(chunk, &times);
+            return;
+        }
+        // A group entity (`pose/position`: x, y, z per row) is read back as its flat series
+        // (`pose/x`, …); an entity of one series (older recordings) as itself.
+        let scalar = Scalars::descriptor_scalars().component;
+        let names = crate::series::flat_names(&path).unwrap_or_else(|| vec![path.clone()]);
+        for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(scalar)) {
+            for (name, x) in names.iter().zip(v.iter()) {
+                self.series.entry(name.clone()).or_default().insert(*ns, *x);
+            }
+        }
+    }
+
+    /// The text log's entries at their times, with their level (INFO when none).
+    fn take_events(&mut self, chunk: &Chunk, times: &[i64]) {
+        let text = TextLog::descriptor_text().component;
+        let level = TextLog::descriptor_level().component;
+        let texts: Vec<_> = chunk.iter_slices::<String>(text).collect();
+        let levels: Vec<_> = chunk.iter_slices::<String>(level).collect();
+        for (k, t) in texts.iter().enumerate() {
+            if let (Some(s), Some(ns)) = (t.first(), times.get(k)) {
+                let lv = levels
+                    .get(k)
+                    .and_then(|l| l.first())
+                    .map_or("INFO".to_owned(), |l| l.to_string());
+                self.events.push(ReviewEvent {
+                    t_s: *ns as f64 * 1e-9,
+                    level: lv,
+                    text: s.to_string(),
+                });
+            }
+        }
+    }
+
+    /// The review: duration, poses, segments and their steps, saturation, failsafes.
+    fn into_review(
+        self,
+        file: String,
+        messages: usize,
+        complete: bool,
+    ) -> Result<Review, ReviewError> {
+        let Contents {
+            series,
+            entities,
+            mut events,
+            app,
+        } = self;
+        let Some(application_id) = app else {
+            return Err(ReviewError::NotRrd {
+                file,
+                reason: "no recording in the file".to_owned(),
+            });
+        };
+        events.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+        let duration_s = series
+            .values()
+            .filter_map(|s| s.keys().next_back())
+            .max()
+            .map_or(0.0, |ns| *ns as f64 * 1e-9);
+        let poses = pose_samples(&series);
+        let samples = samples_with_goals(&series, &poses);
+        let (initial_mode, modes) = mode_changes(events.iter().map(|e| (e.t_s, e.text.as_str())));
+        let segments = segments(&samples, initial_mode.as_deref(), &modes);
+        let steps = segments.iter().flat_map(|s| s.steps.clone()).collect();
+        let saturated_s = saturation_time(series.get(layout::SATURATION));
+        let final_eta = poses.last().map(|p| p.eta);
+        let failsafes = events
+            .iter()
+            .filter(|e| e.text.to_ascii_lowercase().contains("failsafe"))
+            .cloned()
+            .collect();
+        Ok(Review {
             file,
-            reason: "no recording in the file".to_owned(),
-        });
-    };
-    events.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
-    let duration_s = series
-        .values()
-        .filter_map(|s| s.keys().next_back())
-        .max()
-        .map_or(0.0, |ns| *ns as f64 * 1e-9);
-    let poses = pose_samples(&series);
-    let samples = samples_with_goals(&series, &poses);
-    let (initial_mode, modes) = mode_changes(events.iter().map(|e| (e.t_s, e.text.as_str())));
-    let segments = segments(&samples, initial_mode.as_deref(), &modes);
-    let steps = segments.iter().flat_map(|s| s.steps.clone()).collect();
-    let saturated_s = saturation_time(series.get(layout::SATURATION));
-    let final_eta = poses.last().map(|p| p.eta);
-    let failsafes = events
-        .iter()
-        .filter(|e| e.text.to_ascii_lowercase().contains("failsafe"))
-        .cloned()
-        .collect();
-    Ok(Review {
-        file,
-        application_id,
-        messages,
-        complete,
-        duration_s,
-        entities: entities.into_iter().collect(),
-        events,
-        segments,
-        steps,
-        saturated_s,
-        failsafes,
-        final_eta,
-        poses,
-        samples: series.iter().map(|(k, s)| (k.clone(), s.len())).collect(),
-        series: series
-            .into_iter()
-            .map(|(k, s)| {
-                (
-                    k,
-                    s.into_iter().map(|(ns, v)| (ns as f64 * 1e-9, v)).collect(),
-                )
-            })
-            .collect(),
-    })
+            application_id,
+            messages,
+            complete,
+            duration_s,
+            entities: entities.into_iter().collect(),
+            events,
+            segments,
+            steps,
+            saturated_s,
+            failsafes,
+            final_eta,
+            poses,
+            samples: series.iter().map(|(k, s)| (k.clone(), s.len())).collect(),
+            series: series
+                .into_iter()
+                .map(|(k, s)| {
+                    (
+                        k,
+                        s.into_iter().map(|(ns, v)| (ns as f64 * 1e-9, v)).collect(),
+                    )
+                })
+                .collect(),
+        })
+    }
 }
 
 fn saturation_time(s: Option<&Series>) -> f64 {
