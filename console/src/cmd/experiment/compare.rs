@@ -354,6 +354,14 @@ fn markdown(
         a.control.lambda,
         a.control.allocation
     )?;
+    step_table(&mut md, all)?;
+    montecarlo_tables(&mut md, a, all)?;
+    path_and_sweep_tables(&mut md, all)?;
+    Ok(md)
+}
+
+/// Table 6.3 beside tether's step responses, and the plot.
+fn step_table(md: &mut String, all: &[ControllerResults]) -> std::fmt::Result {
     writeln!(md, "## Step responses (thesis §6.2, Table 6.3)\n")?;
     let mut head = "| DoF |".to_owned();
     let mut rule = "|---|".to_owned();
@@ -383,6 +391,16 @@ fn markdown(
         writeln!(md, "{row}")?;
     }
     writeln!(md, "\n![step responses](step_responses.svg)\n")?;
+    Ok(())
+}
+
+/// Per Monte Carlo scenario: each DoF's settling, overshoot and steady-state error, mean ± std,
+/// and the box plot of settling times.
+fn montecarlo_tables(
+    md: &mut String,
+    a: &CompareArgs,
+    all: &[ControllerResults],
+) -> std::fmt::Result {
     writeln!(
         md,
         "## Monte Carlo robustness (thesis §6.3), {} trials each\n",
@@ -435,6 +453,11 @@ fn markdown(
             sc.seconds, sc.scenario
         )?;
     }
+    Ok(())
+}
+
+/// Path following per current, and the current sweep's limits beside the thesis's.
+fn path_and_sweep_tables(md: &mut String, all: &[ControllerResults]) -> std::fmt::Result {
     writeln!(md, "## Path following (6.13), reference at 0.2 m/s\n")?;
     writeln!(
         md,
@@ -474,5 +497,5 @@ fn markdown(
             "\nThe limit is the last current [c c c] at which all six step responses settle within ±2 % in 120 s."
         )?;
     }
-    Ok(md)
+    Ok(())
 }
