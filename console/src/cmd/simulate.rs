@@ -102,8 +102,9 @@ fn frame(
     }
 }
 
-/// Runs `tether simulate`; `cancel` stops it early (exit 130, recording complete).
-pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::process::ExitCode> {
+/// The flags' ranges: a run time, a step of at most 100 ms, fractions in [0, 1), thruster
+/// commands in −1..1.
+fn check_args(cmd: &SimulateCmd) -> anyhow::Result<()> {
     if !(cmd.seconds.is_finite() && cmd.seconds > 0.0) {
         bail!("--seconds {}: expected a finite number > 0", cmd.seconds);
     }
@@ -125,6 +126,80 @@ pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::proce
     {
         bail!("--thrust: u{} = {} is outside −1..1", i + 1, u[i]);
     }
+    Ok(())
+}
+
+/// A progress bar for runs of 2·10⁶ steps and more (hidden for shorter runs and with --json).
+fn progress_bar(steps: u64, json: bool) -> ProgressBar {
+    if steps >= 2_000_000 && !json {
+        let b = ProgressBar::new(steps);
+        b.set_style(
+            ProgressStyle::with_template("{bar:40} {percent:>3}% simulated {msg} ETA {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    }
+}
+
+/// The run's summary: as JSON with `--json`, else a table.
+#[allow(clippy::too_many_arguments)]
+fn print_result(
+    cmd: &SimulateCmd,
+    params: &tether_plant::Params,
+    env: &Environment,
+    s: &State,
+    tau: &Vector6<f64>,
+    steps: u64,
+    dt_s: f64,
+    wall_seconds: f64,
+) -> anyhow::Result<()> {
+    let sim_seconds = steps as f64 * dt_s;
+    let eta = s.eta();
+    if cmd.json {
+        let doc = json!({
+            "vehicle": params.name(),
+            "dt_s": dt_s,
+            "steps": steps,
+            "sim_seconds": sim_seconds,
+            "wall_seconds": wall_seconds,
+            "tau": tau.as_slice(),
+            "current_ned_m_s": env.current_ned_m_s.as_slice(),
+            "surface": env.surface,
+            "initial": {"eta": cmd.eta, "nu": cmd.nu},
+            "final": {
+                "eta": eta.as_slice(),
+                "nu": s.nu.as_slice(),
+                "quaternion_wxyz": [s.ned_from_body.w, s.ned_from_body.i, s.ned_from_body.j, s.ned_from_body.k],
+            },
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{}: {steps} RK4 steps of {} ms = {sim_seconds:.3} s simulated in {wall_seconds:.3} s",
+            params.name(),
+            cmd.dt_ms
+        );
+        println!("  tau [X Y Z K M N]     {}", row(tau.as_slice(), 9, 3));
+        println!(
+            "  current NED (m/s)     {}",
+            row(env.current_ned_m_s.as_slice(), 9, 3)
+        );
+        println!(
+            "  final position (m)    {}",
+            row(&eta.as_slice()[..3], 9, 4)
+        );
+        let deg: Vec<f64> = eta.as_slice()[3..].iter().map(|a| a.to_degrees()).collect();
+        println!("  final attitude (deg)  {}", row(&deg, 9, 3));
+        println!("  final nu              {}", row(s.nu.as_slice(), 9, 4));
+    }
+    Ok(())
+}
+
+/// Runs `tether simulate`; `cancel` stops it early (exit 130, recording complete).
+pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::process::ExitCode> {
+    check_args(cmd)?;
     let mut params = cmd.vehicle.load()?;
     let seed = cmd.seed.unwrap_or(0);
     if let Some(f) = cmd.uncertainty {
@@ -147,16 +222,7 @@ pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::proce
     let steps = (cmd.seconds / dt_s).round() as u64;
     let start = State::from_eta(&Vector6::from(cmd.eta), &Vector6::from(cmd.nu));
 
-    let bar = if steps >= 2_000_000 && !cmd.json {
-        let b = ProgressBar::new(steps);
-        b.set_style(
-            ProgressStyle::with_template("{bar:40} {percent:>3}% simulated {msg} ETA {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = progress_bar(steps, cmd.json);
     let mut recorder = cmd.record.start("simulate", &params)?;
     let every = ((RECORD_PERIOD_S / dt_s).round() as u64).max(1);
     let wall = Instant::now();
@@ -197,46 +263,8 @@ pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::proce
     }
     let steps = done;
     let wall_seconds = wall.elapsed().as_secs_f64();
-    let sim_seconds = steps as f64 * dt_s;
-    let eta = s.eta();
     let tau = actuation.tau(&params);
-    if cmd.json {
-        let doc = json!({
-            "vehicle": params.name(),
-            "dt_s": dt_s,
-            "steps": steps,
-            "sim_seconds": sim_seconds,
-            "wall_seconds": wall_seconds,
-            "tau": tau.as_slice(),
-            "current_ned_m_s": env.current_ned_m_s.as_slice(),
-            "surface": env.surface,
-            "initial": {"eta": cmd.eta, "nu": cmd.nu},
-            "final": {
-                "eta": eta.as_slice(),
-                "nu": s.nu.as_slice(),
-                "quaternion_wxyz": [s.ned_from_body.w, s.ned_from_body.i, s.ned_from_body.j, s.ned_from_body.k],
-            },
-        });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
-    } else {
-        println!(
-            "{}: {steps} RK4 steps of {} ms = {sim_seconds:.3} s simulated in {wall_seconds:.3} s",
-            params.name(),
-            cmd.dt_ms
-        );
-        println!("  tau [X Y Z K M N]     {}", row(tau.as_slice(), 9, 3));
-        println!(
-            "  current NED (m/s)     {}",
-            row(env.current_ned_m_s.as_slice(), 9, 3)
-        );
-        println!(
-            "  final position (m)    {}",
-            row(&eta.as_slice()[..3], 9, 4)
-        );
-        let deg: Vec<f64> = eta.as_slice()[3..].iter().map(|a| a.to_degrees()).collect();
-        println!("  final attitude (deg)  {}", row(&deg, 9, 3));
-        println!("  final nu              {}", row(s.nu.as_slice(), 9, 4));
-    }
+    print_result(cmd, &params, &env, &s, &tau, steps, dt_s, wall_seconds)?;
     if stopped {
         eprintln!(
             "stopped by signal after {:.3} s simulated",
