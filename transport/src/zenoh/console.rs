@@ -49,6 +49,66 @@ pub(super) fn inbox_lock(i: &Mutex<Inbox>) -> MutexGuard<'_, Inbox> {
     i.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
+impl Inbox {
+    /// A telemetry message: counted, sequence gaps counted as lost, and the round trip of every
+    /// command it acknowledges (`command_seq`) measured from when it was sent.
+    pub(super) fn on_telemetry(&mut self, t: TelemetryMsg, now: Instant) {
+        self.health.received += 1;
+        if let Some(prev) = self.last_seq
+            && t.seq > prev + 1
+        {
+            self.health.lost += t.seq - prev - 1;
+        }
+        self.last_seq = Some(t.seq);
+        if let Some(cs) = t.command_seq {
+            while let Some(&(seq, at)) = self.in_flight.front() {
+                if seq > cs {
+                    break;
+                }
+                self.in_flight.pop_front();
+                if seq == cs {
+                    let rtt = now.saturating_duration_since(at).as_secs_f64();
+                    self.health.last_rtt_s = Some(rtt);
+                    if self.rtts_s.len() < 1_000_000 {
+                        self.rtts_s.push(rtt);
+                    }
+                }
+            }
+        }
+        self.newest = Some(t);
+    }
+}
+
+/// The vehicle's status, queried until it answers or `timeout` passes.
+fn query_status(
+    session: &zenoh::Session,
+    id: &str,
+    timeout: Duration,
+) -> Result<StatusMsg, LinkError> {
+    let mut st = None;
+    let deadline = Instant::now() + timeout;
+    while st.is_none() && Instant::now() < deadline {
+        let replies = session
+            .get(wire::status_key(id))
+            .timeout(Duration::from_millis(500))
+            .wait()
+            .map_err(zerr("querying the vehicle's status"))?;
+        while let Ok(r) = replies.recv() {
+            if let Ok(s) = r.result() {
+                // A reply that does not parse counts as none (the error below says so).
+                st = StatusMsg::parse(&s.payload().to_bytes()).ok();
+            }
+        }
+        if st.is_none() {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+    st.ok_or_else(|| LinkError::NoVehicle {
+        link: format!("zenoh:{id}"),
+        waited_s: timeout.as_secs_f64(),
+    })
+}
+
 impl ZenohLink {
     /// Connects to vehicle `id` as console `console` and waits up to `timeout` for its first
     /// telemetry (an error naming the vehicle when it is not on the network).
@@ -73,29 +133,7 @@ impl ZenohLink {
                     let mut g = inbox_lock(m);
                     match TelemetryMsg::parse(&s.payload().to_bytes()) {
                         Ok(t) => {
-                            g.health.received += 1;
-                            if let Some(prev) = g.last_seq
-                                && t.seq > prev + 1
-                            {
-                                g.health.lost += t.seq - prev - 1;
-                            }
-                            g.last_seq = Some(t.seq);
-                            if let Some(cs) = t.command_seq {
-                                while let Some(&(seq, at)) = g.in_flight.front() {
-                                    if seq > cs {
-                                        break;
-                                    }
-                                    g.in_flight.pop_front();
-                                    if seq == cs {
-                                        let rtt = at.elapsed().as_secs_f64();
-                                        g.health.last_rtt_s = Some(rtt);
-                                        if g.rtts_s.len() < 1_000_000 {
-                                            g.rtts_s.push(rtt);
-                                        }
-                                    }
-                                }
-                            }
-                            g.newest = Some(t);
+                            g.on_telemetry(t, Instant::now());
                             cv.notify_all();
                         }
                         Err(_) => g.health.malformed += 1,
@@ -151,30 +189,7 @@ impl ZenohLink {
             .wait()
             .map_err(zerr("declaring the command publisher"))?;
         // The vehicle's status says what it is (a simulator takes `sim` controls).
-        let mut st = None;
-        let deadline = Instant::now() + timeout;
-        while st.is_none() && Instant::now() < deadline {
-            let replies = session
-                .get(wire::status_key(id))
-                .timeout(Duration::from_millis(500))
-                .wait()
-                .map_err(zerr("querying the vehicle's status"))?;
-            while let Ok(r) = replies.recv() {
-                if let Ok(s) = r.result() {
-                    // A reply that does not parse counts as none (the error below says so).
-                    st = StatusMsg::parse(&s.payload().to_bytes()).ok();
-                }
-            }
-            if st.is_none() {
-                std::thread::sleep(Duration::from_millis(100));
-            }
-        }
-        let Some(st) = st else {
-            return Err(LinkError::NoVehicle {
-                link: format!("zenoh:{id}"),
-                waited_s: timeout.as_secs_f64(),
-            });
-        };
+        let st = query_status(&session, id, timeout)?;
         Ok(ZenohLink {
             id: id.to_owned(),
             console: console.to_owned(),
@@ -320,5 +335,53 @@ impl Link for ZenohLink {
             .put(wire::sim_key(&self.id), bytes)
             .wait()
             .map_err(zerr("publishing a simulator control"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn telemetry(seq: u64, command_seq: Option<u64>) -> TelemetryMsg {
+        TelemetryMsg {
+            v: SCHEMA_VERSION,
+            vehicle: "rov1".into(),
+            seq,
+            t_s: seq as f64 * 0.02,
+            sent_unix_s: 0.0,
+            eta: [0.0; 6],
+            quaternion_xyzw: [0.0, 0.0, 0.0, 1.0],
+            nu: [0.0; 6],
+            u: [0.0; 8],
+            depth_m: 0.0,
+            armed: true,
+            mode: "armed".into(),
+            failsafe: FailsafeFlags::default(),
+            capabilities: Capabilities::SIMULATOR,
+            commander: None,
+            command_seq,
+            current_ned_m_s: None,
+        }
+    }
+
+    #[test]
+    fn telemetry_counts_gaps_as_lost_and_measures_each_acknowledged_command() {
+        let mut inbox = Inbox::default();
+        let t0 = Instant::now();
+        let ms = Duration::from_millis;
+        inbox
+            .in_flight
+            .extend([(1, t0), (2, t0 + ms(5)), (3, t0 + ms(10))]);
+        inbox.on_telemetry(telemetry(10, None), t0);
+        inbox.on_telemetry(telemetry(13, Some(2)), t0 + ms(25));
+        // 11 and 12 lost; command 2 acknowledged 20 ms after it went, 1 (never echoed) dropped.
+        assert_eq!((inbox.health.received, inbox.health.lost), (2, 2));
+        assert_eq!(inbox.rtts_s.len(), 1);
+        assert!((inbox.rtts_s[0] - 0.020).abs() < 1e-9, "{:?}", inbox.rtts_s);
+        assert_eq!(inbox.in_flight.len(), 1);
+        assert_eq!(inbox.newest.as_ref().map(|t| t.seq), Some(13));
+        // An older message does not count as lost (no negative gap).
+        inbox.on_telemetry(telemetry(12, None), t0 + ms(30));
+        assert_eq!(inbox.health.lost, 2);
     }
 }
