@@ -69,7 +69,6 @@ fn run_over_link(
     spec_link: &tether_transport::LinkSpec,
     cancel: &CancelToken,
 ) -> anyhow::Result<ExitCode> {
-    use crate::mission::file::{Expect, Mission, Step, StepMode, Window};
     use tether_transport::{ConnectOptions, LinkClock, SimConfig, connect};
     let opts = a.link_args.apply(ConnectOptions::new(
         SimConfig::new(
@@ -83,6 +82,57 @@ fn run_over_link(
         .recv(std::time::Duration::from_secs(5))?
         .with_context(|| format!("no telemetry from {spec_link}"))?;
     let p0 = tether_autopilot::pilot::level(&first.eta);
+    let (m, step_times) = step_mission(a, s, dofs, spec_link, &p0);
+    let at = m.duration_s;
+    let bar = progress(at.ceil() as u64, "steps", a.json);
+    let run = crate::mission::runner::run(&m, &s.plant, link.as_mut(), None, cancel, |t| {
+        bar.set_position(t as u64)
+    })?;
+    bar.finish_and_clear();
+    let dofs_json = link_step_metrics(s, &run.metrics, &step_times);
+    let doc = json!({
+        "controller": s.spec.kind.name(),
+        "link": spec_link.to_string(),
+        "seconds": a.seconds,
+        "start_eta": p0.as_slice(),
+        "stopped": run.stopped,
+        "dofs": dofs_json,
+    });
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} step responses over {spec_link} ({} s each, real time), thesis Table 6.3 beside:",
+            s.spec.kind, a.seconds
+        );
+        for (name, v) in &dofs_json {
+            println!(
+                "  {name:<6} settling {:>8}  overshoot {:>8}  | thesis {} s",
+                v["settling_time_s"]
+                    .as_f64()
+                    .map_or("-".into(), |t| format!("{t:.2} s")),
+                v["overshoot_pct"]
+                    .as_f64()
+                    .map_or("-".into(), |o| format!("{o:.2} %")),
+                v["thesis_settling_time_s"]
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The steps of `dofs` from the level pose `p0` as a mission: each goal held `a.seconds`, back
+/// to `p0` between them, expecting only that the vehicle stays armed. Returns the mission and
+/// each step's (time, DoF, size).
+fn step_mission(
+    a: &StepArgs,
+    s: &Setup,
+    dofs: &[Dof],
+    spec_link: &tether_transport::LinkSpec,
+    p0: &tether_plant::Eta,
+) -> (crate::mission::file::Mission, Vec<(f64, Dof, f64)>) {
+    use crate::mission::file::{Expect, Mission, Step, StepMode, Window};
+    let p0 = *p0;
     let mut steps = Vec::new();
     let mut at = 0.0;
     let mut step_times = Vec::new();
@@ -140,14 +190,18 @@ fn run_over_link(
         }],
         needs_simulator: false,
     };
-    let bar = progress(at.ceil() as u64, "steps", a.json);
-    let run = crate::mission::runner::run(&m, &s.plant, link.as_mut(), None, cancel, |t| {
-        bar.set_position(t as u64)
-    })?;
-    bar.finish_and_clear();
+    (m, step_times)
+}
+
+/// Each step's metrics from the mission's, with the thesis's Table 6.3 beside.
+fn link_step_metrics(
+    s: &Setup,
+    metrics: &serde_json::Value,
+    step_times: &[(f64, Dof, f64)],
+) -> serde_json::Map<String, serde_json::Value> {
     let mut dofs_json = serde_json::Map::new();
-    for (at_s, d, size) in &step_times {
-        let found = run.metrics["steps"].as_array().and_then(|v| {
+    for (at_s, d, size) in step_times {
+        let found = metrics["steps"].as_array().and_then(|v| {
             v.iter().find(|x| {
                 x["dof"] == d.name() && (x["at_s"].as_f64().unwrap_or(f64::NAN) - at_s).abs() < 1e-6
             })
@@ -165,35 +219,7 @@ fn run_over_link(
             }),
         );
     }
-    let doc = json!({
-        "controller": s.spec.kind.name(),
-        "link": spec_link.to_string(),
-        "seconds": a.seconds,
-        "start_eta": p0.as_slice(),
-        "stopped": run.stopped,
-        "dofs": dofs_json,
-    });
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&doc)?);
-    } else {
-        println!(
-            "{} step responses over {spec_link} ({} s each, real time), thesis Table 6.3 beside:",
-            s.spec.kind, a.seconds
-        );
-        for (name, v) in &dofs_json {
-            println!(
-                "  {name:<6} settling {:>8}  overshoot {:>8}  | thesis {} s",
-                v["settling_time_s"]
-                    .as_f64()
-                    .map_or("-".into(), |t| format!("{t:.2} s")),
-                v["overshoot_pct"]
-                    .as_f64()
-                    .map_or("-".into(), |o| format!("{o:.2} %")),
-                v["thesis_settling_time_s"]
-            );
-        }
-    }
-    Ok(ExitCode::SUCCESS)
+    dofs_json
 }
 
 /// Gap between consecutive step runs in one recording, s (so each goal step has its own window).
@@ -347,6 +373,96 @@ pub fn run_steps(
     })?)
 }
 
+/// The step runs' metrics with the thesis's Table 6.3 beside: JSON with `--json` (with the
+/// traces with `--trace`), else a table.
+fn print_steps(
+    a: &StepArgs,
+    s: &Setup,
+    dofs: &[Dof],
+    runs: &[StepRun],
+    wall_seconds: f64,
+    stopped: bool,
+) -> anyhow::Result<()> {
+    let kind = s.spec.kind;
+    if a.json {
+        let mut map = serde_json::Map::new();
+        for r in runs {
+            let mut v = metrics_json(r);
+            let entry = thesis_entry(kind, r.dof);
+            v["thesis_settling_time_s"] = json!(entry.map(|e| e.0));
+            v["thesis_overshoot_pct"] = json!(entry.map(|e| e.1.unwrap_or(0.0)));
+            if a.trace {
+                v["times_s"] = json!(r.times_s);
+                v["values"] = json!(r.values);
+            }
+            map.insert(r.dof.name().to_owned(), v);
+        }
+        let doc = json!({
+            "controller": kind.name(),
+            "lambda": s.spec.lambda,
+            "rate_hz": s.cfg.controller_rate_hz,
+            "allocation": s.cfg.allocation.name(),
+            "seconds": a.seconds,
+            "ramp": a.ramp.map(|[v, w]| json!({"rate_m_s": v, "rate_rad_s": w})),
+            "current_ned_m_s": a.current,
+            "wall_seconds": wall_seconds,
+            "stopped_by_signal": stopped,
+            "recording": a.record.rrd.as_ref().map(|p| p.display().to_string()),
+            "dofs": map,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} step responses ({} s each, {} Hz controller, {} allocation{}{}), thesis Table 6.3 beside:",
+            kind,
+            a.seconds,
+            s.cfg.controller_rate_hz,
+            s.cfg.allocation,
+            if kind == ControllerKind::ModelBased {
+                format!(", λ = {}", s.spec.lambda)
+            } else {
+                String::new()
+            },
+            a.ramp.map_or(String::new(), |[v, w]| format!(
+                ", ramped at {v} m/s, {w} rad/s (the thesis: raw steps)"
+            ))
+        );
+        println!(
+            "  {:<6} {:>8} {:>13} {:>11} {:>12} {:>9} {:>9} | {:>9} {:>9}",
+            "DoF",
+            "step",
+            "settling",
+            "overshoot",
+            "ss error",
+            "effort N",
+            "mean|du|",
+            "thesis ts",
+            "thesis os"
+        );
+        for (r, d) in runs.iter().zip(dofs) {
+            let entry = thesis_entry(kind, *d);
+            let ts = entry.map_or("--".to_owned(), |e| format!("{:.1} s", e.0));
+            let os = entry.and_then(|e| e.1);
+            let unit = if d.is_rotation() { "rad" } else { "m" };
+            println!(
+                "  {:<6} {:>4} {:<3} {:>13} {:>10.2}% {:>8.1e} {:<3} {:>9.2} {:>9.1e} | {:>9} {:>9}",
+                d.name(),
+                r.size,
+                unit,
+                fmt_opt_s(r.metrics.settling_time_s),
+                r.metrics.overshoot_pct,
+                r.metrics.steady_state_error,
+                unit,
+                r.mean_thrust_n,
+                r.mean_abs_du,
+                ts,
+                os.map_or("--".to_owned(), |o| format!("{o:.2}%"))
+            );
+        }
+    }
+    Ok(())
+}
+
 /// `tether experiment step`.
 pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     check_seconds("--seconds", a.seconds)?;
@@ -396,83 +512,7 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         }
     };
     bar.finish_and_clear();
-    let kind = s.spec.kind;
-    if a.json {
-        let mut map = serde_json::Map::new();
-        for r in &runs {
-            let mut v = metrics_json(r);
-            let entry = thesis_entry(kind, r.dof);
-            v["thesis_settling_time_s"] = json!(entry.map(|e| e.0));
-            v["thesis_overshoot_pct"] = json!(entry.map(|e| e.1.unwrap_or(0.0)));
-            if a.trace {
-                v["times_s"] = json!(r.times_s);
-                v["values"] = json!(r.values);
-            }
-            map.insert(r.dof.name().to_owned(), v);
-        }
-        let doc = json!({
-            "controller": kind.name(),
-            "lambda": s.spec.lambda,
-            "rate_hz": s.cfg.controller_rate_hz,
-            "allocation": s.cfg.allocation.name(),
-            "seconds": a.seconds,
-            "ramp": a.ramp.map(|[v, w]| json!({"rate_m_s": v, "rate_rad_s": w})),
-            "current_ned_m_s": a.current,
-            "wall_seconds": t0.elapsed().as_secs_f64(),
-            "stopped_by_signal": stopped,
-            "recording": a.record.rrd.as_ref().map(|p| p.display().to_string()),
-            "dofs": map,
-        });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
-    } else {
-        println!(
-            "{} step responses ({} s each, {} Hz controller, {} allocation{}{}), thesis Table 6.3 beside:",
-            kind,
-            a.seconds,
-            s.cfg.controller_rate_hz,
-            s.cfg.allocation,
-            if kind == ControllerKind::ModelBased {
-                format!(", λ = {}", s.spec.lambda)
-            } else {
-                String::new()
-            },
-            a.ramp.map_or(String::new(), |[v, w]| format!(
-                ", ramped at {v} m/s, {w} rad/s (the thesis: raw steps)"
-            ))
-        );
-        println!(
-            "  {:<6} {:>8} {:>13} {:>11} {:>12} {:>9} {:>9} | {:>9} {:>9}",
-            "DoF",
-            "step",
-            "settling",
-            "overshoot",
-            "ss error",
-            "effort N",
-            "mean|du|",
-            "thesis ts",
-            "thesis os"
-        );
-        for (r, d) in runs.iter().zip(&dofs) {
-            let entry = thesis_entry(kind, *d);
-            let ts = entry.map_or("--".to_owned(), |e| format!("{:.1} s", e.0));
-            let os = entry.and_then(|e| e.1);
-            let unit = if d.is_rotation() { "rad" } else { "m" };
-            println!(
-                "  {:<6} {:>4} {:<3} {:>13} {:>10.2}% {:>8.1e} {:<3} {:>9.2} {:>9.1e} | {:>9} {:>9}",
-                d.name(),
-                r.size,
-                unit,
-                fmt_opt_s(r.metrics.settling_time_s),
-                r.metrics.overshoot_pct,
-                r.metrics.steady_state_error,
-                unit,
-                r.mean_thrust_n,
-                r.mean_abs_du,
-                ts,
-                os.map_or("--".to_owned(), |o| format!("{o:.2}%"))
-            );
-        }
-    }
+    print_steps(a, &s, &dofs, &runs, t0.elapsed().as_secs_f64(), stopped)?;
     if stopped {
         eprintln!("stopped by signal; the recording is complete up to here");
         return Ok(ExitCode::from(130));
