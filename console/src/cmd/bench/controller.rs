@@ -53,85 +53,127 @@ pub(super) fn controller(b: &ControllerBench) -> anyhow::Result<()> {
     let ramp_ns = time_ns(b.iterations, b.runs, |i| {
         black_box(ramp.at(black_box((i % 2000) as f64 * 0.01)));
     });
+    let t = Times {
+        controllers: results,
+        alloc,
+        red_sat,
+        opt_sat,
+        nav,
+        ramp_ns,
+    };
     if b.json {
-        let doc = json!({
-            "ekf_predict_ns": nav.predict,
-            "ekf_update_depth_ns": nav.updates[0],
-            "ekf_update_imu_ns": nav.updates[1],
-            "ekf_update_compass_ns": nav.updates[2],
-            "ekf_update_dvl_ns": nav.updates[3],
-            "ekf_update_usbl_ns": nav.updates[4],
-            "navigation_tick_ns": nav.tick,
-            "navigation_sampling_ns": nav.sampling,
-            "navigation_filter_per_tick_ns": nav.tick - nav.sampling,
-            "linear_step_ns": results[0],
-            "model_based_step_ns": results[1],
-            "sliding_mode_step_ns": results[2],
-            "model_based_dob_step_ns": results[3],
-            "goal_ramp_ns": ramp_ns,
-            "allocation_optimal_ns": alloc[3],
-            "allocation_optimal_saturated_ns": opt_sat,
-            "allocation_ns": alloc[0],
-            "allocation_scaled_ns": alloc[1],
-            "allocation_redistributed_ns": alloc[2],
-            "allocation_redistributed_saturated_ns": red_sat,
+        println!("{}", serde_json::to_string_pretty(&t.json(b))?);
+    } else {
+        t.print();
+    }
+    Ok(())
+}
+
+/// The medians, ns per call.
+struct Times {
+    /// Per controller kind, in [`ControllerKind::ALL`](tether_autopilot::ControllerKind::ALL)
+    /// order.
+    controllers: Vec<f64>,
+    /// Per allocation method, in its `ALL` order.
+    alloc: Vec<f64>,
+    red_sat: f64,
+    opt_sat: f64,
+    nav: navigation::NavTimes,
+    ramp_ns: f64,
+}
+
+impl Times {
+    fn json(&self, b: &ControllerBench) -> serde_json::Value {
+        json!({
+            "ekf_predict_ns": self.nav.predict,
+            "ekf_update_depth_ns": self.nav.updates[0],
+            "ekf_update_imu_ns": self.nav.updates[1],
+            "ekf_update_compass_ns": self.nav.updates[2],
+            "ekf_update_dvl_ns": self.nav.updates[3],
+            "ekf_update_usbl_ns": self.nav.updates[4],
+            "navigation_tick_ns": self.nav.tick,
+            "navigation_sampling_ns": self.nav.sampling,
+            "navigation_filter_per_tick_ns": self.nav.tick - self.nav.sampling,
+            "linear_step_ns": self.controllers[0],
+            "model_based_step_ns": self.controllers[1],
+            "sliding_mode_step_ns": self.controllers[2],
+            "model_based_dob_step_ns": self.controllers[3],
+            "goal_ramp_ns": self.ramp_ns,
+            "allocation_optimal_ns": self.alloc[3],
+            "allocation_optimal_saturated_ns": self.opt_sat,
+            "allocation_ns": self.alloc[0],
+            "allocation_scaled_ns": self.alloc[1],
+            "allocation_redistributed_ns": self.alloc[2],
+            "allocation_redistributed_saturated_ns": self.red_sat,
             "thesis_linear_ms": THESIS_LINEAR_MS,
             "thesis_model_based_ms": THESIS_MODEL_BASED_MS,
             "iterations": b.iterations,
             "runs": b.runs,
-        });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
-    } else {
+        })
+    }
+
+    fn print(&self) {
         println!(
             "{:<34} {:>12} {:>22}",
             "per iteration (median)", "tether", "thesis (Simulink)"
         );
         println!(
             "{:<34} {:>9.0} ns {:>19.3} ms",
-            "linear PID", results[0], THESIS_LINEAR_MS
+            "linear PID", self.controllers[0], THESIS_LINEAR_MS
         );
         println!(
             "{:<34} {:>9.0} ns {:>19.3} ms",
-            "model-based PID", results[1], THESIS_MODEL_BASED_MS
+            "model-based PID", self.controllers[1], THESIS_MODEL_BASED_MS
         );
-        println!("{:<34} {:>9.0} ns", "sliding mode", results[2]);
+        println!("{:<34} {:>9.0} ns", "sliding mode", self.controllers[2]);
         println!(
             "{:<34} {:>9.0} ns",
-            "model-based PID + observer", results[3]
+            "model-based PID + observer", self.controllers[3]
         );
-        println!("{:<34} {:>9.0} ns", "goal ramp (reference at t)", ramp_ns);
-        println!("{:<34} {:>9.0} ns", "allocation pinv (thesis)", alloc[0]);
-        println!("{:<34} {:>9.0} ns", "allocation scaled", alloc[1]);
-        println!("{:<34} {:>9.0} ns", "allocation redistributed", alloc[2]);
         println!(
             "{:<34} {:>9.0} ns",
-            "allocation redistributed, saturated", red_sat
+            "goal ramp (reference at t)", self.ramp_ns
         );
-        println!("{:<34} {:>9.0} ns", "allocation optimal", alloc[3]);
         println!(
             "{:<34} {:>9.0} ns",
-            "allocation optimal, saturated (QP)", opt_sat
+            "allocation pinv (thesis)", self.alloc[0]
         );
-        println!("{:<34} {:>9.0} ns", "EKF predict (22 states)", nav.predict);
+        println!("{:<34} {:>9.0} ns", "allocation scaled", self.alloc[1]);
+        println!(
+            "{:<34} {:>9.0} ns",
+            "allocation redistributed", self.alloc[2]
+        );
+        println!(
+            "{:<34} {:>9.0} ns",
+            "allocation redistributed, saturated", self.red_sat
+        );
+        println!("{:<34} {:>9.0} ns", "allocation optimal", self.alloc[3]);
+        println!(
+            "{:<34} {:>9.0} ns",
+            "allocation optimal, saturated (QP)", self.opt_sat
+        );
+        println!(
+            "{:<34} {:>9.0} ns",
+            "EKF predict (22 states)", self.nav.predict
+        );
         for (name, ns) in ["depth", "IMU (gyro + accel)", "compass", "DVL", "USBL"]
             .iter()
-            .zip(nav.updates)
+            .zip(self.nav.updates)
         {
             println!("{:<34} {:>9.0} ns", format!("EKF update {name}"), ns);
         }
         println!(
             "{:<34} {:>9.0} ns",
-            "navigation tick (full suite, mean)", nav.tick
+            "navigation tick (full suite, mean)", self.nav.tick
         );
         println!(
             "{:<34} {:>9.0} ns",
-            "  of which the sensors' sampling", nav.sampling
+            "  of which the sensors' sampling", self.nav.sampling
         );
         println!(
             "{:<34} {:>9.0} ns",
             "  the filter (predict + updates)",
-            nav.tick - nav.sampling
+            self.nav.tick - self.nav.sampling
         );
     }
-    Ok(())
 }
