@@ -192,34 +192,7 @@ impl MavlinkLink {
         let ep = Endpoint::open(addr, 8192)?;
         let shared: Arc<(Mutex<Shared>, Condvar)> = Arc::default();
         let stop = Arc::new(AtomicBool::new(false));
-        let mut station = Station {
-            ep,
-            parser: Parser::new(opts.key.as_ref()),
-            writer: Writer::new(opts.system_id, opts.component_id, opts.key.as_ref()),
-            shared: shared.clone(),
-            map,
-            mixer,
-            quantizer: StickQuantizer::default(),
-            telemetry_hz: opts.telemetry_hz.clamp(1.0, 100.0),
-            started: Instant::now(),
-            next_heartbeat: Instant::now(),
-            next_manual: Instant::now(),
-            next_timesync: Instant::now(),
-            last_arm_try: None,
-            last_mode_try: None,
-            last_disarm_try: None,
-            streams_asked: None,
-            last_attitude: None,
-            last_refusal: None,
-            signing: opts.key.is_some(),
-            told_signed: false,
-            arm_unanswered: 0,
-            last_wish_armed: None,
-            arm_goal: None,
-            last_mode_wish: None,
-            mode_goal: None,
-            mode_tries: 0,
-        };
+        let mut station = Station::new(ep, opts, shared.clone(), map, mixer);
         let st = stop.clone();
         let thread = std::thread::Builder::new()
             .name("tether-mav-gcs".into())

@@ -36,6 +36,44 @@ pub(super) struct Station {
 }
 
 impl Station {
+    /// A station on endpoint `ep` with `opts`' identity, key and rates; nothing sent yet.
+    pub(super) fn new(
+        ep: Endpoint,
+        opts: &MavlinkOptions,
+        shared: Arc<(Mutex<Shared>, Condvar)>,
+        map: MotorMap,
+        mixer: WrenchMixer,
+    ) -> Station {
+        Station {
+            ep,
+            parser: Parser::new(opts.key.as_ref()),
+            writer: Writer::new(opts.system_id, opts.component_id, opts.key.as_ref()),
+            shared,
+            map,
+            mixer,
+            quantizer: StickQuantizer::default(),
+            telemetry_hz: opts.telemetry_hz.clamp(1.0, 100.0),
+            started: Instant::now(),
+            next_heartbeat: Instant::now(),
+            next_manual: Instant::now(),
+            next_timesync: Instant::now(),
+            last_arm_try: None,
+            last_mode_try: None,
+            last_disarm_try: None,
+            streams_asked: None,
+            last_attitude: None,
+            last_refusal: None,
+            signing: opts.key.is_some(),
+            told_signed: false,
+            arm_unanswered: 0,
+            last_wish_armed: None,
+            arm_goal: None,
+            last_mode_wish: None,
+            mode_goal: None,
+            mode_tries: 0,
+        }
+    }
+
     pub(super) fn run(&mut self, stop: &AtomicBool) {
         let mut frames = Vec::new();
         while !stop.load(Ordering::Relaxed) {
