@@ -187,43 +187,11 @@ pub fn line_panels(
     )?;
     for (k, p) in panels.iter().enumerate() {
         let (c, r) = (k % cols, k / cols);
-        let pts = p.series.iter().flat_map(|s| s.points.iter());
-        let (mut xmin, mut xmax, mut ymin, mut ymax) = (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
+        let f = panel_frame(
+            p,
+            c as f64 * cell_w + MARGIN_L,
+            40.0 + r as f64 * cell_h + MARGIN_T,
         );
-        for (x, y) in pts.filter(|(x, y)| x.is_finite() && y.is_finite()) {
-            xmin = xmin.min(*x);
-            xmax = xmax.max(*x);
-            ymin = ymin.min(*y);
-            ymax = ymax.max(*y);
-        }
-        if let Some((b0, b1)) = p.band {
-            ymin = ymin.min(b0);
-            ymax = ymax.max(b1);
-        }
-        if !(xmin.is_finite() && xmax > xmin) {
-            (xmin, xmax) = (0.0, 1.0);
-        }
-        if !(ymin.is_finite() && ymax > ymin) {
-            (ymin, ymax) = (ymin.min(0.0) - 0.5, ymax.max(0.0) + 0.5);
-            if !ymin.is_finite() {
-                (ymin, ymax) = (0.0, 1.0);
-            }
-        }
-        let pad = 0.05 * (ymax - ymin);
-        let f = Frame {
-            x0: c as f64 * cell_w + MARGIN_L,
-            y0: 40.0 + r as f64 * cell_h + MARGIN_T,
-            w: PANEL_W,
-            h: PANEL_H,
-            xmin,
-            xmax,
-            ymin: ymin - pad,
-            ymax: ymax + pad,
-        };
         if let Some((b0, b1)) = p.band {
             writeln!(
                 out,
@@ -243,50 +211,104 @@ pub fn line_panels(
             esc(&p.title)
         )?;
         for (si, s) in p.series.iter().enumerate() {
-            let mut d = String::new();
-            for (i, (x, y)) in s
-                .points
-                .iter()
-                .filter(|(x, y)| x.is_finite() && y.is_finite())
-                .enumerate()
-            {
-                write!(
-                    d,
-                    "{}{:.1},{:.1}",
-                    if i == 0 { "M" } else { " L" },
-                    f.px(*x),
-                    f.py(*y)
-                )?;
-            }
-            let dash = if s.dashed {
-                r#" stroke-dasharray="5,3""#
-            } else {
-                ""
-            };
-            writeln!(
-                out,
-                r##"<path d="{d}" fill="none" stroke="{}" stroke-width="1.5"{dash}/>"##,
-                s.color
-            )?;
-            let ly = if p.legend_bottom {
-                f.y0 + f.h - 12.0 - 13.0 * (p.series.len() - 1 - si) as f64
-            } else {
-                f.y0 + 12.0 + 13.0 * si as f64
-            };
-            writeln!(
-                out,
-                r##"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{}" stroke-width="2"{dash}/><text x="{:.1}" y="{:.1}" font-size="10">{}</text>"##,
-                f.x0 + f.w - 110.0,
-                f.x0 + f.w - 92.0,
-                s.color,
-                f.x0 + f.w - 88.0,
-                ly + 3.5,
-                esc(s.label)
-            )?;
+            series_path(&mut out, &f, p, si, s)?;
         }
     }
     out.push_str("</svg>\n");
     Ok(out)
+}
+
+/// The frame of panel `p` at (x0, y0): its data's range (and its band's), padded 5 % in y;
+/// an empty or flat range gets a unit one.
+fn panel_frame(p: &Panel<'_>, x0: f64, y0: f64) -> Frame {
+    let pts = p.series.iter().flat_map(|s| s.points.iter());
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for (x, y) in pts.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+        xmin = xmin.min(*x);
+        xmax = xmax.max(*x);
+        ymin = ymin.min(*y);
+        ymax = ymax.max(*y);
+    }
+    if let Some((b0, b1)) = p.band {
+        ymin = ymin.min(b0);
+        ymax = ymax.max(b1);
+    }
+    if !(xmin.is_finite() && xmax > xmin) {
+        (xmin, xmax) = (0.0, 1.0);
+    }
+    if !(ymin.is_finite() && ymax > ymin) {
+        (ymin, ymax) = (ymin.min(0.0) - 0.5, ymax.max(0.0) + 0.5);
+        if !ymin.is_finite() {
+            (ymin, ymax) = (0.0, 1.0);
+        }
+    }
+    let pad = 0.05 * (ymax - ymin);
+    Frame {
+        x0,
+        y0,
+        w: PANEL_W,
+        h: PANEL_H,
+        xmin,
+        xmax,
+        ymin: ymin - pad,
+        ymax: ymax + pad,
+    }
+}
+
+/// Series `si` of panel `p` as a path in frame `f`, with its legend line.
+fn series_path(
+    out: &mut String,
+    f: &Frame,
+    p: &Panel<'_>,
+    si: usize,
+    s: &Series<'_>,
+) -> std::fmt::Result {
+    let mut d = String::new();
+    for (i, (x, y)) in s
+        .points
+        .iter()
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .enumerate()
+    {
+        write!(
+            d,
+            "{}{:.1},{:.1}",
+            if i == 0 { "M" } else { " L" },
+            f.px(*x),
+            f.py(*y)
+        )?;
+    }
+    let dash = if s.dashed {
+        r#" stroke-dasharray="5,3""#
+    } else {
+        ""
+    };
+    writeln!(
+        out,
+        r##"<path d="{d}" fill="none" stroke="{}" stroke-width="1.5"{dash}/>"##,
+        s.color
+    )?;
+    let ly = if p.legend_bottom {
+        f.y0 + f.h - 12.0 - 13.0 * (p.series.len() - 1 - si) as f64
+    } else {
+        f.y0 + 12.0 + 13.0 * si as f64
+    };
+    writeln!(
+        out,
+        r##"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{}" stroke-width="2"{dash}/><text x="{:.1}" y="{:.1}" font-size="10">{}</text>"##,
+        f.x0 + f.w - 110.0,
+        f.x0 + f.w - 92.0,
+        s.color,
+        f.x0 + f.w - 88.0,
+        ly + 3.5,
+        esc(s.label)
+    )?;
+    Ok(())
 }
 
 /// One group of a box plot (one DoF): a five-number summary per controller.
