@@ -156,50 +156,13 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         Some(p) => script::load(p)?,
         None => Vec::new(),
     };
-    let eta0 = cmd.eta0.map_or_else(thesis_eta0, Vector6::from);
     let lockstep = cmd.headless && !cmd.realtime;
-    // `auto` sizes the step to accuracy for a lock-step replay; the live simulator keeps 1 ms.
-    let plant_dt_s =
-        cmd.control
-            .plant_dt_ms
-            .resolve(&setup.plant, setup.cfg.controller_dt_s(), lockstep);
-    let sim_cfg = SimConfig {
-        period_s: setup.cfg.controller_dt_s(),
-        plant_dt_s,
-        sensors: session::sensors_for(&setup.spec.navigation),
-        ..SimConfig::new(setup.plant.clone(), State::at_rest(&eta0))
-    };
     if lockstep && script.is_empty() {
         bail!(
             "--headless without --realtime replays a script: give --input FILE (or add --realtime --duration S)"
         );
     }
-    let opts = cmd.link_args.apply(ConnectOptions::new(
-        sim_cfg,
-        if lockstep {
-            LinkClock::Lockstep
-        } else {
-            LinkClock::Realtime
-        },
-    ))?;
-    let link = connect(&cmd.link, &opts).with_context(|| format!("--link {}", cmd.link))?;
-    let mut core = session::build_core(
-        &setup.spec.model,
-        &setup.spec,
-        &setup.cfg,
-        mapping,
-        link.describe(),
-        link.capabilities(),
-    )?;
-    session::attach_navigation(
-        &mut core,
-        &setup.spec.navigation,
-        &setup.spec.model,
-        &eta0,
-        &link.describe(),
-        link.capabilities(),
-    )?;
-
+    let (link, core) = connect_core(cmd, &setup, mapping, lockstep)?;
     if lockstep {
         return run_lockstep(cmd, core, link, &script, &setup);
     }
@@ -258,6 +221,55 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         print_live(&report, &recording, setup.cfg.controller_rate_hz);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The link (`--link`, the embedded simulator at `--eta0` by default: lock-step or real time)
+/// and the console core on it, with the set-up's navigation.
+fn connect_core(
+    cmd: &PilotCmd,
+    setup: &crate::cmd::experiment::Setup,
+    mapping: Mapping,
+    lockstep: bool,
+) -> anyhow::Result<(Box<dyn Link>, core::PilotCore)> {
+    let eta0 = cmd.eta0.map_or_else(thesis_eta0, Vector6::from);
+    // `auto` sizes the step to accuracy for a lock-step replay; the live simulator keeps 1 ms.
+    let plant_dt_s =
+        cmd.control
+            .plant_dt_ms
+            .resolve(&setup.plant, setup.cfg.controller_dt_s(), lockstep);
+    let sim_cfg = SimConfig {
+        period_s: setup.cfg.controller_dt_s(),
+        plant_dt_s,
+        sensors: session::sensors_for(&setup.spec.navigation),
+        ..SimConfig::new(setup.plant.clone(), State::at_rest(&eta0))
+    };
+    let opts = cmd.link_args.apply(ConnectOptions::new(
+        sim_cfg,
+        if lockstep {
+            LinkClock::Lockstep
+        } else {
+            LinkClock::Realtime
+        },
+    ))?;
+    let link = connect(&cmd.link, &opts).with_context(|| format!("--link {}", cmd.link))?;
+    let mut core = session::build_core(
+        &setup.spec.model,
+        &setup.spec,
+        &setup.cfg,
+        mapping,
+        link.describe(),
+        link.capabilities(),
+    )?;
+    session::attach_navigation(
+        &mut core,
+        &setup.spec.navigation,
+        &setup.spec.model,
+        &eta0,
+        &link.describe(),
+        link.capabilities(),
+    )?;
+
+    Ok((link, core))
 }
 
 fn describe_recording(r: &RecordArgs) -> String {
