@@ -283,8 +283,9 @@ fn rotation_of(q: &Quaternion<f64>) -> Rotation3<f64> {
 
 /// The current in BODY as a generalised velocity, ν_c = [Rᵀ(q) v_c; 0, 0, 0] (thesis 4.37,
 /// Fossen 2011 §10.3: an irrotational current has no angular part), for the NED current v_c in
-/// m/s. The one place ν_c is built: the plant, the relative velocity and the model-based PID's
-/// estimate all use it.
+/// m/s. The relative velocity and the model-based PID's estimate use it; the plant's kinetics
+/// ([`derivative`]) computes the same Rᵀ(q) v_c inline on the rotation it already has, and skips
+/// it in still water.
 #[inline]
 pub fn current_in_body(
     ned_from_body: &Rotation3<f64>,
@@ -354,8 +355,9 @@ pub fn step(
 
 /// One classical Runge–Kutta step (RK4) of ẋ = f(x) from `x0` over `h`:
 /// k₁ = f(x₀), k₂ = f(x₀ + h/2 k₁), k₃ = f(x₀ + h/2 k₂), k₄ = f(x₀ + h k₃),
-/// x₁ = x₀ + h/6 (k₁ + 2k₂ + 2k₃ + k₄). The one RK4 of the workspace: the plant's step and the
-/// system-identification rigs use it.
+/// x₁ = x₀ + h/6 (k₁ + 2k₂ + 2k₃ + k₄). The system-identification rigs use it; the plant's
+/// [`step`] runs the same scheme written out on (p, q, ν) (`rk4_state`: p does not enter the
+/// derivative), and a test checks the two agree to 10⁻¹².
 #[inline]
 pub fn rk4<S>(x0: S, h: f64, f: impl Fn(&S) -> S) -> S
 where

@@ -1,4 +1,4 @@
-//! Tests of `sim`.
+//! Tests of `simulator`.
 
 use super::*;
 
@@ -197,4 +197,61 @@ fn noisy_current_is_seeded_and_bounded() {
         assert!((0.225..=0.275).contains(&a.current_ned_m_s[i]));
     }
     assert_eq!(a.current_ned_m_s[0], a.current_ned_m_s[2]);
+}
+
+/// (p, q, ν) as one vector, so the generic [`rk4`] can step the plant's derivative.
+fn packed(s: &State) -> nalgebra::SVector<f64, 13> {
+    let q = s.ned_from_body.quaternion();
+    let mut x = nalgebra::SVector::<f64, 13>::zeros();
+    x.fixed_rows_mut::<3>(0).copy_from(&s.position_ned_m);
+    x.fixed_rows_mut::<4>(3).copy_from(&q.coords);
+    x.fixed_rows_mut::<6>(7).copy_from(&s.nu);
+    x
+}
+
+#[test]
+fn the_plants_unrolled_rk4_is_the_generic_rk4() {
+    // The step's written-out RK4 on (p, q, ν) and `rk4` on the packed state agree (the step
+    // then normalises q), in a current, rolling and pitching, under thrust.
+    let params = Params::bluerov2_heavy();
+    let env = Environment::with_current(Vector3::new(0.4, -0.2, 0.1));
+    let s = State::from_eta(
+        &Vector6::new(1.0, -2.0, 10.0, 0.3, -0.2, 1.1),
+        &Vector6::new(0.5, 0.1, -0.2, 0.3, -0.1, 0.2),
+    );
+    let tau = Vector6::new(20.0, -5.0, 10.0, 1.0, -2.0, 3.0);
+    let h = 0.01;
+    let f = |x: &nalgebra::SVector<f64, 13>| {
+        let q = Quaternion::new(x[6], x[3], x[4], x[5]);
+        let nu: Vector6<f64> = x.fixed_rows::<6>(7).into_owned();
+        let d = derivative(&q, &nu, &tau, &params, &env);
+        let mut dx = nalgebra::SVector::<f64, 13>::zeros();
+        dx.fixed_rows_mut::<3>(0).copy_from(&d.position_ned_m_s);
+        dx.fixed_rows_mut::<4>(3).copy_from(&d.attitude.coords);
+        dx.fixed_rows_mut::<6>(7).copy_from(&d.nu);
+        dx
+    };
+    let x1 = rk4(packed(&s), h, f);
+    let q1 = Quaternion::new(x1[6], x1[3], x1[4], x1[5]);
+    let mut want = x1;
+    want.fixed_rows_mut::<4>(3)
+        .copy_from(&(q1.coords / q1.norm()));
+    let got = packed(
+        &step(
+            &s,
+            &Actuation::BodyWrench(tau),
+            &params,
+            &Environment {
+                surface: false,
+                ..env
+            },
+            h,
+        )
+        .unwrap(),
+    );
+    assert!(
+        (got - want).amax() < 1e-12,
+        "unrolled vs generic: {:e}",
+        (got - want).amax()
+    );
 }
