@@ -398,31 +398,26 @@ impl Parts {
             return Err(ShardError::NoParts);
         };
         let (first, first_format) = (first.clone(), first_part.format());
-        let mixed = |other: &str, other_format| ShardError::MixedKinds {
-            first: first.clone(),
-            first_format,
-            other: other.to_owned(),
-            other_format,
-        };
-        if first_format == MONTECARLO_PART_FORMAT {
-            let mut out = Vec::with_capacity(parts.len());
-            for (file, part) in parts {
-                match part {
-                    PartFile::Montecarlo(p) => out.push((file, p)),
-                    PartFile::Sweep(_) => return Err(mixed(&file, SWEEP_PART_FORMAT)),
-                }
+        let (mut montecarlo, mut sweep) = (Vec::new(), Vec::new());
+        for (file, part) in parts {
+            if part.format() != first_format {
+                return Err(ShardError::MixedKinds {
+                    first,
+                    first_format,
+                    other: file,
+                    other_format: part.format(),
+                });
             }
-            Ok(Parts::Montecarlo(out))
-        } else {
-            let mut out = Vec::with_capacity(parts.len());
-            for (file, part) in parts {
-                match part {
-                    PartFile::Sweep(p) => out.push((file, p)),
-                    PartFile::Montecarlo(_) => return Err(mixed(&file, MONTECARLO_PART_FORMAT)),
-                }
+            match part {
+                PartFile::Montecarlo(p) => montecarlo.push((file, p)),
+                PartFile::Sweep(p) => sweep.push((file, p)),
             }
-            Ok(Parts::Sweep(out))
         }
+        Ok(if first_format == MONTECARLO_PART_FORMAT {
+            Parts::Montecarlo(montecarlo)
+        } else {
+            Parts::Sweep(sweep)
+        })
     }
 }
 
