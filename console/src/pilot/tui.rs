@@ -125,13 +125,27 @@ pub fn key_outcome(code: KeyCode, mods: KeyModifiers) -> KeyOutcome {
     }
 }
 
+/// A prompt line that is not 3 or 4 finite numbers.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{text:?}: {why}")]
+pub struct PromptError {
+    /// The line typed.
+    pub text: String,
+    /// What is wrong with it.
+    pub why: String,
+}
+
 /// Parses a prompt line: `x y z [yaw_deg]` (goal, NED metres, keeps level attitude) or
 /// `forward right down [yaw_deg]` (move).
-pub fn parse_prompt(kind: PromptKind, text: &str, heading_rad: f64) -> Result<Action, String> {
+pub fn parse_prompt(kind: PromptKind, text: &str, heading_rad: f64) -> Result<Action, PromptError> {
+    let bad = |why: String| PromptError {
+        text: text.to_owned(),
+        why,
+    };
     let nums: Result<Vec<f64>, _> = text.split_whitespace().map(str::parse::<f64>).collect();
-    let nums = nums.map_err(|e| format!("{text:?}: {e}"))?;
+    let nums = nums.map_err(|e| bad(e.to_string()))?;
     if !(3..=4).contains(&nums.len()) || nums.iter().any(|x| !x.is_finite()) {
-        return Err(format!("{text:?}: expected 3 or 4 finite numbers"));
+        return Err(bad("expected 3 or 4 finite numbers".into()));
     }
     let yaw = nums.get(3).map(|d| d.to_radians());
     Ok(match kind {

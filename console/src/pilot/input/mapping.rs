@@ -271,6 +271,11 @@ impl Default for Mapping {
     }
 }
 
+/// A mapping whose values are out of range or whose buttons conflict (the key and why).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct MappingError(pub String);
+
 impl Mapping {
     /// Reads and validates a mapping file (unknown keys are errors; the file and key named).
     pub fn load(path: &Path) -> anyhow::Result<Mapping> {
@@ -288,13 +293,15 @@ impl Mapping {
         Ok(m)
     }
 
-    pub(super) fn validate(&self) -> Result<(), String> {
+    pub(super) fn validate(&self) -> Result<(), MappingError> {
         let s = &self.shaping;
         let check = |name: &str, v: f64, lo: f64, hi: f64| {
             if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
             } else {
-                Err(format!("shaping.{name} = {v}: expected {lo}..{hi}"))
+                Err(MappingError(format!(
+                    "shaping.{name} = {v}: expected {lo}..{hi}"
+                )))
             }
         };
         check("dead_zone", s.dead_zone, 0.0, 0.5)?;
@@ -303,23 +310,25 @@ impl Mapping {
         check("gain_max", s.gain_max, s.gain_min, 1.0)?;
         check("gain_default", s.gain_default, s.gain_min, s.gain_max)?;
         if !(1..=10).contains(&s.gain_steps) {
-            return Err(format!(
+            return Err(MappingError(format!(
                 "shaping.gain_steps = {}: expected 1..10",
                 s.gain_steps
-            ));
+            )));
         }
         check("stale_after_s", s.stale_after_s, 0.1, 60.0)?;
         let b = &self.buttons;
         if let Some(sh) = b.shift {
             for (table, m) in [("press", &b.press), ("shifted", &b.shifted)] {
                 if let Some(f) = m.get(&sh) {
-                    return Err(format!(
+                    return Err(MappingError(format!(
                         "buttons.{table}: {sh:?} is the shift button, it cannot also be {f:?}"
-                    ));
+                    )));
                 }
             }
         } else if !b.shifted.is_empty() {
-            return Err("buttons.shifted needs buttons.shift (the button that shifts)".into());
+            return Err(MappingError(
+                "buttons.shifted needs buttons.shift (the button that shifts)".into(),
+            ));
         }
         Ok(())
     }
