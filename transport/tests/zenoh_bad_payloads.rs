@@ -102,6 +102,13 @@ fn ten_thousand_bad_payloads_are_rejected_counted_and_move_nothing() {
         .unwrap();
     zcfg.insert_json5("scouting/multicast/enabled", "false")
         .unwrap();
+    // The vehicle may not listen yet when this session opens: retry the connection every
+    // 100 ms (zenoh's default backs off from 1 s to 4 s, most of the wait below).
+    zcfg.insert_json5(
+        "connect/retry",
+        "{period_init_ms: 100, period_max_ms: 200, period_increase_factor: 1.0}",
+    )
+    .unwrap();
     let s = zenoh::open(zcfg).wait().unwrap();
     let _token = s
         .liveliness()
