@@ -53,6 +53,26 @@ pub fn parse3(text: &str) -> Result<[f64; 3], String> {
     parse_fixed::<3>(text)
 }
 
+/// The largest water current tether takes, per NED axis, m/s: beyond any the BlueROV2 Heavy
+/// meets (strong tidal streams are 2–3 m/s; the vehicle holds at most ≈ 1.2 m/s, the thesis
+/// sweep's limit) and where the thesis model's damping is extrapolated far past its data.
+pub const MAX_CURRENT_M_S: f64 = 3.0;
+
+/// A NED current `cx,cy,cz` (m/s) for clap: three finite numbers, each within
+/// ±[`MAX_CURRENT_M_S`].
+pub fn parse_current(text: &str) -> Result<[f64; 3], String> {
+    let c = parse_fixed::<3>(text)?;
+    match c.iter().position(|x| x.abs() > MAX_CURRENT_M_S) {
+        Some(i) => Err(format!(
+            "component {} ({} m/s) is outside ±{MAX_CURRENT_M_S} m/s: no ROV meets such water (strong \
+             tidal streams are 2–3 m/s; the BlueROV2 Heavy holds ≈ 1.2 m/s at most)",
+            i + 1,
+            c[i]
+        )),
+        None => Ok(c),
+    }
+}
+
 /// `parse_fixed::<6>` for clap.
 pub fn parse6(text: &str) -> Result<[f64; 6], String> {
     parse_fixed::<6>(text)
@@ -88,5 +108,11 @@ mod tests {
             "item 2 (\"x\") is not a number"
         );
         assert_eq!(parse3("1,inf,3").unwrap_err(), "item 2 (inf) is not finite");
+        assert_eq!(parse_current("0.5,-3,0"), Ok([0.5, -3.0, 0.0]));
+        assert!(
+            parse_current("100,0,0")
+                .unwrap_err()
+                .starts_with("component 1 (100 m/s) is outside ±3 m/s")
+        );
     }
 }

@@ -635,3 +635,61 @@ fn same_seed_gives_byte_identical_reports_in_separate_processes() {
     assert_eq!(a, run("5"));
     assert_ne!(a, run("6"));
 }
+
+// Issue #31's findings, each refused with a clear error (exit 2) instead of aborting, running
+// for years, diverging or printing debug text.
+
+#[test]
+fn station_keep_with_a_billion_trials_is_refused_not_aborted() {
+    let out = tether(&["experiment", "station-keep", "--trials", "1000000000"]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("--trials 1000000000: expected 1..=100000"),
+        "{e}"
+    );
+}
+
+#[test]
+fn simulate_for_a_billion_seconds_is_refused() {
+    let out = tether(&["simulate", "--seconds", "1e9"]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("--seconds 1000000000: expected a duration in (0, 1e6] s"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_step_in_a_100_m_s_current_is_refused_as_unphysical() {
+    let out = tether(&["experiment", "step", "--current", "100,0,0"]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("--current") && e.contains("component 1 (100 m/s) is outside ±3 m/s"),
+        "{e}"
+    );
+    assert!(!e.contains("diverged"), "{e}");
+}
+
+#[test]
+fn a_mission_missing_its_controller_names_the_top_level() {
+    let dir = std::env::temp_dir().join(format!("tether-no-controller-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let m = dir.join("m.toml");
+    std::fs::write(
+        &m,
+        "name = \"x\"\nseed = 1\nduration_s = 10\n[[expect]]\nat_s = 5\narmed = false\n",
+    )
+    .unwrap();
+    let out = tether(&["run", m.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("m.toml: (top level): missing field `controller`"),
+        "{e}"
+    );
+    assert!(!e.contains(":0:"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -165,6 +165,32 @@ pub struct Rejected {
     pub needs_rearm: u64,
 }
 
+/// "1 malformed, 2 for another vehicle" — the non-zero reasons, or "none".
+impl std::fmt::Display for Rejected {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let parts: Vec<String> = [
+            (self.malformed, "malformed"),
+            (self.version, "of another schema version"),
+            (self.wrong_vehicle, "for another vehicle"),
+            (self.out_of_range, "out of range"),
+            (self.not_commander, "not from the commanding console"),
+            (
+                self.needs_rearm,
+                "arming before the disarm a failsafe needs",
+            ),
+        ]
+        .iter()
+        .filter(|(n, _)| *n > 0)
+        .map(|(n, what)| format!("{n} {what}"))
+        .collect();
+        if parts.is_empty() {
+            f.write_str("none")
+        } else {
+            f.write_str(&parts.join(", "))
+        }
+    }
+}
+
 impl Rejected {
     /// All rejected messages.
     pub fn total(&self) -> u64 {
@@ -423,6 +449,17 @@ pub fn unix_now_s() -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sim_zenoh_reports_rejections_in_words() {
+        let r = Rejected {
+            malformed: 1,
+            wrong_vehicle: 2,
+            ..Rejected::default()
+        };
+        assert_eq!(r.to_string(), "1 malformed, 2 for another vehicle");
+        assert_eq!(Rejected::default().to_string(), "none");
+    }
 
     fn cmd_json(extra: &str) -> String {
         format!(

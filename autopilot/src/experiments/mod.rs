@@ -85,7 +85,7 @@ pub enum ExperimentError {
     #[error(transparent)]
     Loop(#[from] LoopError),
     /// The plant refused a step (non-finite values: the run diverged).
-    #[error("simulation failed: {0}")]
+    #[error("simulation failed")]
     Sim(#[from] SimError),
     /// The caller stopped the run (Ctrl-C) before every trial was done.
     #[error("stopped before every run was done")]
@@ -190,4 +190,23 @@ pub enum Flow {
     Continue,
     /// Stop now (e.g. Ctrl-C); the metrics cover the samples so far.
     Stop,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_diverged_simulation_is_said_once() {
+        // The cause is the source, not repeated in the message: `{:#}` chains print it once.
+        let e = ExperimentError::Sim(SimError::NonFinite("result of the step (diverged)"));
+        assert_eq!(e.to_string(), "simulation failed");
+        let source = std::error::Error::source(&e).map(ToString::to_string);
+        assert_eq!(
+            source.as_deref(),
+            Some(
+                "non-finite result of the step (diverged) rejected: the plant integrates finite values only"
+            )
+        );
+    }
 }

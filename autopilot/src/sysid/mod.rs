@@ -48,7 +48,7 @@ pub enum SysidError {
     #[error(transparent)]
     Loop(#[from] LoopError),
     /// The simulation diverged.
-    #[error("simulation failed: {0}")]
+    #[error("simulation failed")]
     Sim(#[from] tether_plant::SimError),
     /// Estimates asked of the restrained rig.
     #[error(

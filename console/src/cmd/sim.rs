@@ -13,7 +13,7 @@ use tether_plant::{Environment, State};
 use tether_transport::zenoh::{self, DEFAULT_ENDPOINT};
 use tether_transport::{CancelToken, ServeConfig, SimConfig, ZenohOptions};
 
-use crate::args::{VehicleArgs, parse3, parse6};
+use crate::args::{VehicleArgs, parse6};
 use crate::cmd::record::RecordArgs;
 
 /// Run the simulated vehicle as a Zenoh vehicle server or an ArduSub-like MAVLink vehicle
@@ -99,7 +99,8 @@ pub struct SimCmd {
     #[arg(long, value_parser = parse6, allow_hyphen_values = true, default_value = "0,0,10,0,0,0")]
     eta0: [f64; 6],
     /// Constant NED current, m/s (a console can change it over `tether/<id>/sim`).
-    #[arg(long, value_parser = parse3, allow_hyphen_values = true, default_value = "0,0,0")]
+    /// Each component within ±3 m/s (beyond any water a ROV meets; the vehicle holds ≈ 1.2 m/s).
+    #[arg(long, value_parser = crate::args::parse_current, allow_hyphen_values = true, default_value = "0,0,0")]
     current: [f64; 3],
     /// With --zenoh: the vehicle's instruments (`full`, `no-position` or a sensors TOML file),
     /// whose samples it publishes on tether/<id>/sensors, so a console flies it with
@@ -206,7 +207,7 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     let status = zenoh::serve(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
         .with_context(|| format!("serving vehicle {vehicle_id}"))?;
     eprintln!(
-        "tether sim: stopped; {} commands accepted, {} rejected ({:?}), {} telemetry sent",
+        "tether sim: stopped; {} commands accepted, {} rejected ({}), {} telemetry sent",
         status.commands_accepted,
         status.rejected.total(),
         status.rejected,

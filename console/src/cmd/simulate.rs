@@ -10,7 +10,7 @@ use serde_json::json;
 use tether_plant::{Actuation, Environment, Simulator, State, Vector8};
 use tether_transport::CancelToken;
 
-use crate::args::{VehicleArgs, parse3, parse6, parse8, row};
+use crate::args::{VehicleArgs, parse6, parse8, row};
 
 /// Run the plant open loop from a pose, with a constant BODY wrench or constant normalised
 /// thruster commands, in a constant NED current. Prints the final η and ν.
@@ -18,7 +18,8 @@ use crate::args::{VehicleArgs, parse3, parse6, parse8, row};
 pub struct SimulateCmd {
     #[command(flatten)]
     vehicle: VehicleArgs,
-    /// Simulated duration, s.
+    /// Simulated duration, s: up to 10⁶ s (11.6 days; ≈ 6 min of wall clock at 1 ms steps —
+    /// a progress bar with the time left shows on runs of a few seconds and more).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     seconds: f64,
     /// Plant time step, ms (RK4).
@@ -31,7 +32,8 @@ pub struct SimulateCmd {
     #[arg(long, value_name = "u1,..,u8", value_parser = parse8, allow_hyphen_values = true)]
     thrust: Option<[f64; 8]>,
     /// Constant current in NED, m/s.
-    #[arg(long, value_name = "cx,cy,cz", value_parser = parse3, allow_hyphen_values = true, default_value = "0,0,0")]
+    /// Each component within ±3 m/s (beyond any water a ROV meets; the vehicle holds ≈ 1.2 m/s).
+    #[arg(long, value_name = "cx,cy,cz", value_parser = crate::args::parse_current, allow_hyphen_values = true, default_value = "0,0,0")]
     current: [f64; 3],
     /// Initial pose η: x,y,z (m, NED) and φ,θ,ψ (rad).
     #[arg(long, value_name = "x,y,z,phi,theta,psi", value_parser = parse6, allow_hyphen_values = true, default_value = "0,0,10,0,0,0")]
@@ -102,11 +104,17 @@ fn frame(
     }
 }
 
+/// The longest `--seconds`, s.
+const MAX_SECONDS: f64 = 1e6;
+
 /// The flags' ranges: a run time, a step of at most 100 ms, fractions in [0, 1), thruster
 /// commands in −1..1.
 fn check_args(cmd: &SimulateCmd) -> anyhow::Result<()> {
-    if !(cmd.seconds.is_finite() && cmd.seconds > 0.0) {
-        bail!("--seconds {}: expected a finite number > 0", cmd.seconds);
+    if !(cmd.seconds.is_finite() && cmd.seconds > 0.0 && cmd.seconds <= MAX_SECONDS) {
+        bail!(
+            "--seconds {}: expected a duration in (0, {MAX_SECONDS:e}] s (longer runs are split into several)",
+            cmd.seconds
+        );
     }
     if !(cmd.dt_ms.is_finite() && cmd.dt_ms > 0.0 && cmd.dt_ms <= 100.0) {
         bail!("--dt-ms {}: expected a number in (0, 100]", cmd.dt_ms);
@@ -129,9 +137,10 @@ fn check_args(cmd: &SimulateCmd) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A progress bar for runs of 2·10⁶ steps and more (hidden for shorter runs and with --json).
+/// A progress bar for runs of 5·10⁶ steps and more (≈ 2 s of wall clock; hidden for shorter runs
+/// and with --json).
 fn progress_bar(steps: u64, json: bool) -> ProgressBar {
-    if steps >= 2_000_000 && !json {
+    if steps >= 5_000_000 && !json {
         let b = ProgressBar::new(steps);
         b.set_style(
             ProgressStyle::with_template("{bar:40} {percent:>3}% simulated {msg} ETA {eta}")

@@ -299,13 +299,19 @@ fn deserialize(text: &str, file: &str) -> Result<RawMission, MissionError> {
         reason: e.message().to_owned(),
     })?;
     serde_path_to_error::deserialize(de).map_err(|e| {
-        let key = e.path().to_string();
+        // serde_path_to_error names the root ".": a key missing at the top level has no line.
+        let key = match e.path().to_string() {
+            k if k == "." => "(top level)".to_owned(),
+            k => k,
+        };
         let inner = e.inner();
+        let line = inner
+            .span()
+            .map(|s| text[..s.start].lines().count() + usize::from(text[..s.start].ends_with('\n')))
+            .filter(|l| *l > 0);
         MissionError {
             file: file.to_owned(),
-            line: inner.span().map(|s| {
-                text[..s.start].lines().count() + usize::from(text[..s.start].ends_with('\n'))
-            }),
+            line,
             key,
             reason: inner.message().to_owned(),
         }

@@ -472,6 +472,25 @@ pub fn parse_dofs(text: &str) -> anyhow::Result<Vec<Dof>> {
         .collect()
 }
 
+/// `--trials N`: 1..=100 000 (each trial keeps its results: a billion would not fit in memory).
+pub(crate) fn check_trials(n: usize) -> anyhow::Result<()> {
+    if !(1..=100_000).contains(&n) {
+        bail!("--trials {n}: expected 1..=100000");
+    }
+    Ok(())
+}
+
+/// `--max-current V` of a study: a speed in 0..=3 m/s ([`crate::args::MAX_CURRENT_M_S`]).
+pub(crate) fn check_max_current(v: f64) -> anyhow::Result<()> {
+    let max = crate::args::MAX_CURRENT_M_S;
+    if !(v.is_finite() && (0.0..=max).contains(&v)) {
+        bail!(
+            "--max-current {v}: expected a speed in 0..={max} m/s (beyond any water a ROV meets)"
+        );
+    }
+    Ok(())
+}
+
 /// `--uncertainty`: a fraction of every hydrodynamic parameter, in [0, 1).
 pub(crate) fn check_uncertainty(v: f64) -> anyhow::Result<()> {
     if v.is_finite() && (0.0..1.0).contains(&v) {

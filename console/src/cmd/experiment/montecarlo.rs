@@ -3,7 +3,7 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::{Args, ValueEnum};
 use indicatif::ProgressBar;
 use serde_json::json;
@@ -161,9 +161,7 @@ pub fn print_mc(r: &McResult) {
 /// `tether experiment montecarlo`.
 pub fn run(a: &McArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     check_seconds("--seconds", a.seconds)?;
-    if a.trials == 0 || a.trials > 100_000 {
-        bail!("--trials {}: expected 1..=100000", a.trials);
-    }
+    super::check_trials(a.trials)?;
     let s = a.control.setup(cancel)?;
     if let Some(out) = &a.out {
         return run_part(a, &s, out);

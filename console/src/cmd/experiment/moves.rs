@@ -85,9 +85,7 @@ pub(super) fn parse_ramp(s: &str) -> Result<[f64; 2], String> {
 
 fn check(a: &MovesArgs) -> anyhow::Result<()> {
     check_seconds("--after", a.after)?;
-    if !(1..=100_000).contains(&a.trials) {
-        bail!("--trials {}: expected 1..=100000", a.trials);
-    }
+    super::check_trials(a.trials)?;
     if !(a.hold.is_finite() && (0.0..=600.0).contains(&a.hold)) {
         bail!("--hold {}: expected seconds in [0, 600]", a.hold);
     }

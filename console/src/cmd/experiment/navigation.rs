@@ -49,9 +49,7 @@ pub struct NavArgs {
 /// `tether experiment navigation`.
 pub fn run(a: &NavArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     check_seconds("--seconds", a.seconds)?;
-    if a.trials == 0 {
-        bail!("--trials 0: expected at least one trial");
-    }
+    super::check_trials(a.trials)?;
     for (flag, v) in [("--step-at", a.step_at), ("--judge-from", a.judge_from)] {
         if !(v.is_finite() && v >= 0.0 && v < a.seconds) {
             bail!(

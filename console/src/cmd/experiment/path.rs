@@ -10,7 +10,7 @@ use tether_autopilot::experiments::{self, PathRun, Scenario};
 use tether_transport::CancelToken;
 
 use super::{ControlArgs, Setup, progress};
-use crate::args::parse3;
+
 use crate::cmd::record::{RecordArgs, log_or_stop};
 
 #[derive(Debug, Args)]
@@ -18,7 +18,8 @@ pub struct PathArgs {
     #[command(flatten)]
     control: ControlArgs,
     /// Constant NED current, m/s (the thesis uses 0.1,0.1,0 in Fig. 6.7/6.10).
-    #[arg(long, value_parser = parse3, allow_hyphen_values = true, default_value = "0,0,0")]
+    /// Each component within ±3 m/s (beyond any water a ROV meets; the vehicle holds ≈ 1.2 m/s).
+    #[arg(long, value_parser = crate::args::parse_current, allow_hyphen_values = true, default_value = "0,0,0")]
     current: [f64; 3],
     /// Speed of the reference along the path, m/s.
     #[arg(long, default_value_t = 0.2)]

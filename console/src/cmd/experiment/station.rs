@@ -54,9 +54,7 @@ pub struct StationArgs {
 /// `tether experiment station-keep`.
 pub fn run(a: &StationArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     check_seconds("--seconds", a.seconds)?;
-    if a.trials == 0 {
-        bail!("--trials 0: expected at least one trial");
-    }
+    super::check_trials(a.trials)?;
     if !(a.check_from.is_finite() && a.check_from >= 0.0 && a.check_from <= a.seconds) {
         bail!(
             "--check-from {}: expected a time in [0, --seconds {}]",
@@ -64,12 +62,7 @@ pub fn run(a: &StationArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             a.seconds
         );
     }
-    if !(a.max_current.is_finite() && a.max_current >= 0.0) {
-        bail!(
-            "--max-current {}: expected a speed >= 0 (m/s)",
-            a.max_current
-        );
-    }
+    super::check_max_current(a.max_current)?;
     super::check_uncertainty(a.uncertainty)?;
     super::check_tolerances(&[
         ("--tolerance-m", a.tolerance_m),

@@ -17,7 +17,7 @@ use tether_recordings::{Event, Level, Recorder};
 use tether_transport::CancelToken;
 
 use super::{ControlArgs, Setup, check_seconds, fmt_opt_s, metrics_json, parse_dofs, progress};
-use crate::args::parse3;
+
 use crate::cmd::record::{RecordArgs, log_or_stop};
 
 #[derive(Debug, Args)]
@@ -39,7 +39,8 @@ pub struct StepArgs {
     #[arg(long, value_name = "M/S,RAD/S", value_parser = super::moves::parse_ramp)]
     ramp: Option<[f64; 2]>,
     /// Constant NED current, m/s (the model-based PID is told it).
-    #[arg(long, value_parser = parse3, allow_hyphen_values = true, default_value = "0,0,0")]
+    /// Each component within ±3 m/s (beyond any water a ROV meets; the vehicle holds ≈ 1.2 m/s).
+    #[arg(long, value_parser = crate::args::parse_current, allow_hyphen_values = true, default_value = "0,0,0")]
     current: [f64; 3],
     /// Include the sampled responses (`times_s`, `values`) in the JSON.
     #[arg(long)]
