@@ -5,6 +5,11 @@ use super::*;
 use tether_autopilot::joystick::PilotGain;
 
 impl Sub<'_> {
+    /// A message for this vehicle: addressed to its system id, or to all (0).
+    fn for_us(&self, target: u8) -> bool {
+        target == 0 || target == self.sysid()
+    }
+
     // ---------------------------------------------------------------- receiving
 
     pub(super) fn handle(&mut self, f: Received) {
@@ -12,8 +17,6 @@ impl Sub<'_> {
         if from_gcs {
             self.writer.set_version(f.version);
         }
-        let me = u32::from(self.sysid());
-        let for_us = |target: u8| target == 0 || u32::from(target) == me;
         match f.msg {
             MavMessage::HEARTBEAT(h) => {
                 if from_gcs && h.mavtype == apm::MavType::MAV_TYPE_GCS {
@@ -22,14 +25,14 @@ impl Sub<'_> {
             }
             MavMessage::MANUAL_CONTROL(mc) => self.manual_control(f.peer, from_gcs, &mc),
             MavMessage::COMMAND_LONG(c) => {
-                if !for_us(c.target_system) {
+                if !self.for_us(c.target_system) {
                     self.ignored(|i| &mut i.not_for_us, "COMMAND_LONG for another system");
                     return;
                 }
                 self.command(f.peer, &f.header, from_gcs, &c);
             }
             MavMessage::SET_MODE(m) => {
-                if u32::from(m.target_system) != me {
+                if m.target_system != self.sysid() {
                     self.ignored(|i| &mut i.not_for_us, "SET_MODE for another system");
                     return;
                 }
@@ -40,7 +43,7 @@ impl Sub<'_> {
                 self.mode_request(m.custom_mode, None);
             }
             MavMessage::PARAM_REQUEST_LIST(r) => {
-                if for_us(r.target_system) {
+                if self.for_us(r.target_system) {
                     for i in 0..PARAMS.len() {
                         self.param_value(f.peer, i);
                     }
@@ -71,7 +74,6 @@ impl Sub<'_> {
     /// MANUAL_CONTROL from the ground station: checked (from a GCS, for us, in range, from the
     /// one ground station), its buttons through ArduSub's layout, its sticks as RC channels.
     fn manual_control(&mut self, peer: PeerId, from_gcs: bool, mc: &apm::MANUAL_CONTROL_DATA) {
-        let me = u32::from(self.sysid());
         if !from_gcs {
             self.ignored(
                 |i| &mut i.not_from_gcs,
@@ -79,7 +81,7 @@ impl Sub<'_> {
             );
             return;
         }
-        if u32::from(mc.target) != me {
+        if mc.target != self.sysid() {
             self.ignored(|i| &mut i.not_for_us, "MANUAL_CONTROL for another system");
             return;
         }
@@ -122,9 +124,7 @@ impl Sub<'_> {
     /// PARAM_SET from a ground station: the parameter set (or refused, said in a STATUSTEXT)
     /// and its PARAM_VALUE sent back.
     fn param_set(&mut self, peer: PeerId, from_gcs: bool, p: &apm::PARAM_SET_DATA) {
-        let me = u32::from(self.sysid());
-        let for_us = |target: u8| target == 0 || u32::from(target) == me;
-        if !for_us(p.target_system) {
+        if !self.for_us(p.target_system) {
             self.ignored(|i| &mut i.not_for_us, "PARAM_SET for another system");
             return;
         }
@@ -160,9 +160,7 @@ impl Sub<'_> {
 
     /// PARAM_REQUEST_READ by index or name.
     fn param_request_read(&mut self, peer: PeerId, r: &apm::PARAM_REQUEST_READ_DATA) {
-        let me = u32::from(self.sysid());
-        let for_us = |target: u8| target == 0 || u32::from(target) == me;
-        if !for_us(r.target_system) {
+        if !self.for_us(r.target_system) {
             return;
         }
         let index = if r.param_index >= 0 {
@@ -181,9 +179,7 @@ impl Sub<'_> {
 
     /// REQUEST_DATA_STREAM: the stream's messages at the rate asked (capped at 100 Hz), or off.
     fn request_data_stream(&mut self, r: &apm::REQUEST_DATA_STREAM_DATA) {
-        let me = u32::from(self.sysid());
-        let for_us = |target: u8| target == 0 || u32::from(target) == me;
-        if !for_us(r.target_system) {
+        if !self.for_us(r.target_system) {
             return;
         }
         let Some(groups) = Group::of_stream_id(r.req_stream_id) else {
