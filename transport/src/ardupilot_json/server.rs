@@ -329,16 +329,21 @@ impl Server {
         let (Some(t), Some(s)) = (self.trace.as_mut(), self.sim.as_ref()) else {
             return;
         };
-        let eta = s.state().eta();
-        let nu = s.state().nu;
-        let mut row = format!("{:.6}", self.t_s);
-        for x in eta.iter().chain(nu.iter()) {
-            row.push_str(&format!(",{x:.6}"));
-        }
-        for p in pkt.pwm {
-            row.push_str(&format!(",{p}"));
-        }
-        if let Err(e) = writeln!(t, "{row}").and_then(|()| t.flush()) {
+        let (eta, nu) = (s.state().eta(), s.state().nu);
+        // Written straight into the buffered file (no row String on the physics path), flushed
+        // so the trace is readable while it runs (tests poll it).
+        let row = (|| {
+            write!(t, "{:.6}", self.t_s)?;
+            for x in eta.iter().chain(nu.iter()) {
+                write!(t, ",{x:.6}")?;
+            }
+            for p in pkt.pwm {
+                write!(t, ",{p}")?;
+            }
+            writeln!(t)?;
+            t.flush()
+        })();
+        if let Err(e) = row {
             self.stats.trace_failures += 1;
             log(&format!(
                 "t = {:.2} s: trace file: {e}; the trace stops here",
