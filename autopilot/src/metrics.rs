@@ -186,12 +186,18 @@ pub fn goal_steps(samples: &[PoseSample], changes: &[GoalChange]) -> Vec<GoalSte
 /// value that occurred, so "p99 = 0.1 m" means a trial really ended 0.1 m off.
 pub fn quantile_nearest_rank(values: impl IntoIterator<Item = f64>, q: f64) -> f64 {
     let mut v: Vec<f64> = values.into_iter().collect();
-    if v.is_empty() {
+    v.sort_by(f64::total_cmp);
+    nearest_rank_in_sorted(&v, q)
+}
+
+/// [`quantile_nearest_rank`] of values already sorted ascending (several quantiles of one
+/// sample sort it once); NaN when empty.
+pub fn nearest_rank_in_sorted(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
         return f64::NAN;
     }
-    v.sort_by(f64::total_cmp);
-    let k = ((q.clamp(0.0, 1.0) * v.len() as f64).ceil() as usize).clamp(1, v.len());
-    v[k - 1]
+    let k = ((q.clamp(0.0, 1.0) * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[k - 1]
 }
 
 /// The `q`-quantile (0 ≤ q ≤ 1, clamped) of `values` by **linear interpolation** between the

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use crossbeam_channel::{Receiver, Sender, bounded, select};
-use tether_autopilot::metrics::quantile_nearest_rank;
+use tether_autopilot::metrics::nearest_rank_in_sorted;
 use tether_autopilot::modes::{Mode, ModeEvent};
 use tether_plant::Eta;
 use tether_recordings::Level;
@@ -37,11 +37,13 @@ pub struct Percentiles {
 
 impl Percentiles {
     /// Of `samples` (µs).
-    pub fn of(samples: Vec<f64>) -> Percentiles {
+    pub fn of(mut samples: Vec<f64>) -> Percentiles {
         if samples.is_empty() {
             return Percentiles::default();
         }
-        let at = |q: f64| quantile_nearest_rank(samples.iter().copied(), q);
+        // Up to 10⁷ tick samples: sorted once for the three quantiles.
+        samples.sort_by(f64::total_cmp);
+        let at = |q: f64| nearest_rank_in_sorted(&samples, q);
         Percentiles {
             n: samples.len(),
             p50_us: at(0.5),
