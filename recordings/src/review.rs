@@ -7,7 +7,7 @@ use std::path::Path;
 
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
-use rerun::{Scalars, StoreKind, TextLog, TimelineName};
+use rerun::{ComponentIdentifier, Scalars, StoreKind, TextLog, TimelineName};
 use serde::Serialize;
 use tether_autopilot::metrics::{GoalStep, PoseSample};
 use tether_plant::Eta;
@@ -128,7 +128,7 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
         file: file.clone(),
         reason: e.to_string(),
     })?;
-    let mut c = Contents::default();
+    let mut c = Contents::new();
     let mut messages = 0usize;
     let mut complete = true;
     for msg in it.by_ref() {
@@ -187,25 +187,41 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
 }
 
 /// What a recording holds, gathered chunk by chunk.
-#[derive(Default)]
 struct Contents {
     series: BTreeMap<String, Series>,
     entities: BTreeSet<String>,
     events: Vec<ReviewEvent>,
     app: Option<String>,
+    /// The timeline and components read, named once.
+    sim: TimelineName,
+    scalar: ComponentIdentifier,
+    text: ComponentIdentifier,
+    level: ComponentIdentifier,
 }
 
 impl Contents {
+    fn new() -> Contents {
+        Contents {
+            series: BTreeMap::new(),
+            entities: BTreeSet::new(),
+            events: Vec::new(),
+            app: None,
+            sim: TimelineName::from(layout::TIMELINE_SIM),
+            scalar: Scalars::descriptor_scalars().component,
+            text: TextLog::descriptor_text().component,
+            level: TextLog::descriptor_level().component,
+        }
+    }
+
     /// One chunk of the recording: its entity, and its events or scalar series on `sim_time`.
     fn take(&mut self, chunk: &Chunk) {
-        let sim = TimelineName::from(layout::TIMELINE_SIM);
         let path = chunk.entity_path().to_string();
         let path = path.trim_start_matches('/').to_owned();
         if path.starts_with("__") {
             return;
         }
         self.entities.insert(path.clone());
-        let Some(times) = chunk.timelines().get(&sim) else {
+        let Some(times) = chunk.timelines().get(&self.sim) else {
             return;
         };
         let times: Vec<i64> = times.times().map(|t| t.as_i64()).collect();
@@ -215,9 +231,8 @@ impl Contents {
         }
         // A group entity (`pose/position`: x, y, z per row) is read back as its flat series
         // (`pose/x`, …); an entity of one series (older recordings) as itself.
-        let scalar = Scalars::descriptor_scalars().component;
         let names = crate::series::flat_names(&path).unwrap_or_else(|| vec![path.clone()]);
-        for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(scalar)) {
+        for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(self.scalar)) {
             for (name, x) in names.iter().zip(v.iter()) {
                 self.series.entry(name.clone()).or_default().insert(*ns, *x);
             }
@@ -226,10 +241,8 @@ impl Contents {
 
     /// The text log's entries at their times, with their level (INFO when none).
     fn take_events(&mut self, chunk: &Chunk, times: &[i64]) {
-        let text = TextLog::descriptor_text().component;
-        let level = TextLog::descriptor_level().component;
-        let texts: Vec<_> = chunk.iter_slices::<String>(text).collect();
-        let levels: Vec<_> = chunk.iter_slices::<String>(level).collect();
+        let texts: Vec<_> = chunk.iter_slices::<String>(self.text).collect();
+        let levels: Vec<_> = chunk.iter_slices::<String>(self.level).collect();
         for (k, t) in texts.iter().enumerate() {
             if let (Some(s), Some(ns)) = (t.first(), times.get(k)) {
                 let lv = levels
@@ -257,6 +270,7 @@ impl Contents {
             entities,
             mut events,
             app,
+            ..
         } = self;
         let Some(application_id) = app else {
             return Err(ReviewError::NotRrd {
