@@ -323,10 +323,13 @@ impl PartFile {
         struct Head {
             format: String,
         }
-        let head: Head = serde_json::from_str(text).map_err(|source| ShardError::NotAPart {
+        let not_a_part = |source| ShardError::NotAPart {
             file: file.to_owned(),
             source,
-        })?;
+        };
+        // Parsed once; the tag is read from the tree, then the tree becomes the part.
+        let tree: Value = serde_json::from_str(text).map_err(not_a_part)?;
+        let head = Head::deserialize(&tree).map_err(not_a_part)?;
         let malformed = |format: &'static str| {
             move |source| ShardError::Malformed {
                 file: file.to_owned(),
@@ -335,10 +338,10 @@ impl PartFile {
             }
         };
         match head.format.as_str() {
-            MONTECARLO_PART_FORMAT => serde_json::from_str(text)
+            MONTECARLO_PART_FORMAT => serde_json::from_value(tree)
                 .map(PartFile::Montecarlo)
                 .map_err(malformed(MONTECARLO_PART_FORMAT)),
-            SWEEP_PART_FORMAT => serde_json::from_str(text)
+            SWEEP_PART_FORMAT => serde_json::from_value(tree)
                 .map(PartFile::Sweep)
                 .map_err(malformed(SWEEP_PART_FORMAT)),
             _ => Err(ShardError::UnknownFormat {
@@ -423,12 +426,7 @@ impl Parts {
 
 /// Merges a Monte Carlo run's parts (any order) into the whole run's statistics.
 pub fn merge_montecarlo(parts: &[(String, McPart)]) -> Result<McMerge, ShardError> {
-    let order = check_shards(
-        &parts
-            .iter()
-            .map(|(f, p)| (f.as_str(), settings_value(&p.settings), p.shard))
-            .collect::<Vec<_>>(),
-    )?;
+    let order = shard_order(parts, |p| (settings_value(&p.settings), p.shard))?;
     let first = &parts[0].1;
     let (n, trials) = (first.shard.n, first.settings.trials);
     for (file, part) in parts {
@@ -462,12 +460,7 @@ pub fn merge_montecarlo(parts: &[(String, McPart)]) -> Result<McMerge, ShardErro
 /// Merges a sweep's parts (any order): its levels k = 1, 2, … (k from shard ((k−1) mod N) + 1)
 /// up to the first that did not settle or `max_m_s`, with the sweep's own level rounding.
 pub fn merge_sweep(parts: &[(String, SweepPart)]) -> Result<SweepMerge, ShardError> {
-    let order = check_shards(
-        &parts
-            .iter()
-            .map(|(f, p)| (f.as_str(), settings_value(&p.settings), p.shard))
-            .collect::<Vec<_>>(),
-    )?;
+    let order = shard_order(parts, |p| (settings_value(&p.settings), p.shard))?;
     let first = &parts[0].1;
     let (n, s) = (first.shard.n, &first.settings);
     let mut levels = Vec::new();
@@ -498,6 +491,21 @@ pub fn merge_sweep(parts: &[(String, SweepPart)]) -> Result<SweepMerge, ShardErr
         limit_m_s,
         levels,
     })
+}
+
+/// [`check_shards`] of parts (file, part), with `key` giving each part's settings and shard.
+fn shard_order<P>(
+    parts: &[(String, P)],
+    key: impl Fn(&P) -> (Value, Shard),
+) -> Result<Vec<usize>, ShardError> {
+    let keyed: Vec<(&str, Value, Shard)> = parts
+        .iter()
+        .map(|(f, p)| {
+            let (settings, shard) = key(p);
+            (f.as_str(), settings, shard)
+        })
+        .collect();
+    check_shards(&keyed)
 }
 
 /// Settings as JSON, for comparison and for naming the first difference.
