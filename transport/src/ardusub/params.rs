@@ -1,6 +1,7 @@
 //! The ArduSub parameters tether's simulated vehicle honours, with their ranges and types.
 
 use super::*;
+use tether_autopilot::joystick::PilotGain;
 
 /// How a parameter's value is typed on the wire (PARAM_VALUE.param_type).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -66,7 +67,7 @@ pub const PARAMS: [ParamDef; 11] = [
     },
     ParamDef {
         name: "JS_GAIN_DEFAULT",
-        default: 0.5,
+        default: PilotGain::ARDUSUB.default as f32,
         min: 0.1,
         max: 1.0,
         kind: ParamKind::Real32,
@@ -74,7 +75,7 @@ pub const PARAMS: [ParamDef; 11] = [
     },
     ParamDef {
         name: "JS_GAIN_MIN",
-        default: 0.25,
+        default: PilotGain::ARDUSUB.min as f32,
         min: 0.1,
         max: 0.8,
         kind: ParamKind::Real32,
@@ -82,7 +83,7 @@ pub const PARAMS: [ParamDef; 11] = [
     },
     ParamDef {
         name: "JS_GAIN_MAX",
-        default: 1.0,
+        default: PilotGain::ARDUSUB.max as f32,
         min: 0.2,
         max: 1.0,
         kind: ParamKind::Real32,
@@ -90,7 +91,7 @@ pub const PARAMS: [ParamDef; 11] = [
     },
     ParamDef {
         name: "JS_GAIN_STEPS",
-        default: 4.0,
+        default: PilotGain::ARDUSUB.steps as f32,
         min: 1.0,
         max: 10.0,
         kind: ParamKind::Int8,
