@@ -101,12 +101,8 @@ struct Measurement {
 
 impl Measurement {
     fn new(noise: &SensorNoise, dof: Dof) -> Measurement {
-        // σ > 0 after the max; a non-finite σ (refused by the noise model's checks) gives None.
-        let gauss = |s: f64| {
-            (s > 0.0)
-                .then(|| Normal::new(0.0, s.max(1e-300)).ok())
-                .flatten()
-        };
+        // No noise for σ = 0; a non-finite σ (refused by the noise model's checks) gives None.
+        let gauss = |s: f64| (s > 0.0).then(|| Normal::new(0.0, s).ok()).flatten();
         Measurement {
             velocity: gauss(noise.velocity(dof)),
             accel: gauss(noise.accel(dof)),
