@@ -73,6 +73,65 @@ pub fn parse_current(text: &str) -> Result<[f64; 3], String> {
     }
 }
 
+/// The farthest a pose given on the command line may be from the origin horizontally, m.
+pub const MAX_HORIZONTAL_M: f64 = 10_000.0;
+
+/// The deepest a pose given on the command line may be, m (NED z): the depth of the seabed's
+/// bound, below any ROV's rating.
+pub const MAX_DEPTH_M: f64 = 6000.0;
+
+/// How far above the surface a pose may start, m (NED z > −10: the plant models the vehicle
+/// falling back into the water).
+pub const MAX_HEIGHT_M: f64 = 10.0;
+
+/// `flag`'s pose η = [x y z φ θ ψ] (NED, m and rad): x and y within ±[`MAX_HORIZONTAL_M`], z in
+/// [−[`MAX_HEIGHT_M`], [`MAX_DEPTH_M`]], each angle within ±2π.
+pub fn check_pose(flag: &str, eta: &[f64; 6]) -> anyhow::Result<()> {
+    match pose_problem(eta, false) {
+        Some(why) => anyhow::bail!("{flag}: {why}"),
+        None => Ok(()),
+    }
+}
+
+/// Why `eta` is not a pose [`check_pose`] takes, or `None`; `degrees`: its angles are in
+/// degrees (a mission's `*_deg` keys), and the bound is said in degrees.
+pub fn pose_problem(eta: &[f64; 6], degrees: bool) -> Option<String> {
+    let names = ["x", "y", "z", "φ", "θ", "ψ"];
+    let turn = if degrees {
+        360.0
+    } else {
+        std::f64::consts::TAU
+    };
+    for (i, (v, name)) in eta.iter().zip(names).enumerate() {
+        let (lo, hi, unit) = match i {
+            0 | 1 => (-MAX_HORIZONTAL_M, MAX_HORIZONTAL_M, "m"),
+            2 => (-MAX_HEIGHT_M, MAX_DEPTH_M, "m (NED z, depth)"),
+            _ if degrees => (-turn, turn, "°"),
+            _ => (-turn, turn, "rad"),
+        };
+        if !(lo..=hi).contains(v) {
+            return Some(format!("{name} = {v} is outside [{lo}, {hi}] {unit}"));
+        }
+    }
+    None
+}
+
+/// The fastest a velocity given on the command line may be: 10 m/s and 10 rad/s per
+/// component (the BlueROV2 Heavy's top speed is ≈ 1.5 m/s).
+pub const MAX_NU: f64 = 10.0;
+
+/// `flag`'s velocity ν = [u v w p q r] (BODY, m/s and rad/s): each within ±[`MAX_NU`].
+pub fn check_velocity(flag: &str, nu: &[f64; 6]) -> anyhow::Result<()> {
+    let names = ["u", "v", "w", "p", "q", "r"];
+    for (i, (v, name)) in nu.iter().zip(names).enumerate() {
+        if v.abs() > MAX_NU {
+            let unit = if i < 3 { "m/s" } else { "rad/s" };
+            anyhow::bail!("{flag}: {name} = {v} is outside ±{MAX_NU} {unit}");
+        }
+    }
+    Ok(())
+}
+
 /// `parse_fixed::<6>` for clap.
 pub fn parse6(text: &str) -> Result<[f64; 6], String> {
     parse_fixed::<6>(text)

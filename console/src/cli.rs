@@ -1,5 +1,7 @@
 //! The clap command line of `tether`.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use clap::{Parser, Subcommand};
 use tether_transport::CancelToken;
 
@@ -21,6 +23,21 @@ use crate::{mission, pilot};
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Check the options and the files they name, then exit (0: valid; 2: the error, naming
+    /// the option or key) without running the command. Hidden: the command-line tests walk
+    /// every option with it (console/tests/cli_bounds.rs).
+    #[arg(long, global = true, hide = true)]
+    check_args: bool,
+}
+
+/// Set by `--check-args`.
+static CHECK_ONLY: AtomicBool = AtomicBool::new(false);
+
+/// True under `--check-args`: a command calls it where its checks end and its work begins, and
+/// returns success there. Every check a command makes on its options and files comes before
+/// this point, so `--check-args` accepts exactly what the command would start on.
+pub fn stop_after_checks() -> bool {
+    CHECK_ONLY.load(Ordering::Relaxed)
 }
 
 #[derive(Debug, Subcommand)]
@@ -61,10 +78,25 @@ fn default_sigpipe() {
     }
 }
 
-/// Parses the command line, runs the command, maps errors to exit code 2.
+/// True when `e` is an experiment's "stopped" after a signal cancelled the run (exit 130, as
+/// the commands that finish cleanly on a signal), not a failure.
+fn stopped_by_signal(e: &anyhow::Error, cancel: &CancelToken) -> bool {
+    use tether_autopilot::experiments::ExperimentError;
+    cancel.is_cancelled()
+        && e.chain().any(|c| {
+            matches!(
+                c.downcast_ref::<ExperimentError>(),
+                Some(ExperimentError::Stopped)
+            )
+        })
+}
+
+/// Parses the command line, runs the command, maps errors to exit code 2 (130 when a signal
+/// stopped it).
 pub fn main() -> std::process::ExitCode {
     default_sigpipe();
     let cli = Cli::parse();
+    CHECK_ONLY.store(cli.check_args, Ordering::Relaxed);
     let cancel = CancelToken::new();
     if let Err(e) = record::install_signal_handler(&cancel) {
         eprintln!("error: {e:#}");
@@ -77,13 +109,17 @@ pub fn main() -> std::process::ExitCode {
         Command::Simulate(c) => simulate::run(&c, &cancel),
         Command::Experiment(c) => experiment::run(&c, &cancel),
         Command::Review(c) => review::run(&c),
-        Command::Sysid(c) => sysid::run(&c),
+        Command::Sysid(c) => sysid::run(&c, &cancel),
         Command::Bench(c) => bench::run(&c, &cancel),
         Command::Sim(c) => sim::run(&c, &cancel),
         Command::Vehicles(c) => vehicles::run(&c),
     };
     match result {
         Ok(code) => code,
+        Err(e) if stopped_by_signal(&e, &cancel) => {
+            eprintln!("stopped by signal: {e}");
+            std::process::ExitCode::from(130)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             std::process::ExitCode::from(2)

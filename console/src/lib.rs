@@ -3,6 +3,7 @@
 
 pub mod args;
 pub mod cli;
+pub mod clock_bar;
 pub mod cmd;
 pub mod link_args;
 pub mod mission;

@@ -101,13 +101,19 @@ pub struct LinkArgs {
 }
 
 impl LinkArgs {
-    /// Applies these options to `opts`.
-    pub fn apply(&self, opts: ConnectOptions) -> anyhow::Result<ConnectOptions> {
+    /// The options' own bounds (a command checks them even when it opens no remote link).
+    pub fn check(&self) -> anyhow::Result<()> {
         anyhow::ensure!(
             self.timeout_s.is_finite() && (0.05..=600.0).contains(&self.timeout_s),
             "--link-timeout {}: expected 0.05..600 s",
             self.timeout_s
         );
+        Ok(())
+    }
+
+    /// Applies these options to `opts`.
+    pub fn apply(&self, opts: ConnectOptions) -> anyhow::Result<ConnectOptions> {
+        self.check()?;
         let mut opts = self.mavlink.apply(self.zenoh.apply(opts)?)?;
         opts.timeout = std::time::Duration::from_secs_f64(self.timeout_s);
         Ok(opts)

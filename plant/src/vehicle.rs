@@ -494,7 +494,7 @@ mod tests {
         vf.linear_damping.Y_v = 6.22;
         let err = Params::new(vf, "v.toml").unwrap_err().to_string();
         assert!(
-            err.starts_with("v.toml: linear_damping.Y_v = 6.22: expected a finite number <= 0"),
+            err.starts_with("v.toml: linear_damping.Y_v = 6.22: expected a number in [-1e5, 0]"),
             "{err}"
         );
 

@@ -68,13 +68,8 @@ struct McBench {
 
 fn montecarlo(b: &McBench, cancel: &CancelToken) -> anyhow::Result<()> {
     use tether_autopilot::experiments::{CurrentEstimate, McScenario};
-    anyhow::ensure!(
-        b.trials > 0 && b.runs > 0,
-        "--trials and --runs must be > 0"
-    );
-    crate::cmd::experiment::check_seconds("--seconds", b.seconds)?;
     let s = b.control.setup(cancel)?;
-    let bar = indicatif::ProgressBar::hidden();
+    let bar = crate::cmd::experiment::progress((b.runs * b.trials) as u64, "bench trials", b.json);
     let mut walls = Vec::with_capacity(b.runs);
     for _ in 0..b.runs {
         let t0 = Instant::now();
@@ -89,6 +84,7 @@ fn montecarlo(b: &McBench, cancel: &CancelToken) -> anyhow::Result<()> {
         )?;
         walls.push(t0.elapsed().as_secs_f64());
     }
+    bar.finish_and_clear();
     let wall = median(&walls);
     let sim_s = b.trials as f64 * 6.0 * b.seconds;
     let trials_per_s = b.trials as f64 / wall;
@@ -176,6 +172,17 @@ struct PlantBench {
 
 /// Runs `tether bench`.
 pub fn run(cmd: &BenchCmd, cancel: &CancelToken) -> anyhow::Result<std::process::ExitCode> {
+    check(&cmd.target, cancel)?;
+    if crate::cli::stop_after_checks() {
+        return Ok(std::process::ExitCode::SUCCESS);
+    }
+    if matches!(
+        cmd.target,
+        BenchTarget::Plant(_) | BenchTarget::Controller(_)
+    ) {
+        // Timed tight loops with nothing to save: a signal ends them at once.
+        crate::cmd::record::exit_at_first_signal();
+    }
     match &cmd.target {
         BenchTarget::Plant(b) => plant(b)?,
         BenchTarget::Montecarlo(b) => montecarlo(b, cancel)?,
@@ -187,13 +194,64 @@ pub fn run(cmd: &BenchCmd, cancel: &CancelToken) -> anyhow::Result<std::process:
     Ok(std::process::ExitCode::SUCCESS)
 }
 
+/// The most `--runs` of a bench (the median of a hundred is steady).
+const MAX_RUNS: usize = 100;
+
+/// The most `--steps` / `--iterations` per run (≈ 5 min of plant steps on one core).
+const MAX_ITERATIONS: u64 = 1_000_000_000;
+
+/// `flag`'s count in `1..=max`.
+fn check_count<T: PartialOrd + From<u8> + std::fmt::Display + Copy>(
+    flag: &str,
+    v: T,
+    max: T,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        v >= T::from(1u8) && v <= max,
+        "{flag} {v}: expected 1..={max}"
+    );
+    Ok(())
+}
+
+/// Every bench's options, before any runs.
+fn check(target: &BenchTarget, cancel: &CancelToken) -> anyhow::Result<()> {
+    use crate::cmd::experiment::{check_seconds, check_trials};
+    match target {
+        BenchTarget::Plant(b) => {
+            check_count("--steps", b.steps, MAX_ITERATIONS)?;
+            check_count("--runs", b.runs, MAX_RUNS)?;
+            b.vehicle.load()?;
+        }
+        BenchTarget::Controller(b) => {
+            check_count("--iterations", b.iterations, MAX_ITERATIONS)?;
+            check_count("--runs", b.runs, MAX_RUNS)?;
+        }
+        BenchTarget::Recording(b) => {
+            check_seconds("--seconds", b.seconds)?;
+            check_count("--events", b.events, 10_000_000)?;
+        }
+        BenchTarget::Link(b) => check_count("--exchanges", b.exchanges, 1_000_000)?,
+        BenchTarget::Montecarlo(b) => {
+            check_trials(b.trials)?;
+            check_count("--runs", b.runs, MAX_RUNS)?;
+            check_seconds("--seconds", b.seconds)?;
+            b.control.setup(cancel)?;
+        }
+        BenchTarget::Pilot(b) => {
+            if !(b.seconds.is_finite() && (2.0..=3600.0).contains(&b.seconds)) {
+                anyhow::bail!("--seconds {}: expected 2..3600", b.seconds);
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The median of `v` ([`quantile_linear`] at 0.5: the mean of the middle two of an even count).
 fn median(v: &[f64]) -> f64 {
     quantile_linear(v.iter().copied(), 0.5)
 }
 
 fn plant(b: &PlantBench) -> anyhow::Result<()> {
-    anyhow::ensure!(b.steps > 0 && b.runs > 0, "--steps and --runs must be > 0");
     let params = b.vehicle.load()?;
     let env = Environment::with_current(Vector3::new(0.2, -0.1, 0.05));
     // Thrusters at mixed commands: the vehicle accelerates, rotates about all axes and keeps
@@ -298,10 +356,6 @@ fn recording(b: &RecordingBench, cancel: &CancelToken) -> anyhow::Result<()> {
 
     use crate::cmd::experiment::{Setup, run_steps, run_steps_recorded};
 
-    anyhow::ensure!(
-        b.seconds > 0.0 && b.events > 0,
-        "--seconds and --events must be > 0"
-    );
     let dir = std::env::temp_dir().join(format!("tether-bench-recording-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let setup = Setup {
@@ -451,11 +505,6 @@ fn pilot_script(seconds: f64) -> Vec<crate::pilot::script::TimedEvent> {
 fn link(b: &LinkBench, cancel: &CancelToken) -> anyhow::Result<()> {
     use std::time::Duration;
     use tether_transport::{LinkSpec, ZenohLink};
-    anyhow::ensure!(
-        (1..=1_000_000).contains(&b.exchanges),
-        "--exchanges {}: expected 1..1000000",
-        b.exchanges
-    );
     if let LinkSpec::Mavlink { address } = &b.link {
         return mavlink_link(b, address);
     }
@@ -595,9 +644,6 @@ fn pilot(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
     use tether_autopilot::LoopConfig;
     use tether_autopilot::{ControllerKind, ControllerSpec};
     use tether_transport::{EmbeddedSim, SimConfig};
-    if !(b.seconds.is_finite() && (2.0..=3600.0).contains(&b.seconds)) {
-        anyhow::bail!("--seconds {}: expected 2..3600", b.seconds);
-    }
     let plant = tether_plant::Params::bluerov2_heavy();
     let spec = ControllerSpec::thesis(ControllerKind::ModelBased);
     let cfg = LoopConfig::default();
@@ -624,6 +670,7 @@ fn pilot(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
     ))?;
     let script = pilot_script(b.seconds);
     let events = script.len();
+    let bar = crate::clock_bar::ClockBar::start(b.seconds, "bench pilot", b.json);
     let report = live::run(
         Box::new(link),
         core,
@@ -639,6 +686,7 @@ fn pilot(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
             on_hangup: live::OnHangup::Disarm,
         },
     )?;
+    drop(bar);
     let (l, j) = (&report.input_to_command, &report.tick_jitter);
     if b.json {
         let mut v = serde_json::to_value(&report)?;

@@ -2,6 +2,7 @@
 //! conversion of a closed-loop tick into a [`Frame`], and Ctrl-C handling.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
@@ -10,6 +11,16 @@ use tether_plant::{Params, ThrustCurve};
 use tether_recordings::recorder::{SeriesMode, parse_rerun_arg};
 use tether_recordings::{Frame, NavFrame, Recorder, SinkSpec};
 use tether_transport::{CancelToken, StopReason};
+
+/// Set by [`exit_at_first_signal`].
+static EXIT_AT_FIRST_SIGNAL: AtomicBool = AtomicBool::new(false);
+
+/// For a command with nothing to finish or save (a bench measuring in a tight loop): the first
+/// SIGINT/SIGTERM/SIGHUP ends the process at once (exit 130) instead of asking the command to
+/// stop at its next check.
+pub fn exit_at_first_signal() {
+    EXIT_AT_FIRST_SIGNAL.store(true, Ordering::Relaxed);
+}
 
 /// Installs the handler of SIGINT, SIGTERM and SIGHUP on the named thread `tether-signals`:
 /// the first signal cancels `cancel` (SIGHUP with [`StopReason::HangUp`]) and the running loop
@@ -28,7 +39,8 @@ pub fn install_signal_handler(cancel: &CancelToken) -> anyhow::Result<()> {
                 } else {
                     StopReason::Signal
                 };
-                if token.cancel(reason) {
+                if token.cancel(reason) || EXIT_AT_FIRST_SIGNAL.load(Ordering::Relaxed) {
+                    eprintln!("stopped by signal");
                     std::process::exit(130);
                 }
             }

@@ -70,6 +70,9 @@ pub fn run(cmd: &ReviewCmd) -> anyhow::Result<ExitCode> {
             }
         }
     }
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     if cmd.open {
         for f in &cmd.files {
             std::process::Command::new("rerun")

@@ -154,6 +154,16 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
              is recorded by the console flying it (`tether pilot --rrd`)"
         );
     }
+    if !(cmd.command_timeout.is_finite() && (0.01..=3600.0).contains(&cmd.command_timeout)) {
+        bail!(
+            "--command-timeout {}: expected seconds in [0.01, 3600]",
+            cmd.command_timeout
+        );
+    }
+    if !(cmd.telemetry_hz.is_finite() && (0.1..=1000.0).contains(&cmd.telemetry_hz)) {
+        bail!("--telemetry-hz {}: expected 0.1..1000", cmd.telemetry_hz);
+    }
+    crate::args::check_pose("--eta0", &cmd.eta0)?;
     if let Some(address) = &cmd.mavlink {
         return run_mavlink(cmd, address, cancel);
     }
@@ -163,15 +173,6 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     let Some(vehicle_id) = cmd.vehicle_id.clone() else {
         bail!("tether sim --zenoh needs --vehicle-id ID");
     };
-    if !(cmd.command_timeout.is_finite() && cmd.command_timeout > 0.0) {
-        bail!(
-            "--command-timeout {}: expected seconds > 0",
-            cmd.command_timeout
-        );
-    }
-    if !(cmd.telemetry_hz.is_finite() && (0.1..=1000.0).contains(&cmd.telemetry_hz)) {
-        bail!("--telemetry-hz {}: expected 0.1..1000", cmd.telemetry_hz);
-    }
     let plant = cmd.vehicle.load()?;
     let mut sim = SimConfig::new(plant, State::at_rest(&Vector6::from(cmd.eta0)));
     sim.env = Environment::with_current(Vector3::from(cmd.current));
@@ -204,6 +205,9 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         sim,
         telemetry_hz: cmd.telemetry_hz,
     };
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     let status = zenoh::serve(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
         .with_context(|| format!("serving vehicle {vehicle_id}"))?;
     eprintln!(
@@ -248,6 +252,9 @@ fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Res
         params,
         position: !cmd.no_position,
     };
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     let stats = serve_mavlink(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
         .with_context(|| format!("MAVLink vehicle on {address}"))?;
     eprintln!(
@@ -277,6 +284,15 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
                 .with_context(|| format!("--instance {}: port out of range", cmd.instance))?,
         )
     };
+    if !(1..=1_000_000).contains(&cmd.trace_every) {
+        bail!(
+            "--trace-every {}: expected 1..=1000000 physics steps",
+            cmd.trace_every
+        );
+    }
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     let logger = match cmd
         .record
         .start(&format!("ardupilot-json-{}", cmd.instance), &sim.plant)?
@@ -288,7 +304,7 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
         bind: std::net::SocketAddr::from(([127, 0, 0, 1], port)),
         sim,
         trace: cmd.trace.clone(),
-        trace_every: cmd.trace_every.max(1),
+        trace_every: cmd.trace_every,
         control,
         // 100 Hz at SITL's default 1200 Hz physics.
         observe_every: 12,

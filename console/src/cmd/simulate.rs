@@ -107,6 +107,12 @@ fn frame(
 /// The longest `--seconds`, s.
 const MAX_SECONDS: f64 = 1e6;
 
+/// The most plant steps of one run (`--seconds` / `--dt-ms`): ≈ 5 min at 3.5·10⁶ steps/s.
+const MAX_STEPS: f64 = 1e9;
+
+/// The largest `--wrench` component, N or N·m.
+const MAX_WRENCH: f64 = 1000.0;
+
 /// The flags' ranges: a run time, a step of at most 100 ms, fractions in [0, 1), thruster
 /// commands in −1..1.
 fn check_args(cmd: &SimulateCmd) -> anyhow::Result<()> {
@@ -116,8 +122,27 @@ fn check_args(cmd: &SimulateCmd) -> anyhow::Result<()> {
             cmd.seconds
         );
     }
-    if !(cmd.dt_ms.is_finite() && cmd.dt_ms > 0.0 && cmd.dt_ms <= 100.0) {
-        bail!("--dt-ms {}: expected a number in (0, 100]", cmd.dt_ms);
+    if !(cmd.dt_ms.is_finite() && cmd.dt_ms >= 0.01 && cmd.dt_ms <= 100.0) {
+        bail!("--dt-ms {}: expected a step in [0.01, 100] ms", cmd.dt_ms);
+    }
+    let steps = cmd.seconds / (cmd.dt_ms / 1000.0);
+    if steps > MAX_STEPS {
+        bail!(
+            "--seconds {} at --dt-ms {}: {steps:.3e} steps, more than {MAX_STEPS:e} (≈ 5 min of wall clock)",
+            cmd.seconds,
+            cmd.dt_ms
+        );
+    }
+    crate::args::check_pose("--eta", &cmd.eta)?;
+    crate::args::check_velocity("--nu", &cmd.nu)?;
+    if let Some(w) = cmd.wrench
+        && let Some(i) = w.iter().position(|x| x.abs() > MAX_WRENCH)
+    {
+        bail!(
+            "--wrench: component {} = {} is outside ±{MAX_WRENCH} N (N·m): five times the eight thrusters' together",
+            i + 1,
+            w[i]
+        );
     }
     for (flag, v) in [
         ("--uncertainty", cmd.uncertainty),
@@ -230,12 +255,15 @@ pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::proce
     let dt_s = cmd.dt_ms / 1000.0;
     let steps = (cmd.seconds / dt_s).round() as u64;
     let start = State::from_eta(&Vector6::from(cmd.eta), &Vector6::from(cmd.nu));
+    let mut sim = Simulator::new(params.clone(), env, start, dt_s)?;
+    if crate::cli::stop_after_checks() {
+        return Ok(std::process::ExitCode::SUCCESS);
+    }
 
     let bar = progress_bar(steps, cmd.json);
     let mut recorder = cmd.record.start("simulate", &params)?;
     let every = ((RECORD_PERIOD_S / dt_s).round() as u64).max(1);
     let wall = Instant::now();
-    let mut sim = Simulator::new(params.clone(), env, start, dt_s)?;
     let chunk = 100_000;
     let mut done = 0;
     if let Some(r) = recorder.as_mut() {

@@ -236,7 +236,7 @@ fn print_table(params: &[Parameter]) {
 const PITCH_ON_ESTIMATES: &str = "note: M_q and M_qq on estimates are not identified: the free vehicle's static pitch levels tumble it through θ = ±90°, where the held roll and yaw (ZYX angles) are singular; identify pitch damping on the restrained rig (the masses hold).";
 
 /// Runs `tether sysid`.
-pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
+pub fn run(cmd: &SysidCmd, cancel: &tether_transport::CancelToken) -> anyhow::Result<ExitCode> {
     let wall = Instant::now();
     let dofs = crate::cmd::experiment::parse_dofs(&cmd.dof)?;
     let nominal = cmd.vehicle.load()?;
@@ -245,15 +245,14 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
         Some(f) => bail!("--uncertainty {f}: expected a fraction in 0..1"),
         None => nominal.clone(),
     };
-    let threads = match cmd.threads {
-        Some(0) => bail!("--threads 0: expected at least 1"),
-        Some(n) => n,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
+    let threads = crate::cmd::experiment::threads_or_all_cores(cmd.threads)?;
     let nav = navigation(cmd, &nominal)?;
     let rig = rig(cmd, nav.as_ref())?;
     if cmd.from.is_some() && nav.is_some() {
         bail!("--from with --sensors: logged data carry their own measurements");
+    }
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
     }
     let (params, skipped, source) = match &cmd.from {
         Some(from) => from_logs(cmd, from, &plant, &dofs)?,
@@ -269,7 +268,11 @@ pub fn run(cmd: &SysidCmd) -> anyhow::Result<ExitCode> {
                     n.spec.label()
                 ))
             );
-            let params = simulated(cmd, &plant, &dofs, rig, nav.as_ref(), threads)?;
+            let Some(params) = simulated(cmd, &plant, &dofs, rig, nav.as_ref(), threads, cancel)?
+            else {
+                eprintln!("stopped by signal before the identification finished; nothing written");
+                return Ok(ExitCode::from(130));
+            };
             (params, Vec::new(), source)
         }
     };
@@ -395,7 +398,7 @@ fn from_logs(
 }
 
 /// The parameters identified on the simulated rig, one DoF per worker, and the thrusters'
-/// bollard pull with `--thrusters`.
+/// bollard pull with `--thrusters`. `None` when `cancel` stopped it (between DoFs).
 fn simulated(
     cmd: &SysidCmd,
     plant: &Params,
@@ -403,7 +406,8 @@ fn simulated(
     rig: Rig,
     nav: Option<&sysid::SysidNavigation>,
     threads: usize,
-) -> anyhow::Result<Vec<Parameter>> {
+    cancel: &tether_transport::CancelToken,
+) -> anyhow::Result<Option<Vec<Parameter>>> {
     let mut params = Vec::new();
     let noise = if cmd.noise {
         SensorNoise::REALISTIC
@@ -414,10 +418,18 @@ fn simulated(
     let results = crate::parallel::map_indexed(
         dofs.len(),
         threads,
-        |k| sysid::identify_dof_with(plant, dofs[k], rig, &noise, cmd.seed, nav),
+        |k| {
+            if cancel.is_cancelled() {
+                return Ok(None);
+            }
+            sysid::identify_dof_with(plant, dofs[k], rig, &noise, cmd.seed, nav).map(Some)
+        },
         || bar.inc(1),
     )?;
     bar.finish_and_clear();
+    let Some(results) = results.into_iter().collect::<Option<Vec<_>>>() else {
+        return Ok(None);
+    };
     for e in &results {
         params.extend(sysid::parameters(plant, e));
     }
@@ -425,7 +437,7 @@ fn simulated(
         let n = if cmd.noise { LOAD_CELL_NOISE_N } else { 0.0 };
         params.extend(sysid::bollard_pull(plant, n, cmd.seed)?);
     }
-    Ok(params)
+    Ok(Some(params))
 }
 
 /// `--write-vehicle`: the identified vehicle file (the plant's values where not identified),

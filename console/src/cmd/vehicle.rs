@@ -73,6 +73,9 @@ fn print_matrix<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(title: &str, m: &Matri
 
 pub fn run(cmd: &VehicleCmd) -> anyhow::Result<std::process::ExitCode> {
     let p = cmd.vehicle.load()?;
+    if crate::cli::stop_after_checks() {
+        return Ok(std::process::ExitCode::SUCCESS);
+    }
     if cmd.json {
         println!("{}", serde_json::to_string_pretty(&vehicle_json(&p))?);
         return Ok(std::process::ExitCode::SUCCESS);
@@ -110,8 +113,8 @@ pub fn run(cmd: &VehicleCmd) -> anyhow::Result<std::process::ExitCode> {
     }
     let c = p.thrust_curve();
     println!(
-        "  thrust curve {:?}: {:.1} N forward / {:.1} N reverse per thruster",
-        c.kind,
+        "  thrust curve {}: {:.1} N forward / {:.1} N reverse per thruster",
+        serde_json::to_value(c.kind)?.as_str().unwrap_or("?"),
         c.max_positive_n(),
         c.max_negative_n()
     );

@@ -27,6 +27,9 @@ pub fn run(cmd: &VehiclesCmd) -> anyhow::Result<ExitCode> {
     if !(cmd.timeout.is_finite() && cmd.timeout > 0.0 && cmd.timeout <= 60.0) {
         anyhow::bail!("--timeout {}: expected seconds in (0, 60]", cmd.timeout);
     }
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     let list = zenoh::list_vehicles(&cmd.zenoh.options(), Duration::from_secs_f64(cmd.timeout))?;
     if cmd.json {
         println!("{}", serde_json::to_string_pretty(&list)?);

@@ -346,8 +346,16 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
         (None, Some(v)) => deg(v),
         (None, None) => [0.0, 0.0, 10.0, 0.0, 0.0, 0.0],
     };
-    if !finite(&eta0) {
-        return Err(top("eta0", "must be finite".into()));
+    let eta0_given = raw.eta0.or(raw.eta0_deg);
+    if let Some(why) =
+        eta0_given.and_then(|p| crate::args::pose_problem(&p, raw.eta0_deg.is_some()))
+    {
+        let key = if raw.eta0_deg.is_some() {
+            "eta0_deg"
+        } else {
+            "eta0"
+        };
+        return Err(top(key, why));
     }
     let link: LinkSpec = match raw.link {
         None => LinkSpec::Sim,

@@ -71,6 +71,8 @@ simulator on its own thread at wall-clock speed.";
 enum Outcome {
     Ran(Box<MissionRun>, serde_json::Value),
     Invalid(String),
+    /// `--check-args`: the mission and the options are valid; nothing ran.
+    Checked,
 }
 
 fn run_one(
@@ -120,6 +122,9 @@ fn run_one(
             LinkClock::Lockstep
         },
     ))?;
+    if crate::cli::stop_after_checks() {
+        return Ok(Outcome::Checked);
+    }
     let mut link = match connect(&spec, &opts) {
         Ok(l) => l,
         Err(e @ (LinkError::Unsupported { .. } | LinkError::BadSpec { .. })) => {
@@ -265,6 +270,11 @@ pub fn run(cmd: &RunCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
                     }
                     reports.push(j);
                 }
+                Outcome::Checked => {
+                    if !cmd.json {
+                        println!("VALID {}", f.display());
+                    }
+                }
                 Outcome::Invalid(e) => {
                     invalid += 1;
                     if !cmd.json {
@@ -301,6 +311,7 @@ pub fn run(cmd: &RunCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     };
     let wall = Instant::now();
     match run_one(path, cmd, cmd.rrd.as_deref(), tty && !cmd.json, cancel)? {
+        Outcome::Checked => Ok(ExitCode::SUCCESS),
         Outcome::Invalid(e) => {
             eprintln!("error: invalid mission: {e}");
             Ok(ExitCode::from(2))

@@ -410,7 +410,10 @@ impl PilotCore {
                 let n = button.sdl_index();
                 self.event(
                     Level::Info,
-                    format!("{button:?} (button {n}) to the vehicle: its BTN{n}_FUNCTION"),
+                    format!(
+                        "{} (button {n}) to the vehicle: its BTN{n}_FUNCTION",
+                        super::input::file_word(&button)
+                    ),
                 );
                 true
             }

@@ -131,6 +131,9 @@ fn default_viewer(record: &RecordArgs, cmd: &PilotCmd) -> Option<SinkSpec> {
     (display && on_path).then_some(SinkSpec::Spawn)
 }
 
+/// The longest `--duration`, s: a week.
+pub const MAX_DURATION_S: f64 = 7.0 * 24.0 * 3600.0;
+
 /// Exit status of a session that ended because its terminal went away (128 + SIGHUP).
 pub const HANGUP_EXIT: u8 = 129;
 
@@ -145,10 +148,14 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     if let Some(d) = cmd.duration
-        && !(d.is_finite() && d > 0.0)
+        && !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S)
     {
-        bail!("--duration {d}: expected seconds > 0");
+        bail!("--duration {d}: expected seconds in (0, {MAX_DURATION_S}] (a week)");
     }
+    if let Some(eta0) = &cmd.eta0 {
+        crate::args::check_pose("--eta0", eta0)?;
+    }
+    cmd.link_args.check()?;
     let setup = cmd
         .control
         .setup_or(tether_autopilot::ControllerKind::SlidingMode, cancel)?;
@@ -161,6 +168,9 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         bail!(
             "--headless without --realtime replays a script: give --input FILE (or add --realtime --duration S)"
         );
+    }
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
     }
     let (link, core) = connect_core(cmd, &setup, mapping, lockstep)?;
     if lockstep {
@@ -195,7 +205,13 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         cancel: cancel.clone(),
         on_hangup: cmd.on_hangup,
     };
+    // Headless for a given time: a bar of the wall clock (the terminal UI shows its own clock).
+    let bar = match (cmd.headless, cmd.duration) {
+        (true, Some(d)) => Some(crate::clock_bar::ClockBar::start(d, "pilot", cmd.json)),
+        _ => None,
+    };
     let report = live::run(link, core, logger, cfg)?;
+    drop(bar);
     if let Some(why) = &report.hangup {
         // The terminal is gone: no summary (stdout may be the dead terminal too). The reason
         // is in the recording's events; stderr gets it if it still goes somewhere.

@@ -40,8 +40,7 @@ pub fn parse(reader: impl BufRead, file: &str) -> anyhow::Result<Vec<TimedEvent>
         if text.is_empty() || text.starts_with('#') {
             continue;
         }
-        let ev: TimedEvent = serde_json::from_str(text)
-            .with_context(|| format!("{file}:{n}: not an input event"))?;
+        let ev = event_of(text).map_err(|why| anyhow::anyhow!("{file}:{n}: {why}"))?;
         if !(ev.t_s.is_finite() && (0.0..=MAX_T_S).contains(&ev.t_s)) {
             bail!(
                 "{file}:{n}: t_s = {}: expected a time in 0..{MAX_T_S} s",
@@ -60,6 +59,38 @@ pub fn parse(reader: impl BufRead, file: &str) -> anyhow::Result<Vec<TimedEvent>
         out.push(ev);
     }
     Ok(out)
+}
+
+/// One line's event, or why not, naming the key at fault where there is one (serde cannot:
+/// the event is flattened, and a number out of range fails before any key is known).
+fn event_of(text: &str) -> Result<TimedEvent, String> {
+    let v: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| match key_before(text, e.column()) {
+            Some(key) => format!("not an input event: {key}: {e}"),
+            None => format!("not an input event: {e}"),
+        })?;
+    serde_json::from_value::<TimedEvent>(v.clone()).map_err(|e| {
+        // The numeric key whose value, set to 0, makes the event valid is the one at fault.
+        let culprit = v.as_object().and_then(|m| {
+            m.iter().find(|(k, x)| {
+                let mut fixed = m.clone();
+                fixed.insert((*k).clone(), serde_json::json!(0));
+                x.is_number() && serde_json::from_value::<TimedEvent>(fixed.into()).is_ok()
+            })
+        });
+        match culprit {
+            Some((k, x)) => format!("not an input event: {k} = {x}: {e}"),
+            None => format!("not an input event: {e}"),
+        }
+    })
+}
+
+/// The JSON key whose value ends before column `col` (1-based) of `text`, if any.
+fn key_before(text: &str, col: usize) -> Option<&str> {
+    let head = text.get(..col.min(text.len()))?;
+    let colon = head.rfind("\":")?;
+    let open = head[..colon].rfind('"')?;
+    Some(&head[open + 1..colon])
 }
 
 /// Appends events to a script file as they happen (`--record-input`).

@@ -27,36 +27,68 @@ pub(super) type Hydrodynamics = (Vector6<f64>, Vector6<f64>, Vector6<f64>);
 /// M_RB, M_A, M, M⁻¹.
 pub(super) type MassMatrices = (Matrix6<f64>, Matrix6<f64>, Matrix6<f64>, Matrix6<f64>);
 
-/// `v` a finite number > 0.
+/// The largest mass, kg, weight or buoyancy, N (÷ 10), inertia, kg·m², force, N, and damping or
+/// added-mass magnitude a vehicle file may give: a work-class ROV's (≈ 5 t), ten times over.
+/// Beyond them a typo (an extra three zeros) is far likelier than a vehicle, and the model's
+/// time constants leave what the plant's RK4 step integrates.
+pub const MAX_MAGNITUDE: f64 = 1e5;
+
+/// The farthest a point of the vehicle (CG, CB, a thruster) may be from its origin, m.
+pub const MAX_LEVER_M: f64 = 10.0;
+
+/// `v` a finite number in (0, [`MAX_MAGNITUDE`]].
 fn positive(file: &str, key: &str, v: f64) -> Result<(), VehicleError> {
-    if v.is_finite() && v > 0.0 {
+    positive_up_to(file, key, v, MAX_MAGNITUDE)
+}
+
+/// `v` a finite number in (0, `max`].
+fn positive_up_to(file: &str, key: &str, v: f64, max: f64) -> Result<(), VehicleError> {
+    if v.is_finite() && v > 0.0 && v <= max {
         Ok(())
     } else {
-        Err(invalid(file, key, v, "expected a finite number > 0"))
+        Err(invalid(
+            file,
+            key,
+            v,
+            &format!("expected a number in (0, {max:e}] (a work-class ROV's ten times over)"),
+        ))
     }
 }
 
-/// Mass, weight, buoyancy and inertia > 0; CG and CB finite.
+/// Three coordinates within ±[`MAX_LEVER_M`].
+fn lever(file: &str, key: &str, v: &[f64; 3]) -> Result<(), VehicleError> {
+    if v.iter().all(|x| x.is_finite() && x.abs() <= MAX_LEVER_M) {
+        Ok(())
+    } else {
+        Err(invalid(
+            file,
+            key,
+            fmt_vec(v),
+            "expected three numbers within ±10 m of the vehicle's origin",
+        ))
+    }
+}
+
+/// Mass, weight, buoyancy and inertia in (0, 1e5]; CG and CB within 10 m of the origin.
 pub(super) fn rigid_body(rb: &RigidBody, file: &str) -> Result<(), VehicleError> {
     positive(file, "rigid_body.mass_kg", rb.mass_kg)?;
-    positive(file, "rigid_body.weight_n", rb.weight_n)?;
-    positive(file, "rigid_body.buoyancy_n", rb.buoyancy_n)?;
+    positive_up_to(
+        file,
+        "rigid_body.weight_n",
+        rb.weight_n,
+        10.0 * MAX_MAGNITUDE,
+    )?;
+    positive_up_to(
+        file,
+        "rigid_body.buoyancy_n",
+        rb.buoyancy_n,
+        10.0 * MAX_MAGNITUDE,
+    )?;
     for (i, v) in rb.inertia_kg_m2.iter().enumerate() {
         positive(file, &format!("rigid_body.inertia_kg_m2[{i}]"), *v)?;
     }
-    for (key, v) in [
-        ("rigid_body.r_g_m", &rb.r_g_m),
-        ("rigid_body.r_b_m", &rb.r_b_m),
-    ] {
-        if v.iter().any(|x| !x.is_finite()) {
-            return Err(invalid(
-                file,
-                key,
-                fmt_vec(v),
-                "expected three finite numbers (m)",
-            ));
-        }
-    }
+    lever(file, "rigid_body.r_g_m", &rb.r_g_m)?;
+    lever(file, "rigid_body.r_b_m", &rb.r_b_m)?;
     Ok(())
 }
 
@@ -67,12 +99,12 @@ pub(super) fn hydrodynamics(vf: &VehicleFile, file: &str) -> Result<Hydrodynamic
                        v: &Vector6<f64>|
      -> Result<(), VehicleError> {
         for (k, x) in keys.iter().zip(v.iter()) {
-            if !x.is_finite() || *x > 0.0 {
+            if !x.is_finite() || *x > 0.0 || *x < -MAX_MAGNITUDE {
                 return Err(invalid(
                     file,
                     format!("{section}.{k}"),
                     x,
-                    "expected a finite number <= 0 (SNAME sign: a positive value would feed energy in)",
+                    "expected a number in [-1e5, 0] (SNAME sign: a positive value would feed energy in)",
                 ));
             }
         }
@@ -95,6 +127,20 @@ pub(super) fn thrust_curve(tc: &ThrustCurve, file: &str) -> Result<(), VehicleEr
         ("thrust_curve.max_reverse_n", tc.max_reverse_n),
     ] {
         positive(file, key, v)?;
+    }
+    for (key, v) in [
+        ("thrust_curve.pwm_min_us", tc.pwm_min_us),
+        ("thrust_curve.pwm_neutral_us", tc.pwm_neutral_us),
+        ("thrust_curve.pwm_max_us", tc.pwm_max_us),
+    ] {
+        if !(500.0..=2500.0).contains(&v) {
+            return Err(invalid(
+                file,
+                key,
+                v,
+                "expected a pulse width in [500, 2500] µs (RC servo PWM)",
+            ));
+        }
     }
     if !(tc.pwm_min_us < tc.pwm_neutral_us && tc.pwm_neutral_us < tc.pwm_max_us) {
         return Err(invalid(
@@ -137,14 +183,7 @@ pub(super) fn thruster_geometry(
     let mut directions = [Vector3::zeros(); THRUSTER_COUNT];
     for (i, th) in thrusters.iter().enumerate() {
         let p = Vector3::from(th.position_m);
-        if p.iter().any(|x| !x.is_finite()) {
-            return Err(invalid(
-                file,
-                format!("thrusters[{i}].position_m"),
-                fmt_vec(&th.position_m),
-                "expected three finite numbers (m)",
-            ));
-        }
+        lever(file, &format!("thrusters[{i}].position_m"), &th.position_m)?;
         let d = Vector3::from(th.direction);
         let n = d.norm();
         if !n.is_finite() || (n - 1.0).abs() > 1e-6 {
@@ -183,7 +222,7 @@ pub(super) fn mass_matrices(
     if m.cholesky().is_none() {
         return Err(invalid(
             file,
-            "rigid_body",
+            "rigid_body (mass_kg, r_g_m, inertia_kg_m2) with added_mass",
             "mass and inertia",
             "expected M = M_RB + M_A positive definite (CG too far from the origin for the inertia?)",
         ));
@@ -191,7 +230,7 @@ pub(super) fn mass_matrices(
     let m_inv = m.try_inverse().ok_or_else(|| {
         invalid(
             file,
-            "rigid_body",
+            "rigid_body (mass_kg, r_g_m, inertia_kg_m2) with added_mass",
             "mass and inertia",
             "expected an invertible M",
         )

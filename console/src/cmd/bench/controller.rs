@@ -10,10 +10,6 @@ use super::{ControllerBench, THESIS_LINEAR_MS, THESIS_MODEL_BASED_MS, navigation
 
 pub(super) fn controller(b: &ControllerBench) -> anyhow::Result<()> {
     use tether_autopilot::{AllocationMethod, Allocator, ControllerKind, ControllerSpec};
-    anyhow::ensure!(
-        b.iterations > 0 && b.runs > 0,
-        "--iterations and --runs must be > 0"
-    );
     let params = tether_plant::Params::bluerov2_heavy();
     let input = tether_autopilot::fixtures::control_input();
     let mut results = Vec::new();

@@ -99,14 +99,8 @@ pub fn compare(a: &CompareArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode
     if a.trials == 0 || a.trials > 10_000 {
         bail!("--trials {}: expected 1..=10000", a.trials);
     }
-    for (flag, v) in [
-        ("--mc-seconds", a.mc_seconds),
-        ("--step-seconds", a.step_seconds),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("{flag} {v}: expected a number > 0");
-        }
-    }
+    super::check_seconds("--mc-seconds", a.mc_seconds)?;
+    super::check_seconds("--step-seconds", a.step_seconds)?;
     if a.controllers.is_empty() {
         bail!(
             "--controllers: expected at least one of linear, model-based, sliding-mode, model-based-dob"
@@ -116,6 +110,12 @@ pub fn compare(a: &CompareArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode
         if a.controllers[..i].contains(k) {
             bail!("--controllers: {k} is given twice");
         }
+    }
+    for &kind in &a.controllers {
+        setup_for(&a.control, kind, cancel)?;
+    }
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let t0 = Instant::now();

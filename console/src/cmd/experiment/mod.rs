@@ -207,15 +207,7 @@ impl NavigationArgs {
             })?),
             None => None,
         };
-        let ekf = match (self.navigation, &suite) {
-            (Some(n), _) => n == NavigationArg::Ekf,
-            (None, Some(s)) => !s.is_truth(),
-            (None, None) => false,
-        };
-        if !ekf {
-            return Ok(NavigationSpec::truth());
-        }
-        let suite = suite.unwrap_or_else(SensorSuite::full);
+        // Checked whether or not the EKF uses it: a bad value is a typo either way.
         if !(self.seabed_depth.is_finite()
             && self.seabed_depth > 0.0
             && self.seabed_depth <= 6000.0)
@@ -225,6 +217,15 @@ impl NavigationArgs {
                 self.seabed_depth
             );
         }
+        let ekf = match (self.navigation, &suite) {
+            (Some(n), _) => n == NavigationArg::Ekf,
+            (None, Some(s)) => !s.is_truth(),
+            (None, None) => false,
+        };
+        if !ekf {
+            return Ok(NavigationSpec::truth());
+        }
+        let suite = suite.unwrap_or_else(SensorSuite::full);
         let mut spec = NavigationSpec::ekf(suite).context("--navigation ekf")?;
         spec.seabed_depth_m = self.seabed_depth;
         Ok(spec)
@@ -305,7 +306,10 @@ impl Setup {
         "smc_phi": s.spec.smc.phi[0],
         "smc_k": s.spec.smc.k,
         "observer_gain": s.spec.observer_gain,
-        "derivative": format!("{:?}", s.spec.derivative),
+        "derivative": match s.spec.derivative {
+            Derivative::Velocity => "velocity".to_owned(),
+            Derivative::FilteredError { n } => format!("filtered (N = {n} 1/s)"),
+        },
         "rate_hz": s.cfg.controller_rate_hz,
         "plant_dt_s": s.cfg.plant_dt_s,
         "allocation": s.cfg.allocation.name(),
@@ -370,14 +374,18 @@ impl ControlArgs {
 
     /// [`Self::setup`] with `default` when `--controller` is not given.
     pub fn setup_or(&self, default: ControllerKind, cancel: &CancelToken) -> anyhow::Result<Setup> {
-        if !(self.lambda.is_finite() && self.lambda > 0.0) {
-            bail!("--lambda {}: expected a number > 0 (1/s)", self.lambda);
-        }
-        if !(self.derivative_n.is_finite() && self.derivative_n > 0.0) {
-            bail!(
-                "--derivative-n {}: expected a number > 0 (1/s)",
-                self.derivative_n
-            );
+        // Upper bounds far beyond useful gains (λ = 1, L = 5, Φ = 0.5 by default), short of
+        // the rates the 100 Hz loop cannot follow.
+        let gains = [
+            ("--lambda", self.lambda, 100.0, "1/s"),
+            ("--derivative-n", self.derivative_n, 10_000.0, "1/s"),
+            ("--smc-phi", self.smc_phi, 100.0, "m/s or rad/s"),
+            ("--observer-gain", self.observer_gain, 100.0, "1/s"),
+        ];
+        for (flag, v, max, unit) in gains {
+            if !(v.is_finite() && v > 0.0 && v <= max) {
+                bail!("{flag} {v}: expected a number in (0, {max}] {unit}");
+            }
         }
         let plant = self.vehicle.load()?;
         let model = match &self.model_vehicle {
@@ -386,17 +394,9 @@ impl ControlArgs {
             }
             None => plant.clone(),
         };
-        for (flag, v) in [
-            ("--smc-phi", self.smc_phi),
-            ("--observer-gain", self.observer_gain),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                bail!("{flag} {v}: expected a number > 0");
-            }
-        }
-        if !(self.smc_k_scale.is_finite() && self.smc_k_scale >= 0.0) {
+        if !(self.smc_k_scale.is_finite() && (0.0..=100.0).contains(&self.smc_k_scale)) {
             bail!(
-                "--smc-k-scale {}: expected a number >= 0 (0: no switching term)",
+                "--smc-k-scale {}: expected a number in [0, 100] (0: no switching term)",
                 self.smc_k_scale
             );
         }
@@ -429,11 +429,7 @@ impl ControlArgs {
             allocation: self.allocation,
         };
         cfg.substeps().context("--rate-hz and --plant-dt-ms")?;
-        let threads = match self.threads {
-            Some(0) => bail!("--threads 0: expected at least 1"),
-            Some(n) => n,
-            None => default_threads(),
-        };
+        let threads = threads_or_all_cores(self.threads)?;
         Ok(Setup {
             plant,
             spec,
@@ -482,13 +478,29 @@ pub(crate) fn check_trials(n: usize) -> anyhow::Result<()> {
 
 /// `--max-current V` of a study: a speed in 0..=3 m/s ([`crate::args::MAX_CURRENT_M_S`]).
 pub(crate) fn check_max_current(v: f64) -> anyhow::Result<()> {
+    check_max_current_flag("--max-current", v)
+}
+
+/// A current speed option `flag` in 0..=3 m/s ([`crate::args::MAX_CURRENT_M_S`]).
+pub(crate) fn check_max_current_flag(flag: &str, v: f64) -> anyhow::Result<()> {
     let max = crate::args::MAX_CURRENT_M_S;
     if !(v.is_finite() && (0.0..=max).contains(&v)) {
-        bail!(
-            "--max-current {v}: expected a speed in 0..={max} m/s (beyond any water a ROV meets)"
-        );
+        bail!("{flag} {v}: expected a speed in 0..={max} m/s (beyond any water a ROV meets)");
     }
     Ok(())
+}
+
+/// The most worker threads an option may ask for (`--threads`): far beyond any machine's cores,
+/// short of what the operating system refuses.
+pub const MAX_THREADS: usize = 1024;
+
+/// `--threads N`: 1..=[`MAX_THREADS`], or all cores when not given.
+pub(crate) fn threads_or_all_cores(threads: Option<usize>) -> anyhow::Result<usize> {
+    match threads {
+        Some(n) if (1..=MAX_THREADS).contains(&n) => Ok(n),
+        Some(n) => bail!("--threads {n}: expected 1..={MAX_THREADS}"),
+        None => Ok(default_threads()),
+    }
 }
 
 /// `--uncertainty`: a fraction of every hydrodynamic parameter, in [0, 1).
@@ -500,16 +512,18 @@ pub(crate) fn check_uncertainty(v: f64) -> anyhow::Result<()> {
     }
 }
 
-/// Tolerances (`--tolerance-m`, `--tolerance-rad`, …): finite and > 0.
+/// Tolerances (`--tolerance-m`, `--tolerance-rad`, …): in (0, 100] (m or rad; a wider one
+/// judges nothing).
 pub(crate) fn check_tolerances(tolerances: &[(&str, f64)]) -> anyhow::Result<()> {
     for (flag, v) in tolerances {
-        if !(v.is_finite() && *v > 0.0) {
-            bail!("{flag} {v}: expected a number > 0");
+        if !(v.is_finite() && *v > 0.0 && *v <= 100.0) {
+            bail!("{flag} {v}: expected a number in (0, 100]");
         }
     }
     Ok(())
 }
 
+/// A duration option `flag`: (0, 86400] s.
 pub(crate) fn check_seconds(flag: &str, v: f64) -> anyhow::Result<()> {
     if v.is_finite() && v > 0.0 && v <= 24.0 * 3600.0 {
         Ok(())

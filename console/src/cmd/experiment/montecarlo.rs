@@ -163,6 +163,9 @@ pub fn run(a: &McArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     check_seconds("--seconds", a.seconds)?;
     super::check_trials(a.trials)?;
     let s = a.control.setup(cancel)?;
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     if let Some(out) = &a.out {
         return run_part(a, &s, out);
     }

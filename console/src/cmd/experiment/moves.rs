@@ -118,6 +118,9 @@ fn check(a: &MovesArgs) -> anyhow::Result<()> {
 pub fn run(a: &MovesArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     check(a)?;
     let s = a.control.setup(cancel)?;
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     let spec = MovesSpec {
         trials: a.trials,
         seed: a.seed,

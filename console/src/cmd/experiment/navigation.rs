@@ -85,6 +85,9 @@ pub fn run(a: &NavArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         max_current_m_s: a.max_current,
         uncertainty: a.uncertainty,
     };
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     let bar = progress(a.trials as u64, "navigation", a.json);
     let t0 = Instant::now();
     let r = run_nav_consistency(&s.spec, &s.cfg, &s.plant, &study, &s.parallel(&bar))?;

@@ -55,10 +55,13 @@ pub fn run(a: &PathArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 2.0) {
         bail!("--speed {}: expected a speed in (0, 2] m/s", a.speed);
     }
-    if !(a.settle_s.is_finite() && a.settle_s >= 0.0) {
-        bail!("--settle-s {}: expected a number >= 0", a.settle_s);
+    if !(a.settle_s.is_finite() && (0.0..=86_400.0).contains(&a.settle_s)) {
+        bail!("--settle-s {}: expected seconds in [0, 86400]", a.settle_s);
     }
     let s = a.control.setup(cancel)?;
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     let bar = progress(1, "path", a.json);
     let r = match a.record.start(&format!("path {}", s.spec.kind), &s.plant)? {
         None => run_path(&s, a.current, a.speed, a.settle_s)?,

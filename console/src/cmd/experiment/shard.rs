@@ -70,7 +70,11 @@ pub fn mc_merge_json(m: &McMerge) -> Value {
 
 /// `tether experiment merge`.
 pub fn run_merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
-    let doc = match load(&a.parts)? {
+    let parts = load(&a.parts)?;
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
+    let doc = match parts {
         Parts::Sweep(parts) => {
             let m = merge_sweep(&parts)?;
             if !a.json {

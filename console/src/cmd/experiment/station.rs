@@ -69,6 +69,9 @@ pub fn run(a: &StationArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         ("--tolerance-rad", a.tolerance_rad),
     ])?;
     let s = a.control.setup(cancel)?;
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     let spec = StationSpec {
         trials: a.trials,
         seed: a.seed,

@@ -465,15 +465,36 @@ fn print_steps(
 }
 
 /// `tether experiment step`.
+/// The largest `--size` of a translation step, m: beyond it the step measures the allocation's
+/// speed limit over a long transit, not a step response.
+pub const MAX_STEP_M: f64 = 100.0;
+
+/// `--size`: non-zero, within ±[`MAX_STEP_M`] for translations and ±π rad for rotations (a
+/// larger turn is the same heading).
+fn check_step_size(size: f64, dofs: &[Dof]) -> anyhow::Result<()> {
+    let rotation = dofs.iter().any(|d| d.is_rotation());
+    let (max, unit) = if rotation {
+        (std::f64::consts::PI, "rad (a DoF stepped is a rotation)")
+    } else {
+        (MAX_STEP_M, "m")
+    };
+    if !(size.is_finite() && size != 0.0 && size.abs() <= max) {
+        bail!("--size {size}: expected a non-zero step within ±{max:.4} {unit}");
+    }
+    Ok(())
+}
+
 pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     check_seconds("--seconds", a.seconds)?;
-    if let Some(sz) = a.size
-        && !(sz.is_finite() && sz != 0.0)
-    {
-        bail!("--size {sz}: expected a non-zero number (m or rad)");
-    }
-    let s = a.control.setup(cancel)?;
     let dofs = parse_dofs(&a.dof)?;
+    if let Some(sz) = a.size {
+        check_step_size(sz, &dofs)?;
+    }
+    a.link_args.check()?;
+    let s = a.control.setup(cancel)?;
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     if let Some(l) = &a.link
         && *l != tether_transport::LinkSpec::Sim
     {

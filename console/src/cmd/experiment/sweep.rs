@@ -144,10 +144,18 @@ pub fn run_sweep(
 /// `tether experiment sweep`.
 pub fn run(a: &SweepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     check_seconds("--seconds", a.seconds)?;
-    if !(a.step.is_finite() && a.step > 0.0 && a.step <= a.max) {
-        bail!("--step {}: expected a number in (0, --max]", a.step);
+    super::check_max_current_flag("--max", a.max)?;
+    if !(a.step.is_finite() && a.step >= 0.001 && a.step <= a.max) {
+        bail!(
+            "--step {}: expected a current increment in [0.001, --max {}] m/s",
+            a.step,
+            a.max
+        );
     }
     let s = a.control.setup(cancel)?;
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
     if let Some(out) = &a.out {
         return run_part(a, &s, out);
     }

@@ -2,6 +2,7 @@
 //! armed, saturation, settling, cross-track, current estimate), at least one of them.
 
 use super::*;
+use crate::args::pose_problem;
 
 /// An error at key `key` of expectation `i`.
 type ExpectErr<'a> = dyn Fn(&str, String) -> MissionError + 'a;
@@ -90,8 +91,10 @@ fn window(e: &ExpectErr<'_>, x: &RawExpect, duration_s: f64) -> Result<Window, M
             format!("{t} must be within 0..duration_s ({duration_s})"),
         )),
         (None, Some(a), Some(b)) => Err(e(
-            "from_s",
-            format!("[{a}, {b}] must be an interval within 0..duration_s ({duration_s})"),
+            if in_range(a) { "to_s" } else { "from_s" },
+            format!(
+                "[from_s {a}, to_s {b}] must be an interval within 0..duration_s ({duration_s})"
+            ),
         )),
         _ => Err(e("at_s", "give at_s, or both from_s and to_s".into())),
     }
@@ -103,9 +106,25 @@ type ExpectedPose = (Option<(V6, V6)>, Option<V6>);
 /// The pose expected with its tolerance (radians inside), and the tolerance of `settled` when
 /// it is given without a pose (how far the pose may move).
 fn pose(e: &ExpectErr<'_>, x: &RawExpect) -> Result<ExpectedPose, MissionError> {
+    let eta_key = if x.eta_deg.is_some() {
+        "eta_deg"
+    } else {
+        "eta"
+    };
     let eta = match (x.eta, x.eta_deg) {
         (Some(_), Some(_)) => return Err(e("eta_deg", "give eta or eta_deg, not both".into())),
-        (a, b) => a.or(b.map(deg)),
+        (a, b) => {
+            let given = a.or(b);
+            if let Some(why) = given.and_then(|p| pose_problem(&p, b.is_some())) {
+                return Err(e(eta_key, why));
+            }
+            a.or(b.map(deg))
+        }
+    };
+    let tolerance_key = if x.tolerance_deg.is_some() {
+        "tolerance_deg"
+    } else {
+        "tolerance"
     };
     let tolerance = match (x.tolerance, x.tolerance_deg) {
         (Some(_), Some(_)) => {
@@ -119,15 +138,10 @@ fn pose(e: &ExpectErr<'_>, x: &RawExpect) -> Result<ExpectedPose, MissionError> 
     if let Some(t) = &tolerance
         && (!finite(t) || t.iter().any(|v| *v < 0.0))
     {
-        return Err(e("tolerance", format!("{t:?}: each >= 0")));
+        return Err(e(tolerance_key, format!("{t:?}: each >= 0")));
     }
     let eta = match (eta, tolerance) {
-        (Some(v), Some(t)) => {
-            if !finite(&v) {
-                return Err(e("eta", "must be finite".into()));
-            }
-            Some((v, t))
-        }
+        (Some(v), Some(t)) => Some((v, t)),
         (Some(_), None) => return Err(e("tolerance", "eta needs a tolerance".into())),
         (None, _) => None,
     };

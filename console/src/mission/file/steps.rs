@@ -2,6 +2,7 @@
 //! (current, uncertainty, outages: these need the simulator) and its command stop / resume.
 
 use super::*;
+use crate::args::pose_problem;
 
 /// An error at key `key` of step `i`.
 type StepErr<'a> = dyn Fn(&str, String) -> MissionError + 'a;
@@ -113,13 +114,28 @@ fn targets(e: &StepErr<'_>, s: &RawStep) -> Result<(Option<V6>, Option<Vec<V6>>)
     if goal.is_some() && waypoints.is_some() {
         return Err(e("waypoints", "give goal or waypoints, not both".into()));
     }
-    if goal.as_ref().is_some_and(|g| !finite(g)) {
-        return Err(e("goal", "must be finite".into()));
+    let degrees = s.goal_deg.is_some();
+    let given = s.goal.or(s.goal_deg);
+    if let Some(why) = given.and_then(|g| pose_problem(&g, degrees)) {
+        return Err(e(if degrees { "goal_deg" } else { "goal" }, why));
     }
-    if let Some(w) = &waypoints
-        && (w.is_empty() || w.iter().any(|p| !finite(p)))
-    {
-        return Err(e("waypoints", "at least one waypoint, all finite".into()));
+    let wp_degrees = s.waypoints_deg.is_some();
+    let wp_key = if wp_degrees {
+        "waypoints_deg"
+    } else {
+        "waypoints"
+    };
+    if let Some(w) = s.waypoints.as_ref().or(s.waypoints_deg.as_ref()) {
+        if w.is_empty() {
+            return Err(e(wp_key, "at least one waypoint".into()));
+        }
+        if let Some((i, why)) = w
+            .iter()
+            .enumerate()
+            .find_map(|(i, p)| pose_problem(p, wp_degrees).map(|why| (i, why)))
+        {
+            return Err(e(wp_key, format!("waypoint {}: {why}", i + 1)));
+        }
     }
     Ok((goal, waypoints))
 }

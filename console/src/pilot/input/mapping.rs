@@ -321,7 +321,9 @@ impl Mapping {
             for (table, m) in [("press", &b.press), ("shifted", &b.shifted)] {
                 if let Some(f) = m.get(&sh) {
                     return Err(MappingError(format!(
-                        "buttons.{table}: {sh:?} is the shift button, it cannot also be {f:?}"
+                        "buttons.{table}: {} is the shift button, it cannot also be {}",
+                        file_word(&sh),
+                        file_word(f)
                     )));
                 }
             }
@@ -351,6 +353,14 @@ impl Mapping {
     /// The pilot-gain step ([`PilotGain::step`]).
     pub fn gain_step(&self) -> f64 {
         self.shaping.pilot_gain().step()
+    }
+}
+
+/// A button or a function as the mapping file spells it (`south`, `mode_manual`).
+pub fn file_word<T: Serialize + std::fmt::Debug>(v: &T) -> String {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => s,
+        _ => format!("{v:?}"),
     }
 }
 
