@@ -174,4 +174,24 @@ mod tests {
                 .starts_with("component 1 (100 m/s) is outside ±3 m/s")
         );
     }
+
+    #[test]
+    fn poses_outside_the_water_column_are_named() {
+        assert_eq!(pose_problem(&[0.0, 0.0, 10.0, 0.0, 0.0, 3.0], false), None);
+        assert_eq!(
+            pose_problem(&[0.0, 0.0, 7000.0, 0.0, 0.0, 0.0], false).as_deref(),
+            Some("z = 7000 is outside [-10, 6000] m (NED z, depth)")
+        );
+        assert_eq!(
+            pose_problem(&[0.0, 0.0, 1.0, 0.0, 0.0, 400.0], true).as_deref(),
+            Some("ψ = 400 is outside [-360, 360] °")
+        );
+        assert!(pose_problem(&[f64::NAN, 0.0, 1.0, 0.0, 0.0, 0.0], false).is_some());
+        let e = check_pose("--eta0", &[0.0, 2e4, 1.0, 0.0, 0.0, 0.0]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--eta0: y = 20000 is outside [-10000, 10000] m"
+        );
+        assert!(check_velocity("--nu", &[0.0, 0.0, 11.0, 0.0, 0.0, 0.0]).is_err());
+    }
 }

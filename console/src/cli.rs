@@ -102,6 +102,13 @@ pub fn main() -> std::process::ExitCode {
         eprintln!("error: {e:#}");
         return std::process::ExitCode::from(2);
     }
+    if matches!(
+        cli.command,
+        Command::Vehicle(_) | Command::Review(_) | Command::Vehicles(_)
+    ) {
+        // Read-only commands with nothing to finish or save: a signal ends them at once.
+        record::exit_at_first_signal();
+    }
     let result = match cli.command {
         Command::Pilot(c) => pilot::run(&c, &cancel),
         Command::Run(c) => mission::run(&c, &cancel),

@@ -432,9 +432,9 @@ fn the_scripted_gamepad_flies_the_firmware_with_its_own_buttons() {
     let events = common::event_texts(&rrd);
     // The vehicle's own mapping did it; the console followed.
     let order = [
-        "Start (button 6) to the vehicle: its BTN6_FUNCTION",
+        "start (button 6) to the vehicle: its BTN6_FUNCTION",
         "vehicle MANUAL, armed",
-        "North (button 3) to the vehicle: its BTN3_FUNCTION",
+        "north (button 3) to the vehicle: its BTN3_FUNCTION",
         "vehicle ALT_HOLD, armed",
         "vehicle ALT_HOLD, disarmed",
     ];

@@ -389,7 +389,7 @@ fn pad_buttons_reach_the_vehicle_as_bits_and_its_own_layout_acts() {
     let events = common::event_texts(&rrd);
     let has = |s: &str| events.iter().any(|e| e.contains(s));
     assert!(
-        has("East (button 1) to the vehicle: its BTN1_FUNCTION"),
+        has("east (button 1) to the vehicle: its BTN1_FUNCTION"),
         "{events:?}"
     );
     assert!(has("vehicle ALT_HOLD, disarmed"), "{events:?}");

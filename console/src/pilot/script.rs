@@ -177,4 +177,27 @@ mod tests {
         let e = format!("{:#}", parse(bad.as_bytes(), "s.jsonl").unwrap_err());
         assert!(e.contains("s.jsonl:1") && e.contains("warp"), "{e}");
     }
+
+    #[test]
+    fn a_bad_number_in_a_script_names_its_key() {
+        let negative = "{\"t_s\": 0.5, \"kind\": \"button\", \"pad\": -1, \"button\": \"start\", \"pressed\": true}\n";
+        let e = parse(negative.as_bytes(), "s.jsonl")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("s.jsonl:1: not an input event: pad = -1: "),
+            "{e}"
+        );
+        let huge = "{\"t_s\": 1e999, \"kind\": \"action\", \"action\": \"arm\"}\n";
+        let e = parse(huge.as_bytes(), "s.jsonl").unwrap_err().to_string();
+        assert!(
+            e.starts_with("s.jsonl:1: not an input event: t_s: number out of range"),
+            "{e}"
+        );
+        assert_eq!(
+            key_before("{\"a\": 1, \"value\": 1e999}", 24),
+            Some("value")
+        );
+        assert_eq!(key_before("[1e999]", 6), None);
+    }
 }

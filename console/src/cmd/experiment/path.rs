@@ -52,8 +52,8 @@ pub fn run_path(
 
 /// `tether experiment path`.
 pub fn run(a: &PathArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
-    if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 2.0) {
-        bail!("--speed {}: expected a speed in (0, 2] m/s", a.speed);
+    if !(a.speed.is_finite() && (0.01..=2.0).contains(&a.speed)) {
+        bail!("--speed {}: expected a speed in [0.01, 2] m/s", a.speed);
     }
     if !(a.settle_s.is_finite() && (0.0..=86_400.0).contains(&a.settle_s)) {
         bail!("--settle-s {}: expected seconds in [0, 86400]", a.settle_s);
@@ -62,34 +62,38 @@ pub fn run(a: &PathArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     if crate::cli::stop_after_checks() {
         return Ok(ExitCode::SUCCESS);
     }
-    let bar = progress(1, "path", a.json);
-    let r = match a.record.start(&format!("path {}", s.spec.kind), &s.plant)? {
-        None => run_path(&s, a.current, a.speed, a.settle_s)?,
-        Some(mut rec) => {
-            let scenario = Scenario::in_current(s.plant.clone(), Vector3::from(a.current));
-            let curve = *s.plant.thrust_curve();
-            let mut failure = None;
-            let r = experiments::path_following_observed(
-                &s.spec,
-                &s.cfg,
-                &scenario,
-                a.speed,
-                a.settle_s,
-                &mut |v| {
-                    log_or_stop(
-                        rec.log_frame(&crate::cmd::record::frame_of(v, &curve, 0.0, 0)),
-                        &mut failure,
-                        &s.cancel,
-                    )
-                },
-            )?;
-            if let Some(e) = failure {
-                return Err(e.into());
-            }
-            rec.finish().context("closing the recording")?;
-            r
-        }
-    };
+    // The bar counts simulated seconds: the reference's arrival plus the settling time.
+    let arrival_s = tether_autopilot::reference::PathReference::new(
+        tether_autopilot::reference::thesis_path(),
+        a.speed,
+    )
+    .arrival_s();
+    let bar = progress((arrival_s + a.settle_s).ceil() as u64, "path (s)", a.json);
+    let scenario = Scenario::in_current(s.plant.clone(), Vector3::from(a.current));
+    let mut rec = a.record.start(&format!("path {}", s.spec.kind), &s.plant)?;
+    let curve = *s.plant.thrust_curve();
+    let mut failure = None;
+    let r = experiments::path_following_observed(
+        &s.spec,
+        &s.cfg,
+        &scenario,
+        a.speed,
+        a.settle_s,
+        &mut |v| {
+            bar.set_position(v.t_s as u64);
+            let logged = match rec.as_mut() {
+                Some(rec) => rec.log_frame(&crate::cmd::record::frame_of(v, &curve, 0.0, 0)),
+                None => Ok(()),
+            };
+            log_or_stop(logged, &mut failure, &s.cancel)
+        },
+    )?;
+    if let Some(e) = failure {
+        return Err(e.into());
+    }
+    if let Some(rec) = rec {
+        rec.finish().context("closing the recording")?;
+    }
     bar.finish_and_clear();
     if a.json {
         let mut doc = json!({
@@ -119,6 +123,13 @@ pub fn run(a: &PathArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             r.final_error_m,
             r.seconds
         );
+    }
+    if s.cancel.is_cancelled() {
+        eprintln!(
+            "stopped by signal at t = {:.1} s: the figures are of the path up to there",
+            r.seconds
+        );
+        return Ok(ExitCode::from(130));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -70,6 +70,8 @@ pub fn mc_merge_json(m: &McMerge) -> Value {
 
 /// `tether experiment merge`.
 pub fn run_merge(a: &MergeArgs) -> anyhow::Result<ExitCode> {
+    // Reads parts and writes one file at the end: a signal before then loses nothing.
+    crate::cmd::record::exit_at_first_signal();
     let parts = load(&a.parts)?;
     if crate::cli::stop_after_checks() {
         return Ok(ExitCode::SUCCESS);

@@ -21,8 +21,11 @@ pub(super) fn step(
     check_time(&e, s.at_s, duration_s, last_t)?;
     let (goal, waypoints) = targets(&e, &s)?;
     let speed_m_s = s.speed_m_s.unwrap_or(0.2);
-    if !(speed_m_s.is_finite() && speed_m_s > 0.0) {
-        return Err(e("speed_m_s", format!("{speed_m_s} must be > 0 m/s")));
+    if !(speed_m_s.is_finite() && (0.01..=2.0).contains(&speed_m_s)) {
+        return Err(e(
+            "speed_m_s",
+            format!("{speed_m_s} must be a speed in [0.01, 2] m/s (the vehicle's top is ≈ 1.5)"),
+        ));
     }
     let hold = hold_mask(&e, s.hold.as_deref())?;
     let mode = step_mode(
