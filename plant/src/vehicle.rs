@@ -22,7 +22,7 @@ pub const EMBEDDED_NAME: &str = "<embedded bluerov2_heavy.toml>";
 #[derive(Debug, thiserror::Error)]
 pub enum VehicleError {
     /// The file could not be read.
-    #[error("{file}: cannot read vehicle file: {source}")]
+    #[error("{file}: cannot read vehicle file")]
     Io {
         /// File path.
         file: String,

@@ -179,7 +179,7 @@ pub enum PartFile {
 #[derive(Debug, thiserror::Error)]
 pub enum ShardError {
     /// Not JSON, or without a format tag.
-    #[error("{file}: not a tether part file: {source}")]
+    #[error("{file}: not a tether part file")]
     NotAPart {
         /// The part file.
         file: String,
@@ -197,7 +197,7 @@ pub enum ShardError {
         format: String,
     },
     /// The tag is known but the body is not of that kind.
-    #[error("{file}: not a valid {format} file: {source}")]
+    #[error("{file}: not a valid {format} file")]
     Malformed {
         /// The part file.
         file: String,

@@ -94,9 +94,11 @@ fn run_one(
         Some(v) => match tether_plant::vehicle::load_vehicle_file(v) {
             Ok(p) => p,
             Err(e) => {
+                // `{:#}` of the chain: the error and its cause (an unreadable file's OS error).
                 return Ok(Outcome::Invalid(format!(
-                    "{}: vehicle: {e}",
-                    path.display()
+                    "{}: vehicle: {:#}",
+                    path.display(),
+                    anyhow::Error::new(e)
                 )));
             }
         },
