@@ -10,7 +10,10 @@
 //! sample of the accepted values for real.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
+mod bounds_files;
 mod common;
+
+use bounds_files::{FileCase, jsonl_variants, toml_variants};
 
 use std::any::TypeId;
 use std::path::{Path, PathBuf};
@@ -456,176 +459,6 @@ fn every_numeric_option_is_bounded_or_refused_by_name() {
     );
 }
 
-/// One step of a path into a TOML or JSON document.
-#[derive(Debug, Clone, PartialEq)]
-enum Seg {
-    Key(String),
-    Index(usize),
-}
-
-/// The path without array indices (`step[].at_s`): one case per key, not per array item.
-fn shape(path: &[Seg]) -> String {
-    path.iter()
-        .map(|s| match s {
-            Seg::Key(k) => format!(".{k}"),
-            Seg::Index(_) => "[]".to_owned(),
-        })
-        .collect()
-}
-
-/// The last key of `path`: what an error about it must name.
-fn last_key(path: &[Seg]) -> String {
-    path.iter()
-        .rev()
-        .find_map(|s| match s {
-            Seg::Key(k) => Some(k.clone()),
-            Seg::Index(_) => None,
-        })
-        .unwrap_or_default()
-}
-
-/// Every numeric leaf of a TOML document: (path, is an integer).
-fn toml_numbers(v: &toml::Value, path: &mut Vec<Seg>, out: &mut Vec<(Vec<Seg>, bool)>) {
-    match v {
-        toml::Value::Integer(_) => out.push((path.clone(), true)),
-        toml::Value::Float(_) => out.push((path.clone(), false)),
-        toml::Value::Table(t) => {
-            for (k, x) in t {
-                path.push(Seg::Key(k.clone()));
-                toml_numbers(x, path, out);
-                path.pop();
-            }
-        }
-        toml::Value::Array(a) => {
-            for (i, x) in a.iter().enumerate() {
-                path.push(Seg::Index(i));
-                toml_numbers(x, path, out);
-                path.pop();
-            }
-        }
-        _ => {}
-    }
-}
-
-fn toml_at<'a>(v: &'a mut toml::Value, path: &[Seg]) -> &'a mut toml::Value {
-    path.iter().fold(v, |v, s| match s {
-        Seg::Key(k) => v.get_mut(k.as_str()).unwrap(),
-        Seg::Index(i) => v.get_mut(*i).unwrap(),
-    })
-}
-
-/// The six values as TOML: integers stay integers where TOML can say so.
-fn toml_values(integer: bool) -> [toml::Value; 6] {
-    use toml::Value::{Float, Integer};
-    if integer {
-        [
-            Integer(0),
-            Integer(-1),
-            Float(1e12),
-            Float(f64::NAN),
-            Float(f64::INFINITY),
-            Integer(i64::MAX),
-        ]
-    } else {
-        [
-            Float(0.0),
-            Float(-1.0),
-            Float(1e12),
-            Float(f64::NAN),
-            Float(f64::INFINITY),
-            Float(i64::MAX as f64),
-        ]
-    }
-}
-
-/// A file one command reads, and every variant of it with one numeric key set to one value.
-struct FileCase {
-    file: PathBuf,
-    what: String,
-    key: String,
-}
-
-/// The variants of the TOML file `template`: each numeric key (the first of each shape, over
-/// every template) set to each value in turn, written to `dir`.
-fn toml_variants(kind: &str, templates: &[PathBuf], dir: &Path) -> Vec<FileCase> {
-    let mut seen = Vec::new();
-    let mut out = Vec::new();
-    for t in templates {
-        let doc: toml::Value =
-            toml::Value::Table(std::fs::read_to_string(t).unwrap().parse().unwrap());
-        let mut numbers = Vec::new();
-        toml_numbers(&doc, &mut Vec::new(), &mut numbers);
-        for (path, integer) in numbers {
-            let s = shape(&path);
-            if seen.contains(&s) {
-                continue;
-            }
-            seen.push(s.clone());
-            for (j, value) in toml_values(integer).into_iter().enumerate() {
-                let mut d = doc.clone();
-                let shown = value.to_string();
-                *toml_at(&mut d, &path) = value;
-                let file = dir.join(format!("{kind}-{}-{j}.toml", out.len()));
-                std::fs::write(&file, toml::to_string(&d).unwrap()).unwrap();
-                out.push(FileCase {
-                    what: format!(
-                        "{kind} {} with {s} = {shown}",
-                        t.file_name().unwrap().to_string_lossy()
-                    ),
-                    key: last_key(&path),
-                    file,
-                });
-            }
-        }
-    }
-    out
-}
-
-/// The variants of a JSON-lines input script: each numeric key of each event kind set to
-/// each value JSON can hold (NaN and ∞ cannot be written in JSON; 1e999 is the nearest).
-fn jsonl_variants(template: &Path, dir: &Path) -> Vec<FileCase> {
-    let text = std::fs::read_to_string(template).unwrap();
-    let lines: Vec<&str> = text.lines().collect();
-    let mut seen = Vec::new();
-    let mut out = Vec::new();
-    for (n, line) in lines.iter().enumerate() {
-        let Ok(serde_json::Value::Object(ev)) = serde_json::from_str(line) else {
-            continue;
-        };
-        let kind = ev
-            .get("kind")
-            .and_then(|k| k.as_str())
-            .unwrap_or("?")
-            .to_owned();
-        for (key, v) in &ev {
-            if !v.is_number() || seen.contains(&(kind.clone(), key.clone())) {
-                continue;
-            }
-            seen.push((kind.clone(), key.clone()));
-            for (j, value) in ["0", "-1", "1e12", "1e999", "-1e999", "9223372036854775807"]
-                .iter()
-                .enumerate()
-            {
-                let mut e = ev.clone();
-                e.insert(key.clone(), serde_json::Value::Null);
-                let edited = serde_json::to_string(&e)
-                    .unwrap()
-                    .replace(&format!("\"{key}\":null"), &format!("\"{key}\":{value}"));
-                let mut all: Vec<String> = lines.iter().map(|l| (*l).to_owned()).collect();
-                all[n] = edited;
-                let file = dir.join(format!("input-{}-{j}.jsonl", out.len()));
-                std::fs::write(&file, all.join("\n") + "\n").unwrap();
-                out.push(FileCase {
-                    what: format!("input script line {} ({kind}) with {key} = {value}", n + 1),
-                    key: key.clone(),
-                    file,
-                });
-            }
-        }
-    }
-    out
-}
-
 fn check_files(cases: &[FileCase], args: impl Fn(&str) -> Vec<String> + Sync) -> Vec<String> {
     run_all(cases, |c| {
         let a = args(c.file.to_str().unwrap());
@@ -802,6 +635,47 @@ fn accepted_extremes_run_or_stop_cleanly() {
         "{} of {} failed:\n{}",
         failures.len(),
         chosen.len(),
+        failures.join("\n")
+    );
+}
+
+/// `--check-args` stops where the checks end, so a value it refuses is refused by the real run
+/// too, with the same words: the checks are the run's own, not a copy.
+#[test]
+fn a_refused_value_is_refused_the_same_without_check_args() {
+    let fx = Fixtures::new("bounds-same");
+    let (_, cases) = option_cases(&fx);
+    let cases: Vec<Case> = cases.into_iter().filter(|c| runs_alone(&c.path)).collect();
+    let compared = AtomicUsize::new(0);
+    let failures = run_all(&cases, |c| {
+        let checked = run_bounded(&c.args, CHECK_TIMEOUT);
+        if checked.code != Some(2) {
+            return None;
+        }
+        compared.fetch_add(1, Ordering::Relaxed);
+        let args: Vec<String> = c
+            .args
+            .iter()
+            .filter(|a| *a != "--check-args")
+            .cloned()
+            .collect();
+        let real = run_interrupted(&args, Some(RUN_FOR), RUN_FOR + STOP_WITHIN);
+        (real.code != Some(2) || real.stderr != checked.stderr).then(|| {
+            format!(
+                "{}: --check-args said {:?} (exit 2), the run {:?} (exit {:?})",
+                c.what,
+                checked.stderr.trim(),
+                real.stderr.trim(),
+                real.code
+            )
+        })
+    });
+    let compared = compared.into_inner();
+    assert!(compared >= 500, "only {compared} refusals compared");
+    assert!(
+        failures.is_empty(),
+        "{} of {compared} differ:\n{}",
+        failures.len(),
         failures.join("\n")
     );
 }

@@ -13,10 +13,12 @@ use tether_transport::CancelToken;
 
 use crate::args::VehicleArgs;
 
+mod check;
 /// Measure performance on one core of this machine.
 mod controller;
 mod navigation;
 
+use check::check;
 use controller::controller;
 
 #[derive(Debug, Args)]
@@ -194,58 +196,6 @@ pub fn run(cmd: &BenchCmd, cancel: &CancelToken) -> anyhow::Result<std::process:
     Ok(std::process::ExitCode::SUCCESS)
 }
 
-/// The most `--runs` of a bench (the median of a hundred is steady).
-const MAX_RUNS: usize = 100;
-
-/// The most `--steps` / `--iterations` per run (≈ 5 min of plant steps on one core).
-const MAX_ITERATIONS: u64 = 1_000_000_000;
-
-/// `flag`'s count in `1..=max`.
-fn check_count<T: PartialOrd + From<u8> + std::fmt::Display + Copy>(
-    flag: &str,
-    v: T,
-    max: T,
-) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        v >= T::from(1u8) && v <= max,
-        "{flag} {v}: expected 1..={max}"
-    );
-    Ok(())
-}
-
-/// Every bench's options, before any runs.
-fn check(target: &BenchTarget, cancel: &CancelToken) -> anyhow::Result<()> {
-    use crate::cmd::experiment::{check_seconds, check_trials};
-    match target {
-        BenchTarget::Plant(b) => {
-            check_count("--steps", b.steps, MAX_ITERATIONS)?;
-            check_count("--runs", b.runs, MAX_RUNS)?;
-            b.vehicle.load()?;
-        }
-        BenchTarget::Controller(b) => {
-            check_count("--iterations", b.iterations, MAX_ITERATIONS)?;
-            check_count("--runs", b.runs, MAX_RUNS)?;
-        }
-        BenchTarget::Recording(b) => {
-            check_seconds("--seconds", b.seconds)?;
-            check_count("--events", b.events, 10_000_000)?;
-        }
-        BenchTarget::Link(b) => check_count("--exchanges", b.exchanges, 1_000_000)?,
-        BenchTarget::Montecarlo(b) => {
-            check_trials(b.trials)?;
-            check_count("--runs", b.runs, MAX_RUNS)?;
-            check_seconds("--seconds", b.seconds)?;
-            b.control.setup(cancel)?;
-        }
-        BenchTarget::Pilot(b) => {
-            if !(b.seconds.is_finite() && (2.0..=3600.0).contains(&b.seconds)) {
-                anyhow::bail!("--seconds {}: expected 2..3600", b.seconds);
-            }
-        }
-    }
-    Ok(())
-}
-
 /// The median of `v` ([`quantile_linear`] at 0.5: the mean of the middle two of an even count).
 fn median(v: &[f64]) -> f64 {
     quantile_linear(v.iter().copied(), 0.5)
@@ -321,7 +271,14 @@ struct ControllerBench {
 const THESIS_LINEAR_MS: f64 = 0.656;
 const THESIS_MODEL_BASED_MS: f64 = 1.563;
 
-fn time_ns(iterations: u64, runs: usize, mut f: impl FnMut(u64)) -> f64 {
+/// The median over `runs` runs of `iterations` calls of `f`, ns per call; `bar` counts one per
+/// timed item.
+fn time_ns(
+    bar: &indicatif::ProgressBar,
+    iterations: u64,
+    runs: usize,
+    mut f: impl FnMut(u64),
+) -> f64 {
     let mut per = Vec::with_capacity(runs);
     for _ in 0..runs {
         let t0 = Instant::now();
@@ -330,6 +287,7 @@ fn time_ns(iterations: u64, runs: usize, mut f: impl FnMut(u64)) -> f64 {
         }
         per.push(t0.elapsed().as_secs_f64() * 1e9 / iterations as f64);
     }
+    bar.inc(1);
     median(&per)
 }
 

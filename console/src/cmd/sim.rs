@@ -95,7 +95,7 @@ pub struct SimCmd {
     /// Armed and no valid command for this long → thrusters neutral, disarm, s.
     #[arg(long, default_value_t = 0.5)]
     command_timeout: f64,
-    /// Initial pose x,y,z,φ,θ,ψ (NED, m and rad).
+    /// Initial pose x,y,z,φ,θ,ψ (NED, m and rad). Within x, y ±10 km, z −10…6000 m (the DVL's seabed bound), angles ±2π.
     #[arg(long, value_parser = parse6, allow_hyphen_values = true, default_value = "0,0,10,0,0,0")]
     eta0: [f64; 6],
     /// Constant NED current, m/s (a console can change it over `tether/<id>/sim`).

@@ -22,10 +22,11 @@ pub struct SimulateCmd {
     /// a progress bar with the time left shows on runs of a few seconds and more).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     seconds: f64,
-    /// Plant time step, ms (RK4).
+    /// Plant time step, ms (RK4): 0.01–100, at most 10⁹ steps a run (≈ 5 min of wall clock).
     #[arg(long, value_name = "D", default_value_t = 1.0)]
     dt_ms: f64,
-    /// Constant wrench τ in BODY: X,Y,Z (N), K,M,N (N·m), applied directly.
+    /// Constant wrench τ in BODY: X,Y,Z (N), K,M,N (N·m), applied directly. Each within
+    /// ±1000 (five times the eight thrusters together).
     #[arg(long, value_name = "X,Y,Z,K,M,N", value_parser = parse6, allow_hyphen_values = true, conflicts_with = "thrust")]
     wrench: Option<[f64; 6]>,
     /// Constant thruster commands u1..u8, normalised −1..1, through the thrust curve and T.
@@ -35,10 +36,11 @@ pub struct SimulateCmd {
     /// Each component within ±3 m/s (beyond any water a ROV meets; the vehicle holds ≈ 1.2 m/s).
     #[arg(long, value_name = "cx,cy,cz", value_parser = crate::args::parse_current, allow_hyphen_values = true, default_value = "0,0,0")]
     current: [f64; 3],
-    /// Initial pose η: x,y,z (m, NED) and φ,θ,ψ (rad).
+    /// Initial pose η: x,y,z (m, NED) and φ,θ,ψ (rad). Within x, y ±10 km, z −10…6000 m (the DVL's seabed bound), angles ±2π.
     #[arg(long, value_name = "x,y,z,phi,theta,psi", value_parser = parse6, allow_hyphen_values = true, default_value = "0,0,10,0,0,0")]
     eta: [f64; 6],
-    /// Initial body velocity ν: u,v,w (m/s), p,q,r (rad/s).
+    /// Initial body velocity ν: u,v,w (m/s), p,q,r (rad/s). Each within ±10 (the vehicle's top
+    /// speed is ≈ 1.5 m/s).
     #[arg(long, value_name = "u,v,w,p,q,r", value_parser = parse6, allow_hyphen_values = true, default_value = "0,0,0,0,0,0")]
     nu: [f64; 6],
     /// Scale each hydrodynamic parameter by U(1−F, 1+F) (thesis §6.3.1 uses 0.1); needs --seed.

@@ -42,7 +42,7 @@ use input::Mapping;
 pub struct PilotCmd {
     #[command(flatten)]
     control: ControlArgs,
-    /// Initial pose x,y,z,roll,pitch,yaw (NED, m and rad). Default: thesis 6.12, 10 m deep.
+    /// Initial pose x,y,z,roll,pitch,yaw (NED, m and rad). Default: thesis 6.12, 10 m deep. Within x, y ±10 km, z −10…6000 m (the DVL's seabed bound), angles ±2π.
     #[arg(long, value_parser = parse6, value_name = "x,y,z,φ,θ,ψ")]
     eta0: Option<[f64; 6]>,
     /// The vehicle link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` (a vehicle or

@@ -12,10 +12,15 @@ pub(super) fn controller(b: &ControllerBench) -> anyhow::Result<()> {
     use tether_autopilot::{AllocationMethod, Allocator, ControllerKind, ControllerSpec};
     let params = tether_plant::Params::bluerov2_heavy();
     let input = tether_autopilot::fixtures::control_input();
+    // One tick per timed item: controllers, allocations, the two saturated allocations, the
+    // EKF's rows and the goal ramp.
+    let items =
+        ControllerKind::ALL.len() + AllocationMethod::ALL.len() + 2 + navigation::TIMED_ROWS + 1;
+    let bar = &crate::cmd::experiment::progress(items as u64, "timing", b.json);
     let mut results = Vec::new();
     for kind in ControllerKind::ALL {
         let mut c = ControllerSpec::thesis(kind).build();
-        let ns = time_ns(b.iterations, b.runs, |i| {
+        let ns = time_ns(bar, b.iterations, b.runs, |i| {
             let mut inp = input;
             inp.eta[0] += (i & 7) as f64 * 1e-3;
             black_box(c.update(0.01, black_box(&inp)));
@@ -25,7 +30,7 @@ pub(super) fn controller(b: &ControllerBench) -> anyhow::Result<()> {
     let mut alloc = Vec::new();
     for m in AllocationMethod::ALL {
         let a = Allocator::new(&params, m);
-        let ns = time_ns(b.iterations, b.runs, |i| {
+        let ns = time_ns(bar, b.iterations, b.runs, |i| {
             let tau = Vector6::new(30.0 + (i & 7) as f64, -10.0, 15.0, 0.5, -0.4, 3.0);
             black_box(a.allocate(black_box(&tau)));
         });
@@ -33,22 +38,23 @@ pub(super) fn controller(b: &ControllerBench) -> anyhow::Result<()> {
     }
     // Saturating wrench: the redistribution iterates.
     let red = Allocator::new(&params, AllocationMethod::Redistributed);
-    let red_sat = time_ns(b.iterations / 10 + 1, b.runs, |i| {
+    let red_sat = time_ns(bar, b.iterations / 10 + 1, b.runs, |i| {
         let tau = Vector6::new(90.0 + (i & 7) as f64, 0.0, 0.0, 0.0, 0.0, 10.0);
         black_box(red.allocate(black_box(&tau)));
     });
     // Saturating wrench: the optimal allocation solves its QP (Clarabel), each call afresh.
     let opt = Allocator::new(&params, AllocationMethod::Optimal);
-    let opt_sat = time_ns(b.iterations / 100 + 1, b.runs, |i| {
+    let opt_sat = time_ns(bar, b.iterations / 100 + 1, b.runs, |i| {
         let tau = Vector6::new(-31.0 - (i & 7) as f64, -38.7, -150.0, 2.7, -20.0, 10.7);
         black_box(opt.allocate(black_box(&tau)));
     });
-    let nav = navigation::navigation_ns(b.iterations / 10 + 1, b.runs);
+    let nav = navigation::navigation_ns(bar, b.iterations / 10 + 1, b.runs);
     // Issue #32's reference shaping: the goal ramp's reference at one tick's time.
     let ramp = tether_autopilot::fixtures::goal_ramp();
-    let ramp_ns = time_ns(b.iterations, b.runs, |i| {
+    let ramp_ns = time_ns(bar, b.iterations, b.runs, |i| {
         black_box(ramp.at(black_box((i % 2000) as f64 * 0.01)));
     });
+    bar.finish_and_clear();
     let t = Times {
         controllers: results,
         alloc,

@@ -17,7 +17,14 @@ pub(super) struct NavTimes {
     pub(super) sampling: f64,
 }
 
-pub(super) fn navigation_ns(iterations: u64, runs: usize) -> NavTimes {
+/// How many items [`navigation_ns`] times: predict, five updates, a tick, the sampling.
+pub(super) const TIMED_ROWS: usize = 8;
+
+pub(super) fn navigation_ns(
+    bar: &indicatif::ProgressBar,
+    iterations: u64,
+    runs: usize,
+) -> NavTimes {
     use tether_autopilot::navigation::{Ekf, EkfTuning, NavigationSpec, Navigator};
     use tether_plant::sensors::{Reading, Sample, SensorSuite};
     let model = tether_plant::Params::bluerov2_heavy();
@@ -33,7 +40,9 @@ pub(super) fn navigation_ns(iterations: u64, runs: usize) -> NavTimes {
         &truth,
         0.0,
     );
-    let predict = time_ns(iterations, runs, |_| ekf.predict(0.01, black_box(&tau)));
+    let predict = time_ns(bar, iterations, runs, |_| {
+        ekf.predict(0.01, black_box(&tau))
+    });
     let p = truth.position_ned_m;
     let v = Vector3::new(0.1, 0.0, 0.0);
     let samples = [
@@ -53,7 +62,7 @@ pub(super) fn navigation_ns(iterations: u64, runs: usize) -> NavTimes {
         },
     ];
     let updates = samples.map(|reading| {
-        time_ns(iterations, runs, |_| {
+        time_ns(bar, iterations, runs, |_| {
             black_box(ekf.update(black_box(&Sample {
                 taken_s: ekf.t_s(),
                 reading,
@@ -64,7 +73,7 @@ pub(super) fn navigation_ns(iterations: u64, runs: usize) -> NavTimes {
     let env = Environment::with_current(Vector3::new(0.2, 0.1, 0.0));
     let mut nav = Navigator::new(&spec, &model, &model, &truth, 0.0, 1);
     let mut k = 0u64;
-    let tick = time_ns(iterations, runs, |_| {
+    let tick = time_ns(bar, iterations, runs, |_| {
         k += 1;
         nav.tick(0.01, black_box(&tau), k as f64 * 0.01, &truth, &env);
     });
@@ -72,7 +81,7 @@ pub(super) fn navigation_ns(iterations: u64, runs: usize) -> NavTimes {
     let mut bank =
         tether_plant::sensors::SensorBank::new(spec.suite.clone(), model.gravity_m_s2(), 1);
     let mut j = 0u64;
-    let sampling = time_ns(iterations, runs, |_| {
+    let sampling = time_ns(bar, iterations, runs, |_| {
         j += 1;
         black_box(bank.sample(j as f64 * 0.01, &truth, &env));
     });

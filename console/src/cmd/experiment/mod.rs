@@ -98,25 +98,25 @@ pub struct ControlArgs {
     /// thesis PID lets the depth go by 34 cm at a quarter stick of surge; README "Flight modes").
     #[arg(long)]
     pub controller: Option<ControllerKind>,
-    /// Bandwidth λ of the model-based PID, 1/s.
+    /// Bandwidth λ of the model-based PID, 1/s: (0, 100].
     #[arg(long, default_value_t = tether_autopilot::controller::DEFAULT_LAMBDA)]
     pub lambda: f64,
     /// How K_D·de_b/dt is formed.
     #[arg(long, value_enum, default_value_t = DerivativeArg::Velocity)]
     pub derivative: DerivativeArg,
-    /// Filter coefficient N (1/s) of `--derivative filtered`.
+    /// Filter coefficient N (1/s) of `--derivative filtered`: (0, 10000].
     #[arg(long, default_value_t = 100.0)]
     pub derivative_n: f64,
     /// Boundary layer Φ of `sliding-mode` (m/s, rad/s, all DoFs): inside it the switching
-    /// term is linear in s (no chattering); smaller Φ is stiffer.
+    /// term is linear in s (no chattering); smaller Φ is stiffer. (0, 100].
     #[arg(long, default_value_t = tether_autopilot::robust::SmcGains::DEFAULT.phi[0])]
     pub smc_phi: f64,
     /// Switching gain K of `sliding-mode`, as a multiple of its defaults (100 N translations,
     /// 10 N·m rotations; `--smc-phi 0.05 --smc-k-scale 0.1` gives the thin layer before issue
-    /// #32, whose moves in strong currents limit-cycled).
+    /// #32, whose moves in strong currents limit-cycled). 0–100.
     #[arg(long, default_value_t = 1.0)]
     pub smc_k_scale: f64,
-    /// Observer gain L of `model-based-dob`, 1/s (the estimate's time constant is 1/L).
+    /// Observer gain L of `model-based-dob`, 1/s (the estimate's time constant is 1/L): (0, 100].
     #[arg(long, default_value_t = tether_autopilot::robust::DEFAULT_OBSERVER_GAIN)]
     pub observer_gain: f64,
     /// Integrator hygiene when allocation saturates: `none` (integrate always) or
@@ -144,7 +144,8 @@ pub struct ControlArgs {
     /// Vehicle file of the controller's own model (model-based PID). Default: the plant's.
     #[arg(long, value_name = "FILE")]
     pub model_vehicle: Option<PathBuf>,
-    /// Worker threads for independent runs (default: all cores). Results do not depend on it.
+    /// Worker threads for independent runs, 1–1024 (default: all cores). Results do not depend
+    /// on it.
     #[arg(long)]
     pub threads: Option<usize>,
     #[command(flatten)]

@@ -21,7 +21,7 @@ pub struct PathArgs {
     /// Each component within ±3 m/s (beyond any water a ROV meets; the vehicle holds ≈ 1.2 m/s).
     #[arg(long, value_parser = crate::args::parse_current, allow_hyphen_values = true, default_value = "0,0,0")]
     current: [f64; 3],
-    /// Speed of the reference along the path, m/s.
+    /// Speed of the reference along the path, m/s: 0.01–2 (the vehicle's top speed is ≈ 1.5).
     #[arg(long, default_value_t = 0.2)]
     speed: f64,
     /// Seconds to hold the last waypoint after the reference arrives.

@@ -31,6 +31,7 @@ pub struct StepArgs {
     #[arg(long, default_value_t = 120.0)]
     seconds: f64,
     /// Step size override (m or rad). Default: 1 m for translations, 0.5 rad for rotations.
+    /// Within ±100 m, or ±π rad when a rotation is stepped (a larger turn is the same heading).
     #[arg(long, allow_negative_numbers = true)]
     size: Option<f64>,
     /// Shape each step into a smooth ramp (a cubic in time, issue #32's `GoalRamp`) with these
