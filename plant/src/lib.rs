@@ -7,6 +7,7 @@
 //! This crate is pure: no threads, no clocks, no I/O except [`vehicle::load_vehicle_file`].
 //! [`simulator::step`] is a pure function of (state, actuation, params, environment, dt).
 
+pub mod cable;
 pub mod dof;
 pub mod kinematics;
 pub mod model;

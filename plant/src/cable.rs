@@ -1,0 +1,339 @@
+//! The umbilical (issue #33): a tether cable by the lumped-mass method — nodes joined by axial
+//! springs-dampers that pull but never push, each node carrying its share of the cable's
+//! weight, buoyancy and added mass and the Morison drag of the water moving past it, split into
+//! normal and tangential parts. One end is on the vehicle's tether attachment point, the other
+//! at the surface (a boat, fixed or moving) or a clump weight: both ends are prescribed here, and
+//! the cable's pull on the vehicle end is [`CableState::vehicle_force_ned_n`].
+//!
+//! Node i (free nodes 1..N−1 of N segments of unstretched length l₀ = L/N), NED, SI:
+//!
+//!   (m + m_a) r̈ᵢ = Σ T_j ê_j + w_net l₀ ẑ − ½ ρ d l₀ C_n |v_n| v_n − ½ ρ π d l₀ C_t |v_t| v_t
+//!
+//! with m = μ l₀ (μ the linear density, kg/m), m_a = C_a ρ (π d²/4) l₀ (added mass of the
+//! cylinder, taken isotropic: the tangential share is small and only slows the axial waves),
+//! T_j = max(0, EA ε_j + c ε̇_j) for ε_j > 0 (a slack segment carries nothing), w_net = (μ − ρ π
+//! d²/4) g (positive sinks), v = ṙᵢ − v_c and its tangential part along the mean direction of
+//! the node's two segments; tangential drag acts on the wetted perimeter π d. The method
+//! is the one issue #33 names from the von Benzon et al. 2022 BlueROV2 benchmark (lumped masses,
+//! Morison drag); no bending stiffness (a 7.6 mm tether's is negligible at these lengths).
+//!
+//! Integration: RK4 on the free nodes with the ends' positions and velocities held over the
+//! step. The axial springs set the stability limit: RK4 is stable for ω dt < 2.78 with
+//! ω = 2 √(EA / (l₀ (m + m_a))) (the highest mode of the chain), see [`CableParams::max_dt_s`].
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// Water density, kg/m³ (the plant's, thesis Table 5.1 uses fresh water's 1000).
+pub const RHO_WATER: f64 = 1000.0;
+
+/// Gravity, m/s².
+pub const G: f64 = 9.81;
+
+/// What a tether cable is made of (a vehicle file's `[tether]` or its own TOML).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CableParams {
+    /// Unstretched length deployed, m.
+    pub length_m: f64,
+    /// Outer diameter, m.
+    pub diameter_m: f64,
+    /// Mass per metre in air, kg/m.
+    pub linear_density_kg_m: f64,
+    /// Normal drag coefficient of the cylinder (cross-flow, subcritical Reynolds number).
+    pub cd_normal: f64,
+    /// Tangential (skin friction) drag coefficient, on the wetted perimeter π d.
+    pub cd_tangential: f64,
+    /// Added-mass coefficient of the cylinder (1 for a circular section in potential flow).
+    pub ca: f64,
+    /// Axial stiffness EA, N.
+    pub axial_stiffness_n: f64,
+    /// Axial damping c, N·s (per unit strain rate).
+    pub axial_damping_n_s: f64,
+    /// Segments (nodes − 1).
+    pub segments: usize,
+}
+
+impl CableParams {
+    /// Blue Robotics' Fathom ROV tether (R2): 7.6 mm and 0.043 kg/m (docs.bluerobotics.com/
+    /// fathom-r2, specification table; "neutrally buoyant" there, in fresh water: its 4.54·10⁻⁵
+    /// m³/m displace 0.0454 kg/m, so it floats by 2.4 g/m). Assumed, with the reason: C_n =
+    /// 1.2 (a smooth cylinder below the drag crisis, Re = v d / ν ≈ 4000 at 0.5 m/s), C_t =
+    /// 0.01, C_a = 1; EA = 20 kN (Kevlar strength member, ≈ 1 % strain at its 350 lb ≈ 1.56
+    /// kN breaking strength from the same page, a conservative stiffness for a jacketed braid).
+    /// Node count: see the convergence test; 20 by default.
+    pub fn fathom(length_m: f64) -> CableParams {
+        CableParams {
+            length_m,
+            diameter_m: 0.0076,
+            linear_density_kg_m: 0.043,
+            cd_normal: 1.2,
+            cd_tangential: 0.01,
+            ca: 1.0,
+            axial_stiffness_n: 20_000.0,
+            axial_damping_n_s: 20.0,
+            segments: 20,
+        }
+    }
+
+    /// Unstretched segment length l₀, m.
+    pub fn segment_m(&self) -> f64 {
+        self.length_m / self.segments as f64
+    }
+
+    /// Cross-section area π d²/4, m².
+    fn area_m2(&self) -> f64 {
+        std::f64::consts::PI * self.diameter_m * self.diameter_m / 4.0
+    }
+
+    /// Net weight per metre in water, N/m (positive sinks).
+    pub fn net_weight_n_m(&self) -> f64 {
+        (self.linear_density_kg_m - RHO_WATER * self.area_m2()) * G
+    }
+
+    /// A free node's mass plus added mass, kg.
+    pub fn node_mass_kg(&self) -> f64 {
+        (self.linear_density_kg_m + self.ca * RHO_WATER * self.area_m2()) * self.segment_m()
+    }
+
+    /// The largest RK4 step that is stable on the axial springs, s: 2.78 / ω with ω the
+    /// chain's highest frequency 2 √(EA / (l₀ m_node)).
+    pub fn max_dt_s(&self) -> f64 {
+        let omega =
+            2.0 * (self.axial_stiffness_n / (self.segment_m() * self.node_mass_kg())).sqrt();
+        2.78 / omega
+    }
+
+    /// The figures' checks (finite, > 0, at least one segment, up to 1000).
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("length_m", self.length_m, 10_000.0),
+            ("diameter_m", self.diameter_m, 1.0),
+            ("linear_density_kg_m", self.linear_density_kg_m, 1000.0),
+            ("axial_stiffness_n", self.axial_stiffness_n, 1e10),
+        ];
+        for (key, v, max) in positive {
+            if !(v.is_finite() && v > 0.0 && v <= max) {
+                return Err(format!("{key} = {v}: expected a number in (0, {max:e}]"));
+            }
+        }
+        let non_negative = [
+            ("cd_normal", self.cd_normal),
+            ("cd_tangential", self.cd_tangential),
+            ("ca", self.ca),
+            ("axial_damping_n_s", self.axial_damping_n_s),
+        ];
+        for (key, v) in non_negative {
+            if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
+                return Err(format!("{key} = {v}: expected a number in [0, 1e6]"));
+            }
+        }
+        if !(1..=1000).contains(&self.segments) {
+            return Err(format!("segments = {}: expected 1..=1000", self.segments));
+        }
+        Ok(())
+    }
+}
+
+/// Where the cable's two ends are over a step: position (NED, m) and velocity (NED, m/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CableEnds {
+    /// Node 0: the vehicle's tether attachment point.
+    pub vehicle: (Vector3<f64>, Vector3<f64>),
+    /// Node N: the surface point (a boat) or a clump weight.
+    pub anchor: (Vector3<f64>, Vector3<f64>),
+}
+
+/// The cable's nodes: positions and velocities (NED), the ends included, with the scratch the
+/// RK4 step uses (so a step allocates nothing).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CableState {
+    /// Node positions, NED, m (N + 1 of them).
+    pub position_ned_m: Vec<Vector3<f64>>,
+    /// Node velocities, NED, m/s.
+    pub velocity_ned_m_s: Vec<Vector3<f64>>,
+    /// RK4 stages: (ṙ, r̈) of the four evaluations, and the trial state.
+    k: [(Vec<Vector3<f64>>, Vec<Vector3<f64>>); 4],
+    trial: (Vec<Vector3<f64>>, Vec<Vector3<f64>>),
+}
+
+impl CableState {
+    /// The cable at rest on a straight line from the vehicle end to the anchor (nodes evenly
+    /// spaced), the first state of a run.
+    pub fn straight(params: &CableParams, ends: &CableEnds) -> CableState {
+        let n = params.segments;
+        let (a, b) = (ends.vehicle.0, ends.anchor.0);
+        let position_ned_m: Vec<_> = (0..=n)
+            .map(|i| a + (b - a) * (i as f64 / n as f64))
+            .collect();
+        let zeros = vec![Vector3::zeros(); n + 1];
+        CableState {
+            position_ned_m,
+            velocity_ned_m_s: zeros.clone(),
+            k: std::array::from_fn(|_| (zeros.clone(), zeros.clone())),
+            trial: (zeros.clone(), zeros),
+        }
+    }
+
+    /// The tension of segment j, N (0 when slack), and its unit direction from node j to j+1.
+    fn tension(
+        params: &CableParams,
+        r: &[Vector3<f64>],
+        v: &[Vector3<f64>],
+        j: usize,
+    ) -> (f64, Vector3<f64>) {
+        let l0 = params.segment_m();
+        let d = r[j + 1] - r[j];
+        let len = d.norm();
+        if len <= 1e-12 {
+            return (0.0, Vector3::zeros());
+        }
+        let e = d / len;
+        let strain = (len - l0) / l0;
+        if strain <= 0.0 {
+            return (0.0, e);
+        }
+        let strain_rate = (v[j + 1] - v[j]).dot(&e) / l0;
+        let t = params.axial_stiffness_n * strain + params.axial_damping_n_s * strain_rate;
+        (t.max(0.0), e)
+    }
+
+    /// Weight, buoyancy and Morison drag on a node with `length_m` of cable, N (NED).
+    fn external(
+        params: &CableParams,
+        tangent: &Vector3<f64>,
+        velocity: &Vector3<f64>,
+        current: &Vector3<f64>,
+        length_m: f64,
+    ) -> Vector3<f64> {
+        let rel = velocity - current;
+        let v_t = tangent * rel.dot(tangent);
+        let v_n = rel - v_t;
+        let q = 0.5 * RHO_WATER * params.diameter_m * length_m;
+        let drag = -(v_n * (q * params.cd_normal * v_n.norm()))
+            - v_t * (q * std::f64::consts::PI * params.cd_tangential * v_t.norm());
+        drag + Vector3::new(0.0, 0.0, params.net_weight_n_m() * length_m)
+    }
+
+    /// The unit tangent at node i: the mean direction of its segments.
+    fn tangent(r: &[Vector3<f64>], i: usize) -> Vector3<f64> {
+        let n = r.len() - 1;
+        let a = if i == 0 { r[0] } else { r[i - 1] };
+        let b = if i == n { r[n] } else { r[i + 1] };
+        (b - a).try_normalize(1e-12).unwrap_or_else(Vector3::zeros)
+    }
+
+    /// (ṙ, r̈) of every node at (r, v): the free nodes' accelerations; the ends' are zero (they
+    /// move with their prescribed velocities).
+    fn derivative(
+        params: &CableParams,
+        current: &Vector3<f64>,
+        r: &[Vector3<f64>],
+        v: &[Vector3<f64>],
+        out: &mut (Vec<Vector3<f64>>, Vec<Vector3<f64>>),
+    ) {
+        let n = params.segments;
+        let m = params.node_mass_kg();
+        let l0 = params.segment_m();
+        out.0.copy_from_slice(v);
+        for a in out.1.iter_mut() {
+            *a = Vector3::zeros();
+        }
+        for j in 0..n {
+            let (t, e) = Self::tension(params, r, v, j);
+            // Segment j pulls node j toward j+1 and node j+1 back.
+            out.1[j] += e * (t / m);
+            out.1[j + 1] -= e * (t / m);
+        }
+        for i in 1..n {
+            let f = Self::external(params, &Self::tangent(r, i), &v[i], current, l0);
+            out.1[i] += f / m;
+        }
+        out.1[0] = Vector3::zeros();
+        out.1[n] = Vector3::zeros();
+    }
+
+    /// One RK4 step of `dt_s` with the ends at `ends` (their velocities held over the step)
+    /// in the current `current_ned_m_s`. In place; allocates nothing.
+    pub fn step(
+        &mut self,
+        params: &CableParams,
+        ends: &CableEnds,
+        current_ned_m_s: &Vector3<f64>,
+        dt_s: f64,
+    ) {
+        let n = params.segments;
+        self.position_ned_m[0] = ends.vehicle.0;
+        self.velocity_ned_m_s[0] = ends.vehicle.1;
+        self.position_ned_m[n] = ends.anchor.0;
+        self.velocity_ned_m_s[n] = ends.anchor.1;
+        let weights = [0.5, 0.5, 1.0];
+        Self::derivative(
+            params,
+            current_ned_m_s,
+            &self.position_ned_m,
+            &self.velocity_ned_m_s,
+            &mut self.k[0],
+        );
+        for s in 0..3 {
+            let h = dt_s * weights[s];
+            for i in 0..=n {
+                self.trial.0[i] = self.position_ned_m[i] + self.k[s].0[i] * h;
+                self.trial.1[i] = self.velocity_ned_m_s[i] + self.k[s].1[i] * h;
+            }
+            let (trial, k) = (&self.trial, &mut self.k[s + 1]);
+            Self::derivative(params, current_ned_m_s, &trial.0, &trial.1, k);
+        }
+        for i in 1..n {
+            let k = &self.k;
+            self.position_ned_m[i] +=
+                (k[0].0[i] + k[1].0[i] * 2.0 + k[2].0[i] * 2.0 + k[3].0[i]) * (dt_s / 6.0);
+            self.velocity_ned_m_s[i] +=
+                (k[0].1[i] + k[1].1[i] * 2.0 + k[2].1[i] * 2.0 + k[3].1[i]) * (dt_s / 6.0);
+        }
+        self.position_ned_m[0] += ends.vehicle.1 * dt_s;
+        self.position_ned_m[n] += ends.anchor.1 * dt_s;
+    }
+
+    /// The cable's force on the vehicle, NED, N: the first segment's tension toward node 1, and
+    /// the half segment at the vehicle end's weight, buoyancy and drag (its share of the cable).
+    pub fn vehicle_force_ned_n(
+        &self,
+        params: &CableParams,
+        current_ned_m_s: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let (r, v) = (&self.position_ned_m, &self.velocity_ned_m_s);
+        let (t, e) = Self::tension(params, r, v, 0);
+        let half = Self::external(
+            params,
+            &Self::tangent(r, 0),
+            &v[0],
+            current_ned_m_s,
+            0.5 * params.segment_m(),
+        );
+        e * t + half
+    }
+
+    /// The force the anchor holds, NED, N (the last segment's tension toward node N − 1, and
+    /// the half segment there).
+    pub fn anchor_force_ned_n(
+        &self,
+        params: &CableParams,
+        current_ned_m_s: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let (r, v) = (&self.position_ned_m, &self.velocity_ned_m_s);
+        let n = params.segments;
+        let (t, e) = Self::tension(params, r, v, n - 1);
+        let half = Self::external(
+            params,
+            &Self::tangent(r, n),
+            &v[n],
+            current_ned_m_s,
+            0.5 * params.segment_m(),
+        );
+        -e * t + half
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,233 @@
+use super::*;
+
+/// Runs `state` for `seconds` with fixed ends, still or in `current`.
+fn settle(
+    p: &CableParams,
+    s: &mut CableState,
+    ends: &CableEnds,
+    current: Vector3<f64>,
+    seconds: f64,
+) {
+    let dt = 0.5 * p.max_dt_s();
+    let steps = (seconds / dt).ceil() as usize;
+    for _ in 0..steps {
+        s.step(p, ends, &current, dt);
+    }
+}
+
+fn fixed(a: [f64; 3], b: [f64; 3]) -> CableEnds {
+    CableEnds {
+        vehicle: (Vector3::from(a), Vector3::zeros()),
+        anchor: (Vector3::from(b), Vector3::zeros()),
+    }
+}
+
+/// The catenary parameter a of a cable of length `l` over a level span `s`: 2a sinh(s/2a) = l.
+fn catenary_a(s: f64, l: f64) -> f64 {
+    let (mut lo, mut hi) = (s / 100.0, 100.0 * s);
+    for _ in 0..200 {
+        let a = 0.5 * (lo + hi);
+        if 2.0 * a * (s / (2.0 * a)).sinh() > l {
+            lo = a;
+        } else {
+            hi = a;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+#[test]
+fn a_heavy_cable_between_two_fixed_points_settles_to_the_catenary() {
+    let (span, length) = (10.0, 12.0);
+    let p = CableParams {
+        length_m: length,
+        diameter_m: 0.01,
+        linear_density_kg_m: 0.5,
+        // Statics do not depend on drag: a lot of it settles the cable sooner.
+        cd_normal: 100.0,
+        cd_tangential: 10.0,
+        ca: 1.0,
+        axial_stiffness_n: 1e5,
+        axial_damping_n_s: 50.0,
+        segments: 40,
+    };
+    let ends = fixed([0.0, 0.0, 0.0], [span, 0.0, 0.0]);
+    let mut s = CableState::straight(&p, &ends);
+    settle(&p, &mut s, &ends, Vector3::zeros(), 60.0);
+    let a = catenary_a(span, length);
+    let mut worst: f64 = 0.0;
+    for (i, r) in s.position_ned_m.iter().enumerate() {
+        // The catenary's point at the same arc length from the middle (z down: the sag).
+        let s_mid = i as f64 * p.segment_m() - length / 2.0;
+        let x = span / 2.0 + a * (s_mid / a).asinh();
+        let z = a * (span / (2.0 * a)).cosh() - a * ((x - span / 2.0) / a).cosh();
+        worst = worst.max(((r.x - x).powi(2) + (r.z - z).powi(2)).sqrt());
+    }
+    eprintln!("catenary: worst node {worst:.4} m off, a = {a:.4} m");
+    assert!(
+        worst < 0.01 * span,
+        "worst node off the catenary by {worst} m"
+    );
+    // The sag at midspan: a (cosh(s/2a) − 1) ≈ 3.16 m for a 12 m cable over 10 m.
+    let sag = a * ((span / (2.0 * a)).cosh() - 1.0);
+    assert!(
+        (s.position_ned_m[20].z - sag).abs() < 0.01 * span,
+        "sag {} vs {sag}",
+        s.position_ned_m[20].z
+    );
+    // Each end holds half the weight (vertically) and the catenary's horizontal tension w·a.
+    let w = p.net_weight_n_m();
+    let f = s.vehicle_force_ned_n(&p, &Vector3::zeros());
+    assert!((f.z - w * length / 2.0).abs() < 0.02 * w * length, "{f:?}");
+    assert!((f.x - w * a).abs() < 0.02 * w * a, "{f:?} vs H = {}", w * a);
+}
+
+#[test]
+fn a_neutral_cable_in_still_water_exerts_almost_nothing() {
+    let mut p = CableParams::fathom(30.0);
+    // Exactly neutral: its mass is the water it displaces.
+    p.linear_density_kg_m = RHO_WATER * std::f64::consts::PI * p.diameter_m.powi(2) / 4.0;
+    assert!(p.net_weight_n_m().abs() < 1e-12);
+    let ends = fixed([0.0, 0.0, 10.0], [-20.0, 0.0, 0.0]);
+    let mut s = CableState::straight(&p, &ends);
+    // Slack overall (30 m over 22.4 m) but released from a zigzag whose inner segments are
+    // stretched 5 % (≈ 1 kN each): it snaps, swings, and the water stops it.
+    let n = p.segments;
+    let spacing = (ends.anchor.0 - ends.vehicle.0).norm() / n as f64;
+    let h = 0.5 * ((1.05 * p.segment_m()).powi(2) - spacing * spacing).sqrt();
+    for i in 1..n {
+        s.position_ned_m[i].y = if i % 2 == 0 { h } else { -h };
+    }
+    let mut peak: f64 = 0.0;
+    let dt = 0.5 * p.max_dt_s();
+    for _ in 0..(20.0 / dt) as usize {
+        s.step(&p, &ends, &Vector3::zeros(), dt);
+        peak = peak.max(s.vehicle_force_ned_n(&p, &Vector3::zeros()).norm());
+    }
+    assert!(
+        peak > 10.0,
+        "the released cable never pulled ({peak} N): the test tests nothing"
+    );
+    settle(&p, &mut s, &ends, Vector3::zeros(), 40.0);
+    let f = s.vehicle_force_ned_n(&p, &Vector3::zeros());
+    eprintln!("neutral: {:.2e} N after 60 s (peak {peak:.3} N)", f.norm());
+    assert!(f.norm() < 0.1, "{f:?}");
+}
+
+#[test]
+fn drag_across_a_uniform_current_is_the_integral_of_morison_drag() {
+    let mut p = CableParams::fathom(9.9);
+    p.linear_density_kg_m = RHO_WATER * std::f64::consts::PI * p.diameter_m.powi(2) / 4.0;
+    // Held taut across a 0.5 m/s current in x (1 % stretch: ≈ 200 N of tension).
+    let ends = fixed([0.0, 0.0, 10.0], [0.0, 10.0, 10.0]);
+    let c = Vector3::new(0.5, 0.0, 0.0);
+    let mut s = CableState::straight(&p, &ends);
+    settle(&p, &mut s, &ends, c, 20.0);
+    let held = s.vehicle_force_ned_n(&p, &c) + s.anchor_force_ned_n(&p, &c);
+    // ∫ ½ ρ C_n d v_n² dl along the cable's settled shape.
+    let r = &s.position_ned_m;
+    let integral: f64 = r
+        .windows(2)
+        .map(|w| {
+            let d = w[1] - w[0];
+            let e = d / d.norm();
+            let v_n = c - e * c.dot(&e);
+            0.5 * RHO_WATER * p.cd_normal * p.diameter_m * v_n.norm_squared() * d.norm()
+        })
+        .sum();
+    // ≈ ½·1000·1.2·0.0076·0.25·10 = 11.4 N.
+    assert!((integral - 11.4).abs() < 0.3, "{integral}");
+    eprintln!("drag: ends hold {:.4} N, ∫ = {integral:.4} N", held.x);
+    assert!(
+        ((held.x - integral) / integral).abs() < 0.03,
+        "held {held:?} vs ∫ {integral} N"
+    );
+    assert!(held.y.abs() < 0.05 * integral, "{held:?}");
+}
+
+#[test]
+fn a_step_is_deterministic_and_keeps_its_ends_where_they_are_told() {
+    let p = CableParams::fathom(50.0);
+    let ends = CableEnds {
+        vehicle: (Vector3::new(0.0, 0.0, 20.0), Vector3::new(0.3, 0.0, 0.0)),
+        anchor: (Vector3::new(-30.0, 0.0, 0.0), Vector3::zeros()),
+    };
+    let mut a = CableState::straight(&p, &ends);
+    let mut b = a.clone();
+    let c = Vector3::new(0.3, 0.1, 0.0);
+    let dt = 0.5 * p.max_dt_s();
+    for _ in 0..1000 {
+        a.step(&p, &ends, &c, dt);
+        b.step(&p, &ends, &c, dt);
+    }
+    assert_eq!(a, b);
+    assert!((a.position_ned_m[0].x - 0.3 * dt).abs() < 1e-12);
+    assert_eq!(a.position_ned_m[20], ends.anchor.0);
+    assert!(
+        a.position_ned_m
+            .iter()
+            .all(|r| r.iter().all(|x| x.is_finite()))
+    );
+}
+
+#[test]
+fn the_fathom_figures_are_valid_and_its_stable_step_is_stated() {
+    let p = CableParams::fathom(100.0);
+    assert_eq!(p.validate(), Ok(()));
+    // 7.6 mm, 0.043 kg/m: it floats by ≈ 2.4 g/m in fresh water.
+    assert!(
+        (p.net_weight_n_m() + 0.0024 * G).abs() < 0.0002 * G,
+        "{}",
+        p.net_weight_n_m()
+    );
+    // 5 m segments of 0.215 kg + 0.227 kg added mass on EA = 20 kN: ω = 2√(EA/(l₀ m)) ≈ 190
+    // rad/s, so RK4 is stable up to ≈ 14.6 ms (the plant's 10 ms step is inside).
+    assert!((p.max_dt_s() - 0.0146).abs() < 0.0005, "{}", p.max_dt_s());
+    let mut bad = p;
+    bad.segments = 0;
+    assert!(bad.validate().unwrap_err().starts_with("segments = 0"));
+}
+
+/// The force on a vehicle holding station 20 m deep in a 0.3 m/s current, 50 m of Fathom
+/// cable to a boat 30 m up-current, with `segments` segments, after the cable has settled.
+fn station_keeping_force(segments: usize) -> Vector3<f64> {
+    let mut p = CableParams::fathom(50.0);
+    p.segments = segments;
+    let ends = fixed([0.0, 0.0, 20.0], [-30.0, 0.0, 0.0]);
+    let c = Vector3::new(0.3, 0.0, 0.0);
+    let mut s = CableState::straight(&p, &ends);
+    settle(&p, &mut s, &ends, c, 300.0);
+    s.vehicle_force_ned_n(&p, &c)
+}
+
+#[test]
+fn the_force_on_the_vehicle_converges_with_the_node_count() {
+    let f: Vec<Vector3<f64>> = [10, 20, 40]
+        .into_iter()
+        .map(station_keeping_force)
+        .collect();
+    eprintln!(
+        "station keeping, 50 m in 0.3 m/s: {:?} N with 10, 20, 40 segments",
+        f.iter().map(|v| [v.x, v.y, v.z]).collect::<Vec<_>>()
+    );
+    // Down-current drag of the order of ½ ρ C_n d v² L ≈ 20 N for the whole cable.
+    assert!(f[1].x > 2.0 && f[1].x < 25.0, "{:?}", f[1]);
+    // Second order in the segment length (the differences fall 4× per halving: 0.14 N, then
+    // 0.03 N): 20 segments, the default, are within 2 % of 40; 10 are 5 % off.
+    let rel = |a: usize, b: usize| (f[a] - f[b]).norm() / f[2].norm();
+    assert!(
+        rel(1, 2) < 0.02,
+        "20 vs 40 segments: {:.1} %",
+        100.0 * rel(1, 2)
+    );
+    assert!(
+        rel(0, 2) < 0.07,
+        "10 vs 40 segments: {:.1} %",
+        100.0 * rel(0, 2)
+    );
+    let shrink = (f[0] - f[1]).norm() / (f[1] - f[2]).norm();
+    assert!(
+        (3.0..6.0).contains(&shrink),
+        "error ratio per halving {shrink}"
+    );
+}
