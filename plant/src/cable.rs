@@ -144,6 +144,10 @@ pub struct CableEnds {
     pub anchor: (Vector3<f64>, Vector3<f64>),
 }
 
+/// Positions and velocities of every node (NED): a state of the cable, or an RK4 stage's
+/// (ṙ, r̈).
+type Nodes = (Vec<Vector3<f64>>, Vec<Vector3<f64>>);
+
 /// The cable's nodes: positions and velocities (NED), the ends included, with the scratch the
 /// RK4 step uses (so a step allocates nothing).
 #[derive(Debug, Clone, PartialEq)]
@@ -153,8 +157,8 @@ pub struct CableState {
     /// Node velocities, NED, m/s.
     pub velocity_ned_m_s: Vec<Vector3<f64>>,
     /// RK4 stages: (ṙ, r̈) of the four evaluations, and the trial state.
-    k: [(Vec<Vector3<f64>>, Vec<Vector3<f64>>); 4],
-    trial: (Vec<Vector3<f64>>, Vec<Vector3<f64>>),
+    k: [Nodes; 4],
+    trial: Nodes,
 }
 
 impl CableState {
@@ -230,7 +234,7 @@ impl CableState {
         current: &Vector3<f64>,
         r: &[Vector3<f64>],
         v: &[Vector3<f64>],
-        out: &mut (Vec<Vector3<f64>>, Vec<Vector3<f64>>),
+        out: &mut Nodes,
     ) {
         let n = params.segments;
         let m = params.node_mass_kg();
@@ -245,9 +249,9 @@ impl CableState {
             out.1[j] += e * (t / m);
             out.1[j + 1] -= e * (t / m);
         }
-        for i in 1..n {
-            let f = Self::external(params, &Self::tangent(r, i), &v[i], current, l0);
-            out.1[i] += f / m;
+        for (i, (a, vi)) in out.1.iter_mut().zip(v).enumerate().take(n).skip(1) {
+            let f = Self::external(params, &Self::tangent(r, i), vi, current, l0);
+            *a += f / m;
         }
         out.1[0] = Vector3::zeros();
         out.1[n] = Vector3::zeros();
@@ -275,8 +279,8 @@ impl CableState {
             &self.velocity_ned_m_s,
             &mut self.k[0],
         );
-        for s in 0..3 {
-            let h = dt_s * weights[s];
+        for (s, w) in weights.iter().enumerate() {
+            let h = dt_s * w;
             for i in 0..=n {
                 self.trial.0[i] = self.position_ned_m[i] + self.k[s].0[i] * h;
                 self.trial.1[i] = self.velocity_ned_m_s[i] + self.k[s].1[i] * h;
@@ -334,6 +338,10 @@ impl CableState {
         -e * t + half
     }
 }
+
+mod tethered;
+
+pub use tethered::Tether;
 
 #[cfg(test)]
 mod tests;

@@ -329,6 +329,20 @@ pub fn step(
     env: &Environment,
     dt_s: f64,
 ) -> Result<State, SimError> {
+    step_loaded(state, actuation, params, env, dt_s, &Vector6::zeros())
+}
+
+/// [`step`] with an external wrench `tau_external` (BODY, N and N·m) added to the actuation's
+/// and held over the step like it: the load of the tether cable ([`crate::cable::Tether`]).
+#[inline]
+pub fn step_loaded(
+    state: &State,
+    actuation: &Actuation,
+    params: &Params,
+    env: &Environment,
+    dt_s: f64,
+    tau_external: &Vector6<f64>,
+) -> Result<State, SimError> {
     if !(dt_s.is_finite() && dt_s > 0.0) {
         return Err(SimError::BadTimeStep(dt_s));
     }
@@ -341,7 +355,10 @@ pub fn step(
     if !state.is_finite() {
         return Err(SimError::NonFinite("state"));
     }
-    let tau = actuation.tau(params);
+    if !tau_external.iter().all(|x| x.is_finite()) {
+        return Err(SimError::NonFinite("external load"));
+    }
+    let tau = actuation.tau(params) + tau_external;
     let mut next = rk4_state_dispatch(state, &tau, params, env, dt_s);
     if env.surface {
         at_surface(&mut next);
@@ -450,6 +467,8 @@ pub struct Simulator {
     state: State,
     dt_s: f64,
     steps: u64,
+    /// The umbilical, when the vehicle has one.
+    tether: Option<Box<crate::cable::Tether>>,
 }
 
 impl Simulator {
@@ -472,7 +491,19 @@ impl Simulator {
             state,
             dt_s,
             steps: 0,
+            tether: None,
         })
+    }
+
+    /// Attaches (or, with `None`, removes) the umbilical: from the next step its pull acts on
+    /// the vehicle and it follows the vehicle's attachment point.
+    pub fn set_tether(&mut self, tether: Option<crate::cable::Tether>) {
+        self.tether = tether.map(Box::new);
+    }
+
+    /// The umbilical, when there is one.
+    pub fn tether(&self) -> Option<&crate::cable::Tether> {
+        self.tether.as_deref()
     }
 
     /// Plant steps per period of `period_s` seconds; an error unless the period is a whole
@@ -491,7 +522,20 @@ impl Simulator {
     /// One RK4 step under `actuation`. On an error the state is left as it was.
     #[inline]
     pub fn step(&mut self, actuation: &Actuation) -> Result<&State, SimError> {
-        self.state = step(&self.state, actuation, &self.params, &self.env, self.dt_s)?;
+        self.state = match self.tether.as_deref_mut() {
+            None => step(&self.state, actuation, &self.params, &self.env, self.dt_s)?,
+            Some(t) => {
+                // Predictor–corrector (crate::cable::tethered): the step under the pull at its
+                // start, the cable advanced along it, the step again under the mean of the
+                // pulls at its two ends.
+                let (s, p, e, dt) = (&self.state, &self.params, &self.env, self.dt_s);
+                let load0 = t.wrench_body(s, e);
+                let predicted = step_loaded(s, actuation, p, e, dt, &load0)?;
+                t.advance(s, &predicted, e, dt);
+                let load1 = t.wrench_body(&predicted, e);
+                step_loaded(s, actuation, p, e, dt, &((load0 + load1) * 0.5))?
+            }
+        };
         self.steps += 1;
         Ok(&self.state)
     }

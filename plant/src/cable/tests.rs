@@ -231,3 +231,48 @@ fn the_force_on_the_vehicle_converges_with_the_node_count() {
         "error ratio per halving {shrink}"
     );
 }
+
+#[test]
+fn a_buoyant_vehicle_on_a_clump_weight_rises_until_the_cable_holds_its_net_buoyancy() {
+    use crate::{Actuation, Params, Simulator, State};
+    let params = Params::bluerov2_heavy();
+    let net_buoyancy = params.file().rigid_body.buoyancy_n - params.file().rigid_body.weight_n;
+    let start = State::at_rest(&nalgebra::Vector6::new(0.0, 0.0, 19.0, 0.0, 0.0, 0.0));
+    let env = crate::Environment::with_current(Vector3::zeros());
+    let mut sim = Simulator::new(params, env, start, 0.01).unwrap();
+    let mut cable = CableParams::fathom(5.0);
+    cable.segments = 10;
+    // On the vehicle's origin (no moment): the vehicle stays level while the cable holds it.
+    let clump = Vector3::new(0.0, 0.0, 20.0);
+    sim.set_tether(Some(Tether::new(
+        cable,
+        Vector3::zeros(),
+        clump,
+        Vector3::zeros(),
+        &start,
+    )));
+    // Slack at first (1 m apart on 5 m of cable): it rises at its 0.17 m/s terminal speed.
+    sim.advance(&Actuation::NONE, 1000).unwrap();
+    assert!(
+        (sim.state().nu[2] + 0.1728).abs() < 0.005,
+        "{:?}",
+        sim.state().nu
+    );
+    sim.advance(&Actuation::NONE, 19_000).unwrap();
+    let s = *sim.state();
+    let t = sim.tether().unwrap();
+    let pull = t.force_ned_n(sim.env());
+    eprintln!(
+        "held at z = {:.4} m, pull {pull:?} N, net buoyancy {net_buoyancy} N",
+        s.position_ned_m.z
+    );
+    // Taut: 5 m (and 0.5 mm of stretch) above the clump, at rest, the cable pulling down the 2 N.
+    assert!(
+        (s.position_ned_m.z - 15.0).abs() < 0.01,
+        "{:?}",
+        s.position_ned_m
+    );
+    assert!(s.nu.norm() < 1e-3, "{:?}", s.nu);
+    assert!((pull.z - net_buoyancy).abs() < 0.15, "{pull:?}");
+    assert!(pull.xy().norm() < 1e-6, "{pull:?}");
+}
