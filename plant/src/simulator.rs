@@ -329,7 +329,8 @@ pub fn step(
     env: &Environment,
     dt_s: f64,
 ) -> Result<State, SimError> {
-    step_loaded(state, actuation, params, env, dt_s, &Vector6::zeros())
+    check_inputs(state, actuation, env, dt_s)?;
+    step_tau(state, &actuation.tau(params), params, env, dt_s)
 }
 
 /// [`step`] with an external wrench `tau_external` (BODY, N and N·m) added to the actuation's
@@ -343,6 +344,27 @@ pub fn step_loaded(
     dt_s: f64,
     tau_external: &Vector6<f64>,
 ) -> Result<State, SimError> {
+    check_inputs(state, actuation, env, dt_s)?;
+    if !tau_external.iter().all(|x| x.is_finite()) {
+        return Err(SimError::NonFinite("external load"));
+    }
+    step_tau(
+        state,
+        &(actuation.tau(params) + tau_external),
+        params,
+        env,
+        dt_s,
+    )
+}
+
+/// The step's inputs finite (and dt > 0), or which is not.
+#[inline(always)]
+fn check_inputs(
+    state: &State,
+    actuation: &Actuation,
+    env: &Environment,
+    dt_s: f64,
+) -> Result<(), SimError> {
     if !(dt_s.is_finite() && dt_s > 0.0) {
         return Err(SimError::BadTimeStep(dt_s));
     }
@@ -355,11 +377,19 @@ pub fn step_loaded(
     if !state.is_finite() {
         return Err(SimError::NonFinite("state"));
     }
-    if !tau_external.iter().all(|x| x.is_finite()) {
-        return Err(SimError::NonFinite("external load"));
-    }
-    let tau = actuation.tau(params) + tau_external;
-    let mut next = rk4_state_dispatch(state, &tau, params, env, dt_s);
+    Ok(())
+}
+
+/// RK4 under the wrench `tau`, then the surface; a non-finite result is an error.
+#[inline(always)]
+fn step_tau(
+    state: &State,
+    tau: &Vector6<f64>,
+    params: &Params,
+    env: &Environment,
+    dt_s: f64,
+) -> Result<State, SimError> {
+    let mut next = rk4_state_dispatch(state, tau, params, env, dt_s);
     if env.surface {
         at_surface(&mut next);
     }

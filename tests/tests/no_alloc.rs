@@ -218,3 +218,37 @@ fn the_topside_filters_step_does_not_allocate() {
     assert_eq!(n, 0, "{n} allocations in 700 topside steps");
     assert_eq!(changes, 2, "the USBL lost and back");
 }
+
+#[test]
+fn a_tethered_plant_step_does_not_allocate() {
+    use tether_plant::Simulator;
+    use tether_plant::cable::{CableParams, Tether};
+    let params = Params::bluerov2_heavy();
+    let env = Environment::with_current(Vector3::new(0.3, 0.0, 0.0));
+    let start = State::at_rest(&Vector6::new(0.0, 0.0, 20.0, 0.0, 0.0, 0.0));
+    let mut sim = Simulator::new(params, env, start, 0.01).unwrap();
+    let tether = Tether::new(
+        CableParams::fathom(50.0),
+        Vector3::new(-0.2, 0.0, 0.0),
+        Vector3::new(-30.0, 0.0, 0.0),
+        Vector3::zeros(),
+        &start,
+    );
+    sim.set_tether(Some(tether));
+    let act = Actuation::Thrusters(Vector8::from([0.3, 0.3, -0.3, -0.3, 0.0, 0.0, 0.0, 0.0]));
+    counting(true);
+    let before = allocations();
+    for _ in 0..2_000 {
+        sim.step(&act).unwrap();
+    }
+    let after = allocations();
+    counting(false);
+    assert_eq!(
+        after - before,
+        0,
+        "heap allocations in 2 000 tethered steps"
+    );
+    // The cable did something: it pulls on the vehicle.
+    let pull = sim.tether().unwrap().force_ned_n(sim.env());
+    assert!(pull.norm() > 0.1, "{pull:?}");
+}

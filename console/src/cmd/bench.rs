@@ -167,6 +167,11 @@ struct PlantBench {
     /// Number of runs; the median is reported.
     #[arg(long, default_value_t = 7)]
     runs: usize,
+    /// With this many metres of Blue Robotics' Fathom tether (issue #33's default cable, 20
+    /// segments) from the vehicle's rear to a boat at the surface above its start: the cost of
+    /// the umbilical (its nodes are stepped at ≤ half their stable step inside each plant step).
+    #[arg(long, value_name = "M")]
+    tether_m: Option<f64>,
     /// Print JSON: {"plant_steps_per_s", "ns_per_step", "runs_steps_per_s": [..], ...}.
     #[arg(long)]
     json: bool,
@@ -217,6 +222,15 @@ fn plant(b: &PlantBench) -> anyhow::Result<()> {
     for _ in 0..b.runs {
         // The one plant runner every command uses (RK4 step plus the surface).
         let mut sim = Simulator::new(params.clone(), env, start, dt_s)?;
+        if let Some(length_m) = b.tether_m {
+            sim.set_tether(Some(tether_plant::cable::Tether::new(
+                tether_plant::cable::CableParams::fathom(length_m),
+                Vector3::new(-0.2, 0.0, 0.0),
+                Vector3::new(0.0, 0.0, 0.0),
+                Vector3::zeros(),
+                &start,
+            )));
+        }
         let t0 = Instant::now();
         for _ in 0..b.steps {
             black_box(sim.step(black_box(&actuation))?);
@@ -233,17 +247,20 @@ fn plant(b: &PlantBench) -> anyhow::Result<()> {
             "ns_per_step": 1e9 / med,
             "steps_per_run": b.steps,
             "runs_steps_per_s": runs,
+            "tether_m": b.tether_m,
             "dt_s": dt_s,
             "realtime_factor_at_1khz": med * dt_s,
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         println!(
-            "plant: {:.3} M RK4 steps/s on one core ({:.0} ns/step; median of {} runs of {} steps)",
+            "plant: {:.3} M RK4 steps/s on one core ({:.0} ns/step; median of {} runs of {} steps){}",
             med / 1e6,
             1e9 / med,
             b.runs,
-            b.steps
+            b.steps,
+            b.tether_m
+                .map_or(String::new(), |l| format!(", with {l} m of Fathom tether"))
         );
         println!(
             "       = {:.0}x real time at the 1 kHz plant rate",

@@ -31,6 +31,11 @@ pub(super) fn check(target: &BenchTarget, cancel: &CancelToken) -> anyhow::Resul
             check_count("--steps", b.steps, MAX_ITERATIONS)?;
             check_count("--runs", b.runs, MAX_RUNS)?;
             b.vehicle.load()?;
+            if let Some(l) = b.tether_m
+                && !(l.is_finite() && l > 0.0 && l <= 1000.0)
+            {
+                anyhow::bail!("--tether-m {l}: expected a length in (0, 1000] m");
+            }
         }
         BenchTarget::Controller(b) => {
             check_count("--iterations", b.iterations, MAX_ITERATIONS)?;
