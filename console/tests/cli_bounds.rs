@@ -171,11 +171,7 @@ impl Fixtures {
             "--out",
             part.to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        succeeded(&out);
         let rrd = dir.join("step.rrd");
         let out = common::tether(&[
             "experiment",
@@ -187,11 +183,7 @@ impl Fixtures {
             "--rrd",
             rrd.to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        succeeded(&out);
         Fixtures { dir }
     }
 
@@ -219,6 +211,15 @@ impl Fixtures {
             _ => vec![Vec::new()],
         }
     }
+}
+
+/// Asserts a fixture's run succeeded (its stderr in the message).
+fn succeeded(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn repo(rel: &str) -> String {
@@ -671,6 +672,7 @@ fn a_refused_value_is_refused_the_same_without_check_args() {
         })
     });
     let compared = compared.into_inner();
+    eprintln!("{compared} refusals compared with the real runs'");
     assert!(compared >= 500, "only {compared} refusals compared");
     assert!(
         failures.is_empty(),
