@@ -693,3 +693,49 @@ fn a_mission_missing_its_controller_names_the_top_level() {
     assert!(!e.contains(":0:"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn simulate_with_a_tether_to_a_clump_holds_the_buoyant_vehicle_at_the_cable_length() {
+    // Issue #33: 5 m of Fathom tether from the vehicle's origin to a clump weight at 19 m; the
+    // vehicle starts 3 m above it and rises at its terminal 0.17 m/s until the cable holds it
+    // (taut after ≈ 12 s; the pull is 4.07 N at 30 s, 2.12 N at 60 s, 2.007 N at 120 s: the
+    // bounce on the cable dies slowly).
+    let v = json_of(&[
+        "simulate",
+        "--seconds",
+        "150",
+        "--eta",
+        "0,0,16,0,0,0",
+        "--tether",
+        "fathom:5",
+        "--tether-attachment",
+        "0,0,0",
+        "--tether-anchor",
+        "0,0,19",
+        "--json",
+    ]);
+    let z = v["final"]["eta"][2].as_f64().unwrap();
+    // 5 m of cable and its 0.5 mm of stretch under 2 N above the clump.
+    assert!((z - 13.9995).abs() < 0.005, "held at z = {z}");
+    let pull = v["tether_force_ned_n"][2].as_f64().unwrap();
+    assert!(
+        (pull - 2.0).abs() < 0.05,
+        "the cable pulls {pull} N (net buoyancy 2 N)"
+    );
+    let out = tether(&[
+        "simulate",
+        "--seconds",
+        "1",
+        "--tether",
+        "fathom:5",
+        "--tether-anchor",
+        "0,0,30",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("--tether fathom:5: the anchor is 20.0 m from the attachment point"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

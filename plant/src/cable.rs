@@ -104,7 +104,7 @@ impl CableParams {
         2.78 / omega
     }
 
-    /// The figures' checks (finite, > 0, at least one segment, up to 1000).
+    /// The figures' checks (finite, > 0, 1 to 1000 segments of at least 0.1 m).
     pub fn validate(&self) -> Result<(), String> {
         let positive = [
             ("length_m", self.length_m, 10_000.0),
@@ -130,6 +130,14 @@ impl CableParams {
         }
         if !(1..=1000).contains(&self.segments) {
             return Err(format!("segments = {}: expected 1..=1000", self.segments));
+        }
+        // Shorter segments are stiffer springs on lighter nodes: their stable step shrinks
+        // with l₀ (Fathom at 0.1 m: 0.29 ms, sub-stepped inside each plant step).
+        if self.segment_m() < 0.1 {
+            return Err(format!(
+                "length_m / segments = {} m: expected segments of at least 0.1 m",
+                self.segment_m()
+            ));
         }
         Ok(())
     }
