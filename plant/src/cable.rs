@@ -210,9 +210,11 @@ impl CableState {
         (t.max(0.0), e)
     }
 
-    /// Weight, buoyancy and Morison drag on a node with `length_m` of cable, N (NED).
+    /// Weight, buoyancy (`net_weight_n_m`, [`CableParams::net_weight_n_m`]) and Morison drag
+    /// on a node with `length_m` of cable, N (NED).
     fn external(
         params: &CableParams,
+        net_weight_n_m: f64,
         tangent: &Vector3<f64>,
         velocity: &Vector3<f64>,
         current: &Vector3<f64>,
@@ -224,7 +226,7 @@ impl CableState {
         let q = 0.5 * RHO_WATER * params.diameter_m * length_m;
         let drag = -(v_n * (q * params.cd_normal * v_n.norm()))
             - v_t * (q * std::f64::consts::PI * params.cd_tangential * v_t.norm());
-        drag + Vector3::new(0.0, 0.0, params.net_weight_n_m() * length_m)
+        drag + Vector3::new(0.0, 0.0, net_weight_n_m * length_m)
     }
 
     /// The unit tangent at node i: the mean direction of its segments.
@@ -247,6 +249,7 @@ impl CableState {
         let n = params.segments;
         let m = params.node_mass_kg();
         let l0 = params.segment_m();
+        let w = params.net_weight_n_m();
         out.0.copy_from_slice(v);
         for a in out.1.iter_mut() {
             *a = Vector3::zeros();
@@ -258,7 +261,7 @@ impl CableState {
             out.1[j + 1] -= e * (t / m);
         }
         for (i, (a, vi)) in out.1.iter_mut().zip(v).enumerate().take(n).skip(1) {
-            let f = Self::external(params, &Self::tangent(r, i), vi, current, l0);
+            let f = Self::external(params, w, &Self::tangent(r, i), vi, current, l0);
             *a += f / m;
         }
         out.1[0] = Vector3::zeros();
@@ -314,16 +317,7 @@ impl CableState {
         params: &CableParams,
         current_ned_m_s: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let (r, v) = (&self.position_ned_m, &self.velocity_ned_m_s);
-        let (t, e) = Self::tension(params, r, v, 0);
-        let half = Self::external(
-            params,
-            &Self::tangent(r, 0),
-            &v[0],
-            current_ned_m_s,
-            0.5 * params.segment_m(),
-        );
-        e * t + half
+        self.end_force(params, current_ned_m_s, 0, 0, 1.0)
     }
 
     /// The force the anchor holds, NED, N (the last segment's tension toward node N − 1, and
@@ -333,17 +327,31 @@ impl CableState {
         params: &CableParams,
         current_ned_m_s: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let (r, v) = (&self.position_ned_m, &self.velocity_ned_m_s);
         let n = params.segments;
-        let (t, e) = Self::tension(params, r, v, n - 1);
+        self.end_force(params, current_ned_m_s, n, n - 1, -1.0)
+    }
+
+    /// The force on end `node` through its segment `segment` (pulling along +ê for node 0, −ê
+    /// for node N: `sign`), and its half segment's weight, buoyancy and drag.
+    fn end_force(
+        &self,
+        params: &CableParams,
+        current_ned_m_s: &Vector3<f64>,
+        node: usize,
+        segment: usize,
+        sign: f64,
+    ) -> Vector3<f64> {
+        let (r, v) = (&self.position_ned_m, &self.velocity_ned_m_s);
+        let (t, e) = Self::tension(params, r, v, segment);
         let half = Self::external(
             params,
-            &Self::tangent(r, n),
-            &v[n],
+            params.net_weight_n_m(),
+            &Self::tangent(r, node),
+            &v[node],
             current_ned_m_s,
             0.5 * params.segment_m(),
         );
-        -e * t + half
+        e * (sign * t) + half
     }
 }
 
