@@ -18,8 +18,8 @@ use bounds_files::{FileCase, jsonl_variants, toml_variants};
 use std::any::TypeId;
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use clap::CommandFactory;
@@ -504,45 +504,51 @@ fn every_numeric_key_of_vehicle_sensor_mapping_and_input_files_is_bounded_or_ref
     let out = common::tether(&["pilot", "--print-mapping"]);
     assert!(out.status.success());
     std::fs::write(&mapping, &out.stdout).unwrap();
+    let toml = |kind: &str, rel: &str| toml_variants(kind, &[PathBuf::from(repo(rel))], &dir);
+    let session = PathBuf::from(repo("console/tests/data/session.jsonl"));
+    // (the variants, how many at least, the command that reads the file given last)
+    let kinds: [(Vec<FileCase>, usize, &[&str]); 4] = [
+        (
+            toml("vehicle", "plant/vehicles/bluerov2_heavy.toml"),
+            6 * 30,
+            &["vehicle", "--check-args", "--vehicle"],
+        ),
+        (
+            toml("sensors", "plant/sensors/full.toml"),
+            6 * 20,
+            &[
+                "experiment",
+                "step",
+                "--check-args",
+                "--navigation",
+                "ekf",
+                "--sensors",
+            ],
+        ),
+        (
+            toml_variants("mapping", &[mapping], &dir),
+            0,
+            &["pilot", "--check-args", "--mapping"],
+        ),
+        (
+            jsonl_variants(&session, &dir),
+            6 * 3,
+            &["pilot", "--check-args", "--headless", "--input"],
+        ),
+    ];
     let mut failures = Vec::new();
-    let vehicles = toml_variants(
-        "vehicle",
-        &[PathBuf::from(repo("plant/vehicles/bluerov2_heavy.toml"))],
-        &dir,
-    );
-    assert!(vehicles.len() >= 6 * 30, "{} vehicle cases", vehicles.len());
-    failures.extend(check_files(&vehicles, |f| {
-        strings(&["vehicle", "--check-args", "--vehicle", f])
-    }));
-    let sensors = toml_variants(
-        "sensors",
-        &[PathBuf::from(repo("plant/sensors/full.toml"))],
-        &dir,
-    );
-    assert!(sensors.len() >= 6 * 20, "{} sensor cases", sensors.len());
-    failures.extend(check_files(&sensors, |f| {
-        strings(&[
-            "experiment",
-            "step",
-            "--check-args",
-            "--navigation",
-            "ekf",
-            "--sensors",
-            f,
-        ])
-    }));
-    let mappings = toml_variants("mapping", &[mapping], &dir);
-    failures.extend(check_files(&mappings, |f| {
-        strings(&["pilot", "--check-args", "--mapping", f])
-    }));
-    let inputs = jsonl_variants(
-        &PathBuf::from(repo("console/tests/data/session.jsonl")),
-        &dir,
-    );
-    assert!(inputs.len() >= 6 * 3, "{} input cases", inputs.len());
-    failures.extend(check_files(&inputs, |f| {
-        strings(&["pilot", "--check-args", "--headless", "--input", f])
-    }));
+    for (cases, at_least, command) in &kinds {
+        assert!(
+            cases.len() >= *at_least,
+            "{} cases of {command:?}",
+            cases.len()
+        );
+        failures.extend(check_files(cases, |f| {
+            let mut args = strings(command);
+            args.push(f.to_owned());
+            args
+        }));
+    }
     assert!(
         failures.is_empty(),
         "{} failed:\n{}",
@@ -565,27 +571,49 @@ fn runs_alone(path: &[String]) -> bool {
 const RUN_FOR: Duration = Duration::from_millis(1500);
 const STOP_WITHIN: Duration = Duration::from_secs(20);
 
-#[test]
-fn accepted_extremes_run_or_stop_cleanly() {
-    let fx = Fixtures::new("bounds-runs");
-    let (_, cases) = option_cases(&fx);
-    let cases: Vec<Case> = cases.into_iter().filter(|c| runs_alone(&c.path)).collect();
-    // What --check-args accepts...
-    let accepted: Vec<Option<&Case>> = {
-        let verdicts = Mutex::new(vec![false; cases.len()]);
+/// Every numeric option value of the lock-step commands with how its `--check-args` run
+/// ended: walked once per test process, for the two tests below.
+fn lockstep_checked() -> &'static [(Case, Ended)] {
+    static CHECKED: OnceLock<Vec<(Case, Ended)>> = OnceLock::new();
+    CHECKED.get_or_init(|| {
+        let fx = Fixtures::new("bounds-lockstep");
+        let (_, cases) = option_cases(&fx);
+        let cases: Vec<Case> = cases.into_iter().filter(|c| runs_alone(&c.path)).collect();
+        let ended = Mutex::new((0..cases.len()).map(|_| None).collect::<Vec<_>>());
         let indexed: Vec<usize> = (0..cases.len()).collect();
         run_all(&indexed, |&i| {
-            let e = run_bounded(&cases[i].args, CHECK_TIMEOUT);
-            verdicts.lock().unwrap()[i] = e.code == Some(0);
+            ended.lock().unwrap()[i] = Some(run_bounded(&cases[i].args, CHECK_TIMEOUT));
             None
         });
-        let v = verdicts.into_inner().unwrap();
-        cases.iter().zip(v).map(|(c, ok)| ok.then_some(c)).collect()
-    };
+        let ended = ended.into_inner().unwrap();
+        cases
+            .into_iter()
+            .zip(ended)
+            .map(|(c, e)| (c, e.unwrap()))
+            .collect()
+    })
+}
+
+/// A case's arguments for the real run (without `--check-args`).
+fn real_args(c: &Case) -> Vec<String> {
+    c.args
+        .iter()
+        .filter(|a| *a != "--check-args")
+        .cloned()
+        .collect()
+}
+
+#[test]
+fn accepted_extremes_run_or_stop_cleanly() {
+    // What --check-args accepts...
+    let accepted = lockstep_checked()
+        .iter()
+        .filter(|(_, e)| e.code == Some(0))
+        .map(|(c, _)| c);
     // ...the most extreme accepted value of each option (the last in VALUES order), run for
     // real: it finishes, or stops cleanly at SIGINT, and never panics or aborts.
     let mut chosen: Vec<&Case> = Vec::new();
-    for c in accepted.into_iter().flatten() {
+    for c in accepted {
         match chosen.last_mut() {
             Some(last) if last.path == c.path && last.option == c.option => *last = c,
             _ => chosen.push(c),
@@ -597,13 +625,7 @@ fn accepted_extremes_run_or_stop_cleanly() {
         chosen.len()
     );
     let failures = run_all(&chosen, |c| {
-        let args: Vec<String> = c
-            .args
-            .iter()
-            .filter(|a| *a != "--check-args")
-            .cloned()
-            .collect();
-        let e = run_interrupted(&args, Some(RUN_FOR), RUN_FOR + STOP_WITHIN);
+        let e = run_interrupted(&real_args(c), Some(RUN_FOR), RUN_FOR + STOP_WITHIN);
         eprintln!(
             "ran: exit {:?} after {:.1} s: {}",
             e.code,
@@ -644,23 +666,13 @@ fn accepted_extremes_run_or_stop_cleanly() {
 /// too, with the same words: the checks are the run's own, not a copy.
 #[test]
 fn a_refused_value_is_refused_the_same_without_check_args() {
-    let fx = Fixtures::new("bounds-same");
-    let (_, cases) = option_cases(&fx);
-    let cases: Vec<Case> = cases.into_iter().filter(|c| runs_alone(&c.path)).collect();
     let compared = AtomicUsize::new(0);
-    let failures = run_all(&cases, |c| {
-        let checked = run_bounded(&c.args, CHECK_TIMEOUT);
+    let failures = run_all(lockstep_checked(), |(c, checked)| {
         if checked.code != Some(2) {
             return None;
         }
         compared.fetch_add(1, Ordering::Relaxed);
-        let args: Vec<String> = c
-            .args
-            .iter()
-            .filter(|a| *a != "--check-args")
-            .cloned()
-            .collect();
-        let real = run_interrupted(&args, Some(RUN_FOR), RUN_FOR + STOP_WITHIN);
+        let real = run_interrupted(&real_args(c), Some(RUN_FOR), RUN_FOR + STOP_WITHIN);
         (real.code != Some(2) || real.stderr != checked.stderr).then(|| {
             format!(
                 "{}: --check-args said {:?} (exit 2), the run {:?} (exit {:?})",
