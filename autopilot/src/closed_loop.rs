@@ -2,6 +2,7 @@
 //! of each held command, in one thread, so the same inputs always give the same bits.
 
 use nalgebra::{Vector3, Vector6};
+use tether_plant::cable::TetherSpec;
 use tether_plant::{Actuation, Environment, Params, SimError, Simulator, State};
 
 use crate::allocation::{Allocation, AllocationMethod, Allocator};
@@ -26,6 +27,10 @@ pub struct LoopConfig {
     pub controller_rate_hz: f64,
     /// Allocation method (default: the thesis pseudo-inverse).
     pub allocation: AllocationMethod,
+    /// The umbilical on the plant, laid from where each run starts (default none: the thesis
+    /// experiments have no cable). The controllers are not told of it: to them it is a
+    /// disturbance.
+    pub tether: Option<TetherSpec>,
 }
 
 impl Default for LoopConfig {
@@ -34,6 +39,7 @@ impl Default for LoopConfig {
             plant_dt_s: LOOP_PLANT_DT_S,
             controller_rate_hz: 100.0,
             allocation: AllocationMethod::Pinv,
+            tether: None,
         }
     }
 }
@@ -44,6 +50,9 @@ pub enum LoopError {
     /// The plant refused the set-up (dt, initial state).
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// The umbilical cannot be laid from the start (out of reach, a bad figure).
+    #[error("--tether: {0}")]
+    Tether(#[from] tether_plant::cable::TetherError),
     /// The controller rate is not a whole fraction of the plant rate (or out of range).
     #[error(
         "controller rate {rate_hz} Hz: expected a rate that divides the plant rate {plant_hz} Hz (e.g. 10, 50, 100, 500)"
@@ -121,10 +130,14 @@ impl ClosedLoop {
         let substeps = cfg.substeps()?;
         let allocator = Allocator::new(&spec.model, cfg.allocation);
         let last = allocator.allocate(&Vector6::zeros());
+        let mut sim = Simulator::new(plant, env, state, cfg.plant_dt_s)?;
+        if let Some(t) = &cfg.tether {
+            sim.set_tether(Some(t.lay(&state)?));
+        }
         let mut lp = ClosedLoop {
             eta: state.eta(),
-            same_thrusters: allocator.actuates_like(&plant),
-            sim: Simulator::new(plant, env, state, cfg.plant_dt_s)?,
+            same_thrusters: allocator.actuates_like(sim.params()),
+            sim,
             controller: spec.build(),
             allocator,
             substeps,
@@ -253,6 +266,11 @@ impl ClosedLoop {
     pub fn eta(&self) -> &Vector6<f64> {
         &self.eta
     }
+    /// The plant's umbilical, when it has one.
+    pub fn tether(&self) -> Option<&tether_plant::cable::Tether> {
+        self.sim.tether()
+    }
+
     /// The water.
     pub fn env(&self) -> &Environment {
         self.sim.env()

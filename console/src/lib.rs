@@ -10,3 +10,4 @@ pub mod mission;
 pub mod parallel;
 pub mod pilot;
 pub mod svg;
+pub mod tether_args;

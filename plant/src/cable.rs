@@ -24,6 +24,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+
 /// Water density, kg/m³ (the plant's, thesis Table 5.1 uses fresh water's 1000).
 pub const RHO_WATER: f64 = 1000.0;
 
@@ -74,6 +75,29 @@ impl CableParams {
             axial_damping_n_s: 20.0,
             segments: 20,
         }
+    }
+
+    /// The cable a word names: `none` (no cable), `fathom:LENGTH` ([`CableParams::fathom`],
+    /// LENGTH m) or the path of a cable TOML file (this struct's keys, each error naming the file
+    /// and the key), validated.
+    pub fn from_word(word: &str) -> Result<Option<CableParams>, TetherError> {
+        let params = match word {
+            "none" => return Ok(None),
+            s if s.starts_with("fathom:") => {
+                let l: f64 = s["fathom:".len()..]
+                    .parse()
+                    .map_err(|_| TetherError::Word(s.to_owned()))?;
+                CableParams::fathom(l)
+            }
+            path => {
+                let text = std::fs::read_to_string(path)
+                    .map_err(|e| TetherError::File(format!("{path}: cannot read cable file: {e}")))?;
+                crate::vehicle::parse_toml::<CableParams>(&text, path)
+                    .map_err(|e| TetherError::File(e.to_string()))?
+            }
+        };
+        params.validate().map_err(TetherError::Cable)?;
+        Ok(Some(params))
     }
 
     /// Unstretched segment length l₀, m.
@@ -310,6 +334,15 @@ impl CableState {
         self.position_ned_m[n] += ends.anchor.1 * dt_s;
     }
 
+    /// The tension of every segment, N, from the vehicle end (0 for a slack one).
+    pub fn segment_tensions_n<'a>(
+        &'a self,
+        params: &'a CableParams,
+    ) -> impl Iterator<Item = f64> + 'a {
+        (0..params.segments)
+            .map(|j| Self::tension(params, &self.position_ned_m, &self.velocity_ned_m_s, j).0)
+    }
+
     /// The cable's force on the vehicle, NED, N: the first segment's tension toward node 1, and
     /// the half segment at the vehicle end's weight, buoyancy and drag (its share of the cable).
     pub fn vehicle_force_ned_n(
@@ -357,7 +390,9 @@ impl CableState {
 
 mod tethered;
 
-pub use tethered::Tether;
+pub use tethered::{
+    CableSnapshot, MAX_ATTACHMENT_M, SNAPSHOT_POINTS, Tether, TetherError, TetherSpec,
+};
 
 #[cfg(test)]
 mod tests;

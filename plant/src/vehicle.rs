@@ -140,12 +140,22 @@ pub struct ThrusterSpec {
     pub direction: [f64; 3],
 }
 
+/// Where the BlueROV2's tether penetrator is, BODY, m, when a vehicle file names no
+/// `tether_attachment_m`: 0.2 m behind the origin on the centre line, at the rear end cap of the
+/// electronics enclosure (assumed from the frame's 0.457 m length; Blue Robotics gives no
+/// coordinates).
+pub const DEFAULT_TETHER_ATTACHMENT_M: [f64; 3] = [-0.2, 0.0, 0.0];
+
 /// A vehicle file as written on disk. Unknown keys are errors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleFile {
     /// Human-readable vehicle name.
     pub name: String,
+    /// Where an umbilical leaves the vehicle, BODY, m (issue #33; optional, default
+    /// [`DEFAULT_TETHER_ATTACHMENT_M`]): the cable's pull acts here.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tether_attachment_m: Option<[f64; 3]>,
     /// Table 5.1.
     pub rigid_body: RigidBody,
     /// Table 5.2.
@@ -303,6 +313,9 @@ impl Params {
     /// Validates a vehicle file and derives M_RB, M_A, M⁻¹, T and T⁺. `file` names it in errors.
     pub fn new(vf: VehicleFile, file: &str) -> Result<Params, VehicleError> {
         validate::rigid_body(&vf.rigid_body, file)?;
+        if let Some(a) = &vf.tether_attachment_m {
+            validate::lever(file, "tether_attachment_m", a)?;
+        }
         let (added, linear, quadratic) = validate::hydrodynamics(&vf, file)?;
         validate::thrust_curve(&vf.thrust_curve, file)?;
         let (t, t_pinv) = validate::thruster_geometry(&vf.thrusters, file)?;
@@ -368,7 +381,17 @@ impl Params {
     pub fn file(&self) -> &VehicleFile {
         &self.file
     }
-    /// Vehicle name.
+    /// Where an umbilical leaves the vehicle, BODY, m (the file's `tether_attachment_m`, or
+    /// [`DEFAULT_TETHER_ATTACHMENT_M`]).
+    pub fn tether_attachment_m(&self) -> Vector3<f64> {
+        Vector3::from(
+            self.file
+                .tether_attachment_m
+                .unwrap_or(DEFAULT_TETHER_ATTACHMENT_M),
+        )
+    }
+
+    /// The vehicle's name.
     pub fn name(&self) -> &str {
         &self.file.name
     }

@@ -49,6 +49,8 @@ pub struct Frame {
     pub tau_feedback: Option<[f64; 6]>,
     /// The navigation filter's estimate, when the autopilot flies on one.
     pub navigation: Option<NavFrame>,
+    /// The umbilical (pull, length, shape), when the vehicle has one.
+    pub tether: Option<tether_plant::cable::CableSnapshot>,
 }
 
 /// What the navigation filter believed at a tick, beside the truth of the same [`Frame`].

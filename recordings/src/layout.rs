@@ -28,6 +28,13 @@ pub const TRAIL: &str = "world/trail";
 pub const SEABED: &str = "world/seabed";
 /// Current arrow at the vehicle.
 pub const CURRENT: &str = "world/current";
+/// The umbilical's shape, a line strip through its nodes (10 Hz).
+pub const TETHER_SHAPE: &str = "world/tether";
+/// The umbilical's tension at the vehicle, N (a series group).
+pub const TETHER_TENSION: &str = "tether/tension";
+/// The tension of each span of the umbilical from the vehicle end, N (one series per span,
+/// 10 Hz; `span 1` at the vehicle).
+pub const TETHER_SPANS: &str = "tether/spans";
 /// Text log of mode changes, arming, failsafes, saturation.
 pub const EVENTS: &str = "events";
 /// Number of saturated thrusters per tick.

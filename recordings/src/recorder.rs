@@ -102,6 +102,9 @@ pub struct Recorder {
     last_arrows_t_s: f64,
     last_goal: Option<tether_plant::Eta>,
     last_current: Option<[f64; 3]>,
+    last_tether_t_s: f64,
+    /// Spans whose series names were logged (the cable's shape is known at its first frame).
+    tether_spans: usize,
     buffer: Vec<Frame>,
     frames: u64,
     events: u64,
@@ -174,6 +177,8 @@ impl Recorder {
             last_arrows_t_s: f64::NEG_INFINITY,
             last_goal: None,
             last_current: None,
+            last_tether_t_s: f64::NEG_INFINITY,
+            tether_spans: 0,
             buffer: Vec::new(),
             frames: 0,
             events: 0,
@@ -316,11 +321,17 @@ impl Recorder {
             )
             .map_err(sdk)?;
         }
+        if let Some(t) = &f.tether
+            && f.t_s - self.last_tether_t_s >= 0.1 - 1e-9
+        {
+            self.last_tether_t_s = f.t_s;
+            self.log_tether(t)?;
+        }
         match self.mode {
             SeriesMode::Rows => {
                 for g in &SERIES_GROUPS {
                     if let Some(v) = (g.values)(f) {
-                        rec.log(g.entity, &Scalars::new(v[..g.len()].iter().copied()))
+                        self.rec.log(g.entity, &Scalars::new(v[..g.len()].iter().copied()))
                             .map_err(sdk)?;
                     }
                 }
@@ -331,6 +342,49 @@ impl Recorder {
                     self.flush_columns()?;
                 }
             }
+        }
+        Ok(())
+    }
+
+    /// The cable drawn through its nodes (tension colours it: green slack to red at 100 N)
+    /// and the tension of each span as a series.
+    fn log_tether(
+        &mut self,
+        t: &tether_plant::cable::CableSnapshot,
+    ) -> Result<(), RecordingError> {
+        let spans = t.tensions();
+        if t.points >= 2 {
+            let strips: Vec<[[f32; 3]; 2]> = t.nodes().windows(2).map(|w| [w[0], w[1]]).collect();
+            let colors: Vec<Color> = spans
+                .iter()
+                .map(|&n| {
+                    let k = (n / 100.0).clamp(0.0, 1.0);
+                    Color::from_rgb((60.0 + 195.0 * k) as u8, (200.0 - 150.0 * k) as u8, 60)
+                })
+                .collect();
+            self.rec
+                .log(
+                    layout::TETHER_SHAPE,
+                    &LineStrips3D::new(strips)
+                        .with_colors(colors)
+                        .with_radii([0.01]),
+                )
+                .map_err(sdk)?;
+        }
+        if !spans.is_empty() {
+            if self.tether_spans != spans.len() {
+                self.tether_spans = spans.len();
+                let names: Vec<String> = (1..=spans.len()).map(|k| format!("span {k}")).collect();
+                self.rec
+                    .log_static(layout::TETHER_SPANS, &SeriesLines::new().with_names(names))
+                    .map_err(sdk)?;
+            }
+            self.rec
+                .log(
+                    layout::TETHER_SPANS,
+                    &Scalars::new(spans.iter().map(|&n| f64::from(n))),
+                )
+                .map_err(sdk)?;
         }
         Ok(())
     }

@@ -107,6 +107,8 @@ pub struct Review {
     /// The pose series as samples (the instants where all six `pose/*` were logged).
     #[serde(skip)]
     pub poses: Vec<PoseSample>,
+    /// The umbilical's load, when the recording has one.
+    pub tether: Option<CableLoad>,
     /// Samples per scalar series (`pose/z`: 3001, …).
     pub samples: BTreeMap<String, usize>,
     /// Every scalar series by entity path (`pose/x`, `tau/achieved/X`, ...): (sim_time s, value).
@@ -231,6 +233,16 @@ impl Contents {
         }
         // A group entity (`pose/position`: x, y, z per row) is read back as its flat series
         // (`pose/x`, …); an entity of one series (older recordings) as itself.
+        if path == layout::TETHER_SPANS {
+            // One series per span, as many as the row has (`tether/spans/1` at the vehicle).
+            for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(self.scalar)) {
+                for (k, x) in v.iter().enumerate() {
+                    let name = format!("{}/{}", layout::TETHER_SPANS, k + 1);
+                    self.series.entry(name).or_default().insert(*ns, *x);
+                }
+            }
+            return;
+        }
         let names = crate::series::flat_names(&path).unwrap_or_else(|| vec![path.clone()]);
         for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(self.scalar)) {
             for (name, x) in names.iter().zip(v.iter()) {
@@ -291,6 +303,7 @@ impl Contents {
         let steps = segments.iter().flat_map(|s| s.steps.clone()).collect();
         let saturated_s = saturation_time(series.get(layout::SATURATION));
         let final_eta = poses.last().map(|p| p.eta);
+        let tether = cable_load(&series);
         let failsafes = events
             .iter()
             .filter(|e| e.text.to_ascii_lowercase().contains("failsafe"))
@@ -310,6 +323,7 @@ impl Contents {
             failsafes,
             final_eta,
             poses,
+            tether,
             samples: series.iter().map(|(k, s)| (k.clone(), s.len())).collect(),
             series: series
                 .into_iter()
@@ -322,6 +336,53 @@ impl Contents {
                 .collect(),
         })
     }
+}
+
+/// The umbilical's load over a recording: at the vehicle and per span (10 Hz samples).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CableLoad {
+    /// Mean tension at the vehicle, N.
+    pub mean_tension_n: f64,
+    /// Largest tension at the vehicle, N.
+    pub max_tension_n: f64,
+    /// Per span from the vehicle end (1 = at the vehicle).
+    pub spans: Vec<SpanLoad>,
+}
+
+/// One span of the umbilical.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SpanLoad {
+    /// 1-based, from the vehicle.
+    pub span: usize,
+    /// Mean tension, N.
+    pub mean_n: f64,
+    /// Largest tension, N.
+    pub max_n: f64,
+    /// Share of samples in which it was slack (0 N).
+    pub slack_fraction: f64,
+}
+
+fn cable_load(series: &BTreeMap<String, Series>) -> Option<CableLoad> {
+    let at_vehicle = series.get(layout::TETHER_TENSION)?;
+    let mean = |s: &Series| s.values().sum::<f64>() / s.len().max(1) as f64;
+    let max = |s: &Series| s.values().copied().fold(0.0, f64::max);
+    let spans = (1..)
+        .map_while(|k| {
+            let s = series.get(&format!("{}/{k}", layout::TETHER_SPANS))?;
+            Some(SpanLoad {
+                span: k,
+                mean_n: mean(s),
+                max_n: max(s),
+                slack_fraction: s.values().filter(|x| **x <= 0.0).count() as f64
+                    / s.len().max(1) as f64,
+            })
+        })
+        .collect();
+    Some(CableLoad {
+        mean_tension_n: mean(at_vehicle),
+        max_tension_n: max(at_vehicle),
+        spans,
+    })
 }
 
 fn saturation_time(s: Option<&Series>) -> f64 {

@@ -11,7 +11,7 @@ use crate::frame::Frame;
 use crate::layout::{
     DOF_NAMES, INTERNALS_EVERY_TICKS, LINK_LOST, LINK_RTT, NAV_AGE, NAV_SAMPLE_DEPTH,
     NAV_SAMPLE_HEADING, NIS_NAMES, NU_NAMES, SATURATION, SATURATION_MASK, TAU_NAMES,
-    THRUSTER_NAMES,
+    TETHER_TENSION, THRUSTER_NAMES,
 };
 
 /// The most series in one group (the eight thrusters).
@@ -145,7 +145,7 @@ macro_rules! age {
 /// against the truth, its 1σ, its current and NEES 6 + 6 + 6 + 3 + 3, each instrument's sample
 /// age 5, the depth, compass, DVL and USBL readings when one arrives 1 + 1 + 3 + 3, and the
 /// mean NIS of the six streams 6 (at 10 Hz) (only when the autopilot flies on estimates).
-pub const SERIES_GROUPS: [SeriesGroup; 38] = [
+pub const SERIES_GROUPS: [SeriesGroup; 40] = [
     SeriesGroup {
         entity: "pose/position",
         prefix: "pose",
@@ -384,6 +384,20 @@ pub const SERIES_GROUPS: [SeriesGroup; 38] = [
         names: &NIS_NAMES,
         legend: Legend::After("NIS"),
         values: |f| Some(put(f.navigation.as_ref()?.nis)).filter(|_| slow(f)),
+    },
+    SeriesGroup {
+        entity: TETHER_TENSION,
+        prefix: TETHER_TENSION,
+        names: &[],
+        legend: Legend::Single("tension at the vehicle (N)"),
+        values: |f| single(f.tether.map(|t| t.tension_at_vehicle_n())),
+    },
+    SeriesGroup {
+        entity: "tether/pull",
+        prefix: "tether/pull",
+        names: &XYZ,
+        legend: Legend::Before("pull NED"),
+        values: |f| Some(put(f.tether?.pull_ned_n)),
     },
 ];
 

@@ -144,6 +144,9 @@ pub struct Telemetry {
     pub command_timeout: bool,
     /// True water current in NED (m/s): only simulators know it.
     pub current_ned_m_s: Option<Vector3<f64>>,
+    /// The umbilical's pull, length and shape: a simulator with a cable knows them (over
+    /// Zenoh the pull and length only).
+    pub tether: Option<tether_plant::cable::CableSnapshot>,
 }
 
 /// Changes only a simulator can make (mission steps `current`, `uncertainty`, link outages).

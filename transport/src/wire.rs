@@ -81,6 +81,13 @@ pub struct TelemetryMsg {
     pub command_seq: Option<u64>,
     /// True NED water current, m/s (simulators only).
     pub current_ned_m_s: Option<[f64; 3]>,
+    /// The umbilical's pull on the vehicle, NED, N, and its length, m (simulators with a
+    /// cable only; absent otherwise, so an untethered message is as it was).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tether_pull_ned_n: Option<[f64; 3]>,
+    /// Cable deployed, m (with `tether_pull_ned_n`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tether_payout_m: Option<f64>,
 }
 
 /// Why the vehicle disarmed itself (both false while commanded normally).

@@ -164,6 +164,8 @@ pub struct TickView<'a> {
     pub internals: crate::controller::ControllerInternals,
     /// The sensors and the filter, when the loop flies on estimates.
     pub navigator: Option<&'a crate::navigation::Navigator>,
+    /// The umbilical, when the plant has one.
+    pub tether: Option<&'a tether_plant::cable::Tether>,
 }
 
 impl<'a> TickView<'a> {
@@ -179,6 +181,7 @@ impl<'a> TickView<'a> {
             disturbance: lp.disturbance_estimate(),
             internals: lp.controller_internals(),
             navigator: lp.navigator(),
+            tether: lp.tether(),
         }
     }
 }

@@ -30,6 +30,10 @@ pub struct StationSpec {
     pub check_from_s: f64,
     /// Current speed drawn from U(0, max), direction uniform on the sphere, m/s (NED).
     pub max_current_m_s: f64,
+    /// Instead: every trial in a horizontal current of exactly this speed, m/s, its direction
+    /// drawn uniform on the horizon (the draws of the rest stay the same).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizontal_current_m_s: Option<f64>,
     /// Hydrodynamic uncertainty fraction of the plant (0.1: ±10 %).
     pub uncertainty: f64,
     /// Whether the controller is told the trial's current (false: it is told 0).
@@ -49,6 +53,7 @@ impl StationSpec {
         seconds: 45.0,
         check_from_s: 40.0,
         max_current_m_s: 0.7,
+        horizontal_current_m_s: None,
         uncertainty: 0.1,
         current_known: false,
         tolerance_m: 0.1,
@@ -76,6 +81,11 @@ pub struct StationTrial {
     pub passed: bool,
     /// Seconds with at least one thruster saturated.
     pub saturated_s: f64,
+    /// Mean over the judged window of Σ|F_k|, the eight thrusters' force magnitudes, N.
+    pub mean_thrust_n: f64,
+    /// Mean over the judged window of the umbilical's pull on the vehicle, N (None without one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_tether_pull_n: Option<f64>,
 }
 
 /// A station-keeping Monte Carlo's result.
@@ -102,6 +112,16 @@ impl StationResult {
     pub fn attitude_error_quantile(&self, q: f64) -> f64 {
         quantile_nearest_rank(self.trials.iter().map(|t| t.attitude_error_rad), q)
     }
+    /// The mean over the trials of their mean thrust Σ|F_k| in the judged window, N.
+    pub fn mean_thrust_n(&self) -> f64 {
+        self.trials.iter().map(|t| t.mean_thrust_n).sum::<f64>() / self.trials.len().max(1) as f64
+    }
+    /// The mean over the trials of the umbilical's mean pull in the judged window, N (None
+    /// without one).
+    pub fn mean_tether_pull_n(&self) -> Option<f64> {
+        let pulls: Option<Vec<f64>> = self.trials.iter().map(|t| t.mean_tether_pull_n).collect();
+        pulls.map(|p| p.iter().sum::<f64>() / p.len().max(1) as f64)
+    }
 }
 
 /// The draw of trial `trial`: the scenario (perturbed plant, current, what the controller is
@@ -121,7 +141,13 @@ pub fn station_trial(
     };
     let speed = rng.random_range(0.0..=spec.max_current_m_s);
     let heading = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
-    let current = dir * speed;
+    let current = match spec.horizontal_current_m_s {
+        None => dir * speed,
+        Some(c) => {
+            let a = dir.y.atan2(dir.x);
+            Vector3::new(c * a.cos(), c * a.sin(), 0.0)
+        }
+    };
     let plant = if spec.uncertainty > 0.0 {
         nominal.with_uncertainty(spec.uncertainty, s)
     } else {
@@ -167,19 +193,25 @@ pub fn station_keeping_trial(
     let reference = Reference::hold(goal);
     let ticks = (spec.seconds * cfg.controller_rate_hz).round() as u64;
     let (mut pos, mut att, mut saturated) = (0.0f64, 0.0f64, 0u64);
+    let (mut thrust, mut pull, mut judged) = (0.0, 0.0, 0u64);
     for _ in 0..ticks {
-        if lp
-            .tick(&reference, &HoldMask::ALL, &Vector6::zeros())?
-            .is_saturated()
-        {
+        let a = lp.tick(&reference, &HoldMask::ALL, &Vector6::zeros())?;
+        if a.is_saturated() {
             saturated += 1;
         }
+        let forces_n = a.forces_n.abs().sum();
         if lp.t_s() >= spec.check_from_s - 1e-9 {
             let (p, a) = goal_errors(lp.eta(), &goal);
             pos = pos.max(p);
             att = att.max(a);
+            thrust += forces_n;
+            judged += 1;
+            if let Some(t) = lp.tether() {
+                pull += t.force_ned_n(lp.env()).norm();
+            }
         }
     }
+    let per = |x: f64| x / judged.max(1) as f64;
     let c = &scenario.env.current_ned_m_s;
     Ok(StationTrial {
         trial,
@@ -189,6 +221,8 @@ pub fn station_keeping_trial(
         attitude_error_rad: att,
         passed: pos <= spec.tolerance_m && att <= spec.tolerance_rad,
         saturated_s: saturated as f64 / cfg.controller_rate_hz,
+        mean_thrust_n: per(thrust),
+        mean_tether_pull_n: lp.tether().map(|_| per(pull)),
     })
 }
 

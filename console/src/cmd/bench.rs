@@ -167,11 +167,11 @@ struct PlantBench {
     /// Number of runs; the median is reported.
     #[arg(long, default_value_t = 7)]
     runs: usize,
-    /// With this many metres of Blue Robotics' Fathom tether (issue #33's default cable, 20
-    /// segments) from the vehicle's rear to a boat at the surface above its start: the cost of
-    /// the umbilical (its nodes are stepped at ≤ half their stable step inside each plant step).
-    #[arg(long, value_name = "M")]
-    tether_m: Option<f64>,
+    /// The cost of an umbilical: `--tether fathom:50` (issue #33's default cable, 20 segments,
+    /// from the vehicle's rear to the surface above its start; its nodes are stepped at ≤ half
+    /// their stable step inside each plant step).
+    #[command(flatten)]
+    tether: crate::tether_args::TetherArgs,
     /// Print JSON: {"plant_steps_per_s", "ns_per_step", "runs_steps_per_s": [..], ...}.
     #[arg(long)]
     json: bool,
@@ -206,6 +206,14 @@ fn median(v: &[f64]) -> f64 {
     quantile_linear(v.iter().copied(), 0.5)
 }
 
+/// Where the plant bench starts: 10 m down, tilted and moving in every DoF.
+fn plant_start() -> State {
+    State::from_eta(
+        &Vector6::new(0.0, 0.0, 10.0, 0.1, -0.2, 0.3),
+        &Vector6::new(0.3, 0.1, -0.05, 0.2, -0.1, 0.3),
+    )
+}
+
 fn plant(b: &PlantBench) -> anyhow::Result<()> {
     let params = b.vehicle.load()?;
     let env = Environment::with_current(Vector3::new(0.2, -0.1, 0.05));
@@ -213,23 +221,15 @@ fn plant(b: &PlantBench) -> anyhow::Result<()> {
     // every term of the model busy (no zero fast paths).
     let u = Vector8::from([0.6, -0.3, 0.2, -0.5, 0.4, 0.1, -0.2, 0.3]);
     let actuation = Actuation::Thrusters(u);
-    let start = State::from_eta(
-        &Vector6::new(0.0, 0.0, 10.0, 0.1, -0.2, 0.3),
-        &Vector6::new(0.3, 0.1, -0.05, 0.2, -0.1, 0.3),
-    );
+    let start = plant_start();
+    let tether = b.tether.spec_from(&params, &start)?;
     let dt_s = 0.001;
     let mut rates = Vec::with_capacity(b.runs);
     for _ in 0..b.runs {
         // The one plant runner every command uses (RK4 step plus the surface).
         let mut sim = Simulator::new(params.clone(), env, start, dt_s)?;
-        if let Some(length_m) = b.tether_m {
-            sim.set_tether(Some(tether_plant::cable::Tether::new(
-                tether_plant::cable::CableParams::fathom(length_m),
-                Vector3::new(-0.2, 0.0, 0.0),
-                Vector3::new(0.0, 0.0, 0.0),
-                Vector3::zeros(),
-                &start,
-            )));
+        if let Some(t) = &tether {
+            sim.set_tether(Some(t.lay(&start).map_err(|e| b.tether.error(e))?));
         }
         let t0 = Instant::now();
         for _ in 0..b.steps {
@@ -247,7 +247,7 @@ fn plant(b: &PlantBench) -> anyhow::Result<()> {
             "ns_per_step": 1e9 / med,
             "steps_per_run": b.steps,
             "runs_steps_per_s": runs,
-            "tether_m": b.tether_m,
+            "tether": tether.as_ref().map(crate::cmd::experiment::tether_json),
             "dt_s": dt_s,
             "realtime_factor_at_1khz": med * dt_s,
         });
@@ -259,8 +259,9 @@ fn plant(b: &PlantBench) -> anyhow::Result<()> {
             1e9 / med,
             b.runs,
             b.steps,
-            b.tether_m
-                .map_or(String::new(), |l| format!(", with {l} m of Fathom tether"))
+            tether
+                .as_ref()
+                .map_or(String::new(), |t| format!(", with {}", t.describe()))
         );
         println!(
             "       = {:.0}x real time at the 1 kHz plant rate",

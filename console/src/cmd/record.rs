@@ -172,6 +172,7 @@ pub fn frame_of(
                 nav.delivered(),
             )
         }),
+        tether: view.tether.map(|t| t.snapshot(view.env)),
     }
 }
 

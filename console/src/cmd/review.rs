@@ -44,7 +44,9 @@ pub struct ReviewCmd {
     open: bool,
     /// Print JSON: one review {"file", "duration_s", "segments": [{"index", "kind", "mode",
     /// "t0_s", "t1_s", "steps", "leg", "hold", "manual", ...}], "steps", "events", "saturated_s",
-    /// "failsafes", ...} or, for several files, {"reviews": [...]}.
+    /// "failsafes", "tether": {"mean_tension_n", "max_tension_n", "spans": [{"span", "mean_n",
+    /// "max_n", "slack_fraction"}]} (null without a cable), ...} or, for several files,
+    /// {"reviews": [...]}.
     #[arg(long)]
     json: bool,
 }
@@ -139,6 +141,23 @@ fn header(r: &Review, out: &mut String) -> std::fmt::Result {
             e[4].to_degrees(),
             e[5].to_degrees()
         )?;
+    }
+    if let Some(c) = &r.tether {
+        writeln!(
+            out,
+            "  umbilical: tension at the vehicle mean {:.2} N, max {:.2} N; per span from the vehicle (mean / max N, slack share):",
+            c.mean_tension_n, c.max_tension_n
+        )?;
+        for s in &c.spans {
+            writeln!(
+                out,
+                "    span {:>2}  {:8.2} / {:8.2}  {:5.1} %",
+                s.span,
+                s.mean_n,
+                s.max_n,
+                100.0 * s.slack_fraction
+            )?;
+        }
     }
     Ok(())
 }

@@ -70,6 +70,8 @@ pub struct SimCmd {
     /// ArduSub's PWM and the thrust it gives, the current, the controls applied (100 Hz).
     #[command(flatten)]
     record: RecordArgs,
+    #[command(flatten)]
+    tether: crate::tether_args::TetherArgs,
     /// The vehicle id: one key chunk (no / * $ ? # @), e.g. rov1 (Zenoh).
     #[arg(long, value_name = "ID")]
     vehicle_id: Option<String>,
@@ -173,9 +175,7 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     let Some(vehicle_id) = cmd.vehicle_id.clone() else {
         bail!("tether sim --zenoh needs --vehicle-id ID");
     };
-    let plant = cmd.vehicle.load()?;
-    let mut sim = SimConfig::new(plant, State::at_rest(&Vector6::from(cmd.eta0)));
-    sim.env = Environment::with_current(Vector3::from(cmd.current));
+    let mut sim = sim_config(cmd)?;
     sim.period_s = sim.plant_dt_s;
     sim.command_timeout_s = cmd.command_timeout;
     if let Some(name) = &cmd.sensors {
@@ -220,6 +220,16 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The simulated vehicle at --eta0 in --current, with --tether laid from there.
+fn sim_config(cmd: &SimCmd) -> anyhow::Result<SimConfig> {
+    let plant = cmd.vehicle.load()?;
+    let initial = State::at_rest(&Vector6::from(cmd.eta0));
+    let mut sim = SimConfig::new(plant, initial);
+    sim.env = Environment::with_current(Vector3::from(cmd.current));
+    sim.tether = cmd.tether.spec_from(&sim.plant, &initial)?;
+    Ok(sim)
+}
+
 fn parse_param(s: &str) -> anyhow::Result<(String, f32)> {
     let (name, value) = s
         .split_once('=')
@@ -233,9 +243,7 @@ fn parse_param(s: &str) -> anyhow::Result<(String, f32)> {
 
 fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     use tether_transport::mavlink::{MavSimConfig, serve_mavlink};
-    let plant = cmd.vehicle.load()?;
-    let mut sim = SimConfig::new(plant, State::at_rest(&Vector6::from(cmd.eta0)));
-    sim.env = Environment::with_current(Vector3::from(cmd.current));
+    let sim = sim_config(cmd)?;
     let params = cmd
         .params
         .iter()
@@ -269,9 +277,7 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
     use tether_transport::ardupilot_json::{
         JsonSitlConfig, PhysicsSample, control_address, serve_ardupilot_json,
     };
-    let plant = cmd.vehicle.load()?;
-    let mut sim = SimConfig::new(plant, State::at_rest(&Vector6::from(cmd.eta0)));
-    sim.env = Environment::with_current(Vector3::from(cmd.current));
+    let sim = sim_config(cmd)?;
     let port = 10u16
         .checked_mul(cmd.instance)
         .and_then(|o| 9002u16.checked_add(o))
@@ -363,6 +369,7 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
             tau_feedforward: None,
             tau_feedback: None,
             navigation: None,
+            tether: s.tether,
         });
     };
     let res = serve_ardupilot_json(&cfg, cancel, &mut log, &mut observe);

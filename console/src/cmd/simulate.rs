@@ -55,22 +55,8 @@ pub struct SimulateCmd {
     /// No water surface: a rising vehicle goes through z = 0 (the thesis's unbounded water).
     #[arg(long)]
     no_surface: bool,
-    /// An umbilical (issue #33, in progress: `simulate` only so far): `none` (default),
-    /// `fathom:LENGTH` (Blue Robotics' Fathom tether, LENGTH m, 20 lumped masses) or a cable
-    /// TOML file (the keys of `plant::cable::CableParams`: length_m, diameter_m,
-    /// linear_density_kg_m, cd_normal, cd_tangential, ca, axial_stiffness_n,
-    /// axial_damping_n_s, segments). It runs from --tether-attachment on the vehicle to
-    /// --tether-anchor.
-    #[arg(long, value_name = "none|fathom:M|FILE", default_value = "none")]
-    tether: String,
-    /// Where the tether leaves the vehicle, BODY x,y,z (m, within 1 m): by default 0.2 m
-    /// behind the origin, where the BlueROV2's penetrator is (assumed from its 0.457 m frame).
-    #[arg(long, value_name = "x,y,z", value_parser = crate::args::parse3, allow_hyphen_values = true, default_value = "-0.2,0,0")]
-    tether_attachment: [f64; 3],
-    /// The tether's other end, NED x,y,z (m): a boat or a clump weight, fixed. Default: the
-    /// surface above the start.
-    #[arg(long, value_name = "x,y,z", value_parser = crate::args::parse3, allow_hyphen_values = true)]
-    tether_anchor: Option<[f64; 3]>,
+    #[command(flatten)]
+    tether: crate::tether_args::TetherArgs,
     #[command(flatten)]
     record: crate::cmd::record::RecordArgs,
     /// Print JSON: {"final":{"eta":[6],"nu":[6]},"steps","sim_seconds","wall_seconds",...}.
@@ -82,13 +68,13 @@ pub struct SimulateCmd {
 const RECORD_PERIOD_S: f64 = 0.01;
 
 fn frame(
-    s: &State,
+    sim: &Simulator,
     t_s: f64,
     tick: u64,
     actuation: &Actuation,
     params: &tether_plant::Params,
-    env: &Environment,
 ) -> tether_recordings::Frame {
+    let (s, env) = (sim.state(), sim.env());
     let tau = actuation.tau(params);
     let curve = params.thrust_curve();
     let (forces, pwm) = match actuation {
@@ -119,6 +105,7 @@ fn frame(
         tau_feedforward: None,
         tau_feedback: None,
         navigation: None,
+        tether: sim.tether().map(|t| t.snapshot(env)),
     }
 }
 
@@ -180,58 +167,6 @@ fn check_args(cmd: &SimulateCmd) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The umbilical `--tether` asks for, from `--tether-attachment` on `start` to `--tether-anchor`.
-fn tether(cmd: &SimulateCmd, start: &State) -> anyhow::Result<Option<tether_plant::cable::Tether>> {
-    use tether_plant::cable::{CableParams, Tether};
-    // Checked with or without a tether: a bad value is a typo either way.
-    if cmd.tether_attachment.iter().any(|x| x.abs() > 1.0) {
-        bail!(
-            "--tether-attachment {:?}: expected a point within 1 m of the vehicle's origin",
-            cmd.tether_attachment
-        );
-    }
-    let anchor = match cmd.tether_anchor {
-        Some(a) => {
-            crate::args::check_pose("--tether-anchor", &[a[0], a[1], a[2], 0.0, 0.0, 0.0])?;
-            Vector3::from(a)
-        }
-        None => Vector3::new(start.position_ned_m.x, start.position_ned_m.y, 0.0),
-    };
-    let params = match cmd.tether.as_str() {
-        "none" => return Ok(None),
-        s if s.starts_with("fathom:") => {
-            let l: f64 = s["fathom:".len()..]
-                .parse()
-                .map_err(|_| anyhow::anyhow!("--tether {s}: expected fathom:LENGTH (metres)"))?;
-            CableParams::fathom(l)
-        }
-        path => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("--tether {path}: reading the cable file"))?;
-            toml::from_str::<CableParams>(&text)
-                .with_context(|| format!("--tether {path}: not a cable file"))?
-        }
-    };
-    params
-        .validate()
-        .map_err(|why| anyhow::anyhow!("--tether {}: {why}", cmd.tether))?;
-    let attachment = Vector3::from(cmd.tether_attachment);
-    let reach = (anchor - (start.position_ned_m + start.ned_from_body * attachment)).norm();
-    if reach > params.length_m * 1.05 {
-        bail!(
-            "--tether {}: the anchor is {reach:.1} m from the attachment point, more than the cable's {} m",
-            cmd.tether,
-            params.length_m
-        );
-    }
-    Ok(Some(Tether::new(
-        params,
-        attachment,
-        anchor,
-        Vector3::zeros(),
-        start,
-    )))
-}
 
 /// A progress bar for runs of 5·10⁶ steps and more (≈ 2 s of wall clock; hidden for shorter runs
 /// and with --json).
@@ -332,7 +267,9 @@ pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::proce
     let steps = (cmd.seconds / dt_s).round() as u64;
     let start = State::from_eta(&Vector6::from(cmd.eta), &Vector6::from(cmd.nu));
     let mut sim = Simulator::new(params.clone(), env, start, dt_s)?;
-    sim.set_tether(tether(cmd, &start)?);
+    if let Some(t) = cmd.tether.spec(&params)? {
+        sim.set_tether(Some(t.lay(&start).map_err(|e| cmd.tether.error(e))?));
+    }
     if crate::cli::stop_after_checks() {
         return Ok(std::process::ExitCode::SUCCESS);
     }
@@ -344,7 +281,7 @@ pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::proce
     let chunk = 100_000;
     let mut done = 0;
     if let Some(r) = recorder.as_mut() {
-        r.log_frame(&frame(sim.state(), 0.0, 0, &actuation, &params, &env))?;
+        r.log_frame(&frame(&sim, 0.0, 0, &actuation, &params))?;
     }
     for i in 0..steps {
         sim.step(&actuation)
@@ -354,12 +291,11 @@ pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::proce
             && done % every == 0
         {
             r.log_frame(&frame(
-                sim.state(),
+                &sim,
                 done as f64 * dt_s,
                 done / every,
                 &actuation,
                 &params,
-                &env,
             ))?;
         }
         if i % chunk == chunk - 1 {

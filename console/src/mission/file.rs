@@ -43,6 +43,7 @@ struct RawMission {
     navigation: Option<String>,
     sensors: Option<String>,
     description: Option<String>,
+    tether: Option<super::tether_keys::RawTether>,
     #[serde(default)]
     step: Vec<RawStep>,
     #[serde(default)]
@@ -211,6 +212,8 @@ pub struct Mission {
     pub expects: Vec<Expect>,
     /// True if any step needs a simulator link.
     pub needs_simulator: bool,
+    /// The umbilical (`[tether]`), when the mission has one.
+    pub tether: Option<super::tether_keys::MissionTether>,
 }
 
 fn deg(v: V6) -> V6 {
@@ -377,6 +380,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
     let navigation = super::nav_keys::navigation_of(&raw.navigation, &raw.sensors, path)
         .map_err(|(key, reason)| top(key, reason))?;
 
+    let tether = raw
+        .tether
+        .map(|t| super::tether_keys::tether_of(t, path))
+        .transpose()
+        .map_err(|(key, reason)| top(&key, reason))?;
     let mut steps = Vec::new();
     let mut last_t = 0.0;
     let mut needs_simulator = false;
@@ -413,6 +421,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Mission, MissionError> {
         steps,
         expects,
         needs_simulator,
+        tether,
     })
 }
 

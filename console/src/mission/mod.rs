@@ -3,6 +3,7 @@
 
 pub mod file;
 mod nav_keys;
+pub mod tether_keys;
 pub mod runner;
 
 use std::path::{Path, PathBuf};
@@ -58,6 +59,9 @@ pub struct RunCmd {
     /// Overrides the mission's `navigation` and `sensors` keys when given.
     #[command(flatten)]
     nav: crate::cmd::experiment::NavigationArgs,
+    /// Overrides the mission's `[tether]` when --tether is given (not `none`).
+    #[command(flatten)]
+    tether: crate::tether_args::TetherArgs,
 }
 
 const RUN_HELP: &str = "\
@@ -107,6 +111,18 @@ fn run_one(
     let mut sim = SimConfig::new(plant.clone(), State::at_rest(&Vector6::from(m.eta0)));
     sim.plant_dt_s = cmd.plant_dt_ms.resolve(&plant, sim.period_s, !cmd.realtime);
     sim.sensors = crate::pilot::session::sensors_for(&m.navigation);
+    // The options are checked either way (a typo is a typo); --tether replaces the mission's.
+    let given = cmd.tether.spec(&plant)?;
+    sim.tether = given.or_else(|| m.tether.map(|t| t.spec_on(&plant)));
+    if sim.tether.is_some() && !matches!(spec, LinkSpec::Sim) {
+        return Ok(Outcome::Invalid(format!(
+            "{}: a tether is the embedded simulator's (link sim); over {spec} give it to the simulator (`tether sim --tether`)",
+            path.display()
+        )));
+    }
+    if let Err(e) = sim.lay_tether() {
+        return Ok(Outcome::Invalid(format!("{}: [tether]: {e}", path.display())));
+    }
     if Simulator::new(plant.clone(), sim.env, sim.initial, sim.plant_dt_s)
         .and_then(|s| s.substeps(sim.period_s))
         .is_err()

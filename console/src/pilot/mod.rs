@@ -159,6 +159,17 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     let setup = cmd
         .control
         .setup_or(tether_autopilot::ControllerKind::SlidingMode, cancel)?;
+    if let Some(t) = &setup.cfg.tether {
+        if !matches!(cmd.link, LinkSpec::Sim) {
+            cmd.control.tether.refuse(&format!(
+                "a cable is the embedded simulator's; over --link {} give it to the simulator (`tether sim --tether`)",
+                cmd.link
+            ))?;
+        }
+        let eta0 = cmd.eta0.map_or_else(thesis_eta0, Vector6::from);
+        t.lay(&State::at_rest(&eta0))
+            .map_err(|e| cmd.control.tether.error(e))?;
+    }
     let script = match &cmd.input {
         Some(p) => script::load(p)?,
         None => Vec::new(),
@@ -257,6 +268,7 @@ fn connect_core(
         period_s: setup.cfg.controller_dt_s(),
         plant_dt_s,
         sensors: session::sensors_for(&setup.spec.navigation),
+        tether: setup.cfg.tether,
         ..SimConfig::new(setup.plant.clone(), State::at_rest(&eta0))
     };
     let opts = cmd.link_args.apply(ConnectOptions::new(

@@ -76,6 +76,8 @@ pub struct Snapshot {
     /// The topside filter's state when the console flies on estimates (then `eta` and `nu` are
     /// its estimate).
     pub navigation: Option<NavView>,
+    /// The umbilical's pull and length, when the (simulated) vehicle reports one.
+    pub tether: Option<tether_plant::cable::CableSnapshot>,
 }
 
 /// What the UI shows of navigation.

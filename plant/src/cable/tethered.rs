@@ -18,6 +18,149 @@ use nalgebra::{Vector3, Vector6};
 use super::{CableEnds, CableParams, CableState};
 use crate::simulator::{Environment, State};
 
+/// Why an umbilical cannot be laid.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TetherError {
+    /// A cable figure out of range (the key, the value, what was expected).
+    #[error("{0}")]
+    Cable(String),
+    /// The cable file could not be read or parsed (its name and the key at fault).
+    #[error("{0}")]
+    File(String),
+    /// `fathom:` without a length in metres.
+    #[error("{0}: expected none, fathom:LENGTH (metres) or a cable TOML file")]
+    Word(String),
+    /// The attachment point is off the vehicle.
+    #[error(
+        "attachment {0:?}: expected a point within {MAX_ATTACHMENT_M} m of the vehicle's origin"
+    )]
+    Attachment([f64; 3]),
+    /// A non-finite anchor position or velocity, or one out of the water's range.
+    #[error("anchor {0}: expected x, y within ±10 km, z from −10 to 6000 m, a velocity within ±10 m/s")]
+    Anchor(String),
+    /// The anchor is out of the cable's reach from where the vehicle starts.
+    #[error(
+        "the anchor is {reach_m:.1} m from the attachment point, more than the cable's {length_m} m"
+    )]
+    Reach {
+        /// Straight-line distance from the attachment point to the anchor, m.
+        reach_m: f64,
+        /// The cable's length, m.
+        length_m: f64,
+    },
+}
+
+/// How far from the vehicle's origin its tether may leave it, m (a BlueROV2 is 0.457 m long).
+pub const MAX_ATTACHMENT_M: f64 = 1.0;
+
+/// An umbilical as a run asks for it (`--tether`, a mission's `tether` keys), before it is laid
+/// from where the vehicle starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TetherSpec {
+    /// The cable.
+    pub params: CableParams,
+    /// Where the cable leaves the vehicle, BODY, m (a vehicle file's `tether_attachment_m`).
+    pub attachment_body_m: Vector3<f64>,
+    /// The other end at the start, NED, m; `None`: the surface (z = 0) above the vehicle's start.
+    pub anchor_ned_m: Option<Vector3<f64>>,
+    /// The anchor's velocity, NED, m/s (a boat under way; zero for a fixed point or a clump).
+    pub anchor_velocity_ned_m_s: Vector3<f64>,
+}
+
+impl TetherSpec {
+    /// `params` from `attachment_body_m` to the surface above the start, fixed.
+    pub fn to_surface(params: CableParams, attachment_body_m: Vector3<f64>) -> TetherSpec {
+        TetherSpec {
+            params,
+            attachment_body_m,
+            anchor_ned_m: None,
+            anchor_velocity_ned_m_s: Vector3::zeros(),
+        }
+    }
+
+    /// The spec's own checks: the cable's figures, the attachment point on the vehicle, the
+    /// anchor in the water's range.
+    pub fn validate(&self) -> Result<(), TetherError> {
+        self.params.validate().map_err(TetherError::Cable)?;
+        let a = self.attachment_body_m;
+        if !a.iter().all(|x| x.is_finite() && x.abs() <= MAX_ATTACHMENT_M) {
+            return Err(TetherError::Attachment([a.x, a.y, a.z]));
+        }
+        if let Some(p) = self.anchor_ned_m
+            && !(p.iter().all(|x| x.is_finite())
+                && p.x.abs() <= 10_000.0
+                && p.y.abs() <= 10_000.0
+                && (-10.0..=6000.0).contains(&p.z))
+        {
+            return Err(TetherError::Anchor(format!("[{}, {}, {}]", p.x, p.y, p.z)));
+        }
+        let v = self.anchor_velocity_ned_m_s;
+        if !v.iter().all(|x| x.is_finite() && x.abs() <= 10.0) {
+            return Err(TetherError::Anchor(format!(
+                "velocity [{}, {}, {}]",
+                v.x, v.y, v.z
+            )));
+        }
+        Ok(())
+    }
+
+    /// The anchor for a vehicle starting at `start`, NED, m.
+    pub fn anchor_for(&self, start: &State) -> Vector3<f64> {
+        self.anchor_ned_m.unwrap_or(Vector3::new(
+            start.position_ned_m.x,
+            start.position_ned_m.y,
+            0.0,
+        ))
+    }
+
+    /// The tether laid straight from `start`'s attachment point to the anchor, at rest; an
+    /// error when the spec is invalid or the anchor is out of reach (5 % stretch allowed: the
+    /// first steps take it up).
+    pub fn lay(&self, start: &State) -> Result<Tether, TetherError> {
+        self.validate()?;
+        let anchor = self.anchor_for(start);
+        let reach_m = (anchor - Tether::attachment_ned(start, &self.attachment_body_m)).norm();
+        if reach_m > self.params.length_m * 1.05 {
+            return Err(TetherError::Reach {
+                reach_m,
+                length_m: self.params.length_m,
+            });
+        }
+        Ok(Tether::new(
+            self.params,
+            self.attachment_body_m,
+            anchor,
+            self.anchor_velocity_ned_m_s,
+            start,
+        ))
+    }
+
+    /// One line for reports and part files: `fathom-like 50 m, 20 segments, from [-0.2, 0, 0]
+    /// to the surface`.
+    pub fn describe(&self) -> String {
+        let a = self.attachment_body_m;
+        let to = match self.anchor_ned_m {
+            None => "the surface above the start".to_owned(),
+            Some(p) => format!("[{}, {}, {}]", p.x, p.y, p.z),
+        };
+        let v = self.anchor_velocity_ned_m_s;
+        let moving = if v == Vector3::zeros() {
+            String::new()
+        } else {
+            format!(" moving at [{}, {}, {}] m/s", v.x, v.y, v.z)
+        };
+        format!(
+            "{} m of {} mm cable in {} segments, from [{}, {}, {}] on the vehicle to {to}{moving}",
+            self.params.length_m,
+            self.params.diameter_m * 1e3,
+            self.params.segments,
+            a.x,
+            a.y,
+            a.z
+        )
+    }
+}
+
 /// A tether from a vehicle to an anchor.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tether {
@@ -93,5 +236,72 @@ impl Tether {
                 .step(&self.params, &ends, &env.current_ned_m_s, h);
             self.anchor_ned_m += self.anchor_velocity_ned_m_s * h;
         }
+    }
+}
+
+/// Points of a [`CableSnapshot`]: the default cable's 21 nodes.
+pub const SNAPSHOT_POINTS: usize = 21;
+
+/// The umbilical at one instant, small and `Copy` (telemetry, recordings): its pull on the
+/// vehicle, its length, and its shape as at most [`SNAPSHOT_POINTS`] nodes with the tension of
+/// each span between them (a longer chain is sampled at evenly spaced nodes, each span's
+/// tension the largest of its segments').
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CableSnapshot {
+    /// The pull on the vehicle, NED, N.
+    pub pull_ned_n: [f64; 3],
+    /// Cable deployed (unstretched length), m.
+    pub payout_m: f64,
+    /// Nodes in `nodes_ned_m` (0: the shape is not known, e.g. over a network link).
+    pub points: u8,
+    /// Node positions from the vehicle end, NED, m.
+    pub nodes_ned_m: [[f32; 3]; SNAPSHOT_POINTS],
+    /// Tension of the span from node k to k + 1, N.
+    pub tension_n: [f32; SNAPSHOT_POINTS - 1],
+}
+
+impl CableSnapshot {
+    /// |pull|, N.
+    pub fn tension_at_vehicle_n(&self) -> f64 {
+        Vector3::from(self.pull_ned_n).norm()
+    }
+
+    /// The nodes recorded.
+    pub fn nodes(&self) -> &[[f32; 3]] {
+        &self.nodes_ned_m[..usize::from(self.points)]
+    }
+
+    /// The spans' tensions recorded.
+    pub fn tensions(&self) -> &[f32] {
+        &self.tension_n[..usize::from(self.points).saturating_sub(1)]
+    }
+}
+
+impl Tether {
+    /// The cable now as a [`CableSnapshot`]. Allocates nothing.
+    pub fn snapshot(&self, env: &Environment) -> CableSnapshot {
+        let f = self.force_ned_n(env);
+        let n = self.params.segments;
+        let points = (n + 1).min(SNAPSHOT_POINTS);
+        let spans = points - 1;
+        let node_at = |k: usize| (k * n + spans / 2) / spans;
+        let mut s = CableSnapshot {
+            pull_ned_n: [f.x, f.y, f.z],
+            payout_m: self.params.length_m,
+            points: points as u8,
+            ..CableSnapshot::default()
+        };
+        for k in 0..points {
+            let p = self.state.position_ned_m[if k == spans { n } else { node_at(k) }];
+            s.nodes_ned_m[k] = [p.x as f32, p.y as f32, p.z as f32];
+        }
+        let mut k = 0;
+        for (j, t) in self.state.segment_tensions_n(&self.params).enumerate() {
+            while k + 1 < spans && j >= node_at(k + 1) {
+                k += 1;
+            }
+            s.tension_n[k] = s.tension_n[k].max(t as f32);
+        }
+        s
     }
 }

@@ -56,7 +56,7 @@ fn positive_up_to(file: &str, key: &str, v: f64, max: f64) -> Result<(), Vehicle
 }
 
 /// Three coordinates within ±[`MAX_LEVER_M`].
-fn lever(file: &str, key: &str, v: &[f64; 3]) -> Result<(), VehicleError> {
+pub(super) fn lever(file: &str, key: &str, v: &[f64; 3]) -> Result<(), VehicleError> {
     if v.iter().all(|x| x.is_finite() && x.abs() <= MAX_LEVER_M) {
         Ok(())
     } else {

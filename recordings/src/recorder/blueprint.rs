@@ -43,6 +43,15 @@ pub fn blueprint() -> Blueprint {
         TimeSeriesView::new("sensor sample age (s): health").with_origin(s("/navigation/age"));
     let readings = TimeSeriesView::new("DVL and USBL readings")
         .with_contents([s("/navigation/sample/dvl"), s("/navigation/sample/usbl")]);
+    let tether = Vertical::new([
+        TimeSeriesView::new("umbilical: tension at the vehicle and its pull, NED (N)")
+            .with_contents([s("/tether/tension"), s("/tether/pull")])
+            .into(),
+        TimeSeriesView::new("umbilical: tension per span from the vehicle (N)")
+            .with_origin(format!("/{}", layout::TETHER_SPANS))
+            .into(),
+    ])
+    .with_name("tether");
     let navigation = Vertical::new([
         nav_position.into(),
         nav_attitude.into(),
@@ -71,6 +80,7 @@ pub fn blueprint() -> Blueprint {
                     .into(),
                 estimate.into(),
                 navigation.into(),
+                tether.into(),
             ])
             .into(),
             events.into(),

@@ -83,6 +83,8 @@ pub struct PhysicsSample<'a> {
     pub tau: [f64; 6],
     /// The NED current, m/s.
     pub current_ned_m_s: Vector3<f64>,
+    /// The umbilical, when the plant has one.
+    pub tether: Option<tether_plant::cable::CableSnapshot>,
 }
 
 /// What the physics server counted, returned when it stops.

@@ -308,17 +308,18 @@ impl Server {
         {
             return Ok(());
         }
-        let state = match &self.sim {
-            Some(s) => *s.state(),
+        // The cable goes on with the running state; from rest it is laid again.
+        let (state, tether) = match &self.sim {
+            Some(s) => (*s.state(), s.tether().cloned()),
             None => {
                 self.t_s = 0.0;
-                cfg.sim.initial
+                (cfg.sim.initial, cfg.sim.lay_tether()?)
             }
         };
-        self.sim = Some(
-            Simulator::new(self.plant.params.clone(), self.plant.env, state, dt)
-                .map_err(LinkError::Vehicle)?,
-        );
+        let mut sim = Simulator::new(self.plant.params.clone(), self.plant.env, state, dt)
+            .map_err(LinkError::Vehicle)?;
+        sim.set_tether(tether);
+        self.sim = Some(sim);
         self.stats.frame_rate_hz = rate;
         Ok(())
     }
@@ -434,5 +435,6 @@ fn sample<'a>(
         thrust_n,
         tau: tau.into(),
         current_ned_m_s: s.env().current_ned_m_s,
+        tether: s.tether().map(|t| t.snapshot(s.env())),
     }
 }

@@ -37,6 +37,8 @@ pub struct SimConfig {
     /// The instruments fitted, whose samples the link delivers ([`Link::sensor_samples`]);
     /// None: none (the topside flies on the telemetry's η and ν, the simulator's truth).
     pub sensors: Option<SensorSetup>,
+    /// The umbilical, laid from `initial` (None: no cable).
+    pub tether: Option<tether_plant::cable::TetherSpec>,
 }
 
 /// The simulated vehicle's instruments: a [`SensorBank`] sampled every telemetry period.
@@ -55,6 +57,19 @@ pub struct SensorSetup {
 const SAMPLE_QUEUE: usize = 1024;
 
 impl SimConfig {
+    /// The umbilical laid from the initial state (None without one); an error names why it
+    /// cannot be laid.
+    pub fn lay_tether(&self) -> Result<Option<tether_plant::cable::Tether>, LinkError> {
+        self.tether
+            .as_ref()
+            .map(|t| t.lay(&self.initial))
+            .transpose()
+            .map_err(|e| LinkError::Invalid {
+                what: "simulator tether",
+                why: e.to_string(),
+            })
+    }
+
     /// The thesis vehicle at rest at `eta0`, in still water, 1 kHz plant, 100 Hz telemetry.
     pub fn new(plant: Params, initial: State) -> SimConfig {
         SimConfig {
@@ -65,6 +80,7 @@ impl SimConfig {
             period_s: 0.01,
             command_timeout_s: 1.0,
             sensors: None,
+            tether: None,
         }
     }
 }
@@ -96,8 +112,9 @@ pub(crate) struct Vehicle {
 
 impl Vehicle {
     pub(crate) fn new(cfg: &SimConfig) -> Result<Vehicle, LinkError> {
-        let sim = Simulator::new(cfg.plant.clone(), cfg.env, cfg.initial, cfg.plant_dt_s)
+        let mut sim = Simulator::new(cfg.plant.clone(), cfg.env, cfg.initial, cfg.plant_dt_s)
             .map_err(LinkError::Vehicle)?;
+        sim.set_tether(cfg.lay_tether()?);
         let substeps = sim.substeps(cfg.period_s).map_err(LinkError::Vehicle)?;
         if !(cfg.command_timeout_s.is_finite() && cfg.command_timeout_s > 0.0) {
             return Err(LinkError::Invalid {
@@ -179,6 +196,7 @@ impl Vehicle {
             u: self.u,
             command_timeout: self.timed_out,
             current_ned_m_s: Some(self.sim.env().current_ned_m_s),
+            tether: self.sim.tether().map(|t| t.snapshot(self.sim.env())),
         }
     }
 

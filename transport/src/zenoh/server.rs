@@ -73,6 +73,8 @@ impl Shared {
             commander: self.commander.clone(),
             command_seq: self.command_seq,
             current_ned_m_s: t.current_ned_m_s.map(Into::into),
+            tether_pull_ned_n: t.tether.map(|c| c.pull_ned_n),
+            tether_payout_m: t.tether.map(|c| c.payout_m),
         }
     }
 

@@ -30,12 +30,8 @@ pub(super) fn check(target: &BenchTarget, cancel: &CancelToken) -> anyhow::Resul
         BenchTarget::Plant(b) => {
             check_count("--steps", b.steps, MAX_ITERATIONS)?;
             check_count("--runs", b.runs, MAX_RUNS)?;
-            b.vehicle.load()?;
-            if let Some(l) = b.tether_m
-                && !(l.is_finite() && l > 0.0 && l <= 1000.0)
-            {
-                anyhow::bail!("--tether-m {l}: expected a length in (0, 1000] m");
-            }
+            let params = b.vehicle.load()?;
+            b.tether.spec_from(&params, &super::plant_start())?;
         }
         BenchTarget::Controller(b) => {
             check_count("--iterations", b.iterations, MAX_ITERATIONS)?;

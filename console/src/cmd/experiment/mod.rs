@@ -150,6 +150,8 @@ pub struct ControlArgs {
     pub threads: Option<usize>,
     #[command(flatten)]
     pub nav: NavigationArgs,
+    #[command(flatten)]
+    pub tether: crate::tether_args::TetherArgs,
 }
 
 /// `--navigation`, `--sensors`, `--seabed-depth`: what the autopilot flies on (experiments,
@@ -294,6 +296,17 @@ pub fn write_part(path: &Path, part: &impl serde::Serialize) -> anyhow::Result<(
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
+/// Everything of an umbilical that determines a run (part files, `--json` settings).
+pub fn tether_json(t: &tether_plant::cable::TetherSpec) -> serde_json::Value {
+    let v = |x: &nalgebra::Vector3<f64>| [x.x, x.y, x.z];
+    serde_json::json!({
+        "cable": t.params,
+        "attachment_body_m": v(&t.attachment_body_m),
+        "anchor_ned_m": t.anchor_ned_m.as_ref().map(v),
+        "anchor_velocity_ned_m_s": v(&t.anchor_velocity_ned_m_s),
+    })
+}
+
 impl Setup {
     /// `extra` (an object) with everything of this set-up that determines a run's results:
     /// controller and its parameters, rates, allocation, vehicles. Parts of a sharded run must
@@ -319,6 +332,10 @@ impl Setup {
         });
         if let (serde_json::Value::Object(m), serde_json::Value::Object(b)) = (&mut extra, base) {
             m.extend(b);
+            // Only with a cable, so parts of runs without one still merge with older parts.
+            if let Some(t) = &s.cfg.tether {
+                m.insert("tether".to_owned(), tether_json(t));
+            }
         }
         extra
     }
@@ -428,6 +445,7 @@ impl ControlArgs {
             plant_dt_s,
             controller_rate_hz: self.rate_hz,
             allocation: self.allocation,
+            tether: self.tether.spec(&plant)?,
         };
         cfg.substeps().context("--rate-hz and --plant-dt-ms")?;
         let threads = threads_or_all_cores(self.threads)?;

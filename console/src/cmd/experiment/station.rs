@@ -32,6 +32,10 @@ pub struct StationArgs {
     /// the sphere (NED).
     #[arg(long, default_value_t = StationSpec::DEFAULT.max_current_m_s)]
     max_current: f64,
+    /// Instead of --max-current: every trial in a horizontal current of exactly this speed,
+    /// m/s, its direction drawn uniform on the horizon (issue #33's 0.3 m/s study).
+    #[arg(long, value_name = "M_S")]
+    horizontal_current: Option<f64>,
     /// Hydrodynamic uncertainty of the plant (0.1: each parameter ±10 %).
     #[arg(long, default_value_t = StationSpec::DEFAULT.uncertainty)]
     uncertainty: f64,
@@ -63,6 +67,9 @@ pub fn run(a: &StationArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         );
     }
     super::check_max_current(a.max_current)?;
+    if let Some(c) = a.horizontal_current {
+        super::check_max_current_flag("--horizontal-current", c)?;
+    }
     super::check_uncertainty(a.uncertainty)?;
     super::check_tolerances(&[
         ("--tolerance-m", a.tolerance_m),
@@ -78,6 +85,7 @@ pub fn run(a: &StationArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         seconds: a.seconds,
         check_from_s: a.check_from,
         max_current_m_s: a.max_current,
+        horizontal_current_m_s: a.horizontal_current,
         uncertainty: a.uncertainty,
         current_known: a.current_known,
         tolerance_m: a.tolerance_m,
@@ -115,9 +123,18 @@ pub fn print_station(r: &StationResult) {
         sp.check_from_s,
         sp.seconds
     );
+    if let Some(c) = sp.horizontal_current_m_s {
+        println!("  (every trial in a horizontal {c} m/s current instead, direction drawn)");
+    }
     println!(
         "  within {} m and {} rad: {}/{}",
         sp.tolerance_m, sp.tolerance_rad, r.passed, sp.trials
+    );
+    println!(
+        "  thrust used Σ|F| in the judged window: mean {:.2} N{}",
+        r.mean_thrust_n(),
+        r.mean_tether_pull_n()
+            .map_or(String::new(), |p| format!("; umbilical pull mean {p:.2} N"))
     );
     println!(
         "  position error m: median {:.4}, 95 % {:.4}, max {:.4}",

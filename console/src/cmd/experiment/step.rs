@@ -191,6 +191,7 @@ fn step_mission(
             line: None,
         }],
         needs_simulator: false,
+        tether: None,
     };
     (m, step_times)
 }
@@ -493,6 +494,13 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     }
     a.link_args.check()?;
     let s = a.control.setup(cancel)?;
+    if let Some(l) = &a.link
+        && *l != tether_transport::LinkSpec::Sim
+    {
+        a.control.tether.refuse(&format!(
+            "a cable is the lock-step plant's; over --link {l} give it to the simulator (`tether sim --tether`)"
+        ))?;
+    }
     if crate::cli::stop_after_checks() {
         return Ok(ExitCode::SUCCESS);
     }

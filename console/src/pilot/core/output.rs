@@ -51,6 +51,7 @@ impl PilotCore {
             tau_feedforward: closed.then(|| internals.feedforward.into()),
             tau_feedback: closed.then(|| internals.feedback.into()),
             navigation: self.nav_frame(),
+            tether: t.tether,
         })
     }
 
@@ -92,6 +93,7 @@ impl PilotCore {
             pads: self.input.pads(),
             events: self.recent.iter().cloned().collect(),
             stats: self.stats(),
+            tether: t.and_then(|t| t.tether),
         }
     }
 }

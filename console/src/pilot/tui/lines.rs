@@ -102,3 +102,23 @@ pub(super) fn holds_line(s: &Snapshot) -> Line<'static> {
         style,
     ))
 }
+
+/// The umbilical: its tension at the vehicle, where it pulls (horizontal and vertical parts,
+/// NED) and how much is paid out; None without one.
+pub(super) fn tether_line(s: &Snapshot) -> Option<Line<'static>> {
+    let t = s.tether?;
+    let [x, y, z] = t.pull_ned_n;
+    let horizontal = x.hypot(y);
+    let bearing = y.atan2(x).to_degrees().rem_euclid(360.0);
+    let vertical = if z < 0.0 { "up" } else { "down" };
+    let payout = if t.payout_m.is_finite() {
+        format!("{:.0} m out", t.payout_m)
+    } else {
+        "length unknown".to_owned()
+    };
+    Some(Line::from(format!(
+        "tether  {:6.1} N pull  ({horizontal:.1} N toward {bearing:03.0}°, {:.1} N {vertical})  {payout}",
+        t.tension_at_vehicle_n(),
+        z.abs()
+    )))
+}

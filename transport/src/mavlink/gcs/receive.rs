@@ -344,6 +344,7 @@ pub(super) fn telemetry(
         u,
         command_timeout: g.self_disarmed,
         current_ned_m_s: None,
+        tether: None,
     }
 }
 

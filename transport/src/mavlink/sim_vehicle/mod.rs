@@ -283,13 +283,14 @@ pub fn serve_mavlink(
             why: e.to_string(),
         })?;
     }
-    let sim = Simulator::new(
+    let mut sim = Simulator::new(
         cfg.sim.plant.clone(),
         cfg.sim.env,
         cfg.sim.initial,
         cfg.sim.plant_dt_s,
     )
     .map_err(LinkError::Vehicle)?;
+    sim.set_tether(cfg.sim.lay_tether()?);
     let substeps = sim.substeps(PERIOD_S).map_err(LinkError::Vehicle)?;
     let map = MotorMap::from_geometry(cfg.sim.plant.t()).map_err(|e| LinkError::Invalid {
         what: "vehicle geometry",
