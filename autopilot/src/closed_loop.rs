@@ -132,7 +132,7 @@ impl ClosedLoop {
         let last = allocator.allocate(&Vector6::zeros());
         let mut sim = Simulator::new(plant, env, state, cfg.plant_dt_s)?;
         if let Some(t) = &cfg.tether {
-            sim.set_tether(Some(t.lay(&state)?));
+            sim.set_tether(Some(t.lay(&state, &env)?));
         }
         let mut lp = ClosedLoop {
             eta: state.eta(),

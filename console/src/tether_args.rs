@@ -10,7 +10,7 @@ use tether_plant::{Params, State};
 pub struct TetherArgs {
     /// An umbilical on the vehicle (issue #33; README "The umbilical"): `none` (default: the
     /// thesis's vehicle has none), `fathom:LENGTH` (Blue Robotics' Fathom tether, LENGTH m in
-    /// 20 lumped masses) or a cable TOML file (the keys of `plant::cable::CableParams`:
+    /// segments of at most 2.5 m) or a cable TOML file (the keys of `plant::cable::CableParams`:
     /// length_m, diameter_m, linear_density_kg_m, cd_normal, cd_tangential, ca,
     /// axial_stiffness_n, axial_damping_n_s, segments). It runs from the vehicle's
     /// `tether_attachment_m` to --tether-anchor; the controllers are not told of it.
@@ -58,7 +58,8 @@ impl TetherArgs {
     pub fn spec_from(&self, plant: &Params, start: &State) -> anyhow::Result<Option<TetherSpec>> {
         let spec = self.spec(plant)?;
         if let Some(s) = &spec {
-            s.lay(start).map_err(|e| self.error(e))?;
+            s.lay(start, &tether_plant::Environment::still())
+                .map_err(|e| self.error(e))?;
         }
         Ok(spec)
     }

@@ -28,6 +28,7 @@ fn run_lockstep(m: &file::Mission) -> runner::MissionRun {
     );
     cfg.plant_dt_s = tether_autopilot::closed_loop::LOOP_PLANT_DT_S;
     cfg.sensors = tether_console::pilot::session::sensors_for(&m.navigation);
+    cfg.tether = m.tether.map(|t| t.spec_on(&plant));
     let mut link = EmbeddedSim::lockstep(&cfg).unwrap();
     runner::run(m, &plant, &mut link, None, &CancelToken::new(), |_| {}).unwrap()
 }
@@ -87,6 +88,22 @@ fn mission_navigation_outages_passes_on_the_topside_ekf_with_its_failsafe_events
     assert!(lost.text.contains("→ depth-hold"), "{}", lost.text);
     let back = find("resumed where the vehicle is");
     assert!((115.0..118.0).contains(&back.t_s), "{}", back.t_s);
+}
+
+#[test]
+fn mission_station_keep_on_fathom_tether_passes_and_its_thrusters_carry_the_cable() {
+    let run = passes("station-keep-on-fathom-tether.toml");
+    let pull = &run.metrics["tether"];
+    eprintln!("{pull}, thrust {}", run.metrics["mean_thrust_n"]);
+    let mean_pull = pull["mean_pull_n"].as_f64().unwrap();
+    assert!(mean_pull > 1.0, "{pull}");
+    // Without the cable the same hold costs less thrust.
+    let mut free = file::load(&missions_dir().join("station-keep-on-fathom-tether.toml")).unwrap();
+    free.tether = None;
+    let free = run_lockstep(&free);
+    assert!(free.metrics["tether"].is_null());
+    let thrust = |r: &runner::MissionRun| r.metrics["mean_thrust_n"].as_f64().unwrap();
+    assert!(thrust(&run) > thrust(&free), "{} vs {}", thrust(&run), thrust(&free));
 }
 
 #[test]

@@ -7,13 +7,20 @@
 //!
 //! Node i (free nodes 1..N−1 of N segments of unstretched length l₀ = L/N), NED, SI:
 //!
-//!   (m + m_a) r̈ᵢ = Σ T_j ê_j + w_net l₀ ẑ − ½ ρ d l₀ C_n |v_n| v_n − ½ ρ π d l₀ C_t |v_t| v_t
+//!   (m + m_a) r̈ᵢ = Σ_j T_j ê_j + ½ Σ_j f_j,
+//!   f_j = w_net l₀ ẑ − ½ ρ d l₀ C_n |v_n| v_n − ½ ρ π d l₀ C_t |v_t| v_t
 //!
+//! summed over the node's two segments j, each segment's load f_j shared half and half by its
+//! ends,
 //! with m = μ l₀ (μ the linear density, kg/m), m_a = C_a ρ (π d²/4) l₀ (added mass of the
 //! cylinder, taken isotropic: the tangential share is small and only slows the axial waves),
 //! T_j = max(0, EA ε_j + c ε̇_j) for ε_j > 0 (a slack segment carries nothing), w_net = (μ − ρ π
-//! d²/4) g (positive sinks), v = ṙᵢ − v_c and its tangential part along the mean direction of
-//! the node's two segments; tangential drag acts on the wetted perimeter π d. The method
+//! d²/4) g (positive sinks), v = ½ (ṙ_j + ṙ_{j+1}) − v_c the segment's mean velocity through
+//! the water and v_t its part along the segment's own direction ê_j; tangential drag acts on
+//! the wetted perimeter π d. Drag on each segment's own direction, rather than on a node's
+//! mean tangent, is what lets a coarse chain stream down-current in a bight without the
+//! broadside drag its corners would otherwise see (the convergence test: 2.5 m segments within
+//! 2 % of 0.625 m ones while keeping station). The method
 //! is the one issue #33 names from the von Benzon et al. 2022 BlueROV2 benchmark (lumped masses,
 //! Morison drag); no bending stiffness (a 7.6 mm tether's is negligible at these lengths).
 //!
@@ -30,6 +37,21 @@ pub const RHO_WATER: f64 = 1000.0;
 
 /// Gravity, m/s².
 pub const G: f64 = 9.81;
+
+/// The longest segment a default cable is cut into, m: in the station-keeping case of issue
+/// #33 (0.3 m/s, boat above) 2.5 m segments give the pull on the vehicle within 2 % of
+/// 0.625 m ones and 5 m segments are 21 % off (a coarse chain cannot round the bight it streams
+/// in); the cost of a node is small (`tether bench plant --tether`).
+pub const DEFAULT_SEGMENT_M: f64 = 2.5;
+
+/// Segments of a default cable of `length_m`: ⌈L / [`DEFAULT_SEGMENT_M`]⌉, at least 10, at
+/// most 1000 (a non-finite length gets 10; validation refuses it).
+pub fn default_segments(length_m: f64) -> usize {
+    if !length_m.is_finite() {
+        return 10;
+    }
+    ((length_m / DEFAULT_SEGMENT_M).ceil() as usize).clamp(10, 1000)
+}
 
 /// What a tether cable is made of (a vehicle file's `[tether]` or its own TOML).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -62,7 +84,7 @@ impl CableParams {
     /// 1.2 (a smooth cylinder below the drag crisis, Re = v d / ν ≈ 4000 at 0.5 m/s), C_t =
     /// 0.01, C_a = 1; EA = 20 kN (Kevlar strength member, ≈ 1 % strain at its 350 lb ≈ 1.56
     /// kN breaking strength from the same page, a conservative stiffness for a jacketed braid).
-    /// Node count: see the convergence test; 20 by default.
+    /// Node count: segments of at most [`DEFAULT_SEGMENT_M`] (at least 10; see its reason).
     pub fn fathom(length_m: f64) -> CableParams {
         CableParams {
             length_m,
@@ -73,7 +95,7 @@ impl CableParams {
             ca: 1.0,
             axial_stiffness_n: 20_000.0,
             axial_damping_n_s: 20.0,
-            segments: 20,
+            segments: default_segments(length_m),
         }
     }
 
@@ -211,6 +233,69 @@ impl CableState {
         }
     }
 
+    /// The cable at rest paid out in a bight: from the vehicle end to the anchor along a
+    /// half sine bowed toward `toward` (its part across the chord), deep enough that the curve
+    /// is the cable's length, with the nodes at equal arc lengths — every segment as long as
+    /// l₀ or a little shorter (a chord of its arc), so nothing is stretched or bunched at the
+    /// start. A cable no longer than the chord (or one segment) is laid straight.
+    pub fn bight(params: &CableParams, ends: &CableEnds, toward: &Vector3<f64>) -> CableState {
+        let mut s = CableState::straight(params, ends);
+        let (a, b) = (ends.vehicle.0, ends.anchor.0);
+        let chord = b - a;
+        let n = params.segments;
+        if n < 2 || params.length_m <= chord.norm() * (1.0 + 1e-9) {
+            return s;
+        }
+        let across = |v: &Vector3<f64>| {
+            let along = chord.try_normalize(1e-12).unwrap_or_else(Vector3::zeros);
+            (v - along * v.dot(&along)).try_normalize(1e-9)
+        };
+        let normal = across(toward)
+            .or_else(|| across(&Vector3::x()))
+            .or_else(|| across(&Vector3::y()))
+            .unwrap_or_else(Vector3::x);
+        const DENSE: usize = 2000;
+        let curve = |h: f64, t: f64| a + chord * t + normal * (h * (std::f64::consts::PI * t).sin());
+        let length = |h: f64| {
+            (1..=DENSE)
+                .map(|k| {
+                    let (t0, t1) = ((k - 1) as f64 / DENSE as f64, k as f64 / DENSE as f64);
+                    (curve(h, t1) - curve(h, t0)).norm()
+                })
+                .sum::<f64>()
+        };
+        let (mut lo, mut hi) = (0.0, params.length_m);
+        for _ in 0..60 {
+            let h = 0.5 * (lo + hi);
+            if length(h) < params.length_m {
+                lo = h;
+            } else {
+                hi = h;
+            }
+        }
+        let h = 0.5 * (lo + hi);
+        // The nodes at equal arc lengths along the dense polyline.
+        let total = length(h);
+        let (mut walked, mut k) = (0.0, 1);
+        let mut prev = curve(h, 0.0);
+        for i in 1..n {
+            let target = total * i as f64 / n as f64;
+            loop {
+                let next = curve(h, k as f64 / DENSE as f64);
+                let d = (next - prev).norm();
+                if walked + d >= target {
+                    let f = (target - walked) / d.max(1e-300);
+                    s.position_ned_m[i] = prev + (next - prev) * f;
+                    break;
+                }
+                walked += d;
+                prev = next;
+                k += 1;
+            }
+        }
+        s
+    }
+
     /// The tension of segment j, N (0 when slack), and its unit direction from node j to j+1.
     fn tension(
         params: &CableParams,
@@ -253,14 +338,6 @@ impl CableState {
         drag + Vector3::new(0.0, 0.0, net_weight_n_m * length_m)
     }
 
-    /// The unit tangent at node i: the mean direction of its segments.
-    fn tangent(r: &[Vector3<f64>], i: usize) -> Vector3<f64> {
-        let n = r.len() - 1;
-        let a = if i == 0 { r[0] } else { r[i - 1] };
-        let b = if i == n { r[n] } else { r[i + 1] };
-        (b - a).try_normalize(1e-12).unwrap_or_else(Vector3::zeros)
-    }
-
     /// (ṙ, r̈) of every node at (r, v): the free nodes' accelerations; the ends' are zero (they
     /// move with their prescribed velocities).
     fn derivative(
@@ -280,13 +357,11 @@ impl CableState {
         }
         for j in 0..n {
             let (t, e) = Self::tension(params, r, v, j);
-            // Segment j pulls node j toward j+1 and node j+1 back.
-            out.1[j] += e * (t / m);
-            out.1[j + 1] -= e * (t / m);
-        }
-        for (i, (a, vi)) in out.1.iter_mut().zip(v).enumerate().take(n).skip(1) {
-            let f = Self::external(params, w, &Self::tangent(r, i), vi, current, l0);
-            *a += f / m;
+            // Segment j pulls node j toward j+1 and node j+1 back; its weight, buoyancy and
+            // drag (on its own direction, at its mean velocity) go half to each end.
+            let f = Self::external(params, w, &e, &(0.5 * (v[j] + v[j + 1])), current, l0);
+            out.1[j] += (e * t + 0.5 * f) / m;
+            out.1[j + 1] += (0.5 * f - e * t) / m;
         }
         out.1[0] = Vector3::zeros();
         out.1[n] = Vector3::zeros();
@@ -350,7 +425,7 @@ impl CableState {
         params: &CableParams,
         current_ned_m_s: &Vector3<f64>,
     ) -> Vector3<f64> {
-        self.end_force(params, current_ned_m_s, 0, 0, 1.0)
+        self.end_force(params, current_ned_m_s, 0, 1.0)
     }
 
     /// The force the anchor holds, NED, N (the last segment's tension toward node N − 1, and
@@ -361,16 +436,15 @@ impl CableState {
         current_ned_m_s: &Vector3<f64>,
     ) -> Vector3<f64> {
         let n = params.segments;
-        self.end_force(params, current_ned_m_s, n, n - 1, -1.0)
+        self.end_force(params, current_ned_m_s, n - 1, -1.0)
     }
 
-    /// The force on end `node` through its segment `segment` (pulling along +ê for node 0, −ê
-    /// for node N: `sign`), and its half segment's weight, buoyancy and drag.
+    /// The force on an end through its segment `segment` (pulling along +ê for node 0, −ê for
+    /// node N: `sign`), and half that segment's weight, buoyancy and drag.
     fn end_force(
         &self,
         params: &CableParams,
         current_ned_m_s: &Vector3<f64>,
-        node: usize,
         segment: usize,
         sign: f64,
     ) -> Vector3<f64> {
@@ -379,8 +453,8 @@ impl CableState {
         let half = Self::external(
             params,
             params.net_weight_n_m(),
-            &Self::tangent(r, node),
-            &v[node],
+            &e,
+            &(0.5 * (v[segment] + v[segment + 1])),
             current_ned_m_s,
             0.5 * params.segment_m(),
         );

@@ -167,7 +167,7 @@ struct PlantBench {
     /// Number of runs; the median is reported.
     #[arg(long, default_value_t = 7)]
     runs: usize,
-    /// The cost of an umbilical: `--tether fathom:50` (issue #33's default cable, 20 segments,
+    /// The cost of an umbilical: `--tether fathom:50` (issue #33's default cable, 20 segments of 2.5 m,
     /// from the vehicle's rear to the surface above its start; its nodes are stepped at ≤ half
     /// their stable step inside each plant step).
     #[command(flatten)]
@@ -229,7 +229,7 @@ fn plant(b: &PlantBench) -> anyhow::Result<()> {
         // The one plant runner every command uses (RK4 step plus the surface).
         let mut sim = Simulator::new(params.clone(), env, start, dt_s)?;
         if let Some(t) = &tether {
-            sim.set_tether(Some(t.lay(&start).map_err(|e| b.tether.error(e))?));
+            sim.set_tether(Some(t.lay(&start, &env).map_err(|e| b.tether.error(e))?));
         }
         let t0 = Instant::now();
         for _ in 0..b.steps {

@@ -268,7 +268,7 @@ pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::proce
     let start = State::from_eta(&Vector6::from(cmd.eta), &Vector6::from(cmd.nu));
     let mut sim = Simulator::new(params.clone(), env, start, dt_s)?;
     if let Some(t) = cmd.tether.spec(&params)? {
-        sim.set_tether(Some(t.lay(&start).map_err(|e| cmd.tether.error(e))?));
+        sim.set_tether(Some(t.lay(&start, &env).map_err(|e| cmd.tether.error(e))?));
     }
     if crate::cli::stop_after_checks() {
         return Ok(std::process::ExitCode::SUCCESS);

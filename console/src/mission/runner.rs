@@ -41,6 +41,10 @@ pub struct Sample {
     pub saturated: u8,
     /// The current the controller's disturbance observer estimates (NED, m/s), if it has one.
     pub current_estimate_ned_m_s: Option<[f64; 3]>,
+    /// Thrust spent, Σ|F_k| over the eight thrusters, N (what the allocation asked for).
+    pub thrust_n: f64,
+    /// The umbilical's pull on the vehicle, N, when the vehicle reports one.
+    pub tether_pull_n: Option<f64>,
 }
 
 /// The result of one check.
@@ -268,6 +272,10 @@ fn sample_now(core: &PilotCore, t_s: f64) -> Sample {
             let c = d.current_ned_m_s;
             [c.x, c.y, c.z]
         }),
+        thrust_n: a.forces_n.abs().sum(),
+        tether_pull_n: t
+            .and_then(|t| t.tether)
+            .map(|c| c.tension_at_vehicle_n()),
     }
 }
 
@@ -427,10 +435,17 @@ fn metrics(samples: &[Sample], goals: &[GoalChange], paths: &[PathSeg], dt: f64)
             json!({"at_s": p.at_s, "max_cross_track_m": max, "arrival_s": p.at_s + p.path.arrival_s(), "legs": legs})
         })
         .collect();
+    let n = samples.len().max(1) as f64;
+    let pulls: Vec<f64> = samples.iter().filter_map(|s| s.tether_pull_n).collect();
     json!({
         "steps": steps,
         "thrust_saturation_s": sat_s,
         "max_saturated_thrusters": max_sat,
+        "mean_thrust_n": samples.iter().map(|s| s.thrust_n).sum::<f64>() / n,
+        "tether": (!pulls.is_empty()).then(|| json!({
+            "mean_pull_n": pulls.iter().sum::<f64>() / pulls.len() as f64,
+            "max_pull_n": pulls.iter().copied().fold(0.0, f64::max),
+        })),
         "paths": cross,
     })
 }

@@ -180,9 +180,13 @@ fn the_fathom_figures_are_valid_and_its_stable_step_is_stated() {
         "{}",
         p.net_weight_n_m()
     );
-    // 5 m segments of 0.215 kg + 0.227 kg added mass on EA = 20 kN: ω = 2√(EA/(l₀ m)) ≈ 190
-    // rad/s, so RK4 is stable up to ≈ 14.6 ms (the plant's 10 ms step is inside).
-    assert!((p.max_dt_s() - 0.0146).abs() < 0.0005, "{}", p.max_dt_s());
+    // Cut into 40 segments of 2.5 m (the default segment length, at least 10 segments).
+    assert_eq!(p.segments, 40);
+    assert_eq!(CableParams::fathom(5.0).segments, 10);
+    assert_eq!(CableParams::fathom(51.0).segments, 21);
+    // 2.5 m segments of 0.108 kg + 0.113 kg added mass on EA = 20 kN: ω = 2√(EA/(l₀ m)) ≈ 380
+    // rad/s, so RK4 is stable up to ≈ 7.3 ms (sub-stepped inside the plant's 10 ms step).
+    assert!((p.max_dt_s() - 0.0073).abs() < 0.0003, "{}", p.max_dt_s());
     let mut bad = p;
     bad.segments = 0;
     assert!(bad.validate().unwrap_err().starts_with("segments = 0"));
@@ -275,4 +279,112 @@ fn a_buoyant_vehicle_on_a_clump_weight_rises_until_the_cable_holds_its_net_buoya
     assert!(s.nu.norm() < 1e-3, "{:?}", s.nu);
     assert!((pull.z - net_buoyancy).abs() < 0.15, "{pull:?}");
     assert!(pull.xy().norm() < 1e-6, "{pull:?}");
+}
+
+fn rest_at(z: f64) -> crate::State {
+    crate::State::at_rest(&nalgebra::Vector6::new(1.0, 2.0, z, 0.0, 0.0, 0.0))
+}
+
+#[test]
+fn a_tether_spec_lays_its_cable_to_the_surface_above_the_start() {
+    let spec = TetherSpec::to_surface(CableParams::fathom(25.0), Vector3::new(-0.2, 0.0, 0.0));
+    let t = spec.lay(&rest_at(10.0), &crate::Environment::still()).unwrap();
+    assert_eq!(t.anchor_ned_m, Vector3::new(1.0, 2.0, 0.0));
+    let n = t.params.segments;
+    assert_eq!(t.state.position_ned_m.len(), n + 1);
+    // Node 0 on the attachment point, 0.2 m behind the origin (heading 0: −x).
+    assert!((t.state.position_ned_m[0] - Vector3::new(0.8, 2.0, 10.0)).norm() < 1e-12);
+    assert_eq!(t.state.position_ned_m[n], Vector3::new(1.0, 2.0, 0.0));
+}
+
+#[test]
+fn a_tether_out_of_reach_is_refused_with_the_distance() {
+    let mut spec = TetherSpec::to_surface(CableParams::fathom(5.0), Vector3::zeros());
+    assert_eq!(
+        spec.lay(&rest_at(10.0), &crate::Environment::still()).unwrap_err(),
+        TetherError::Reach {
+            reach_m: 10.0,
+            length_m: 5.0
+        }
+    );
+    // 5 % of stretch is taken up by the first steps.
+    spec.anchor_ned_m = Some(Vector3::new(1.0, 2.0, 4.8));
+    assert!(spec.lay(&rest_at(10.0), &crate::Environment::still()).is_ok());
+    spec.attachment_body_m = Vector3::new(0.0, 0.0, 1.5);
+    assert_eq!(
+        spec.validate().unwrap_err(),
+        TetherError::Attachment([0.0, 0.0, 1.5])
+    );
+    spec.attachment_body_m = Vector3::zeros();
+    spec.anchor_velocity_ned_m_s = Vector3::new(f64::NAN, 0.0, 0.0);
+    assert!(matches!(spec.validate(), Err(TetherError::Anchor(w)) if w.starts_with("velocity")));
+}
+
+#[test]
+fn a_cable_word_is_none_fathom_or_a_file_and_a_bad_one_is_named() {
+    assert_eq!(CableParams::from_word("none").unwrap(), None);
+    assert_eq!(
+        CableParams::from_word("fathom:50").unwrap(),
+        Some(CableParams::fathom(50.0))
+    );
+    assert_eq!(
+        CableParams::from_word("fathom:x").unwrap_err(),
+        TetherError::Word("fathom:x".into())
+    );
+    // 10 segments of 0.05 m: too short (their stable step would be 0.15 ms).
+    assert!(
+        matches!(CableParams::from_word("fathom:0.5"), Err(TetherError::Cable(w)) if w.contains("at least 0.1 m"))
+    );
+    let dir = std::env::temp_dir().join(format!("tether-cable-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("cable.toml");
+    let mut text = toml::to_string(&CableParams::fathom(30.0)).unwrap();
+    std::fs::write(&file, &text).unwrap();
+    let word = file.display().to_string();
+    assert_eq!(
+        CableParams::from_word(&word).unwrap(),
+        Some(CableParams::fathom(30.0))
+    );
+    text = text.replace("segments = 12", "segments = -3");
+    std::fs::write(&file, &text).unwrap();
+    let e = CableParams::from_word(&word).unwrap_err().to_string();
+    assert!(e.contains("cable.toml") && e.contains("segments"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_snapshot_of_40_segments_keeps_21_nodes_and_each_spans_largest_tension() {
+    let mut p = CableParams::fathom(40.0);
+    p.segments = 40;
+    // Hanging from the vehicle 30 m below a boat, slack at the bottom: tension falls along it.
+    let spec = TetherSpec {
+        params: p,
+        attachment_body_m: Vector3::zeros(),
+        anchor_ned_m: Some(Vector3::new(10.0, 0.0, 0.0)),
+        anchor_velocity_ned_m_s: Vector3::zeros(),
+    };
+    let mut t = spec.lay(&rest_at(30.0), &crate::Environment::still()).unwrap();
+    let env = crate::Environment::still();
+    let ends = CableEnds {
+        vehicle: (t.state.position_ned_m[0], Vector3::zeros()),
+        anchor: (t.anchor_ned_m, Vector3::zeros()),
+    };
+    settle(&p, &mut t.state, &ends, Vector3::new(0.3, 0.0, 0.0), 20.0);
+    let s = t.snapshot(&env);
+    assert_eq!(s.points, 21);
+    assert_eq!(s.nodes().len(), 21);
+    assert_eq!(s.tensions().len(), 20);
+    assert_eq!(s.payout_m, 40.0);
+    let r = &t.state.position_ned_m;
+    assert_eq!(s.nodes()[0], [r[0].x as f32, r[0].y as f32, r[0].z as f32]);
+    assert_eq!(s.nodes()[10], [r[20].x as f32, r[20].y as f32, r[20].z as f32]);
+    assert_eq!(s.nodes()[20], [r[40].x as f32, r[40].y as f32, r[40].z as f32]);
+    let segs: Vec<f64> = t.state.segment_tensions_n(&p).collect();
+    for k in 0..20 {
+        let want = segs[2 * k].max(segs[2 * k + 1]) as f32;
+        assert_eq!(s.tensions()[k], want, "span {k}");
+    }
+    let pull = t.force_ned_n(&env);
+    assert_eq!(s.pull_ned_n, [pull.x, pull.y, pull.z]);
+    assert!(s.tension_at_vehicle_n() > 0.0);
 }

@@ -11,7 +11,7 @@
 //! alone (forward Euler on the coupling) fed energy into the vehicle bouncing on the first
 //! segment's spring EA / l₀ and never let a taut cable settle; the mean of the two does. The
 //! vehicle's step must stay well inside the spring's period: dt √(EA / (l₀ m_vehicle)) ≪ 2
-//! (Fathom, 20 segments of 5 m on the BlueROV2 Heavy at 10 ms: 0.15).
+//! (Fathom in its default 2.5 m segments on the BlueROV2 Heavy at 10 ms: 0.21).
 
 use nalgebra::{Vector3, Vector6};
 
@@ -113,10 +113,11 @@ impl TetherSpec {
         ))
     }
 
-    /// The tether laid straight from `start`'s attachment point to the anchor, at rest; an
-    /// error when the spec is invalid or the anchor is out of reach (5 % stretch allowed: the
-    /// first steps take it up).
-    pub fn lay(&self, start: &State) -> Result<Tether, TetherError> {
+    /// The tether paid out from `start`'s attachment point to the anchor at rest, in a bight
+    /// ([`CableState::bight`]) down-current in `env` (horizontally; in still water behind the
+    /// vehicle, where its penetrator is); an error when the spec is invalid or the anchor is
+    /// out of reach (5 % stretch allowed: the first steps take it up).
+    pub fn lay(&self, start: &State, env: &Environment) -> Result<Tether, TetherError> {
         self.validate()?;
         let anchor = self.anchor_for(start);
         let reach_m = (anchor - Tether::attachment_ned(start, &self.attachment_body_m)).norm();
@@ -126,17 +127,30 @@ impl TetherSpec {
                 length_m: self.params.length_m,
             });
         }
-        Ok(Tether::new(
+        let mut t = Tether::new(
             self.params,
             self.attachment_body_m,
             anchor,
             self.anchor_velocity_ned_m_s,
             start,
-        ))
+        );
+        let c = env.current_ned_m_s;
+        let behind = -(start.ned_from_body * Vector3::x());
+        let toward = if c.xy().norm() > 1e-6 {
+            Vector3::new(c.x, c.y, 0.0)
+        } else {
+            Vector3::new(behind.x, behind.y, 0.0)
+        };
+        let ends = CableEnds {
+            vehicle: (t.state.position_ned_m[0], Vector3::zeros()),
+            anchor: (anchor, self.anchor_velocity_ned_m_s),
+        };
+        t.state = CableState::bight(&self.params, &ends, &toward);
+        Ok(t)
     }
 
-    /// One line for reports and part files: `fathom-like 50 m, 20 segments, from [-0.2, 0, 0]
-    /// to the surface`.
+    /// One line for reports: `50 m of 7.6 mm cable in 20 segments, from [-0.2, 0, 0] on the
+    /// vehicle to the surface above the start`.
     pub fn describe(&self) -> String {
         let a = self.attachment_body_m;
         let to = match self.anchor_ned_m {

@@ -62,7 +62,7 @@ impl SimConfig {
     pub fn lay_tether(&self) -> Result<Option<tether_plant::cable::Tether>, LinkError> {
         self.tether
             .as_ref()
-            .map(|t| t.lay(&self.initial))
+            .map(|t| t.lay(&self.initial, &self.env))
             .transpose()
             .map_err(|e| LinkError::Invalid {
                 what: "simulator tether",

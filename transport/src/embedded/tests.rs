@@ -315,3 +315,39 @@ fn neutral_disarms_exactly_as_the_neutral_command_does() {
     assert_eq!(a.last_command_t_s, b.last_command_t_s);
     assert_eq!(a.armed(), b.armed());
 }
+
+#[test]
+fn a_tethered_simulator_reports_the_cable_in_its_telemetry() {
+    use tether_plant::cable::{CableParams, TetherSpec};
+    // 12 m of Fathom from 10 m down to the surface above, in a 0.3 m/s current: the cable
+    // streams down-current and drags the vehicle with it.
+    let mut c = cfg();
+    c.env = Environment::with_current(Vector3::new(0.3, 0.0, 0.0));
+    c.tether = Some(TetherSpec::to_surface(
+        CableParams::fathom(12.0),
+        Vector3::new(-0.2, 0.0, 0.0),
+    ));
+    let mut link = EmbeddedSim::lockstep(&c).unwrap();
+    let first = link.recv(Duration::ZERO).unwrap().unwrap();
+    let cable = first.tether.unwrap();
+    assert_eq!((cable.points, cable.payout_m), (21, 12.0));
+    assert_eq!(cable.nodes()[20], [0.0, 0.0, 0.0]);
+    let mut last = first;
+    for _ in 0..2000 {
+        last = link.recv(Duration::ZERO).unwrap().unwrap();
+    }
+    let cable = last.tether.unwrap();
+    eprintln!("after 20 s: pull {:?} N, vehicle at {:?}", cable.pull_ned_n, last.eta);
+    assert!(cable.pull_ned_n[0] > 0.1, "the drag pulls down-current: {:?}", cable.pull_ned_n);
+    // Without the cable the vehicle drifts as fast as the water; the cable's anchor holds it back.
+    let mut free = EmbeddedSim::lockstep(&SimConfig { tether: None, ..c.clone() }).unwrap();
+    let mut drift = free.recv(Duration::ZERO).unwrap().unwrap();
+    for _ in 0..2000 {
+        drift = free.recv(Duration::ZERO).unwrap().unwrap();
+    }
+    assert!(last.eta[0] < drift.eta[0] - 0.5, "{} vs {}", last.eta[0], drift.eta[0]);
+    // Out of reach: named.
+    c.tether = Some(TetherSpec::to_surface(CableParams::fathom(5.0), Vector3::zeros()));
+    let e = EmbeddedSim::lockstep(&c).unwrap_err().to_string();
+    assert!(e.contains("10.0 m from the attachment point"), "{e}");
+}
