@@ -65,7 +65,7 @@ enum Command {
     /// The vehicles alive on the Zenoh network, with their status.
     Vehicles(vehicles::VehiclesCmd),
     /// Measure performance (plant steps per second, controller iteration time).
-    Bench(bench::BenchCmd),
+    Bench(Box<bench::BenchCmd>),
 }
 
 /// Restores the default SIGPIPE action, so `tether ... | head` ends quietly like other Unix tools

@@ -103,7 +103,12 @@ fn mission_station_keep_on_fathom_tether_passes_and_its_thrusters_carry_the_cabl
     let free = run_lockstep(&free);
     assert!(free.metrics["tether"].is_null());
     let thrust = |r: &runner::MissionRun| r.metrics["mean_thrust_n"].as_f64().unwrap();
-    assert!(thrust(&run) > thrust(&free), "{} vs {}", thrust(&run), thrust(&free));
+    assert!(
+        thrust(&run) > thrust(&free),
+        "{} vs {}",
+        thrust(&run),
+        thrust(&free)
+    );
 }
 
 #[test]

@@ -31,7 +31,6 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-
 /// Water density, kg/m³ (the plant's, thesis Table 5.1 uses fresh water's 1000).
 pub const RHO_WATER: f64 = 1000.0;
 
@@ -112,8 +111,9 @@ impl CableParams {
                 CableParams::fathom(l)
             }
             path => {
-                let text = std::fs::read_to_string(path)
-                    .map_err(|e| TetherError::File(format!("{path}: cannot read cable file: {e}")))?;
+                let text = std::fs::read_to_string(path).map_err(|e| {
+                    TetherError::File(format!("{path}: cannot read cable file: {e}"))
+                })?;
                 crate::vehicle::parse_toml::<CableParams>(&text, path)
                     .map_err(|e| TetherError::File(e.to_string()))?
             }
@@ -255,7 +255,8 @@ impl CableState {
             .or_else(|| across(&Vector3::y()))
             .unwrap_or_else(Vector3::x);
         const DENSE: usize = 2000;
-        let curve = |h: f64, t: f64| a + chord * t + normal * (h * (std::f64::consts::PI * t).sin());
+        let curve =
+            |h: f64, t: f64| a + chord * t + normal * (h * (std::f64::consts::PI * t).sin());
         let length = |h: f64| {
             (1..=DENSE)
                 .map(|k| {

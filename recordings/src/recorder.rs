@@ -331,7 +331,8 @@ impl Recorder {
             SeriesMode::Rows => {
                 for g in &SERIES_GROUPS {
                     if let Some(v) = (g.values)(f) {
-                        self.rec.log(g.entity, &Scalars::new(v[..g.len()].iter().copied()))
+                        self.rec
+                            .log(g.entity, &Scalars::new(v[..g.len()].iter().copied()))
                             .map_err(sdk)?;
                     }
                 }
@@ -348,10 +349,7 @@ impl Recorder {
 
     /// The cable drawn through its nodes (tension colours it: green slack to red at 100 N)
     /// and the tension of each span as a series.
-    fn log_tether(
-        &mut self,
-        t: &tether_plant::cable::CableSnapshot,
-    ) -> Result<(), RecordingError> {
+    fn log_tether(&mut self, t: &tether_plant::cable::CableSnapshot) -> Result<(), RecordingError> {
         let spans = t.tensions();
         if t.points >= 2 {
             let strips: Vec<[[f32; 3]; 2]> = t.nodes().windows(2).map(|w| [w[0], w[1]]).collect();

@@ -61,7 +61,11 @@ fn the_pull_on_the_vehicle_converges_with_node_count_while_keeping_station() {
     // streams down-current in a bight and pulls ≈ 1.2 N (its buoyancy and its drag).
     let above: Vec<f64> = [10, 20, 40]
         .iter()
-        .map(|&n| hold(Some(fathom(25.0, n)), 0, 240.0).mean_tether_pull_n.unwrap())
+        .map(|&n| {
+            hold(Some(fathom(25.0, n)), 0, 240.0)
+                .mean_tether_pull_n
+                .unwrap()
+        })
         .collect();
     // 50 m to a boat 20 m away (5, 2.5, 1.25 m segments): ≈ 2.8 N.
     let off: Vec<f64> = [10, 20, 40]

@@ -167,7 +167,6 @@ fn check_args(cmd: &SimulateCmd) -> anyhow::Result<()> {
     Ok(())
 }
 
-
 /// A progress bar for runs of 5·10⁶ steps and more (≈ 2 s of wall clock; hidden for shorter runs
 /// and with --json).
 fn progress_bar(steps: u64, json: bool) -> ProgressBar {

@@ -3,8 +3,8 @@
 
 pub mod file;
 mod nav_keys;
-pub mod tether_keys;
 pub mod runner;
+pub mod tether_keys;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -121,7 +121,10 @@ fn run_one(
         )));
     }
     if let Err(e) = sim.lay_tether() {
-        return Ok(Outcome::Invalid(format!("{}: [tether]: {e}", path.display())));
+        return Ok(Outcome::Invalid(format!(
+            "{}: [tether]: {e}",
+            path.display()
+        )));
     }
     if Simulator::new(plant.clone(), sim.env, sim.initial, sim.plant_dt_s)
         .and_then(|s| s.substeps(sim.period_s))

@@ -273,9 +273,7 @@ fn sample_now(core: &PilotCore, t_s: f64) -> Sample {
             [c.x, c.y, c.z]
         }),
         thrust_n: a.forces_n.abs().sum(),
-        tether_pull_n: t
-            .and_then(|t| t.tether)
-            .map(|c| c.tension_at_vehicle_n()),
+        tether_pull_n: t.and_then(|t| t.tether).map(|c| c.tension_at_vehicle_n()),
     }
 }
 

@@ -288,7 +288,9 @@ fn rest_at(z: f64) -> crate::State {
 #[test]
 fn a_tether_spec_lays_its_cable_to_the_surface_above_the_start() {
     let spec = TetherSpec::to_surface(CableParams::fathom(25.0), Vector3::new(-0.2, 0.0, 0.0));
-    let t = spec.lay(&rest_at(10.0), &crate::Environment::still()).unwrap();
+    let t = spec
+        .lay(&rest_at(10.0), &crate::Environment::still())
+        .unwrap();
     assert_eq!(t.anchor_ned_m, Vector3::new(1.0, 2.0, 0.0));
     let n = t.params.segments;
     assert_eq!(t.state.position_ned_m.len(), n + 1);
@@ -301,7 +303,8 @@ fn a_tether_spec_lays_its_cable_to_the_surface_above_the_start() {
 fn a_tether_out_of_reach_is_refused_with_the_distance() {
     let mut spec = TetherSpec::to_surface(CableParams::fathom(5.0), Vector3::zeros());
     assert_eq!(
-        spec.lay(&rest_at(10.0), &crate::Environment::still()).unwrap_err(),
+        spec.lay(&rest_at(10.0), &crate::Environment::still())
+            .unwrap_err(),
         TetherError::Reach {
             reach_m: 10.0,
             length_m: 5.0
@@ -309,7 +312,10 @@ fn a_tether_out_of_reach_is_refused_with_the_distance() {
     );
     // 5 % of stretch is taken up by the first steps.
     spec.anchor_ned_m = Some(Vector3::new(1.0, 2.0, 4.8));
-    assert!(spec.lay(&rest_at(10.0), &crate::Environment::still()).is_ok());
+    assert!(
+        spec.lay(&rest_at(10.0), &crate::Environment::still())
+            .is_ok()
+    );
     spec.attachment_body_m = Vector3::new(0.0, 0.0, 1.5);
     assert_eq!(
         spec.validate().unwrap_err(),
@@ -363,7 +369,9 @@ fn a_snapshot_of_40_segments_keeps_21_nodes_and_each_spans_largest_tension() {
         anchor_ned_m: Some(Vector3::new(10.0, 0.0, 0.0)),
         anchor_velocity_ned_m_s: Vector3::zeros(),
     };
-    let mut t = spec.lay(&rest_at(30.0), &crate::Environment::still()).unwrap();
+    let mut t = spec
+        .lay(&rest_at(30.0), &crate::Environment::still())
+        .unwrap();
     let env = crate::Environment::still();
     let ends = CableEnds {
         vehicle: (t.state.position_ned_m[0], Vector3::zeros()),
@@ -377,8 +385,14 @@ fn a_snapshot_of_40_segments_keeps_21_nodes_and_each_spans_largest_tension() {
     assert_eq!(s.payout_m, 40.0);
     let r = &t.state.position_ned_m;
     assert_eq!(s.nodes()[0], [r[0].x as f32, r[0].y as f32, r[0].z as f32]);
-    assert_eq!(s.nodes()[10], [r[20].x as f32, r[20].y as f32, r[20].z as f32]);
-    assert_eq!(s.nodes()[20], [r[40].x as f32, r[40].y as f32, r[40].z as f32]);
+    assert_eq!(
+        s.nodes()[10],
+        [r[20].x as f32, r[20].y as f32, r[20].z as f32]
+    );
+    assert_eq!(
+        s.nodes()[20],
+        [r[40].x as f32, r[40].y as f32, r[40].z as f32]
+    );
     let segs: Vec<f64> = t.state.segment_tensions_n(&p).collect();
     for k in 0..20 {
         let want = segs[2 * k].max(segs[2 * k + 1]) as f32;

@@ -36,7 +36,9 @@ pub enum TetherError {
     )]
     Attachment([f64; 3]),
     /// A non-finite anchor position or velocity, or one out of the water's range.
-    #[error("anchor {0}: expected x, y within ±10 km, z from −10 to 6000 m, a velocity within ±10 m/s")]
+    #[error(
+        "anchor {0}: expected x, y within ±10 km, z from −10 to 6000 m, a velocity within ±10 m/s"
+    )]
     Anchor(String),
     /// The anchor is out of the cable's reach from where the vehicle starts.
     #[error(
@@ -83,7 +85,10 @@ impl TetherSpec {
     pub fn validate(&self) -> Result<(), TetherError> {
         self.params.validate().map_err(TetherError::Cable)?;
         let a = self.attachment_body_m;
-        if !a.iter().all(|x| x.is_finite() && x.abs() <= MAX_ATTACHMENT_M) {
+        if !a
+            .iter()
+            .all(|x| x.is_finite() && x.abs() <= MAX_ATTACHMENT_M)
+        {
             return Err(TetherError::Attachment([a.x, a.y, a.z]));
         }
         if let Some(p) = self.anchor_ned_m

@@ -330,24 +330,43 @@ fn a_tethered_simulator_reports_the_cable_in_its_telemetry() {
     let mut link = EmbeddedSim::lockstep(&c).unwrap();
     let first = link.recv(Duration::ZERO).unwrap().unwrap();
     let cable = first.tether.unwrap();
-    assert_eq!((cable.points, cable.payout_m), (21, 12.0));
-    assert_eq!(cable.nodes()[20], [0.0, 0.0, 0.0]);
+    // 10 segments of 1.2 m (the default is at least 10): 11 nodes, the last on the boat.
+    assert_eq!((cable.points, cable.payout_m), (11, 12.0));
+    assert_eq!(cable.nodes()[10], [0.0, 0.0, 0.0]);
     let mut last = first;
-    for _ in 0..2000 {
+    for _ in 0..6000 {
         last = link.recv(Duration::ZERO).unwrap().unwrap();
     }
     let cable = last.tether.unwrap();
-    eprintln!("after 20 s: pull {:?} N, vehicle at {:?}", cable.pull_ned_n, last.eta);
-    assert!(cable.pull_ned_n[0] > 0.1, "the drag pulls down-current: {:?}", cable.pull_ned_n);
-    // Without the cable the vehicle drifts as fast as the water; the cable's anchor holds it back.
-    let mut free = EmbeddedSim::lockstep(&SimConfig { tether: None, ..c.clone() }).unwrap();
+    eprintln!(
+        "after 60 s: pull {:?} N, vehicle at {:?}",
+        cable.pull_ned_n, last.eta
+    );
+    // Free, the (buoyant) vehicle drifts with the water: 16 m in 60 s. On 12 m of cable it is
+    // held within the cable's reach of the boat (and a little stretch), the cable pulling it
+    // back up-current.
+    let mut free = EmbeddedSim::lockstep(&SimConfig {
+        tether: None,
+        ..c.clone()
+    })
+    .unwrap();
     let mut drift = free.recv(Duration::ZERO).unwrap().unwrap();
-    for _ in 0..2000 {
+    for _ in 0..6000 {
         drift = free.recv(Duration::ZERO).unwrap().unwrap();
     }
-    assert!(last.eta[0] < drift.eta[0] - 0.5, "{} vs {}", last.eta[0], drift.eta[0]);
+    assert!(drift.eta[0] > 15.0, "{:?}", drift.eta);
+    let reach = Vector3::new(last.eta[0], last.eta[1], last.eta[2]).norm();
+    assert!(reach < 12.0 * 1.01 + 0.2, "{:?}", last.eta);
+    assert!(
+        cable.pull_ned_n[0] < -0.5,
+        "held back up-current: {:?}",
+        cable.pull_ned_n
+    );
     // Out of reach: named.
-    c.tether = Some(TetherSpec::to_surface(CableParams::fathom(5.0), Vector3::zeros()));
+    c.tether = Some(TetherSpec::to_surface(
+        CableParams::fathom(5.0),
+        Vector3::zeros(),
+    ));
     let e = EmbeddedSim::lockstep(&c).unwrap_err().to_string();
     assert!(e.contains("10.0 m from the attachment point"), "{e}");
 }

@@ -265,11 +265,13 @@ pub(super) fn telemetry_of(m: &TelemetryMsg) -> Telemetry {
         u: m.u.into(),
         command_timeout: m.failsafe.command_timeout || m.failsafe.console_lost,
         current_ned_m_s: m.current_ned_m_s.map(Into::into),
-        tether: m.tether_pull_ned_n.map(|pull| tether_plant::cable::CableSnapshot {
-            pull_ned_n: pull,
-            payout_m: m.tether_payout_m.unwrap_or(f64::NAN),
-            ..Default::default()
-        }),
+        tether: m
+            .tether_pull_ned_n
+            .map(|pull| tether_plant::cable::CableSnapshot {
+                pull_ned_n: pull,
+                payout_m: m.tether_payout_m.unwrap_or(f64::NAN),
+                ..Default::default()
+            }),
     }
 }
 
