@@ -41,6 +41,40 @@ fn benches(c: &mut Criterion) {
             }
         })
     });
+    // With 50 m of Fathom tether to the surface above (issue #33's default cable, 20 segments,
+    // one cable sub-step per 1 ms plant step) and alone, one cable RK4 sub-step.
+    let spec = tether_plant::cable::TetherSpec::to_surface(
+        tether_plant::cable::CableParams::fathom(50.0),
+        Vector3::new(-0.2, 0.0, 0.0),
+    );
+    let lay = || {
+        let mut sim = Simulator::new(params.clone(), env, s, 0.001).expect("valid set-up");
+        sim.set_tether(Some(spec.lay(&s, &env).expect("within reach")));
+        sim
+    };
+    let mut tethered = lay();
+    c.bench_function("plant/simulator_step_tethered_50m", |b| {
+        b.iter(|| {
+            if tethered.step(black_box(&act)).is_err() {
+                tethered = lay();
+            }
+        })
+    });
+    let mut cable = spec.lay(&s, &env).expect("within reach");
+    let ends = tether_plant::cable::CableEnds {
+        vehicle: (cable.state.position_ned_m[0], Vector3::zeros()),
+        anchor: (cable.anchor_ned_m, Vector3::zeros()),
+    };
+    c.bench_function("plant/cable_rk4_substep_20_segments", |b| {
+        b.iter(|| {
+            cable.state.step(
+                &cable.params,
+                black_box(&ends),
+                &env.current_ned_m_s,
+                0.001,
+            )
+        })
+    });
     let wrench = Actuation::BodyWrench(tau);
     c.bench_function("plant/rk4_step_wrench", |b| {
         b.iter(|| step(black_box(&s), black_box(&wrench), &params, &env, 0.001))
