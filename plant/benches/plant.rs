@@ -67,12 +67,9 @@ fn benches(c: &mut Criterion) {
     };
     c.bench_function("plant/cable_rk4_substep_20_segments", |b| {
         b.iter(|| {
-            cable.state.step(
-                &cable.params,
-                black_box(&ends),
-                &env.current_ned_m_s,
-                0.001,
-            )
+            cable
+                .state
+                .step(&cable.params, black_box(&ends), &env.current_ned_m_s, 0.001)
         })
     });
     let wrench = Actuation::BodyWrench(tau);

@@ -27,7 +27,7 @@ pub struct CoreStats {
 }
 
 /// What the terminal UI shows.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Snapshot {
     /// Mode name.
     pub mode: String,

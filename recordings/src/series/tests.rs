@@ -12,7 +12,7 @@ fn the_groups_name_the_flat_series_in_order() {
     assert_eq!(flat[107], NAV_AGE[0]);
     assert_eq!(flat[125], "navigation/nis/usbl");
     // The umbilical's: the tension at the vehicle, then its pull NED.
-    assert_eq!(flat[126], layout::TETHER_TENSION);
+    assert_eq!(flat[126], TETHER_TENSION);
     assert_eq!(flat[129], "tether/pull/z");
     assert_eq!(flat[83], "navigation/estimate/x");
     assert_eq!(flat[106], "navigation/nees/velocity");

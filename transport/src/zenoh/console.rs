@@ -393,4 +393,24 @@ mod tests {
         inbox.on_telemetry(telemetry(12, None), t0 + ms(30));
         assert_eq!(inbox.health.lost, 2);
     }
+
+    #[test]
+    fn a_cable_rides_on_zenoh_telemetry_and_an_untethered_message_is_as_before() {
+        let plain = telemetry(1, None);
+        let text = String::from_utf8(serde_json::to_vec(&plain).unwrap()).unwrap();
+        assert!(!text.contains("tether"), "{text}");
+        assert_eq!(telemetry_of(&plain).tether, None);
+        let mut m = telemetry(2, None);
+        m.tether_pull_ned_n = Some([1.5, -0.5, 0.25]);
+        m.tether_payout_m = Some(50.0);
+        let back = TelemetryMsg::parse(&serde_json::to_vec(&m).unwrap()).unwrap();
+        assert_eq!(back, m);
+        let cable = telemetry_of(&back).tether.unwrap();
+        assert_eq!(
+            (cable.pull_ned_n, cable.payout_m),
+            ([1.5, -0.5, 0.25], 50.0)
+        );
+        // The shape stays on the simulator's side.
+        assert_eq!(cable.points, 0);
+    }
 }

@@ -122,3 +122,36 @@ pub(super) fn tether_line(s: &Snapshot) -> Option<Line<'static>> {
         z.abs()
     )))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tether_line_gives_the_pull_its_direction_and_the_payout() {
+        let mut s = Snapshot::default();
+        assert!(tether_line(&s).is_none());
+        s.tether = Some(tether_plant::cable::CableSnapshot {
+            pull_ned_n: [0.0, 3.0, -4.0],
+            payout_m: 50.0,
+            ..Default::default()
+        });
+        let line = tether_line(&s).unwrap().to_string();
+        assert_eq!(
+            line,
+            "tether     5.0 N pull  (3.0 N toward 090°, 4.0 N up)  50 m out"
+        );
+        s.tether = Some(tether_plant::cable::CableSnapshot {
+            pull_ned_n: [-1.0, 0.0, 0.5],
+            payout_m: f64::NAN,
+            ..Default::default()
+        });
+        let line = tether_line(&s).unwrap().to_string();
+        assert!(
+            line.contains("toward 180°")
+                && line.contains("0.5 N down")
+                && line.contains("length unknown"),
+            "{line}"
+        );
+    }
+}
