@@ -50,13 +50,8 @@ fn a_tethered_mission_draws_its_cable_and_review_reports_the_load_per_span() {
             "/tether/pull#1",
         ],
     );
-    let entities: Vec<&str> = py["entities"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| e.as_str().unwrap())
-        .collect();
-    assert!(entities.contains(&"/world/tether"), "{entities:?}");
+    let entities = py["entities"].to_string();
+    assert!(entities.contains("\"/world/tether\""), "{entities}");
     assert_eq!(py["rows"]["/tether/tension"], 18_001, "{py}");
     let span_rows = py["rows"]["/tether/spans#0"].as_u64().unwrap();
     assert!((1800..=1802).contains(&span_rows), "{py}");
