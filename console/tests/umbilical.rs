@@ -144,3 +144,43 @@ fn a_cable_is_refused_where_no_simulator_carries_it() {
         "{err}"
     );
 }
+
+#[test]
+fn shards_with_and_without_a_cable_do_not_merge() {
+    let dir = temp_dir("umbilical-shards");
+    let part = |k: usize, cable: &str| {
+        let out = dir.join(format!("part-{k}.json")).display().to_string();
+        let args = [
+            "experiment",
+            "montecarlo",
+            "--scenario",
+            "current",
+            "--trials",
+            "2",
+            "--seconds",
+            "5",
+            "--shard",
+            &format!("{k}/2"),
+            "--out",
+            &out,
+            "--tether",
+            cable,
+        ];
+        let run = tether(&args);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        out
+    };
+    let (a, b) = (part(1, "fathom:25"), part(2, "none"));
+    let merged = tether(&["experiment", "merge", &a, &b]);
+    let err = String::from_utf8_lossy(&merged.stderr);
+    assert_eq!(merged.status.code(), Some(2), "{err}");
+    assert!(err.contains("tether"), "the mismatch is named: {err}");
+    // The same cable on both: they merge.
+    let b = part(2, "fathom:25");
+    ok_json(&tether(&["experiment", "merge", &a, &b, "--json"]));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

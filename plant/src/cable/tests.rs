@@ -402,3 +402,41 @@ fn a_snapshot_of_40_segments_keeps_21_nodes_and_each_spans_largest_tension() {
     assert_eq!(s.pull_ned_n, [pull.x, pull.y, pull.z]);
     assert!(s.tension_at_vehicle_n() > 0.0);
 }
+
+#[test]
+fn a_boat_under_way_tows_the_vehicle_at_its_speed_once_the_cable_is_taut() {
+    use crate::{Actuation, Params, Simulator};
+    // 15 m of Fathom from 10 m down to a boat above it, making 0.3 m/s north in still water.
+    let env = crate::Environment::still();
+    let start = rest_at(10.0);
+    let spec = TetherSpec {
+        anchor_velocity_ned_m_s: Vector3::new(0.3, 0.0, 0.0),
+        ..TetherSpec::to_surface(CableParams::fathom(15.0), Vector3::new(-0.2, 0.0, 0.0))
+    };
+    let mut sim = Simulator::new(Params::bluerov2_heavy(), env, start, 0.01).unwrap();
+    sim.set_tether(Some(spec.lay(&start, &env).unwrap()));
+    sim.advance(&Actuation::NONE, 20_000).unwrap();
+    let t = sim.tether().unwrap();
+    let s = sim.state();
+    let boat = t.anchor_ned_m;
+    eprintln!(
+        "after 200 s: boat at {boat:?}, vehicle at {:?} moving {:?}, pull {:?}",
+        s.position_ned_m,
+        s.ned_from_body * s.nu.fixed_rows::<3>(0),
+        t.force_ned_n(&env)
+    );
+    // The boat went 60 m; the vehicle follows on the cable's length, at the boat's speed.
+    assert!((boat.x - 61.0).abs() < 1e-6, "{boat:?}");
+    let v = s.ned_from_body * s.nu.fixed_rows::<3>(0);
+    assert!((v.x - 0.3).abs() < 0.01, "{v:?}");
+    assert!((boat - s.position_ned_m).norm() <= 15.0 * 1.01 + 0.2);
+    // It has surfaced (2 N buoyant) and the cable pulls what its hull's drag at 0.3 m/s is:
+    // −(X_u u + X_u|u| u |u|) = 4.03 · 0.3 + 18.18 · 0.09 ≈ 2.85 N (thesis Table 5.3).
+    let p = sim.params();
+    let drag = -(p.linear_damping()[0] * 0.3 + p.quadratic_damping()[0] * 0.09);
+    let pull = t.force_ned_n(&env);
+    assert!(
+        (pull.x - drag).abs() < 0.05 * drag,
+        "towed: {pull:?} vs {drag} N"
+    );
+}
