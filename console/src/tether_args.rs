@@ -16,7 +16,8 @@ pub struct TetherArgs {
     /// `tether_attachment_m` to --tether-anchor; the controllers are not told of it.
     #[arg(long, value_name = "none|fathom:M|FILE", default_value = "none")]
     pub tether: String,
-    /// Where the tether leaves the vehicle, BODY x,y,z (m, within 1 m of the origin). Default:
+    /// Where the tether leaves the vehicle, BODY x,y,z (m, each within ±10, as the vehicle
+    /// file's points). Default:
     /// the vehicle file's `tether_attachment_m` (the BlueROV2's penetrator, 0.2 m behind the
     /// origin).
     #[arg(long, value_name = "x,y,z", value_parser = crate::args::parse3, allow_hyphen_values = true)]

@@ -331,11 +331,13 @@ impl CableState {
         length_m: f64,
     ) -> Vector3<f64> {
         let rel = velocity - current;
-        let v_t = tangent * rel.dot(tangent);
+        // |v_t| is |rel · t̂| (t̂ a unit vector, or zero for a collapsed segment): no root.
+        let along = rel.dot(tangent);
+        let v_t = tangent * along;
         let v_n = rel - v_t;
         let q = 0.5 * RHO_WATER * params.diameter_m * length_m;
         let drag = -(v_n * (q * params.cd_normal * v_n.norm()))
-            - v_t * (q * std::f64::consts::PI * params.cd_tangential * v_t.norm());
+            - v_t * (q * std::f64::consts::PI * params.cd_tangential * along.abs());
         drag + Vector3::new(0.0, 0.0, net_weight_n_m * length_m)
     }
 
@@ -349,7 +351,7 @@ impl CableState {
         out: &mut Nodes,
     ) {
         let n = params.segments;
-        let m = params.node_mass_kg();
+        let inv_m = 1.0 / params.node_mass_kg();
         let l0 = params.segment_m();
         let w = params.net_weight_n_m();
         out.0.copy_from_slice(v);
@@ -361,8 +363,8 @@ impl CableState {
             // Segment j pulls node j toward j+1 and node j+1 back; its weight, buoyancy and
             // drag (on its own direction, at its mean velocity) go half to each end.
             let f = Self::external(params, w, &e, &(0.5 * (v[j] + v[j + 1])), current, l0);
-            out.1[j] += (e * t + 0.5 * f) / m;
-            out.1[j + 1] += (0.5 * f - e * t) / m;
+            out.1[j] += (e * t + 0.5 * f) * inv_m;
+            out.1[j + 1] += (0.5 * f - e * t) * inv_m;
         }
         out.1[0] = Vector3::zeros();
         out.1[n] = Vector3::zeros();
@@ -466,7 +468,8 @@ impl CableState {
 mod tethered;
 
 pub use tethered::{
-    CableSnapshot, MAX_ATTACHMENT_M, SNAPSHOT_POINTS, Tether, TetherError, TetherSpec,
+    CableSnapshot, MAX_ATTACHMENT_M, SNAPSHOT_POINTS, SUBSTEP_OF_STABLE, Tether, TetherError,
+    TetherSpec,
 };
 
 #[cfg(test)]

@@ -168,7 +168,7 @@ struct PlantBench {
     #[arg(long, default_value_t = 7)]
     runs: usize,
     /// The cost of an umbilical: `--tether fathom:50` (issue #33's default cable, 20 segments of 2.5 m,
-    /// from the vehicle's rear to the surface above its start; its nodes are stepped at ≤ half
+    /// from the vehicle's rear to the surface above its start; its nodes are stepped at ≤ 0.7 of
     /// their stable step inside each plant step).
     #[command(flatten)]
     tether: crate::tether_args::TetherArgs,

@@ -316,10 +316,10 @@ fn a_tether_out_of_reach_is_refused_with_the_distance() {
         spec.lay(&rest_at(10.0), &crate::Environment::still())
             .is_ok()
     );
-    spec.attachment_body_m = Vector3::new(0.0, 0.0, 1.5);
+    spec.attachment_body_m = Vector3::new(0.0, 0.0, 10.5);
     assert_eq!(
         spec.validate().unwrap_err(),
-        TetherError::Attachment([0.0, 0.0, 1.5])
+        TetherError::Attachment([0.0, 0.0, 10.5])
     );
     spec.attachment_body_m = Vector3::zeros();
     spec.anchor_velocity_ned_m_s = Vector3::new(f64::NAN, 0.0, 0.0);

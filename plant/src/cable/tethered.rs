@@ -5,8 +5,9 @@
 //! Coupling (predictor–corrector, explicit): the cable's pull at the start of a plant step, F₀
 //! (NED, at the attachment point r_a in BODY), as the wrench τ_c = [Rᵀ F; r_a × Rᵀ F] held
 //! over the vehicle's RK4 step (as the actuation is) predicts the vehicle's motion; the cable
-//! advances along it in sub-steps of at most half [`CableParams::max_dt_s`], its vehicle end
-//! moving at the mean velocity of the attachment point; the vehicle's step is then taken again
+//! advances along it in sub-steps of at most [`SUBSTEP_OF_STABLE`] of
+//! [`CableParams::max_dt_s`], its vehicle end moving at the mean velocity of the attachment
+//! point; the vehicle's step is then taken again
 //! under the mean of F₀ and the pull at the end, F₁ (Heun's scheme on the coupling). Holding F₀
 //! alone (forward Euler on the coupling) fed energy into the vehicle bouncing on the first
 //! segment's spring EA / l₀ and never let a taut cable settle; the mean of the two does. The
@@ -52,8 +53,10 @@ pub enum TetherError {
     },
 }
 
-/// How far from the vehicle's origin its tether may leave it, m (a BlueROV2 is 0.457 m long).
-pub const MAX_ATTACHMENT_M: f64 = 1.0;
+/// How far from the vehicle's origin its tether may leave it, m, per axis: as far as any point
+/// of a vehicle file (CG, CB, thrusters: `vehicle` checks them within 10 m), so the vehicle
+/// file's `tether_attachment_m` and `--tether-attachment` obey one bound.
+pub const MAX_ATTACHMENT_M: f64 = 10.0;
 
 /// An umbilical as a run asks for it (`--tether`, a mission's `tether` keys), before it is laid
 /// from where the vehicle starts.
@@ -243,7 +246,9 @@ impl Tether {
         let p0 = Self::attachment_ned(before, &self.attachment_body_m);
         let p1 = Self::attachment_ned(after, &self.attachment_body_m);
         let v = (p1 - p0) / dt_s;
-        let substeps = (dt_s / (0.5 * self.params.max_dt_s())).ceil().max(1.0) as usize;
+        let substeps = (dt_s / (SUBSTEP_OF_STABLE * self.params.max_dt_s()))
+            .ceil()
+            .max(1.0) as usize;
         let h = dt_s / substeps as f64;
         for k in 0..substeps {
             let t = k as f64 * h;
@@ -257,6 +262,12 @@ impl Tether {
         }
     }
 }
+
+/// The cable's sub-step as a fraction of its stable RK4 step: ω h ≤ 1.95 on its highest mode,
+/// inside RK4's 2.83 on the imaginary axis with room for the axial damping (ζ ≈ 0.2 on that
+/// mode for Fathom). The convergence test's pulls agree to 10⁻⁹ N with half the stable step,
+/// at two sub-steps per 10 ms plant step instead of three for 2.5 m segments.
+pub const SUBSTEP_OF_STABLE: f64 = 0.7;
 
 /// Points of a [`CableSnapshot`]: the default cable's 21 nodes.
 pub const SNAPSHOT_POINTS: usize = 21;
