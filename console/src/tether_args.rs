@@ -2,7 +2,7 @@
 
 use anyhow::bail;
 use nalgebra::Vector3;
-use tether_plant::cable::{CableParams, TetherError, TetherSpec};
+use tether_plant::cable::{CableParams, TetherError, TetherSpec, check_placement};
 use tether_plant::{Params, State};
 
 /// The umbilical options, flattened into each command that runs the plant.
@@ -36,31 +36,33 @@ impl TetherArgs {
     /// and velocity with or without a cable: a bad value is a typo either way. `plant` gives
     /// the default attachment point.
     pub fn spec(&self, plant: &Params) -> anyhow::Result<Option<TetherSpec>> {
-        let attachment = self
+        let attachment_body_m = self
             .tether_attachment
             .map_or_else(|| plant.tether_attachment_m(), Vector3::from);
-        let spec = TetherSpec {
-            // Fathom's figures stand in while the other options are checked.
-            params: CableParams::fathom(100.0),
-            attachment_body_m: attachment,
-            anchor_ned_m: self.tether_anchor.map(Vector3::from),
-            anchor_velocity_ned_m_s: self
-                .tether_anchor_velocity
-                .map_or_else(Vector3::zeros, Vector3::from),
-        };
-        spec.validate().map_err(|e| self.error(e))?;
-        match CableParams::from_word(&self.tether).map_err(|e| self.error(e))? {
-            None => Ok(None),
-            Some(params) => Ok(Some(TetherSpec { params, ..spec })),
-        }
+        let anchor_ned_m = self.tether_anchor.map(Vector3::from);
+        let anchor_velocity_ned_m_s = self
+            .tether_anchor_velocity
+            .map_or_else(Vector3::zeros, Vector3::from);
+        check_placement(
+            &attachment_body_m,
+            anchor_ned_m.as_ref(),
+            &anchor_velocity_ned_m_s,
+        )
+        .map_err(|e| self.error(e))?;
+        let cable = CableParams::from_word(&self.tether).map_err(|e| self.error(e))?;
+        Ok(cable.map(|params| TetherSpec {
+            params,
+            attachment_body_m,
+            anchor_ned_m,
+            anchor_velocity_ned_m_s,
+        }))
     }
 
     /// [`Self::spec`], with the anchor checked within reach of a vehicle starting at `start`.
     pub fn spec_from(&self, plant: &Params, start: &State) -> anyhow::Result<Option<TetherSpec>> {
         let spec = self.spec(plant)?;
         if let Some(s) = &spec {
-            s.lay(start, &tether_plant::Environment::still())
-                .map_err(|e| self.error(e))?;
+            s.check(start).map_err(|e| self.error(e))?;
         }
         Ok(spec)
     }
@@ -69,9 +71,7 @@ impl TetherArgs {
     pub fn error(&self, e: TetherError) -> anyhow::Error {
         let (flag, value) = match &e {
             TetherError::Attachment(_) => ("--tether-attachment", String::new()),
-            TetherError::Anchor(w) if w.starts_with("velocity") => {
-                ("--tether-anchor-velocity", String::new())
-            }
+            TetherError::AnchorVelocity(_) => ("--tether-anchor-velocity", String::new()),
             TetherError::Anchor(_) => ("--tether-anchor", String::new()),
             TetherError::Word(_) => ("--tether", String::new()),
             _ => ("--tether", format!(" {}", self.tether)),

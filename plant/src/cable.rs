@@ -469,7 +469,7 @@ mod tethered;
 
 pub use tethered::{
     CableSnapshot, MAX_ATTACHMENT_M, SNAPSHOT_POINTS, SUBSTEP_OF_STABLE, Tether, TetherError,
-    TetherSpec,
+    TetherSpec, check_placement,
 };
 
 #[cfg(test)]

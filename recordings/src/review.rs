@@ -231,8 +231,6 @@ impl Contents {
             self.take_events(chunk, &times);
             return;
         }
-        // A group entity (`pose/position`: x, y, z per row) is read back as its flat series
-        // (`pose/x`, …); an entity of one series (older recordings) as itself.
         if path == layout::TETHER_SPANS {
             // One series per span, as many as the row has (`tether/spans/1` at the vehicle).
             for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(self.scalar)) {
@@ -243,6 +241,8 @@ impl Contents {
             }
             return;
         }
+        // A group entity (`pose/position`: x, y, z per row) is read back as its flat series
+        // (`pose/x`, …); an entity of one series (older recordings) as itself.
         let names = crate::series::flat_names(&path).unwrap_or_else(|| vec![path.clone()]);
         for (ns, v) in times.iter().zip(chunk.iter_slices::<f64>(self.scalar)) {
             for (name, x) in names.iter().zip(v.iter()) {

@@ -120,7 +120,7 @@ fn run_one(
             path.display()
         )));
     }
-    if let Err(e) = sim.lay_tether() {
+    if let Some(Err(e)) = sim.tether.map(|t| t.check(&sim.initial)) {
         return Ok(Outcome::Invalid(format!(
             "{}: [tether]: {e}",
             path.display()

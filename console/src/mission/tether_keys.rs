@@ -80,7 +80,7 @@ pub(super) fn tether_of(raw: RawTether, mission: &Path) -> Result<MissionTether,
     spec.validate().map_err(|e| {
         let k = match &e {
             TetherError::Attachment(_) => "attachment_m",
-            TetherError::Anchor(w) if w.starts_with("velocity") => "anchor_velocity_ned_m_s",
+            TetherError::AnchorVelocity(_) => "anchor_velocity_ned_m_s",
             TetherError::Anchor(_) => "anchor_ned_m",
             _ => "cable",
         };

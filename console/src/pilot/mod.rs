@@ -167,7 +167,7 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             ))?;
         }
         let eta0 = cmd.eta0.map_or_else(thesis_eta0, Vector6::from);
-        t.lay(&State::at_rest(&eta0), &tether_plant::Environment::still())
+        t.check(&State::at_rest(&eta0))
             .map_err(|e| cmd.control.tether.error(e))?;
     }
     let script = match &cmd.input {

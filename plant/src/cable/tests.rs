@@ -323,7 +323,10 @@ fn a_tether_out_of_reach_is_refused_with_the_distance() {
     );
     spec.attachment_body_m = Vector3::zeros();
     spec.anchor_velocity_ned_m_s = Vector3::new(f64::NAN, 0.0, 0.0);
-    assert!(matches!(spec.validate(), Err(TetherError::Anchor(w)) if w.starts_with("velocity")));
+    assert!(matches!(
+        spec.validate(),
+        Err(TetherError::AnchorVelocity(_))
+    ));
 }
 
 #[test]

@@ -36,11 +36,16 @@ pub enum TetherError {
         "attachment {0:?}: expected a point within {MAX_ATTACHMENT_M} m of the vehicle's origin"
     )]
     Attachment([f64; 3]),
-    /// A non-finite anchor position or velocity, or one out of the water's range.
+    /// A non-finite anchor position, or one out of the water's range.
     #[error(
-        "anchor {0}: expected x, y within ±10 km, z from −10 to 6000 m, a velocity within ±10 m/s"
+        "anchor {}: expected x, y within ±10 km, z from −10 to 6000 m, a velocity within ±10 m/s", fmt3(.0)
     )]
-    Anchor(String),
+    Anchor([f64; 3]),
+    /// A non-finite anchor velocity, or one beyond a boat's.
+    #[error(
+        "anchor velocity {}: expected x, y within ±10 km, z from −10 to 6000 m, a velocity within ±10 m/s", fmt3(.0)
+    )]
+    AnchorVelocity([f64; 3]),
     /// The anchor is out of the cable's reach from where the vehicle starts.
     #[error(
         "the anchor is {reach_m:.1} m from the attachment point, more than the cable's {length_m} m"
@@ -51,6 +56,41 @@ pub enum TetherError {
         /// The cable's length, m.
         length_m: f64,
     },
+}
+
+/// `[x, y, z]` as the errors print a point.
+fn fmt3(v: &[f64; 3]) -> String {
+    format!("[{}, {}, {}]", v[0], v[1], v[2])
+}
+
+/// Where a tether is placed, checked without its cable (the console checks the options with
+/// `--tether none` too): the attachment within [`MAX_ATTACHMENT_M`] per axis, the anchor in the
+/// water's range, its velocity a boat's.
+pub fn check_placement(
+    attachment_body_m: &Vector3<f64>,
+    anchor_ned_m: Option<&Vector3<f64>>,
+    anchor_velocity_ned_m_s: &Vector3<f64>,
+) -> Result<(), TetherError> {
+    let a = attachment_body_m;
+    if !a
+        .iter()
+        .all(|x| x.is_finite() && x.abs() <= MAX_ATTACHMENT_M)
+    {
+        return Err(TetherError::Attachment([a.x, a.y, a.z]));
+    }
+    if let Some(p) = anchor_ned_m
+        && !(p.iter().all(|x| x.is_finite())
+            && p.x.abs() <= 10_000.0
+            && p.y.abs() <= 10_000.0
+            && (-10.0..=6000.0).contains(&p.z))
+    {
+        return Err(TetherError::Anchor([p.x, p.y, p.z]));
+    }
+    let v = anchor_velocity_ned_m_s;
+    if !v.iter().all(|x| x.is_finite() && x.abs() <= 10.0) {
+        return Err(TetherError::AnchorVelocity([v.x, v.y, v.z]));
+    }
+    Ok(())
 }
 
 /// How far from the vehicle's origin its tether may leave it, m, per axis: as far as any point
@@ -87,29 +127,27 @@ impl TetherSpec {
     /// anchor in the water's range.
     pub fn validate(&self) -> Result<(), TetherError> {
         self.params.validate().map_err(TetherError::Cable)?;
-        let a = self.attachment_body_m;
-        if !a
-            .iter()
-            .all(|x| x.is_finite() && x.abs() <= MAX_ATTACHMENT_M)
-        {
-            return Err(TetherError::Attachment([a.x, a.y, a.z]));
+        check_placement(
+            &self.attachment_body_m,
+            self.anchor_ned_m.as_ref(),
+            &self.anchor_velocity_ned_m_s,
+        )
+    }
+
+    /// [`Self::validate`], and the anchor within the cable's reach (5 % stretch allowed: the
+    /// first steps take it up) of a vehicle starting at `start` — what [`Self::lay`] checks,
+    /// without laying the cable. Returns the anchor.
+    pub fn check(&self, start: &State) -> Result<Vector3<f64>, TetherError> {
+        self.validate()?;
+        let anchor = self.anchor_for(start);
+        let reach_m = (anchor - Tether::attachment_ned(start, &self.attachment_body_m)).norm();
+        if reach_m > self.params.length_m * 1.05 {
+            return Err(TetherError::Reach {
+                reach_m,
+                length_m: self.params.length_m,
+            });
         }
-        if let Some(p) = self.anchor_ned_m
-            && !(p.iter().all(|x| x.is_finite())
-                && p.x.abs() <= 10_000.0
-                && p.y.abs() <= 10_000.0
-                && (-10.0..=6000.0).contains(&p.z))
-        {
-            return Err(TetherError::Anchor(format!("[{}, {}, {}]", p.x, p.y, p.z)));
-        }
-        let v = self.anchor_velocity_ned_m_s;
-        if !v.iter().all(|x| x.is_finite() && x.abs() <= 10.0) {
-            return Err(TetherError::Anchor(format!(
-                "velocity [{}, {}, {}]",
-                v.x, v.y, v.z
-            )));
-        }
-        Ok(())
+        Ok(anchor)
     }
 
     /// The anchor for a vehicle starting at `start`, NED, m.
@@ -123,18 +161,9 @@ impl TetherSpec {
 
     /// The tether paid out from `start`'s attachment point to the anchor at rest, in a bight
     /// ([`CableState::bight`]) down-current in `env` (horizontally; in still water behind the
-    /// vehicle, where its penetrator is); an error when the spec is invalid or the anchor is
-    /// out of reach (5 % stretch allowed: the first steps take it up).
+    /// vehicle, where its penetrator is); an error when [`Self::check`] fails.
     pub fn lay(&self, start: &State, env: &Environment) -> Result<Tether, TetherError> {
-        self.validate()?;
-        let anchor = self.anchor_for(start);
-        let reach_m = (anchor - Tether::attachment_ned(start, &self.attachment_body_m)).norm();
-        if reach_m > self.params.length_m * 1.05 {
-            return Err(TetherError::Reach {
-                reach_m,
-                length_m: self.params.length_m,
-            });
-        }
+        let anchor = self.check(start)?;
         let mut t = Tether::new(
             self.params,
             self.attachment_body_m,
