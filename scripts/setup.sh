@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Installs what tether needs on a fresh Debian machine and does nothing when it is all there:
 #   - Debian packages: pkg-config and libudev-dev (gilrs), tmux (the terminal-UI test),
-#     xvfb and mesa-vulkan-drivers (the viewer screenshot test), python3-venv if venv is missing;
+#     xvfb and mesa-vulkan-drivers (the viewer screenshot test), chromium and fonts-liberation
+#     (the web viewer test, headless), slurm-wlm and munge (the single-node Slurm test),
+#     python3-venv if venv is missing;
 #   - a local Python venv ./.venv with the test peers of requirements-test.txt
-#     (rerun-sdk==0.36.3 with the `rerun` viewer/CLI, eclipse-zenoh, pymavlink).
+#     (rerun-sdk==0.36.3 with the `rerun` viewer/CLI, eclipse-zenoh, pymavlink, and
+#     websocket-client that drives Chromium).
 # Needs root (or sudo) only when a Debian package is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,7 +22,8 @@ command -v cargo >/dev/null || {
 }
 
 missing=()
-for pkg in pkg-config libudev-dev tmux xvfb mesa-vulkan-drivers; do
+for pkg in pkg-config libudev-dev tmux xvfb mesa-vulkan-drivers chromium fonts-liberation \
+  slurm-wlm munge; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
 done
 python3 -c 'import venv, ensurepip' 2>/dev/null || missing+=(python3-venv)

@@ -102,10 +102,13 @@ pub fn main() -> std::process::ExitCode {
         eprintln!("error: {e:#}");
         return std::process::ExitCode::from(2);
     }
-    if matches!(
-        cli.command,
-        Command::Vehicle(_) | Command::Review(_) | Command::Vehicles(_)
-    ) {
+    let read_only = match &cli.command {
+        Command::Vehicle(_) | Command::Vehicles(_) => true,
+        // Serving to browsers stops cleanly at the first signal (exit 0).
+        Command::Review(c) => !c.serves(),
+        _ => false,
+    };
+    if read_only {
         // Read-only commands with nothing to finish or save: a signal ends them at once.
         record::exit_at_first_signal();
     }
@@ -115,7 +118,7 @@ pub fn main() -> std::process::ExitCode {
         Command::Vehicle(c) => vehicle::run(&c),
         Command::Simulate(c) => simulate::run(&c, &cancel),
         Command::Experiment(c) => experiment::run(&c, &cancel),
-        Command::Review(c) => review::run(&c),
+        Command::Review(c) => review::run(&c, &cancel),
         Command::Sysid(c) => sysid::run(&c, &cancel),
         Command::Bench(c) => bench::run(&c, &cancel),
         Command::Sim(c) => sim::run(&c, &cancel),

@@ -16,5 +16,5 @@ pub mod series;
 
 pub use frame::{Event, Frame, Level, NavFrame};
 pub use logger::{Logger, LoggerStats};
-pub use recorder::{Recorder, RecordingError, SinkSpec};
+pub use recorder::{Recorder, RecordingError, SinkSpec, WebSpec, WebUrls};
 pub use review::{Review, ReviewError, review_file};

@@ -17,7 +17,9 @@ use crate::layout;
 use crate::series::SERIES_GROUPS;
 
 mod blueprint;
+pub mod web;
 pub use blueprint::blueprint;
+pub use web::{WebSpec, WebUrls};
 
 /// Default viewer address (Rerun's default gRPC proxy port).
 pub const DEFAULT_VIEWER_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
@@ -29,6 +31,8 @@ pub enum SinkSpec {
     Spawn,
     /// Stream to a running viewer at this URL (`rerun+http://HOST:PORT/proxy`).
     Connect(String),
+    /// Serve the web viewer and the live stream (`--rerun web[:PORT]`, [`web`]).
+    Web(WebSpec),
     /// Save to an `.rrd` file.
     Rrd(PathBuf),
 }
@@ -70,6 +74,18 @@ pub enum RecordingError {
         /// Reason.
         reason: String,
     },
+    /// The web viewer or its data stream could not listen.
+    #[error(
+        "--rerun web: cannot serve {what} on {addr}: {reason} (another tether or rerun there? pick another port: --rerun web:PORT)"
+    )]
+    Serve {
+        /// Which listener.
+        what: &'static str,
+        /// Its address.
+        addr: String,
+        /// Why.
+        reason: String,
+    },
     /// The Rerun SDK refused (a bug or a resource problem).
     #[error("rerun: {0}")]
     Sdk(String),
@@ -108,6 +124,8 @@ pub struct Recorder {
     buffer: Vec<Frame>,
     frames: u64,
     events: u64,
+    /// The web viewer's page server (`--rerun web`), stopped with the recording.
+    web: Option<web::WebServer>,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -134,6 +152,7 @@ impl Recorder {
         mode: SeriesMode,
     ) -> Result<Recorder, RecordingError> {
         let mut boxed: Vec<Box<dyn LogSink>> = Vec::new();
+        let mut served = None;
         for s in sinks {
             match s {
                 SinkSpec::Spawn => {
@@ -146,6 +165,11 @@ impl Recorder {
                     let uri = parse_url(url)?;
                     check_reachable(url, &uri)?;
                     boxed.push(Box::new(GrpcSink::new(uri)));
+                }
+                SinkSpec::Web(spec) => {
+                    let (sink, server) = web::serve(spec)?;
+                    boxed.push(sink);
+                    served = Some(server);
                 }
                 SinkSpec::Rrd(path) => {
                     let sink = FileSink::new(path.clone()).map_err(|e| RecordingError::File {
@@ -182,6 +206,7 @@ impl Recorder {
             buffer: Vec::new(),
             frames: 0,
             events: 0,
+            web: served,
         };
         r.log_static(vehicle)?;
         Ok(r)
@@ -441,6 +466,11 @@ impl Recorder {
             .map_err(sdk)
     }
 
+    /// Where the web viewer is served (`--rerun web`), if it is.
+    pub fn web_urls(&self) -> Option<&WebUrls> {
+        self.web.as_ref().map(|w| &w.urls)
+    }
+
     /// Frames logged so far.
     pub fn frames(&self) -> u64 {
         self.frames
@@ -496,20 +526,30 @@ fn parse_url(url: &str) -> Result<ProxyUri, RecordingError> {
     })
 }
 
-/// A `--rerun` value that is not `spawn`, `connect` or `connect=URL`.
+/// A `--rerun` value that is not `spawn`, `connect[=URL]` or `web[:PORT]`/`web=ADDR[:PORT]`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("expected spawn, connect or connect=URL, got {0:?}")]
+#[error("{0}")]
 pub struct RerunArgError(pub String);
 
-/// Parses `spawn`, `connect` or `connect=URL` (the `--rerun` option).
+/// Parses `spawn`, `connect`, `connect=URL`, `web`, `web:PORT` or `web=ADDR[:PORT]` (the
+/// `--rerun` option).
 pub fn parse_rerun_arg(text: &str) -> Result<SinkSpec, RerunArgError> {
     match text {
         "spawn" => Ok(SinkSpec::Spawn),
         "connect" => Ok(SinkSpec::Connect(DEFAULT_VIEWER_URL.to_owned())),
-        t => match t.strip_prefix("connect=") {
-            Some(url) if !url.is_empty() => Ok(SinkSpec::Connect(url.to_owned())),
-            _ => Err(RerunArgError(t.to_owned())),
-        },
+        t => {
+            if let Some(url) = t.strip_prefix("connect=").filter(|u| !u.is_empty()) {
+                return Ok(SinkSpec::Connect(url.to_owned()));
+            }
+            if let Some(rest) = t.strip_prefix("web") {
+                return WebSpec::parse_suffix(rest)
+                    .map(SinkSpec::Web)
+                    .map_err(RerunArgError);
+            }
+            Err(RerunArgError(format!(
+                "expected spawn, connect[=URL], web[:PORT] or web=ADDR[:PORT], got {t:?}"
+            )))
+        }
     }
 }
 

@@ -19,7 +19,7 @@ pub mod zenoh;
 
 pub use self::zenoh::{ServeConfig, VehicleInfo, ZenohLink, ZenohOptions};
 pub use address::{Address, AddressError};
-pub use embedded::{EmbeddedSim, SensorSetup, SimConfig};
+pub use embedded::{EmbeddedSim, OBSERVE_PERIOD_S, Observer, SensorSetup, SimConfig};
 pub use link::{
     CancelToken, Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint,
     SimControl, StopReason, Telemetry, VehicleMode,

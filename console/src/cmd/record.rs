@@ -80,9 +80,12 @@ pub enum SeriesArg {
 /// `--rerun` and `--rrd`.
 #[derive(Debug, Clone, Args)]
 pub struct RecordArgs {
-    /// Live viewer: `spawn` (start `rerun` from PATH) or `connect[=URL]` (default
-    /// rerun+http://127.0.0.1:9876/proxy). Can be combined with --rrd.
-    #[arg(long, value_name = "spawn|connect[=URL]", value_parser = parse_rerun_arg)]
+    /// Live viewer: `spawn` (start `rerun` from PATH), `connect[=URL]` (default
+    /// rerun+http://127.0.0.1:9876/proxy) or `web[:PORT]` (serve Rerun's web viewer on PORT,
+    /// default 9090, and the stream on PORT+1: open the printed URL in a browser; loopback
+    /// only unless `web=ADDR[:PORT]`, e.g. web=0.0.0.0:9090 for the boat's network, see README
+    /// "Watching from a browser"). Can be combined with --rrd.
+    #[arg(long, value_name = "spawn|connect[=URL]|web[:PORT]", value_parser = parse_rerun_arg)]
     pub rerun: Option<SinkSpec>,
     /// Save the run to this .rrd file (complete even after Ctrl-C).
     #[arg(long, value_name = "PATH")]
@@ -116,9 +119,35 @@ impl RecordArgs {
             None if self.rerun.is_some() => SeriesMode::Rows,
             None => SeriesMode::Columns,
         };
-        Ok(Some(
-            Recorder::start(&sinks, name, vehicle, mode).context("starting the recording")?,
-        ))
+        let rec = Recorder::start(&sinks, name, vehicle, mode).context("starting the recording")?;
+        if let Some(u) = rec.web_urls() {
+            eprintln!("{}", web_banner(u));
+        }
+        Ok(Some(rec))
+    }
+}
+
+/// What `--rerun web` prints: the page to open, and the stream for a native viewer.
+pub fn web_banner(u: &tether_recordings::WebUrls) -> String {
+    format!(
+        "web viewer on {}: open {}\n  (a native viewer: rerun {})",
+        u.bound, u.viewer, u.grpc
+    )
+}
+
+/// After a run that finished by itself with `--rerun web`: keeps serving the recording to
+/// browsers until Ctrl-C (the whole run stays in the server's history), then returns.
+pub fn linger_if_web(recorder: &Recorder, cancel: &CancelToken) {
+    let Some(u) = recorder.web_urls() else { return };
+    if cancel.is_cancelled() {
+        return;
+    }
+    eprintln!(
+        "finished; still serving the web viewer at {} — Ctrl-C to stop",
+        u.viewer
+    );
+    while !cancel.is_cancelled() {
+        std::thread::sleep(std::time::Duration::from_millis(50));
     }
 }
 

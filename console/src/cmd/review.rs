@@ -11,7 +11,8 @@ use clap::Args;
 use nalgebra::Vector3;
 use tether_autopilot::reference::distance_to_polyline_m;
 use tether_recordings::segments::{Segment, SegmentKind};
-use tether_recordings::{Review, review_file};
+use tether_recordings::{Review, SinkSpec, review_file};
+use tether_transport::CancelToken;
 
 use crate::svg::{Panel, Series, line_panels};
 
@@ -39,9 +40,16 @@ pub struct ReviewCmd {
     /// Review a file that ends early (writer killed) up to its last complete message.
     #[arg(long)]
     partial: bool,
-    /// Also open the file(s) in the Rerun viewer (`rerun FILE`, from PATH).
+    /// Also open the file(s) in the Rerun viewer (`rerun FILE`, from PATH; with --rerun web,
+    /// in browsers instead).
     #[arg(long)]
     open: bool,
+    /// With --open: `spawn` (the native viewer, the default) or `web[:PORT]` / `web=ADDR[:PORT]`
+    /// (serve Rerun's web viewer with the file(s) loaded, tether's blueprint included, and
+    /// print the URL; until Ctrl-C).
+    #[arg(long, value_name = "spawn|web[:PORT]", requires = "open",
+          value_parser = tether_recordings::recorder::parse_rerun_arg)]
+    rerun: Option<SinkSpec>,
     /// Print JSON: one review {"file", "duration_s", "segments": [{"index", "kind", "mode",
     /// "t0_s", "t1_s", "steps", "leg", "hold", "manual", ...}], "steps", "events", "saturated_s",
     /// "failsafes", "tether": {"mean_tension_n", "max_tension_n", "spans": [{"span", "mean_n",
@@ -56,7 +64,19 @@ const COLORS: [&str; 6] = [
     "#d62728", "#1f77b4", "#9467bd", "#ff7f0e", "#2ca02c", "#8c564b",
 ];
 
-pub fn run(cmd: &ReviewCmd) -> anyhow::Result<ExitCode> {
+impl ReviewCmd {
+    /// True when the files are served to browsers (`--open --rerun web`).
+    pub fn serves(&self) -> bool {
+        matches!(self.rerun, Some(SinkSpec::Web(_)))
+    }
+}
+
+pub fn run(cmd: &ReviewCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
+    if let Some(SinkSpec::Connect(_)) = &cmd.rerun {
+        bail!(
+            "review --rerun: expected spawn or web[:PORT] (a file is opened, not streamed to a viewer)"
+        );
+    }
     let mut reviews = Vec::new();
     for f in &cmd.files {
         reviews.push(review_file(f, cmd.partial)?);
@@ -75,7 +95,16 @@ pub fn run(cmd: &ReviewCmd) -> anyhow::Result<ExitCode> {
     if crate::cli::stop_after_checks() {
         return Ok(ExitCode::SUCCESS);
     }
-    if cmd.open {
+    let served = match &cmd.rerun {
+        Some(SinkSpec::Web(spec)) => {
+            let s = tether_recordings::recorder::web::serve_files(spec, &cmd.files)
+                .context("serving the recording(s) to the web viewer")?;
+            eprintln!("{}", crate::cmd::record::web_banner(s.urls()));
+            Some(s)
+        }
+        _ => None,
+    };
+    if cmd.open && served.is_none() {
         for f in &cmd.files {
             std::process::Command::new("rerun")
                 .arg(f)
@@ -94,18 +123,36 @@ pub fn run(cmd: &ReviewCmd) -> anyhow::Result<ExitCode> {
             serde_json::json!({ "reviews": reviews })
         };
         println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(ExitCode::SUCCESS);
-    }
-    let text = if reviews.len() == 1 {
-        single(&reviews[0], cmd.segment, cmd.events)?
     } else {
-        side_by_side(&reviews, cmd.segment)?
-    };
-    print!("{text}");
-    if let Some(out) = &cmd.plot {
-        println!("wrote {}", out.display());
+        let text = if reviews.len() == 1 {
+            single(&reviews[0], cmd.segment, cmd.events)?
+        } else {
+            side_by_side(&reviews, cmd.segment)?
+        };
+        print!("{text}");
+        if let Some(out) = &cmd.plot {
+            println!("wrote {}", out.display());
+        }
+    }
+    if let Some(s) = served {
+        serve_until_cancelled(&s, cancel);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Keeps the files served until the first signal.
+fn serve_until_cancelled(s: &tether_recordings::recorder::web::ServedFiles, cancel: &CancelToken) {
+    use std::io::Write as _;
+    // Only orders the review before the wait; a closed stdout is moot.
+    std::io::stdout().flush().ok();
+    eprintln!(
+        "serving {} messages at {} — Ctrl-C to stop",
+        s.messages,
+        s.urls().viewer
+    );
+    while !cancel.is_cancelled() {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
 }
 
 fn header(r: &Review, out: &mut String) -> std::fmt::Result {

@@ -66,8 +66,9 @@ pub struct SimCmd {
     /// on 127.0.0.1:9003 + 10·N, where `--sim-control` of the console sends them).
     #[arg(long, requires = "ardupilot_json")]
     no_sim_control: bool,
-    /// With --ardupilot-json, --rrd/--rerun record the physics side: the plant's truth,
-    /// ArduSub's PWM and the thrust it gives, the current, the controls applied (100 Hz).
+    /// --rrd/--rerun record the simulated vehicle's truth at 100 Hz (pose, velocities, thruster
+    /// commands and forces, current, cable); with --ardupilot-json also ArduSub's PWM and the
+    /// controls applied. `--rerun web` serves it to browsers while the vehicle runs.
     #[command(flatten)]
     record: RecordArgs,
     #[command(flatten)]
@@ -150,12 +151,6 @@ commands ignored by reason).";
 
 /// Runs `tether sim`.
 pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
-    if cmd.record.enabled() && !cmd.ardupilot_json {
-        bail!(
-            "--rrd/--rerun record `tether sim --ardupilot-json` only; a Zenoh or MAVLink vehicle \
-             is recorded by the console flying it (`tether pilot --rrd`)"
-        );
-    }
     if !(cmd.command_timeout.is_finite() && (0.01..=3600.0).contains(&cmd.command_timeout)) {
         bail!(
             "--command-timeout {}: expected seconds in [0.01, 3600]",
@@ -193,6 +188,10 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             seabed_depth_m: cmd.seabed_depth,
         });
     }
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
+    let logger = observe(cmd, &mut sim, &format!("sim zenoh {vehicle_id}"))?;
     let cfg = ServeConfig {
         vehicle_id: vehicle_id.clone(),
         zenoh: ZenohOptions {
@@ -205,11 +204,10 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         sim,
         telemetry_hz: cmd.telemetry_hz,
     };
-    if crate::cli::stop_after_checks() {
-        return Ok(ExitCode::SUCCESS);
-    }
-    let status = zenoh::serve(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
-        .with_context(|| format!("serving vehicle {vehicle_id}"))?;
+    let served = zenoh::serve(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"));
+    drop(cfg);
+    finish_observing(logger)?;
+    let status = served.with_context(|| format!("serving vehicle {vehicle_id}"))?;
     eprintln!(
         "tether sim: stopped; {} commands accepted, {} rejected ({}), {} telemetry sent",
         status.commands_accepted,
@@ -230,6 +228,90 @@ fn sim_config(cmd: &SimCmd) -> anyhow::Result<SimConfig> {
     Ok(sim)
 }
 
+/// With --rrd/--rerun: a logger fed by an observer of the served vehicle's truth at 100 Hz
+/// (pose, velocities, thruster commands and forces, current, cable); the plant thread only
+/// hands each frame to the logger's bounded queue.
+fn observe(
+    cmd: &SimCmd,
+    sim: &mut SimConfig,
+    name: &str,
+) -> anyhow::Result<Option<std::sync::Arc<tether_recordings::Logger>>> {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let Some(rec) = cmd.record.start(name, &sim.plant)? else {
+        return Ok(None);
+    };
+    let logger = Arc::new(
+        tether_recordings::Logger::spawn(rec, 4096).context("starting the logger thread")?,
+    );
+    let plant = sim.plant.clone();
+    let ticks = AtomicU64::new(0);
+    let to = logger.clone();
+    sim.observer = Some(tether_transport::Observer(Arc::new(move |t| {
+        let tick = ticks.fetch_add(1, Ordering::Relaxed);
+        to.frame(telemetry_frame(tick, t, &plant));
+    })));
+    Ok(Some(logger))
+}
+
+/// Closes the recording once the server (and with it the observer) is gone.
+fn finish_observing(
+    logger: Option<std::sync::Arc<tether_recordings::Logger>>,
+) -> anyhow::Result<()> {
+    let Some(l) = logger else { return Ok(()) };
+    let l = std::sync::Arc::try_unwrap(l).map_err(|_| {
+        anyhow::anyhow!("the recording is still observed after the vehicle stopped")
+    })?;
+    let st = l.shutdown().context("finishing the recording")?;
+    eprintln!(
+        "tether sim: recorded {} frames, {} events ({} frames dropped)",
+        st.frames, st.events, st.dropped_frames
+    );
+    Ok(())
+}
+
+/// The recording's frame of a served vehicle's truth.
+fn telemetry_frame(
+    tick: u64,
+    t: &tether_transport::Telemetry,
+    plant: &tether_plant::Params,
+) -> tether_recordings::Frame {
+    let curve = plant.thrust_curve();
+    let thrust_n = curve.forces_n(&t.u);
+    let tau: [f64; 6] = (plant.t() * thrust_n).into();
+    let saturated_mask =
+        t.u.iter()
+            .enumerate()
+            .filter(|(_, u)| u.abs() >= 1.0)
+            .fold(0u8, |m, (k, _)| m | (1 << k));
+    let c = t.current_ned_m_s.unwrap_or_default();
+    tether_recordings::Frame {
+        tick,
+        t_s: t.t_s,
+        eta: t.eta,
+        nu: t.nu,
+        quaternion_xyzw: t.quaternion_xyzw,
+        goal: None,
+        // The served vehicle applies the thrusters' commands as given: commanded = achieved.
+        tau_commanded: tau,
+        tau_achieved: tau,
+        thrust_n: thrust_n.into(),
+        pwm_us: std::array::from_fn(|k| curve.pwm_us(t.u[k])),
+        saturated: saturated_mask.count_ones() as u8,
+        saturated_mask,
+        current_ned_m_s: [c.x, c.y, c.z],
+        link_rtt_s: None,
+        link_lost: None,
+        disturbance_body: None,
+        current_estimate_ned_m_s: None,
+        integral_body: None,
+        tau_feedforward: None,
+        tau_feedback: None,
+        navigation: None,
+        tether: t.tether,
+    }
+}
+
 fn parse_param(s: &str) -> anyhow::Result<(String, f32)> {
     let (name, value) = s
         .split_once('=')
@@ -243,12 +325,16 @@ fn parse_param(s: &str) -> anyhow::Result<(String, f32)> {
 
 fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     use tether_transport::mavlink::{MavSimConfig, serve_mavlink};
-    let sim = sim_config(cmd)?;
+    let mut sim = sim_config(cmd)?;
     let params = cmd
         .params
         .iter()
         .map(|p| parse_param(p))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    if crate::cli::stop_after_checks() {
+        return Ok(ExitCode::SUCCESS);
+    }
+    let logger = observe(cmd, &mut sim, &format!("sim mavlink {address}"))?;
     let cfg = MavSimConfig {
         address: address.to_owned(),
         sim,
@@ -260,11 +346,10 @@ fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Res
         params,
         position: !cmd.no_position,
     };
-    if crate::cli::stop_after_checks() {
-        return Ok(ExitCode::SUCCESS);
-    }
-    let stats = serve_mavlink(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"))
-        .with_context(|| format!("MAVLink vehicle on {address}"))?;
+    let served = serve_mavlink(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"));
+    drop(cfg);
+    finish_observing(logger)?;
+    let stats = served.with_context(|| format!("MAVLink vehicle on {address}"))?;
     eprintln!(
         "tether sim: stopped; {}",
         serde_json::to_string(&stats).context("encoding the counters")?

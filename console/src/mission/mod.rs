@@ -40,6 +40,12 @@ pub struct RunCmd {
     /// Save the run to this .rrd (with --all: a folder, one <mission>.rrd each).
     #[arg(long, value_name = "PATH")]
     rrd: Option<PathBuf>,
+    /// Also stream the run to a live viewer: `spawn`, `connect[=URL]` or `web[:PORT]` (serve
+    /// Rerun's web viewer; after a lock-step run it keeps serving the whole run until Ctrl-C).
+    /// One mission only.
+    #[arg(long, value_name = "spawn|connect[=URL]|web[:PORT]", conflicts_with = "all",
+          value_parser = tether_recordings::recorder::parse_rerun_arg)]
+    rerun: Option<SinkSpec>,
     /// Write the JSON report here (with --all: an array of reports).
     #[arg(long, value_name = "PATH.json")]
     report: Option<PathBuf>,
@@ -73,7 +79,8 @@ fast as the machine allows, and the same seed gives the same report. --realtime 
 simulator on its own thread at wall-clock speed.";
 
 enum Outcome {
-    Ran(Box<MissionRun>, serde_json::Value),
+    /// The run, its report, and a web-viewer recording still serving (`--rerun web`).
+    Ran(Box<MissionRun>, serde_json::Value, Option<Box<Recorder>>),
     Invalid(String),
     /// `--check-args`: the mission and the options are valid; nothing ran.
     Checked,
@@ -164,29 +171,46 @@ fn run_one(
             }
         )));
     }
-    let mut recorder = match rrd {
-        Some(p) => Some(
-            Recorder::start(
-                &[SinkSpec::Rrd(p.to_owned())],
-                &format!("tether run {}", m.name),
-                &plant,
-                SeriesMode::Columns,
-            )
-            .context("starting the recording")?,
-        ),
-        None => None,
+    let sinks: Vec<SinkSpec> = cmd
+        .rerun
+        .iter()
+        .cloned()
+        .chain(rrd.map(|p| SinkSpec::Rrd(p.to_owned())))
+        .collect();
+    let mut recorder = if sinks.is_empty() {
+        None
+    } else {
+        // A live viewer wants every tick as it comes; a file alone takes columns.
+        let mode = if cmd.rerun.is_some() {
+            SeriesMode::Rows
+        } else {
+            SeriesMode::Columns
+        };
+        let r = Recorder::start(&sinks, &format!("tether run {}", m.name), &plant, mode)
+            .context("starting the recording")?;
+        if let Some(u) = r.web_urls() {
+            eprintln!("{}", crate::cmd::record::web_banner(u));
+        }
+        Some(r)
     };
     let bar = crate::cmd::experiment::progress(m.duration_s.ceil() as u64, &m.name, !show_progress);
     let run = runner::run(&m, &plant, link.as_mut(), recorder.as_mut(), cancel, |t| {
         bar.set_position(t as u64)
     })?;
     bar.finish_and_clear();
-    if let Some(r) = recorder {
-        r.finish().context("finishing the recording")?;
+    let mut serving = None;
+    if let Some(mut r) = recorder {
+        if r.web_urls().is_some() {
+            // Kept open: the caller prints the report, then serves the run until Ctrl-C.
+            r.flush().context("flushing the recording")?;
+            serving = Some(Box::new(r));
+        } else {
+            r.finish().context("finishing the recording")?;
+        }
     }
     let rec = rrd.map(|p| p.display().to_string());
     let j = runner::report_json(&m, &run, &spec, rec.as_deref());
-    Ok(Outcome::Ran(Box::new(run), j))
+    Ok(Outcome::Ran(Box::new(run), j, serving))
 }
 
 fn print_table(j: &serde_json::Value, run: &MissionRun, wall_s: f64) {
@@ -268,7 +292,7 @@ pub fn run(cmd: &RunCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             });
             let wall = Instant::now();
             match run_one(f, cmd, rrd.as_deref(), tty && !cmd.json, cancel)? {
-                Outcome::Ran(run, j) => {
+                Outcome::Ran(run, j, _) => {
                     let n = run.checks.len();
                     let ok = run.checks.iter().filter(|c| c.pass).count();
                     if !run.passed() {
@@ -337,7 +361,7 @@ pub fn run(cmd: &RunCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             eprintln!("error: invalid mission: {e}");
             Ok(ExitCode::from(2))
         }
-        Outcome::Ran(run, j) => {
+        Outcome::Ran(run, j, serving) => {
             if cmd.json {
                 println!("{}", serde_json::to_string_pretty(&j)?);
             } else {
@@ -345,6 +369,13 @@ pub fn run(cmd: &RunCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             }
             if let Some(p) = &cmd.report {
                 write_report(p, &j)?;
+            }
+            if let Some(r) = serving {
+                use std::io::Write as _;
+                // The report is out before the wait (a script reading stdout has it).
+                std::io::stdout().flush().ok();
+                crate::cmd::record::linger_if_web(&r, cancel);
+                r.finish().context("finishing the recording")?;
             }
             Ok(ExitCode::from(if run.passed() { 0 } else { 1 }))
         }

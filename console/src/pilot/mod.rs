@@ -305,6 +305,10 @@ fn describe_recording(r: &RecordArgs) -> String {
     match &r.rerun {
         Some(SinkSpec::Spawn) => parts.push("viewer".to_string()),
         Some(SinkSpec::Connect(u)) => parts.push(format!("viewer {u}")),
+        Some(SinkSpec::Web(w)) => parts.push(format!(
+            "web {}",
+            tether_recordings::recorder::web::urls(w).viewer
+        )),
         _ => {}
     }
     if let Some(p) = &r.rrd {
@@ -380,7 +384,7 @@ fn run_lockstep(
             last = Some(*r);
         },
     )?;
-    if let Some(r) = recorder {
+    if let Some(r) = recorder.take_if(|r| r.web_urls().is_none()) {
         r.finish().context("finishing the recording")?;
     }
     if let Some(p) = &cmd.record_input {
@@ -421,6 +425,14 @@ fn run_lockstep(
             "failsafes {}, stale-input trips {}, non-finite inputs ignored {}, refused {}",
             stats.failsafes, stats.stale_trips, stats.rejected_inputs, stats.refusals
         );
+    }
+    if let Some(r) = recorder {
+        // --rerun web: the replay stays served until Ctrl-C.
+        use std::io::Write as _;
+        // Flushing stdout only orders the summary before the wait; a closed stdout is moot.
+        std::io::stdout().flush().ok();
+        crate::cmd::record::linger_if_web(&r, &setup.cancel);
+        r.finish().context("finishing the recording")?;
     }
     Ok(ExitCode::SUCCESS)
 }

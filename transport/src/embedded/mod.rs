@@ -39,6 +39,23 @@ pub struct SimConfig {
     pub sensors: Option<SensorSetup>,
     /// The umbilical, laid from `initial` (None: no cable).
     pub tether: Option<tether_plant::cable::TetherSpec>,
+    /// Sees the truth every [`OBSERVE_PERIOD_S`] of simulated time (a recording of a served
+    /// vehicle, `tether sim --zenoh --rrd`); None: nothing watches.
+    pub observer: Option<Observer>,
+}
+
+/// Simulated time between two observations of a served vehicle, s (100 Hz, the console's tick).
+pub const OBSERVE_PERIOD_S: f64 = 0.01;
+
+/// A watcher of the simulated vehicle's truth, called on the plant thread: it must not block
+/// (hand the telemetry to a bounded channel with `try_send`).
+#[derive(Clone)]
+pub struct Observer(pub std::sync::Arc<dyn Fn(&Telemetry) + Send + Sync>);
+
+impl std::fmt::Debug for Observer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Observer")
+    }
 }
 
 /// The simulated vehicle's instruments: a [`SensorBank`] sampled every telemetry period.
@@ -81,6 +98,7 @@ impl SimConfig {
             command_timeout_s: 1.0,
             sensors: None,
             tether: None,
+            observer: None,
         }
     }
 }
@@ -108,6 +126,9 @@ pub(crate) struct Vehicle {
     samples: Vec<Sample>,
     /// Samples dropped because the topside did not take them (a real-time queue full).
     samples_dropped: u64,
+    observer: Option<Observer>,
+    /// The observation period the last observation fell in (`t_s / OBSERVE_PERIOD_S`).
+    observed: Option<i64>,
 }
 
 impl Vehicle {
@@ -156,6 +177,8 @@ impl Vehicle {
             command_timeout_s: cfg.command_timeout_s,
             timed_out: false,
             outage_until_s: f64::NEG_INFINITY,
+            observer: cfg.observer.clone(),
+            observed: None,
         })
     }
 
@@ -300,6 +323,14 @@ impl Vehicle {
                 .map_err(LinkError::Vehicle)?;
         }
         self.started = true;
+        if let Some(obs) = &self.observer {
+            // Rounded: a 1 ms plant lands on each 10 ms boundary up to rounding.
+            let period = (self.t_s() / OBSERVE_PERIOD_S + 1e-6).floor() as i64;
+            if self.observed != Some(period) {
+                self.observed = Some(period);
+                (obs.0)(&self.snapshot());
+            }
+        }
         let silent = self.t_s() < self.outage_until_s;
         if let Some(bank) = self.bank.as_mut() {
             let t_s = self.sim.t_s();

@@ -1,0 +1,261 @@
+//! `--rerun web`: tether serves Rerun's web viewer and the stream itself; real headless Chromium
+//! (Debian's `chromium`, software WebGL) opens the printed URL and must draw the vehicle in the
+//! 3D view and lines in a time-series panel (tests/peers/web_screenshot.py checks the pixels).
+//! Every process is in its own process group, stopped by PID also when a test fails.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{Proc, python, review, skip_unless_ci, temp_dir};
+use serde_json::Value;
+
+/// A port P with P and P + 1 free on loopback (the web viewer and its gRPC stream).
+fn free_port_pair() -> u16 {
+    for _ in 0..50 {
+        let a = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let p = a.local_addr().unwrap().port();
+        if p < 65534 && std::net::TcpListener::bind(("127.0.0.1", p + 1)).is_ok() {
+            return p;
+        }
+    }
+    panic!("no two consecutive free ports on 127.0.0.1");
+}
+
+/// Waits until something accepts TCP connections on 127.0.0.1:`port`.
+fn wait_listening(port: u16, proc: &mut Proc, what: &str) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            proc.child().try_wait().unwrap().is_none(),
+            "{what} exited before serving"
+        );
+        assert!(Instant::now() < deadline, "{what}: nothing on port {port}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Debian's Chromium and the peer's websocket client, or why not.
+fn browser() -> Result<PathBuf, String> {
+    let chromium = PathBuf::from("/usr/bin/chromium");
+    if !chromium.is_file() {
+        return Err("chromium not installed (scripts/setup.sh installs Debian's chromium)".into());
+    }
+    let ok = Command::new(python())
+        .args(["-c", "import websocket, numpy, PIL"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        return Err("the venv lacks websocket-client (scripts/setup.sh installs it)".into());
+    }
+    Ok(chromium)
+}
+
+fn viewer_url(port: u16) -> String {
+    format!(
+        "http://127.0.0.1:{port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{}%2Fproxy",
+        port + 1
+    )
+}
+
+/// Starts a browser peer on `url` that screenshots into `out`.
+fn open_browser(chromium: &Path, url: &str, out: &Path) -> Proc {
+    Proc::spawn(
+        Command::new(python())
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/web_screenshot.py"))
+            .args([url, out.to_str().unwrap(), "--timeout", "150"])
+            .arg("--chromium")
+            .arg(chromium)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+        "web_screenshot.py",
+    )
+}
+
+/// The peer's verdict: the vehicle's hull in the 3D view, lines in the series panel.
+fn drawn(mut peer: Proc, out: &Path) -> Value {
+    let status = peer
+        .wait_timeout(Duration::from_secs(180))
+        .expect("the browser peer did not finish");
+    let mut text = String::new();
+    use std::io::Read as _;
+    peer.child()
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut text)
+        .unwrap();
+    let mut err = String::new();
+    peer.child()
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    let v: Value = serde_json::from_str(text.trim())
+        .unwrap_or_else(|e| panic!("peer output {text:?} ({e}); stderr {err}"));
+    assert!(
+        status.success(),
+        "the view was not drawn: {v} (last screenshot {})",
+        out.display()
+    );
+    let hull = v["hull_share"].as_f64().unwrap();
+    let series = v["series_share"].as_f64().unwrap();
+    assert!((0.001..=0.10).contains(&hull), "hull share {hull}: {v}");
+    assert!(series >= 0.0005, "series share {series}: {v}");
+    assert!(out.is_file(), "no screenshot at {}", out.display());
+    v
+}
+
+fn mission(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../missions")
+        .join(name)
+        .to_str()
+        .unwrap()
+        .to_owned()
+}
+
+#[test]
+fn two_browsers_at_once_watch_a_lockstep_mission_served_by_tether() {
+    let chromium = match browser() {
+        Ok(c) => c,
+        Err(why) => return skip_unless_ci(&why),
+    };
+    let dir = temp_dir("web-run");
+    let rrd = dir.join("run.rrd");
+    let port = free_port_pair();
+    let web = format!("web:{port}");
+    let stdout = std::fs::File::create(dir.join("run.out")).unwrap();
+    let stderr = std::fs::File::create(dir.join("run.err")).unwrap();
+    let mut run = Proc::spawn(
+        Command::new(env!("CARGO_BIN_EXE_tether"))
+            .args(["run", &mission("thesis-path-linear-current.toml")])
+            .args(["--rerun", &web, "--rrd", rrd.to_str().unwrap()])
+            .stdout(stdout)
+            .stderr(stderr),
+        "tether run --rerun web",
+    );
+    wait_listening(port, &mut run, "tether run --rerun web");
+    let url = viewer_url(port);
+    let (s1, s2) = (dir.join("shot-1.png"), dir.join("shot-2.png"));
+    let b1 = open_browser(&chromium, &url, &s1);
+    let b2 = open_browser(&chromium, &url, &s2);
+    let v1 = drawn(b1, &s1);
+    let v2 = drawn(b2, &s2);
+    eprintln!("browser 1: {v1}\nbrowser 2: {v2}");
+    // The browsers are gone; tether still serves the finished run until the first signal,
+    // then exits with the mission's verdict.
+    assert!(
+        run.child().try_wait().unwrap().is_none(),
+        "tether stopped serving when the browsers left"
+    );
+    let err = std::fs::read_to_string(dir.join("run.err")).unwrap();
+    assert!(err.contains(&format!("open {url}")), "{err}");
+    assert!(err.contains("still serving the web viewer"), "{err}");
+    run.signal(libc::SIGINT);
+    let st = run
+        .wait_timeout(Duration::from_secs(20))
+        .expect("tether did not stop on SIGINT");
+    let out = std::fs::read_to_string(dir.join("run.out")).unwrap();
+    assert_eq!(st.code(), Some(0), "{out}");
+    assert!(out.contains("PASS"), "{out}");
+    // The .rrd beside the web sink is whole: the mission's 135 s of sim_time.
+    let r = review(&rrd);
+    assert!(r["complete"].as_bool().unwrap(), "{r}");
+    let d = r["duration_s"].as_f64().unwrap();
+    assert!((d - 135.0).abs() < 0.5, "duration {d}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn review_open_rerun_web_serves_a_recording_with_tethers_blueprint() {
+    let chromium = match browser() {
+        Ok(c) => c,
+        Err(why) => return skip_unless_ci(&why),
+    };
+    let dir = temp_dir("web-review");
+    let rrd = dir.join("hold.rrd");
+    let out = common::tether(&[
+        "run",
+        &mission("station-keeping-in-current.toml"),
+        "--rrd",
+        rrd.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let port = free_port_pair();
+    let web = format!("web:{port}");
+    let mut served = Proc::spawn(
+        Command::new(env!("CARGO_BIN_EXE_tether"))
+            .args(["review", rrd.to_str().unwrap(), "--open", "--rerun", &web])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+        "tether review --open --rerun web",
+    );
+    wait_listening(port, &mut served, "tether review --rerun web");
+    let shot = dir.join("shot.png");
+    drawn(open_browser(&chromium, &viewer_url(port), &shot), &shot);
+    served.signal(libc::SIGINT);
+    let st = served
+        .wait_timeout(Duration::from_secs(20))
+        .expect("review did not stop on SIGINT");
+    assert_eq!(st.code(), Some(0));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn sim_zenoh_records_the_served_vehicle_at_100_hz() {
+    // No browser needed: the served vehicle's truth reaches the recording (and the web sink
+    // beside it) through the plant thread's observer.
+    let dir = temp_dir("web-sim");
+    let rrd = dir.join("sim.rrd");
+    let port = free_port_pair();
+    let zport = free_port_pair();
+    let mut sim = Proc::spawn(
+        Command::new(env!("CARGO_BIN_EXE_tether"))
+            .args(["sim", "--zenoh", "--vehicle-id", "web1"])
+            .args(["--listen", &format!("tcp/127.0.0.1:{zport}")])
+            .args(["--eta0", "1,2,3,0,0,0.5"])
+            .args(["--rerun", &format!("web:{port}"), "--rrd"])
+            .arg(&rrd)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+        "tether sim --zenoh --rerun web",
+    );
+    wait_listening(port, &mut sim, "tether sim --rerun web");
+    // Real time: let the plant run a second of simulated time.
+    std::thread::sleep(Duration::from_secs(1));
+    sim.signal(libc::SIGINT);
+    let st = sim
+        .wait_timeout(Duration::from_secs(20))
+        .expect("sim did not stop on SIGINT");
+    assert_eq!(st.code(), Some(0));
+    let r = review(&rrd);
+    assert!(r["complete"].as_bool().unwrap(), "{r}");
+    let d = r["duration_s"].as_f64().unwrap();
+    assert!((0.5..30.0).contains(&d), "duration {d}");
+    // Disarmed at rest: the vehicle stays where it started (it is neutrally buoyant only
+    // roughly, so within centimetres over a few seconds).
+    let eta = r["final_eta"].as_array().unwrap();
+    let e: Vec<f64> = eta.iter().map(|x| x.as_f64().unwrap()).collect();
+    assert!(
+        (e[0] - 1.0).abs() < 0.05 && (e[1] - 2.0).abs() < 0.05,
+        "{e:?}"
+    );
+    assert!((e[5] - 0.5).abs() < 0.05, "{e:?}");
+    // One frame per 10 ms of simulated time (the plant steps at 1 kHz).
+    let n = r["samples"]["pose/z"].as_f64().unwrap();
+    assert!(
+        (n - (d * 100.0 + 1.0)).abs() <= 2.0,
+        "{n} pose samples over {d} s"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
