@@ -259,3 +259,76 @@ fn sim_zenoh_records_the_served_vehicle_at_100_hz() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_lockstep_experiment_prints_its_results_then_serves_until_ctrl_c_and_exits_0() {
+    let dir = temp_dir("web-step");
+    let port = free_port_pair();
+    let stdout = dir.join("step.json");
+    let mut step = Proc::spawn(
+        Command::new(env!("CARGO_BIN_EXE_tether"))
+            .args([
+                "experiment",
+                "step",
+                "--dof",
+                "yaw",
+                "--seconds",
+                "5",
+                "--json",
+            ])
+            .args(["--rerun", &format!("web:{port}")])
+            .stdout(std::fs::File::create(&stdout).unwrap())
+            .stderr(Stdio::null()),
+        "tether experiment step --rerun web",
+    );
+    wait_listening(port, &mut step, "tether experiment step --rerun web");
+    // The results are out while the run is still served.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let v: Value = loop {
+        let text = std::fs::read_to_string(&stdout).unwrap();
+        if let Ok(v) = serde_json::from_str(&text) {
+            break v;
+        }
+        assert!(Instant::now() < deadline, "no results on stdout: {text:?}");
+        assert!(
+            step.child().try_wait().unwrap().is_none(),
+            "exited before serving"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let settle = v["dofs"]["yaw"]["settling_time_s"].as_f64();
+    assert!(settle.is_some_and(|t| t > 0.5 && t < 5.0), "{v}");
+    assert!(std::net::TcpStream::connect(("127.0.0.1", port + 1)).is_ok());
+    step.signal(libc::SIGINT);
+    let st = step
+        .wait_timeout(Duration::from_secs(20))
+        .expect("did not stop on SIGINT");
+    // The Ctrl-C ended the serving, not the experiment: success.
+    assert_eq!(st.code(), Some(0));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_web_port_in_use_is_refused_with_the_address_named() {
+    let port = free_port_pair();
+    let _taken = std::net::TcpListener::bind(("127.0.0.1", port + 1)).unwrap();
+    let out = common::tether(&[
+        "run",
+        &mission("station-keeping-in-current.toml"),
+        "--rerun",
+        &format!("web:{port}"),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains(&format!("127.0.0.1:{}", port + 1)), "{err}");
+    assert!(err.contains("pick another port"), "{err}");
+    let bad = common::tether(&[
+        "run",
+        &mission("station-keeping-in-current.toml"),
+        "--rerun",
+        "web:0",
+    ]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("port 0: expected 1..=65534"), "{err}");
+}

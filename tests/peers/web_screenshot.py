@@ -1,7 +1,10 @@
 """Opens tether's served web viewer in headless Chromium (software WebGL) and screenshots it
 until the view is drawn: the vehicle's hull in the 3D view and a time-series panel with lines.
 
-    web_screenshot.py URL OUT.png [--timeout S] [--hold S] [--chromium PATH]
+    web_screenshot.py URL OUT.png [--timeout S] [--settle S] [--hold S] [--chromium PATH]
+
+--settle waits that long after the view was first drawn (the history still streaming in) and
+takes the screenshot again, which must pass the same checks.
 
 --hold keeps the page open (and streaming) that long after it was drawn: a browser watching
 beside `tether bench pilot --rerun web`.
@@ -131,6 +134,7 @@ def main() -> int:
     ap.add_argument("--chromium", default=shutil.which("chromium") or "/usr/bin/chromium")
     ap.add_argument("--size", default="1600,1000")
     ap.add_argument("--hold", type=float, default=0.0)
+    ap.add_argument("--settle", type=float, default=0.0)
     a = ap.parse_args()
     t0 = time.monotonic()
     deadline = t0 + a.timeout
@@ -145,16 +149,23 @@ def main() -> int:
         cdp.call("Page.enable")
         cdp.call("Page.navigate", url=a.url)
         img = None
-        while time.monotonic() < deadline:
-            time.sleep(2.0)
+        def shoot():
             shot = cdp.call("Page.captureScreenshot", format="png")
             img = Image.open(io.BytesIO(base64.b64decode(shot["data"]))).convert("RGB")
             result["shots"] += 1
             hull, series = hull_share(img), series_share(img)
             result.update(hull_share=hull, series_share=series)
-            if HULL_LOW <= hull <= HULL_HIGH and series >= SERIES_LOW:
+            return img, HULL_LOW <= hull <= HULL_HIGH and series >= SERIES_LOW
+
+        while time.monotonic() < deadline:
+            time.sleep(2.0)
+            img, ok = shoot()
+            if ok:
                 result["ok"] = True
                 break
+        if result["ok"] and a.settle > 0:
+            time.sleep(a.settle)
+            img, result["ok"] = shoot()
         result["seconds"] = time.monotonic() - t0
         if img is not None:
             img.save(a.out, optimize=True)

@@ -148,8 +148,9 @@ struct PilotBench {
     /// Also record to this .rrd (the logger thread on).
     #[arg(long, value_name = "PATH")]
     rrd: Option<std::path::PathBuf>,
-    /// Also stream to a viewer: `spawn` or `connect[=URL]`.
-    #[arg(long, value_name = "spawn|connect[=URL]", value_parser = tether_recordings::recorder::parse_rerun_arg)]
+    /// Also stream to a viewer: `spawn`, `connect[=URL]` or `web[:PORT]` (serve the web viewer;
+    /// open the printed URL in browsers while the bench runs).
+    #[arg(long, value_name = "spawn|connect[=URL]|web[:PORT]", value_parser = tether_recordings::recorder::parse_rerun_arg)]
     rerun: Option<tether_recordings::SinkSpec>,
     /// Print JSON: {"input_to_command": {"p50_us", "p99_us", "max_us", "n"}, "tick_jitter": {..},
     /// "missed_ticks", ...}.

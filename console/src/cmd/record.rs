@@ -135,6 +135,28 @@ pub fn web_banner(u: &tether_recordings::WebUrls) -> String {
     )
 }
 
+/// Closes `recorder` now, or — when it serves the web viewer — flushes it and hands it back to
+/// be served until Ctrl-C after the command printed its results ([`linger_and_finish`]).
+pub fn finish_unless_web(mut recorder: Recorder) -> anyhow::Result<Option<Recorder>> {
+    if recorder.web_urls().is_some() {
+        recorder.flush().context("flushing the recording")?;
+        Ok(Some(recorder))
+    } else {
+        recorder.finish().context("closing the recording")?;
+        Ok(None)
+    }
+}
+
+/// Serves a finished run's web viewer until Ctrl-C, then closes the recording.
+pub fn linger_and_finish(serving: Option<Recorder>, cancel: &CancelToken) -> anyhow::Result<()> {
+    let Some(r) = serving else { return Ok(()) };
+    use std::io::Write as _;
+    // Only orders the results before the wait; a closed stdout is moot.
+    std::io::stdout().flush().ok();
+    linger_if_web(&r, cancel);
+    r.finish().context("closing the recording")
+}
+
 /// After a run that finished by itself with `--rerun web`: keeps serving the recording to
 /// browsers until Ctrl-C (the whole run stays in the server's history), then returns.
 pub fn linger_if_web(recorder: &Recorder, cancel: &CancelToken) {

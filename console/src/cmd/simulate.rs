@@ -307,9 +307,10 @@ pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::proce
     let s = *sim.state();
     bar.finish_and_clear();
     let stopped = done < steps;
-    if let Some(r) = recorder {
-        r.finish()?;
-    }
+    let serving = match recorder {
+        Some(r) => crate::cmd::record::finish_unless_web(r)?,
+        None => None,
+    };
     let steps = done;
     let wall_seconds = wall.elapsed().as_secs_f64();
     let tau = actuation.tau(&params);
@@ -325,6 +326,7 @@ pub fn run(cmd: &SimulateCmd, cancel: &CancelToken) -> anyhow::Result<std::proce
         dt_s,
         wall_seconds,
     )?;
+    crate::cmd::record::linger_and_finish(serving, cancel)?;
     if stopped {
         eprintln!(
             "stopped by signal after {:.3} s simulated",

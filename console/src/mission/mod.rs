@@ -180,8 +180,9 @@ fn run_one(
     let mut recorder = if sinks.is_empty() {
         None
     } else {
-        // A live viewer wants every tick as it comes; a file alone takes columns.
-        let mode = if cmd.rerun.is_some() {
+        // A live viewer in real time wants every tick as it comes; a lock-step run (a file, or
+        // a viewer that gets the finished run) takes columns: 10x fewer bytes to ingest.
+        let mode = if cmd.rerun.is_some() && cmd.realtime {
             SeriesMode::Rows
         } else {
             SeriesMode::Columns

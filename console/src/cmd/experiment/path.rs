@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::Args;
 use nalgebra::Vector3;
 use serde_json::json;
@@ -91,9 +91,10 @@ pub fn run(a: &PathArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     if let Some(e) = failure {
         return Err(e.into());
     }
-    if let Some(rec) = rec {
-        rec.finish().context("closing the recording")?;
-    }
+    let serving = match rec {
+        Some(rec) => crate::cmd::record::finish_unless_web(rec)?,
+        None => None,
+    };
     bar.finish_and_clear();
     if a.json {
         let mut doc = json!({
@@ -124,7 +125,10 @@ pub fn run(a: &PathArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             r.seconds
         );
     }
-    if s.cancel.is_cancelled() {
+    // Read before serving the web viewer: the Ctrl-C that ends that is not a stopped run.
+    let stopped = s.cancel.is_cancelled();
+    crate::cmd::record::linger_and_finish(serving, &s.cancel)?;
+    if stopped {
         eprintln!(
             "stopped by signal at t = {:.1} s: the figures are of the path up to there",
             r.seconds

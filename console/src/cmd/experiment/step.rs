@@ -528,6 +528,7 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         .as_ref()
         .map_or_else(|| "BlueROV2 Heavy".to_owned(), |p| p.display().to_string());
     let mut stopped = false;
+    let mut serving = None;
     let runs = match a
         .record
         .start(&format!("step {} ({vehicle_name})", s.spec.kind), &s.plant)?
@@ -538,12 +539,13 @@ pub fn run(a: &StepArgs, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             let (runs, st) =
                 run_steps_recorded(&s, &scenario, &dofs, shape, a.seconds, &mut rec, &bar)?;
             stopped = st;
-            rec.finish().context("closing the recording")?;
+            serving = crate::cmd::record::finish_unless_web(rec)?;
             runs
         }
     };
     bar.finish_and_clear();
     print_steps(a, &s, &dofs, &runs, t0.elapsed().as_secs_f64(), stopped)?;
+    crate::cmd::record::linger_and_finish(serving, cancel)?;
     if stopped {
         eprintln!("stopped by signal; the recording is complete up to here");
         return Ok(ExitCode::from(130));
