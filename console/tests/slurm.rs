@@ -95,10 +95,11 @@ impl Cluster {
                 .stderr(Stdio::null()),
             "munged",
         );
+        // The daemons talk over loopback whatever the host name resolves to.
         let host = hostname();
         let conf = dir.join("slurm.conf");
         let text = format!(
-            "ClusterName=tethertest\nSlurmctldHost={host}\nSlurmUser=root\nSlurmdUser=root\n\
+            "ClusterName=tethertest\nSlurmctldHost={host}(127.0.0.1)\nSlurmUser=root\nSlurmdUser=root\n\
              AuthType=auth/munge\nAuthInfo=socket={sock}\nCredType=cred/munge\n\
              SlurmctldPort={ctld}\nSlurmdPort={d}\n\
              StateSaveLocation={state}\nSlurmdSpoolDir={spool}\n\
@@ -108,9 +109,11 @@ impl Cluster {
              SelectType=select/cons_tres\nSelectTypeParameters=CR_Core\nReturnToService=2\n\
              MpiDefault=none\nJobAcctGatherType=jobacct_gather/none\n\
              AccountingStorageType=accounting_storage/none\n\
-             NodeName={host} CPUs=2 RealMemory=2000 State=UNKNOWN\n\
+             NodeName={host} NodeAddr=127.0.0.1 CPUs={cpus} RealMemory=1000 State=UNKNOWN\n\
              PartitionName=debug Nodes={host} Default=YES MaxTime=INFINITE State=UP\n",
             sock = socket.display(),
+            // As many as the machine has: more than it has would drain the node.
+            cpus = std::thread::available_parallelism().map_or(1, |n| n.get()),
             ctld = free_port(),
             d = free_port(),
             state = p("state"),
