@@ -62,6 +62,33 @@ impl Mode {
         matches!(self, Mode::Stabilise | Mode::DepthHold | Mode::StationKeep)
     }
 
+    /// [`Mode::name`] appended to `out` (no allocation when `out` has room).
+    pub fn write_name(self, out: &mut String) {
+        match self {
+            Mode::Hold(m) => {
+                out.push_str("hold(");
+                let mut first = true;
+                for d in Dof::ALL.iter().filter(|d| m.holds(**d)) {
+                    if !first {
+                        out.push(',');
+                    }
+                    first = false;
+                    out.push_str(d.name());
+                }
+                out.push(')');
+            }
+            other => out.push_str(match other {
+                Mode::Disarmed => "disarmed",
+                Mode::Manual => "manual",
+                Mode::Stabilise => "stabilise",
+                Mode::DepthHold => "depth-hold",
+                Mode::StationKeep => "station-keep",
+                Mode::Goal => "goal",
+                Mode::Hold(_) => "",
+            }),
+        }
+    }
+
     /// Short name for displays, events and JSON: `disarmed`, `manual`, `stabilise`,
     /// `depth-hold`, `station-keep`, `hold(heave,yaw)`, `goal`.
     pub fn name(self) -> String {

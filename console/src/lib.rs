@@ -9,5 +9,6 @@ pub mod link_args;
 pub mod mission;
 pub mod parallel;
 pub mod pilot;
+pub mod rt_args;
 pub mod svg;
 pub mod tether_args;

@@ -12,6 +12,7 @@ pub mod ardusub;
 pub mod embedded;
 pub mod link;
 pub mod mavlink;
+pub mod realtime;
 pub mod spec;
 pub mod vehicle_id;
 pub mod wire;

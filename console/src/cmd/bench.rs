@@ -17,6 +17,8 @@ mod check;
 /// Measure performance on one core of this machine.
 mod controller;
 mod navigation;
+pub mod pilot;
+use pilot::PilotBench;
 
 use check::check;
 use controller::controller;
@@ -141,24 +143,6 @@ struct LinkBench {
 }
 
 #[derive(Debug, Args)]
-struct PilotBench {
-    /// Seconds of wall clock.
-    #[arg(long, default_value_t = 20.0)]
-    seconds: f64,
-    /// Also record to this .rrd (the logger thread on).
-    #[arg(long, value_name = "PATH")]
-    rrd: Option<std::path::PathBuf>,
-    /// Also stream to a viewer: `spawn`, `connect[=URL]` or `web[:PORT]` (serve the web viewer;
-    /// open the printed URL in browsers while the bench runs).
-    #[arg(long, value_name = "spawn|connect[=URL]|web[:PORT]", value_parser = tether_recordings::recorder::parse_rerun_arg)]
-    rerun: Option<tether_recordings::SinkSpec>,
-    /// Print JSON: {"input_to_command": {"p50_us", "p99_us", "max_us", "n"}, "tick_jitter": {..},
-    /// "missed_ticks", ...}.
-    #[arg(long)]
-    json: bool,
-}
-
-#[derive(Debug, Args)]
 struct PlantBench {
     #[command(flatten)]
     vehicle: VehicleArgs,
@@ -196,7 +180,7 @@ pub fn run(cmd: &BenchCmd, cancel: &CancelToken) -> anyhow::Result<std::process:
         BenchTarget::Montecarlo(b) => montecarlo(b, cancel)?,
         BenchTarget::Controller(b) => controller(b)?,
         BenchTarget::Recording(b) => recording(b, cancel)?,
-        BenchTarget::Pilot(b) => pilot(b, cancel)?,
+        BenchTarget::Pilot(b) => pilot::run(b, cancel)?,
         BenchTarget::Link(b) => link(b, cancel)?,
     }
     Ok(std::process::ExitCode::SUCCESS)
@@ -434,51 +418,6 @@ fn recording(b: &RecordingBench, cancel: &CancelToken) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A stick sweep: arm, then both sticks moving sinusoidally at 20 events/s, then depth hold.
-fn pilot_script(seconds: f64) -> Vec<crate::pilot::script::TimedEvent> {
-    use crate::pilot::input::{InputEvent, PadAxis, PadButton};
-    use crate::pilot::script::TimedEvent;
-    let mut ev = vec![
-        TimedEvent {
-            t_s: 0.0,
-            event: InputEvent::Connected {
-                pad: 0,
-                name: "bench pad".into(),
-            },
-        },
-        TimedEvent {
-            t_s: 0.2,
-            event: InputEvent::Button {
-                pad: 0,
-                button: PadButton::Start,
-                pressed: true,
-            },
-        },
-    ];
-    let mut k = 0u32;
-    loop {
-        let t = 0.5 + f64::from(k) * 0.05;
-        if t > seconds - 1.0 {
-            break;
-        }
-        let (axis, value) = if k.is_multiple_of(2) {
-            (PadAxis::LeftStickX, 0.3 * t.sin())
-        } else {
-            (PadAxis::RightStickY, 0.2 * t.cos())
-        };
-        ev.push(TimedEvent {
-            t_s: t,
-            event: InputEvent::Axis {
-                pad: 0,
-                axis,
-                value: value as f32,
-            },
-        });
-        k += 1;
-    }
-    ev
-}
-
 fn link(b: &LinkBench, cancel: &CancelToken) -> anyhow::Result<()> {
     use std::time::Duration;
     use tether_transport::{LinkSpec, ZenohLink};
@@ -614,81 +553,4 @@ fn mavlink_link(b: &LinkBench, address: &tether_transport::Address) -> anyhow::R
         extra: Some(("timesync_rtt_us", json!(h.last_rtt_s.map(|s| s * 1e6)))),
     };
     report.print(b)
-}
-
-fn pilot(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
-    use crate::pilot::{input::Mapping, live, session};
-    use tether_autopilot::LoopConfig;
-    use tether_autopilot::{ControllerKind, ControllerSpec};
-    use tether_transport::{EmbeddedSim, SimConfig};
-    let plant = tether_plant::Params::bluerov2_heavy();
-    let spec = ControllerSpec::thesis(ControllerKind::ModelBased);
-    let cfg = LoopConfig::default();
-    let core = session::build_core(
-        &plant,
-        &spec,
-        &cfg,
-        Mapping::default(),
-        "sim".into(),
-        tether_transport::Capabilities::SIMULATOR,
-    )?;
-    let record = crate::cmd::record::RecordArgs {
-        rerun: b.rerun.clone(),
-        rrd: b.rrd.clone(),
-        series: None,
-    };
-    let logger = match record.start("tether bench pilot", &plant)? {
-        Some(r) => Some(tether_recordings::Logger::spawn(r, 4096)?),
-        None => None,
-    };
-    let link = EmbeddedSim::realtime(&SimConfig::new(
-        plant.clone(),
-        State::at_rest(&tether_autopilot::experiments::thesis_eta0()),
-    ))?;
-    let script = pilot_script(b.seconds);
-    let events = script.len();
-    let bar = crate::clock_bar::ClockBar::start(b.seconds, "bench pilot", b.json);
-    let report = live::run(
-        Box::new(link),
-        core,
-        logger,
-        live::LiveConfig {
-            period: std::time::Duration::from_secs_f64(cfg.controller_dt_s()),
-            script,
-            record_input: None,
-            duration_s: Some(b.seconds),
-            gamepad: false,
-            tui: None,
-            cancel: cancel.clone(),
-            on_hangup: live::OnHangup::Disarm,
-        },
-    )?;
-    drop(bar);
-    let (l, j) = (&report.input_to_command, &report.tick_jitter);
-    if b.json {
-        let mut v = serde_json::to_value(&report)?;
-        v["scripted_events"] = json!(events);
-        v["sinks"] = json!({"rrd": b.rrd.as_ref().map(|p| p.display().to_string()), "viewer": b.rerun.is_some()});
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
-        println!(
-            "{:.1} s, {} ticks at 100 Hz, {events} scripted input events{}",
-            report.wall_s,
-            report.stats.ticks,
-            if b.rrd.is_some() || b.rerun.is_some() {
-                ", recording on"
-            } else {
-                ""
-            }
-        );
-        println!(
-            "input → thruster command: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
-            l.p50_us, l.p99_us, l.max_us
-        );
-        println!(
-            "tick lateness: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs, {} ticks missed",
-            j.p50_us, j.p99_us, j.max_us, report.missed_ticks
-        );
-    }
-    Ok(())
 }

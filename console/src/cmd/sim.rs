@@ -73,6 +73,9 @@ pub struct SimCmd {
     record: RecordArgs,
     #[command(flatten)]
     tether: crate::tether_args::TetherArgs,
+    /// The plant loop's scheduling (and the Zenoh command thread's it waits on).
+    #[command(flatten)]
+    rt: crate::rt_args::RtArgs,
     /// The vehicle id: one key chunk (no / * $ ? # @), e.g. rov1 (Zenoh).
     #[arg(long, value_name = "ID")]
     vehicle_id: Option<String>,
@@ -225,6 +228,9 @@ fn sim_config(cmd: &SimCmd) -> anyhow::Result<SimConfig> {
     let mut sim = SimConfig::new(plant, initial);
     sim.env = Environment::with_current(Vector3::from(cmd.current));
     sim.tether = cmd.tether.spec_from(&sim.plant, &initial)?;
+    if !crate::cli::stop_after_checks() {
+        sim.rt_priority = cmd.rt.resolve().priority;
+    }
     Ok(sim)
 }
 

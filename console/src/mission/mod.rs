@@ -68,6 +68,9 @@ pub struct RunCmd {
     /// Overrides the mission's `[tether]` when --tether is given (not `none`).
     #[command(flatten)]
     tether: crate::tether_args::TetherArgs,
+    /// With --realtime: the runner's loop and the simulator's plant thread.
+    #[command(flatten)]
+    rt: crate::rt_args::RtArgs,
 }
 
 const RUN_HELP: &str = "\
@@ -153,6 +156,14 @@ fn run_one(
     if crate::cli::stop_after_checks() {
         return Ok(Outcome::Checked);
     }
+    // Lock-step runs have no clock to keep: real-time scheduling is for --realtime only.
+    let rt = if cmd.realtime {
+        cmd.rt.resolve().priority
+    } else {
+        tether_transport::realtime::RtPriority::Off
+    };
+    let mut opts = opts;
+    opts.sim.rt_priority = rt;
     let mut link = match connect(&spec, &opts) {
         Ok(l) => l,
         Err(e @ (LinkError::Unsupported { .. } | LinkError::BadSpec { .. })) => {
@@ -195,9 +206,12 @@ fn run_one(
         Some(r)
     };
     let bar = crate::cmd::experiment::progress(m.duration_s.ceil() as u64, &m.name, !show_progress);
+    let promoted = tether_transport::realtime::promote_scoped(rt, "the mission runner");
     let run = runner::run(&m, &plant, link.as_mut(), recorder.as_mut(), cancel, |t| {
         bar.set_position(t as u64)
-    })?;
+    });
+    drop(promoted);
+    let run = run?;
     bar.finish_and_clear();
     let mut serving = None;
     if let Some(mut r) = recorder {

@@ -59,6 +59,8 @@ pub struct PilotCore {
     now_s: f64,
     events: Vec<Event>,
     recent: VecDeque<String>,
+    /// Events added so far: a snapshot refreshed in place copies `recent` only when it moved.
+    events_serial: u64,
     stats: CoreStats,
     pilot_override: Option<[f64; 6]>,
     /// The vehicle's arming state in the last telemetry (to follow changes made on the vehicle).
@@ -105,6 +107,7 @@ impl PilotCore {
             now_s: 0.0,
             events: Vec::new(),
             recent: VecDeque::with_capacity(RECENT),
+            events_serial: 0,
             stats: CoreStats::default(),
             pilot_override: None,
             vehicle_armed: None,
@@ -176,6 +179,7 @@ impl PilotCore {
         }
         self.recent
             .push_back(format!("{:7.2} {:<5} {text}", self.now_s, level.name()));
+        self.events_serial += 1;
         self.events.push(Event {
             tick: self.stats.ticks,
             t_s: self.now_s,

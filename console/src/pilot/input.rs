@@ -256,6 +256,14 @@ impl InputState {
         self.pads.values().cloned().collect()
     }
 
+    /// [`Self::pads`] into `out`, copied only when they differ from what it holds.
+    pub fn pads_into(&self, out: &mut Vec<String>) {
+        if out.len() != self.pads.len() || out.iter().zip(self.pads.values()).any(|(a, b)| a != b) {
+            out.clear();
+            out.extend(self.pads.values().cloned());
+        }
+    }
+
     fn heard_from(&mut self, pad: usize) {
         self.pads.entry(pad).or_insert_with(|| format!("pad {pad}"));
     }

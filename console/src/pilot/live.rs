@@ -73,6 +73,10 @@ pub struct LiveConfig {
     /// What a lost terminal (SIGHUP, a hung-up or unreadable tty, a failed UI) means for an
     /// armed vehicle.
     pub on_hangup: OnHangup,
+    /// The tick thread's scheduling, already probed ([`crate::rt_args::RtArgs::resolve`]).
+    pub rt_priority: tether_transport::realtime::RtPriority,
+    /// Why real-time scheduling was not granted, noted in the session's events at the start.
+    pub rt_warning: Option<String>,
 }
 
 /// What the console does when its terminal goes away (ArduSub's answer for a lost GCS is
@@ -126,6 +130,8 @@ pub struct LiveReport {
     pub hangup: Option<String>,
     /// Telemetry confirmed the final disarm after this long, s (None: not confirmed).
     pub disarm_confirmed_s: Option<f64>,
+    /// The tick thread's scheduling read back from the OS: "SCHED_FIFO 40", "SCHED_OTHER".
+    pub tick_scheduling: String,
 }
 
 struct TickOut {
@@ -134,6 +140,8 @@ struct TickOut {
     core: PilotCore,
     latencies_us: Vec<f64>,
     jitter_us: Vec<f64>,
+    /// The tick thread's scheduling as the OS reported it once promoted.
+    scheduling: String,
 }
 
 /// The core's new events (and, with `frame`, its frame) to the logger; without a logger the
@@ -161,7 +169,16 @@ struct TickCtx {
     logger: Option<Arc<Logger>>,
     record: Option<Sender<TimedEvent>>,
     snapshot: Arc<Mutex<Option<Snapshot>>>,
+    rt_priority: tether_transport::realtime::RtPriority,
+    rt_warning: Option<String>,
 }
+
+/// The native id (`pthread_self`) of the running `tether-tick` thread, 0 when none: lets a
+/// test's counting allocator tell the tick's allocations from the rest (tests/tick_allocations.rs).
+pub static TICK_THREAD: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Ticks done by the running `tether-tick` thread (the allocation audit samples it).
+pub static TICKS_DONE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
     let TickCtx {
@@ -174,12 +191,29 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         logger,
         record,
         snapshot,
+        rt_priority,
+        rt_warning,
     } = ctx;
+    // This thread only: the logger, UI, gamepad and script threads stay at normal priority.
+    tether_transport::realtime::promote_or_warn(rt_priority, "tether-tick");
+    let scheduling = match tether_transport::realtime::current_thread_policy() {
+        (name, 0) => name.to_owned(),
+        (name, p) => format!("{name} {p}"),
+    };
+    if let Some(w) = rt_warning {
+        core.note(Level::Warn, w, 0.0);
+    }
+    TICK_THREAD.store(
+        tether_transport::realtime::current_thread_native_id(),
+        Ordering::Relaxed,
+    );
     let mut latencies_us = Vec::with_capacity(4096);
     let mut jitter_us = Vec::with_capacity(1 << 16);
     let mut n: u64 = 0;
     let mut missed: u64 = 0;
     let mut input_log_dropped: u64 = 0;
+    // The event serial the shared snapshot holds (u64::MAX: none copied yet).
+    let mut snapshot_events = u64::MAX;
     let secs = |at: Instant| at.saturating_duration_since(start).as_secs_f64();
     // Fixed-rate schedule: tick k is due at tick0 + k·period (no drift from wake-up latency).
     let tick0 = Instant::now();
@@ -235,10 +269,15 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         control_tick(link.as_mut(), &mut core, secs(Instant::now()))?;
         forward(&mut core, logger.as_deref(), true);
         n += 1;
+        TICKS_DONE.store(n, Ordering::Relaxed);
         if n.is_multiple_of(5)
             && let Ok(mut g) = snapshot.try_lock()
         {
-            *g = Some(core.snapshot());
+            // Refreshed in place: no allocation while only the numbers move.
+            match g.as_mut() {
+                Some(s) => core.snapshot_into(s, &mut snapshot_events),
+                None => *g = Some(core.snapshot()),
+            }
         }
     }
     let disarm_confirmed_s = final_disarm(link.as_mut(), &mut core, start, logger.as_deref())?;
@@ -253,6 +292,7 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         core,
         latencies_us,
         jitter_us,
+        scheduling,
     })
 }
 
@@ -515,6 +555,8 @@ pub fn run(
                 logger: logger.clone(),
                 record: rec_tx,
                 snapshot: snapshot.clone(),
+                rt_priority: cfg.rt_priority,
+                rt_warning: cfg.rt_warning.clone(),
             };
             move || tick_thread(ctx)
         })?;
@@ -626,6 +668,7 @@ impl LiveReport {
             wall_s,
             hangup,
             disarm_confirmed_s: out.disarm_confirmed_s,
+            tick_scheduling: out.scheduling,
         }
     }
 }

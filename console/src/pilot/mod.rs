@@ -91,6 +91,8 @@ pub struct PilotCmd {
     record: RecordArgs,
     #[command(flatten)]
     link_args: crate::link_args::LinkArgs,
+    #[command(flatten)]
+    rt: crate::rt_args::RtArgs,
     /// Print the session summary as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -183,7 +185,16 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     if crate::cli::stop_after_checks() {
         return Ok(ExitCode::SUCCESS);
     }
-    let (link, core) = connect_core(cmd, &setup, mapping, lockstep)?;
+    // A lock-step replay has no clock to keep: no real-time request.
+    let rt = if lockstep {
+        crate::rt_args::RtGranted {
+            priority: tether_transport::realtime::RtPriority::Off,
+            warning: None,
+        }
+    } else {
+        cmd.rt.resolve()
+    };
+    let (link, core) = connect_core(cmd, &setup, mapping, lockstep, rt.priority)?;
     if lockstep {
         return run_lockstep(cmd, core, link, &script, &setup);
     }
@@ -215,6 +226,8 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         }),
         cancel: cancel.clone(),
         on_hangup: cmd.on_hangup,
+        rt_priority: rt.priority,
+        rt_warning: rt.warning,
     };
     // Headless for a given time: a bar of the wall clock (the terminal UI shows its own clock).
     let bar = match (cmd.headless, cmd.duration) {
@@ -257,6 +270,7 @@ fn connect_core(
     setup: &crate::cmd::experiment::Setup,
     mapping: Mapping,
     lockstep: bool,
+    rt_priority: tether_transport::realtime::RtPriority,
 ) -> anyhow::Result<(Box<dyn Link>, core::PilotCore)> {
     let eta0 = cmd.eta0.map_or_else(thesis_eta0, Vector6::from);
     // `auto` sizes the step to accuracy for a lock-step replay; the live simulator keeps 1 ms.
@@ -269,6 +283,8 @@ fn connect_core(
         plant_dt_s,
         sensors: session::sensors_for(&setup.spec.navigation),
         tether: setup.cfg.tether,
+        // The embedded vehicle's plant thread beside the tick.
+        rt_priority,
         ..SimConfig::new(setup.plant.clone(), State::at_rest(&eta0))
     };
     let opts = cmd.link_args.apply(ConnectOptions::new(

@@ -109,6 +109,8 @@ pub fn serve_ardupilot_json(
             .unwrap_or_default()
     ));
     let mut buf = [0u8; 512];
+    // SITL's lock-step physics answers each servo packet on this thread.
+    crate::realtime::promote_or_warn(cfg.sim.rt_priority, "the JSON physics loop");
     while !cancel.is_cancelled() {
         // Controls first (a non-blocking read: nothing waiting costs one syscall).
         server.take_controls(log);

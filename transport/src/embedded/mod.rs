@@ -39,6 +39,10 @@ pub struct SimConfig {
     pub sensors: Option<SensorSetup>,
     /// The umbilical, laid from `initial` (None: no cable).
     pub tether: Option<tether_plant::cable::TetherSpec>,
+    /// Scheduling of the real-time plant thread (`tether-sim`, and the served vehicles' plant
+    /// loops); [`RtPriority::Off`](crate::realtime::RtPriority) by default. The caller probes
+    /// the request first ([`crate::realtime::probe`]); a refusal here is reported once.
+    pub rt_priority: crate::realtime::RtPriority,
     /// Sees the truth every [`OBSERVE_PERIOD_S`] of simulated time (a recording of a served
     /// vehicle, `tether sim --zenoh --rrd`); None: nothing watches.
     pub observer: Option<Observer>,
@@ -98,6 +102,7 @@ impl SimConfig {
             command_timeout_s: 1.0,
             sensors: None,
             tether: None,
+            rt_priority: crate::realtime::RtPriority::Off,
             observer: None,
         }
     }
@@ -410,9 +415,11 @@ impl EmbeddedSim {
         let (sample_tx, samples) = bounded::<Sample>(SAMPLE_QUEUE);
         let drain = telemetry.clone();
         let mut delivered = Vec::with_capacity(64);
+        let rt = cfg.rt_priority;
         let thread = std::thread::Builder::new()
             .name("tether-sim".into())
             .spawn(move || {
+                crate::realtime::promote_or_warn(rt, "tether-sim");
                 let start = Instant::now();
                 let mut k: u32 = 0;
                 loop {

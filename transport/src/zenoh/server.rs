@@ -263,7 +263,11 @@ pub fn serve(
         // and echoed in telemetry at once (the round trip does not wait for the next period).
         let cmd_thread = std::thread::Builder::new()
             .name("tether-zenoh-cmd".into())
-            .spawn_scoped(scope, || command_loop(&ep, &shared, id, cancel))
+            .spawn_scoped(scope, || {
+                // The plant waits on this thread's lock: same priority, no inversion by a hog.
+                crate::realtime::promote_or_warn(cfg.sim.rt_priority, "tether-zenoh-cmd");
+                command_loop(&ep, &shared, id, cancel)
+            })
             .map_err(|source| LinkError::Spawn {
                 thread: "tether-zenoh-cmd",
                 source,
@@ -461,6 +465,8 @@ fn plant_loop(
     let every = ((1.0 / cfg.telemetry_hz) / cfg.sim.period_s)
         .round()
         .max(1.0) as u64;
+    crate::realtime::promote_or_warn(cfg.sim.rt_priority, "the plant loop");
+    let mut lateness = crate::realtime::Lateness::default();
     let start = Instant::now();
     let mut k: u32 = 0;
     let mut last_status = Instant::now();
@@ -506,6 +512,19 @@ fn plant_loop(
         if next > now {
             std::thread::sleep(next - now);
         }
+        lateness.record(Instant::now().saturating_duration_since(next));
     }
+    log(&format!(
+        "plant loop: {} periods of {:.1} ms, lateness p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({})",
+        lateness.count(),
+        cfg.sim.period_s * 1e3,
+        lateness.quantile_us(0.5),
+        lateness.quantile_us(0.99),
+        lateness.max_us(),
+        match crate::realtime::current_thread_policy() {
+            (name, 0) => name.to_owned(),
+            (name, p) => format!("{name} {p}"),
+        }
+    ));
     Ok(())
 }

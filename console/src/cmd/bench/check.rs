@@ -52,6 +52,12 @@ pub(super) fn check(target: &BenchTarget, cancel: &CancelToken) -> anyhow::Resul
             if !(b.seconds.is_finite() && (2.0..=3600.0).contains(&b.seconds)) {
                 anyhow::bail!("--seconds {}: expected 2..3600", b.seconds);
             }
+            let max = super::pilot::MAX_LOAD;
+            anyhow::ensure!(
+                b.load <= max,
+                "--load {}: expected 0..={max} CPU hogs",
+                b.load
+            );
         }
     }
     Ok(())

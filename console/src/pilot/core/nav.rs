@@ -364,6 +364,21 @@ impl PilotCore {
     }
 
     /// What the UI shows.
+    /// [`Self::nav_view`] into `out`, the label rewritten only when the suite changed.
+    pub(super) fn nav_view_into(&self, out: &mut Option<NavView>) {
+        let Some(n) = self.nav.as_deref() else {
+            *out = None;
+            return;
+        };
+        match out {
+            Some(v) if v.label.strip_prefix("ekf/") == Some(n.filter.suite().name.as_str()) => {
+                v.status = n.filter.status();
+                v.waiting_for = n.filter.waiting_for();
+            }
+            _ => *out = self.nav_view(),
+        }
+    }
+
     pub(super) fn nav_view(&self) -> Option<NavView> {
         let n = self.nav.as_deref()?;
         Some(NavView {

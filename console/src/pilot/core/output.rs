@@ -57,43 +57,57 @@ impl PilotCore {
 
     /// What the UI shows now.
     pub fn snapshot(&self) -> Snapshot {
+        let mut s = Snapshot::default();
+        let mut seen = u64::MAX;
+        self.snapshot_into(&mut s, &mut seen);
+        s
+    }
+
+    /// Refreshes `s` to what [`PilotCore::snapshot`] would return, in place: the names are
+    /// rewritten into their own buffers and the events and pads copied only when they changed
+    /// (`seen`: the event serial `s` holds), so the tick that does it every 50 ms allocates
+    /// nothing while only the numbers move.
+    pub fn snapshot_into(&self, s: &mut Snapshot, seen: &mut u64) {
         let t = self.telemetry;
         let a = self.autopilot.last_allocation();
         let mode = self.autopilot.mode();
         // On estimates the pilot sees what the topside believes (the truth is recorded).
         let flown = self.nav_measurement();
-        let error = flown.as_ref().and_then(|m| {
+        s.error = flown.as_ref().and_then(|m| {
             let r = self.autopilot.reference(m.t_s)?;
             Some(pose_error(&r.eta_d, &m.eta, &mode.mask()))
         });
-        Snapshot {
-            mode: mode.name(),
-            armed: mode.armed(),
-            controller: self.autopilot.controller_name().into(),
-            link: self.link_name.clone(),
-            link_lost: self.link_lost,
-            telemetry_age_s: self.last_telemetry_s.map(|s| self.now_s - s),
-            link_health: self.link_health,
-            t_s: t.map_or(0.0, |t| t.t_s),
-            eta: flown.as_ref().map_or(Eta::zeros(), |m| m.eta),
-            nu: flown.as_ref().map_or(Vector6::zeros(), |m| m.nu),
-            navigation: self.nav_view(),
-            error,
-            // A vehicle that allocates itself says what its thrusters do.
-            u: match t {
-                Some(t) if !self.caps.thruster_commands => t.u.into(),
-                _ => a.u.into(),
-            },
-            saturated: a.saturated,
-            disturbance: self.autopilot.disturbance_estimate(),
-            holds: self.autopilot.pilot_status(),
-            vehicle_flies: self.autopilot.vehicle_flies(mode),
-            gain: self.input.gain(),
-            pilot: self.input.wrench(),
-            pads: self.input.pads(),
-            events: self.recent.iter().cloned().collect(),
-            stats: self.stats(),
-            tether: t.and_then(|t| t.tether),
+        s.mode.clear();
+        mode.write_name(&mut s.mode);
+        s.armed = mode.armed();
+        s.controller.clear();
+        s.controller.push_str(self.autopilot.controller_name());
+        s.link.clone_from(&self.link_name);
+        s.link_lost = self.link_lost;
+        s.telemetry_age_s = self.last_telemetry_s.map(|l| self.now_s - l);
+        s.link_health = self.link_health;
+        s.t_s = t.map_or(0.0, |t| t.t_s);
+        s.eta = flown.as_ref().map_or(Eta::zeros(), |m| m.eta);
+        s.nu = flown.as_ref().map_or(Vector6::zeros(), |m| m.nu);
+        self.nav_view_into(&mut s.navigation);
+        // A vehicle that allocates itself says what its thrusters do.
+        s.u = match t {
+            Some(t) if !self.caps.thruster_commands => t.u.into(),
+            _ => a.u.into(),
+        };
+        s.saturated = a.saturated;
+        s.disturbance = self.autopilot.disturbance_estimate();
+        s.holds = self.autopilot.pilot_status();
+        s.vehicle_flies = self.autopilot.vehicle_flies(mode);
+        s.gain = self.input.gain();
+        s.pilot = self.input.wrench();
+        self.input.pads_into(&mut s.pads);
+        if *seen != self.events_serial {
+            *seen = self.events_serial;
+            s.events.clear();
+            s.events.extend(self.recent.iter().cloned());
         }
+        s.stats = self.stats();
+        s.tether = t.and_then(|t| t.tether);
     }
 }

@@ -361,6 +361,9 @@ pub fn serve_mavlink(
         log,
         started: Instant::now(),
     };
+    // The vehicle loop (its 10 ms tick and the 1 kHz plant) on this thread, at the asked
+    // priority; the socket threads stay at normal priority.
+    crate::realtime::promote_or_warn(cfg.sim.rt_priority, "the MAVLink vehicle loop");
     sub.run(cancel)?;
     sub.stats.rx = sub.parser.counters();
     Ok(sub.stats)
