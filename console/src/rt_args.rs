@@ -53,7 +53,7 @@ impl RtArgs {
             }
             Err(e) => {
                 let w = format!(
-                    "--rt-priority {}: {e}; running at normal priority (--rt-priority off says so)",
+                    "--rt-priority {}: {e}; running at normal priority (--rt-priority off silences this)",
                     self.rt_priority
                 );
                 eprintln!("warning: {w}");
