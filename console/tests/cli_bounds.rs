@@ -57,6 +57,8 @@ fn classify(arg: &clap::Arg) -> Result<Option<Numeric>, String> {
         TypeId::of::<i32>(),
         TypeId::of::<i64>(),
         TypeId::of::<PlantDtArg>(),
+        // 1..=99 or `off`: every value of the walk is refused by its parser, named.
+        TypeId::of::<tether_transport::realtime::RtPriority>(),
     ];
     if scalars.iter().any(|t| id == *t) {
         return Ok(Some(Numeric::Scalar));
@@ -80,6 +82,7 @@ fn classify(arg: &clap::Arg) -> Result<Option<Numeric>, String> {
         TypeId::of::<std::ffi::OsString>(),
         TypeId::of::<tether_transport::LinkSpec>(),
         TypeId::of::<tether_recordings::SinkSpec>(),
+        TypeId::of::<tether_console::cmd::bench::pilot::BenchViewer>(),
         TypeId::of::<std::net::SocketAddr>(),
         TypeId::of::<tether_autopilot::ControllerKind>(),
         TypeId::of::<tether_autopilot::AllocationMethod>(),
