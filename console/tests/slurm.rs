@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{Proc, skip_unless_ci, temp_dir, tether};
+use common::{Proc, free_port, skip_unless_ci, temp_dir, tether};
 use serde_json::Value;
 
 const DAEMONS: [&str; 3] = [
@@ -34,14 +34,6 @@ fn slurm_missing() -> Option<String> {
     // SAFETY: geteuid(2) has no preconditions.
     let root = unsafe { libc::geteuid() } == 0;
     (!root).then(|| "slurmd needs root (a single-node test cluster runs as root)".to_owned())
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 fn hostname() -> String {

@@ -186,11 +186,7 @@ fn review_open_rerun_web_serves_a_recording_with_tethers_blueprint() {
         "--rrd",
         rrd.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_ok(&out);
     let port = free_port_pair();
     let web = format!("web:{port}");
     let mut served = Proc::spawn(

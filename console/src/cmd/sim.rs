@@ -297,7 +297,6 @@ fn telemetry_frame(
         eta: t.eta,
         nu: t.nu,
         quaternion_xyzw: t.quaternion_xyzw,
-        goal: None,
         // The served vehicle applies the thrusters' commands as given: commanded = achieved.
         tau_commanded: tau,
         tau_achieved: tau,
@@ -306,15 +305,9 @@ fn telemetry_frame(
         saturated: saturated_mask.count_ones() as u8,
         saturated_mask,
         current_ned_m_s: [c.x, c.y, c.z],
-        link_rtt_s: None,
-        link_lost: None,
-        disturbance_body: None,
-        current_estimate_ned_m_s: None,
-        integral_body: None,
-        tau_feedforward: None,
-        tau_feedback: None,
-        navigation: None,
         tether: t.tether,
+        // No link, estimate or controller on the vehicle's side.
+        ..tether_recordings::Frame::default()
     }
 }
 
@@ -452,15 +445,9 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
             saturated,
             saturated_mask,
             current_ned_m_s: [c.x, c.y, c.z],
-            link_rtt_s: None,
-            link_lost: None,
-            disturbance_body: None,
-            current_estimate_ned_m_s: None,
-            integral_body: None,
-            tau_feedforward: None,
-            tau_feedback: None,
-            navigation: None,
             tether: s.tether,
+            // No link, estimate or controller on the physics side.
+            ..Frame::default()
         });
     };
     let res = serve_ardupilot_json(&cfg, cancel, &mut log, &mut observe);
