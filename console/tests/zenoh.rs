@@ -11,8 +11,6 @@ use std::time::{Duration, Instant};
 use common::{Proc, free_port, ok_json, python, temp_dir, tether};
 use serde_json::Value;
 
-/// A loopback port nobody listens on now (bound and released).
-
 fn endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
 }
