@@ -25,6 +25,14 @@ pub struct RtGranted {
     pub warning: Option<String>,
 }
 
+impl RtGranted {
+    /// Normal priority, nothing to say (a lock-step run, or `--rt-priority off`).
+    pub const OFF: RtGranted = RtGranted {
+        priority: RtPriority::Off,
+        warning: None,
+    };
+}
+
 impl RtArgs {
     /// Probes the request; on a refusal prints the one warning and gives `Off`; when granted
     /// locks memory (a refusal of that is a warning too, the priority stays). Decided once per
@@ -36,10 +44,7 @@ impl RtArgs {
 
     fn decide(&self) -> RtGranted {
         match realtime::probe(self.rt_priority) {
-            Ok(RtPriority::Off) => RtGranted {
-                priority: RtPriority::Off,
-                warning: None,
-            },
+            Ok(RtPriority::Off) => RtGranted::OFF,
             Ok(p) => {
                 let warning = realtime::lock_memory().err().map(|e| {
                     let w = format!("--rt-priority {p}: {e}; memory not locked");

@@ -63,10 +63,7 @@ fn the_tick_allocates_nothing_after_warm_up() {
     .unwrap();
     let logger = tether_recordings::Logger::spawn(rec, 4096).unwrap();
     let handle = std::thread::spawn(move || {
-        let rt = tether_console::rt_args::RtGranted {
-            priority: tether_transport::realtime::RtPriority::Off,
-            warning: None,
-        };
+        let rt = tether_console::rt_args::RtGranted::OFF;
         let cancel = tether_transport::CancelToken::new();
         tether_console::cmd::bench::pilot::stick_sweep(seconds, Some(logger), &rt, &cancel).unwrap()
     });

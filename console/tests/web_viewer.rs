@@ -111,6 +111,13 @@ fn drawn(mut peer: Proc, out: &Path) -> Value {
     v
 }
 
+/// SIGINT to `proc`, then its exit status (it must stop within 20 s).
+fn interrupt(proc: &mut Proc, what: &str) -> std::process::ExitStatus {
+    proc.signal(libc::SIGINT);
+    proc.wait_timeout(Duration::from_secs(20))
+        .unwrap_or_else(|| panic!("{what} did not stop on SIGINT"))
+}
+
 fn mission(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../missions")
@@ -157,10 +164,7 @@ fn two_browsers_at_once_watch_a_lockstep_mission_served_by_tether() {
     let err = std::fs::read_to_string(dir.join("run.err")).unwrap();
     assert!(err.contains(&format!("open {url}")), "{err}");
     assert!(err.contains("still serving the web viewer"), "{err}");
-    run.signal(libc::SIGINT);
-    let st = run
-        .wait_timeout(Duration::from_secs(20))
-        .expect("tether did not stop on SIGINT");
+    let st = interrupt(&mut run, "tether");
     let out = std::fs::read_to_string(dir.join("run.out")).unwrap();
     assert_eq!(st.code(), Some(0), "{out}");
     assert!(out.contains("PASS"), "{out}");
@@ -199,10 +203,7 @@ fn review_open_rerun_web_serves_a_recording_with_tethers_blueprint() {
     wait_listening(port, &mut served, "tether review --rerun web");
     let shot = dir.join("shot.png");
     drawn(open_browser(&chromium, &viewer_url(port), &shot), &shot);
-    served.signal(libc::SIGINT);
-    let st = served
-        .wait_timeout(Duration::from_secs(20))
-        .expect("review did not stop on SIGINT");
+    let st = interrupt(&mut served, "review");
     assert_eq!(st.code(), Some(0));
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -229,10 +230,7 @@ fn sim_zenoh_records_the_served_vehicle_at_100_hz() {
     wait_listening(port, &mut sim, "tether sim --rerun web");
     // Real time: let the plant run a second of simulated time.
     std::thread::sleep(Duration::from_secs(1));
-    sim.signal(libc::SIGINT);
-    let st = sim
-        .wait_timeout(Duration::from_secs(20))
-        .expect("sim did not stop on SIGINT");
+    let st = interrupt(&mut sim, "sim");
     assert_eq!(st.code(), Some(0));
     let r = review(&rrd);
     assert!(r["complete"].as_bool().unwrap(), "{r}");
@@ -295,10 +293,7 @@ fn a_lockstep_experiment_prints_its_results_then_serves_until_ctrl_c_and_exits_0
     let settle = v["dofs"]["yaw"]["settling_time_s"].as_f64();
     assert!(settle.is_some_and(|t| t > 0.5 && t < 5.0), "{v}");
     assert!(std::net::TcpStream::connect(("127.0.0.1", port + 1)).is_ok());
-    step.signal(libc::SIGINT);
-    let st = step
-        .wait_timeout(Duration::from_secs(20))
-        .expect("did not stop on SIGINT");
+    let st = interrupt(&mut step, "experiment step");
     // The Ctrl-C ended the serving, not the experiment: success.
     assert_eq!(st.code(), Some(0));
     std::fs::remove_dir_all(&dir).unwrap();

@@ -103,13 +103,18 @@ pub fn promote_current_thread(p: RtPriority) -> Result<(), RtError> {
 /// [`promote_current_thread`] for a loop whose caller already probed `p`: a refusal now (the
 /// limits changed under us) is printed once per process, naming the thread, and the loop runs
 /// at normal priority.
-pub fn promote_or_warn(p: RtPriority, thread: &str) {
+/// Returns whether the thread is now SCHED_FIFO at `p`.
+pub fn promote_or_warn(p: RtPriority, thread: &str) -> bool {
     use std::sync::atomic::{AtomicBool, Ordering};
     static WARNED: AtomicBool = AtomicBool::new(false);
-    if let Err(e) = promote_current_thread(p)
-        && !WARNED.swap(true, Ordering::Relaxed)
-    {
-        eprintln!("warning: {thread}: {e}; running at normal priority");
+    match promote_current_thread(p) {
+        Ok(()) => p != RtPriority::Off,
+        Err(e) => {
+            if !WARNED.swap(true, Ordering::Relaxed) {
+                eprintln!("warning: {thread}: {e}; running at normal priority");
+            }
+            false
+        }
     }
 }
 
@@ -124,10 +129,8 @@ pub struct Promoted {
 
 /// [`promote_or_warn`] for the calling thread until the returned guard drops.
 pub fn promote_scoped(p: RtPriority, thread: &str) -> Promoted {
-    let before = current_thread_policy().0;
-    promote_or_warn(p, thread);
     Promoted {
-        promoted: before != "SCHED_FIFO" && current_thread_policy().0 == "SCHED_FIFO",
+        promoted: promote_or_warn(p, thread),
     }
 }
 
@@ -149,34 +152,31 @@ impl Drop for Promoted {
 /// Tries `p` on a short-lived thread of its own (the caller's scheduling is untouched): what
 /// the live loops would get. `Ok(p)` when granted (or `Off`), the OS's refusal otherwise.
 pub fn probe(p: RtPriority) -> Result<RtPriority, RtError> {
-    if p == RtPriority::Off {
+    let RtPriority::Fifo(priority) = p else {
         return Ok(p);
-    }
+    };
+    let denied = |reason: String| RtError::Denied { priority, reason };
     let probe = std::thread::Builder::new()
         .name("tether-rt-probe".into())
-        .spawn(move || promote_current_thread(p));
-    match probe.map(std::thread::JoinHandle::join) {
-        Ok(Ok(r)) => r.map(|()| p),
-        Ok(Err(_)) => Err(RtError::Denied {
-            priority: match p {
-                RtPriority::Fifo(v) => v,
-                RtPriority::Off => 0,
-            },
-            reason: "the probe thread panicked".into(),
-        }),
-        Err(e) => Err(RtError::Denied {
-            priority: match p {
-                RtPriority::Fifo(v) => v,
-                RtPriority::Off => 0,
-            },
-            reason: format!("cannot start the probe thread: {e}"),
-        }),
+        .spawn(move || promote_current_thread(p))
+        .map_err(|e| denied(format!("cannot start the probe thread: {e}")))?;
+    match probe.join() {
+        Ok(r) => r.map(|()| p),
+        Err(_) => Err(denied("the probe thread panicked".into())),
     }
 }
 
 /// The calling thread's native id (`pthread_self`), as a number.
 pub fn current_thread_native_id() -> u64 {
     thread_priority::thread_native_id() as u64
+}
+
+/// [`current_thread_policy`] for people: "SCHED_FIFO 40", "SCHED_OTHER".
+pub fn current_thread_scheduling() -> String {
+    match current_thread_policy() {
+        (name, 0) => name.to_owned(),
+        (name, p) => format!("{name} {p}"),
+    }
 }
 
 /// The calling thread's scheduling as the OS reports it: ("SCHED_FIFO", 40), ("SCHED_OTHER", 0).

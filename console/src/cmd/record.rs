@@ -147,27 +147,28 @@ pub fn finish_unless_web(mut recorder: Recorder) -> anyhow::Result<Option<Record
     }
 }
 
-/// Serves a finished run's web viewer until Ctrl-C, then closes the recording.
+/// Serves a finished run's web viewer until Ctrl-C (the whole run stays in the server's
+/// history), then closes the recording. Nothing to wait for when the run was itself stopped.
 pub fn linger_and_finish(serving: Option<Recorder>, cancel: &CancelToken) -> anyhow::Result<()> {
     let Some(r) = serving else { return Ok(()) };
-    use std::io::Write as _;
-    // Only orders the results before the wait; a closed stdout is moot.
-    std::io::stdout().flush().ok();
-    linger_if_web(&r, cancel);
+    if let Some(u) = r.web_urls()
+        && !cancel.is_cancelled()
+    {
+        serve_until_cancelled(
+            &format!("finished; still serving the web viewer at {}", u.viewer),
+            cancel,
+        );
+    }
     r.finish().context("closing the recording")
 }
 
-/// After a run that finished by itself with `--rerun web`: keeps serving the recording to
-/// browsers until Ctrl-C (the whole run stays in the server's history), then returns.
-pub fn linger_if_web(recorder: &Recorder, cancel: &CancelToken) {
-    let Some(u) = recorder.web_urls() else { return };
-    if cancel.is_cancelled() {
-        return;
-    }
-    eprintln!(
-        "finished; still serving the web viewer at {} — Ctrl-C to stop",
-        u.viewer
-    );
+/// Says `what` ("… — Ctrl-C to stop") after what the command printed, then waits for the
+/// first signal while the web viewer's own threads serve.
+pub fn serve_until_cancelled(what: &str, cancel: &CancelToken) {
+    use std::io::Write as _;
+    // Only orders the results before the wait; a closed stdout is moot.
+    std::io::stdout().flush().ok();
+    eprintln!("{what} — Ctrl-C to stop");
     while !cancel.is_cancelled() {
         std::thread::sleep(std::time::Duration::from_millis(50));
     }

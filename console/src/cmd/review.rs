@@ -135,24 +135,12 @@ pub fn run(cmd: &ReviewCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         }
     }
     if let Some(s) = served {
-        serve_until_cancelled(&s, cancel);
+        crate::cmd::record::serve_until_cancelled(
+            &format!("serving {} messages at {}", s.messages, s.urls().viewer),
+            cancel,
+        );
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// Keeps the files served until the first signal.
-fn serve_until_cancelled(s: &tether_recordings::recorder::web::ServedFiles, cancel: &CancelToken) {
-    use std::io::Write as _;
-    // Only orders the review before the wait; a closed stdout is moot.
-    std::io::stdout().flush().ok();
-    eprintln!(
-        "serving {} messages at {} — Ctrl-C to stop",
-        s.messages,
-        s.urls().viewer
-    );
-    while !cancel.is_cancelled() {
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
 }
 
 fn header(r: &Review, out: &mut String) -> std::fmt::Result {

@@ -14,7 +14,6 @@ use anyhow::{Context, bail};
 use clap::Args;
 use nalgebra::Vector6;
 use tether_plant::{Params, Simulator, State};
-use tether_recordings::recorder::SeriesMode;
 use tether_recordings::{Recorder, SinkSpec};
 use tether_transport::{
     CancelToken, ConnectOptions, LinkClock, LinkError, LinkSpec, SimConfig, connect,
@@ -145,7 +144,7 @@ fn run_one(
             sim.plant_dt_s * 1e3
         );
     }
-    let opts = cmd.link_args.apply(ConnectOptions::new(
+    let mut opts = cmd.link_args.apply(ConnectOptions::new(
         sim,
         if cmd.realtime {
             LinkClock::Realtime
@@ -162,7 +161,6 @@ fn run_one(
     } else {
         tether_transport::realtime::RtPriority::Off
     };
-    let mut opts = opts;
     opts.sim.rt_priority = rt;
     let mut link = match connect(&spec, &opts) {
         Ok(l) => l,
@@ -182,29 +180,18 @@ fn run_one(
             }
         )));
     }
-    let sinks: Vec<SinkSpec> = cmd
-        .rerun
-        .iter()
-        .cloned()
-        .chain(rrd.map(|p| SinkSpec::Rrd(p.to_owned())))
-        .collect();
-    let mut recorder = if sinks.is_empty() {
-        None
-    } else {
+    let record = crate::cmd::record::RecordArgs {
+        rerun: cmd.rerun.clone(),
+        rrd: rrd.map(Path::to_path_buf),
         // A live viewer in real time wants every tick as it comes; a lock-step run (a file, or
         // a viewer that gets the finished run) takes columns: 10x fewer bytes to ingest.
-        let mode = if cmd.rerun.is_some() && cmd.realtime {
-            SeriesMode::Rows
+        series: Some(if cmd.rerun.is_some() && cmd.realtime {
+            crate::cmd::record::SeriesArg::Rows
         } else {
-            SeriesMode::Columns
-        };
-        let r = Recorder::start(&sinks, &format!("tether run {}", m.name), &plant, mode)
-            .context("starting the recording")?;
-        if let Some(u) = r.web_urls() {
-            eprintln!("{}", crate::cmd::record::web_banner(u));
-        }
-        Some(r)
+            crate::cmd::record::SeriesArg::Columns
+        }),
     };
+    let mut recorder = record.start(&format!("tether run {}", m.name), &plant)?;
     let bar = crate::cmd::experiment::progress(m.duration_s.ceil() as u64, &m.name, !show_progress);
     let promoted = tether_transport::realtime::promote_scoped(rt, "the mission runner");
     let run = runner::run(&m, &plant, link.as_mut(), recorder.as_mut(), cancel, |t| {
@@ -213,16 +200,11 @@ fn run_one(
     drop(promoted);
     let run = run?;
     bar.finish_and_clear();
-    let mut serving = None;
-    if let Some(mut r) = recorder {
-        if r.web_urls().is_some() {
-            // Kept open: the caller prints the report, then serves the run until Ctrl-C.
-            r.flush().context("flushing the recording")?;
-            serving = Some(Box::new(r));
-        } else {
-            r.finish().context("finishing the recording")?;
-        }
-    }
+    // A web viewer's recording is kept open: the caller prints the report, then serves it.
+    let serving = match recorder {
+        Some(r) => crate::cmd::record::finish_unless_web(r)?.map(Box::new),
+        None => None,
+    };
     let rec = rrd.map(|p| p.display().to_string());
     let j = runner::report_json(&m, &run, &spec, rec.as_deref());
     Ok(Outcome::Ran(Box::new(run), j, serving))
@@ -385,13 +367,8 @@ pub fn run(cmd: &RunCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             if let Some(p) = &cmd.report {
                 write_report(p, &j)?;
             }
-            if let Some(r) = serving {
-                use std::io::Write as _;
-                // The report is out before the wait (a script reading stdout has it).
-                std::io::stdout().flush().ok();
-                crate::cmd::record::linger_if_web(&r, cancel);
-                r.finish().context("finishing the recording")?;
-            }
+            // The report is out before the wait (a script reading stdout has it).
+            crate::cmd::record::linger_and_finish(serving.map(|r| *r), cancel)?;
             Ok(ExitCode::from(if run.passed() { 0 } else { 1 }))
         }
     }

@@ -195,11 +195,9 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         rt_warning,
     } = ctx;
     // This thread only: the logger, UI, gamepad and script threads stay at normal priority.
+    // Refused: warned once, read back below as SCHED_OTHER.
     tether_transport::realtime::promote_or_warn(rt_priority, "tether-tick");
-    let scheduling = match tether_transport::realtime::current_thread_policy() {
-        (name, 0) => name.to_owned(),
-        (name, p) => format!("{name} {p}"),
-    };
+    let scheduling = tether_transport::realtime::current_thread_scheduling();
     if let Some(w) = rt_warning {
         core.note(Level::Warn, w, 0.0);
     }

@@ -187,10 +187,7 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     }
     // A lock-step replay has no clock to keep: no real-time request.
     let rt = if lockstep {
-        crate::rt_args::RtGranted {
-            priority: tether_transport::realtime::RtPriority::Off,
-            warning: None,
-        }
+        crate::rt_args::RtGranted::OFF
     } else {
         cmd.rt.resolve()
     };
@@ -400,9 +397,10 @@ fn run_lockstep(
             last = Some(*r);
         },
     )?;
-    if let Some(r) = recorder.take_if(|r| r.web_urls().is_none()) {
-        r.finish().context("finishing the recording")?;
-    }
+    let serving = match recorder {
+        Some(r) => crate::cmd::record::finish_unless_web(r)?,
+        None => None,
+    };
     if let Some(p) = &cmd.record_input {
         let mut w = script::ScriptWriter::create(p)?;
         for e in script {
@@ -442,13 +440,7 @@ fn run_lockstep(
             stats.failsafes, stats.stale_trips, stats.rejected_inputs, stats.refusals
         );
     }
-    if let Some(r) = recorder {
-        // --rerun web: the replay stays served until Ctrl-C.
-        use std::io::Write as _;
-        // Flushing stdout only orders the summary before the wait; a closed stdout is moot.
-        std::io::stdout().flush().ok();
-        crate::cmd::record::linger_if_web(&r, &setup.cancel);
-        r.finish().context("finishing the recording")?;
-    }
+    // --rerun web: the replay stays served until Ctrl-C.
+    crate::cmd::record::linger_and_finish(serving, &setup.cancel)?;
     Ok(ExitCode::SUCCESS)
 }

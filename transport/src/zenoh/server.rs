@@ -465,6 +465,7 @@ fn plant_loop(
     let every = ((1.0 / cfg.telemetry_hz) / cfg.sim.period_s)
         .round()
         .max(1.0) as u64;
+    // Refused: warned once, the loop runs at normal priority.
     crate::realtime::promote_or_warn(cfg.sim.rt_priority, "the plant loop");
     let mut lateness = crate::realtime::Lateness::default();
     let start = Instant::now();
@@ -521,10 +522,7 @@ fn plant_loop(
         lateness.quantile_us(0.5),
         lateness.quantile_us(0.99),
         lateness.max_us(),
-        match crate::realtime::current_thread_policy() {
-            (name, 0) => name.to_owned(),
-            (name, p) => format!("{name} {p}"),
-        }
+        crate::realtime::current_thread_scheduling()
     ));
     Ok(())
 }
