@@ -4,67 +4,11 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::path::Path;
 
-use common::{Proc, run_peer, temp_dir, tether};
+use common::mavsim::{MavSim, passing_mission};
+use common::{run_peer, temp_dir, tether};
 use serde_json::Value;
-
-fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-/// `tether sim --mavlink udpin:127.0.0.1:PORT` with `args`, its stderr in a file.
-struct MavSim {
-    proc: Proc,
-    log: PathBuf,
-    port: u16,
-}
-
-impl MavSim {
-    fn start(tag: &str, args: &[&str]) -> MavSim {
-        let port = free_udp_port();
-        let log = temp_dir(tag).join("sim.log");
-        let file = std::fs::File::create(&log).unwrap();
-        let proc = Proc::spawn(
-            Command::new(env!("CARGO_BIN_EXE_tether"))
-                .args(["sim", "--mavlink", &format!("udpin:127.0.0.1:{port}")])
-                .args(args)
-                .stdout(Stdio::null())
-                .stderr(file),
-            &format!("tether sim --mavlink ({tag})"),
-        );
-        let s = MavSim { proc, log, port };
-        let deadline = Instant::now() + Duration::from_secs(20);
-        while !s.log_text().contains("MAVLink vehicle") {
-            assert!(Instant::now() < deadline, "the vehicle never came up");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        s
-    }
-
-    fn log_text(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-
-    /// SIGINT, then the counters it printed.
-    fn stop(mut self) -> (Value, String) {
-        self.proc.signal(libc::SIGINT);
-        let st = self.proc.wait_timeout(Duration::from_secs(5));
-        assert!(st.is_some_and(|s| s.success()), "exit {st:?}");
-        let text = self.log_text();
-        let line = text
-            .lines()
-            .find_map(|l| l.strip_prefix("tether sim: stopped; "))
-            .unwrap_or_else(|| panic!("no counters in {text}"));
-        (serde_json::from_str(line).unwrap(), text)
-    }
-}
 
 #[test]
 fn pymavlink_flies_the_simulated_ardusub_as_ardusub_would() {
@@ -182,12 +126,7 @@ fn with_a_key_unsigned_and_replayed_commands_do_not_move_the_vehicle() {
 /// `tether run MISSION --link mavlink:…` against `sim`: its JSON report, asserted passed.
 fn passing_mission_over(sim: &MavSim, mission: &Path) -> Value {
     let link = format!("mavlink:udpout:127.0.0.1:{}", sim.port);
-    let out = tether(&["run", mission.to_str().unwrap(), "--link", &link, "--json"]);
-    let report: Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
-    assert!(out.status.success(), "{report:#}");
-    assert_eq!(report["passed"], true, "{report:#}");
-    report
+    passing_mission(&link, mission, &[])
 }
 
 #[test]

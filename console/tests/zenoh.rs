@@ -19,7 +19,7 @@ fn peer() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/zenoh_peer.py")
 }
 
-/// `tether vehicles --json` through `connect`.
+/// `tether vehicles --json` through `connect`: tether's own vehicles.
 fn vehicles(connect: &str, extra: &[&str]) -> Vec<Value> {
     let mut args = vec![
         "vehicles",
@@ -30,7 +30,7 @@ fn vehicles(connect: &str, extra: &[&str]) -> Vec<Value> {
         "1",
     ];
     args.extend_from_slice(extra);
-    ok_json(&tether(&args)).as_array().unwrap().clone()
+    ok_json(&tether(&args))["tether"].as_array().unwrap().clone()
 }
 
 /// `tether sim --zenoh --vehicle-id ID` with `args`, once `tether vehicles` through `seen_via`

@@ -1,5 +1,6 @@
 //! Links to a vehicle behind one [`Link`] trait: the embedded simulator ([`embedded`]), Zenoh
-//! ([`zenoh`]) and MAVLink (ArduSub dialect, [`mavlink`]); ArduSub's conventions as pure
+//! ([`zenoh`]) and MAVLink (ArduSub dialect, [`mavlink`]; over BlueOS's Zenoh topics too,
+//! [`blueos`]); ArduSub's conventions as pure
 //! functions ([`ardusub`]) and tether's plant as ArduSub SITL's physics ([`ardupilot_json`]). Only this crate knows zenoh and mavlink types; the rest of the
 //! workspace sees tether's own message types ([`Command`], [`Telemetry`], [`SimControl`]) and
 //! opens links by name ([`LinkSpec`], [`connect`]).
@@ -9,6 +10,7 @@
 pub mod address;
 pub mod ardupilot_json;
 pub mod ardusub;
+pub mod blueos;
 pub mod embedded;
 pub mod link;
 pub mod mavlink;
@@ -22,8 +24,8 @@ pub use self::zenoh::{ServeConfig, VehicleInfo, ZenohLink, ZenohOptions};
 pub use address::{Address, AddressError};
 pub use embedded::{EmbeddedSim, OBSERVE_PERIOD_S, Observer, SensorSetup, SimConfig};
 pub use link::{
-    CancelToken, Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint,
-    SimControl, StopReason, Telemetry, VehicleMode,
+    CancelToken, Capabilities, Command, Heard, HeardHeartbeat, Link, LinkClock, LinkError,
+    LinkHealth, Setpoint, SimControl, StopReason, Telemetry, VehicleMode,
 };
 pub use mavlink::{MavlinkLink, MavlinkOptions, SigningKey};
-pub use spec::{ConnectOptions, LinkSpec, connect};
+pub use spec::{ConnectOptions, LinkSpec, connect, connect_ground_station};

@@ -1,5 +1,6 @@
 //! The link trait and tether's own message types.
 
+use std::fmt;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::Duration;
@@ -246,11 +247,70 @@ pub struct LinkHealth {
     pub last_rtt_s: Option<f64>,
 }
 
+/// What a MAVLink ground station heard on its link while it waited for a vehicle: how many
+/// messages, and whose heartbeats (an error that says "nothing" and one that says "only
+/// mavlink-server itself" send the pilot to different places).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Heard {
+    /// Messages read (checked frames or JSON messages).
+    pub messages: u64,
+    /// Every sender whose HEARTBEAT came, first heard first (at most 16).
+    pub heartbeats: Vec<HeardHeartbeat>,
+}
+
+/// One sender's heartbeat.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HeardHeartbeat {
+    /// Its MAVLink system id.
+    pub system_id: u8,
+    /// Its component id.
+    pub component_id: u8,
+    /// Its MAV_TYPE, by name (`MAV_TYPE_ONBOARD_CONTROLLER`).
+    pub mav_type: String,
+    /// Whether it says it is an autopilot (MAV_AUTOPILOT other than INVALID).
+    pub autopilot: bool,
+}
+
+impl Heard {
+    /// Notes a heartbeat from `system_id`/`component_id` (each sender once).
+    pub fn note(&mut self, hb: HeardHeartbeat) {
+        let known = self
+            .heartbeats
+            .iter()
+            .any(|h| (h.system_id, h.component_id) == (hb.system_id, hb.component_id));
+        if !known && self.heartbeats.len() < 16 {
+            self.heartbeats.push(hb);
+        }
+    }
+}
+
+impl fmt::Display for Heard {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.messages == 0 {
+            return f.write_str("nothing at all arrived");
+        }
+        if self.heartbeats.is_empty() {
+            return write!(f, "{} messages arrived, none of them a HEARTBEAT", self.messages);
+        }
+        write!(f, "{} messages arrived; heartbeats only from", self.messages)?;
+        for (i, h) in self.heartbeats.iter().enumerate() {
+            let sep = if i == 0 { " " } else { ", " };
+            write!(f, "{sep}{}/{} {}", h.system_id, h.component_id, h.mav_type)?;
+            if !h.autopilot {
+                f.write_str(" (not an autopilot)")?;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Errors of a link. Source errors are kept (`#[source]`), never flattened into a string.
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
     /// A link string that is not one of the accepted forms.
-    #[error("link {spec:?}: {why}; expected sim, zenoh:<vehicle-id> or mavlink:<address>")]
+    #[error(
+        "link {spec:?}: {why}; expected sim, zenoh:<vehicle-id>, mavlink:<address> or blueos[-raw]:<zenoh-endpoint>"
+    )]
     BadSpec {
         /// The string given.
         spec: String,
@@ -322,6 +382,37 @@ pub enum LinkError {
         what: &'static str,
         /// The OS's message.
         why: String,
+    },
+    /// No Zenoh router answered at a BlueOS link's endpoint.
+    #[error(
+        "{link}: no Zenoh router answered at {endpoint} (waited {waited_s} s: {why}); is the vehicle's BlueOS up and its Zenoh router listening there (port 7447 by default)?"
+    )]
+    NoRouter {
+        /// The link.
+        link: String,
+        /// The endpoint tried.
+        endpoint: String,
+        /// How long it waited, s.
+        waited_s: f64,
+        /// zenoh's message.
+        why: String,
+    },
+    /// A BlueOS link's router answered, but no autopilot's heartbeat came on mavlink-server's
+    /// topic.
+    #[error(
+        "{link}: the Zenoh router answered, but no vehicle's HEARTBEAT came on {topic} within {waited_s} s: {heard}; {hint}"
+    )]
+    NoHeartbeat {
+        /// The link.
+        link: String,
+        /// The topic listened to (`mavlink/out`).
+        topic: &'static str,
+        /// How long it waited, s.
+        waited_s: f64,
+        /// What came meanwhile.
+        heard: Heard,
+        /// Where to look, from what was heard.
+        hint: &'static str,
     },
     /// No vehicle answered on the link.
     #[error(

@@ -1,11 +1,12 @@
-//! Naming and opening links: [`LinkSpec`] parsed from `sim`, `zenoh:<vehicle-id>` or
-//! `mavlink:<address>`, and [`connect`], so the console and mission files never parse link
+//! Naming and opening links: [`LinkSpec`] parsed from `sim`, `zenoh:<vehicle-id>`,
+//! `mavlink:<address>` or `blueos[-raw]:<zenoh-endpoint>`, and [`connect`], so the console and mission files never parse link
 //! strings themselves (as rust-mavlink's `connect("udpin:…")`).
 
 use std::fmt;
 use std::str::FromStr;
 
 use crate::address::Address;
+use crate::blueos::{self, Encoding, RouterEndpoint};
 use crate::embedded::{EmbeddedSim, SimConfig};
 use crate::link::{Link, LinkClock, LinkError};
 use crate::mavlink::{MavlinkLink, MavlinkOptions};
@@ -27,6 +28,14 @@ pub enum LinkSpec {
         /// The address, as rust-mavlink's `connect` takes it.
         address: Address,
     },
+    /// A BlueOS vehicle's MAVLink over its Zenoh router (`blueos:tcp/192.168.2.2:7447`,
+    /// `blueos-raw:…` for mavlink-server's raw frames; `blueos` alone: BlueOS's default address).
+    BlueOs {
+        /// The router.
+        endpoint: RouterEndpoint,
+        /// JSON (`blueos:`) or raw frames (`blueos-raw:`).
+        encoding: Encoding,
+    },
 }
 
 impl FromStr for LinkSpec {
@@ -39,6 +48,17 @@ impl FromStr for LinkSpec {
         };
         if s == "sim" {
             return Ok(LinkSpec::Sim);
+        }
+        for encoding in [Encoding::Raw, Encoding::Json] {
+            let Some(rest) = s.strip_prefix(encoding.prefix()) else {
+                continue;
+            };
+            let endpoint = match rest.strip_prefix(':') {
+                None if rest.is_empty() => RouterEndpoint::default(),
+                None => continue,
+                Some(e) => RouterEndpoint::parse(e).map_err(|e| bad(e.to_string()))?,
+            };
+            return Ok(LinkSpec::BlueOs { endpoint, encoding });
         }
         if let Some(id) = s.strip_prefix("zenoh:") {
             validate_vehicle_id(id).map_err(|e| bad(e.to_string()))?;
@@ -65,6 +85,9 @@ impl fmt::Display for LinkSpec {
             LinkSpec::Sim => write!(f, "sim"),
             LinkSpec::Zenoh { vehicle_id } => write!(f, "zenoh:{vehicle_id}"),
             LinkSpec::Mavlink { address } => write!(f, "mavlink:{address}"),
+            LinkSpec::BlueOs { endpoint, encoding } => {
+                write!(f, "{}:{endpoint}", encoding.prefix())
+            }
         }
     }
 }
@@ -73,6 +96,12 @@ impl LinkSpec {
     /// True for links to a simulator whose [`crate::SimControl`]s are known to work.
     pub fn is_embedded(&self) -> bool {
         matches!(self, LinkSpec::Sim)
+    }
+
+    /// True for links to a MAVLink vehicle (a socket or BlueOS's Zenoh topics): the console is
+    /// its ground station.
+    pub fn is_mavlink(&self) -> bool {
+        matches!(self, LinkSpec::Mavlink { .. } | LinkSpec::BlueOs { .. })
     }
 }
 
@@ -84,9 +113,9 @@ pub struct ConnectOptions {
     /// Lock-step (headless, deterministic) or real time (`sim` only; remote links are real
     /// time).
     pub clock: LinkClock,
-    /// The Zenoh session (`zenoh:` only).
+    /// The Zenoh session (`zenoh:`; for `blueos:` its configuration file only).
     pub zenoh: ZenohOptions,
-    /// The ground station's MAVLink settings (`mavlink:` only).
+    /// The ground station's MAVLink settings (`mavlink:` and `blueos:`).
     pub mavlink: MavlinkOptions,
     /// This console's id on the network (its liveliness token, the commands' sender).
     pub console_id: String,
@@ -125,12 +154,34 @@ pub fn connect(spec: &LinkSpec, opts: &ConnectOptions) -> Result<Box<dyn Link>, 
             &opts.zenoh,
             opts.timeout,
         )?)),
-        LinkSpec::Mavlink { address } => Ok(Box::new(MavlinkLink::connect(
-            address,
+        LinkSpec::Mavlink { .. } | LinkSpec::BlueOs { .. } => {
+            Ok(Box::new(connect_ground_station(spec, opts)?))
+        }
+    }
+}
+
+/// The console's MAVLink ground station on `spec` (`mavlink:` or `blueos:`), for what needs
+/// more of it than the [`Link`] trait (`tether bench link`'s command round trips).
+pub fn connect_ground_station(
+    spec: &LinkSpec,
+    opts: &ConnectOptions,
+) -> Result<MavlinkLink, LinkError> {
+    match spec {
+        LinkSpec::Mavlink { address } => {
+            MavlinkLink::connect(address, &opts.mavlink, &opts.sim.plant, opts.timeout)
+        }
+        LinkSpec::BlueOs { endpoint, encoding } => blueos::connect(
+            endpoint,
+            *encoding,
+            &opts.zenoh,
             &opts.mavlink,
             &opts.sim.plant,
             opts.timeout,
-        )?)),
+        ),
+        LinkSpec::Sim | LinkSpec::Zenoh { .. } => Err(LinkError::BadSpec {
+            spec: spec.to_string(),
+            why: "not a MAVLink vehicle".into(),
+        }),
     }
 }
 
@@ -147,9 +198,19 @@ mod tests {
             "mavlink:tcpout:127.0.0.1:5760",
             // One address parser (socket's and the spec's disagreed on IPv6 before #28).
             "mavlink:udpin:[::1]:14550",
+            "blueos:tcp/192.168.2.2:7447",
+            "blueos-raw:udp/[::1]:7448",
         ] {
             let spec: LinkSpec = s.parse().unwrap();
             assert_eq!(spec.to_string(), s);
+        }
+        for (given, shown) in [
+            ("blueos", "blueos:tcp/192.168.2.2:7447"),
+            ("blueos-raw", "blueos-raw:tcp/192.168.2.2:7447"),
+            ("blueos:10.0.0.7", "blueos:tcp/10.0.0.7:7447"),
+            ("blueos:127.0.0.1:7450", "blueos:tcp/127.0.0.1:7450"),
+        ] {
+            assert_eq!(given.parse::<LinkSpec>().unwrap().to_string(), shown);
         }
         assert_eq!(
             "zenoh:rov-7".parse::<LinkSpec>().unwrap(),
@@ -169,11 +230,16 @@ mod tests {
             ("zenoh:@admin", "'@'"),
             ("mavlink:udp:1.2.3.4:5", "expected <udpin|udpout"),
             ("mavlink:udpin:14550", "expected <udpin|udpout"),
+            ("blueos:quic/1.2.3.4", "protocol \"quic\""),
+            ("blueos:1.2.3.4:0", "port \"0\""),
+            ("blueosx:1.2.3.4", "unknown link kind"),
         ] {
             let e = s.parse::<LinkSpec>().unwrap_err().to_string();
             assert!(e.contains(needle), "{s}: {e}");
             assert!(
-                e.contains("expected sim, zenoh:<vehicle-id> or mavlink:<address>"),
+                e.contains(
+                    "expected sim, zenoh:<vehicle-id>, mavlink:<address> or blueos[-raw]:<zenoh-endpoint>"
+                ),
                 "{e}"
             );
         }

@@ -41,7 +41,8 @@ enum BenchTarget {
     Recording(RecordingBench),
     /// Command → telemetry round trip over a link (p50/p99/max over many exchanges) and the
     /// telemetry rate: `--link zenoh:<id>` to a `tether sim --zenoh` or a vehicle;
-    /// `--link mavlink:<address>` to `tether sim --mavlink` or ArduSub (COMMAND_LONG →
+    /// `--link mavlink:<address>` to `tether sim --mavlink` or ArduSub, `--link
+    /// blueos[-raw]:<zenoh-endpoint>` to the same over BlueOS's mavlink-server (COMMAND_LONG →
     /// COMMAND_ACK).
     Link(LinkBench),
     /// Monte Carlo throughput on all cores: trials per second and simulated seconds per wall
@@ -127,7 +128,7 @@ fn montecarlo(b: &McBench, cancel: &CancelToken) -> anyhow::Result<()> {
 
 #[derive(Debug, Args)]
 struct LinkBench {
-    /// The link: `zenoh:<vehicle-id>` or `mavlink:<address>`.
+    /// The link: `zenoh:<vehicle-id>`, `mavlink:<address>` or `blueos[-raw]:<zenoh-endpoint>`.
     #[arg(long, value_name = "LINK")]
     link: tether_transport::LinkSpec,
     #[command(flatten)]
@@ -421,12 +422,12 @@ fn recording(b: &RecordingBench, cancel: &CancelToken) -> anyhow::Result<()> {
 fn link(b: &LinkBench, cancel: &CancelToken) -> anyhow::Result<()> {
     use std::time::Duration;
     use tether_transport::{LinkSpec, ZenohLink};
-    if let LinkSpec::Mavlink { address } = &b.link {
-        return mavlink_link(b, address);
+    if b.link.is_mavlink() {
+        return mavlink_link(b);
     }
     let LinkSpec::Zenoh { vehicle_id } = &b.link else {
         anyhow::bail!(
-            "--link {}: the round trip is measured over zenoh:<vehicle-id> or mavlink:<address>",
+            "--link {}: the round trip is measured over zenoh:<vehicle-id>, mavlink:<address> or blueos[-raw]:<zenoh-endpoint>",
             b.link
         );
     };
@@ -524,15 +525,16 @@ impl RoundTrips<'_> {
 }
 
 /// The MAVLink round trip: COMMAND_LONG → COMMAND_ACK, and the ATTITUDE rate.
-fn mavlink_link(b: &LinkBench, address: &tether_transport::Address) -> anyhow::Result<()> {
+fn mavlink_link(b: &LinkBench) -> anyhow::Result<()> {
     use std::time::Duration;
-    use tether_transport::{ConnectOptions, Link, LinkClock, MavlinkLink, SimConfig};
+    use tether_transport::{ConnectOptions, Link, LinkClock, SimConfig};
     let plant = tether_plant::Params::bluerov2_heavy();
-    let opts = b.mavlink.apply(ConnectOptions::new(
+    let mut opts = b.mavlink.apply(b.zenoh.apply(ConnectOptions::new(
         SimConfig::new(plant.clone(), State::at_rest(&Vector6::zeros())),
         LinkClock::Realtime,
-    ))?;
-    let mut l = MavlinkLink::connect(address, &opts.mavlink, &plant, Duration::from_secs(5))
+    ))?)?;
+    opts.timeout = Duration::from_secs(5);
+    let mut l = tether_transport::connect_ground_station(&b.link, &opts)
         .map_err(|e| anyhow::anyhow!("--link {}: {e}", b.link))?;
     let h0 = l.health().unwrap_or_default();
     std::thread::sleep(Duration::from_secs(1));

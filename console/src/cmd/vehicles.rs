@@ -1,23 +1,38 @@
-//! `tether vehicles`: the vehicles alive on the Zenoh network and their status.
+//! `tether vehicles`: the vehicles on the Zenoh network — tether's own (`tether sim --zenoh`, by
+//! liveliness) and MAVLink vehicles behind a BlueOS router (heartbeats on mavlink-server's
+//! topics) — and the cameras BlueOS publishes.
 
 use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::Args;
-use tether_transport::zenoh;
+use tether_transport::blueos::{self, BlueOsNetwork, MavlinkNode, RouterEndpoint};
+use tether_transport::zenoh::{self, VehicleInfo};
 
 use crate::link_args::ZenohArgs;
 
-/// List the vehicles alive on the Zenoh network (liveliness `tether/*/alive`) with their
-/// status: armed, mode, who commands them, consoles, rejected messages.
+/// Heartbeats come at 1 Hz: the MAVLink topics are listened to at least this long.
+const MIN_MAVLINK_WINDOW_S: f64 = 1.2;
+
+/// List the vehicles on the Zenoh network: tether's own (liveliness `tether/*/alive`) with their
+/// status (armed, mode, who commands them, consoles, rejected messages), the MAVLink vehicles
+/// whose heartbeats come on a BlueOS router (mavlink-server's `mavlink/out` and
+/// `mavlink_raw/out`: system id, type, armed, mode, last heartbeat, and the `--link` that flies
+/// it), other MAVLink senders (mavlink-server itself, ground stations), and the camera topics
+/// of BlueOS's camera manager (`video/<name>/stream`). For a BlueROV2:
+/// `tether vehicles --zenoh-connect tcp/192.168.2.2:7447`.
 #[derive(Debug, Args)]
 pub struct VehiclesCmd {
     #[command(flatten)]
     zenoh: ZenohArgs,
-    /// How long to wait for answers, s.
+    /// How long to wait for answers, s (the MAVLink topics are listened to for at least 1.2 s:
+    /// heartbeats come at 1 Hz).
     #[arg(long, default_value_t = 1.0)]
     timeout: f64,
-    /// Print JSON: [{"vehicle", "status": {"armed", "mode", "commander", "consoles", ...}}].
+    /// Print JSON: {"tether": [{"vehicle", "status": {"armed", "mode", "commander", ...}}],
+    /// "mavlink": {"vehicles": [{"system_id", "component_id", "mav_type", "armed", "mode",
+    /// "last_heartbeat_s", "carriers"}], "others": [...], "cameras": [{"key", "samples",
+    /// "bytes"}], "json_messages", "raw_frames", "unreadable", "listened_s"}}.
     #[arg(long)]
     json: bool,
 }
@@ -30,15 +45,46 @@ pub fn run(cmd: &VehiclesCmd) -> anyhow::Result<ExitCode> {
     if crate::cli::stop_after_checks() {
         return Ok(ExitCode::SUCCESS);
     }
-    let list = zenoh::list_vehicles(&cmd.zenoh.options(), Duration::from_secs_f64(cmd.timeout))?;
+    let opts = cmd.zenoh.options();
+    let timeout = Duration::from_secs_f64(cmd.timeout);
+    let window = Duration::from_secs_f64(cmd.timeout.max(MIN_MAVLINK_WINDOW_S));
+    // Both at once: the liveliness query and the MAVLink listening each take their time.
+    let (tether, mavlink) = std::thread::scope(|s| {
+        let listen = std::thread::Builder::new()
+            .name("tether-blueos-listen".into())
+            .spawn_scoped(s, || blueos::discover(&opts, window));
+        let tether = zenoh::list_vehicles(&opts, timeout);
+        let mavlink = match listen {
+            Ok(h) => h.join().unwrap_or_else(|_| {
+                Err(tether_transport::LinkError::Closed(
+                    "the BlueOS listening thread panicked",
+                ))
+            }),
+            Err(source) => Err(tether_transport::LinkError::Spawn {
+                thread: "tether-blueos-listen",
+                source,
+            }),
+        };
+        (tether, mavlink)
+    });
+    let tether = tether?;
+    let mavlink = mavlink?;
     if cmd.json {
-        println!("{}", serde_json::to_string_pretty(&list)?);
+        let doc = serde_json::json!({"tether": tether, "mavlink": mavlink});
+        println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(ExitCode::SUCCESS);
     }
+    let through = cmd.zenoh.connect.join(", ");
+    print_tether(&tether, &through);
+    print_mavlink(&mavlink, &through, cmd.zenoh.connect.first().map(String::as_str));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_tether(list: &[VehicleInfo], through: &str) {
     if list.is_empty() {
-        println!("no vehicle alive on {}", cmd.zenoh.connect.join(", "));
+        println!("no tether vehicle alive on {through}");
     }
-    for v in &list {
+    for v in list {
         match &v.status {
             Some(s) => println!(
                 "{:<16} {:<9} {:<8} t {:>9.1} s  commander {:<16} consoles {}  rejected {}",
@@ -53,5 +99,61 @@ pub fn run(cmd: &VehiclesCmd) -> anyhow::Result<ExitCode> {
             None => println!("{:<16} (alive, no status answer)", v.vehicle),
         }
     }
-    Ok(ExitCode::SUCCESS)
+}
+
+fn describe(n: &MavlinkNode) -> String {
+    format!(
+        "system {}/{} {} ({}) {} {}, {} heartbeats, last {:.1} s ago [{}]",
+        n.system_id,
+        n.component_id,
+        n.mav_type.trim_start_matches("MAV_TYPE_"),
+        n.autopilot.trim_start_matches("MAV_AUTOPILOT_"),
+        n.mode
+            .map_or_else(|| format!("mode {}", n.custom_mode), str::to_owned),
+        if n.armed { "armed" } else { "disarmed" },
+        n.heartbeats,
+        n.last_heartbeat_s,
+        n.carriers.join(", ")
+    )
+}
+
+fn print_mavlink(net: &BlueOsNetwork, through: &str, endpoint: Option<&str>) {
+    if net.vehicles.is_empty() {
+        println!(
+            "no MAVLink vehicle's heartbeat on mavlink/out or mavlink_raw/out through {through} in {:.1} s ({} JSON messages, {} raw frames)",
+            net.listened_s, net.json_messages, net.raw_frames
+        );
+    }
+    let router = endpoint
+        .and_then(|e| RouterEndpoint::parse(e).ok())
+        .map_or_else(|| "<endpoint>".to_owned(), |e| e.to_string());
+    for n in &net.vehicles {
+        let prefix = if n.carriers.contains(&"json") {
+            "blueos"
+        } else {
+            "blueos-raw"
+        };
+        println!(
+            "MAVLink vehicle {}  → --link {prefix}:{router}",
+            describe(n)
+        );
+    }
+    for n in &net.others {
+        println!("  also heard: {}", describe(n));
+    }
+    if net.unreadable > 0 {
+        println!(
+            "  {} JSON messages on mavlink/out did not read",
+            net.unreadable
+        );
+    }
+    for c in &net.cameras {
+        println!(
+            "camera {}: {} samples, {:.1} kB in {:.1} s (BlueOS camera manager, foxglove.CompressedVideo)",
+            c.key,
+            c.samples,
+            c.bytes as f64 / 1e3,
+            net.listened_s
+        );
+    }
 }

@@ -196,7 +196,7 @@ pub struct Mission {
     pub duration_s: f64,
     /// Vehicle file (resolved), None = embedded.
     pub vehicle: Option<PathBuf>,
-    /// Link (sim | zenoh:<id> | mavlink:<address>).
+    /// Link (sim | zenoh:<id> | mavlink:<address> | blueos[-raw]:<endpoint>).
     pub link: LinkSpec,
     /// Initial pose (radians).
     pub eta0: V6,

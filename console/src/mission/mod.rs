@@ -33,7 +33,9 @@ pub struct RunCmd {
     all: Option<PathBuf>,
     /// Override the mission's link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` (a
     /// vehicle or `tether sim --zenoh` on Zenoh: the run is then in real time) or
-    /// `mavlink:<address>` (an ArduSub vehicle or `tether sim --mavlink`, in real time).
+    /// `mavlink:<address>` (an ArduSub vehicle or `tether sim --mavlink`, in real time) or
+    /// `blueos:<zenoh-endpoint>` (a BlueOS vehicle's MAVLink over its Zenoh router, e.g.
+    /// `blueos:tcp/192.168.2.2:7447`; `blueos-raw:` for mavlink-server's raw frames).
     #[arg(long, value_name = "LINK")]
     link: Option<LinkSpec>,
     /// Save the run to this .rrd (with --all: a folder, one <mission>.rrd each).
@@ -173,7 +175,7 @@ fn run_one(
         return Ok(Outcome::Invalid(format!(
             "{}: this mission sets the current, the uncertainty or an outage; link {spec} is not a simulator{}",
             path.display(),
-            if matches!(spec, LinkSpec::Mavlink { .. }) {
+            if spec.is_mavlink() {
                 " (ArduSub SITL on tether's physics: give --sim-control 127.0.0.1:9003, +10 per instance)"
             } else {
                 ""

@@ -48,7 +48,9 @@ pub struct PilotCmd {
     /// The vehicle link: `sim` (the embedded simulator), `zenoh:<vehicle-id>` (a vehicle or
     /// `tether sim --zenoh` on Zenoh) or `mavlink:<address>` (an ArduSub vehicle or
     /// `tether sim --mavlink`: `mavlink:udpin:0.0.0.0:14550` as BlueOS sends to the topside,
-    /// `mavlink:udpout:HOST:PORT`, `mavlink:tcpout:HOST:PORT`).
+    /// `mavlink:udpout:HOST:PORT`, `mavlink:tcpout:HOST:PORT`) or `blueos:<zenoh-endpoint>`
+    /// (the same ground station over a BlueOS vehicle's Zenoh router and mavlink-server:
+    /// `blueos` alone is `blueos:tcp/192.168.2.2:7447`; `blueos-raw:` for its raw frames).
     #[arg(long, default_value = "sim", value_name = "LINK")]
     link: LinkSpec,
     /// Gamepad mapping (TOML; print the default with --print-mapping).

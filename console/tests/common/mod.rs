@@ -6,6 +6,9 @@ use std::process::{Command, Output};
 
 use serde_json::Value;
 
+pub mod blueos;
+pub mod mavsim;
+
 /// The `tether` binary under test.
 pub fn tether_cmd() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tether"))

@@ -367,14 +367,20 @@ impl Writer {
         self.system_id = id;
     }
 
-    /// The frame of `msg`.
-    pub(crate) fn encode(&mut self, msg: &MavMessage) -> Vec<u8> {
+    /// The header of the next message sent (its sequence number taken).
+    pub(crate) fn next_header(&mut self) -> MavHeader {
         let header = MavHeader {
             system_id: u32::from(self.system_id),
             component_id: self.component_id,
             sequence: self.sequence,
         };
         self.sequence = self.sequence.wrapping_add(1);
+        header
+    }
+
+    /// The frame of `msg`.
+    pub(crate) fn encode(&mut self, msg: &MavMessage) -> Vec<u8> {
+        let header = self.next_header();
         let mut buf = Vec::with_capacity(300);
         // Writing into a Vec cannot fail; a failure would be a bug in the message's encoding.
         if mavlink::write_versioned_msg_signed(

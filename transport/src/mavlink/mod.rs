@@ -1,16 +1,18 @@
 //! MAVLink (ArduSub dialect, `ardupilotmega`) on both sides: the console as a ground station
 //! of an ArduSub vehicle ([`MavlinkLink`]) and `tether sim --mavlink`, an ArduSub-like simulated
 //! BlueROV2 Heavy ([`serve_mavlink`]). ArduSub's conventions are in [`crate::ardusub`]; the protocol
-//! as tether speaks it is in `transport/MAVLINK.md`. rust-mavlink types stay in this module.
+//! as tether speaks it is in `transport/MAVLINK.md`. rust-mavlink types stay in this module and in
+//! [`crate::blueos`], which carries the same ground station over BlueOS's Zenoh topics.
 
-mod frame;
+pub(crate) mod carrier;
+pub(crate) mod frame;
 // ArduSub still speaks SET_MODE and REQUEST_DATA_STREAM (deprecated in the MAVLink XML since
 // 2015, and what QGroundControl, MAVProxy and pymavlink send to ArduPilot today).
 #[allow(deprecated)]
 mod gcs;
 #[allow(deprecated)]
 mod sim_vehicle;
-mod socket;
+pub(crate) mod socket;
 
 pub use frame::{RxCounters, SigningKey};
 pub use gcs::{MavlinkLink, MavlinkOptions};

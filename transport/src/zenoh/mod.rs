@@ -74,6 +74,14 @@ fn json_list(v: &[String]) -> String {
 /// token goes within seconds rather than the default 10 s. Crate-private: zenoh types never leave
 /// `transport` (a peer that wants its own session opens one with the zenoh crate).
 pub(crate) fn open_session(opts: &ZenohOptions) -> Result<zenoh::Session, LinkError> {
+    open_session_with(opts, &[])
+}
+
+/// [`open_session`] with `extra` configuration keys (json5 values) set last.
+pub(crate) fn open_session_with(
+    opts: &ZenohOptions,
+    extra: &[(&str, String)],
+) -> Result<zenoh::Session, LinkError> {
     let mut cfg = match &opts.config_file {
         Some(p) => zenoh::Config::from_file(p).map_err(|e| LinkError::Zenoh {
             what: "reading the zenoh configuration",
@@ -104,6 +112,9 @@ pub(crate) fn open_session(opts: &ZenohOptions) -> Result<zenoh::Session, LinkEr
     if opts.config_file.is_none() {
         set(&mut cfg, "transport/link/tx/lease", "2000".into())?;
         set(&mut cfg, "transport/link/tx/keep_alive", "4".into())?;
+    }
+    for (key, value) in extra {
+        set(&mut cfg, key, value.clone())?;
     }
     zenoh::open(cfg)
         .wait()

@@ -49,7 +49,7 @@ pub struct StepArgs {
     #[command(flatten)]
     record: RecordArgs,
     /// Run the steps on a real-time link instead of the lock-step plant: `zenoh:<vehicle-id>`
-    /// or `mavlink:<address>`.
+    /// `mavlink:<address>` or `blueos:<zenoh-endpoint>`.
     /// Each DoF is stepped from the vehicle's pose at the start (level attitude) and brought
     /// back for the same time before the next; the thesis controller of --controller flies it.
     #[arg(long, value_name = "LINK")]

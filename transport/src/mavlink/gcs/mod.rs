@@ -40,6 +40,8 @@ use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::{Vector3, Vector6};
 use tether_plant::{Eta, Params, Vector8};
 
+use super::carrier::{Carrier, SocketCarrier};
+use crate::blueos::JsonFault;
 use super::frame::{Parser, SigningKey, Writer};
 use super::sim_vehicle::{nu_from, param_name, quaternion_xyzw};
 use super::socket::{Address, Endpoint};
@@ -47,8 +49,8 @@ use crate::ardusub::{
     MotorMap, StickQuantizer, Sticks, SubMode, WrenchMixer, motor_out_of_pwm, pilot_sticks,
 };
 use crate::link::{
-    Capabilities, Command, Link, LinkClock, LinkError, LinkHealth, Setpoint, SimControl, Telemetry,
-    VehicleMode,
+    Capabilities, Command, Heard, HeardHeartbeat, Link, LinkClock, LinkError, LinkHealth,
+    Setpoint, SimControl, Telemetry, VehicleMode,
 };
 use station::Station;
 
@@ -128,6 +130,10 @@ struct Shared {
     /// The mode number of the last DO_SET_MODE sent (what an accepted COMMAND_ACK set).
     mode_asked: Option<u32>,
     last_seq: Option<u8>,
+    /// What was heard before (and besides) the vehicle: every sender's heartbeat.
+    heard: Heard,
+    /// Messages that did not read, by kind (BlueOS's JSON).
+    faults: Vec<(JsonFault, u64)>,
     /// Round-trip probes asked by [`MavlinkLink::command_round_trips`]: how many are left,
     /// the one in flight, the samples (s).
     probes_left: usize,
@@ -164,7 +170,36 @@ impl MavlinkLink {
         plant: &Params,
         timeout: Duration,
     ) -> Result<MavlinkLink, LinkError> {
-        let describe = format!("mavlink:{addr}");
+        // ~30 s of ArduSub's streams at the rates asked (≈ 250 datagrams/s over UDP): a
+        // ground station that stalls (a frozen process) reads what the vehicle said meanwhile,
+        // its failsafe's STATUSTEXT included, instead of dropping it.
+        let ep = Endpoint::open(addr, 8192)?;
+        let carrier = SocketCarrier::new(
+            ep,
+            Parser::new(opts.key.as_ref()),
+            Writer::new(opts.system_id, opts.component_id, opts.key.as_ref()),
+        );
+        MavlinkLink::start(
+            Box::new(carrier),
+            format!("mavlink:{addr}"),
+            opts,
+            plant,
+            timeout,
+            |link, waited_s, _| LinkError::NoVehicle { link, waited_s },
+        )
+    }
+
+    /// The ground station on `carrier` (named `describe`): starts its thread, waits up to
+    /// `timeout` for a vehicle's heartbeat and its first ATTITUDE; `silence` makes the error
+    /// when none came, from the link's name, the wait (s) and what was heard meanwhile.
+    pub(crate) fn start(
+        carrier: Box<dyn Carrier>,
+        describe: String,
+        opts: &MavlinkOptions,
+        plant: &Params,
+        timeout: Duration,
+        silence: impl Fn(String, f64, Heard) -> LinkError,
+    ) -> Result<MavlinkLink, LinkError> {
         let map = MotorMap::from_geometry(plant.t()).map_err(|e| LinkError::Invalid {
             what: "vehicle geometry",
             why: e.to_string(),
@@ -186,13 +221,9 @@ impl MavlinkLink {
             }
             None => None,
         };
-        // ~30 s of ArduSub's streams at the rates asked (≈ 250 datagrams/s over UDP): a
-        // ground station that stalls (a frozen process) reads what the vehicle said meanwhile,
-        // its failsafe's STATUSTEXT included, instead of dropping it.
-        let ep = Endpoint::open(addr, 8192)?;
         let shared: Arc<(Mutex<Shared>, Condvar)> = Arc::default();
         let stop = Arc::new(AtomicBool::new(false));
-        let mut station = Station::new(ep, opts, shared.clone(), map, mixer);
+        let mut station = Station::new(carrier, opts, shared.clone(), map, mixer);
         let st = stop.clone();
         let thread = std::thread::Builder::new()
             .name("tether-mav-gcs".into())
@@ -219,9 +250,9 @@ impl MavlinkLink {
             outage_until: None,
         };
         let t0 = Instant::now();
-        let no_vehicle = |link: &MavlinkLink| LinkError::NoVehicle {
-            link: link.describe.clone(),
-            waited_s: timeout.as_secs_f64(),
+        let no_vehicle = |link: &MavlinkLink| {
+            let heard = lock(&link.shared.0).heard.clone();
+            silence(link.describe.clone(), timeout.as_secs_f64(), heard)
         };
         if !link.wait(timeout, |s| s.vehicle.is_some()) {
             return Err(no_vehicle(&link));
@@ -298,6 +329,18 @@ impl MavlinkLink {
             std::thread::sleep(Duration::from_micros(200));
         }
         std::mem::take(&mut lock(&self.shared.0).probe_samples)
+    }
+
+    /// The messages from the vehicle's side that did not read, by kind (over BlueOS's JSON
+    /// topics; empty over a socket, whose bad frames are counted in [`LinkHealth::malformed`]).
+    pub fn unreadable(&self) -> Vec<(JsonFault, u64)> {
+        lock(&self.shared.0).faults.clone()
+    }
+
+    /// Every sender whose heartbeat this ground station heard (the vehicle, mavlink-server,
+    /// other ground stations).
+    pub fn heard(&self) -> Heard {
+        lock(&self.shared.0).heard.clone()
     }
 
     /// The vehicle's mode and arming state from its newest HEARTBEAT.

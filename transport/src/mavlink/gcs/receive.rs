@@ -15,7 +15,9 @@ impl Station {
         let (m, cv) = &*shared;
         let mut g = lock(m);
         g.count_sequence(h);
+        g.heard.messages += 1;
         if let MavMessage::HEARTBEAT(hb) = &msg {
+            g.note_sender(h, hb);
             if g.on_heartbeat(h, hb, now) {
                 cv.notify_all();
             }
@@ -63,7 +65,7 @@ impl Station {
             MavMessage::STATUSTEXT(s) => g.on_statustext(&s, now),
             MavMessage::COMMAND_ACK(a) => self.on_command_ack(&mut g, &a, now),
             MavMessage::TIMESYNC(ts)
-                if ts.tc1 != 0 && ts.target_system == self.writer.system_id() =>
+                if ts.tc1 != 0 && ts.target_system == self.carrier.system_id() =>
             {
                 let now_ns = self.started.elapsed().as_nanos() as i64;
                 let rtt = (now_ns - ts.ts1) as f64 * 1e-9;
@@ -107,6 +109,28 @@ impl Shared {
                 }
             }
             self.last_seq = Some(h.sequence);
+        }
+    }
+
+    /// Every sender's first HEARTBEAT is noted; another ground station's is told: the vehicle
+    /// takes MANUAL_CONTROL from every station of its MAV_GCS_SYSID, so two pilots on one
+    /// vehicle command it in turn, as QGroundControl and Cockpit do on BlueOS today.
+    fn note_sender(&mut self, h: &mavlink::MavHeader, hb: &apm::HEARTBEAT_DATA) {
+        let Ok(system_id) = u8::try_from(h.system_id) else {
+            return;
+        };
+        let known = self.heard.heartbeats.len();
+        self.heard.note(HeardHeartbeat {
+            system_id,
+            component_id: h.component_id,
+            mav_type: format!("{:?}", hb.mavtype),
+            autopilot: hb.autopilot != apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+        });
+        if self.heard.heartbeats.len() > known && hb.mavtype == apm::MavType::MAV_TYPE_GCS {
+            self.notices.push(format!(
+                "another ground station (system {system_id}, component {}) is on this vehicle: it sees the same telemetry, and the vehicle takes piloting from both",
+                h.component_id
+            ));
         }
     }
 

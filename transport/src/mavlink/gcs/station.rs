@@ -6,9 +6,8 @@ use super::*;
 
 /// The ground station's thread state.
 pub(super) struct Station {
-    pub(super) ep: Endpoint,
-    pub(super) parser: Parser,
-    pub(super) writer: Writer,
+    /// What carries the messages: a socket, or BlueOS's Zenoh topics.
+    pub(super) carrier: Box<dyn Carrier>,
     pub(super) shared: Arc<(Mutex<Shared>, Condvar)>,
     pub(super) map: MotorMap,
     pub(super) mixer: WrenchMixer,
@@ -36,18 +35,16 @@ pub(super) struct Station {
 }
 
 impl Station {
-    /// A station on endpoint `ep` with `opts`' identity, key and rates; nothing sent yet.
+    /// A station on `carrier` with `opts`' rates; nothing sent yet.
     pub(super) fn new(
-        ep: Endpoint,
+        carrier: Box<dyn Carrier>,
         opts: &MavlinkOptions,
         shared: Arc<(Mutex<Shared>, Condvar)>,
         map: MotorMap,
         mixer: WrenchMixer,
     ) -> Station {
         Station {
-            ep,
-            parser: Parser::new(opts.key.as_ref()),
-            writer: Writer::new(opts.system_id, opts.component_id, opts.key.as_ref()),
+            carrier,
             shared,
             map,
             mixer,
@@ -86,27 +83,25 @@ impl Station {
                 .min(self.next_timesync)
                 .min(now + Duration::from_millis(if probing { 1 } else { 20 }));
             let wait = due.saturating_duration_since(Instant::now());
-            if let Some(first) = self.ep.recv(wait) {
-                let mut reads = vec![first];
-                while let Some(r) = self.ep.try_recv() {
-                    reads.push(r);
-                }
-                for r in reads {
-                    frames.clear();
-                    self.parser.push(r.peer, &r.bytes, r.stream, &mut frames);
-                    for f in frames.drain(..) {
-                        if f.signed && !self.signing && !self.told_signed {
-                            self.told_signed = true;
-                            lock(&self.shared.0).notices.push(
-                                "the vehicle signs its frames and ignores unsigned commands: give --mavlink-key".into(),
-                            );
-                        }
-                        self.handle(&f.header, f.msg);
+            frames.clear();
+            if self.carrier.recv(wait, &mut frames) {
+                for f in frames.drain(..) {
+                    if f.signed && !self.signing && !self.told_signed {
+                        self.told_signed = true;
+                        lock(&self.shared.0).notices.push(
+                            "the vehicle signs its frames and ignores unsigned commands: give --mavlink-key".into(),
+                        );
                     }
+                    self.handle(&f.header, f.msg);
                 }
+                let told = self.carrier.notices();
+                let dropped = self.carrier.dropped();
                 let mut g = lock(&self.shared.0);
-                let c = self.parser.counters();
-                g.malformed = c.dropped();
+                if g.malformed != dropped {
+                    g.malformed = dropped;
+                    g.faults = self.carrier.faults();
+                }
+                g.notices.extend(told);
             }
         }
         // Leaving: disarm if the console's last word was disarmed and the vehicle is armed.
@@ -117,8 +112,7 @@ impl Station {
     }
 
     pub(super) fn send(&mut self, msg: &MavMessage) {
-        let b = self.writer.encode(msg);
-        self.ep.send_all(&b);
+        self.carrier.send(msg);
     }
 
     pub(super) fn target(&self) -> Option<Seen> {
@@ -269,7 +263,7 @@ impl Station {
                 self.last_arm_try = Some(now);
                 self.arm_unanswered += 1;
                 if self.arm_unanswered == 4 {
-                    let me = self.writer.system_id();
+                    let me = self.carrier.system_id();
                     lock(&self.shared.0).notices.push(format!(
                         "the vehicle does not answer arming (3 tries): is its MAV_GCS_SYSID {me} (--mavlink-sysid), and signing (--mavlink-key) the same?"
                     ));

@@ -106,6 +106,14 @@ pub struct MavSimStats {
     pub failsafes: u64,
     /// Button presses acted on (ArduSub's default layout).
     pub button_presses: u64,
+    /// Times the vehicle armed.
+    pub arms: u64,
+    /// Times it disarmed (a command, a button or a failsafe).
+    pub disarms: u64,
+    /// Times it entered ALT_HOLD.
+    pub alt_hold_entries: u64,
+    /// The largest forward (surge) stick applied while armed, MANUAL_CONTROL x (−1000..1000).
+    pub max_surge_stick: i16,
 }
 
 const COMPONENT_AUTOPILOT: u8 = 1;
@@ -554,6 +562,7 @@ impl Sub<'_> {
 
     fn disarm(&mut self, why: &str) {
         self.armed = false;
+        self.stats.disarms += 1;
         self.rc = [1500; 6];
         let m = self.measurement();
         // Disarm is accepted from every mode (`modes::transition`, tested there).
@@ -581,6 +590,9 @@ impl Sub<'_> {
         }
         if mode != self.mode {
             (self.log)(&format!("mode {} → {}", self.mode.name(), mode.name()));
+            if mode == SubMode::AltHold {
+                self.stats.alt_hold_entries += 1;
+            }
         }
         self.mode = mode;
         Ok(())
@@ -608,6 +620,7 @@ impl Sub<'_> {
             return Err(e);
         }
         self.status(apm::MavSeverity::MAV_SEVERITY_INFO, "Arming motors");
+        self.stats.arms += 1;
         Ok(())
     }
 

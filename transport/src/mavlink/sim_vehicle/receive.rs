@@ -116,6 +116,9 @@ impl Sub<'_> {
         }
         self.rc = self.js.rc_channels(&st, self.gain);
         self.stats.manual_control += 1;
+        if self.armed {
+            self.stats.max_surge_stick = self.stats.max_surge_stick.max(mc.x);
+        }
         self.last_pilot_s = t;
         self.pilot_failsafe = false;
         self.gcs_contact();
