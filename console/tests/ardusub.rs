@@ -6,136 +6,13 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use common::sitl::{Sitl, at, sitl_binary};
 use common::{Proc, temp_dir, tether};
 use serde_json::Value;
-
-/// The SITL binary, or None (and the test says it is skipped; under `CI=true` it fails).
-fn sitl_binary(test: &str) -> Option<PathBuf> {
-    let p = std::env::var_os("TETHER_ARDUSUB_SITL")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/ardusub/ardusub")
-        });
-    if p.is_file() {
-        Some(p)
-    } else {
-        common::skip_unless_ci(&format!(
-            "{test}: no ArduSub SITL binary at {} (set TETHER_ARDUSUB_SITL)",
-            p.display()
-        ));
-        None
-    }
-}
-
-/// ArduSub SITL instance `n` (MAVLink TCP 5760 + 10n, JSON 9002 + 10n) with tether's plant as
-/// its physics; both stopped by their process groups on drop.
-struct Sitl {
-    physics: Proc,
-    firmware: Proc,
-    trace: PathBuf,
-    dir: PathBuf,
-    port: u16,
-}
-
-impl Sitl {
-    fn start(bin: &Path, tag: &str, instance: u16, speedup: u32, eta0: &str) -> Sitl {
-        Sitl::start_with(bin, tag, instance, speedup, eta0, &[], &[], &[])
-    }
-
-    /// With extra parameter lines (`NAME VALUE`) after ArduPilot's sub-6dof defaults, extra
-    /// arguments of the firmware and of `tether sim --ardupilot-json`.
-    #[allow(clippy::too_many_arguments)]
-    fn start_with(
-        bin: &Path,
-        tag: &str,
-        instance: u16,
-        speedup: u32,
-        eta0: &str,
-        params: &[&str],
-        firmware_args: &[&str],
-        physics_args: &[&str],
-    ) -> Sitl {
-        let dir = temp_dir(tag);
-        let trace = dir.join("trace.csv");
-        let physics = Proc::spawn(
-            Command::new(env!("CARGO_BIN_EXE_tether"))
-                .args([
-                    "sim",
-                    "--ardupilot-json",
-                    "--instance",
-                    &instance.to_string(),
-                ])
-                .args(["--eta0", eta0, "--trace"])
-                .arg(&trace)
-                .args(["--trace-every", "12"])
-                .args(physics_args)
-                .stdout(Stdio::null())
-                .stderr(std::fs::File::create(dir.join("physics.log")).unwrap()),
-            &format!("tether sim --ardupilot-json ({tag})"),
-        );
-        let mut parm = bin.with_file_name("sub-6dof.parm").display().to_string();
-        if !params.is_empty() {
-            let extra = dir.join("extra.parm");
-            std::fs::write(&extra, params.join("\n") + "\n").unwrap();
-            parm = format!("{parm},{}", extra.display());
-        }
-        let firmware = Proc::spawn(
-            Command::new(bin)
-                .current_dir(&dir)
-                .args(["--model", "JSON", "--speedup", &speedup.to_string()])
-                .args(["-I", &instance.to_string(), "-w"])
-                .args(["--home", "33.810313,-118.393867,0,185", "--defaults"])
-                .arg(&parm)
-                .arg("--sim-address=127.0.0.1")
-                .args(firmware_args)
-                .stdout(std::fs::File::create(dir.join("sitl.log")).unwrap())
-                .stderr(Stdio::null()),
-            &format!("ardusub SITL ({tag})"),
-        );
-        // SITL listens on its MAVLink port before it boots.
-        let port = 5760 + 10 * instance;
-        let deadline = Instant::now() + Duration::from_secs(20);
-        while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-            assert!(Instant::now() < deadline, "SITL never listened on {port}");
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        Sitl {
-            physics,
-            firmware,
-            trace,
-            dir,
-            port,
-        }
-    }
-
-    /// The plant's truth so far: (t, row by column name).
-    fn trace(&self) -> Vec<std::collections::BTreeMap<String, f64>> {
-        let text = std::fs::read_to_string(&self.trace).unwrap_or_default();
-        let mut lines = text.lines();
-        let Some(head) = lines.next() else {
-            return Vec::new();
-        };
-        let head: Vec<&str> = head.split(',').collect();
-        lines
-            .filter_map(|l| {
-                let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
-                (v.len() == head.len()).then(|| head.iter().map(|h| h.to_string()).zip(v).collect())
-            })
-            .collect()
-    }
-}
-
-fn at(
-    trace: &[std::collections::BTreeMap<String, f64>],
-    t: f64,
-) -> &std::collections::BTreeMap<String, f64> {
-    let i = trace.partition_point(|r| r["t_s"] < t).min(trace.len() - 1);
-    &trace[i]
-}
 
 /// `tether pilot --headless` on `link` (its recording at `rrd`), armed by a script at 0.1 s
 /// with the heave stick at 25 % from 0.5 s (ArduSub at gain 0.5: 1550 µs on channels 5..8).
@@ -831,62 +708,10 @@ fn the_consoles_depth_hold_is_ardusubs_own_alt_hold_on_the_firmware() {
     let Some(bin) = sitl_binary(test) else {
         return;
     };
-    // Down at half stick from the surface, then the console's depth hold at 10 s: ArduSub's own
-    // ALT_HOLD (the console asks for it and sends the sticks), a quarter stick of surge for
-    // 6 s from 14 s. Through tether's depth hold via MANUAL the heading wandered 50° in such a
-    // surge (the thesis vehicle is directionally unstable); ArduSub's ALT_HOLD holds it.
+    // Through tether's depth hold via MANUAL the heading wandered 50° in such a surge (the
+    // thesis vehicle is directionally unstable); ArduSub's ALT_HOLD holds it.
     let sitl = Sitl::start(&bin, "sitl-vehicle-althold", 10, 1, "0,0,0,0,0,0");
-    let text = "name = \"sitl-vehicle-althold\"\ncontroller = \"sliding-mode\"\nseed = 1\n\
-         duration_s = 24.0\n\n\
-         [[step]]\nat_s = 0.0\nmode = \"manual\"\nmanual = [0.0, 0.0, 0.5, 0.0, 0.0, 0.0]\n\n\
-         [[step]]\nat_s = 10.0\nmode = \"depth-hold\"\nmanual = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n\n\
-         [[step]]\nat_s = 14.0\nmanual = [0.25, 0.0, 0.0, 0.0, 0.0, 0.0]\n\n\
-         [[step]]\nat_s = 20.0\nmanual = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n\n\
-         [[expect]]\nat_s = 24.0\narmed = true\nmode = \"depth-hold\"\n";
-    let report = run_mission(&sitl, "sitl-vehicle-althold-mission", text, &[]);
-    let events = report["events"].to_string();
-    assert!(
-        events.contains("flown by the vehicle: ALT_HOLD"),
-        "{events}"
-    );
-    assert!(
-        events.contains("vehicle ALT_HOLD"),
-        "the vehicle took it: {events}"
-    );
-    // The truth during the surge: the plant moved forward, its heading and depth held.
-    let trace = sitl.trace();
-    let t_surge = trace
-        .iter()
-        .find(|r| r["pwm1"] != 1500.0 && r["t_s"] > 1.0 && r["u"] > 0.2)
-        .map(|r| r["t_s"])
-        .expect("a surge in the trace");
-    let during: Vec<_> = trace
-        .iter()
-        .filter(|r| r["t_s"] >= t_surge && r["t_s"] <= t_surge + 6.0)
-        .collect();
-    assert!(during.len() > 500, "{} rows at 100 Hz", during.len());
-    let (psi0, z0) = (during[0]["yaw"], during[0]["z"]);
-    let heading = during
-        .iter()
-        .map(|r| tether_plant::kinematics::wrap_angle(r["yaw"] - psi0).abs())
-        .fold(0.0, f64::max)
-        .to_degrees();
-    let depth = during
-        .iter()
-        .map(|r| (r["z"] - z0).abs())
-        .fold(0.0, f64::max);
-    let speed = during.iter().map(|r| r["u"]).fold(0.0, f64::max);
-    eprintln!(
-        "ArduSub ALT_HOLD under the console's depth hold, 6 s of surge: heading {heading:.2}°, \
-         depth {depth:.3} m, up to {speed:.2} m/s"
-    );
-    assert!(speed > 0.3, "it surged: {speed} m/s");
-    assert!(
-        heading < 4.0,
-        "heading wandered {heading:.2}° (measured 1.06°)"
-    );
-    assert!(
-        depth < 0.12,
-        "depth wandered {depth:.3} m (measured 0.056 m)"
-    );
+    let link = format!("mavlink:tcpout:127.0.0.1:{}", sitl.port);
+    let held = common::sitl::consoles_depth_hold_in_a_surge(&sitl, &link, "sitl-vehicle-althold");
+    held.assert_held();
 }

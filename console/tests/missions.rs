@@ -368,10 +368,9 @@ fn a_malformed_mission_exits_2_naming_file_line_and_key() {
         "serial:/dev/ttyUSB0",
     ]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&out.stderr)
-            .contains("expected sim, zenoh:<vehicle-id>, mavlink:<address> or blueos[-raw]:<zenoh-endpoint>")
-    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains(
+        "expected sim, zenoh:<vehicle-id>, mavlink:<address> or blueos[-raw]:<zenoh-endpoint>"
+    ));
 }
 
 #[test]

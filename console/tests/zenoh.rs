@@ -30,7 +30,10 @@ fn vehicles(connect: &str, extra: &[&str]) -> Vec<Value> {
         "1",
     ];
     args.extend_from_slice(extra);
-    ok_json(&tether(&args))["tether"].as_array().unwrap().clone()
+    ok_json(&tether(&args))["tether"]
+        .as_array()
+        .unwrap()
+        .clone()
 }
 
 /// `tether sim --zenoh --vehicle-id ID` with `args`, once `tether vehicles` through `seen_via`

@@ -75,6 +75,16 @@ impl Command {
         vehicle_mode: None,
     };
 
+    /// Nothing asked of the vehicle beyond holding still: the setpoint all zeros, open loop,
+    /// no button down (armed or not).
+    pub fn is_idle(&self) -> bool {
+        let zero = match &self.setpoint {
+            Setpoint::Thrusters(u) => u.iter().all(|x| *x == 0.0),
+            Setpoint::Wrench(w) => w.iter().all(|x| *x == 0.0),
+        };
+        zero && self.buttons == 0 && !self.closed_loop
+    }
+
     /// Thruster commands u (T1..T8, −1..1).
     pub fn thrusters(armed: bool, u: Vector8) -> Command {
         Command {
@@ -290,9 +300,17 @@ impl fmt::Display for Heard {
             return f.write_str("nothing at all arrived");
         }
         if self.heartbeats.is_empty() {
-            return write!(f, "{} messages arrived, none of them a HEARTBEAT", self.messages);
+            return write!(
+                f,
+                "{} messages arrived, none of them a HEARTBEAT",
+                self.messages
+            );
         }
-        write!(f, "{} messages arrived; heartbeats only from", self.messages)?;
+        write!(
+            f,
+            "{} messages arrived; heartbeats only from",
+            self.messages
+        )?;
         for (i, h) in self.heartbeats.iter().enumerate() {
             let sep = if i == 0 { " " } else { ", " };
             write!(f, "{sep}{}/{} {}", h.system_id, h.component_id, h.mav_type)?;

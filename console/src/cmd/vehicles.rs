@@ -55,11 +55,9 @@ pub fn run(cmd: &VehiclesCmd) -> anyhow::Result<ExitCode> {
             .spawn_scoped(s, || blueos::discover(&opts, window));
         let tether = zenoh::list_vehicles(&opts, timeout);
         let mavlink = match listen {
-            Ok(h) => h.join().unwrap_or_else(|_| {
-                Err(tether_transport::LinkError::Closed(
-                    "the BlueOS listening thread panicked",
-                ))
-            }),
+            Ok(h) => h.join().unwrap_or(Err(tether_transport::LinkError::Closed(
+                "the BlueOS listening thread panicked",
+            ))),
             Err(source) => Err(tether_transport::LinkError::Spawn {
                 thread: "tether-blueos-listen",
                 source,
@@ -76,7 +74,11 @@ pub fn run(cmd: &VehiclesCmd) -> anyhow::Result<ExitCode> {
     }
     let through = cmd.zenoh.connect.join(", ");
     print_tether(&tether, &through);
-    print_mavlink(&mavlink, &through, cmd.zenoh.connect.first().map(String::as_str));
+    print_mavlink(
+        &mavlink,
+        &through,
+        cmd.zenoh.connect.first().map(String::as_str),
+    );
     Ok(ExitCode::SUCCESS)
 }
 

@@ -88,7 +88,11 @@ impl MavlinkServer {
         let proc = Proc::spawn(
             Command::new(bin)
                 .current_dir(&dir)
-                .args([vehicle_endpoint, "zenoh://127.0.0.1:0", "zenohraw://127.0.0.1:0"])
+                .args([
+                    vehicle_endpoint,
+                    "zenoh://127.0.0.1:0",
+                    "zenohraw://127.0.0.1:0",
+                ])
                 .args(["--web-server", &format!("127.0.0.1:{web}")])
                 .arg("--log-path")
                 .arg(dir.join("logs"))

@@ -65,7 +65,6 @@ impl MavSim {
     }
 }
 
-
 /// `tether run MISSION --link LINK --json` plus `extra`: its JSON report, asserted passed.
 pub fn passing_mission(link: &str, mission: &Path, extra: &[&str]) -> Value {
     let mut args = vec!["run", mission.to_str().unwrap(), "--link", link, "--json"];

@@ -8,6 +8,7 @@ use serde_json::Value;
 
 pub mod blueos;
 pub mod mavsim;
+pub mod sitl;
 
 /// The `tether` binary under test.
 pub fn tether_cmd() -> Command {

@@ -19,14 +19,14 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
-use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavlinkVersion;
+use mavlink::dialects::ardupilotmega::MavMessage;
 use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::Locality;
 
-use super::json::{self, JsonFault};
 use super::Encoding;
+use super::json::{self, JsonFault};
 use crate::link::LinkError;
 use crate::mavlink::carrier::Carrier;
 use crate::mavlink::frame::{Parser, Received, Writer};

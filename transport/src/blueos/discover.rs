@@ -34,7 +34,7 @@ pub struct MavlinkNode {
     pub custom_mode: u32,
     /// ArduSub's name of that mode (a submarine on ArduPilot), else None.
     pub mode: Option<&'static str>,
-    /// Heartbeats heard in the window.
+    /// Heartbeats heard in the window (one per sequence number, whichever topic carried it).
     pub heartbeats: u64,
     /// How long before the end of the window its last heartbeat came, s.
     pub last_heartbeat_s: f64,
@@ -81,7 +81,8 @@ pub struct BlueOsNetwork {
 
 #[derive(Debug, Default)]
 struct Tally {
-    nodes: BTreeMap<(u8, u8), (MavlinkNode, Instant)>,
+    /// Each sender, when it was last heard and the sequence number of its last heartbeat.
+    nodes: BTreeMap<(u8, u8), (MavlinkNode, Instant, Option<u8>)>,
     json_messages: u64,
     raw_frames: u64,
     unreadable: u64,
@@ -117,6 +118,7 @@ impl Tally {
                         carriers: Vec::new(),
                     },
                     now,
+                    None,
                 )
             });
         let n = &mut e.0;
@@ -127,11 +129,16 @@ impl Tally {
         n.mode = ardusub
             .then(|| SubMode::from_number(hb.custom_mode).map(SubMode::name))
             .flatten();
-        n.heartbeats += 1;
+        // The same heartbeat on both topics counts once.
+        if e.2 != Some(h.sequence) {
+            n.heartbeats += 1;
+        }
         if !n.carriers.contains(&via) {
             n.carriers.push(via);
+            n.carriers.sort_unstable();
         }
         e.1 = now;
+        e.2 = Some(h.sequence);
     }
 }
 
@@ -211,7 +218,7 @@ pub fn discover(opts: &ZenohOptions, window: Duration) -> Result<BlueOsNetwork, 
     let (vehicles, others): (Vec<_>, Vec<_>) = g
         .nodes
         .into_values()
-        .map(|(mut n, at)| {
+        .map(|(mut n, at, _)| {
             n.last_heartbeat_s = end.duration_since(at).as_secs_f64();
             n
         })

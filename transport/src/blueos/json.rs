@@ -69,7 +69,10 @@ impl fmt::Display for JsonFault {
             JsonFault::BadHeader { field } => write!(f, "a header without a valid `{field}`"),
             JsonFault::NoType => f.write_str("a message without a string `type`"),
             JsonFault::UnknownType { message } => {
-                write!(f, "{message}: a message type ArduSub's dialect does not have")
+                write!(
+                    f,
+                    "{message}: a message type ArduSub's dialect does not have"
+                )
             }
             JsonFault::MissingField { message, field } => {
                 write!(f, "{message} without its field `{field}`")
@@ -79,7 +82,10 @@ impl fmt::Display for JsonFault {
                 "{message}.{field} is null (a NaN as mavlink-server writes it; the message is dropped)"
             ),
             JsonFault::BadField { message, field } => {
-                write!(f, "{message}.{field} has a value of the wrong type or range")
+                write!(
+                    f,
+                    "{message}.{field} has a value of the wrong type or range"
+                )
             }
             JsonFault::Unreadable { message } => {
                 write!(f, "{message} with several unreadable fields")
@@ -137,7 +143,11 @@ fn diagnose(bytes: &[u8]) -> JsonFault {
         ("component_id", 255),
         ("sequence", 255),
     ] {
-        if header.get(field).and_then(Value::as_u64).is_none_or(|n| n > max) {
+        if header
+            .get(field)
+            .and_then(Value::as_u64)
+            .is_none_or(|n| n > max)
+        {
             return JsonFault::BadHeader { field };
         }
     }
@@ -271,12 +281,23 @@ mod tests {
         );
         let m = &v["message"];
         assert_eq!(m["type"], "COMMAND_LONG");
-        assert_eq!(m["command"], serde_json::json!({"type": "MAV_CMD_COMPONENT_ARM_DISARM"}));
-        for f in ["param1", "param2", "param3", "param4", "param5", "param6", "param7"] {
+        assert_eq!(
+            m["command"],
+            serde_json::json!({"type": "MAV_CMD_COMPONENT_ARM_DISARM"})
+        );
+        for f in [
+            "param1", "param2", "param3", "param4", "param5", "param6", "param7",
+        ] {
             assert!(m[f].is_number(), "{f}: {m}");
         }
-        assert_eq!((m["param1"].as_f64(), m["param7"].as_f64()), (Some(1.0), Some(3.5)));
-        assert_eq!((m["target_system"].as_u64(), m["confirmation"].as_u64()), (Some(1), Some(0)));
+        assert_eq!(
+            (m["param1"].as_f64(), m["param7"].as_f64()),
+            (Some(1.0), Some(3.5))
+        );
+        assert_eq!(
+            (m["target_system"].as_u64(), m["confirmation"].as_u64()),
+            (Some(1), Some(0))
+        );
         // A MANUAL_CONTROL's empty bitmask is "", its sticks plain numbers.
         let mc = MavMessage::MANUAL_CONTROL(apm::MANUAL_CONTROL_DATA {
             x: -1000,
@@ -285,7 +306,10 @@ mod tests {
             ..Default::default()
         });
         let v: Value = serde_json::from_slice(&encode(header, &mc)).unwrap();
-        assert_eq!((v["message"]["x"].as_i64(), v["message"]["z"].as_i64()), (Some(-1000), Some(500)));
+        assert_eq!(
+            (v["message"]["x"].as_i64(), v["message"]["z"].as_i64()),
+            (Some(-1000), Some(500))
+        );
         let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
             base_mode: apm::MavModeFlag::empty(),
             ..Default::default()
@@ -303,7 +327,10 @@ mod tests {
     fn unreadable_messages_name_their_kind_type_and_field() {
         let cases: [(&str, JsonFault); 9] = [
             ("{not json", JsonFault::NotJson),
-            (r#"{"message": {"type": "HEARTBEAT"}}"#, JsonFault::NoEnvelope),
+            (
+                r#"{"message": {"type": "HEARTBEAT"}}"#,
+                JsonFault::NoEnvelope,
+            ),
             (
                 r#"{"header": {"system_id": 1, "component_id": 1}, "message": {"type": "HEARTBEAT"}}"#,
                 JsonFault::BadHeader { field: "sequence" },

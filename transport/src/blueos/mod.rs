@@ -181,10 +181,18 @@ pub(crate) fn open_router_session(
             link: link.to_owned(),
             endpoint: endpoint.to_string(),
             waited_s: (t0.elapsed().as_secs_f64() * 10.0).round() / 10.0,
-            why,
+            why: without_source_location(&why).to_owned(),
         },
         other => other,
     })
+}
+
+/// zenoh's message without the source location it ends with (`… Timeout! at /…/orchestrator.rs:388.`).
+fn without_source_location(why: &str) -> &str {
+    match why.rfind(" at ") {
+        Some(i) if why[i..].contains(".rs:") => why[..i].trim_end_matches('.'),
+        _ => why,
+    }
 }
 
 /// Where to look when no vehicle's heartbeat came, from what did.
@@ -265,10 +273,7 @@ mod tests {
         ] {
             assert_eq!(RouterEndpoint::parse(given).unwrap().as_str(), parsed);
         }
-        assert_eq!(
-            RouterEndpoint::default().as_str(),
-            "tcp/192.168.2.2:7447"
-        );
+        assert_eq!(RouterEndpoint::default().as_str(), "tcp/192.168.2.2:7447");
         for (given, e) in [
             ("quic/1.2.3.4:7447", "protocol \"quic\""),
             ("tcp/:7447", "no host"),
@@ -327,6 +332,13 @@ mod tests {
         assert!((0.7..2.5).contains(&waited), "{waited} s");
         assert!((0.7..2.5).contains(waited_s), "{e}");
         let text = e.to_string();
-        assert!(text.contains(&format!("no Zenoh router answered at tcp/127.0.0.1:{port}")), "{text}");
+        assert!(
+            text.contains(&format!("no Zenoh router answered at tcp/127.0.0.1:{port}")),
+            "{text}"
+        );
+        assert!(
+            !text.contains(".rs:"),
+            "zenoh's source location left in: {text}"
+        );
     }
 }

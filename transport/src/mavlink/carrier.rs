@@ -9,8 +9,8 @@ use std::time::Duration;
 use mavlink::dialects::ardupilotmega::MavMessage;
 
 use super::frame::{Parser, Received, Writer};
-use crate::blueos::JsonFault;
 use super::socket::Endpoint;
+use crate::blueos::JsonFault;
 
 /// Where the ground station's messages go and the vehicle's come from.
 pub(crate) trait Carrier: Send {
@@ -60,7 +60,8 @@ impl Carrier for SocketCarrier {
         let Some(first) = self.ep.recv(timeout) else {
             return false;
         };
-        self.parser.push(first.peer, &first.bytes, first.stream, out);
+        self.parser
+            .push(first.peer, &first.bytes, first.stream, out);
         while let Some(r) = self.ep.try_recv() {
             self.parser.push(r.peer, &r.bytes, r.stream, out);
         }

@@ -21,6 +21,12 @@
 //!   Sticks stay neutral until the vehicle is armed. When the console stops commanding (no
 //!   `send` for 0.5 s) the link stops sending MANUAL_CONTROL, so the vehicle's own
 //!   pilot-input failsafe acts.
+//! - Other ground stations: a GCS heartbeat from another station (QGroundControl on UDP, a
+//!   second console on BlueOS's Zenoh) is told once; while the vehicle is armed and this
+//!   console does not command it armed (nor presses a button), it sends no MANUAL_CONTROL, so
+//!   its neutral sticks never mix with the other pilot's.
+//! - Carriers: the same station runs over a socket ([`MavlinkLink::connect`]) or over BlueOS's
+//!   Zenoh topics (`crate::blueos::connect`), through [`Carrier`].
 //! - Telemetry: one [`Telemetry`] per ATTITUDE (attitude and body rates), with the position of
 //!   LOCAL_POSITION_NED when the vehicle has one (else the depth of GLOBAL_POSITION_INT), the
 //!   thruster commands of SERVO_OUTPUT_RAW through the motor map, the arming state of
@@ -41,16 +47,16 @@ use nalgebra::{Vector3, Vector6};
 use tether_plant::{Eta, Params, Vector8};
 
 use super::carrier::{Carrier, SocketCarrier};
-use crate::blueos::JsonFault;
 use super::frame::{Parser, SigningKey, Writer};
 use super::sim_vehicle::{nu_from, param_name, quaternion_xyzw};
 use super::socket::{Address, Endpoint};
 use crate::ardusub::{
     MotorMap, StickQuantizer, Sticks, SubMode, WrenchMixer, motor_out_of_pwm, pilot_sticks,
 };
+use crate::blueos::JsonFault;
 use crate::link::{
-    Capabilities, Command, Heard, HeardHeartbeat, Link, LinkClock, LinkError, LinkHealth,
-    Setpoint, SimControl, Telemetry, VehicleMode,
+    Capabilities, Command, Heard, HeardHeartbeat, Link, LinkClock, LinkError, LinkHealth, Setpoint,
+    SimControl, Telemetry, VehicleMode,
 };
 use station::Station;
 
@@ -134,6 +140,11 @@ struct Shared {
     heard: Heard,
     /// Messages that did not read, by kind (BlueOS's JSON).
     faults: Vec<(JsonFault, u64)>,
+    /// Another ground station's heartbeat was heard: the vehicle may be flown from there.
+    other_station: bool,
+    /// The vehicle armed while this console did not command it armed, with another station
+    /// on it: that station flies it.
+    armed_elsewhere: bool,
     /// Round-trip probes asked by [`MavlinkLink::command_round_trips`]: how many are left,
     /// the one in flight, the samples (s).
     probes_left: usize,

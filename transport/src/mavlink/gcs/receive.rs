@@ -30,6 +30,7 @@ impl Station {
         match msg {
             MavMessage::ATTITUDE(a) => {
                 self.last_attitude = Some(now);
+                self.attitudes_since_ask = self.attitudes_since_ask.saturating_add(1);
                 g.attitude = Some(a.clone());
                 g.seq += 1;
                 g.received += 1;
@@ -127,8 +128,9 @@ impl Shared {
             autopilot: hb.autopilot != apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
         });
         if self.heard.heartbeats.len() > known && hb.mavtype == apm::MavType::MAV_TYPE_GCS {
+            self.other_station = true;
             self.notices.push(format!(
-                "another ground station (system {system_id}, component {}) is on this vehicle: it sees the same telemetry, and the vehicle takes piloting from both",
+                "another ground station (system {system_id}, component {}) is on this vehicle: both see its telemetry, arming and mode; the vehicle takes the sticks of whichever is armed on it (this console sends none while the vehicle is armed and it is not)",
                 h.component_id
             ));
         }
@@ -160,12 +162,19 @@ impl Shared {
             if o.armed && !armed {
                 self.disarmed_on_its_side(now);
             }
+            if !o.armed && armed {
+                // Armed while this console did not ask: by another station (or a button).
+                self.armed_elsewhere =
+                    self.other_station && self.wish.is_none_or(|(c, _)| !c.armed);
+            }
             if o.mode != hb.custom_mode || o.armed != armed {
                 self.notices.push(describe_vehicle(hb.custom_mode, armed));
             }
         }
         if armed {
             self.we_disarmed = false;
+        } else {
+            self.armed_elsewhere = false;
         }
         if self.wish.is_none_or(|(c, _)| !c.armed) {
             self.self_disarmed = false;

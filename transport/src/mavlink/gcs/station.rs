@@ -22,6 +22,8 @@ pub(super) struct Station {
     pub(super) last_disarm_try: Option<Instant>,
     pub(super) streams_asked: Option<Instant>,
     pub(super) last_attitude: Option<Instant>,
+    /// ATTITUDE messages since the streams were last asked for.
+    pub(super) attitudes_since_ask: u32,
     pub(super) last_refusal: Option<(String, Instant)>,
     pub(super) signing: bool,
     pub(super) told_signed: bool,
@@ -32,6 +34,9 @@ pub(super) struct Station {
     pub(super) last_mode_wish: Option<VehicleMode>,
     pub(super) mode_goal: Option<u32>,
     pub(super) mode_tries: u32,
+    /// The console commanded the vehicle armed at some point: leaving, it disarms it (a console
+    /// that only watched leaves another station's vehicle as it is).
+    pub(super) flew: bool,
 }
 
 impl Station {
@@ -59,6 +64,7 @@ impl Station {
             last_disarm_try: None,
             streams_asked: None,
             last_attitude: None,
+            attitudes_since_ask: 0,
             last_refusal: None,
             signing: opts.key.is_some(),
             told_signed: false,
@@ -68,6 +74,7 @@ impl Station {
             last_mode_wish: None,
             mode_goal: None,
             mode_tries: 0,
+            flew: false,
         }
     }
 
@@ -76,12 +83,18 @@ impl Station {
         while !stop.load(Ordering::Relaxed) {
             let now = Instant::now();
             self.periodic(now);
-            let probing = lock(&self.shared.0).probes_left > 0;
-            let due = self
+            let (probing, heard) = {
+                let g = lock(&self.shared.0);
+                (g.probes_left > 0, g.vehicle.is_some())
+            };
+            // Until a vehicle is heard only the heartbeat is due (the rest waits for a target:
+            // a wait on those would be no wait at all).
+            let mut due = self
                 .next_heartbeat
-                .min(self.next_manual)
-                .min(self.next_timesync)
                 .min(now + Duration::from_millis(if probing { 1 } else { 20 }));
+            if heard {
+                due = due.min(self.next_manual).min(self.next_timesync);
+            }
             let wait = due.saturating_duration_since(Instant::now());
             frames.clear();
             if self.carrier.recv(wait, &mut frames) {
@@ -104,9 +117,9 @@ impl Station {
                 g.notices.extend(told);
             }
         }
-        // Leaving: disarm if the console's last word was disarmed and the vehicle is armed.
+        // Leaving: disarm if the console flew the vehicle and it is still armed.
         let armed = lock(&self.shared.0).vehicle.is_some_and(|v| v.armed);
-        if armed {
+        if armed && self.flew {
             self.command_long(apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7]);
         }
     }
@@ -164,12 +177,21 @@ impl Station {
             );
         }
         // Ask for the streams once the vehicle is heard, and again while ATTITUDE stays away
-        // (a vehicle that rebooted, or a lost request).
+        // or comes at less than half the rate asked (a vehicle that rebooted, or a lost
+        // request: over Zenoh the first puts can go before the router routes them, and a
+        // vehicle's default streams are slower).
         let stale =
             |t: Option<Instant>| t.is_none_or(|t| now.duration_since(t) > Duration::from_secs(2));
-        if self.streams_asked.is_none() || (stale(self.streams_asked) && stale(self.last_attitude))
+        let slow = self.streams_asked.is_some_and(|t| {
+            let s = now.duration_since(t).as_secs_f64();
+            s > 2.0 && f64::from(self.attitudes_since_ask) < 0.5 * self.telemetry_hz * s
+        });
+        if self.streams_asked.is_none()
+            || (stale(self.streams_asked) && stale(self.last_attitude))
+            || slow
         {
             self.streams_asked = Some(now);
+            self.attitudes_since_ask = 0;
             self.ask_streams(v);
         }
         if now >= self.next_timesync {
@@ -190,7 +212,17 @@ impl Station {
         if now >= self.next_manual {
             self.next_manual = now + MANUAL_CONTROL_PERIOD;
             let fresh = wish.filter(|(_, at)| now.duration_since(*at) <= STALE_COMMAND);
-            if let Some((c, _)) = fresh {
+            let (other, elsewhere) = {
+                let g = lock(&self.shared.0);
+                (g.other_station, g.armed_elsewhere)
+            };
+            if let Some((c, _)) = fresh
+                && !(other && v.armed && (!c.armed || elsewhere) && c.is_idle())
+            {
+                // A console that only watches a vehicle another station flies (armed there;
+                // here disarmed, or following that arming with its sticks let go and no
+                // button down) sends no sticks: the vehicle takes every station's, and these
+                // neutral ones would be mixed with the pilot's.
                 self.manual_control(&c, v);
             }
         }
@@ -208,6 +240,7 @@ impl Station {
         self_disarmed: bool,
     ) {
         let wish_armed = wish.map(|(c, _)| c.armed);
+        self.flew |= wish_armed == Some(true);
         if wish_armed != self.last_wish_armed {
             if wish_armed.is_some() {
                 self.arm_goal = wish_armed;
