@@ -25,7 +25,7 @@ unit:
 
 ## bench: criterion benchmarks and tether bench (release)
 bench:
-	$(CARGO) bench -p tether-plant -p tether-autopilot
+	$(CARGO) bench -p tether-plant -p tether-autopilot -p tether-transport
 	$(CARGO) run --release --quiet --bin tether -- bench controller
 	$(CARGO) run --release --quiet --bin tether -- bench plant
 	$(CARGO) run --release --quiet --bin tether -- bench pilot

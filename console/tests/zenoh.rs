@@ -28,6 +28,8 @@ fn vehicles(connect: &str, extra: &[&str]) -> Vec<Value> {
         "--json",
         "--timeout",
         "1",
+        "--only",
+        "tether",
     ];
     args.extend_from_slice(extra);
     ok_json(&tether(&args))["tether"]

@@ -29,12 +29,26 @@ pub struct VehiclesCmd {
     /// heartbeats come at 1 Hz).
     #[arg(long, default_value_t = 1.0)]
     timeout: f64,
+    /// Only tether's own vehicles (answers as soon as they do) or only the MAVLink ones (the
+    /// MAVLink topics take their 1.2 s).
+    #[arg(long, value_enum)]
+    only: Option<Only>,
     /// Print JSON: {"tether": [{"vehicle", "status": {"armed", "mode", "commander", ...}}],
     /// "mavlink": {"vehicles": [{"system_id", "component_id", "mav_type", "armed", "mode",
     /// "last_heartbeat_s", "carriers"}], "others": [...], "cameras": [{"key", "samples",
-    /// "bytes"}], "json_messages", "raw_frames", "unreadable", "listened_s"}}.
+    /// "bytes"}], "json_messages", "raw_frames", "unreadable", "listened_s"}} (a part not
+    /// asked for with --only is null).
     #[arg(long)]
     json: bool,
+}
+
+/// Which vehicles `tether vehicles` looks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Only {
+    /// tether's own (`tether sim --zenoh`), by liveliness.
+    Tether,
+    /// MAVLink vehicles behind a BlueOS router, by heartbeat.
+    Mavlink,
 }
 
 /// Runs `tether vehicles`.
@@ -50,11 +64,14 @@ pub fn run(cmd: &VehiclesCmd) -> anyhow::Result<ExitCode> {
     let window = Duration::from_secs_f64(cmd.timeout.max(MIN_MAVLINK_WINDOW_S));
     // Both at once: the liveliness query and the MAVLink listening each take their time.
     let (tether, mavlink) = std::thread::scope(|s| {
-        let listen = std::thread::Builder::new()
-            .name("tether-blueos-listen".into())
-            .spawn_scoped(s, || blueos::discover(&opts, window));
-        let tether = zenoh::list_vehicles(&opts, timeout);
-        let mavlink = match listen {
+        let listen = (cmd.only != Some(Only::Tether)).then(|| {
+            std::thread::Builder::new()
+                .name("tether-blueos-listen".into())
+                .spawn_scoped(s, || blueos::discover(&opts, window))
+        });
+        let tether =
+            (cmd.only != Some(Only::Mavlink)).then(|| zenoh::list_vehicles(&opts, timeout));
+        let mavlink = listen.map(|l| match l {
             Ok(h) => h.join().unwrap_or(Err(tether_transport::LinkError::Closed(
                 "the BlueOS listening thread panicked",
             ))),
@@ -62,23 +79,23 @@ pub fn run(cmd: &VehiclesCmd) -> anyhow::Result<ExitCode> {
                 thread: "tether-blueos-listen",
                 source,
             }),
-        };
+        });
         (tether, mavlink)
     });
-    let tether = tether?;
-    let mavlink = mavlink?;
+    let tether = tether.transpose()?;
+    let mavlink = mavlink.transpose()?;
     if cmd.json {
         let doc = serde_json::json!({"tether": tether, "mavlink": mavlink});
         println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(ExitCode::SUCCESS);
     }
     let through = cmd.zenoh.connect.join(", ");
-    print_tether(&tether, &through);
-    print_mavlink(
-        &mavlink,
-        &through,
-        cmd.zenoh.connect.first().map(String::as_str),
-    );
+    if let Some(t) = &tether {
+        print_tether(t, &through);
+    }
+    if let Some(m) = &mavlink {
+        print_mavlink(m, &through, cmd.zenoh.connect.first().map(String::as_str));
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -26,10 +26,10 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::Locality;
 
 use super::Encoding;
-use super::json::{self, JsonFault};
 use crate::link::LinkError;
 use crate::mavlink::carrier::Carrier;
 use crate::mavlink::frame::{Parser, Received, Writer};
+use crate::mavlink::json::{self, JsonFault};
 use crate::mavlink::socket::PeerId;
 
 /// Samples held for the station before the newest are dropped (≈ 30 s of ArduSub's streams,

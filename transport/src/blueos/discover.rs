@@ -10,10 +10,10 @@ use std::time::{Duration, Instant};
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use zenoh::Wait;
 
-use super::json;
 use crate::ardusub::SubMode;
 use crate::link::LinkError;
 use crate::mavlink::frame::Parser;
+use crate::mavlink::json;
 use crate::mavlink::socket::PeerId;
 use crate::zenoh::ZenohOptions;
 

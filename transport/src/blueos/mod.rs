@@ -21,12 +21,11 @@ use crate::mavlink::{MavlinkLink, MavlinkOptions};
 use crate::zenoh::ZenohOptions;
 use carrier::ZenohCarrier;
 
+pub use crate::mavlink::JsonFault;
 pub use discover::{BlueOsNetwork, CameraTopic, MavlinkNode, discover};
-pub use json::JsonFault;
 
 mod carrier;
 mod discover;
-mod json;
 
 /// BlueOS's Zenoh router port.
 pub const DEFAULT_PORT: u16 = 7447;

@@ -9,8 +9,8 @@ use std::time::Duration;
 use mavlink::dialects::ardupilotmega::MavMessage;
 
 use super::frame::{Parser, Received, Writer};
+use super::json::JsonFault;
 use super::socket::Endpoint;
-use crate::blueos::JsonFault;
 
 /// Where the ground station's messages go and the vehicle's come from.
 pub(crate) trait Carrier: Send {

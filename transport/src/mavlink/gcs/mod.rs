@@ -48,12 +48,12 @@ use tether_plant::{Eta, Params, Vector8};
 
 use super::carrier::{Carrier, SocketCarrier};
 use super::frame::{Parser, SigningKey, Writer};
+use super::json::JsonFault;
 use super::sim_vehicle::{nu_from, param_name, quaternion_xyzw};
 use super::socket::{Address, Endpoint};
 use crate::ardusub::{
     MotorMap, StickQuantizer, Sticks, SubMode, WrenchMixer, motor_out_of_pwm, pilot_sticks,
 };
-use crate::blueos::JsonFault;
 use crate::link::{
     Capabilities, Command, Heard, HeardHeartbeat, Link, LinkClock, LinkError, LinkHealth, Setpoint,
     SimControl, Telemetry, VehicleMode,

@@ -1,4 +1,5 @@
-//! mavlink-server's JSON form of a MAVLink message, both ways: `{"header": {"system_id",
+//! mavlink-server's JSON form of a MAVLink message (BlueOS's Zenoh topics, `crate::blueos`), both
+//! ways: `{"header": {"system_id",
 //! "component_id", "sequence", "message_id"?}, "message": {"type": "HEARTBEAT", ...}}` — the
 //! mavlink crate's serde form of `ardupilotmega::MavMessage` (enums `{"type": "MAV_..."}`,
 //! bitmasks `"A | B"`, `char[N]` as strings, a MAVLink field named `type` as `mavtype`), wrapped
@@ -119,10 +120,42 @@ pub(crate) fn encode(header: MavHeader, msg: &MavMessage) -> Vec<u8> {
 
 /// One message as mavlink-server publishes it on `mavlink/out`.
 pub(crate) fn decode(bytes: &[u8]) -> Result<(MavHeader, MavMessage), JsonFault> {
-    match serde_json::from_slice::<Incoming>(bytes) {
-        Ok(m) => Ok((m.header, m.message)),
-        Err(_) => Err(diagnose(bytes)),
+    let m = serde_json::from_slice::<Incoming>(bytes).map_err(|_| diagnose(bytes))?;
+    // What reads must be a message tether could have been sent: a number beyond f32's range
+    // reads as ±∞ (serde_json narrows f64 to f32) and writes back as `null`; a string cut at
+    // its char[N] in the middle of a UTF-8 character does not write back at all. Both are out
+    // of range, like an enum value the dialect lacks.
+    let bad = |field: String| JsonFault::BadField {
+        message: m.message.message_name().to_owned(),
+        field,
+    };
+    match serde_json::to_value(&m.message) {
+        Ok(Value::Object(fields)) => {
+            if let Some((field, _)) = fields.iter().find(|(_, v)| v.is_null()) {
+                return Err(bad(field.clone()));
+            }
+        }
+        Ok(_) => {}
+        Err(_) => return Err(bad(cut_string(bytes).unwrap_or_default())),
     }
+    Ok((m.header, m.message))
+}
+
+/// The string field of `bytes`' message whose value cannot be written back once read (cut in
+/// a UTF-8 character): the one that, emptied, makes the message write.
+fn cut_string(bytes: &[u8]) -> Option<String> {
+    let v: Value = serde_json::from_slice(bytes).ok()?;
+    let message = v.get("message")?.as_object()?;
+    message
+        .iter()
+        .filter(|(k, v)| v.is_string() && *k != "type")
+        .find(|(k, _)| {
+            let mut fixed = message.clone();
+            fixed.insert((*k).clone(), Value::String(String::new()));
+            serde_json::from_value::<MavMessage>(Value::Object(fixed))
+                .is_ok_and(|m| serde_json::to_value(&m).is_ok())
+        })
+        .map(|(k, _)| k.clone())
 }
 
 /// Why `bytes` did not read: the envelope, the header, the type, then the one field whose
@@ -211,11 +244,11 @@ mod tests {
     use mavlink::dialects::ardupilotmega as apm;
 
     // Verbatim from ../shared/mavlink-server/README.md: what mavlink-server published.
-    const HEARTBEAT: &str = r#"{"header":{"system_id":1,"component_id":1,"sequence":0,"message_id":0},"message":{"type":"HEARTBEAT","custom_mode":19,"mavtype":{"type":"MAV_TYPE_SUBMARINE"},"autopilot":{"type":"MAV_AUTOPILOT_ARDUPILOTMEGA"},"base_mode":"MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_CUSTOM_MODE_ENABLED","system_status":{"type":"MAV_STATE_ACTIVE"},"mavlink_version":3}}"#;
-    const COMMAND_ACK: &str = r#"{"header":{"system_id":1,"component_id":1,"sequence":53,"message_id":77},"message":{"type":"COMMAND_ACK","command":{"type":"MAV_CMD_COMPONENT_ARM_DISARM"},"result":{"type":"MAV_RESULT_ACCEPTED"},"progress":0,"result_param2":0,"target_system":255,"target_component":190}}"#;
-    const STATUSTEXT: &str = r#"{"header":{"system_id":1,"component_id":1,"sequence":56,"message_id":253},"message":{"type":"STATUSTEXT","severity":{"type":"MAV_SEVERITY_INFO"},"text":"Arming motors","id":0,"chunk_seq":0}}"#;
-    const ATTITUDE: &str = r#"{"header":{"system_id":1,"component_id":1,"sequence":102,"message_id":30},"message":{"type":"ATTITUDE","time_boot_ms":1801,"roll":-0.000028066039,"pitch":-0.00007939384,"yaw":0.00000095156014,"rollspeed":0.000025029156,"pitchspeed":0.000044178152,"yawspeed":0.00006253037}}"#;
-    const PARAM_VALUE: &str = r#"{"header":{"system_id":1,"component_id":1,"sequence":7,"message_id":22},"message":{"type":"PARAM_VALUE","param_value":0,"param_count":1358,"param_index":65535,"param_id":"CAM1_TYPE","param_type":{"type":"MAV_PARAM_TYPE_INT8"}}}"#;
+    pub(super) const HEARTBEAT: &str = r#"{"header":{"system_id":1,"component_id":1,"sequence":0,"message_id":0},"message":{"type":"HEARTBEAT","custom_mode":19,"mavtype":{"type":"MAV_TYPE_SUBMARINE"},"autopilot":{"type":"MAV_AUTOPILOT_ARDUPILOTMEGA"},"base_mode":"MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_CUSTOM_MODE_ENABLED","system_status":{"type":"MAV_STATE_ACTIVE"},"mavlink_version":3}}"#;
+    pub(super) const COMMAND_ACK: &str = r#"{"header":{"system_id":1,"component_id":1,"sequence":53,"message_id":77},"message":{"type":"COMMAND_ACK","command":{"type":"MAV_CMD_COMPONENT_ARM_DISARM"},"result":{"type":"MAV_RESULT_ACCEPTED"},"progress":0,"result_param2":0,"target_system":255,"target_component":190}}"#;
+    pub(super) const STATUSTEXT: &str = r#"{"header":{"system_id":1,"component_id":1,"sequence":56,"message_id":253},"message":{"type":"STATUSTEXT","severity":{"type":"MAV_SEVERITY_INFO"},"text":"Arming motors","id":0,"chunk_seq":0}}"#;
+    pub(super) const ATTITUDE: &str = r#"{"header":{"system_id":1,"component_id":1,"sequence":102,"message_id":30},"message":{"type":"ATTITUDE","time_boot_ms":1801,"roll":-0.000028066039,"pitch":-0.00007939384,"yaw":0.00000095156014,"rollspeed":0.000025029156,"pitchspeed":0.000044178152,"yawspeed":0.00006253037}}"#;
+    pub(super) const PARAM_VALUE: &str = r#"{"header":{"system_id":1,"component_id":1,"sequence":7,"message_id":22},"message":{"type":"PARAM_VALUE","param_value":0,"param_count":1358,"param_index":65535,"param_id":"CAM1_TYPE","param_type":{"type":"MAV_PARAM_TYPE_INT8"}}}"#;
 
     #[test]
     fn what_mavlink_server_published_reads_field_by_field() {
@@ -325,7 +358,7 @@ mod tests {
 
     #[test]
     fn unreadable_messages_name_their_kind_type_and_field() {
-        let cases: [(&str, JsonFault); 9] = [
+        let cases: [(&str, JsonFault); 10] = [
             ("{not json", JsonFault::NotJson),
             (
                 r#"{"message": {"type": "HEARTBEAT"}}"#,
@@ -367,6 +400,13 @@ mod tests {
                 },
             ),
             (
+                &ATTITUDE.replace(r#""yaw":0.00000095156014"#, r#""yaw":-1e40"#),
+                JsonFault::BadField {
+                    message: "ATTITUDE".into(),
+                    field: "yaw".into(),
+                },
+            ),
+            (
                 &ATTITUDE.replace(r#""roll":-0.000028066039"#, r#""roll":null"#),
                 JsonFault::NullNumber {
                     message: "ATTITUDE".into(),
@@ -385,5 +425,71 @@ mod tests {
             .to_string()
             .contains("HEARTBEAT.mavtype")
         );
+    }
+}
+
+#[cfg(test)]
+mod properties {
+    use proptest::prelude::*;
+    use serde_json::{Value, json};
+
+    /// The README's published messages, as JSON values.
+    fn published() -> Vec<Value> {
+        [
+            super::tests::HEARTBEAT,
+            super::tests::COMMAND_ACK,
+            super::tests::STATUSTEXT,
+            super::tests::ATTITUDE,
+            super::tests::PARAM_VALUE,
+        ]
+        .iter()
+        .map(|s| serde_json::from_str(s).unwrap())
+        .collect()
+    }
+
+    fn scalar() -> impl Strategy<Value = Value> {
+        prop_oneof![
+            Just(Value::Null),
+            any::<bool>().prop_map(Value::Bool),
+            any::<i64>().prop_map(|n| json!(n)),
+            any::<u64>().prop_map(|n| json!(n)),
+            (-1e40f64..1e40).prop_map(|x| json!(x)),
+            ".{0,60}".prop_map(Value::String),
+            ".{0,20}".prop_map(|t| json!({ "type": t })),
+            Just(json!([1, 2, 3])),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+
+        #[test]
+        fn any_bytes_are_read_or_refused_without_a_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400)) {
+            // Err is a counted fault; Ok has read back identically (checked inside).
+            let _ = super::super::decode_json_for_fuzzing(&bytes);
+        }
+
+        #[test]
+        fn a_field_of_any_value_is_read_or_named(which in 0usize..5, field in 0usize..12, value in scalar(), in_header in any::<bool>()) {
+            let mut v = published().swap_remove(which);
+            let part = if in_header { "header" } else { "message" };
+            let obj = v[part].as_object_mut().unwrap();
+            let keys: Vec<String> = obj.keys().cloned().collect();
+            let key = keys[field % keys.len()].clone();
+            obj.insert(key.clone(), value);
+            let bytes = serde_json::to_vec(&v).unwrap();
+            match super::super::decode_json_for_fuzzing(&bytes) {
+                Ok(_) => {}
+                Err(super::JsonFault::NotJson | super::JsonFault::NoEnvelope) => {
+                    prop_assert!(false, "a valid envelope called unreadable: {v}");
+                }
+                Err(super::JsonFault::BadHeader { field }) => prop_assert_eq!(field, key.as_str()),
+                Err(super::JsonFault::BadField { field, .. } | super::JsonFault::NullNumber { field, .. }) => {
+                    prop_assert_eq!(field, key);
+                }
+                Err(super::JsonFault::NoType | super::JsonFault::UnknownType { .. }) => prop_assert_eq!(key.as_str(), "type"),
+                Err(f) => prop_assert!(false, "{f:?} for {key} in {v}"),
+            }
+        }
     }
 }
