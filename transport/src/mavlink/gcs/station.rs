@@ -177,14 +177,14 @@ impl Station {
             );
         }
         // Ask for the streams once the vehicle is heard, and again while ATTITUDE stays away
-        // or comes at less than half the rate asked (a vehicle that rebooted, or a lost
-        // request: over Zenoh the first puts can go before the router routes them, and a
-        // vehicle's default streams are slower).
+        // or comes at less than half the rate asked a second after (a vehicle that rebooted,
+        // or a lost request: a mavlink-server that has just started drops what comes before its
+        // Zenoh subscription is up, and a vehicle's default streams are slower).
         let stale =
             |t: Option<Instant>| t.is_none_or(|t| now.duration_since(t) > Duration::from_secs(2));
         let slow = self.streams_asked.is_some_and(|t| {
             let s = now.duration_since(t).as_secs_f64();
-            s > 2.0 && f64::from(self.attitudes_since_ask) < 0.5 * self.telemetry_hz * s
+            s > 1.0 && f64::from(self.attitudes_since_ask) < 0.5 * self.telemetry_hz * s
         });
         if self.streams_asked.is_none()
             || (stale(self.streams_asked) && stale(self.last_attitude))
