@@ -29,6 +29,12 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
+/// The mavlink-server binary and this test's turn on the network (None: skipped, said so).
+fn turn(test: &str) -> Option<(PathBuf, std::sync::MutexGuard<'static, ()>)> {
+    let bin = mavlink_server_binary(test)?;
+    Some((bin, serial()))
+}
+
 /// A BlueOS vehicle's network: the router, mavlink-server, and `tether sim --mavlink` behind it.
 struct Net {
     sim: MavSim,
@@ -75,10 +81,9 @@ fn surge_and_depth(report: &Value) -> (f64, f64) {
 }
 
 fn depth_hold_over_blueos(encoding: Encoding, test: &str) {
-    let Some(bin) = mavlink_server_binary(test) else {
+    let Some((bin, _turn)) = turn(test) else {
         return;
     };
-    let _one = serial();
     let m = mission("mavlink-vehicle-depth-hold.toml");
     let net = Net::start(&bin, test, &["--current", "0,0.05,0"]);
     // The same mission over a direct UDP link to a second vehicle, at the same time.
@@ -150,10 +155,9 @@ fn a_depth_hold_mission_over_blueos_raw_frames_flies_as_over_udp() {
 #[test]
 fn a_pymavlink_vehicle_behind_mavlink_server_gets_manual_control_at_25_hz_and_heartbeats_at_1_hz() {
     let test = "a_pymavlink_vehicle_behind_mavlink_server_gets_manual_control_at_25_hz_and_heartbeats_at_1_hz";
-    let Some(bin) = mavlink_server_binary(test) else {
+    let Some((bin, _turn)) = turn(test) else {
         return;
     };
-    let _one = serial();
     let router = Router::start();
     let port = free_udp_port();
     let _server = MavlinkServer::start(
@@ -230,10 +234,9 @@ fn fly(links: &mut [(&mut tether_transport::MavlinkLink, LinkCommand)], seconds:
 #[test]
 fn unreadable_messages_on_mavlink_out_are_counted_by_kind_and_the_link_flies_on() {
     let test = "unreadable_messages_on_mavlink_out_are_counted_by_kind_and_the_link_flies_on";
-    let Some(bin) = mavlink_server_binary(test) else {
+    let Some((bin, _turn)) = turn(test) else {
         return;
     };
-    let _one = serial();
     let net = Net::start(&bin, "blueos-faults", &[]);
     let mut link = connect_json(&net.router);
     let before = link.health().unwrap();
@@ -296,10 +299,9 @@ fn unreadable_messages_on_mavlink_out_are_counted_by_kind_and_the_link_flies_on(
 #[test]
 fn two_consoles_on_one_blueos_vehicle_see_each_other_and_only_the_armed_one_pilots() {
     let test = "two_consoles_on_one_blueos_vehicle_see_each_other_and_only_the_armed_one_pilots";
-    let Some(bin) = mavlink_server_binary(test) else {
+    let Some((bin, _turn)) = turn(test) else {
         return;
     };
-    let _one = serial();
     let net = Net::start(&bin, "blueos-two", &[]);
     let mut a = connect_json(&net.router);
     let mut b = connect_json(&net.router);
@@ -350,10 +352,9 @@ fn two_consoles_on_one_blueos_vehicle_see_each_other_and_only_the_armed_one_pilo
 #[test]
 fn tether_vehicles_lists_the_blueos_vehicle_mavlink_server_and_a_camera() {
     let test = "tether_vehicles_lists_the_blueos_vehicle_mavlink_server_and_a_camera";
-    let Some(bin) = mavlink_server_binary(test) else {
+    let Some((bin, _turn)) = turn(test) else {
         return;
     };
-    let _one = serial();
     let net = Net::start(&bin, "blueos-vehicles", &[]);
     let ep = net.router.endpoint();
     // A camera (and some garbage) published while tether listens.
@@ -446,10 +447,9 @@ fn failing_run(link: &str, timeout_s: &str) -> (String, f64) {
 #[test]
 fn each_missing_piece_of_a_blueos_vehicle_is_named() {
     let test = "each_missing_piece_of_a_blueos_vehicle_is_named";
-    let Some(bin) = mavlink_server_binary(test) else {
+    let Some((bin, _turn)) = turn(test) else {
         return;
     };
-    let _one = serial();
     // No router at all.
     let port = common::free_port();
     let (e, waited) = failing_run(&format!("blueos:127.0.0.1:{port}"), "1");
@@ -489,10 +489,9 @@ fn each_missing_piece_of_a_blueos_vehicle_is_named() {
 #[test]
 fn bench_link_times_command_round_trips_over_blueos_beside_udp() {
     let test = "bench_link_times_command_round_trips_over_blueos_beside_udp";
-    let Some(bin) = mavlink_server_binary(test) else {
+    let Some((bin, _turn)) = turn(test) else {
         return;
     };
-    let _one = serial();
     let net = Net::start(&bin, "blueos-bench", &[]);
     let udp = format!("mavlink:udpout:127.0.0.1:{}", net.sim.port);
     for link in [net.link(Encoding::Json), net.link(Encoding::Raw), udp] {
@@ -524,10 +523,9 @@ fn the_consoles_depth_hold_over_blueos_is_ardusub_firmwares_own_alt_hold() {
     let Some(sitl_bin) = common::sitl::sitl_binary(test) else {
         return;
     };
-    let Some(bin) = mavlink_server_binary(test) else {
+    let Some((bin, _turn)) = turn(test) else {
         return;
     };
-    let _one = serial();
     // ArduSub SITL (tether's plant as its physics) behind mavlink-server, as on a BlueROV2:
     // the autopilot on mavlink-server's TCP client endpoint, the console on its Zenoh topics.
     let sitl = common::sitl::Sitl::start(&sitl_bin, "blueos-sitl", 11, 1, "0,0,0,0,0,0");

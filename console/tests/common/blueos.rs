@@ -8,24 +8,16 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use super::{Proc, free_port, peer_script, python, skip_unless_ci, temp_dir};
+use super::{Proc, free_port, peer_script, python, temp_dir, tool_binary};
 
 /// The mavlink-server binary, or None (the test says it is skipped; under `CI=true` it fails).
 pub fn mavlink_server_binary(test: &str) -> Option<PathBuf> {
-    let p = std::env::var_os("TETHER_MAVLINK_SERVER")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/mavlink-server/mavlink-server")
-        });
-    if p.is_file() {
-        Some(p)
-    } else {
-        skip_unless_ci(&format!(
-            "{test}: no mavlink-server binary at {} (set TETHER_MAVLINK_SERVER)",
-            p.display()
-        ));
-        None
-    }
+    tool_binary(
+        test,
+        "TETHER_MAVLINK_SERVER",
+        "../../shared/mavlink-server/mavlink-server",
+        "mavlink-server",
+    )
 }
 
 fn wait_listening(port: u16, what: &str) {

@@ -375,3 +375,20 @@ pub fn skip_unless_ci(why: &str) {
     }
     eprintln!("skipped: {why}");
 }
+
+/// A tool binary a test needs: `env`'s path, else `default` (relative to the console crate);
+/// None where it is absent (the test says it is skipped; under `CI=true` it fails).
+pub fn tool_binary(test: &str, env: &str, default: &str, what: &str) -> Option<PathBuf> {
+    let p = std::env::var_os(env)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(default));
+    if p.is_file() {
+        Some(p)
+    } else {
+        skip_unless_ci(&format!(
+            "{test}: no {what} binary at {} (set {env})",
+            p.display()
+        ));
+        None
+    }
+}

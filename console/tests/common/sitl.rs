@@ -6,24 +6,16 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use super::{Proc, skip_unless_ci, temp_dir};
+use super::{Proc, temp_dir, tool_binary};
 
 /// The SITL binary, or None (and the test says it is skipped; under `CI=true` it fails).
 pub fn sitl_binary(test: &str) -> Option<PathBuf> {
-    let p = std::env::var_os("TETHER_ARDUSUB_SITL")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/ardusub/ardusub")
-        });
-    if p.is_file() {
-        Some(p)
-    } else {
-        skip_unless_ci(&format!(
-            "{test}: no ArduSub SITL binary at {} (set TETHER_ARDUSUB_SITL)",
-            p.display()
-        ));
-        None
-    }
+    tool_binary(
+        test,
+        "TETHER_ARDUSUB_SITL",
+        "../../shared/ardusub/ardusub",
+        "ArduSub SITL",
+    )
 }
 
 /// ArduSub SITL instance `n` (MAVLink TCP 5760 + 10n, JSON 9002 + 10n) with tether's plant as
