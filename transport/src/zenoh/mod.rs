@@ -1,8 +1,8 @@
 //! The Zenoh link, both sides, on the wire schema of [`crate::wire`] (documented in
 //! `transport/ZENOH.md`): [`serve`] runs the simulated vehicle as a Zenoh vehicle server
 //! (`tether sim --zenoh`), [`ZenohLink`] is the console's [`Link`] to a vehicle by id, and
-//! [`list_vehicles`] finds the vehicles alive on the network. zenoh types never leave this
-//! module.
+//! [`list_vehicles`] finds the vehicles alive on the network. zenoh types never leave this module
+//! and [`crate::blueos`] (mavlink-server's topics, on sessions opened here).
 
 use std::collections::{BTreeSet, VecDeque};
 use std::path::PathBuf;
