@@ -540,3 +540,53 @@ fn the_consoles_depth_hold_over_blueos_is_ardusub_firmwares_own_alt_hold() {
     let held = common::sitl::consoles_depth_hold_in_a_surge(&sitl, &link, "blueos-sitl");
     held.assert_held();
 }
+
+#[test]
+fn over_blueos_the_vehicles_pilot_input_failsafe_acts_when_the_console_stops_and_is_told() {
+    let test =
+        "over_blueos_the_vehicles_pilot_input_failsafe_acts_when_the_console_stops_and_is_told";
+    let Some((bin, _turn)) = turn(test) else {
+        return;
+    };
+    let net = Net::start(&bin, "blueos-failsafe", &["--param", "FS_PILOT_TIMEOUT=1"]);
+    let mut link = connect_json(&net.router);
+    let armed = LinkCommand {
+        armed: true,
+        setpoint: Setpoint::Wrench(nalgebra::Vector6::zeros()),
+        ..LinkCommand::NEUTRAL
+    };
+    fly(&mut [(&mut link, armed)], 1.5);
+    assert_eq!(link.vehicle_mode().map(|m| m.1), Some(true), "armed");
+    // The console stops commanding (a frozen pilot app): 0.5 s later the link stops sending
+    // MANUAL_CONTROL, FS_PILOT_TIMEOUT 1 s after that the vehicle disarms itself, and says why.
+    let stopped = Instant::now();
+    let mut disarmed_after = None;
+    while stopped.elapsed() < Duration::from_secs(5) {
+        while link.recv(Duration::from_millis(20)).unwrap().is_some() {}
+        if link.vehicle_mode().is_some_and(|m| !m.1) {
+            disarmed_after = Some(stopped.elapsed().as_secs_f64());
+            break;
+        }
+    }
+    let after = disarmed_after.expect("still armed 5 s after the console stopped");
+    eprintln!("{test}: disarmed {after:.2} s after the last command");
+    assert!(
+        (1.4..=2.5).contains(&after),
+        "{after} s (0.5 s stale + 1 s FS_PILOT_TIMEOUT)"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    let notices = link.notices().join("\n");
+    assert!(
+        notices.contains("the vehicle disarmed itself: Lost manual control"),
+        "{notices}"
+    );
+    drop(link);
+    let Net {
+        sim,
+        server,
+        router,
+    } = net;
+    let (stats, _) = sim.stop();
+    drop((server, router));
+    assert_eq!(stats["failsafes"], 1, "{stats}");
+}
