@@ -59,8 +59,29 @@ impl Net {
         }
     }
 
+    /// Stops the vehicle (its counters and log), then mavlink-server and the router.
+    fn stop(self) -> (Value, String) {
+        let Net {
+            sim,
+            server,
+            router,
+        } = self;
+        let stopped = sim.stop();
+        drop((server, router));
+        stopped
+    }
+
     fn link(&self, encoding: Encoding) -> String {
         format!("{}:{}", encoding.prefix(), self.router.endpoint())
+    }
+}
+
+/// Armed, sticks let go.
+fn armed_idle() -> LinkCommand {
+    LinkCommand {
+        armed: true,
+        setpoint: Setpoint::Wrench(nalgebra::Vector6::zeros()),
+        ..LinkCommand::NEUTRAL
     }
 }
 
@@ -115,13 +136,7 @@ fn depth_hold_over_blueos(encoding: Encoding, test: &str) {
     drop(direct_sim);
     // The vehicle's side, by its counters: armed, ALT_HOLD, the quarter surge stick (x = 250),
     // MANUAL_CONTROL at 25 Hz for the 12 s, and the disarm at the end.
-    let Net {
-        sim,
-        server,
-        router,
-    } = net;
-    let (stats, log) = sim.stop();
-    drop((server, router));
+    let (stats, log) = net.stop();
     eprintln!("{test}: vehicle counters {stats}");
     assert_eq!(stats["arms"], 1, "{stats}");
     assert_eq!(stats["alt_hold_entries"], 1, "{stats}");
@@ -305,11 +320,7 @@ fn two_consoles_on_one_blueos_vehicle_see_each_other_and_only_the_armed_one_pilo
     let net = Net::start(&bin, "blueos-two", &[]);
     let mut a = connect_json(&net.router);
     let mut b = connect_json(&net.router);
-    let armed = LinkCommand {
-        armed: true,
-        setpoint: Setpoint::Wrench(nalgebra::Vector6::zeros()),
-        ..LinkCommand::NEUTRAL
-    };
+    let armed = armed_idle();
     // A arms and flies 4 s; B watches, with a disarmed console for 2 s, then following the
     // arming as tether's console does (armed, sticks let go).
     let mut got = fly(&mut [(&mut a, armed), (&mut b, LinkCommand::NEUTRAL)], 2.0);
@@ -330,13 +341,7 @@ fn two_consoles_on_one_blueos_vehicle_see_each_other_and_only_the_armed_one_pilo
     // B sent no sticks while A flew it: the vehicle heard about 25 Hz of MANUAL_CONTROL in all
     // (one station), not 50.
     drop((a, b));
-    let Net {
-        sim,
-        server,
-        router,
-    } = net;
-    let (stats, _) = sim.stop();
-    drop((server, router));
+    let (stats, _) = net.stop();
     let mc = stats["manual_control"].as_u64().unwrap();
     eprintln!("{test}: vehicle counters {stats}");
     assert!(
@@ -550,11 +555,7 @@ fn over_blueos_the_vehicles_pilot_input_failsafe_acts_when_the_console_stops_and
     };
     let net = Net::start(&bin, "blueos-failsafe", &["--param", "FS_PILOT_TIMEOUT=1"]);
     let mut link = connect_json(&net.router);
-    let armed = LinkCommand {
-        armed: true,
-        setpoint: Setpoint::Wrench(nalgebra::Vector6::zeros()),
-        ..LinkCommand::NEUTRAL
-    };
+    let armed = armed_idle();
     fly(&mut [(&mut link, armed)], 1.5);
     assert_eq!(link.vehicle_mode().map(|m| m.1), Some(true), "armed");
     // The console stops commanding (a frozen pilot app): 0.5 s later the link stops sending
@@ -581,12 +582,6 @@ fn over_blueos_the_vehicles_pilot_input_failsafe_acts_when_the_console_stops_and
         "{notices}"
     );
     drop(link);
-    let Net {
-        sim,
-        server,
-        router,
-    } = net;
-    let (stats, _) = sim.stop();
-    drop((server, router));
+    let (stats, _) = net.stop();
     assert_eq!(stats["failsafes"], 1, "{stats}");
 }
