@@ -571,9 +571,10 @@ fn over_blueos_the_vehicles_pilot_input_failsafe_acts_when_the_console_stops_and
     }
     let after = disarmed_after.expect("still armed 5 s after the console stopped");
     eprintln!("{test}: disarmed {after:.2} s after the last command");
+    // The disarm is seen on the vehicle's next HEARTBEAT (1 Hz): up to a second later.
     assert!(
-        (1.4..=2.5).contains(&after),
-        "{after} s (0.5 s stale + 1 s FS_PILOT_TIMEOUT)"
+        (1.4..=2.7).contains(&after),
+        "{after} s (0.5 s stale + 1 s FS_PILOT_TIMEOUT + up to 1 s to the next heartbeat)"
     );
     std::thread::sleep(Duration::from_millis(300));
     let notices = link.notices().join("\n");

@@ -31,6 +31,7 @@ use crate::mavlink::carrier::Carrier;
 use crate::mavlink::frame::{Parser, Received, Writer};
 use crate::mavlink::json::{self, JsonFault};
 use crate::mavlink::socket::PeerId;
+use crate::zenoh::zerr;
 
 /// Samples held for the station before the newest are dropped (≈ 30 s of ArduSub's streams,
 /// as the UDP endpoint's queue).
@@ -64,6 +65,9 @@ pub(crate) struct ZenohCarrier {
     /// Samples dropped because the station's queue was full.
     full: Arc<AtomicU64>,
     parser: Parser,
+    /// Other consoles' raw frames: only their heartbeats matter, and their bad frames are not
+    /// the vehicle link's.
+    others: Parser,
     writer: Writer,
     /// Unreadable JSON messages from the vehicle's side, by kind.
     faults: BTreeMap<JsonFault, u64>,
@@ -75,13 +79,6 @@ fn queue(tx: &Sender<(From, Vec<u8>)>, full: &AtomicU64, item: (From, Vec<u8>)) 
         full.fetch_add(1, Ordering::Relaxed);
     }
     // Disconnected: the carrier is being dropped; nothing is waiting for it.
-}
-
-fn zerr(what: &'static str) -> impl Fn(zenoh::Error) -> LinkError {
-    move |e| LinkError::Zenoh {
-        what,
-        why: e.to_string(),
-    }
 }
 
 impl ZenohCarrier {
@@ -123,6 +120,7 @@ impl ZenohCarrier {
             inbound,
             full,
             parser,
+            others: Parser::new(None),
             writer,
             faults: BTreeMap::new(),
             notices: Vec::new(),
@@ -135,16 +133,15 @@ impl ZenohCarrier {
         match self.encoding {
             Encoding::Raw if from == From::Vehicle => self.parser.push(peer, bytes, false, out),
             Encoding::Raw => {
-                // Another console's frames: only its heartbeat matters to the station, and
-                // its bad frames are not the vehicle link's.
-                let mut theirs = Vec::new();
-                let mut p = Parser::new(None);
-                p.push(peer, bytes, false, &mut theirs);
-                out.extend(
-                    theirs
-                        .into_iter()
-                        .filter(|r| matches!(r.msg, MavMessage::HEARTBEAT(_))),
-                );
+                let first = out.len();
+                self.others.push(peer, bytes, false, out);
+                // Of what was just read, only another console's heartbeat matters to the
+                // station.
+                let mut k = 0;
+                out.retain(|r| {
+                    k += 1;
+                    k <= first || matches!(r.msg, MavMessage::HEARTBEAT(_))
+                });
             }
             Encoding::Json => match json::decode(bytes) {
                 Ok((header, msg)) => {

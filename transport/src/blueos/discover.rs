@@ -151,10 +151,7 @@ fn lock(t: &Mutex<Tally>) -> std::sync::MutexGuard<'_, Tally> {
 pub fn discover(opts: &ZenohOptions, window: Duration) -> Result<BlueOsNetwork, LinkError> {
     let session = crate::zenoh::open_session(opts)?;
     let tally: Arc<Mutex<Tally>> = Arc::default();
-    let zerr = |e: zenoh::Error| LinkError::Zenoh {
-        what: "subscribing to BlueOS's topics",
-        why: e.to_string(),
-    };
+    let zerr = crate::zenoh::zerr("subscribing to BlueOS's topics");
     let t = tally.clone();
     let _json = session
         .declare_subscriber("mavlink/out")
@@ -168,7 +165,7 @@ pub fn discover(opts: &ZenohOptions, window: Duration) -> Result<BlueOsNetwork, 
             }
         })
         .wait()
-        .map_err(zerr)?;
+        .map_err(&zerr)?;
     let t = tally.clone();
     let parser = Mutex::new(Parser::new(None));
     let _raw = session
@@ -190,7 +187,7 @@ pub fn discover(opts: &ZenohOptions, window: Duration) -> Result<BlueOsNetwork, 
             }
         })
         .wait()
-        .map_err(zerr)?;
+        .map_err(&zerr)?;
     let t = tally.clone();
     let _video = session
         .declare_subscriber("video/*/stream")
@@ -204,17 +201,17 @@ pub fn discover(opts: &ZenohOptions, window: Duration) -> Result<BlueOsNetwork, 
             e.1 += s.payload().len() as u64;
         })
         .wait()
-        .map_err(zerr)?;
+        .map_err(&zerr)?;
     let t0 = Instant::now();
     std::thread::sleep(window);
     let end = Instant::now();
     let listened_s = t0.elapsed().as_secs_f64();
     let g = std::mem::take(&mut *lock(&tally));
     drop((_json, _raw, _video));
-    session.close().wait().map_err(|e| LinkError::Zenoh {
-        what: "closing the session",
-        why: e.to_string(),
-    })?;
+    session
+        .close()
+        .wait()
+        .map_err(crate::zenoh::zerr("closing the session"))?;
     let (vehicles, others): (Vec<_>, Vec<_>) = g
         .nodes
         .into_values()

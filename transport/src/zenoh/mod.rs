@@ -51,7 +51,7 @@ pub struct ZenohOptions {
 /// Default vehicle endpoint.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 
-fn zerr(what: &'static str) -> impl Fn(zenoh::Error) -> LinkError {
+pub(crate) fn zerr(what: &'static str) -> impl Fn(zenoh::Error) -> LinkError {
     move |e| LinkError::Zenoh {
         what,
         why: e.to_string(),

@@ -348,12 +348,6 @@ impl MavlinkLink {
         lock(&self.shared.0).faults.clone()
     }
 
-    /// Every sender whose heartbeat this ground station heard (the vehicle, mavlink-server,
-    /// other ground stations).
-    pub fn heard(&self) -> Heard {
-        lock(&self.shared.0).heard.clone()
-    }
-
     /// The vehicle's mode and arming state from its newest HEARTBEAT.
     pub fn vehicle_mode(&self) -> Option<(Option<SubMode>, bool)> {
         lock(&self.shared.0)
