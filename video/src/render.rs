@@ -1,0 +1,306 @@
+//! The simulated forward camera: a pure function of (pose, scene, camera) → picture, traced one
+//! ray a pixel.
+//!
+//! A pixel's ray from the camera (at `Camera::position_body_m` on the vehicle, tilted by its
+//! mount) meets the nearest of the seabed plane, the blocks and the cylinders within
+//! `Scene::max_range_m`. What it sees at range r (per colour channel):
+//!
+//! ```text
+//! I = J·e^(−c·r) + V·(1 − e^(−c·r))                          (attenuation, backscatter veil)
+//! J = ρ·( E_d·e^(−K_d·z_p)·(0.3 + 0.7·max(0, −n_z))           (daylight from above at depth z_p)
+//!       + 6·L·s(θ)·max(0, −n·d)·e^(−c·r) / (r² + 0.25) )      (the vehicle's lights, out and back)
+//! V = veil·e^(−K_d·z_cam) + 0.04·L                            (the lights light the water too)
+//! ```
+//!
+//! with ρ the albedo (the seabed's varies with a procedural sand texture), n the surface
+//! normal (NED, so n_z = −1 faces up), d the ray's unit direction, L the lights' level and s(θ)
+//! their beam (full on the optical axis of the vehicle, none beyond 60°). Then gamma 2.2 to
+//! 8-bit RGB. e^(−c·r) comes from a table at 1 cm steps (exact to 0.6 % at c = 0.6 /m).
+
+use nalgebra::{Rotation3, Vector3};
+
+use crate::scene::{Camera, Scene};
+
+/// An 8-bit RGB picture, row-major.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Image {
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+    /// 3 bytes a pixel.
+    pub rgb: Vec<u8>,
+}
+
+impl Image {
+    /// A black picture.
+    pub fn new(width: u32, height: u32) -> Image {
+        Image {
+            width,
+            height,
+            rgb: vec![0; width as usize * height as usize * 3],
+        }
+    }
+
+    /// Mean luma (BT.601, 0..255) over rows `rows` (all columns).
+    pub fn mean_luma(&self, rows: std::ops::Range<u32>) -> f64 {
+        let w = self.width as usize;
+        let (mut sum, mut n) = (0.0, 0usize);
+        for y in rows {
+            let row = &self.rgb[y as usize * w * 3..(y as usize + 1) * w * 3];
+            for p in row.chunks_exact(3) {
+                sum += 0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2]);
+                n += 1;
+            }
+        }
+        if n == 0 { 0.0 } else { sum / n as f64 }
+    }
+}
+
+/// What a ray meets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Hit {
+    /// Nothing within range: open water.
+    Water,
+    /// The seabed at this range, m.
+    Seabed(f64),
+    /// Block `k` of the scene at this range, m.
+    Block(usize, f64),
+    /// Cylinder `k` at this range, m.
+    Cylinder(usize, f64),
+}
+
+impl Hit {
+    /// The range to what was hit, m (None: water).
+    pub fn range_m(self) -> Option<f64> {
+        match self {
+            Hit::Water => None,
+            Hit::Seabed(r) | Hit::Block(_, r) | Hit::Cylinder(_, r) => Some(r),
+        }
+    }
+}
+
+/// The camera's centre and orientation in NED for the vehicle at `eta` = [x y z φ θ ψ].
+fn camera_frame(eta: &[f64; 6], cam: &Camera) -> (Vector3<f64>, nalgebra::Matrix3<f64>) {
+    let ned_from_body = Rotation3::from_euler_angles(eta[3], eta[4], eta[5]).into_inner();
+    let p =
+        Vector3::new(eta[0], eta[1], eta[2]) + ned_from_body * Vector3::from(cam.position_body_m);
+    (p, ned_from_body * cam.body_from_camera())
+}
+
+fn slab(o: f64, d: f64, lo: f64, hi: f64) -> (f64, f64) {
+    if d.abs() < 1e-12 {
+        if o < lo || o > hi {
+            (f64::INFINITY, f64::NEG_INFINITY)
+        } else {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        }
+    } else {
+        let (a, b) = ((lo - o) / d, (hi - o) / d);
+        if a < b { (a, b) } else { (b, a) }
+    }
+}
+
+/// The nearest hit along the unit ray o + t·d (NED), its normal.
+fn trace(o: &Vector3<f64>, d: &Vector3<f64>, scene: &Scene) -> (Hit, Vector3<f64>) {
+    let mut best = (Hit::Water, Vector3::zeros());
+    let mut t_best = scene.max_range_m;
+    if d.z > 1e-9 {
+        let t = (scene.seabed_depth_m - o.z) / d.z;
+        if t > 0.0 && t < t_best {
+            t_best = t;
+            best = (Hit::Seabed(t), Vector3::new(0.0, 0.0, -1.0));
+        }
+    }
+    for (k, b) in scene.blocks.iter().enumerate() {
+        let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+        let mut axis = 0;
+        for i in 0..3 {
+            let (a, c) = slab(o[i], d[i], b.min_ned_m[i], b.max_ned_m[i]);
+            if a > t0 {
+                t0 = a;
+                axis = i;
+            }
+            t1 = t1.min(c);
+        }
+        if t0 <= t1 && t0 > 0.0 && t0 < t_best {
+            t_best = t0;
+            let mut n = Vector3::zeros();
+            n[axis] = -d[axis].signum();
+            best = (Hit::Block(k, t0), n);
+        }
+    }
+    for (k, c) in scene.cylinders.iter().enumerate() {
+        let a = Vector3::from(c.a_ned_m);
+        let axis = Vector3::from(c.b_ned_m) - a;
+        let len = axis.norm();
+        if len < 1e-9 {
+            continue;
+        }
+        let w = axis / len;
+        // Components perpendicular to the axis: |m + t·e|² = radius².
+        let oc = o - a;
+        let e = d - w * d.dot(&w);
+        let m = oc - w * oc.dot(&w);
+        let qa = e.dot(&e);
+        if qa < 1e-12 {
+            continue;
+        }
+        let qb = 2.0 * m.dot(&e);
+        let qc = m.dot(&m) - c.radius_m * c.radius_m;
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc < 0.0 {
+            continue;
+        }
+        let t = (-qb - disc.sqrt()) / (2.0 * qa);
+        if t <= 0.0 || t >= t_best {
+            continue;
+        }
+        let along = (oc + d * t).dot(&w);
+        if (0.0..=len).contains(&along) {
+            t_best = t;
+            best = (Hit::Cylinder(k, t), (m + e * t).normalize());
+        }
+    }
+    best
+}
+
+/// What the ray through pixel (u, v) meets, for the vehicle at `eta`.
+pub fn cast(eta: &[f64; 6], scene: &Scene, cam: &Camera, u: f64, v: f64) -> Hit {
+    let (o, r) = camera_frame(eta, cam);
+    let d = (r * cam.ray_camera(u, v)).normalize();
+    trace(&o, &d, scene).0
+}
+
+/// Hash noise in 0..1 at lattice point (i, j).
+fn lattice(i: i64, j: i64) -> f32 {
+    let mut h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+    h ^= h >> 29;
+    h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    h ^= h >> 32;
+    (h & 0xffff) as f32 / 65535.0
+}
+
+/// Bilinear value noise at (x, y) with cells of `cell` m.
+fn value_noise(x: f64, y: f64, cell: f64) -> f32 {
+    let (fx, fy) = (x / cell, y / cell);
+    let (i, j) = (fx.floor() as i64, fy.floor() as i64);
+    let (tx, ty) = ((fx - fx.floor()) as f32, (fy - fy.floor()) as f32);
+    let a = lattice(i, j) + (lattice(i + 1, j) - lattice(i, j)) * tx;
+    let b = lattice(i, j + 1) + (lattice(i + 1, j + 1) - lattice(i, j + 1)) * tx;
+    a + (b - a) * ty
+}
+
+/// The sand's brightness factor at (x, y) NED: coarse patches, fine grain and ripples.
+fn sand(x: f64, y: f64) -> f32 {
+    let ripple = ((x * 0.9 + y * 0.35) * std::f64::consts::TAU / 0.4).sin() as f32;
+    0.62 + 0.25 * value_noise(x, y, 2.5) + 0.13 * value_noise(x, y, 0.15) + 0.06 * ripple
+}
+
+/// e^(−c·r) per channel, tabulated at 1 cm.
+struct Transmission {
+    table: Vec<[f32; 3]>,
+}
+
+const TABLE_STEP_M: f64 = 0.01;
+/// The lights' strength at full level: a white surface 1 m ahead on the beam's axis is lit
+/// 6× brighter than by the surface's daylight.
+const LIGHT_POWER: f32 = 6.0;
+
+impl Transmission {
+    fn new(scene: &Scene) -> Transmission {
+        let n = (scene.max_range_m / TABLE_STEP_M).ceil() as usize + 2;
+        let c = scene.water.attenuation_per_m;
+        let table = (0..n)
+            .map(|i| {
+                let r = i as f32 * TABLE_STEP_M as f32;
+                [(-c[0] * r).exp(), (-c[1] * r).exp(), (-c[2] * r).exp()]
+            })
+            .collect();
+        Transmission { table }
+    }
+
+    fn at(&self, r: f64) -> [f32; 3] {
+        let i = ((r / TABLE_STEP_M) as usize).min(self.table.len() - 1);
+        self.table[i]
+    }
+}
+
+fn gamma_table() -> [u8; 1024] {
+    let mut t = [0u8; 1024];
+    for (i, v) in t.iter_mut().enumerate() {
+        *v = ((i as f32 / 1023.0).powf(1.0 / 2.2) * 255.0).round() as u8;
+    }
+    t
+}
+
+/// Renders the camera's picture for the vehicle at `eta` into `img` (resized if needed).
+pub fn render_into(eta: &[f64; 6], scene: &Scene, cam: &Camera, img: &mut Image) {
+    let (w, h) = (cam.width, cam.height);
+    if img.width != w || img.height != h {
+        *img = Image::new(w, h);
+    }
+    let (o, r) = camera_frame(eta, cam);
+    let forward = Rotation3::from_euler_angles(eta[3], eta[4], eta[5]) * Vector3::x();
+    let trans = Transmission::new(scene);
+    let gamma = gamma_table();
+    let water = &scene.water;
+    let cam_depth = o.z.max(0.0) as f32;
+    let day_cam = (-water.downwelling_per_m * cam_depth).exp();
+    let lights = cam.lights.clamp(0.0, 1.0);
+    let veil: [f32; 3] = std::array::from_fn(|i| water.veil[i] * day_cam + 0.04 * lights);
+    let ray00 = r * cam.ray_camera(0.5, 0.5);
+    let du = r * Vector3::new(0.0, 1.0 / cam.focal_px, 0.0);
+    let dv = r * Vector3::new(0.0, 0.0, 1.0 / cam.focal_px);
+    for y in 0..h {
+        let row_ray = ray00 + dv * f64::from(y);
+        let row = &mut img.rgb[(y * w * 3) as usize..((y + 1) * w * 3) as usize];
+        for (x, px) in row.chunks_exact_mut(3).enumerate() {
+            let d = (row_ray + du * x as f64).normalize();
+            let (hit, n) = trace(&o, &d, scene);
+            let colour: [f32; 3] = match hit.range_m() {
+                None => {
+                    // Open water: brighter looking up toward the daylight.
+                    let up = (-d.z).max(0.0) as f32;
+                    std::array::from_fn(|i| veil[i] * (0.8 + 0.9 * up))
+                }
+                Some(range) => {
+                    let p = o + d * range;
+                    let albedo = match hit {
+                        Hit::Seabed(_) => {
+                            let s = sand(p.x, p.y);
+                            scene.seabed_albedo.map(|a| a * s)
+                        }
+                        Hit::Block(k, _) => scene.blocks[k].albedo,
+                        Hit::Cylinder(k, _) => scene.cylinders[k].albedo,
+                        Hit::Water => [0.0; 3],
+                    };
+                    let day = (-water.downwelling_per_m * p.z.max(0.0) as f32).exp()
+                        * (0.3 + 0.7 * (-n.z).max(0.0) as f32);
+                    let t = trans.at(range);
+                    let beam = ((d.dot(&forward) - 0.5) / 0.5).clamp(0.0, 1.0) as f32;
+                    let lit = lights * LIGHT_POWER * beam * (-n.dot(&d)).max(0.0) as f32
+                        / (range * range + 0.25) as f32;
+                    std::array::from_fn(|i| {
+                        let j = albedo[i] * (water.daylight[i] * day + lit * t[i]);
+                        j * t[i] + veil[i] * (1.0 - t[i])
+                    })
+                }
+            };
+            for i in 0..3 {
+                px[i] = gamma[(colour[i].clamp(0.0, 1.0) * 1023.0) as usize];
+            }
+        }
+    }
+}
+
+/// [`render_into`] a new picture.
+pub fn render(eta: &[f64; 6], scene: &Scene, cam: &Camera) -> Image {
+    let mut img = Image::new(cam.width, cam.height);
+    render_into(eta, scene, cam, &mut img);
+    img
+}
+
+#[cfg(test)]
+mod tests;
