@@ -111,6 +111,11 @@ impl LinkArgs {
         Ok(())
     }
 
+    /// The Zenoh session settings (for `zenoh:` cameras too).
+    pub fn zenoh_options(&self) -> ZenohOptions {
+        self.zenoh.options()
+    }
+
     /// Applies these options to `opts`.
     pub fn apply(&self, opts: ConnectOptions) -> anyhow::Result<ConnectOptions> {
         self.check()?;

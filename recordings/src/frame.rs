@@ -51,6 +51,37 @@ pub struct Frame {
     pub navigation: Option<NavFrame>,
     /// The umbilical (pull, length, shape), when the vehicle has one.
     pub tether: Option<tether_plant::cable::CableSnapshot>,
+    /// What the pilot flies (mode, sticks, holds), when a console flies it: the camera's HUD.
+    pub pilot: Option<PilotFrame>,
+}
+
+/// The pilot's side of a tick, drawn over the camera.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PilotFrame {
+    /// The console's mode (armed or not).
+    pub mode: tether_autopilot::modes::Mode,
+    /// The pilot's normalised wrench, −1..1 per DoF (surge, sway, heave, roll, pitch, yaw).
+    pub stick: [f64; 6],
+    /// What the holds hold (heading, depth, position), in stabilise, depth hold and station
+    /// keeping.
+    pub hold: Option<tether_autopilot::sticks::PilotStatus>,
+}
+
+/// One encoded camera picture, for the recording.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VideoFrame {
+    /// The camera's name (its entity is `camera/<name>`).
+    pub camera: std::sync::Arc<str>,
+    /// H.264 or H.265.
+    pub codec: tether_video::Codec,
+    /// One access unit, Annex B.
+    pub data: Vec<u8>,
+    /// A random-access picture.
+    pub keyframe: bool,
+    /// Its arrival on the session's clock (the `sim_time` of the telemetry it arrived with), s.
+    pub t_s: f64,
+    /// The sender's time of the picture, s (timeline `camera_time`).
+    pub sender_time_s: f64,
 }
 
 /// What the navigation filter believed at a tick, beside the truth of the same [`Frame`].

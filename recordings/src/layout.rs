@@ -12,6 +12,17 @@ pub const TIMELINE_SIM: &str = "sim_time";
 /// Controller tick counter.
 pub const TIMELINE_TICK: &str = "tick";
 
+/// The sender's time of a camera picture (RTP or BlueOS timestamp), a duration in seconds.
+pub const TIMELINE_CAMERA: &str = "camera_time";
+
+/// Cameras: `camera/<name>` is a `VideoStream`, its HUD under `camera/<name>/hud`.
+pub const CAMERAS: &str = "camera";
+
+/// `camera/<name>`.
+pub fn camera(name: &str) -> String {
+    format!("{CAMERAS}/{name}")
+}
+
 /// NED world frame.
 pub const WORLD: &str = "world";
 /// Vehicle pose (Transform3D, BODY → NED).

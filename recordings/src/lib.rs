@@ -14,7 +14,7 @@ pub mod review;
 pub mod segments;
 pub mod series;
 
-pub use frame::{Event, Frame, Level, NavFrame};
+pub use frame::{Event, Frame, Level, NavFrame, PilotFrame, VideoFrame};
 pub use logger::{Logger, LoggerStats};
 pub use recorder::{Recorder, RecordingError, SinkSpec, WebSpec, WebUrls};
 pub use review::{Review, ReviewError, review_file};

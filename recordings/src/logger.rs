@@ -8,11 +8,13 @@ use std::thread::JoinHandle;
 
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded, select};
 
-use crate::frame::{Event, Frame};
+use crate::frame::{Event, Frame, VideoFrame};
 use crate::recorder::{Recorder, RecordingError};
 
 /// Capacity of the event queue (events are a few per second at most).
 const EVENT_CAPACITY: usize = 4096;
+/// Capacity of the camera queue: two seconds of one 30 fps camera (~4 MB at 720p).
+const VIDEO_CAPACITY: usize = 64;
 
 enum Control {
     Event(Event),
@@ -30,6 +32,10 @@ pub struct LoggerStats {
     pub dropped_frames: u64,
     /// Events dropped because their (large) queue was full.
     pub dropped_events: u64,
+    /// Camera pictures written.
+    pub video_frames: u64,
+    /// Camera pictures dropped because the writer fell behind.
+    pub dropped_video: u64,
 }
 
 /// The logger thread (`tether-logger`) and its queues.
@@ -39,46 +45,47 @@ pub struct Logger {
     // Kept so the producer can drop the oldest frame when the queue is full.
     oldest: Receiver<Frame>,
     control: Option<Sender<Control>>,
+    video: Option<Sender<VideoFrame>>,
+    oldest_video: Receiver<VideoFrame>,
     dropped_frames: Arc<AtomicU64>,
     dropped_events: Arc<AtomicU64>,
-    handle: Option<JoinHandle<Result<(u64, u64), RecordingError>>>,
+    dropped_video: Arc<AtomicU64>,
+    handle: Option<JoinHandle<Result<(u64, u64, u64), RecordingError>>>,
 }
 
 fn run(
     mut recorder: Recorder,
     frames: Receiver<Frame>,
     control: Receiver<Control>,
-) -> Result<(u64, u64), RecordingError> {
-    let (mut frames_open, mut control_open) = (true, true);
-    while frames_open || control_open {
+    video: Receiver<VideoFrame>,
+) -> Result<(u64, u64, u64), RecordingError> {
+    let mut video_frames = 0u64;
+    let (mut frames_open, mut control_open, mut video_open) = (true, true, true);
+    while frames_open || control_open || video_open {
+        // A closed queue is replaced by `never` so select waits on the others only.
+        let f_rx = if frames_open { frames.clone() } else { crossbeam_channel::never() };
+        let c_rx = if control_open { control.clone() } else { crossbeam_channel::never() };
+        let v_rx = if video_open { video.clone() } else { crossbeam_channel::never() };
         select! {
-            recv(frames) -> f => match f {
+            recv(f_rx) -> f => match f {
                 Ok(f) => recorder.log_frame(&f)?,
                 Err(_) => frames_open = false,
             },
-            recv(control) -> c => match c {
+            recv(c_rx) -> c => match c {
                 Ok(Control::Event(e)) => recorder.log_event(&e)?,
                 Ok(Control::Flush) => recorder.flush()?,
                 Err(_) => control_open = false,
             },
-        }
-        if !frames_open && control_open {
-            for c in control.iter() {
-                match c {
-                    Control::Event(e) => recorder.log_event(&e)?,
-                    Control::Flush => recorder.flush()?,
+            recv(v_rx) -> v => match v {
+                Ok(v) => {
+                    recorder.log_video(&v)?;
+                    video_frames += 1;
                 }
-            }
-            control_open = false;
-        }
-        if frames_open && !control_open {
-            for f in frames.iter() {
-                recorder.log_frame(&f)?;
-            }
-            frames_open = false;
+                Err(_) => video_open = false,
+            },
         }
     }
-    let counts = (recorder.frames(), recorder.events());
+    let counts = (recorder.frames(), recorder.events(), video_frames);
     recorder.finish()?;
     Ok(counts)
 }
@@ -88,16 +95,21 @@ impl Logger {
     pub fn spawn(recorder: Recorder, capacity: usize) -> std::io::Result<Logger> {
         let (ftx, frx) = bounded::<Frame>(capacity.max(1));
         let (ctx, crx) = bounded::<Control>(EVENT_CAPACITY);
+        let (vtx, vrx) = bounded::<VideoFrame>(VIDEO_CAPACITY);
         let oldest = frx.clone();
+        let oldest_video = vrx.clone();
         let handle = std::thread::Builder::new()
             .name("tether-logger".to_owned())
-            .spawn(move || run(recorder, frx, crx))?;
+            .spawn(move || run(recorder, frx, crx, vrx))?;
         Ok(Logger {
             frames: Some(ftx),
             oldest,
             control: Some(ctx),
+            video: Some(vtx),
+            oldest_video,
             dropped_frames: Arc::new(AtomicU64::new(0)),
             dropped_events: Arc::new(AtomicU64::new(0)),
+            dropped_video: Arc::new(AtomicU64::new(0)),
             handle: Some(handle),
         })
     }
@@ -113,6 +125,24 @@ impl Logger {
                         self.dropped_frames.fetch_add(1, Ordering::Relaxed);
                     }
                     f = back;
+                }
+                Err(TrySendError::Disconnected(_)) => return,
+            }
+        }
+    }
+
+    /// Queues a camera picture; never blocks: when the queue is full the oldest picture is
+    /// dropped (the viewer's decoder then waits for the next keyframe) and counted.
+    pub fn video(&self, mut v: VideoFrame) {
+        let Some(tx) = &self.video else { return };
+        loop {
+            match tx.try_send(v) {
+                Ok(()) => return,
+                Err(TrySendError::Full(back)) => {
+                    if self.oldest_video.try_recv().is_ok() {
+                        self.dropped_video.fetch_add(1, Ordering::Relaxed);
+                    }
+                    v = back;
                 }
                 Err(TrySendError::Disconnected(_)) => return,
             }
@@ -147,16 +177,19 @@ impl Logger {
     pub fn shutdown(mut self) -> Result<LoggerStats, RecordingError> {
         self.frames = None;
         self.control = None;
-        let (frames, events) = match self.handle.take().map(JoinHandle::join) {
+        self.video = None;
+        let (frames, events, video_frames) = match self.handle.take().map(JoinHandle::join) {
             Some(Ok(r)) => r?,
             Some(Err(_)) => return Err(RecordingError::Sdk("the logger thread panicked".into())),
-            None => (0, 0),
+            None => (0, 0, 0),
         };
         Ok(LoggerStats {
             frames,
             events,
             dropped_frames: self.dropped_frames(),
             dropped_events: self.dropped_events.load(Ordering::Relaxed),
+            video_frames,
+            dropped_video: self.dropped_video.load(Ordering::Relaxed),
         })
     }
 }

@@ -17,7 +17,9 @@ use crate::layout;
 use crate::series::SERIES_GROUPS;
 
 mod blueprint;
+mod video;
 pub mod web;
+pub use video::HUD_PERIOD_S;
 pub use blueprint::blueprint;
 pub use web::{WebSpec, WebUrls};
 
@@ -126,6 +128,10 @@ pub struct Recorder {
     events: u64,
     /// The web viewer's page server (`--rerun web`), stopped with the recording.
     web: Option<web::WebServer>,
+    /// Cameras seen so far.
+    cameras: Vec<video::CameraState>,
+    video_frames: u64,
+    last_hud_t_s: f64,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -207,6 +213,9 @@ impl Recorder {
             frames: 0,
             events: 0,
             web: served,
+            cameras: Vec::new(),
+            video_frames: 0,
+            last_hud_t_s: f64::NEG_INFINITY,
         };
         r.log_static(vehicle)?;
         Ok(r)
@@ -264,9 +273,11 @@ impl Recorder {
         if self.frames == 1 {
             self.log_seabed(f)?;
         }
+        self.rec.set_duration_secs(layout::TIMELINE_SIM, f.t_s);
+        self.rec
+            .set_time_sequence(layout::TIMELINE_TICK, f.tick as i64);
+        self.log_hud(f)?;
         let rec = &self.rec;
-        rec.set_duration_secs(layout::TIMELINE_SIM, f.t_s);
-        rec.set_time_sequence(layout::TIMELINE_TICK, f.tick as i64);
         let pos = f32x3([f.eta[0], f.eta[1], f.eta[2]]);
         let q = f.quaternion_xyzw;
         rec.log(

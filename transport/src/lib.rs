@@ -17,6 +17,7 @@ pub mod mavlink;
 pub mod realtime;
 pub mod spec;
 pub mod vehicle_id;
+pub mod video;
 pub mod wire;
 pub mod zenoh;
 

@@ -225,6 +225,7 @@ pub fn frame_of(
             )
         }),
         tether: view.tether.map(|t| t.snapshot(view.env)),
+        pilot: None,
     }
 }
 

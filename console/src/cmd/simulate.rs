@@ -106,6 +106,7 @@ fn frame(
         tau_feedback: None,
         navigation: None,
         tether: sim.tether().map(|t| t.snapshot(env)),
+        pilot: None,
     }
 }
 

@@ -21,6 +21,7 @@ use super::core::{CoreStats, PilotCore, Snapshot};
 use super::gamepad::{self, Stamped};
 use super::script::{ScriptWriter, TimedEvent};
 use super::tui::{self, UiEnd};
+use super::video::{CameraView, SessionClock, VideoHub};
 
 /// Percentiles of a sample, µs.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
@@ -77,6 +78,10 @@ pub struct LiveConfig {
     pub rt_priority: tether_transport::realtime::RtPriority,
     /// Why real-time scheduling was not granted, noted in the session's events at the start.
     pub rt_warning: Option<String>,
+    /// Cameras to receive and record (`--video`).
+    pub video: Vec<tether_transport::video::VideoSource>,
+    /// The Zenoh session settings for `zenoh:` cameras.
+    pub zenoh: tether_transport::ZenohOptions,
 }
 
 /// What the console does when its terminal goes away (ArduSub's answer for a lost GCS is
@@ -132,6 +137,8 @@ pub struct LiveReport {
     pub disarm_confirmed_s: Option<f64>,
     /// The tick thread's scheduling read back from the OS: "SCHED_FIFO 40", "SCHED_OTHER".
     pub tick_scheduling: String,
+    /// The cameras (`--video`): pictures, rates, losses, stalls.
+    pub cameras: Vec<CameraView>,
 }
 
 struct TickOut {
@@ -146,13 +153,15 @@ struct TickOut {
 
 /// The core's new events (and, with `frame`, its frame) to the logger; without a logger the
 /// events are dropped (nothing else reads them) and no frame is built.
-fn forward(core: &mut PilotCore, logger: Option<&Logger>, frame: bool) {
+fn forward(core: &mut PilotCore, logger: Option<&Logger>, frame: bool, clock: &SessionClock) {
     let events = core.drain_events();
     if let Some(l) = logger {
         for e in events {
             l.event(e);
         }
         if frame && let Some(f) = core.frame() {
+            // The cameras' pictures are stamped on this frame's clock.
+            clock.observe(f.t_s);
             l.frame(f);
         }
     }
@@ -171,6 +180,7 @@ struct TickCtx {
     snapshot: Arc<Mutex<Option<Snapshot>>>,
     rt_priority: tether_transport::realtime::RtPriority,
     rt_warning: Option<String>,
+    clock: Arc<SessionClock>,
 }
 
 /// The native id (`pthread_self`) of the running `tether-tick` thread, 0 when none: lets a
@@ -193,6 +203,7 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         snapshot,
         rt_priority,
         rt_warning,
+        clock,
     } = ctx;
     // This thread only: the logger, UI, gamepad and script threads stay at normal priority.
     // Refused: warned once, read back below as SCHED_OTHER.
@@ -265,7 +276,7 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         missed += u64::from(behind);
         k += 1 + behind;
         control_tick(link.as_mut(), &mut core, secs(Instant::now()))?;
-        forward(&mut core, logger.as_deref(), true);
+        forward(&mut core, logger.as_deref(), true, &clock);
         n += 1;
         TICKS_DONE.store(n, Ordering::Relaxed);
         if n.is_multiple_of(5)
@@ -278,7 +289,7 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
             }
         }
     }
-    let disarm_confirmed_s = final_disarm(link.as_mut(), &mut core, start, logger.as_deref())?;
+    let disarm_confirmed_s = final_disarm(link.as_mut(), &mut core, start, logger.as_deref(), &clock)?;
     if input_log_dropped > 0 {
         eprintln!(
             "--record-input: {input_log_dropped} input events dropped (the writer fell behind)"
@@ -333,6 +344,7 @@ fn final_disarm(
     core: &mut PilotCore,
     start: Instant,
     logger: Option<&Logger>,
+    clock: &SessionClock,
 ) -> anyhow::Result<Option<f64>> {
     let disarm = link.send(&Command::NEUTRAL);
     let disarm_confirmed_s = match &disarm {
@@ -365,7 +377,7 @@ fn final_disarm(
             now,
         ),
     }
-    forward(core, logger, false);
+    forward(core, logger, false, clock);
     disarm.context("sending the final disarm")?;
     Ok(disarm_confirmed_s)
 }
@@ -534,6 +546,22 @@ pub fn run(
     let snapshot = Arc::new(Mutex::new(None));
     let logger = logger.map(Arc::new);
     let stop_flag = Arc::new(AtomicBool::new(false));
+    let clock = Arc::new(SessionClock::new());
+    // The cameras start before the tick: their first pictures wait for no one.
+    let video = if cfg.video.is_empty() {
+        None
+    } else {
+        Some(VideoHub::start(
+            &cfg.video,
+            &cfg.zenoh,
+            logger.clone(),
+            clock.clone(),
+        )?)
+    };
+    let mut tui_info = cfg.tui.clone();
+    if let (Some(i), Some(v)) = (tui_info.as_mut(), video.as_ref()) {
+        i.cameras = Some(v.status());
+    }
 
     let (rec_tx, rec_thread) = match cfg.record_input.as_deref().map(spawn_input_recorder) {
         Some(r) => r.map(|(tx, h)| (Some(tx), Some(h)))?,
@@ -555,6 +583,7 @@ pub fn run(
                 snapshot: snapshot.clone(),
                 rt_priority: cfg.rt_priority,
                 rt_warning: cfg.rt_warning.clone(),
+                clock: clock.clone(),
             };
             move || tick_thread(ctx)
         })?;
@@ -581,7 +610,7 @@ pub fn run(
         let t = start.elapsed().as_secs_f64();
         cfg.cancel.is_cancelled() || tick.is_finished() || duration.is_some_and(|d| t >= d)
     };
-    let ui_end = match cfg.tui {
+    let ui_end = match tui_info {
         Some(info) => {
             let status = pad.as_ref().map(|(_, s)| s.clone());
             run_tui(
@@ -628,21 +657,25 @@ pub fn run(
         h.join()
             .unwrap_or_else(|_| Err(anyhow::anyhow!("the input recorder panicked")))
     });
+    let cameras = video.map(VideoHub::shutdown).unwrap_or_default();
     // The recording is finished on every path, also when the tick thread failed: the tick
-    // thread's handle on the logger is gone once it has ended, however it ended.
+    // thread's handle on the logger is gone once it has ended, however it ended (and the
+    // cameras' thread has just been joined).
     let logger = logger.map(|l| {
         Arc::try_unwrap(l)
             .map_err(|_| anyhow::anyhow!("logger still shared at shutdown"))
             .and_then(|l| l.shutdown().context("finishing the recording"))
     });
     let out = tick_result.map_err(|_| anyhow::anyhow!("the tick thread panicked"))??;
-    Ok(LiveReport::of(
+    let mut report = LiveReport::of(
         out,
         input_recorded.transpose()?.unwrap_or(0),
         logger.transpose()?,
         start.elapsed().as_secs_f64(),
         hangup,
-    ))
+    );
+    report.cameras = cameras;
+    Ok(report)
 }
 
 impl LiveReport {
@@ -667,6 +700,7 @@ impl LiveReport {
             hangup,
             disarm_confirmed_s: out.disarm_confirmed_s,
             tick_scheduling: out.scheduling,
+            cameras: Vec::new(),
         }
     }
 }

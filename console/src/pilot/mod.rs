@@ -13,6 +13,7 @@ pub mod live;
 pub mod script;
 pub mod session;
 pub mod tui;
+pub mod video;
 pub mod view;
 
 use std::io::IsTerminal;
@@ -95,6 +96,12 @@ pub struct PilotCmd {
     link_args: crate::link_args::LinkArgs,
     #[command(flatten)]
     rt: crate::rt_args::RtArgs,
+    /// A camera to show and record (repeatable: each is a `camera/<name>` entity):
+    /// `udp:PORT` or `udp:ADDR:PORT` (RTP/H.264, payload type 96, as a BlueROV2 sends to
+    /// QGroundControl's port 5600) or `zenoh:KEY` (a BlueOS camera, `video/<name>/stream`,
+    /// over the session of --zenoh-config / --zenoh-connect).
+    #[arg(long = "video", value_name = "SOURCE")]
+    video: Vec<tether_transport::video::VideoSource>,
     /// Print the session summary as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -222,11 +229,14 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         tui: (!cmd.headless).then(|| tui::UiInfo {
             recording: recording.clone(),
             vehicle: setup.plant.name().to_owned(),
+            cameras: None,
         }),
         cancel: cancel.clone(),
         on_hangup: cmd.on_hangup,
         rt_priority: rt.priority,
         rt_warning: rt.warning,
+        video: cmd.video.clone(),
+        zenoh: cmd.link_args.zenoh_options(),
     };
     // Headless for a given time: a bar of the wall clock (the terminal UI shows its own clock).
     let bar = match (cmd.headless, cmd.duration) {
@@ -367,6 +377,18 @@ fn print_live(r: &live::LiveReport, recording: &str, rate_hz: f64) {
     }
     if r.input_recorded > 0 {
         println!("input recorded: {} events", r.input_recorded);
+    }
+    for c in &r.cameras {
+        println!(
+            "camera {} ({}): {} pictures, {} packets lost, {} broken pictures dropped, {} dropped behind, {} stalls",
+            c.name,
+            c.source,
+            c.frames,
+            c.counts.lost_packets,
+            c.counts.broken_frames,
+            c.counts.queue_dropped,
+            c.stalls
+        );
     }
 }
 

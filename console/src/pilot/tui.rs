@@ -29,6 +29,8 @@ pub struct UiInfo {
     pub recording: String,
     /// Vehicle name.
     pub vehicle: String,
+    /// The cameras' figures (`--video`).
+    pub cameras: Option<Arc<super::video::VideoStatus>>,
 }
 
 /// Keyboard step per key press (normalised, latched).
@@ -428,8 +430,10 @@ fn draw(f: &mut Frame, ui: &Ui, snap: Option<&Snapshot>) {
         Paragraph::new(vehicle_lines(s)).block(Block::bordered().title(" vehicle ")),
         left,
     );
+    let mut right_lines = thruster_lines(s);
+    right_lines.extend(lines::camera_lines(ui.info.cameras.as_deref()));
     f.render_widget(
-        Paragraph::new(thruster_lines(s)).block(Block::bordered().title(" thrusters ")),
+        Paragraph::new(right_lines).block(Block::bordered().title(" thrusters ")),
         right,
     );
     let mut ev: Vec<Line> = ui

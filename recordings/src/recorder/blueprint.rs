@@ -1,7 +1,8 @@
 //! The default blueprint the viewer opens with.
 
 use rerun::blueprint::{
-    Blueprint, Horizontal, Spatial3DView, Tabs, TextLogView, TimePanel, TimeSeriesView, Vertical,
+    Blueprint, ContainerLike, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextLogView, TimePanel,
+    TimeSeriesView, Vertical,
 };
 
 use crate::layout;
@@ -10,6 +11,44 @@ use crate::series::SERIES_GROUPS;
 /// The default blueprint: the 3D view beside tabs of pose/goal (position and attitude), error,
 /// thrust, τ and PWM over the event log; the time panel on `sim_time`.
 pub fn blueprint() -> Blueprint {
+    Blueprint::new(telemetry()).with_time_panel(TimePanel::new().with_timeline(layout::TIMELINE_SIM))
+}
+
+/// With cameras: a "pilot" tab first — the cameras large (each with its HUD), the vehicle in
+/// 3D, depth, heading and thrust beside them, as Cockpit's main view — then the telemetry tab
+/// of [`blueprint`].
+pub fn with_cameras(cameras: &[&str]) -> Blueprint {
+    let views: Vec<ContainerLike> = cameras
+        .iter()
+        .map(|c| {
+            let e = format!("/{}", layout::camera(c));
+            Spatial2DView::new(format!("camera {c}"))
+                .with_origin(e.clone())
+                .with_contents([format!("{e}/**")])
+                .into()
+        })
+        .collect();
+    let side = Vertical::new([
+        Spatial3DView::new("vehicle (NED)")
+            .with_origin("/world/vehicle")
+            .with_contents(["/world/**"])
+            .into(),
+        TimeSeriesView::new("depth (m)")
+            .with_contents([s("/pose/position"), s("/goal/position")])
+            .into(),
+        TimeSeriesView::new("heading (rad)")
+            .with_contents([s("/pose/attitude"), s("/goal/attitude")])
+            .into(),
+        TimeSeriesView::new("thrust (N)").with_origin(s("/thrust")).into(),
+    ]);
+    let pilot = Horizontal::new([Vertical::new(views).into(), side.into()])
+        .with_column_shares([3.0, 1.0])
+        .with_name("pilot");
+    Blueprint::new(Tabs::new([pilot.into(), telemetry().with_name("telemetry").into()]))
+        .with_time_panel(TimePanel::new().with_timeline(layout::TIMELINE_SIM))
+}
+
+fn telemetry() -> Horizontal {
     let position = TimeSeriesView::new("position & goal (m)")
         .with_contents([s("/pose/position"), s("/goal/position")]);
     let attitude = TimeSeriesView::new("attitude & goal (rad)")
@@ -60,7 +99,7 @@ pub fn blueprint() -> Blueprint {
         Horizontal::new([ages.into(), readings.into()]).into(),
     ])
     .with_name("navigation");
-    Blueprint::new(Horizontal::new([
+    Horizontal::new([
         // Centred on the vehicle (the camera follows it), showing the whole NED world around it.
         Spatial3DView::new("vehicle (NED)")
             .with_origin("/world/vehicle")
@@ -87,8 +126,7 @@ pub fn blueprint() -> Blueprint {
         ])
         .with_row_shares([3.0, 1.0])
         .into(),
-    ]))
-    .with_time_panel(TimePanel::new().with_timeline(layout::TIMELINE_SIM))
+    ])
 }
 
 /// A series path of a view, checked (in debug builds, so by the tests) against the series

@@ -32,6 +32,10 @@ pub struct PilotBench {
     /// they stop by themselves a second after it. 0–64.
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub(super) load: usize,
+    /// Receive and record these cameras beside the measurement (`udp:PORT`, `zenoh:KEY`; as
+    /// `tether pilot --video`): the tick's figures with video running.
+    #[arg(long = "video", value_name = "SOURCE")]
+    video: Vec<tether_transport::video::VideoSource>,
     #[command(flatten)]
     rt: crate::rt_args::RtArgs,
     /// Print JSON: {"input_to_command": {"p50_us", "p99_us", "max_us", "n"}, "tick_jitter": {..},
@@ -96,7 +100,7 @@ pub(super) fn run(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
     let hogs = load::spawn(b.load, b.seconds + 1.0, cancel)?;
     let events = pilot_script(b.seconds).len();
     let bar = crate::clock_bar::ClockBar::start(b.seconds, "bench pilot", b.json);
-    let report = stick_sweep(b.seconds, logger, &rt, cancel)?;
+    let report = stick_sweep(b.seconds, logger, &rt, cancel, &b.video)?;
     drop(bar);
     let hog_spins = load::join(hogs);
     drop(server);
@@ -145,6 +149,7 @@ pub fn stick_sweep(
     logger: Option<tether_recordings::Logger>,
     rt: &crate::rt_args::RtGranted,
     cancel: &CancelToken,
+    video: &[tether_transport::video::VideoSource],
 ) -> anyhow::Result<crate::pilot::live::LiveReport> {
     use crate::pilot::{input::Mapping, live, session};
     use tether_autopilot::LoopConfig;
@@ -184,6 +189,8 @@ pub fn stick_sweep(
             on_hangup: live::OnHangup::Disarm,
             rt_priority: rt.priority,
             rt_warning: rt.warning.clone(),
+            video: video.to_vec(),
+            zenoh: tether_transport::ZenohOptions::default(),
         },
     )
 }

@@ -52,6 +52,11 @@ impl PilotCore {
             tau_feedback: closed.then(|| internals.feedback.into()),
             navigation: self.nav_frame(),
             tether: t.tether,
+            pilot: Some(tether_recordings::PilotFrame {
+                mode: self.autopilot.mode(),
+                stick: self.pilot_wrench().into(),
+                hold: self.autopilot.pilot_status(),
+            }),
         })
     }
 

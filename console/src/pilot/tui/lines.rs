@@ -105,6 +105,35 @@ pub(super) fn holds_line(s: &Snapshot) -> Line<'static> {
 
 /// The umbilical: its tension at the vehicle, where it pulls (horizontal and vertical parts,
 /// NED) and how much is paid out; None without one.
+/// One line per camera: source, fps, kbit/s, losses, the newest picture's age (kept from the
+/// last read when the video thread holds the figures).
+pub(super) fn camera_lines(status: Option<&crate::pilot::video::VideoStatus>) -> Vec<Line<'static>> {
+    let Some(status) = status else {
+        return Vec::new();
+    };
+    let Ok(cams) = status.cameras.try_lock() else {
+        return Vec::new();
+    };
+    let mut out = vec![Line::from("")];
+    for c in cams.iter() {
+        let age = c.age_s.map_or("-".into(), |a| format!("{:.0} ms", a * 1e3));
+        let text = format!(
+            "cam {} {:4.1} fps {:6.0} kbit/s lost {} age {age}",
+            c.source,
+            c.fps,
+            c.kbit_s,
+            c.counts.lost_packets + c.counts.broken_frames + c.counts.queue_dropped,
+        );
+        let stale = c.age_s.is_none_or(|a| a > crate::pilot::video::STALL_S);
+        out.push(if stale {
+            Line::from(Span::styled(text, Style::new().fg(Color::Yellow)))
+        } else {
+            Line::from(text)
+        });
+    }
+    out
+}
+
 pub(super) fn tether_line(s: &Snapshot) -> Option<Line<'static>> {
     let t = s.tether?;
     let [x, y, z] = t.pull_ned_n;
