@@ -63,9 +63,21 @@ fn run(
     let (mut frames_open, mut control_open, mut video_open) = (true, true, true);
     while frames_open || control_open || video_open {
         // A closed queue is replaced by `never` so select waits on the others only.
-        let f_rx = if frames_open { frames.clone() } else { crossbeam_channel::never() };
-        let c_rx = if control_open { control.clone() } else { crossbeam_channel::never() };
-        let v_rx = if video_open { video.clone() } else { crossbeam_channel::never() };
+        let f_rx = if frames_open {
+            frames.clone()
+        } else {
+            crossbeam_channel::never()
+        };
+        let c_rx = if control_open {
+            control.clone()
+        } else {
+            crossbeam_channel::never()
+        };
+        let v_rx = if video_open {
+            video.clone()
+        } else {
+            crossbeam_channel::never()
+        };
         select! {
             recv(f_rx) -> f => match f {
                 Ok(f) => recorder.log_frame(&f)?,

@@ -19,8 +19,8 @@ use crate::series::SERIES_GROUPS;
 mod blueprint;
 mod video;
 pub mod web;
-pub use video::HUD_PERIOD_S;
 pub use blueprint::blueprint;
+pub use video::HUD_PERIOD_S;
 pub use web::{WebSpec, WebUrls};
 
 /// Default viewer address (Rerun's default gRPC proxy port).

@@ -122,11 +122,15 @@ def relay(listen_port, to_port, every, seconds):
 
 
 def zenoh_session(endpoint):
+    """A peer session; ENDPOINT `listen:tcp/…` listens there, else it connects."""
     import zenoh
 
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    if endpoint.startswith("listen:"):
+        conf.insert_json5("listen/endpoints", json.dumps([endpoint[len("listen:"):]]))
+    else:
+        conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
     conf.insert_json5("scouting/multicast/enabled", "false")
     return zenoh.open(conf)
 
@@ -138,7 +142,9 @@ def encode_frames(n, w, h):
     enc = av.CodecContext.create("libx264", "w")
     enc.width, enc.height, enc.pix_fmt = w, h, "yuv420p"
     enc.options = {"tune": "zerolatency", "preset": "ultrafast", "bf": "0", "g": "15"}
-    enc.time_base = "1/30"
+    from fractions import Fraction
+
+    enc.time_base = Fraction(1, 30)
     out = []
     for i in range(n):
         img = np.zeros((h, w, 3), dtype=np.uint8)

@@ -289,7 +289,8 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
             }
         }
     }
-    let disarm_confirmed_s = final_disarm(link.as_mut(), &mut core, start, logger.as_deref(), &clock)?;
+    let disarm_confirmed_s =
+        final_disarm(link.as_mut(), &mut core, start, logger.as_deref(), &clock)?;
     if input_log_dropped > 0 {
         eprintln!(
             "--record-input: {input_log_dropped} input events dropped (the writer fell behind)"

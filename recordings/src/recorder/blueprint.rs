@@ -1,8 +1,8 @@
 //! The default blueprint the viewer opens with.
 
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextLogView, TimePanel,
-    TimeSeriesView, Vertical,
+    Blueprint, ContainerLike, Horizontal, Spatial2DView, Spatial3DView, Tabs, TextLogView,
+    TimePanel, TimeSeriesView, Vertical,
 };
 
 use crate::layout;
@@ -11,7 +11,8 @@ use crate::series::SERIES_GROUPS;
 /// The default blueprint: the 3D view beside tabs of pose/goal (position and attitude), error,
 /// thrust, τ and PWM over the event log; the time panel on `sim_time`.
 pub fn blueprint() -> Blueprint {
-    Blueprint::new(telemetry()).with_time_panel(TimePanel::new().with_timeline(layout::TIMELINE_SIM))
+    Blueprint::new(telemetry())
+        .with_time_panel(TimePanel::new().with_timeline(layout::TIMELINE_SIM))
 }
 
 /// With cameras: a "pilot" tab first — the cameras large (each with its HUD), the vehicle in
@@ -39,13 +40,18 @@ pub fn with_cameras(cameras: &[&str]) -> Blueprint {
         TimeSeriesView::new("heading (rad)")
             .with_contents([s("/pose/attitude"), s("/goal/attitude")])
             .into(),
-        TimeSeriesView::new("thrust (N)").with_origin(s("/thrust")).into(),
+        TimeSeriesView::new("thrust (N)")
+            .with_origin(s("/thrust"))
+            .into(),
     ]);
     let pilot = Horizontal::new([Vertical::new(views).into(), side.into()])
         .with_column_shares([3.0, 1.0])
         .with_name("pilot");
-    Blueprint::new(Tabs::new([pilot.into(), telemetry().with_name("telemetry").into()]))
-        .with_time_panel(TimePanel::new().with_timeline(layout::TIMELINE_SIM))
+    Blueprint::new(Tabs::new([
+        pilot.into(),
+        telemetry().with_name("telemetry").into(),
+    ]))
+    .with_time_panel(TimePanel::new().with_timeline(layout::TIMELINE_SIM))
 }
 
 fn telemetry() -> Horizontal {

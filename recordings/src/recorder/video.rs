@@ -150,13 +150,12 @@ impl Hud {
                 HUD_AMBER,
             ));
         }
-        let text = Points2D::new(
-            (0..lines.len()).map(|i| [24.0 * s, (110.0 + 34.0 * i as f32) * s]),
-        )
-        .with_labels(lines.iter().map(|(t, _)| t.clone()))
-        .with_colors(lines.iter().map(|(_, c)| rgb(*c)))
-        .with_radii([0.5 * s])
-        .with_show_labels(true);
+        let text =
+            Points2D::new((0..lines.len()).map(|i| [24.0 * s, (110.0 + 34.0 * i as f32) * s]))
+                .with_labels(lines.iter().map(|(t, _)| t.clone()))
+                .with_colors(lines.iter().map(|(_, c)| rgb(*c)))
+                .with_radii([0.5 * s])
+                .with_show_labels(true);
         // Heading tape: a tick every 5° (long every 10°), labelled every 10°, the vehicle's
         // heading at the centre, the held heading as a caret.
         let px_per_deg = w * 0.6 / TAPE_SPAN_DEG as f32;
@@ -188,7 +187,11 @@ impl Hud {
                 off += 360.0;
             }
             let x = cx + (off.clamp(-TAPE_SPAN_DEG / 2.0, TAPE_SPAN_DEG / 2.0) as f32) * px_per_deg;
-            strips.push(vec![[x - 8.0 * s, y0 - 14.0 * s], [x, y0 - 2.0 * s], [x + 8.0 * s, y0 - 14.0 * s]]);
+            strips.push(vec![
+                [x - 8.0 * s, y0 - 14.0 * s],
+                [x, y0 - 2.0 * s],
+                [x + 8.0 * s, y0 - 14.0 * s],
+            ]);
             colors.push(HUD_AMBER);
         }
         let tape = LineStrips2D::new(strips)
@@ -209,7 +212,10 @@ impl Hud {
         .with_colors([rgb(HUD_GREEN)])
         .with_radii([1.0 * s]);
         let dot = |x: f64, y: f64, cx: f32| {
-            [cx + x.clamp(-1.0, 1.0) as f32 * half, by - y.clamp(-1.0, 1.0) as f32 * half]
+            [
+                cx + x.clamp(-1.0, 1.0) as f32 * half,
+                by - y.clamp(-1.0, 1.0) as f32 * half,
+            ]
         };
         let stick_dots = Points2D::new([
             dot(stick[1], stick[0], bx),

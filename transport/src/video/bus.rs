@@ -2,10 +2,10 @@
 
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
-use zenoh::Wait;
-use zenoh::pubsub::{Publisher, Subscriber};
 use tether_video::compressed::{CompressedVideo, Time};
 use tether_video::{Codec, annexb};
+use zenoh::Wait;
+use zenoh::pubsub::{Publisher, Subscriber};
 
 use super::{Outbox, VideoError, VideoSample, VideoSink};
 use crate::ZenohOptions;
@@ -85,7 +85,9 @@ pub struct ZenohVideoSink {
 
 impl std::fmt::Debug for ZenohVideoSink {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ZenohVideoSink").field("key", &self.key).finish_non_exhaustive()
+        f.debug_struct("ZenohVideoSink")
+            .field("key", &self.key)
+            .finish_non_exhaustive()
     }
 }
 

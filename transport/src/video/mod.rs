@@ -46,7 +46,9 @@ pub enum VideoSinkSpec {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum VideoSpecError {
     /// Not one of the forms.
-    #[error("{0:?}: expected udp:PORT, udp:ADDR:PORT or zenoh:KEY (e.g. zenoh:video/camera0/stream)")]
+    #[error(
+        "{0:?}: expected udp:PORT, udp:ADDR:PORT or zenoh:KEY (e.g. zenoh:video/camera0/stream)"
+    )]
     Form(String),
     /// The port or address does not parse.
     #[error("{spec:?}: {why}")]
@@ -57,7 +59,9 @@ pub enum VideoSpecError {
         why: String,
     },
     /// A Zenoh key that is not a key expression.
-    #[error("{spec:?}: the Zenoh key must be non-empty, without spaces, '#', '?' or '$' and not start or end with '/'")]
+    #[error(
+        "{spec:?}: the Zenoh key must be non-empty, without spaces, '#', '?' or '$' and not start or end with '/'"
+    )]
     Key {
         /// What was given.
         spec: String,
@@ -77,7 +81,9 @@ fn parse_udp(spec: &str, rest: &str, default_ip: &str) -> Result<SocketAddr, Vid
     let addr = SocketAddr::from_str(&text)
         .map_err(|e| bad(format!("{text}: {e} (expected PORT or ADDR:PORT)")))?;
     if addr.port() == 0 {
-        return Err(bad("port 0: give the port the stream is on (5600 by default)".into()));
+        return Err(bad(
+            "port 0: give the port the stream is on (5600 by default)".into(),
+        ));
     }
     Ok(addr)
 }
@@ -116,7 +122,8 @@ impl FromStr for VideoSinkSpec {
             if !rest.contains(':') {
                 return Err(VideoSpecError::Address {
                     spec: s.to_owned(),
-                    why: "a sender needs the receiver's HOST:PORT (e.g. udp:192.168.2.1:5600)".into(),
+                    why: "a sender needs the receiver's HOST:PORT (e.g. udp:192.168.2.1:5600)"
+                        .into(),
                 });
             }
             return Ok(VideoSinkSpec::Udp(parse_udp(s, rest, "127.0.0.1")?));
@@ -294,7 +301,10 @@ pub const VIDEO_QUEUE: usize = 32;
 
 impl VideoInput {
     /// Starts receiving `source` (Zenoh sources use `zenoh`'s session settings).
-    pub fn open(source: &VideoSource, zenoh: &crate::ZenohOptions) -> Result<VideoInput, VideoError> {
+    pub fn open(
+        source: &VideoSource,
+        zenoh: &crate::ZenohOptions,
+    ) -> Result<VideoInput, VideoError> {
         let (tx, rx) = crossbeam_channel::bounded(VIDEO_QUEUE);
         let counters = Arc::new(Counters::default());
         let outbox = Outbox {

@@ -16,16 +16,37 @@ fn sources_and_sinks_parse_and_bad_ones_are_named() {
     );
     let z: VideoSource = "zenoh:video/camera0/stream".parse().unwrap();
     assert_eq!(z.camera_name(), "camera0");
-    assert_eq!("udp:5600".parse::<VideoSource>().unwrap().camera_name(), "udp5600");
-    assert!(matches!("udp:0".parse::<VideoSource>(), Err(VideoSpecError::Address { .. })));
-    assert!(matches!("udp:70000".parse::<VideoSource>(), Err(VideoSpecError::Address { .. })));
-    assert!(matches!("zenoh:/a".parse::<VideoSource>(), Err(VideoSpecError::Key { .. })));
-    assert!(matches!("zenoh:a b".parse::<VideoSource>(), Err(VideoSpecError::Key { .. })));
-    assert!(matches!("http://x".parse::<VideoSource>(), Err(VideoSpecError::Form(_))));
+    assert_eq!(
+        "udp:5600".parse::<VideoSource>().unwrap().camera_name(),
+        "udp5600"
+    );
+    assert!(matches!(
+        "udp:0".parse::<VideoSource>(),
+        Err(VideoSpecError::Address { .. })
+    ));
+    assert!(matches!(
+        "udp:70000".parse::<VideoSource>(),
+        Err(VideoSpecError::Address { .. })
+    ));
+    assert!(matches!(
+        "zenoh:/a".parse::<VideoSource>(),
+        Err(VideoSpecError::Key { .. })
+    ));
+    assert!(matches!(
+        "zenoh:a b".parse::<VideoSource>(),
+        Err(VideoSpecError::Key { .. })
+    ));
+    assert!(matches!(
+        "http://x".parse::<VideoSource>(),
+        Err(VideoSpecError::Form(_))
+    ));
     let e = "udp:5600".parse::<VideoSinkSpec>().unwrap_err().to_string();
     assert!(e.contains("HOST:PORT"), "{e}");
     assert_eq!(
-        "udp:127.0.0.1:5600".parse::<VideoSinkSpec>().unwrap().to_string(),
+        "udp:127.0.0.1:5600"
+            .parse::<VideoSinkSpec>()
+            .unwrap()
+            .to_string(),
         "udp:127.0.0.1:5600"
     );
 }
@@ -57,16 +78,20 @@ fn a_reader_that_falls_behind_loses_the_oldest_samples_counted() {
 #[test]
 fn rtp_over_loopback_arrives_as_the_pictures_sent() {
     let frames = {
-        let mut e = tether_video::encoder::H264Encoder::new(tether_video::encoder::EncoderSettings {
-            width: 160,
-            height: 96,
-            fps: 30.0,
-            bitrate_bps: 500_000,
-            keyframe_every: 10,
-        })
-        .unwrap();
+        let mut e =
+            tether_video::encoder::H264Encoder::new(tether_video::encoder::EncoderSettings {
+                width: 160,
+                height: 96,
+                fps: 30.0,
+                bitrate_bps: 500_000,
+                keyframe_every: 10,
+            })
+            .unwrap();
         (0..15u32)
-            .map(|i| e.encode_rgb(&vec![(i * 9 % 256) as u8; 160 * 96 * 3]).unwrap())
+            .map(|i| {
+                e.encode_rgb(&vec![(i * 9 % 256) as u8; 160 * 96 * 3])
+                    .unwrap()
+            })
             .collect::<Vec<_>>()
     };
     let probe = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -80,7 +105,10 @@ fn rtp_over_loopback_arrives_as_the_pictures_sent() {
     let mut got = Vec::new();
     let deadline = Instant::now() + std::time::Duration::from_secs(5);
     while got.len() < 15 && Instant::now() < deadline {
-        if let Ok(s) = input.samples().recv_timeout(std::time::Duration::from_millis(100)) {
+        if let Ok(s) = input
+            .samples()
+            .recv_timeout(std::time::Duration::from_millis(100))
+        {
             got.push(s);
         }
     }
@@ -88,8 +116,14 @@ fn rtp_over_loopback_arrives_as_the_pictures_sent() {
     // The last picture is complete at its marker: all 15 arrive.
     assert_eq!(got.len(), 15, "{counts:?}");
     assert!(got[0].keyframe && got[10].keyframe && !got[1].keyframe);
-    let dt: Vec<f64> = got.windows(2).map(|w| w[1].sender_time_s - w[0].sender_time_s).collect();
+    let dt: Vec<f64> = got
+        .windows(2)
+        .map(|w| w[1].sender_time_s - w[0].sender_time_s)
+        .collect();
     assert!(dt.iter().all(|d| (d - 1.0 / 30.0).abs() < 1e-4), "{dt:?}");
-    assert_eq!(tether_video::annexb::h264_dimensions(&got[0].data), Some((160, 96)));
+    assert_eq!(
+        tether_video::annexb::h264_dimensions(&got[0].data),
+        Some((160, 96))
+    );
     assert_eq!(counts.lost_packets, 0);
 }

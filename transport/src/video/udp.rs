@@ -98,7 +98,8 @@ impl RtpSink {
             source,
         })?;
         // SSRC: random enough per process and start (RFC 3550 8.1 asks for a random one).
-        let ssrc = std::process::id().rotate_left(16) ^ (Instant::now().elapsed().subsec_nanos())
+        let ssrc = std::process::id().rotate_left(16)
+            ^ (Instant::now().elapsed().subsec_nanos())
             ^ 0x5eed_cafe;
         Ok(RtpSink {
             socket,

@@ -107,7 +107,9 @@ pub(super) fn holds_line(s: &Snapshot) -> Line<'static> {
 /// NED) and how much is paid out; None without one.
 /// One line per camera: source, fps, kbit/s, losses, the newest picture's age (kept from the
 /// last read when the video thread holds the figures).
-pub(super) fn camera_lines(status: Option<&crate::pilot::video::VideoStatus>) -> Vec<Line<'static>> {
+pub(super) fn camera_lines(
+    status: Option<&crate::pilot::video::VideoStatus>,
+) -> Vec<Line<'static>> {
     let Some(status) = status else {
         return Vec::new();
     };

@@ -1,0 +1,313 @@
+//! Cameras into the console and its recording, against independent peers: GStreamer's
+//! `x264enc ! rtph264pay` as the sender, a UDP relay that loses packets, a Python Zenoh peer
+//! publishing BlueOS's `foxglove.CompressedVideo`, and rerun-sdk + PyAV (FFmpeg) reading the
+//! `.rrd` back and decoding what tether recorded.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use common::{Proc, free_port, peer_script, python, run_peer, temp_dir, tether_cmd};
+
+/// `gst-launch-1.0` with the plugins the tests use, or None (skipped; a failure under CI).
+fn gstreamer(test: &str) -> Option<&'static str> {
+    let ok = Command::new("gst-inspect-1.0")
+        .args(["x264enc"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+        && Command::new("gst-inspect-1.0")
+            .args(["rtph264pay"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+    if ok {
+        Some("gst-launch-1.0")
+    } else {
+        common::skip_unless_ci(&format!(
+            "{test}: GStreamer with x264enc and rtph264pay (gstreamer1.0-tools, -plugins-good, -plugins-ugly)"
+        ));
+        None
+    }
+}
+
+/// A live 30 fps test pattern of `n` frames, W×H, x264 (zerolatency: no B-frames, a keyframe
+/// every 30), payloaded by rtph264pay to 127.0.0.1:`port`.
+fn gst_sender(gst: &str, n: u32, w: u32, h: u32, port: u16) -> Proc {
+    Proc::spawn(
+        Command::new(gst)
+            .args([
+                "-q",
+                "videotestsrc",
+                &format!("num-buffers={n}"),
+                "is-live=true",
+                "pattern=ball",
+                "!",
+            ])
+            .arg(format!("video/x-raw,width={w},height={h},framerate=30/1"))
+            .args([
+                "!",
+                "x264enc",
+                "tune=zerolatency",
+                "key-int-max=30",
+                "speed-preset=ultrafast",
+                "!",
+            ])
+            .args([
+                "rtph264pay",
+                "config-interval=-1",
+                "!",
+                "udpsink",
+                "host=127.0.0.1",
+            ])
+            .arg(format!("port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+        "gst-launch-1.0",
+    )
+}
+
+/// `tether pilot --headless --realtime --duration S --video udp:127.0.0.1:PORT --rrd X --json`.
+fn pilot_with_video(dir: &Path, port: u16, seconds: f64, rrd: &Path) -> Proc {
+    Proc::spawn(
+        tether_cmd()
+            .args([
+                "pilot",
+                "--headless",
+                "--realtime",
+                "--no-gamepad",
+                "--json",
+            ])
+            .args(["--duration", &seconds.to_string()])
+            .arg("--video")
+            .arg(format!("udp:127.0.0.1:{port}"))
+            .arg("--rrd")
+            .arg(rrd)
+            .current_dir(dir)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+        "tether pilot --video",
+    )
+}
+
+fn report(p: &mut Proc) -> serde_json::Value {
+    let status = p
+        .wait_timeout(Duration::from_secs(60))
+        .expect("tether pilot ended");
+    let mut out = String::new();
+    let mut err = String::new();
+    use std::io::Read;
+    p.child()
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    p.child()
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(status.success(), "tether pilot: {status:?}\n{err}");
+    serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"))
+}
+
+#[test]
+fn gstreamer_rtp_h264_is_recorded_whole_and_decodes_to_every_frame_at_its_size() {
+    let Some(gst) = gstreamer("gstreamer_rtp_h264_is_recorded") else {
+        return;
+    };
+    let dir = temp_dir("video-gst");
+    let rrd = dir.join("video.rrd");
+    let port = free_port();
+    let n = 150;
+    let mut pilot = pilot_with_video(&dir, port, 8.0, &rrd);
+    // The console listens before the sender starts.
+    std::thread::sleep(Duration::from_millis(1500));
+    let mut sender = gst_sender(gst, n, 640, 360, port);
+    sender
+        .wait_timeout(Duration::from_secs(20))
+        .expect("gst-launch ended");
+    let r = report(&mut pilot);
+    let cam = &r["cameras"][0];
+    assert_eq!(cam["name"], "udp".to_owned() + &port.to_string());
+    let got = run_peer(
+        "video_peer.py",
+        &["rrd", rrd.to_str().unwrap(), &format!("/camera/udp{port}")],
+    );
+    let samples = got["samples"].as_u64().unwrap();
+    // N ± 2 %: on loopback nothing is lost, so all N.
+    assert!(
+        samples.abs_diff(u64::from(n)) <= u64::from(n) / 50,
+        "{got} {cam}"
+    );
+    assert_eq!(cam["frames"].as_u64(), Some(samples), "{cam}");
+    // H.264 ('avc1'), every sample decodes (FFmpeg's decoder via PyAV) at the size sent.
+    assert_eq!(got["codec"].as_u64(), Some(0x6176_6331), "{got}");
+    assert_eq!(got["decoded"].as_u64(), Some(samples), "{got}");
+    assert_eq!(
+        (got["width"].as_u64(), got["height"].as_u64()),
+        (Some(640), Some(360))
+    );
+    // 30 fps on the sender's clock: N frames span (N − 1)/30 s of camera_time.
+    let ct = got["camera_time"].as_array().unwrap();
+    let span = ct[1].as_f64().unwrap() - ct[0].as_f64().unwrap();
+    assert!(
+        (span - f64::from(n - 1) / 30.0).abs() < 0.01,
+        "camera_time span {span}"
+    );
+    // And the arrivals on sim_time span about as long (live at 30 fps).
+    let st = got["sim_time"].as_array().unwrap();
+    let arrivals = st[1].as_f64().unwrap() - st[0].as_f64().unwrap();
+    assert!(
+        (arrivals - span).abs() < 0.5,
+        "sim_time span {arrivals}, camera {span}"
+    );
+    assert_eq!(cam["counts"]["lost_packets"], 0);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn every_50th_packet_lost_is_counted_and_what_is_recorded_still_decodes() {
+    let Some(gst) = gstreamer("every_50th_packet_lost") else {
+        return;
+    };
+    let dir = temp_dir("video-loss");
+    let rrd = dir.join("loss.rrd");
+    let (relay_port, port) = (free_port(), free_port());
+    let n = 150;
+    let mut pilot = pilot_with_video(&dir, port, 9.0, &rrd);
+    let mut relay = Proc::spawn(
+        Command::new(python())
+            .arg(peer_script("video_peer.py"))
+            .args([
+                "relay",
+                &relay_port.to_string(),
+                &port.to_string(),
+                "50",
+                "8",
+            ])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null()),
+        "video_peer.py relay",
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    // 1280×720 so a keyframe is many packets and losses land inside pictures.
+    let mut sender = gst_sender(gst, n, 1280, 720, relay_port);
+    sender
+        .wait_timeout(Duration::from_secs(20))
+        .expect("gst-launch ended");
+    relay
+        .wait_timeout(Duration::from_secs(20))
+        .expect("relay ended");
+    let mut out = String::new();
+    use std::io::Read;
+    relay
+        .child()
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    let relayed: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
+    let dropped = relayed["dropped"].as_u64().unwrap();
+    assert!(dropped > 5, "{relayed}");
+    let r = report(&mut pilot);
+    let cam = &r["cameras"][0]["counts"];
+    // Loopback does not reorder or lose: the relay's drops are the losses, one for one.
+    assert_eq!(cam["lost_packets"].as_u64(), Some(dropped), "{cam}");
+    assert!(cam["broken_frames"].as_u64().unwrap() >= 1, "{cam}");
+    let got = run_peer(
+        "video_peer.py",
+        &["rrd", rrd.to_str().unwrap(), &format!("/camera/udp{port}")],
+    );
+    let samples = got["samples"].as_u64().unwrap();
+    assert!(samples < u64::from(n) && samples > 30, "{got}");
+    // Nothing broken reached the recording: FFmpeg decodes every sample (the stream is
+    // whole again from the keyframe after each loss).
+    assert_eq!(got["decoded"].as_u64(), Some(samples), "{got}");
+    assert_eq!(
+        samples + cam["broken_frames"].as_u64().unwrap(),
+        u64::from(n),
+        "{got} {cam}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_blueos_camera_on_zenoh_is_recorded_and_decodes() {
+    let dir = temp_dir("video-zenoh");
+    let rrd = dir.join("zenoh.rrd");
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let n: u32 = 60;
+    // The peer listens; tether connects to it.
+    let mut peer = Proc::spawn(
+        Command::new(python())
+            .arg(peer_script("video_peer.py"))
+            .args([
+                "publish",
+                &format!("listen:{endpoint}"),
+                "video/camera0/stream",
+                &n.to_string(),
+                "320",
+                "240",
+            ])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+        "video_peer.py publish",
+    );
+    let mut pilot = Proc::spawn(
+        tether_cmd()
+            .args([
+                "pilot",
+                "--headless",
+                "--realtime",
+                "--no-gamepad",
+                "--json",
+                "--duration",
+                "6",
+            ])
+            .args([
+                "--video",
+                "zenoh:video/camera0/stream",
+                "--zenoh-connect",
+                &endpoint,
+            ])
+            .arg("--rrd")
+            .arg(&rrd)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+        "tether pilot --video zenoh:",
+    );
+    let r = report(&mut pilot);
+    peer.wait_timeout(Duration::from_secs(20))
+        .expect("publisher ended");
+    let cam = &r["cameras"][0];
+    assert_eq!(cam["name"], "camera0");
+    let got = run_peer(
+        "video_peer.py",
+        &["rrd", rrd.to_str().unwrap(), "/camera/camera0"],
+    );
+    let samples = got["samples"].as_u64().unwrap();
+    // The publisher waits 1 s for the subscription; the console may join a little later: it
+    // records from the first keyframe it sees (every 15 frames) on.
+    assert!(
+        samples >= u64::from(n) - 16 && samples <= u64::from(n),
+        "{got} {cam}"
+    );
+    assert_eq!(got["decoded"].as_u64(), Some(samples), "{got}");
+    assert_eq!(
+        (got["width"].as_u64(), got["height"].as_u64()),
+        (Some(320), Some(240))
+    );
+    // BlueOS stamps with Unix time: camera_time is today.
+    let ct = got["camera_time"].as_array().unwrap()[0].as_f64().unwrap();
+    assert!(ct > 1.7e9, "{ct}");
+    std::fs::remove_dir_all(&dir).ok();
+}
