@@ -81,6 +81,9 @@ fn classify(arg: &clap::Arg) -> Result<Option<Numeric>, String> {
         TypeId::of::<PathBuf>(),
         TypeId::of::<std::ffi::OsString>(),
         TypeId::of::<tether_transport::LinkSpec>(),
+        // A camera's port is checked by its parser (0 and > 65535 refused, the value named:
+        // transport/src/video/tests.rs).
+        TypeId::of::<tether_transport::video::VideoSource>(),
         TypeId::of::<tether_recordings::SinkSpec>(),
         TypeId::of::<tether_console::cmd::bench::pilot::BenchViewer>(),
         TypeId::of::<std::net::SocketAddr>(),

@@ -2,6 +2,7 @@
 //! `x264enc ! rtph264pay` as the sender, a UDP relay that loses packets, a Python Zenoh peer
 //! publishing BlueOS's `foxglove.CompressedVideo`, and rerun-sdk + PyAV (FFmpeg) reading the
 //! `.rrd` back and decoding what tether recorded.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 mod common;
 

@@ -21,6 +21,9 @@ enum Control {
     Flush,
 }
 
+/// What the writer wrote: frames, events, camera pictures.
+type Written = (u64, u64, u64);
+
 /// Counters of a [`Logger`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct LoggerStats {
@@ -50,7 +53,7 @@ pub struct Logger {
     dropped_frames: Arc<AtomicU64>,
     dropped_events: Arc<AtomicU64>,
     dropped_video: Arc<AtomicU64>,
-    handle: Option<JoinHandle<Result<(u64, u64, u64), RecordingError>>>,
+    handle: Option<JoinHandle<Result<Written, RecordingError>>>,
 }
 
 fn run(
@@ -58,7 +61,7 @@ fn run(
     frames: Receiver<Frame>,
     control: Receiver<Control>,
     video: Receiver<VideoFrame>,
-) -> Result<(u64, u64, u64), RecordingError> {
+) -> Result<Written, RecordingError> {
     let mut video_frames = 0u64;
     let (mut frames_open, mut control_open, mut video_open) = (true, true, true);
     while frames_open || control_open || video_open {
@@ -102,6 +105,23 @@ fn run(
     Ok(counts)
 }
 
+/// Sends `v` without waiting: while the queue is full its oldest item is taken out and counted
+/// in `dropped` (the writer may take it first: then nothing is dropped).
+fn push_dropping_oldest<T>(tx: &Sender<T>, oldest: &Receiver<T>, dropped: &AtomicU64, mut v: T) {
+    loop {
+        match tx.try_send(v) {
+            Ok(()) => return,
+            Err(TrySendError::Full(back)) => {
+                if oldest.try_recv().is_ok() {
+                    dropped.fetch_add(1, Ordering::Relaxed);
+                }
+                v = back;
+            }
+            Err(TrySendError::Disconnected(_)) => return,
+        }
+    }
+}
+
 impl Logger {
     /// Moves `recorder` onto a named thread fed by a frame queue of `capacity` frames.
     pub fn spawn(recorder: Recorder, capacity: usize) -> std::io::Result<Logger> {
@@ -127,37 +147,17 @@ impl Logger {
     }
 
     /// Queues a frame; never blocks: when the queue is full the oldest frame is dropped.
-    pub fn frame(&self, mut f: Frame) {
-        let Some(tx) = &self.frames else { return };
-        loop {
-            match tx.try_send(f) {
-                Ok(()) => return,
-                Err(TrySendError::Full(back)) => {
-                    if self.oldest.try_recv().is_ok() {
-                        self.dropped_frames.fetch_add(1, Ordering::Relaxed);
-                    }
-                    f = back;
-                }
-                Err(TrySendError::Disconnected(_)) => return,
-            }
+    pub fn frame(&self, f: Frame) {
+        if let Some(tx) = &self.frames {
+            push_dropping_oldest(tx, &self.oldest, &self.dropped_frames, f);
         }
     }
 
     /// Queues a camera picture; never blocks: when the queue is full the oldest picture is
     /// dropped (the viewer's decoder then waits for the next keyframe) and counted.
-    pub fn video(&self, mut v: VideoFrame) {
-        let Some(tx) = &self.video else { return };
-        loop {
-            match tx.try_send(v) {
-                Ok(()) => return,
-                Err(TrySendError::Full(back)) => {
-                    if self.oldest_video.try_recv().is_ok() {
-                        self.dropped_video.fetch_add(1, Ordering::Relaxed);
-                    }
-                    v = back;
-                }
-                Err(TrySendError::Disconnected(_)) => return,
-            }
+    pub fn video(&self, v: VideoFrame) {
+        if let Some(tx) = &self.video {
+            push_dropping_oldest(tx, &self.oldest_video, &self.dropped_video, v);
         }
     }
 
@@ -253,5 +253,37 @@ mod tests {
         assert!(review.complete);
         assert_eq!(review.failsafes.len(), 1);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn camera_pictures_have_their_own_queue_and_a_full_one_drops_the_oldest_counted() {
+        let dir = std::env::temp_dir().join(format!("tether-logger-video-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("video.rrd");
+        let params = tether_plant::Params::bluerov2_heavy();
+        let rec = Recorder::start(
+            &[SinkSpec::Rrd(path.clone())],
+            "video",
+            &params,
+            SeriesMode::Rows,
+        )
+        .unwrap();
+        let logger = Logger::spawn(rec, 8).unwrap();
+        let camera: Arc<str> = "cam".into();
+        let n = 3000u64;
+        for i in 0..n {
+            logger.video(VideoFrame {
+                camera: camera.clone(),
+                codec: tether_video::Codec::H264,
+                data: vec![0, 0, 0, 1, 0x65, (i % 256) as u8],
+                keyframe: true,
+                t_s: i as f64 / 30.0,
+                sender_time_s: i as f64 / 30.0,
+            });
+        }
+        let stats = logger.shutdown().unwrap();
+        assert_eq!(stats.video_frames + stats.dropped_video, n, "{stats:?}");
+        assert!(stats.video_frames > 0);
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

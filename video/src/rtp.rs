@@ -113,8 +113,18 @@ impl std::fmt::Debug for RtpReceiver {
     }
 }
 
-/// A datagram's RTP fields (RFC 3550 5.1), or None when it is not RTP version 2.
-fn parse(d: &[u8]) -> Option<(u8, bool, u16, u32, u32, &[u8])> {
+/// An RTP packet's fields (RFC 3550 5.1).
+struct Parsed<'a> {
+    payload_type: u8,
+    mark: bool,
+    seq: u16,
+    timestamp: u32,
+    ssrc: u32,
+    payload: &'a [u8],
+}
+
+/// A datagram's RTP fields, or None when it is not RTP version 2.
+fn parse(d: &[u8]) -> Option<Parsed<'_>> {
     if d.len() < 12 || d[0] >> 6 != 2 {
         return None;
     }
@@ -129,14 +139,14 @@ fn parse(d: &[u8]) -> Option<(u8, bool, u16, u32, u32, &[u8])> {
         end = end.checked_sub(usize::from(*d.last()?))?;
     }
     let payload = d.get(off..end)?;
-    Some((
-        d[1] & 0x7f,
-        d[1] & 0x80 != 0,
-        u16::from_be_bytes([d[2], d[3]]),
-        u32::from_be_bytes([d[4], d[5], d[6], d[7]]),
-        u32::from_be_bytes([d[8], d[9], d[10], d[11]]),
+    Some(Parsed {
+        payload_type: d[1] & 0x7f,
+        mark: d[1] & 0x80 != 0,
+        seq: u16::from_be_bytes([d[2], d[3]]),
+        timestamp: u32::from_be_bytes([d[4], d[5], d[6], d[7]]),
+        ssrc: u32::from_be_bytes([d[8], d[9], d[10], d[11]]),
         payload,
-    ))
+    })
 }
 
 /// `seq` extended to 64 bits next to `reference` (the nearest value with those low 16 bits).
@@ -197,7 +207,15 @@ impl RtpReceiver {
     /// Takes one datagram that arrived at `now_ns` (any monotonic clock).
     pub fn push(&mut self, datagram: &[u8], now_ns: u64) {
         self.stats.packets += 1;
-        let Some((pt, mark, seq, ts, ssrc, payload)) = parse(datagram) else {
+        let Some(Parsed {
+            payload_type: pt,
+            mark,
+            seq,
+            timestamp: ts,
+            ssrc,
+            payload,
+        }) = parse(datagram)
+        else {
             self.stats.ignored += 1;
             return;
         };
