@@ -47,7 +47,7 @@ pub enum ButtonFunction {
     MountPanLeft,
     /// `k_mount_pan_right`.
     MountPanRight,
-    /// `k_lights1_brighter` (no hardware in tether).
+    /// `k_lights1_brighter` (the simulated camera's lights).
     Lights1Brighter,
     /// `k_lights1_dimmer`.
     Lights1Dimmer,
@@ -126,21 +126,13 @@ impl ButtonFunction {
         )
     }
 
-    /// True for functions of hardware tether does not model (camera mount, lights) and for
-    /// `none` / `shift`: a console has nothing to do for them.
+    /// True for functions of hardware tether does not model (the mount's pan: the simulated
+    /// camera tilts only) and for `none` / `shift`: a console has nothing to do for them.
     pub fn console_ignores(self) -> bool {
         use ButtonFunction as F;
         matches!(
             self,
-            F::None
-                | F::Shift
-                | F::MountCenter
-                | F::MountTiltUp
-                | F::MountTiltDown
-                | F::MountPanLeft
-                | F::MountPanRight
-                | F::Lights1Brighter
-                | F::Lights1Dimmer
+            F::None | F::Shift | F::MountPanLeft | F::MountPanRight
         )
     }
 }

@@ -2,6 +2,7 @@
 //! The binary (`src/main.rs`) is a thin wrapper around [`cli::main`].
 
 pub mod args;
+pub mod camera;
 pub mod cli;
 pub mod clock_bar;
 pub mod cmd;

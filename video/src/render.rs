@@ -235,64 +235,155 @@ fn gamma_table() -> [u8; 1024] {
     t
 }
 
-/// Renders the camera's picture for the vehicle at `eta` into `img` (resized if needed).
-pub fn render_into(eta: &[f64; 6], scene: &Scene, cam: &Camera, img: &mut Image) {
-    let (w, h) = (cam.width, cam.height);
-    if img.width != w || img.height != h {
-        *img = Image::new(w, h);
+/// What every pixel of one picture shares.
+struct Frame<'a> {
+    scene: &'a Scene,
+    cam: &'a Camera,
+    o: Vector3<f64>,
+    r: nalgebra::Matrix3<f64>,
+    forward: Vector3<f64>,
+    trans: Transmission,
+    veil: [f32; 3],
+    lights: f32,
+}
+
+/// Which surface a pixel shows (for the upsampling's edges): 0 water, 1 seabed, 2 + k block k,
+/// 1000 + k cylinder k.
+fn surface_id(hit: Hit) -> u32 {
+    match hit {
+        Hit::Water => 0,
+        Hit::Seabed(_) => 1,
+        Hit::Block(k, _) => 2 + k as u32,
+        Hit::Cylinder(k, _) => 1000 + k as u32,
     }
-    let (o, r) = camera_frame(eta, cam);
-    let forward = Rotation3::from_euler_angles(eta[3], eta[4], eta[5]) * Vector3::x();
-    let trans = Transmission::new(scene);
-    let gamma = gamma_table();
-    let water = &scene.water;
-    let cam_depth = o.z.max(0.0) as f32;
-    let day_cam = (-water.downwelling_per_m * cam_depth).exp();
-    let lights = cam.lights.clamp(0.0, 1.0);
-    let veil: [f32; 3] = std::array::from_fn(|i| water.veil[i] * day_cam + 0.04 * lights);
-    let ray00 = r * cam.ray_camera(0.5, 0.5);
-    let du = r * Vector3::new(0.0, 1.0 / cam.focal_px, 0.0);
-    let dv = r * Vector3::new(0.0, 0.0, 1.0 / cam.focal_px);
-    for y in 0..h {
-        let row_ray = ray00 + dv * f64::from(y);
-        let row = &mut img.rgb[(y * w * 3) as usize..((y + 1) * w * 3) as usize];
-        for (x, px) in row.chunks_exact_mut(3).enumerate() {
-            let d = (row_ray + du * x as f64).normalize();
-            let (hit, n) = trace(&o, &d, scene);
-            let colour: [f32; 3] = match hit.range_m() {
-                None => {
-                    // Open water: brighter looking up toward the daylight.
-                    let up = (-d.z).max(0.0) as f32;
-                    std::array::from_fn(|i| veil[i] * (0.8 + 0.9 * up))
-                }
-                Some(range) => {
-                    let p = o + d * range;
-                    let albedo = match hit {
-                        Hit::Seabed(_) => {
-                            let s = sand(p.x, p.y);
-                            scene.seabed_albedo.map(|a| a * s)
-                        }
-                        Hit::Block(k, _) => scene.blocks[k].albedo,
-                        Hit::Cylinder(k, _) => scene.cylinders[k].albedo,
-                        Hit::Water => [0.0; 3],
-                    };
-                    let day = (-water.downwelling_per_m * p.z.max(0.0) as f32).exp()
-                        * (0.3 + 0.7 * (-n.z).max(0.0) as f32);
-                    let t = trans.at(range);
-                    let beam = ((d.dot(&forward) - 0.5) / 0.5).clamp(0.0, 1.0) as f32;
-                    let lit = lights * LIGHT_POWER * beam * (-n.dot(&d)).max(0.0) as f32
-                        / (range * range + 0.25) as f32;
+}
+
+impl Frame<'_> {
+    /// The linear colour of pixel (u, v) (pixel centres at +0.5) and the surface it shows.
+    fn shade(&self, u: f64, v: f64) -> ([f32; 3], u32) {
+        let d = (self.r * self.cam.ray_camera(u, v)).normalize();
+        let (hit, n) = trace(&self.o, &d, self.scene);
+        let water = &self.scene.water;
+        let colour = match hit.range_m() {
+            None => {
+                // Open water: brighter looking up toward the daylight.
+                let up = (-d.z).max(0.0) as f32;
+                std::array::from_fn(|i| self.veil[i] * (0.8 + 0.9 * up))
+            }
+            Some(range) => {
+                let p = self.o + d * range;
+                let albedo = match hit {
+                    Hit::Seabed(_) => {
+                        let s = sand(p.x, p.y);
+                        self.scene.seabed_albedo.map(|a| a * s)
+                    }
+                    Hit::Block(k, _) => self.scene.blocks[k].albedo,
+                    Hit::Cylinder(k, _) => self.scene.cylinders[k].albedo,
+                    Hit::Water => [0.0; 3],
+                };
+                let day = (-water.downwelling_per_m * p.z.max(0.0) as f32).exp()
+                    * (0.3 + 0.7 * (-n.z).max(0.0) as f32);
+                let t = self.trans.at(range);
+                let beam = ((d.dot(&self.forward) - 0.5) / 0.5).clamp(0.0, 1.0) as f32;
+                let lit = self.lights * LIGHT_POWER * beam * (-n.dot(&d)).max(0.0) as f32
+                    / (range * range + 0.25) as f32;
+                std::array::from_fn(|i| {
+                    let j = albedo[i] * (water.daylight[i] * day + lit * t[i]);
+                    j * t[i] + self.veil[i] * (1.0 - t[i])
+                })
+            }
+        };
+        (colour, surface_id(hit))
+    }
+}
+
+/// Rows `rows` of `out` (3 bytes a pixel, `w` wide) from the coarse samples (every other pixel
+/// of every other row): where the four samples around a pixel show the same surface it is
+/// interpolated between them, elsewhere (edges) traced itself.
+fn fill_rows(
+    f: &Frame<'_>,
+    samples: &[([f32; 3], u32)],
+    sw: usize,
+    rows: std::ops::Range<usize>,
+    out: &mut [u8],
+    gamma: &[u8; 1024],
+) {
+    let w = f.cam.width as usize;
+    for (row_k, y) in rows.enumerate() {
+        let (sy, fy) = (y / 2, if y % 2 == 1 { 0.5f32 } else { 0.0 });
+        for x in 0..w {
+            let (sx, fx) = (x / 2, if x % 2 == 1 { 0.5f32 } else { 0.0 });
+            let at = |dx: usize, dy: usize| &samples[(sy + dy) * sw + sx + dx];
+            let a = at(0, 0);
+            let colour = if fx == 0.0 && fy == 0.0 {
+                a.0
+            } else {
+                let (b, c, d) = (at(1, 0), at(0, 1), at(1, 1));
+                if a.1 == b.1 && a.1 == c.1 && a.1 == d.1 {
                     std::array::from_fn(|i| {
-                        let j = albedo[i] * (water.daylight[i] * day + lit * t[i]);
-                        j * t[i] + veil[i] * (1.0 - t[i])
+                        let top = a.0[i] + (b.0[i] - a.0[i]) * fx;
+                        let bottom = c.0[i] + (d.0[i] - c.0[i]) * fx;
+                        top + (bottom - top) * fy
                     })
+                } else {
+                    f.shade(x as f64 + 0.5, y as f64 + 0.5).0
                 }
             };
+            let px = &mut out[(row_k * w + x) * 3..(row_k * w + x) * 3 + 3];
             for i in 0..3 {
                 px[i] = gamma[(colour[i].clamp(0.0, 1.0) * 1023.0) as usize];
             }
         }
     }
+}
+
+/// Renders the camera's picture for the vehicle at `eta` into `img` (resized if needed).
+///
+/// Rays are traced at every other pixel of every other row; the pixels between are
+/// interpolated where their four neighbours show one surface and traced where they do not
+/// (so edges stay sharp and [`cast`]'s geometry holds at every pixel), on two threads.
+pub fn render_into(eta: &[f64; 6], scene: &Scene, cam: &Camera, img: &mut Image) {
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    if img.width != cam.width || img.height != cam.height {
+        *img = Image::new(cam.width, cam.height);
+    }
+    let (o, r) = camera_frame(eta, cam);
+    let water = &scene.water;
+    let day_cam = (-water.downwelling_per_m * o.z.max(0.0) as f32).exp();
+    let lights = cam.lights.clamp(0.0, 1.0);
+    let f = Frame {
+        scene,
+        cam,
+        o,
+        r,
+        forward: Rotation3::from_euler_angles(eta[3], eta[4], eta[5]) * Vector3::x(),
+        trans: Transmission::new(scene),
+        veil: std::array::from_fn(|i| water.veil[i] * day_cam + 0.04 * lights),
+        lights,
+    };
+    let gamma = gamma_table();
+    // Samples at even pixels, one extra column and row so every pixel has four around it.
+    let (sw, sh) = (w / 2 + 2, h / 2 + 2);
+    let mut samples = vec![([0f32; 3], 0u32); sw * sh];
+    let half = sh / 2;
+    let (top, bottom) = samples.split_at_mut(half * sw);
+    let sample_rows = |rows: &mut [([f32; 3], u32)], first: usize| {
+        for (k, s) in rows.iter_mut().enumerate() {
+            let (sx, sy) = (k % sw, first + k / sw);
+            let (x, y) = ((2 * sx).min(w - 1), (2 * sy).min(h - 1));
+            *s = f.shade(x as f64 + 0.5, y as f64 + 0.5);
+        }
+    };
+    std::thread::scope(|sc| {
+        sc.spawn(|| sample_rows(top, 0));
+        sample_rows(bottom, half);
+    });
+    let mid = h / 2;
+    let (upper, lower) = img.rgb.split_at_mut(mid * w * 3);
+    std::thread::scope(|sc| {
+        sc.spawn(|| fill_rows(&f, &samples, sw, 0..mid, upper, &gamma));
+        fill_rows(&f, &samples, sw, mid..h, lower, &gamma);
+    });
 }
 
 /// [`render_into`] a new picture.

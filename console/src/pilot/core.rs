@@ -17,8 +17,11 @@ use tether_transport::{Capabilities, Command, LinkHealth, Telemetry, VehicleMode
 use super::input::{Action, InputEvent, InputOutcome, InputState};
 pub use super::view::{CoreStats, NavView, Snapshot};
 
+mod camera;
 mod nav;
 mod output;
+
+pub use camera::CameraSetting;
 
 /// Core settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,6 +61,8 @@ pub struct PilotCore {
     vehicle_timeout_seen: bool,
     now_s: f64,
     events: Vec<Event>,
+    /// The simulated camera's mount and lights (ArduSub's camera buttons).
+    camera: CameraSetting,
     recent: VecDeque<String>,
     /// Events added so far: a snapshot refreshed in place copies `recent` only when it moved.
     events_serial: u64,
@@ -106,6 +111,10 @@ impl PilotCore {
             vehicle_timeout_seen: false,
             now_s: 0.0,
             events: Vec::new(),
+            camera: CameraSetting {
+                tilt_rad: -15f64.to_radians(),
+                lights: 0.5,
+            },
             recent: VecDeque::with_capacity(RECENT),
             events_serial: 0,
             stats: CoreStats::default(),
@@ -438,6 +447,7 @@ impl PilotCore {
             Action::Disarm => self.mode_event(ModeEvent::Disarm, ""),
             Action::Manual => self.mode_event(ModeEvent::Select(Mode::Manual), ""),
             Action::StationKeep => self.mode_event(ModeEvent::Select(Mode::StationKeep), ""),
+            Action::Camera(step) => self.camera_step(step),
             Action::DepthHold => self.mode_event(ModeEvent::Select(Mode::DepthHold), ""),
             Action::Stabilise => self.mode_event(ModeEvent::Select(Mode::Stabilise), ""),
             Action::GainUp | Action::GainDown => {

@@ -51,6 +51,9 @@ pub enum Action {
         /// Step, normalised (ArduSub: 10 µs of 400 = 0.025).
         step: f64,
     },
+    /// The camera mount or the lights (ArduSub's `mount_tilt_*`, `lights1_*`): the console
+    /// applies them to the embedded simulator's camera.
+    Camera(CameraStep),
     /// All keyboard axes back to neutral.
     Neutral,
     /// Keyboard flying: add `step` (normalised) to one DoF's latched command.
@@ -71,6 +74,22 @@ pub enum Action {
         /// Increments.
         delta: [f64; 6],
     },
+}
+
+/// One press of a camera button.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraStep {
+    /// Tilt the mount up one step.
+    TiltUp,
+    /// Tilt it down one step.
+    TiltDown,
+    /// Level it.
+    TiltCenter,
+    /// Lights one step brighter.
+    Brighter,
+    /// Lights one step dimmer.
+    Dimmer,
 }
 
 /// An input event after gilrs (or from the keyboard / a script).

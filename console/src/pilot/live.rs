@@ -22,6 +22,7 @@ use super::gamepad::{self, Stamped};
 use super::script::{ScriptWriter, TimedEvent};
 use super::tui::{self, UiEnd};
 use super::video::{CameraView, SessionClock, VideoHub};
+use crate::camera::{CameraPose, PoseCell, SimCamera};
 
 /// Percentiles of a sample, µs.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
@@ -82,6 +83,8 @@ pub struct LiveConfig {
     pub video: Vec<tether_transport::video::VideoSource>,
     /// The Zenoh session settings for `zenoh:` cameras.
     pub zenoh: tether_transport::ZenohOptions,
+    /// The simulated camera (the embedded simulator's forward camera), when recorded.
+    pub camera: Option<crate::camera::CameraSpec>,
 }
 
 /// What the console does when its terminal goes away (ArduSub's answer for a lost GCS is
@@ -153,18 +156,36 @@ struct TickOut {
 
 /// The core's new events (and, with `frame`, its frame) to the logger; without a logger the
 /// events are dropped (nothing else reads them) and no frame is built.
-fn forward(core: &mut PilotCore, logger: Option<&Logger>, frame: bool, clock: &SessionClock) {
+fn forward(core: &mut PilotCore, logger: Option<&Logger>, frame: bool, clock: &Stamping) {
     let events = core.drain_events();
     if let Some(l) = logger {
         for e in events {
             l.event(e);
         }
         if frame && let Some(f) = core.frame() {
-            // The cameras' pictures are stamped on this frame's clock.
-            clock.observe(f.t_s);
+            // The cameras' pictures are stamped on this frame's clock; the simulated camera
+            // looks from its pose.
+            clock.clock.observe(f.t_s);
+            if let Some(p) = &clock.pose {
+                let c = core.camera();
+                p.publish(CameraPose {
+                    eta: f.eta.into(),
+                    t_s: f.t_s,
+                    tilt_rad: c.tilt_rad,
+                    lights: c.lights,
+                });
+            }
             l.frame(f);
         }
     }
+}
+
+/// What the tick tells the camera side each frame: the clock offset, and the pose for the
+/// simulated camera (both without waiting).
+#[derive(Debug, Default)]
+struct Stamping {
+    clock: Arc<SessionClock>,
+    pose: Option<Arc<PoseCell>>,
 }
 
 /// What `tether-tick` owns and talks to.
@@ -180,7 +201,7 @@ struct TickCtx {
     snapshot: Arc<Mutex<Option<Snapshot>>>,
     rt_priority: tether_transport::realtime::RtPriority,
     rt_warning: Option<String>,
-    clock: Arc<SessionClock>,
+    clock: Stamping,
 }
 
 /// The native id (`pthread_self`) of the running `tether-tick` thread, 0 when none: lets a
@@ -345,7 +366,7 @@ fn final_disarm(
     core: &mut PilotCore,
     start: Instant,
     logger: Option<&Logger>,
-    clock: &SessionClock,
+    clock: &Stamping,
 ) -> anyhow::Result<Option<f64>> {
     let disarm = link.send(&Command::NEUTRAL);
     let disarm_confirmed_s = match &disarm {
@@ -548,13 +569,33 @@ pub fn run(
     let logger = logger.map(Arc::new);
     let stop_flag = Arc::new(AtomicBool::new(false));
     let clock = Arc::new(SessionClock::new());
+    // The simulated camera (recorded sessions on the embedded simulator): its pictures are a
+    // camera like any other for the hub.
+    let (pose, sim_camera, mut locals) = match (cfg.camera, &logger) {
+        (Some(spec), Some(_)) => {
+            let pose = Arc::new(PoseCell::default());
+            let (input, feed) = tether_transport::video::VideoInput::local("front");
+            let cam = SimCamera::start(spec, pose.clone(), move |shot| {
+                feed.put(tether_transport::video::VideoSample {
+                    codec: tether_video::Codec::H264,
+                    keyframe: shot.frame.keyframe,
+                    data: shot.frame.data,
+                    arrival: Instant::now(),
+                    sender_time_s: shot.t_s,
+                });
+            })?;
+            (Some(pose), Some(cam), vec![input])
+        }
+        _ => (None, None, Vec::new()),
+    };
     // The cameras start before the tick: their first pictures wait for no one.
-    let video = if cfg.video.is_empty() {
+    let video = if cfg.video.is_empty() && locals.is_empty() {
         None
     } else {
         Some(VideoHub::start(
             &cfg.video,
             &cfg.zenoh,
+            std::mem::take(&mut locals),
             logger.clone(),
             clock.clone(),
         )?)
@@ -584,7 +625,10 @@ pub fn run(
                 snapshot: snapshot.clone(),
                 rt_priority: cfg.rt_priority,
                 rt_warning: cfg.rt_warning.clone(),
-                clock: clock.clone(),
+                clock: Stamping {
+                    clock: clock.clone(),
+                    pose: pose.clone(),
+                },
             };
             move || tick_thread(ctx)
         })?;
@@ -658,6 +702,9 @@ pub fn run(
         h.join()
             .unwrap_or_else(|_| Err(anyhow::anyhow!("the input recorder panicked")))
     });
+    if let Some(c) = sim_camera {
+        c.shutdown();
+    }
     let cameras = video.map(VideoHub::shutdown).unwrap_or_default();
     // The recording is finished on every path, also when the tick thread failed: the tick
     // thread's handle on the logger is gone once it has ended, however it ended (and the

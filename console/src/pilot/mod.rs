@@ -102,6 +102,13 @@ pub struct PilotCmd {
     /// over the session of --zenoh-config / --zenoh-connect).
     #[arg(long = "video", value_name = "SOURCE")]
     video: Vec<tether_transport::video::VideoSource>,
+    /// No simulated camera (on the embedded simulator, a recorded or viewed session shows the
+    /// vehicle's forward camera by default: a rendered seabed, mooring and pipe; ArduSub's
+    /// mount-tilt and lights buttons act on it).
+    #[arg(long)]
+    no_camera: bool,
+    #[command(flatten)]
+    camera: crate::camera::CameraArgs,
     /// Print the session summary as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -167,6 +174,7 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         crate::args::check_pose("--eta0", eta0)?;
     }
     cmd.link_args.check()?;
+    let camera = cmd.camera.spec(cmd.control.nav.seabed_depth)?;
     let setup = cmd
         .control
         .setup_or(tether_autopilot::ControllerKind::SlidingMode, cancel)?;
@@ -237,6 +245,7 @@ pub fn run(cmd: &PilotCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         rt_warning: rt.warning,
         video: cmd.video.clone(),
         zenoh: cmd.link_args.zenoh_options(),
+        camera: (matches!(cmd.link, LinkSpec::Sim) && !cmd.no_camera).then_some(camera),
     };
     // Headless for a given time: a bar of the wall clock (the terminal UI shows its own clock).
     let bar = match (cmd.headless, cmd.duration) {

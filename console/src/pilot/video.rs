@@ -183,14 +183,15 @@ pub struct VideoHub {
 }
 
 impl VideoHub {
-    /// Opens every source and starts `tether-video`.
+    /// Opens every source (after `locals`, cameras of this process) and starts `tether-video`.
     pub fn start(
         sources: &[VideoSource],
         zenoh: &ZenohOptions,
+        locals: Vec<VideoInput>,
         logger: Option<Arc<Logger>>,
         clock: Arc<SessionClock>,
     ) -> anyhow::Result<VideoHub> {
-        let mut inputs = Vec::new();
+        let mut inputs = locals;
         for s in sources {
             inputs.push(VideoInput::open(s, zenoh).with_context(|| format!("--video {s}"))?);
         }

@@ -31,6 +31,9 @@ pub enum VideoSource {
     Udp(SocketAddr),
     /// `foxglove.CompressedVideo` samples on this Zenoh key (`video/<name>/stream`).
     Zenoh(String),
+    /// Pictures made in this process (the simulated camera), under this name; not a
+    /// command-line form.
+    Local(String),
 }
 
 /// Where the simulated camera's stream goes (`--camera`).
@@ -140,6 +143,7 @@ impl std::fmt::Display for VideoSource {
         match self {
             VideoSource::Udp(a) => write!(f, "udp:{a}"),
             VideoSource::Zenoh(k) => write!(f, "zenoh:{k}"),
+            VideoSource::Local(n) => write!(f, "simulated camera {n}"),
         }
     }
 }
@@ -159,6 +163,7 @@ impl VideoSource {
     pub fn camera_name(&self) -> String {
         match self {
             VideoSource::Udp(a) => format!("udp{}", a.port()),
+            VideoSource::Local(n) => n.clone(),
             VideoSource::Zenoh(k) => {
                 let parts: Vec<&str> = k.split('/').collect();
                 match parts.as_slice() {
@@ -252,6 +257,9 @@ pub enum VideoError {
     /// The thread could not be started.
     #[error("starting the video thread: {0}")]
     Spawn(std::io::Error),
+    /// A local source is made with [`VideoInput::local`], not opened.
+    #[error("{0}: a camera of this process is not opened from the network")]
+    Local(String),
 }
 
 /// The newest samples of a source, for whoever reads them; the oldest are dropped (and
@@ -316,6 +324,9 @@ impl VideoInput {
         let (handle, subscription) = match source {
             VideoSource::Udp(addr) => (Some(udp::spawn(*addr, outbox, stop.clone())?), None),
             VideoSource::Zenoh(key) => (None, Some(bus::subscribe(key, zenoh, outbox)?)),
+            VideoSource::Local(name) => {
+                return Err(VideoError::Local(name.clone()));
+            }
         };
         Ok(VideoInput {
             source: source.clone(),
@@ -325,6 +336,27 @@ impl VideoInput {
             handle,
             _subscription: subscription,
         })
+    }
+
+    /// A source fed by this process (the simulated camera): the input, and the feed its
+    /// pictures go into (bounded, the oldest dropped like any source's).
+    pub fn local(name: &str) -> (VideoInput, LocalFeed) {
+        let (tx, rx) = crossbeam_channel::bounded(VIDEO_QUEUE);
+        let counters = Arc::new(Counters::default());
+        let feed = LocalFeed(Outbox {
+            tx,
+            oldest: rx.clone(),
+            counters: counters.clone(),
+        });
+        let input = VideoInput {
+            source: VideoSource::Local(name.to_owned()),
+            rx,
+            counters,
+            stop: Arc::new(AtomicBool::new(false)),
+            handle: None,
+            _subscription: None,
+        };
+        (input, feed)
     }
 
     /// What it receives.
@@ -358,6 +390,17 @@ impl VideoInput {
 impl Drop for VideoInput {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+/// The producer's end of a [`VideoInput::local`] source.
+#[derive(Debug, Clone)]
+pub struct LocalFeed(Outbox);
+
+impl LocalFeed {
+    /// Hands over one picture; never waits.
+    pub fn put(&self, sample: VideoSample) {
+        self.0.put(sample);
     }
 }
 

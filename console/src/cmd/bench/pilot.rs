@@ -36,6 +36,12 @@ pub struct PilotBench {
     /// `tether pilot --video`): the tick's figures with video running.
     #[arg(long = "video", value_name = "SOURCE")]
     video: Vec<tether_transport::video::VideoSource>,
+    /// Run the simulated camera (render + encode, 1280×720 at 30 fps by default) beside the
+    /// measurement; needs --rrd or --rerun (it is recorded).
+    #[arg(long)]
+    camera: bool,
+    #[command(flatten)]
+    camera_args: crate::camera::CameraArgs,
     #[command(flatten)]
     rt: crate::rt_args::RtArgs,
     /// Print JSON: {"input_to_command": {"p50_us", "p99_us", "max_us", "n"}, "tick_jitter": {..},
@@ -100,7 +106,15 @@ pub(super) fn run(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
     let hogs = load::spawn(b.load, b.seconds + 1.0, cancel)?;
     let events = pilot_script(b.seconds).len();
     let bar = crate::clock_bar::ClockBar::start(b.seconds, "bench pilot", b.json);
-    let report = stick_sweep(b.seconds, logger, &rt, cancel, &b.video)?;
+    let camera = if b.camera {
+        Some(
+            b.camera_args
+                .spec(tether_plant::sensors::DEFAULT_SEABED_DEPTH_M)?,
+        )
+    } else {
+        None
+    };
+    let report = stick_sweep(b.seconds, logger, &rt, cancel, &b.video, camera)?;
     drop(bar);
     let hog_spins = load::join(hogs);
     drop(server);
@@ -150,6 +164,7 @@ pub fn stick_sweep(
     rt: &crate::rt_args::RtGranted,
     cancel: &CancelToken,
     video: &[tether_transport::video::VideoSource],
+    camera: Option<crate::camera::CameraSpec>,
 ) -> anyhow::Result<crate::pilot::live::LiveReport> {
     use crate::pilot::{input::Mapping, live, session};
     use tether_autopilot::LoopConfig;
@@ -191,6 +206,7 @@ pub fn stick_sweep(
             rt_warning: rt.warning.clone(),
             video: video.to_vec(),
             zenoh: tether_transport::ZenohOptions::default(),
+            camera,
         },
     )
 }

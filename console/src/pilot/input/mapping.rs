@@ -365,7 +365,7 @@ pub fn file_word<T: Serialize + std::fmt::Debug>(v: &T) -> String {
 }
 
 /// The console action of a button function, or None for one the console has nothing to do for
-/// (camera mount, lights: [`ButtonFunction::console_ignores`]).
+/// ([`ButtonFunction::console_ignores`]: the mount's pan, which the simulated camera lacks).
 pub(super) fn action_of(f: ButtonFunction) -> Option<Action> {
     use ButtonFunction as F;
     let trim = |dof, step| Action::Trim { dof, step };
@@ -385,6 +385,11 @@ pub(super) fn action_of(f: ButtonFunction) -> Option<Action> {
         F::TrimRollDec => trim(Dof::Roll, -TRIM_STEP),
         F::StationKeep => Action::StationKeep,
         F::NextController => Action::NextController,
+        F::MountTiltUp => Action::Camera(CameraStep::TiltUp),
+        F::MountTiltDown => Action::Camera(CameraStep::TiltDown),
+        F::MountCenter => Action::Camera(CameraStep::TiltCenter),
+        F::Lights1Brighter => Action::Camera(CameraStep::Brighter),
+        F::Lights1Dimmer => Action::Camera(CameraStep::Dimmer),
         _ => return None,
     })
 }
