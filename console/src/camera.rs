@@ -112,6 +112,9 @@ pub struct Shot {
     pub rendered: Instant,
     /// The vehicle time of the pose it shows, s.
     pub t_s: f64,
+    /// When it was rendered on the camera's own clock (from its start), s: what RTP stamps
+    /// (the vehicle's time stands still while a MAVLink vehicle waits for its ground station).
+    pub capture_s: f64,
 }
 
 /// The running camera.
@@ -148,7 +151,8 @@ impl SimCamera {
                 let mut cam = Camera::bluerov2(spec.width, spec.height, spec.hfov_deg);
                 let mut img = Image::new(spec.width, spec.height);
                 let period = Duration::from_secs_f64(1.0 / spec.fps);
-                let mut next = Instant::now();
+                let started = Instant::now();
+                let mut next = started;
                 while !st.load(Ordering::Relaxed) {
                     let now = Instant::now();
                     if now < next {
@@ -179,6 +183,7 @@ impl SimCamera {
                         frame,
                         rendered,
                         t_s: p.t_s,
+                        capture_s: (rendered - started).as_secs_f64(),
                     });
                 }
             })

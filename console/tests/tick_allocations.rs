@@ -65,8 +65,15 @@ fn the_tick_allocates_nothing_after_warm_up() {
     let handle = std::thread::spawn(move || {
         let rt = tether_console::rt_args::RtGranted::OFF;
         let cancel = tether_transport::CancelToken::new();
-        tether_console::cmd::bench::pilot::stick_sweep(seconds, Some(logger), &rt, &cancel, &[])
-            .unwrap()
+        tether_console::cmd::bench::pilot::stick_sweep(
+            seconds,
+            Some(logger),
+            &rt,
+            &cancel,
+            &[],
+            None,
+        )
+        .unwrap()
     });
     // Warm-up: the first second (mode changes, the first events, buffers reaching their size).
     while TICKS_DONE.load(Ordering::Relaxed) < 150 {

@@ -12,6 +12,16 @@ use std::time::Duration;
 
 use common::{Proc, free_port, peer_script, python, run_peer, temp_dir, tether_cmd};
 
+/// The tests run one at a time: each is a real-time stream, and the simulated camera's frame
+/// rate is part of what is measured.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// `gst-launch-1.0` with the plugins the tests use, or None (skipped; a failure under CI).
 fn gstreamer(test: &str) -> Option<&'static str> {
     let ok = Command::new("gst-inspect-1.0")
@@ -120,6 +130,7 @@ fn report(p: &mut Proc) -> serde_json::Value {
 
 #[test]
 fn gstreamer_rtp_h264_is_recorded_whole_and_decodes_to_every_frame_at_its_size() {
+    let _serial = serial();
     let Some(gst) = gstreamer("gstreamer_rtp_h264_is_recorded") else {
         return;
     };
@@ -175,6 +186,7 @@ fn gstreamer_rtp_h264_is_recorded_whole_and_decodes_to_every_frame_at_its_size()
 
 #[test]
 fn every_50th_packet_lost_is_counted_and_what_is_recorded_still_decodes() {
+    let _serial = serial();
     let Some(gst) = gstreamer("every_50th_packet_lost") else {
         return;
     };
@@ -242,6 +254,7 @@ fn every_50th_packet_lost_is_counted_and_what_is_recorded_still_decodes() {
 
 #[test]
 fn a_blueos_camera_on_zenoh_is_recorded_and_decodes() {
+    let _serial = serial();
     let dir = temp_dir("video-zenoh");
     let rrd = dir.join("zenoh.rrd");
     let port = free_port();
@@ -311,4 +324,69 @@ fn a_blueos_camera_on_zenoh_is_recorded_and_decodes() {
     let ct = got["camera_time"].as_array().unwrap()[0].as_f64().unwrap();
     assert!(ct > 1.7e9, "{ct}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `tether sim --mavlink … --camera udp:127.0.0.1:PORT --camera-size 640x360 --eta0 0,0,Z,0,0,0`
+/// received by FFmpeg (PyAV, from an SDP) for `seconds`.
+fn sim_camera_seen_by_ffmpeg(z_m: f64, seconds: f64) -> serde_json::Value {
+    let (mav, port) = (free_port(), free_port());
+    let mut rx = Proc::spawn(
+        Command::new(python())
+            .arg(peer_script("video_peer.py"))
+            .args(["rtp", &port.to_string(), &seconds.to_string()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+        "video_peer.py rtp",
+    );
+    let mut sim = Proc::spawn(
+        tether_cmd()
+            .args(["sim", "--mavlink", &format!("udpin:127.0.0.1:{mav}")])
+            .args([
+                "--camera",
+                &format!("udp:127.0.0.1:{port}"),
+                "--camera-size",
+                "640x360",
+            ])
+            .args(["--eta0", &format!("0,0,{z_m},0,0,0")])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+        "tether sim --camera",
+    );
+    let status = rx
+        .wait_timeout(Duration::from_secs_f64(seconds + 30.0))
+        .expect("the receiver ended");
+    sim.stop();
+    let mut out = String::new();
+    use std::io::Read;
+    rx.child()
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    assert!(status.success(), "video_peer.py rtp: {status:?} {out}");
+    serde_json::from_str(out.lines().last().unwrap()).unwrap()
+}
+
+#[test]
+fn the_simulated_camera_sends_30_fps_ffmpeg_decodes_and_the_picture_follows_the_pose() {
+    let _serial = serial();
+    // 1 m above the seabed (30 m): 10 s of pictures counted by FFmpeg's decoder.
+    let near = sim_camera_seen_by_ffmpeg(29.0, 10.0);
+    let frames = near["frames"].as_f64().unwrap();
+    assert!((frames - 300.0).abs() <= 6.0, "{near}");
+    assert_eq!(
+        (near["width"].as_u64(), near["height"].as_u64()),
+        (Some(640), Some(360))
+    );
+    // 25 m above it the lower half is the water's veil near the surface, not the lit sand.
+    let far = sim_camera_seen_by_ffmpeg(5.0, 2.0);
+    let (ln, lf) = (
+        near["lower_luma"].as_f64().unwrap(),
+        far["lower_luma"].as_f64().unwrap(),
+    );
+    assert!(
+        (ln - lf).abs() > 15.0,
+        "lower-half luma near {ln:.1}, far {lf:.1}"
+    );
 }

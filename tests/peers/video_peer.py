@@ -12,6 +12,9 @@
   receive ENDPOINT KEY SECONDS
                              subscribes to KEY, decodes CDR then H.264 with PyAV: JSON
                              {"samples", "decoded", "width", "height", "format", "frame_id"}
+  rtp PORT SECONDS           receives RTP/H.264 on 127.0.0.1:PORT with FFmpeg (PyAV, from an
+                             SDP), counting for SECONDS from 3 s after the first picture: JSON
+                             {"frames", "width", "height", "lower_luma", "upper_luma"}
   sdp PORT                   prints an SDP for RTP/H.264 PT 96 on 127.0.0.1:PORT (for ffprobe)
 """
 import json
@@ -195,8 +198,53 @@ def receive(endpoint, key, seconds):
     s.close()
 
 
-def sdp(port):
-    print(f"""v=0
+def rtp(port, seconds):
+    import os
+    import tempfile
+
+    import av
+    import numpy as np
+
+    path = os.path.join(tempfile.mkdtemp(), "in.sdp")
+    with open(path, "w") as f:
+        f.write(sdp_text(port))
+    c = av.open(path, format="sdp", options={
+        "protocol_whitelist": "file,udp,rtp", "timeout": "20000000",
+        "analyzeduration": "1000000", "probesize": "200000", "buffer_size": "4194304"})
+    print("ready", flush=True)
+    frames, first, size, lower, upper = 0, None, None, [], []
+    try:
+        for frame in c.decode(video=0):
+            # FFmpeg decodes what it buffered while probing the stream in a burst: the window
+            # of SECONDS opens 3 s after the first picture, on the wall clock.
+            now = time.time()
+            if first is None:
+                first = now
+            if now < first + 3.0:
+                continue
+            if now >= first + 3.0 + seconds:
+                break
+            frames += 1
+            size = (frame.width, frame.height)
+            if frames % 10 == 0:
+                y = frame.to_ndarray(format="gray")
+                h = y.shape[0]
+                lower.append(float(y[h // 2:].mean()))
+                upper.append(float(y[: h // 2].mean()))
+    except av.error.TimeoutError:
+        pass  # the sender stopped before SECONDS: what arrived is reported
+    c.close()
+    print(json.dumps({
+        "frames": frames,
+        "width": size[0] if size else None,
+        "height": size[1] if size else None,
+        "lower_luma": sum(lower) / len(lower) if lower else None,
+        "upper_luma": sum(upper) / len(upper) if upper else None,
+    }), flush=True)
+
+
+def sdp_text(port):
+    return f"""v=0
 o=- 0 0 IN IP4 127.0.0.1
 s=tether
 c=IN IP4 127.0.0.1
@@ -204,7 +252,11 @@ t=0 0
 m=video {port} RTP/AVP 96
 a=rtpmap:96 H264/90000
 a=fmtp:96 packetization-mode=1
-""")
+"""
+
+
+def sdp(port):
+    print(sdp_text(port))
 
 
 if __name__ == "__main__":
@@ -217,6 +269,8 @@ if __name__ == "__main__":
         publish(args[0], args[1], int(args[2]), int(args[3]), int(args[4]))
     elif cmd == "receive":
         receive(args[0], args[1], float(args[2]))
+    elif cmd == "rtp":
+        rtp(int(args[0]), float(args[1]))
     elif cmd == "sdp":
         sdp(int(args[0]))
     else:

@@ -71,6 +71,14 @@ pub struct SimCmd {
     /// controls applied. `--rerun web` serves it to browsers while the vehicle runs.
     #[command(flatten)]
     record: RecordArgs,
+    /// Send the vehicle's simulated forward camera here (repeatable): `udp:HOST:PORT`
+    /// (RTP/H.264, payload type 96, as a BlueROV2's camera sends to QGroundControl's port 5600)
+    /// or `zenoh:video/<name>/stream` (BlueOS's `foxglove.CompressedVideo`, over this
+    /// simulator's Zenoh settings). With --zenoh or --mavlink.
+    #[arg(long = "camera", value_name = "SINK")]
+    camera: Vec<tether_transport::video::VideoSinkSpec>,
+    #[command(flatten)]
+    camera_args: crate::camera::CameraArgs,
     #[command(flatten)]
     tether: crate::tether_args::TetherArgs,
     /// The plant loop's scheduling (and the Zenoh command thread's it waits on).
@@ -195,20 +203,16 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let logger = observe(cmd, &mut sim, &format!("sim zenoh {vehicle_id}"))?;
+    let camera = start_camera(cmd, &mut sim, &cmd.zenoh_options())?;
     let cfg = ServeConfig {
         vehicle_id: vehicle_id.clone(),
-        zenoh: ZenohOptions {
-            config_file: cmd.zenoh_config.clone(),
-            listen: cmd.listen.clone(),
-            connect: cmd.connect.clone(),
-            mode: cmd.zenoh_mode.clone(),
-            scouting: cmd.scouting,
-        },
+        zenoh: cmd.zenoh_options(),
         sim,
         telemetry_hz: cmd.telemetry_hz,
     };
     let served = zenoh::serve(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"));
     drop(cfg);
+    stop_camera(camera);
     finish_observing(logger)?;
     let status = served.with_context(|| format!("serving vehicle {vehicle_id}"))?;
     eprintln!(
@@ -222,6 +226,19 @@ pub fn run(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
 }
 
 /// The simulated vehicle at --eta0 in --current, with --tether laid from there.
+impl SimCmd {
+    /// The Zenoh session of `--zenoh` (and of `--camera zenoh:`).
+    fn zenoh_options(&self) -> ZenohOptions {
+        ZenohOptions {
+            config_file: self.zenoh_config.clone(),
+            listen: self.listen.clone(),
+            connect: self.connect.clone(),
+            mode: self.zenoh_mode.clone(),
+            scouting: self.scouting,
+        }
+    }
+}
+
 fn sim_config(cmd: &SimCmd) -> anyhow::Result<SimConfig> {
     let plant = cmd.vehicle.load()?;
     let initial = State::at_rest(&Vector6::from(cmd.eta0));
@@ -258,6 +275,73 @@ fn observe(
         to.frame(telemetry_frame(tick, t, &plant));
     })));
     Ok(Some(logger))
+}
+
+/// With --camera: the simulated camera (`tether-camera`) on the served vehicle's pose (the
+/// observer publishes it beside whatever it already does), its pictures to every sink.
+fn start_camera(
+    cmd: &SimCmd,
+    sim: &mut SimConfig,
+    zenoh: &ZenohOptions,
+) -> anyhow::Result<Option<crate::camera::SimCamera>> {
+    use std::sync::Arc;
+    if cmd.camera.is_empty() {
+        return Ok(None);
+    }
+    let spec = cmd.camera_args.spec(cmd.seabed_depth)?;
+    let mut sinks = Vec::new();
+    for c in &cmd.camera {
+        let sink = tether_transport::video::open_sink(c, zenoh)
+            .with_context(|| format!("--camera {c}"))?;
+        eprintln!(
+            "tether sim: camera {}×{} at {} fps → {}",
+            spec.width,
+            spec.height,
+            spec.fps,
+            sink.describe()
+        );
+        sinks.push(sink);
+    }
+    let pose = Arc::new(crate::camera::PoseCell::default());
+    // Until the plant steps (a MAVLink vehicle waits for its ground station), the camera looks
+    // from the initial pose.
+    pose.publish(crate::camera::CameraPose {
+        eta: sim.initial.eta().into(),
+        t_s: 0.0,
+        tilt_rad: SIM_TILT_RAD,
+        lights: SIM_LIGHTS,
+    });
+    let before = sim.observer.take();
+    let cell = pose.clone();
+    sim.observer = Some(tether_transport::Observer(Arc::new(move |t| {
+        if let Some(o) = &before {
+            (o.0)(t);
+        }
+        cell.publish(crate::camera::CameraPose {
+            eta: t.eta.into(),
+            t_s: t.t_s,
+            tilt_rad: SIM_TILT_RAD,
+            lights: SIM_LIGHTS,
+        });
+    })));
+    let camera = crate::camera::SimCamera::start(spec, pose, move |shot| {
+        for s in &mut sinks {
+            // A sink that fails (a Zenoh session closing) costs this picture only.
+            let _ = s.send(&shot.frame.data, shot.frame.keyframe, shot.capture_s);
+        }
+    })?;
+    Ok(Some(camera))
+}
+
+/// The served vehicle's camera mount looks 15° down, its lights at half.
+const SIM_TILT_RAD: f64 = -15.0 * std::f64::consts::PI / 180.0;
+/// Its lights' level.
+const SIM_LIGHTS: f32 = 0.5;
+
+fn stop_camera(camera: Option<crate::camera::SimCamera>) {
+    if let Some(c) = camera {
+        c.shutdown();
+    }
 }
 
 /// Closes the recording once the server (and with it the observer) is gone.
@@ -334,6 +418,7 @@ fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Res
         return Ok(ExitCode::SUCCESS);
     }
     let logger = observe(cmd, &mut sim, &format!("sim mavlink {address}"))?;
+    let camera = start_camera(cmd, &mut sim, &cmd.zenoh_options())?;
     let cfg = MavSimConfig {
         address: address.to_owned(),
         sim,
@@ -347,6 +432,7 @@ fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Res
     };
     let served = serve_mavlink(&cfg, cancel, &mut |line| eprintln!("tether sim: {line}"));
     drop(cfg);
+    stop_camera(camera);
     finish_observing(logger)?;
     let stats = served.with_context(|| format!("MAVLink vehicle on {address}"))?;
     eprintln!(
