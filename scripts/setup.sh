@@ -24,7 +24,8 @@ command -v cargo >/dev/null || {
 missing=()
 for pkg in pkg-config libudev-dev tmux xvfb mesa-vulkan-drivers chromium fonts-liberation \
   slurm-wlm munge gstreamer1.0-tools gstreamer1.0-plugins-good gstreamer1.0-plugins-ugly \
-  gstreamer1.0-plugins-bad gstreamer1.0-libav ffmpeg; do
+  gstreamer1.0-plugins-bad gstreamer1.0-libav gstreamer1.0-rtsp gir1.2-gst-rtsp-server-1.0 \
+  python3-gi ffmpeg; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
 done
 python3 -c 'import venv, ensurepip' 2>/dev/null || missing+=(python3-venv)

@@ -37,7 +37,8 @@ pub enum ButtonFunction {
     /// `k_mode_depth_hold`.
     #[serde(rename = "depth-hold")]
     ModeDepthHold,
-    /// `k_mount_center`: camera mount (no hardware in tether; ArduSub's own on a vehicle).
+    /// `k_mount_center`: the camera mount (the embedded simulator's camera; ArduSub's own on a
+    /// vehicle).
     MountCenter,
     /// `k_mount_tilt_up`.
     MountTiltUp,

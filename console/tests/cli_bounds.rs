@@ -84,6 +84,10 @@ fn classify(arg: &clap::Arg) -> Result<Option<Numeric>, String> {
         // A camera's port is checked by its parser (0 and > 65535 refused, the value named:
         // transport/src/video/tests.rs).
         TypeId::of::<tether_transport::video::VideoSource>(),
+        TypeId::of::<tether_transport::video::VideoSinkSpec>(),
+        // `--camera-size WxH`: checked by its parser (even, 16…3840 × 16…2160, named:
+        // console/src/camera.rs).
+        TypeId::of::<(u32, u32)>(),
         TypeId::of::<tether_recordings::SinkSpec>(),
         TypeId::of::<tether_console::cmd::bench::pilot::BenchViewer>(),
         TypeId::of::<std::net::SocketAddr>(),

@@ -92,6 +92,7 @@ fn pilot_with_video(dir: &Path, port: u16, seconds: f64, rrd: &Path) -> Proc {
                 "--realtime",
                 "--no-gamepad",
                 "--json",
+                "--no-camera",
             ])
             .args(["--duration", &seconds.to_string()])
             .arg("--video")
@@ -181,7 +182,75 @@ fn gstreamer_rtp_h264_is_recorded_whole_and_decodes_to_every_frame_at_its_size()
         "sim_time span {arrivals}, camera {span}"
     );
     assert_eq!(cam["counts"]["lost_packets"], 0);
+    // tether review: the camera's figures, and the clip as an MP4 ffprobe reads.
+    let mp4 = dir.join("clip.mp4");
+    let review = common::ok_json(&common::tether(&[
+        "review",
+        "--json",
+        rrd.to_str().unwrap(),
+        "--export-video",
+        mp4.to_str().unwrap(),
+    ]));
+    let rc = &review["cameras"][0];
+    assert_eq!(rc["frames"].as_u64(), Some(samples), "{rc}");
+    assert!((rc["fps"].as_f64().unwrap() - 30.0).abs() < 3.0, "{rc}");
+    // x264's key-int-max=30: a keyframe a second at most.
+    assert!(rc["keyframe_interval_s"].as_f64().unwrap() <= 1.05, "{rc}");
+    assert!(rc["kbit_s"].as_f64().unwrap() > 10.0, "{rc}");
+    assert_eq!(rc["gaps"].as_array().unwrap().len(), 0, "{rc}");
+    let seg_video: u64 = review["segments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|s| s["video"].as_array().cloned().unwrap_or_default())
+        .map(|v| v["frames"].as_u64().unwrap())
+        .sum();
+    assert_eq!(seg_video, samples, "the segments cover every picture once");
+    let exported = &review["export_video"]["summary"];
+    let probe = ffprobe(&mp4);
+    assert_eq!(
+        probe["nb_read_frames"]
+            .as_str()
+            .map(|n| n.parse::<u64>().unwrap()),
+        exported["frames"].as_u64(),
+        "{probe} {exported}"
+    );
+    assert_eq!(exported["frames"].as_u64(), Some(samples), "{exported}");
+    assert_eq!(
+        (probe["width"].as_u64(), probe["height"].as_u64()),
+        (Some(640), Some(360))
+    );
+    let d: f64 = probe["duration"].as_str().unwrap().parse().unwrap();
+    assert!(
+        (d - exported["duration_s"].as_f64().unwrap()).abs() < 0.05,
+        "{probe} {exported}"
+    );
+    assert!(
+        (d - f64::from(n) / 30.0).abs() < 0.5,
+        "{d} s for {n} frames at 30 fps"
+    );
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// ffprobe's view of a video file's first stream (frames counted by decoding).
+fn ffprobe(file: &Path) -> serde_json::Value {
+    let out = Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args([
+            "-show_entries",
+            "stream=nb_read_frames,width,height,duration,codec_name",
+        ])
+        .args(["-of", "json"])
+        .arg(file)
+        .output()
+        .expect("ffprobe (Debian's ffmpeg; the setup step installs it)");
+    assert!(
+        out.status.success(),
+        "ffprobe: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["streams"][0].clone()
 }
 
 #[test]
@@ -284,6 +353,7 @@ fn a_blueos_camera_on_zenoh_is_recorded_and_decodes() {
                 "--realtime",
                 "--no-gamepad",
                 "--json",
+                "--no-camera",
                 "--duration",
                 "6",
             ])
@@ -389,4 +459,79 @@ fn the_simulated_camera_sends_30_fps_ffmpeg_decodes_and_the_picture_follows_the_
         (ln - lf).abs() > 15.0,
         "lower-half luma near {ln:.1}, far {lf:.1}"
     );
+}
+
+#[test]
+fn an_rtsp_camera_is_recorded_and_decodes() {
+    let _serial = serial();
+    let has_gi = Command::new("/usr/bin/python3")
+        .args(["-c", "import gi; gi.require_version('GstRtspServer', '1.0'); from gi.repository import GstRtspServer"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !has_gi || gstreamer("an_rtsp_camera").is_none() {
+        common::skip_unless_ci(
+            "an_rtsp_camera: GStreamer's RTSP server for Python (python3-gi, gir1.2-gst-rtsp-server-1.0)",
+        );
+        return;
+    }
+    let dir = temp_dir("video-rtsp");
+    let rrd = dir.join("rtsp.rrd");
+    let port = free_port();
+    let n: u32 = 90;
+    let mut server = Proc::spawn(
+        Command::new("/usr/bin/python3")
+            .arg(peer_script("rtsp_server.py"))
+            .args([&port.to_string(), &n.to_string(), "640", "360"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null()),
+        "rtsp_server.py",
+    );
+    {
+        use std::io::BufRead;
+        let mut line = String::new();
+        std::io::BufReader::new(server.child().stdout.as_mut().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        assert_eq!(line.trim(), "ready");
+    }
+    let mut pilot = Proc::spawn(
+        tether_cmd()
+            .args([
+                "pilot",
+                "--headless",
+                "--realtime",
+                "--no-gamepad",
+                "--json",
+                "--no-camera",
+            ])
+            .args(["--duration", "6"])
+            .arg("--video")
+            .arg(format!("rtsp://127.0.0.1:{port}/video_1"))
+            .arg("--rrd")
+            .arg(&rrd)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+        "tether pilot --video rtsp://",
+    );
+    let r = report(&mut pilot);
+    server.stop();
+    let cam = &r["cameras"][0];
+    assert_eq!(cam["name"], "video_1");
+    let got = run_peer(
+        "video_peer.py",
+        &["rrd", rrd.to_str().unwrap(), "/camera/video_1"],
+    );
+    let samples = got["samples"].as_u64().unwrap();
+    // All N of the stream the server plays to this client (3 s of 30 fps), whole.
+    assert!(
+        samples.abs_diff(u64::from(n)) <= u64::from(n) / 50,
+        "{got} {cam}"
+    );
+    assert_eq!(got["decoded"].as_u64(), Some(samples), "{got}");
+    assert_eq!(
+        (got["width"].as_u64(), got["height"].as_u64()),
+        (Some(640), Some(360))
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -6,6 +6,7 @@
 //! Only this crate and the console know rerun; the rest of the workspace sees [`Frame`] and
 //! [`Event`].
 
+pub mod cameras;
 pub mod frame;
 pub mod layout;
 pub mod logger;

@@ -12,6 +12,7 @@ use serde::Serialize;
 use tether_autopilot::metrics::{GoalStep, PoseSample};
 use tether_plant::Eta;
 
+use crate::cameras::{CameraReview, CameraSample, camera_review, segment_video};
 use crate::layout;
 use crate::segments::{Sample, Segment, mode_changes, segments};
 
@@ -111,6 +112,8 @@ pub struct Review {
     pub tether: Option<CableLoad>,
     /// Samples per scalar series (`pose/z`: 3001, …).
     pub samples: BTreeMap<String, usize>,
+    /// Each camera: frames, rate, gaps, bit rate, keyframe interval.
+    pub cameras: Vec<CameraReview>,
     /// Every scalar series by entity path (`pose/x`, `tau/achieved/X`, ...): (sim_time s, value).
     #[serde(skip)]
     pub series: BTreeMap<String, Vec<(f64, f64)>>,
@@ -188,14 +191,99 @@ pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
     c.into_review(file, messages, complete)
 }
 
+/// The camera a chunk's entity is the video of (`camera/<name>`, not its HUD).
+fn camera_of(path: &str) -> Option<&str> {
+    let name = path.strip_prefix(layout::CAMERAS)?.strip_prefix('/')?;
+    (!name.is_empty() && !name.contains('/')).then_some(name)
+}
+
+/// One picture of a camera, with its bytes, for an export.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraPicture {
+    /// `sim_time`, s.
+    pub t_s: f64,
+    /// Annex B access unit.
+    pub data: Vec<u8>,
+    /// A keyframe.
+    pub keyframe: bool,
+}
+
+/// The pictures of `camera` with `sim_time` in [from_s, to_s], in time order (read again from
+/// the file: a review keeps only their sizes).
+pub fn camera_pictures(
+    path: &Path,
+    camera: &str,
+    from_s: f64,
+    to_s: f64,
+) -> Result<Vec<CameraPicture>, ReviewError> {
+    let file = path.display().to_string();
+    let f = std::fs::File::open(path).map_err(|source| ReviewError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    let it = DecoderApp::decode_eager(BufReader::new(f)).map_err(|e| ReviewError::NotRrd {
+        file: file.clone(),
+        reason: e.to_string(),
+    })?;
+    let sim = TimelineName::from(layout::TIMELINE_SIM);
+    let sample = rerun::VideoStream::descriptor_sample().component;
+    let keyframe = rerun::VideoStream::descriptor_is_keyframe().component;
+    let mut out = Vec::new();
+    // A file that ends early still gives the pictures before its end.
+    for msg in it.flatten() {
+        let LogMsg::ArrowMsg(store, am) = msg else {
+            continue;
+        };
+        if store.kind() != StoreKind::Recording {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&am).map_err(|e| ReviewError::Corrupt {
+            file: file.clone(),
+            reason: e.to_string(),
+        })?;
+        let p = chunk.entity_path().to_string();
+        if camera_of(p.trim_start_matches('/')) != Some(camera) {
+            continue;
+        }
+        let Some(times) = chunk.timelines().get(&sim) else {
+            continue;
+        };
+        let keys: Vec<bool> = chunk
+            .iter_slices::<bool>(keyframe)
+            .map(|b| b.iter().next().unwrap_or(false))
+            .collect();
+        for (k, (t, blobs)) in times
+            .times()
+            .zip(chunk.iter_slices::<&[u8]>(sample))
+            .enumerate()
+        {
+            let t_s = t.as_i64() as f64 * 1e-9;
+            let Some(b) = blobs.first() else { continue };
+            if (from_s..=to_s).contains(&t_s) {
+                out.push(CameraPicture {
+                    t_s,
+                    data: b.to_vec(),
+                    keyframe: keys.get(k).copied().unwrap_or(false),
+                });
+            }
+        }
+    }
+    out.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    Ok(out)
+}
+
 /// What a recording holds, gathered chunk by chunk.
 struct Contents {
     series: BTreeMap<String, Series>,
     entities: BTreeSet<String>,
     events: Vec<ReviewEvent>,
     app: Option<String>,
+    /// Each camera's pictures (time, size, keyframe), by name.
+    cameras: BTreeMap<String, Vec<CameraSample>>,
     /// The timeline and components read, named once.
     sim: TimelineName,
+    video_sample: ComponentIdentifier,
+    video_keyframe: ComponentIdentifier,
     scalar: ComponentIdentifier,
     text: ComponentIdentifier,
     level: ComponentIdentifier,
@@ -208,7 +296,10 @@ impl Contents {
             entities: BTreeSet::new(),
             events: Vec::new(),
             app: None,
+            cameras: BTreeMap::new(),
             sim: TimelineName::from(layout::TIMELINE_SIM),
+            video_sample: rerun::VideoStream::descriptor_sample().component,
+            video_keyframe: rerun::VideoStream::descriptor_is_keyframe().component,
             scalar: Scalars::descriptor_scalars().component,
             text: TextLog::descriptor_text().component,
             level: TextLog::descriptor_level().component,
@@ -229,6 +320,26 @@ impl Contents {
         let times: Vec<i64> = times.times().map(|t| t.as_i64()).collect();
         if path == layout::EVENTS {
             self.take_events(chunk, &times);
+            return;
+        }
+        if let Some(name) = camera_of(&path) {
+            let keys: Vec<bool> = chunk
+                .iter_slices::<bool>(self.video_keyframe)
+                .map(|b| b.iter().next().unwrap_or(false))
+                .collect();
+            let pics = self.cameras.entry(name.to_owned()).or_default();
+            for (k, (ns, blobs)) in times
+                .iter()
+                .zip(chunk.iter_slices::<&[u8]>(self.video_sample))
+                .enumerate()
+            {
+                let Some(b) = blobs.first() else { continue };
+                pics.push(CameraSample {
+                    t_s: *ns as f64 * 1e-9,
+                    bytes: b.len(),
+                    keyframe: keys.get(k).copied().unwrap_or(false),
+                });
+            }
             return;
         }
         if path == layout::TETHER_SPANS {
@@ -282,6 +393,7 @@ impl Contents {
             entities,
             mut events,
             app,
+            cameras,
             ..
         } = self;
         let Some(application_id) = app else {
@@ -299,7 +411,18 @@ impl Contents {
         let poses = pose_samples(&series);
         let samples = samples_with_goals(&series, &poses);
         let (initial_mode, modes) = mode_changes(events.iter().map(|e| (e.t_s, e.text.as_str())));
-        let segments = segments(&samples, initial_mode.as_deref(), &modes);
+        let mut segments = segments(&samples, initial_mode.as_deref(), &modes);
+        let cameras: Vec<(String, Vec<CameraSample>)> = cameras
+            .into_iter()
+            .map(|(n, mut v)| {
+                v.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+                (n, v)
+            })
+            .collect();
+        for s in &mut segments {
+            // The last segment ends at the last sample: it takes the pictures up to then too.
+            s.video = segment_video(&cameras, s.t0_s, s.t1_s + 1e-9);
+        }
         let steps = segments.iter().flat_map(|s| s.steps.clone()).collect();
         let saturated_s = saturation_time(series.get(layout::SATURATION));
         let final_eta = poses.last().map(|p| p.eta);
@@ -325,6 +448,7 @@ impl Contents {
             poses,
             tether,
             samples: series.iter().map(|(k, s)| (k.clone(), s.len())).collect(),
+            cameras: cameras.iter().map(|(n, v)| camera_review(n, v)).collect(),
             series: series
                 .into_iter()
                 .map(|(k, s)| {

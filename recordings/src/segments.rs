@@ -132,6 +132,9 @@ pub struct Segment {
     /// `--navigation ekf`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub estimate: Option<EstimateStats>,
+    /// The stretch of each camera's video inside the segment (recordings with cameras).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub video: Vec<crate::cameras::SegmentVideo>,
     /// Samples in it.
     pub samples: usize,
 }
@@ -399,6 +402,7 @@ pub fn segments(s: &[Sample], initial_mode: Option<&str>, modes: &[(f64, String)
             let w = &s[p.lo..p.hi];
             let t1 = s.get(p.hi).map_or(w[w.len() - 1].t_s, |x| x.t_s);
             let mut seg = Segment {
+                video: Vec::new(),
                 index: n + 1,
                 kind: p.kind,
                 mode: mode_at(modes, initial, w[0].t_s),

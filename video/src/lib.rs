@@ -7,6 +7,7 @@
 pub mod annexb;
 pub mod compressed;
 pub mod encoder;
+pub mod mp4_export;
 pub mod render;
 pub mod rtp;
 pub mod scene;

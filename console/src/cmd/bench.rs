@@ -18,6 +18,7 @@ mod check;
 mod controller;
 mod navigation;
 pub mod pilot;
+mod video;
 use pilot::PilotBench;
 
 use check::check;
@@ -51,6 +52,9 @@ enum BenchTarget {
     /// The pilot console's live threads in real time: pilot input → thruster command latency
     /// and 100 Hz tick lateness, with a scripted stick sweep (20 events/s) and optional sinks.
     Pilot(PilotBench),
+    /// The simulated camera: render and encode time per picture at 720p and 1080p, CPU per
+    /// camera at 30 fps, glass-to-glass latency over RTP/UDP and Zenoh on loopback.
+    Video(video::VideoBench),
 }
 
 #[derive(Debug, Args)]
@@ -182,6 +186,7 @@ pub fn run(cmd: &BenchCmd, cancel: &CancelToken) -> anyhow::Result<std::process:
         BenchTarget::Controller(b) => controller(b)?,
         BenchTarget::Recording(b) => recording(b, cancel)?,
         BenchTarget::Pilot(b) => pilot::run(b, cancel)?,
+        BenchTarget::Video(b) => video::run(b, cancel)?,
         BenchTarget::Link(b) => link(b, cancel)?,
     }
     Ok(std::process::ExitCode::SUCCESS)

@@ -2,6 +2,8 @@
 //! goal steps, path legs, holds) with their statistics recomputed from it; several recordings
 //! side by side.
 
+mod export;
+
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -37,6 +39,13 @@ pub struct ReviewCmd {
     /// path legs: cross-track distance; holds: position error).
     #[arg(long, value_name = "OUT.svg")]
     plot: Option<PathBuf>,
+    /// Write a camera's video as a playable MP4 (of segment N with --segment, else all of it);
+    /// one file only.
+    #[arg(long, value_name = "OUT.mp4")]
+    export_video: Option<PathBuf>,
+    /// The camera to export (`camera/<NAME>`); needed when the recording has several.
+    #[arg(long, value_name = "NAME", requires = "export_video")]
+    camera: Option<String>,
     /// Review a file that ends early (writer killed) up to its last complete message.
     #[arg(long)]
     partial: bool,
@@ -53,7 +62,9 @@ pub struct ReviewCmd {
     /// Print JSON: one review {"file", "duration_s", "segments": [{"index", "kind", "mode",
     /// "t0_s", "t1_s", "steps", "leg", "hold", "manual", ...}], "steps", "events", "saturated_s",
     /// "failsafes", "tether": {"mean_tension_n", "max_tension_n", "spans": [{"span", "mean_n",
-    /// "max_n", "slack_fraction"}]} (null without a cable), ...} or, for several files,
+    /// "max_n", "slack_fraction"}]} (null without a cable), "cameras": [{"name", "frames",
+    /// "fps", "kbit_s", "keyframe_interval_s", "gaps"}], "export_video": {"file", "camera",
+    /// "summary": {"frames", "duration_s", "width", "height"}} (with --export-video), ...} or, for several files,
     /// {"reviews": [...]}.
     #[arg(long)]
     json: bool,
@@ -92,8 +103,49 @@ pub fn run(cmd: &ReviewCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
             }
         }
     }
+    let export = match &cmd.export_video {
+        Some(out) => {
+            if reviews.len() != 1 {
+                bail!(
+                    "--export-video: one file at a time ({} given)",
+                    reviews.len()
+                );
+            }
+            let r = &reviews[0];
+            let camera = export::pick_camera(r, cmd.camera.as_deref())?.to_owned();
+            let (from, to) = match cmd.segment {
+                Some(n) => (r.segments[n - 1].t0_s, r.segments[n - 1].t1_s),
+                None => (f64::NEG_INFINITY, f64::INFINITY),
+            };
+            Some((out.clone(), camera, from, to))
+        }
+        None => None,
+    };
     if crate::cli::stop_after_checks() {
         return Ok(ExitCode::SUCCESS);
+    }
+    let mut exported = None;
+    if let Some((out, camera, from, to)) = &export {
+        let s = export::export(&cmd.files[0], camera, *from, *to, out)?;
+        exported = Some(serde_json::json!({"file": out, "camera": camera, "summary": s}));
+        if !cmd.json {
+            eprintln!(
+                "wrote {}: camera {camera}, {} frames, {:.2} s, {}×{}{}",
+                out.display(),
+                s.frames,
+                s.duration_s,
+                s.width,
+                s.height,
+                if s.skipped_before_keyframe > 0 {
+                    format!(
+                        " ({} pictures before the first keyframe left out)",
+                        s.skipped_before_keyframe
+                    )
+                } else {
+                    String::new()
+                }
+            );
+        }
     }
     let served = match &cmd.rerun {
         Some(SinkSpec::Web(spec)) => {
@@ -118,7 +170,11 @@ pub fn run(cmd: &ReviewCmd, cancel: &CancelToken) -> anyhow::Result<ExitCode> {
     }
     if cmd.json {
         let v = if reviews.len() == 1 {
-            serde_json::to_value(&reviews[0])?
+            let mut v = serde_json::to_value(&reviews[0])?;
+            if let Some(e) = exported {
+                v["export_video"] = e;
+            }
+            v
         } else {
             serde_json::json!({ "reviews": reviews })
         };
@@ -193,6 +249,30 @@ fn header(r: &Review, out: &mut String) -> std::fmt::Result {
                 100.0 * s.slack_fraction
             )?;
         }
+    }
+    camera_lines(r, out)
+}
+
+fn camera_lines(r: &Review, out: &mut String) -> std::fmt::Result {
+    for c in &r.cameras {
+        writeln!(
+            out,
+            "  camera {}: {} frames, {:.2}–{:.2} s, {:.1} fps, {:.0} kbit/s, keyframe every {}, {} gaps > 0.5 s{}",
+            c.name,
+            c.frames,
+            c.first_s,
+            c.last_s,
+            c.fps,
+            c.kbit_s,
+            c.keyframe_interval_s
+                .map_or("-".to_owned(), |k| format!("{k:.2} s")),
+            c.gaps.len(),
+            c.gaps
+                .iter()
+                .take(3)
+                .map(|g| format!(" [{:.2} s: {:.2} s]", g.t_s, g.gap_s))
+                .collect::<String>()
+        )?;
     }
     Ok(())
 }
@@ -310,6 +390,13 @@ fn single(r: &Review, segment: Option<usize>, all_events: bool) -> Result<String
             .iter()
             .filter(|e| e.t_s >= s.t0_s - 1e-9 && e.t_s < s.t1_s - 1e-9)
             .collect();
+        for v in &s.video {
+            writeln!(
+                out,
+                "    video {}: {} frames, {:.2}–{:.2} s",
+                v.camera, v.frames, v.from_s, v.to_s
+            )?;
+        }
         writeln!(out, "    events: {}", inside.len())?;
         for e in inside {
             writeln!(out, "    {:>9.2}  {:<5} {}", e.t_s, e.level, e.text)?;

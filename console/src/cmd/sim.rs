@@ -240,6 +240,8 @@ impl SimCmd {
 }
 
 fn sim_config(cmd: &SimCmd) -> anyhow::Result<SimConfig> {
+    // The camera's options are checked whether or not --camera is given.
+    cmd.camera_args.spec(cmd.seabed_depth)?;
     let plant = cmd.vehicle.load()?;
     let initial = State::at_rest(&Vector6::from(cmd.eta0));
     let mut sim = SimConfig::new(plant, initial);

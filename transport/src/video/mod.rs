@@ -5,7 +5,7 @@
 //! the reader falls behind: video never waits for anyone).
 //!
 //! Sources: `udp:PORT` / `udp:ADDR:PORT` (RTP/H.264, payload type 96: QGroundControl's port
-//! 5600 and mavlink-camera-manager's UDP streams) and `zenoh:KEY` (BlueOS's
+//! 5600 and mavlink-camera-manager's UDP streams), `rtsp://…` (retina's client) and `zenoh:KEY` (BlueOS's
 //! `video/<name>/stream`, `foxglove.CompressedVideo`). Sinks: `udp:HOST:PORT` and `zenoh:KEY`.
 
 use std::net::SocketAddr;
@@ -19,6 +19,7 @@ use crossbeam_channel::{Receiver, Sender, TrySendError};
 use tether_video::Codec;
 
 mod bus;
+mod rtsp;
 mod udp;
 
 pub use bus::ZenohVideoSink;
@@ -31,6 +32,8 @@ pub enum VideoSource {
     Udp(SocketAddr),
     /// `foxglove.CompressedVideo` samples on this Zenoh key (`video/<name>/stream`).
     Zenoh(String),
+    /// An RTSP camera (`rtsp://HOST[:PORT]/PATH`), its first H.264/H.265 stream over TCP.
+    Rtsp(String),
     /// Pictures made in this process (the simulated camera), under this name; not a
     /// command-line form.
     Local(String),
@@ -114,6 +117,19 @@ impl FromStr for VideoSource {
         if let Some(key) = s.strip_prefix("zenoh:") {
             return Ok(VideoSource::Zenoh(parse_key(s, key)?));
         }
+        if s.starts_with("rtsp://") {
+            let u = url::Url::parse(s).map_err(|e| VideoSpecError::Address {
+                spec: s.to_owned(),
+                why: format!("not a URL: {e}"),
+            })?;
+            if u.host_str().is_none_or(str::is_empty) {
+                return Err(VideoSpecError::Address {
+                    spec: s.to_owned(),
+                    why: "no host (rtsp://HOST[:PORT]/PATH)".into(),
+                });
+            }
+            return Ok(VideoSource::Rtsp(s.to_owned()));
+        }
         Err(VideoSpecError::Form(s.to_owned()))
     }
 }
@@ -143,6 +159,7 @@ impl std::fmt::Display for VideoSource {
         match self {
             VideoSource::Udp(a) => write!(f, "udp:{a}"),
             VideoSource::Zenoh(k) => write!(f, "zenoh:{k}"),
+            VideoSource::Rtsp(u) => f.write_str(u),
             VideoSource::Local(n) => write!(f, "simulated camera {n}"),
         }
     }
@@ -164,6 +181,11 @@ impl VideoSource {
         match self {
             VideoSource::Udp(a) => format!("udp{}", a.port()),
             VideoSource::Local(n) => n.clone(),
+            VideoSource::Rtsp(u) => {
+                // rtsp://host:8554/video_1 → video_1 (the path's last part), else the host.
+                let tail = u.trim_end_matches('/').rsplit('/').next().unwrap_or(u);
+                tail.replace([':', '.'], "_")
+            }
             VideoSource::Zenoh(k) => {
                 let parts: Vec<&str> = k.split('/').collect();
                 match parts.as_slice() {
@@ -257,6 +279,14 @@ pub enum VideoError {
     /// The thread could not be started.
     #[error("starting the video thread: {0}")]
     Spawn(std::io::Error),
+    /// The RTSP session failed.
+    #[error("{url}: {why}")]
+    Rtsp {
+        /// The camera's URL.
+        url: String,
+        /// Why.
+        why: String,
+    },
     /// A local source is made with [`VideoInput::local`], not opened.
     #[error("{0}: a camera of this process is not opened from the network")]
     Local(String),
@@ -324,6 +354,7 @@ impl VideoInput {
         let (handle, subscription) = match source {
             VideoSource::Udp(addr) => (Some(udp::spawn(*addr, outbox, stop.clone())?), None),
             VideoSource::Zenoh(key) => (None, Some(bus::subscribe(key, zenoh, outbox)?)),
+            VideoSource::Rtsp(url) => (Some(rtsp::spawn(url, outbox, stop.clone())?), None),
             VideoSource::Local(name) => {
                 return Err(VideoError::Local(name.clone()));
             }

@@ -48,6 +48,13 @@ pub(super) fn check(target: &BenchTarget, cancel: &CancelToken) -> anyhow::Resul
             check_seconds("--seconds", b.seconds)?;
             b.control.setup(cancel)?;
         }
+        BenchTarget::Video(b) => {
+            anyhow::ensure!(
+                (1..=10_000).contains(&b.frames),
+                "--frames {}: expected 1..=10000 pictures",
+                b.frames
+            );
+        }
         BenchTarget::Pilot(b) => {
             if !(b.seconds.is_finite() && (2.0..=3600.0).contains(&b.seconds)) {
                 anyhow::bail!("--seconds {}: expected 2..3600", b.seconds);
@@ -57,6 +64,11 @@ pub(super) fn check(target: &BenchTarget, cancel: &CancelToken) -> anyhow::Resul
                 b.load <= max,
                 "--load {}: expected 0..={max} CPU hogs",
                 b.load
+            );
+            b.camera_spec()?;
+            anyhow::ensure!(
+                !b.camera || b.rrd.is_some() || b.rerun.is_some(),
+                "--camera: the simulated camera is recorded; give --rrd FILE or --rerun"
             );
         }
     }

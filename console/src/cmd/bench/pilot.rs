@@ -21,13 +21,13 @@ pub struct PilotBench {
     pub(super) seconds: f64,
     /// Also record to this .rrd (the logger thread on).
     #[arg(long, value_name = "PATH")]
-    rrd: Option<std::path::PathBuf>,
+    pub(super) rrd: Option<std::path::PathBuf>,
     /// Also stream to a viewer: `spawn`, `connect[=URL]`, `web[:PORT]` (serve the web viewer;
     /// open the printed URL in browsers while the bench runs) or `serve` (start `rerun
     /// --serve-grpc` from PATH on a free port, stream to it, stop it afterwards: a live viewer
     /// server beside the console, as when flying with one).
     #[arg(long, value_name = "spawn|connect[=URL]|web[:PORT]|serve", value_parser = parse_viewer)]
-    rerun: Option<BenchViewer>,
+    pub(super) rerun: Option<BenchViewer>,
     /// Run N CPU hogs (busy threads at normal priority, `tether-load-K`) beside the measurement;
     /// they stop by themselves a second after it. 0–64.
     #[arg(long, default_value_t = 0, value_name = "N")]
@@ -39,7 +39,7 @@ pub struct PilotBench {
     /// Run the simulated camera (render + encode, 1280×720 at 30 fps by default) beside the
     /// measurement; needs --rrd or --rerun (it is recorded).
     #[arg(long)]
-    camera: bool,
+    pub(super) camera: bool,
     #[command(flatten)]
     camera_args: crate::camera::CameraArgs,
     #[command(flatten)]
@@ -80,6 +80,16 @@ fn parse_viewer(s: &str) -> Result<BenchViewer, String> {
         .map_err(|e| format!("{e} (or serve)"))
 }
 
+impl PilotBench {
+    /// The simulated camera's spec when `--camera` (its options checked either way).
+    pub(super) fn camera_spec(&self) -> anyhow::Result<Option<crate::camera::CameraSpec>> {
+        let spec = self
+            .camera_args
+            .spec(tether_plant::sensors::DEFAULT_SEABED_DEPTH_M)?;
+        Ok(self.camera.then_some(spec))
+    }
+}
+
 /// Runs `tether bench pilot`.
 pub(super) fn run(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
     let plant = tether_plant::Params::bluerov2_heavy();
@@ -106,15 +116,7 @@ pub(super) fn run(b: &PilotBench, cancel: &CancelToken) -> anyhow::Result<()> {
     let hogs = load::spawn(b.load, b.seconds + 1.0, cancel)?;
     let events = pilot_script(b.seconds).len();
     let bar = crate::clock_bar::ClockBar::start(b.seconds, "bench pilot", b.json);
-    let camera = if b.camera {
-        Some(
-            b.camera_args
-                .spec(tether_plant::sensors::DEFAULT_SEABED_DEPTH_M)?,
-        )
-    } else {
-        None
-    };
-    let report = stick_sweep(b.seconds, logger, &rt, cancel, &b.video, camera)?;
+    let report = stick_sweep(b.seconds, logger, &rt, cancel, &b.video, b.camera_spec()?)?;
     drop(bar);
     let hog_spins = load::join(hogs);
     drop(server);

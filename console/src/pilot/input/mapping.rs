@@ -163,7 +163,7 @@ pub struct ButtonMap {
 
 impl ButtonMap {
     /// ArduSub's default layout ([`DEFAULT_BUTTONS`]) without the functions the console has
-    /// nothing to do for (camera mount, lights), plus tether's on buttons ArduSub leaves free:
+    /// nothing to do for (the mount's pan), plus tether's on buttons ArduSub leaves free:
     /// A station keep, shift + A next controller, shift + left-stick click roll/pitch toggle.
     pub fn ardusub_default() -> ButtonMap {
         use ButtonFunction as F;
@@ -244,8 +244,9 @@ impl Default for Mapping {
     /// right-stick click input hold, D-pad up / down gain (shifted: pitch trim − / +), shifted
     /// D-pad left / right roll trim − / +; gain 0.25–1.0 in 4 steps from 0.5. tether's extras on
     /// what ArduSub leaves free: A station keep, shift + A next controller, shift + left-stick
-    /// click roll/pitch toggle. (ArduSub's camera tilt on LB/RB and lights on D-pad left/right
-    /// have no function in tether; over MAVLink they reach the vehicle as button bits.)
+    /// click roll/pitch toggle. ArduSub's camera tilt on LB/RB (left-stick click: centre) and
+    /// lights on D-pad left/right act on the embedded simulator's camera; over MAVLink they
+    /// reach the vehicle as button bits.
     fn default() -> Self {
         Mapping {
             axes: AxisMap {

@@ -199,9 +199,28 @@ fn each_default_button_does_what_ardusub_does() {
         A(Action::RollPitchToggle)
     );
     assert!(s.roll_pitch());
-    // Camera and lights have no function here.
-    assert_eq!(press(&mut s, PadButton::LeftTrigger), InputOutcome::Sticks);
-    assert_eq!(press(&mut s, PadButton::DPadLeft), InputOutcome::Sticks);
+    // The camera mount and the lights act on the simulated camera, on ArduSub's buttons.
+    use crate::pilot::input::CameraStep;
+    assert_eq!(
+        press(&mut s, PadButton::LeftTrigger),
+        A(Action::Camera(CameraStep::TiltDown))
+    );
+    assert_eq!(
+        press(&mut s, PadButton::RightTrigger),
+        A(Action::Camera(CameraStep::TiltUp))
+    );
+    assert_eq!(
+        press(&mut s, PadButton::LeftThumb),
+        A(Action::Camera(CameraStep::TiltCenter))
+    );
+    assert_eq!(
+        press(&mut s, PadButton::DPadLeft),
+        A(Action::Camera(CameraStep::Dimmer))
+    );
+    assert_eq!(
+        press(&mut s, PadButton::DPadRight),
+        A(Action::Camera(CameraStep::Brighter))
+    );
 }
 
 #[test]
