@@ -41,7 +41,7 @@ fn threads(pid: u32) -> BTreeMap<String, Vec<(u32, u32)>> {
 }
 
 #[test]
-fn the_tick_and_plant_threads_run_sched_fifo_and_the_rest_do_not() {
+fn the_tick_and_plant_threads_run_sched_fifo_the_input_threads_one_below_and_the_rest_do_not() {
     if let Err(e) = probe(RtPriority::Fifo(40)) {
         return skip_unless_ci(&format!("SCHED_FIFO not permitted on this machine: {e}"));
     }
@@ -62,14 +62,16 @@ fn the_tick_and_plant_threads_run_sched_fifo_and_the_rest_do_not() {
         .expect("pilot did not stop");
     assert_eq!(seen["tether-tick"], vec![(1, 45)], "{seen:?}");
     assert_eq!(seen["tether-sim"], vec![(1, 45)], "{seen:?}");
-    // Everything else at normal priority: the script reader, the main thread (the UI's), the
-    // signal thread, whatever else runs.
+    // The pilot's input path is real-time too: the script reader (as the gamepad's thread) one
+    // below the tick, so a stick's event is stamped and forwarded before anything else runs.
+    assert_eq!(seen["tether-script"], vec![(1, 44)], "{seen:?}");
+    // Everything else at normal priority: the main thread (the UI's), the logger, the camera,
+    // the signal thread, whatever else runs.
     for (name, list) in &seen {
-        if name != "tether-tick" && name != "tether-sim" {
+        if !["tether-tick", "tether-sim", "tether-script"].contains(&name.as_str()) {
             assert!(list.iter().all(|(p, _)| *p == 0), "{name}: {list:?}");
         }
     }
-    assert!(seen.contains_key("tether-script"), "{seen:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -82,8 +82,9 @@ fn gst_sender(gst: &str, n: u32, w: u32, h: u32, port: u16) -> Proc {
     )
 }
 
-/// `tether pilot --headless --realtime --duration S --video udp:127.0.0.1:PORT --rrd X --json`.
-fn pilot_with_video(dir: &Path, port: u16, seconds: f64, rrd: &Path) -> Proc {
+/// `tether pilot --headless --realtime --no-camera --duration S --video SOURCE --rrd X --json`
+/// plus `extra`.
+fn pilot_with(source: &str, seconds: f64, rrd: &Path, extra: &[&str]) -> Proc {
     Proc::spawn(
         tether_cmd()
             .args([
@@ -92,18 +93,21 @@ fn pilot_with_video(dir: &Path, port: u16, seconds: f64, rrd: &Path) -> Proc {
                 "--realtime",
                 "--no-gamepad",
                 "--json",
-                "--no-camera",
             ])
-            .args(["--duration", &seconds.to_string()])
-            .arg("--video")
-            .arg(format!("udp:127.0.0.1:{port}"))
+            .args(["--no-camera", "--duration", &seconds.to_string()])
+            .args(["--video", source])
+            .args(extra)
             .arg("--rrd")
             .arg(rrd)
-            .current_dir(dir)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped()),
         "tether pilot --video",
     )
+}
+
+/// [`pilot_with`] on `udp:127.0.0.1:PORT`.
+fn pilot_with_video(port: u16, seconds: f64, rrd: &Path) -> Proc {
+    pilot_with(&format!("udp:127.0.0.1:{port}"), seconds, rrd, &[])
 }
 
 fn report(p: &mut Proc) -> serde_json::Value {
@@ -139,7 +143,7 @@ fn gstreamer_rtp_h264_is_recorded_whole_and_decodes_to_every_frame_at_its_size()
     let rrd = dir.join("video.rrd");
     let port = free_port();
     let n = 150;
-    let mut pilot = pilot_with_video(&dir, port, 8.0, &rrd);
+    let mut pilot = pilot_with_video(port, 8.0, &rrd);
     // The console listens before the sender starts.
     std::thread::sleep(Duration::from_millis(1500));
     let mut sender = gst_sender(gst, n, 640, 360, port);
@@ -263,7 +267,7 @@ fn every_50th_packet_lost_is_counted_and_what_is_recorded_still_decodes() {
     let rrd = dir.join("loss.rrd");
     let (relay_port, port) = (free_port(), free_port());
     let n = 150;
-    let mut pilot = pilot_with_video(&dir, port, 9.0, &rrd);
+    let mut pilot = pilot_with_video(port, 9.0, &rrd);
     let mut relay = Proc::spawn(
         Command::new(python())
             .arg(peer_script("video_peer.py"))
@@ -345,29 +349,11 @@ fn a_blueos_camera_on_zenoh_is_recorded_and_decodes() {
             .stderr(Stdio::piped()),
         "video_peer.py publish",
     );
-    let mut pilot = Proc::spawn(
-        tether_cmd()
-            .args([
-                "pilot",
-                "--headless",
-                "--realtime",
-                "--no-gamepad",
-                "--json",
-                "--no-camera",
-                "--duration",
-                "6",
-            ])
-            .args([
-                "--video",
-                "zenoh:video/camera0/stream",
-                "--zenoh-connect",
-                &endpoint,
-            ])
-            .arg("--rrd")
-            .arg(&rrd)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped()),
-        "tether pilot --video zenoh:",
+    let mut pilot = pilot_with(
+        "zenoh:video/camera0/stream",
+        6.0,
+        &rrd,
+        &["--zenoh-connect", &endpoint],
     );
     let r = report(&mut pilot);
     peer.wait_timeout(Duration::from_secs(20))
@@ -495,25 +481,7 @@ fn an_rtsp_camera_is_recorded_and_decodes() {
             .unwrap();
         assert_eq!(line.trim(), "ready");
     }
-    let mut pilot = Proc::spawn(
-        tether_cmd()
-            .args([
-                "pilot",
-                "--headless",
-                "--realtime",
-                "--no-gamepad",
-                "--json",
-                "--no-camera",
-            ])
-            .args(["--duration", "6"])
-            .arg("--video")
-            .arg(format!("rtsp://127.0.0.1:{port}/video_1"))
-            .arg("--rrd")
-            .arg(&rrd)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped()),
-        "tether pilot --video rtsp://",
-    );
+    let mut pilot = pilot_with(&format!("rtsp://127.0.0.1:{port}/video_1"), 6.0, &rrd, &[]);
     let r = report(&mut pilot);
     server.stop();
     let cam = &r["cameras"][0];

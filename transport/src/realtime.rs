@@ -31,6 +31,16 @@ pub enum RtPriority {
 impl RtPriority {
     /// The default of the live commands: SCHED_FIFO at [`DEFAULT_RT_PRIORITY`].
     pub const DEFAULT: RtPriority = RtPriority::Fifo(DEFAULT_RT_PRIORITY);
+
+    /// One step below: what the console's input threads get (they stamp and forward the
+    /// pilot's input to the tick; everything else stays at normal priority).
+    pub const fn below(self) -> RtPriority {
+        match self {
+            RtPriority::Fifo(p) if p > 1 => RtPriority::Fifo(p - 1),
+            RtPriority::Fifo(_) => RtPriority::Fifo(1),
+            RtPriority::Off => RtPriority::Off,
+        }
+    }
 }
 
 impl std::fmt::Display for RtPriority {

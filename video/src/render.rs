@@ -101,8 +101,49 @@ fn slab(o: f64, d: f64, lo: f64, hi: f64) -> (f64, f64) {
     }
 }
 
+/// A cylinder with what every ray from one origin shares worked out once: its axis a + s·w
+/// (unit w, 0 ≤ s ≤ len), the origin's offset from the axis perpendicular to it (m0) and
+/// |m0|² − r².
+struct PreparedCylinder {
+    a: Vector3<f64>,
+    w: Vector3<f64>,
+    len: f64,
+    m0: Vector3<f64>,
+    qc: f64,
+}
+
+/// The scene's cylinders prepared for rays from `o`.
+fn prepare(o: &Vector3<f64>, scene: &Scene) -> Vec<PreparedCylinder> {
+    scene
+        .cylinders
+        .iter()
+        .filter_map(|c| {
+            let a = Vector3::from(c.a_ned_m);
+            let axis = Vector3::from(c.b_ned_m) - a;
+            let len = axis.norm();
+            (len > 1e-9).then(|| {
+                let w = axis / len;
+                let oc = o - a;
+                let m0 = oc - w * oc.dot(&w);
+                PreparedCylinder {
+                    a,
+                    w,
+                    len,
+                    m0,
+                    qc: m0.dot(&m0) - c.radius_m * c.radius_m,
+                }
+            })
+        })
+        .collect()
+}
+
 /// The nearest hit along the unit ray o + t·d (NED), its normal.
-fn trace(o: &Vector3<f64>, d: &Vector3<f64>, scene: &Scene) -> (Hit, Vector3<f64>) {
+fn trace(
+    o: &Vector3<f64>,
+    d: &Vector3<f64>,
+    scene: &Scene,
+    cylinders: &[PreparedCylinder],
+) -> (Hit, Vector3<f64>) {
     let mut best = (Hit::Water, Vector3::zeros());
     let mut t_best = scene.max_range_m;
     if d.z > 1e-9 {
@@ -130,25 +171,15 @@ fn trace(o: &Vector3<f64>, d: &Vector3<f64>, scene: &Scene) -> (Hit, Vector3<f64
             best = (Hit::Block(k, t0), n);
         }
     }
-    for (k, c) in scene.cylinders.iter().enumerate() {
-        let a = Vector3::from(c.a_ned_m);
-        let axis = Vector3::from(c.b_ned_m) - a;
-        let len = axis.norm();
-        if len < 1e-9 {
-            continue;
-        }
-        let w = axis / len;
-        // Components perpendicular to the axis: |m + t·e|² = radius².
-        let oc = o - a;
-        let e = d - w * d.dot(&w);
-        let m = oc - w * oc.dot(&w);
+    for (k, c) in cylinders.iter().enumerate() {
+        // Perpendicular to the axis: |m0 + t·e|² = r², e = d − w(d·w).
+        let e = d - c.w * d.dot(&c.w);
         let qa = e.dot(&e);
         if qa < 1e-12 {
             continue;
         }
-        let qb = 2.0 * m.dot(&e);
-        let qc = m.dot(&m) - c.radius_m * c.radius_m;
-        let disc = qb * qb - 4.0 * qa * qc;
+        let qb = 2.0 * c.m0.dot(&e);
+        let disc = qb * qb - 4.0 * qa * c.qc;
         if disc < 0.0 {
             continue;
         }
@@ -156,10 +187,10 @@ fn trace(o: &Vector3<f64>, d: &Vector3<f64>, scene: &Scene) -> (Hit, Vector3<f64
         if t <= 0.0 || t >= t_best {
             continue;
         }
-        let along = (oc + d * t).dot(&w);
-        if (0.0..=len).contains(&along) {
+        let along = (o + d * t - c.a).dot(&c.w);
+        if (0.0..=c.len).contains(&along) {
             t_best = t;
-            best = (Hit::Cylinder(k, t), (m + e * t).normalize());
+            best = (Hit::Cylinder(k, t), (c.m0 + e * t).normalize());
         }
     }
     best
@@ -169,33 +200,46 @@ fn trace(o: &Vector3<f64>, d: &Vector3<f64>, scene: &Scene) -> (Hit, Vector3<f64
 pub fn cast(eta: &[f64; 6], scene: &Scene, cam: &Camera, u: f64, v: f64) -> Hit {
     let (o, r) = camera_frame(eta, cam);
     let d = (r * cam.ray_camera(u, v)).normalize();
-    trace(&o, &d, scene).0
+    trace(&o, &d, scene, &prepare(&o, scene)).0
 }
 
-/// Hash noise in 0..1 at lattice point (i, j).
-fn lattice(i: i64, j: i64) -> f32 {
-    let mut h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
-    h ^= h >> 29;
-    h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    h ^= h >> 32;
-    (h & 0xffff) as f32 / 65535.0
+/// Hash noise in 0..1 at lattice point (i, j) (a 32-bit integer hash: fast, and periodic
+/// only every 2³² cells).
+fn lattice(i: i32, j: i32) -> f32 {
+    let mut h = (i as u32).wrapping_mul(0x8da6_b343) ^ (j as u32).wrapping_mul(0xd816_3841);
+    h ^= h >> 13;
+    h = h.wrapping_mul(0x5bd1_e995);
+    h ^= h >> 15;
+    (h & 0xffff) as f32 * (1.0 / 65535.0)
 }
 
-/// Bilinear value noise at (x, y) with cells of `cell` m.
-fn value_noise(x: f64, y: f64, cell: f64) -> f32 {
-    let (fx, fy) = (x / cell, y / cell);
-    let (i, j) = (fx.floor() as i64, fy.floor() as i64);
-    let (tx, ty) = ((fx - fx.floor()) as f32, (fy - fy.floor()) as f32);
+/// Bilinear value noise at (x, y) with cells of `1/inv_cell` m.
+fn value_noise(x: f32, y: f32, inv_cell: f32) -> f32 {
+    let (fx, fy) = (x * inv_cell, y * inv_cell);
+    let (ix, iy) = (fx.floor(), fy.floor());
+    let (i, j) = (ix as i32, iy as i32);
+    let (tx, ty) = (fx - ix, fy - iy);
     let a = lattice(i, j) + (lattice(i + 1, j) - lattice(i, j)) * tx;
     let b = lattice(i, j + 1) + (lattice(i + 1, j + 1) - lattice(i, j + 1)) * tx;
     a + (b - a) * ty
 }
 
+/// A smooth periodic wave in −1..1 of phase `p` (cycles): a parabola per half cycle, within
+/// 6 % of a sine and an order of magnitude cheaper.
+fn wave(p: f32) -> f32 {
+    let f = p - p.floor();
+    let t = 2.0 * f - 1.0; // −1..1 over a cycle
+    4.0 * t * (1.0 - t.abs()) * -1.0
+}
+
 /// The sand's brightness factor at (x, y) NED: coarse patches, fine grain and ripples.
 fn sand(x: f64, y: f64) -> f32 {
-    let ripple = ((x * 0.9 + y * 0.35) * std::f64::consts::TAU / 0.4).sin() as f32;
-    0.62 + 0.25 * value_noise(x, y, 2.5) + 0.13 * value_noise(x, y, 0.15) + 0.06 * ripple
+    // Metres from the origin in f32: a centimetre's resolution out to 100 km.
+    let (x, y) = (x as f32, y as f32);
+    let ripple = wave((x * 0.9 + y * 0.35) * (1.0 / 0.4));
+    0.62 + 0.25 * value_noise(x, y, 1.0 / 2.5)
+        + 0.13 * value_noise(x, y, 1.0 / 0.15)
+        + 0.06 * ripple
 }
 
 /// e^(−c·r) per channel, tabulated at 1 cm.
@@ -238,6 +282,7 @@ fn gamma_table() -> [u8; 1024] {
 /// What every pixel of one picture shares.
 struct Frame<'a> {
     scene: &'a Scene,
+    cylinders: Vec<PreparedCylinder>,
     cam: &'a Camera,
     o: Vector3<f64>,
     r: nalgebra::Matrix3<f64>,
@@ -262,7 +307,7 @@ impl Frame<'_> {
     /// The linear colour of pixel (u, v) (pixel centres at +0.5) and the surface it shows.
     fn shade(&self, u: f64, v: f64) -> ([f32; 3], u32) {
         let d = (self.r * self.cam.ray_camera(u, v)).normalize();
-        let (hit, n) = trace(&self.o, &d, self.scene);
+        let (hit, n) = trace(&self.o, &d, self.scene, &self.cylinders);
         let water = &self.scene.water;
         let colour = match hit.range_m() {
             None => {
@@ -353,6 +398,7 @@ pub fn render_into(eta: &[f64; 6], scene: &Scene, cam: &Camera, img: &mut Image)
     let lights = cam.lights.clamp(0.0, 1.0);
     let f = Frame {
         scene,
+        cylinders: prepare(&o, scene),
         cam,
         o,
         r,

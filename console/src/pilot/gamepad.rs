@@ -65,6 +65,7 @@ fn button(b: Button) -> Option<PadButton> {
 pub fn spawn(
     tx: Sender<Stamped>,
     stop: Arc<AtomicBool>,
+    priority: tether_transport::realtime::RtPriority,
 ) -> std::io::Result<(JoinHandle<()>, crossbeam_channel::Receiver<String>)> {
     let (status_tx, status) = crossbeam_channel::bounded(4);
     let h = std::thread::Builder::new()
@@ -80,6 +81,9 @@ pub fn spawn(
                     return;
                 }
             };
+            // Above everything but the tick, once gilrs is set up: this thread only stamps the
+            // pad's events and forwards them (refused: warned once, stays normal).
+            tether_transport::realtime::promote_or_warn(priority, "tether-gamepad");
             let mut n = 0;
             for (id, pad) in gilrs.gamepads() {
                 n += 1;

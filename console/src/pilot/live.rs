@@ -226,7 +226,8 @@ fn tick_thread(ctx: TickCtx) -> anyhow::Result<TickOut> {
         rt_warning,
         clock,
     } = ctx;
-    // This thread only: the logger, UI, gamepad and script threads stay at normal priority.
+    // This thread at the top; the gamepad and script threads one below (they stamp and
+    // forward); the logger, UI, cameras and viewer stay at normal priority.
     // Refused: warned once, read back below as SCHED_OTHER.
     tether_transport::realtime::promote_or_warn(rt_priority, "tether-tick");
     let scheduling = tether_transport::realtime::current_thread_scheduling();
@@ -458,10 +459,13 @@ fn spawn_script(
     start: Instant,
     done: Arc<AtomicBool>,
     stop: Arc<AtomicBool>,
+    priority: tether_transport::realtime::RtPriority,
 ) -> anyhow::Result<std::thread::JoinHandle<()>> {
     Ok(std::thread::Builder::new()
         .name("tether-script".into())
         .spawn(move || {
+            // Just below the tick: it only stamps and forwards (as the gamepad's thread).
+            tether_transport::realtime::promote_or_warn(priority, "tether-script");
             for ev in events {
                 let due = start + Duration::from_secs_f64(ev.t_s);
                 while Instant::now() < due {
@@ -634,7 +638,8 @@ pub fn run(
         })?;
 
     let pad = if cfg.gamepad {
-        let (h, status) = gamepad::spawn(input_tx.clone(), stop_flag.clone())?;
+        let (h, status) =
+            gamepad::spawn(input_tx.clone(), stop_flag.clone(), cfg.rt_priority.below())?;
         Some((h, status))
     } else {
         None
@@ -644,7 +649,14 @@ pub fn run(
     let script = (!cfg.script.is_empty())
         .then(|| {
             let (tx, done) = (input_tx.clone(), script_done.clone());
-            spawn_script(cfg.script.clone(), tx, start, done, stop_flag.clone())
+            spawn_script(
+                cfg.script.clone(),
+                tx,
+                start,
+                done,
+                stop_flag.clone(),
+                cfg.rt_priority.below(),
+            )
         })
         .transpose()?;
 
