@@ -229,7 +229,7 @@ fn value_noise(x: f32, y: f32, inv_cell: f32) -> f32 {
 fn wave(p: f32) -> f32 {
     let f = p - p.floor();
     let t = 2.0 * f - 1.0; // −1..1 over a cycle
-    4.0 * t * (1.0 - t.abs()) * -1.0
+    4.0 * t * (1.0 - t.abs())
 }
 
 /// The sand's brightness factor at (x, y) NED: coarse patches, fine grain and ripples.
