@@ -40,6 +40,8 @@ fi
 if ! cmp -s requirements-test.txt .venv/.requirements 2>/dev/null; then
   echo "setup: creating .venv with the test peers (requirements-test.txt)"
   rm -rf .venv
+  # `make` puts .venv/bin first on PATH: forget the python3 just removed from there.
+  hash -r
   python3 -m venv .venv
   .venv/bin/pip install -q -r requirements-test.txt
   cp requirements-test.txt .venv/.requirements
