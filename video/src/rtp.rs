@@ -378,6 +378,11 @@ impl RtpReceiver {
         }
     }
 
+    /// Packets waiting in the reorder window (at most [`REORDER_WINDOW`]).
+    pub fn held_packets(&self) -> usize {
+        self.held.len()
+    }
+
     /// The next complete access unit, if one is ready.
     pub fn pop(&mut self) -> Option<ReceivedFrame> {
         self.out.pop_front()

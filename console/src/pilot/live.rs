@@ -10,7 +10,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use crossbeam_channel::{Receiver, Sender, bounded, select};
-use tether_autopilot::metrics::nearest_rank_in_sorted;
 use tether_autopilot::modes::{Mode, ModeEvent};
 use tether_plant::Eta;
 use tether_recordings::Level;
@@ -19,41 +18,10 @@ use tether_transport::{CancelToken, Command, Link, StopReason};
 
 use super::core::{CoreStats, PilotCore, Snapshot};
 use super::gamepad::{self, Stamped};
+pub use super::percentiles::Percentiles;
 use super::script::{ScriptWriter, TimedEvent};
 use super::tui::{self, UiEnd};
-use super::video::{CameraView, SessionClock, VideoHub};
-use crate::camera::{CameraPose, PoseCell, SimCamera};
-
-/// Percentiles of a sample, µs.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
-pub struct Percentiles {
-    /// Samples.
-    pub n: usize,
-    /// Median.
-    pub p50_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// Largest.
-    pub max_us: f64,
-}
-
-impl Percentiles {
-    /// Of `samples` (µs).
-    pub fn of(mut samples: Vec<f64>) -> Percentiles {
-        if samples.is_empty() {
-            return Percentiles::default();
-        }
-        // Up to 10⁷ tick samples: sorted once for the three quantiles.
-        samples.sort_by(f64::total_cmp);
-        let at = |q: f64| nearest_rank_in_sorted(&samples, q);
-        Percentiles {
-            n: samples.len(),
-            p50_us: at(0.5),
-            p99_us: at(0.99),
-            max_us: at(1.0),
-        }
-    }
-}
+use super::video::{CameraView, Cameras, Stamping};
 
 /// How the live session runs.
 #[derive(Debug, Clone)]
@@ -163,29 +131,10 @@ fn forward(core: &mut PilotCore, logger: Option<&Logger>, frame: bool, clock: &S
             l.event(e);
         }
         if frame && let Some(f) = core.frame() {
-            // The cameras' pictures are stamped on this frame's clock; the simulated camera
-            // looks from its pose.
-            clock.clock.observe(f.t_s);
-            if let Some(p) = &clock.pose {
-                let c = core.camera();
-                p.publish(CameraPose {
-                    eta: f.eta.into(),
-                    t_s: f.t_s,
-                    tilt_rad: c.tilt_rad,
-                    lights: c.lights,
-                });
-            }
+            clock.publish(&f, core.camera());
             l.frame(f);
         }
     }
-}
-
-/// What the tick tells the camera side each frame: the clock offset, and the pose for the
-/// simulated camera (both without waiting).
-#[derive(Debug, Default)]
-struct Stamping {
-    clock: Arc<SessionClock>,
-    pose: Option<Arc<PoseCell>>,
 }
 
 /// What `tether-tick` owns and talks to.
@@ -572,41 +521,11 @@ pub fn run(
     let snapshot = Arc::new(Mutex::new(None));
     let logger = logger.map(Arc::new);
     let stop_flag = Arc::new(AtomicBool::new(false));
-    let clock = Arc::new(SessionClock::new());
-    // The simulated camera (recorded sessions on the embedded simulator): its pictures are a
-    // camera like any other for the hub.
-    let (pose, sim_camera, mut locals) = match (cfg.camera, &logger) {
-        (Some(spec), Some(_)) => {
-            let pose = Arc::new(PoseCell::default());
-            let (input, feed) = tether_transport::video::VideoInput::local("front");
-            let cam = SimCamera::start(spec, pose.clone(), move |shot| {
-                feed.put(tether_transport::video::VideoSample {
-                    codec: tether_video::Codec::H264,
-                    keyframe: shot.frame.keyframe,
-                    data: shot.frame.data,
-                    arrival: Instant::now(),
-                    sender_time_s: shot.t_s,
-                });
-            })?;
-            (Some(pose), Some(cam), vec![input])
-        }
-        _ => (None, None, Vec::new()),
-    };
     // The cameras start before the tick: their first pictures wait for no one.
-    let video = if cfg.video.is_empty() && locals.is_empty() {
-        None
-    } else {
-        Some(VideoHub::start(
-            &cfg.video,
-            &cfg.zenoh,
-            std::mem::take(&mut locals),
-            logger.clone(),
-            clock.clone(),
-        )?)
-    };
+    let cameras = Cameras::start(cfg.camera, &cfg.video, &cfg.zenoh, logger.as_ref())?;
     let mut tui_info = cfg.tui.clone();
-    if let (Some(i), Some(v)) = (tui_info.as_mut(), video.as_ref()) {
-        i.cameras = Some(v.status());
+    if let Some(i) = tui_info.as_mut() {
+        i.cameras = cameras.status();
     }
 
     let (rec_tx, rec_thread) = match cfg.record_input.as_deref().map(spawn_input_recorder) {
@@ -629,10 +548,7 @@ pub fn run(
                 snapshot: snapshot.clone(),
                 rt_priority: cfg.rt_priority,
                 rt_warning: cfg.rt_warning.clone(),
-                clock: Stamping {
-                    clock: clock.clone(),
-                    pose: pose.clone(),
-                },
+                clock: cameras.stamping(),
             };
             move || tick_thread(ctx)
         })?;
@@ -714,10 +630,7 @@ pub fn run(
         h.join()
             .unwrap_or_else(|_| Err(anyhow::anyhow!("the input recorder panicked")))
     });
-    if let Some(c) = sim_camera {
-        c.shutdown();
-    }
-    let cameras = video.map(VideoHub::shutdown).unwrap_or_default();
+    let cameras = cameras.shutdown();
     // The recording is finished on every path, also when the tick thread failed: the tick
     // thread's handle on the logger is gone once it has ended, however it ended (and the
     // cameras' thread has just been joined).

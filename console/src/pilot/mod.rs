@@ -10,6 +10,7 @@ pub mod core;
 pub mod gamepad;
 pub mod input;
 pub mod live;
+pub mod percentiles;
 pub mod script;
 pub mod session;
 pub mod tui;

@@ -12,9 +12,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use crossbeam_channel::Select;
-use tether_recordings::{Event, Level, Logger, VideoFrame};
+use tether_recordings::{Event, Frame, Level, Logger, VideoFrame};
 use tether_transport::ZenohOptions;
-use tether_transport::video::{VideoCounts, VideoInput, VideoSource};
+use tether_transport::video::{VideoCounts, VideoInput, VideoSample, VideoSource};
+
+use super::core::CameraSetting;
+use crate::camera::{CameraPose, CameraSpec, PoseCell, SimCamera};
 
 /// A camera silent this long is a warning event.
 pub const STALL_S: f64 = 1.0;
@@ -52,6 +55,103 @@ impl SessionClock {
 impl Default for SessionClock {
     fn default() -> Self {
         SessionClock::new()
+    }
+}
+
+/// What the tick tells the camera side each frame: the clock offset, and the pose for the
+/// simulated camera (both without waiting: an atomic store and a `try_lock`).
+#[derive(Debug, Clone, Default)]
+pub struct Stamping {
+    clock: Arc<SessionClock>,
+    pose: Option<Arc<PoseCell>>,
+}
+
+impl Stamping {
+    /// The cameras' pictures are stamped on `f`'s clock; the simulated camera looks from its
+    /// pose with the mount and lights `c`.
+    pub fn publish(&self, f: &Frame, c: CameraSetting) {
+        self.clock.observe(f.t_s);
+        if let Some(p) = &self.pose {
+            p.publish(CameraPose {
+                eta: f.eta.into(),
+                t_s: f.t_s,
+                tilt_rad: c.tilt_rad,
+                lights: c.lights,
+            });
+        }
+    }
+}
+
+/// A session's cameras: the simulated one (a recorded session on the embedded simulator) and
+/// `--video`'s, behind one hub.
+#[derive(Debug)]
+pub struct Cameras {
+    stamping: Stamping,
+    sim: Option<SimCamera>,
+    hub: Option<VideoHub>,
+}
+
+impl Cameras {
+    /// Starts the simulated camera (with `camera`, when there is a `logger` to record it) and
+    /// the `sources`.
+    pub fn start(
+        camera: Option<CameraSpec>,
+        sources: &[VideoSource],
+        zenoh: &ZenohOptions,
+        logger: Option<&Arc<Logger>>,
+    ) -> anyhow::Result<Cameras> {
+        let clock = Arc::new(SessionClock::new());
+        let mut stamping = Stamping {
+            clock: clock.clone(),
+            pose: None,
+        };
+        let mut locals = Vec::new();
+        let mut sim = None;
+        if let (Some(spec), Some(_)) = (camera, logger) {
+            let pose = Arc::new(PoseCell::default());
+            let (input, feed) = VideoInput::local("front");
+            sim = Some(SimCamera::start(spec, pose.clone(), move |shot| {
+                feed.put(VideoSample {
+                    codec: tether_video::Codec::H264,
+                    keyframe: shot.frame.keyframe,
+                    data: shot.frame.data,
+                    arrival: Instant::now(),
+                    sender_time_s: shot.t_s,
+                });
+            })?);
+            stamping.pose = Some(pose);
+            locals.push(input);
+        }
+        let hub = if sources.is_empty() && locals.is_empty() {
+            None
+        } else {
+            Some(VideoHub::start(
+                sources,
+                zenoh,
+                locals,
+                logger.cloned(),
+                clock,
+            )?)
+        };
+        Ok(Cameras { stamping, sim, hub })
+    }
+
+    /// What the tick publishes to.
+    pub fn stamping(&self) -> Stamping {
+        self.stamping.clone()
+    }
+
+    /// The figures the UI reads, with any camera.
+    pub fn status(&self) -> Option<Arc<VideoStatus>> {
+        self.hub.as_ref().map(VideoHub::status)
+    }
+
+    /// Stops the simulated camera, then the hub; the cameras' final figures.
+    pub fn shutdown(self) -> Vec<CameraView> {
+        if let Some(c) = self.sim {
+            c.shutdown();
+        }
+        self.hub.map(VideoHub::shutdown).unwrap_or_default()
     }
 }
 

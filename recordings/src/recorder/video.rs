@@ -85,21 +85,16 @@ impl Recorder {
         for c in &self.cameras {
             let hud = Hud::of(f, c.size);
             let base = format!("{}/hud", layout::camera(&c.name));
-            self.rec
-                .log(format!("{base}/text"), &hud.text)
-                .map_err(sdk)?;
-            self.rec
-                .log(format!("{base}/tape"), &hud.tape)
-                .map_err(sdk)?;
-            self.rec
-                .log(format!("{base}/tape_labels"), &hud.tape_labels)
-                .map_err(sdk)?;
-            self.rec
-                .log(format!("{base}/stick"), &hud.stick_box)
-                .map_err(sdk)?;
-            self.rec
-                .log(format!("{base}/stick_dot"), &hud.stick_dots)
-                .map_err(sdk)?;
+            let parts: [(&str, &dyn rerun::AsComponents); 5] = [
+                ("text", &hud.text),
+                ("tape", &hud.tape),
+                ("tape_labels", &hud.tape_labels),
+                ("stick", &hud.stick_box),
+                ("stick_dot", &hud.stick_dots),
+            ];
+            for (name, part) in parts {
+                self.rec.log(format!("{base}/{name}"), part).map_err(sdk)?;
+            }
         }
         Ok(())
     }
