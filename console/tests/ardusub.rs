@@ -715,3 +715,128 @@ fn the_consoles_depth_hold_is_ardusubs_own_alt_hold_on_the_firmware() {
     let held = common::sitl::consoles_depth_hold_in_a_surge(&sitl, &link, "sitl-vehicle-althold");
     held.assert_held();
 }
+
+/// The NAMED_VALUE_FLOATs after each step of `mav_peer.py camera URL`, by step name.
+fn camera_steps(url: &str) -> std::collections::BTreeMap<String, Value> {
+    let v = common::run_peer("mav_peer.py", &["camera", url]);
+    v["steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| (s["step"].as_str().unwrap().to_owned(), s.clone()))
+        .collect()
+}
+
+#[test]
+fn tethers_simulated_vehicle_moves_its_camera_mount_as_ardusub_firmware_does() {
+    let Some(bin) = sitl_binary("tethers_simulated_vehicle_moves_its_camera_mount") else {
+        return;
+    };
+    // The firmware, its physics serving a camera (to a port no one reads: the camera runs on
+    // the servo's tilt), then tether's own MAVLink vehicle with the firmware's mount range.
+    let sink = format!("udp:127.0.0.1:{}", common::free_port());
+    let sitl = Sitl::start_with(
+        &bin,
+        "sitl-camera",
+        12,
+        1,
+        "0,0,0,0,0,0",
+        &[],
+        &[],
+        &[
+            "--camera",
+            &sink,
+            "--camera-size",
+            "320x180",
+            "--camera-fps",
+            "10",
+        ],
+    );
+    let firmware = camera_steps(&format!("tcp:127.0.0.1:{}", sitl.port));
+    let trace = sitl.trace();
+    let physics_log = std::fs::read_to_string(sitl.dir.join("physics.log")).unwrap();
+    drop(sitl);
+    let sim = common::mavsim::MavSim::start(
+        "mavsim-camera",
+        &[
+            "--param",
+            "MNT1_PITCH_MIN=-90",
+            "--param",
+            "MNT1_PITCH_MAX=20",
+        ],
+    );
+    let ours = camera_steps(&format!("udpout:127.0.0.1:{}", sim.port));
+    sim.stop();
+    let value = |s: &std::collections::BTreeMap<String, Value>, step: &str, name: &str| {
+        s[step]["values"][name].as_f64().unwrap()
+    };
+    // The same nine values, in the EXTENDED_STATUS stream at the asked 10 Hz.
+    let names = |s: &std::collections::BTreeMap<String, Value>| {
+        let mut n: Vec<String> = s["released_down"]["values"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .cloned()
+            .collect();
+        n.sort();
+        n
+    };
+    assert_eq!(names(&firmware), names(&ours));
+    assert_eq!(names(&ours).len(), 9, "{:?}", names(&ours));
+    let rate = ours["released_down"]["counts"]["CamTilt"].as_f64().unwrap();
+    assert!((8.0..=12.0).contains(&rate), "CamTilt {rate} a second");
+    // CamTilt step by step: level 0.1825, fully up 0, 2 s of tilt-down at 30 °/s, centred.
+    for (step, want) in [
+        ("start", Some(0.1825)),
+        ("released", Some(0.0)),
+        ("released_down", None),
+        ("released_centre", Some(0.1825)),
+    ] {
+        let (f, o) = (
+            value(&firmware, step, "CamTilt"),
+            value(&ours, step, "CamTilt"),
+        );
+        if let Some(w) = want {
+            assert!((f - w).abs() < 1e-3, "firmware {step}: {f}");
+        }
+        assert!(
+            (f - o).abs() < 0.03,
+            "{step}: firmware CamTilt {f}, tether's {o}"
+        );
+    }
+    let down = value(&ours, "released_down", "CamTilt");
+    assert!(
+        (0.45..0.62).contains(&down),
+        "2 s down from +20° at 30 °/s: {down}"
+    );
+    // Lights in 1/8 steps from half (SITL's defaults drive no lights servo: it stays at 0.5).
+    let lights: Vec<f64> = [
+        "released_centre",
+        "released_b1",
+        "released_b2",
+        "released_d",
+    ]
+    .iter()
+    .map(|s| value(&ours, s, "Lights1"))
+    .collect();
+    assert_eq!(lights, [0.5, 0.625, 0.75, 0.625]);
+    assert_eq!(value(&firmware, "released_d", "Lights1"), 0.5);
+    // The firmware's mount servo (SERVO10) reached tether's physics, which drives its camera
+    // from it: level 1754 µs, fully up 1900, lower after the tilt-down.
+    let pwm10: Vec<f64> = trace.iter().map(|r| r["pwm10"]).collect();
+    let up = pwm10.iter().position(|&p| p == 1900.0).expect("SERVO10 fully up");
+    // (Before the mount starts, SITL's channel sits at 0 or 1000 µs.)
+    assert!(
+        pwm10[..up].contains(&1754.0),
+        "SERVO10 level before the tilt-up"
+    );
+    let lowest = pwm10[up..].iter().copied().fold(f64::MAX, f64::min);
+    assert!(
+        (1300.0..1600.0).contains(&lowest),
+        "SERVO10 after 2 s down: {lowest} µs"
+    );
+    assert!(
+        physics_log.contains("camera 320×180 at 10 fps"),
+        "{physics_log}"
+    );
+}

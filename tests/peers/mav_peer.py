@@ -8,6 +8,10 @@ what it saw as JSON on stdout.
     mav_peer.py rtt PORT N           N COMMAND_LONG → COMMAND_ACK and N TIMESYNC round trips
     mav_peer.py holds PORT SECONDS   STABILIZE, then ALT_HOLD, each SECONDS of x = 500 (a
                                      quarter of full surge at gain 0.5): heading and depth seen
+    mav_peer.py camera URL           ArduSub's camera buttons (default layout: 10 tilt up,
+                                     9 tilt down, 7 centre, 14 lights brighter, 13 dimmer)
+                                     held or pressed in turn; the NAMED_VALUE_FLOATs after
+                                     each (URL: tcp:127.0.0.1:5760 for SITL, udpout:... here)
 
 The vehicle listens on udpin:127.0.0.1:PORT; this peer is udpout to it, MAVLink 2.
 Its expected PWMs come from its own copy of ArduSub's vectored_6dof factor table
@@ -375,8 +379,57 @@ def holds(port, seconds):
     print(json.dumps(out))
 
 
+CAMERA_STEPS = [
+    # (name, buttons held, seconds)
+    ("start", 0, 2.0),
+    ("tilt_up", 1 << 10, 1.5),
+    ("released", 0, 0.5),
+    ("tilt_down", 1 << 9, 2.0),
+    ("released_down", 0, 1.0),
+    ("centre", 1 << 7, 0.3),
+    ("released_centre", 0, 0.5),
+    ("brighter", 1 << 14, 0.3),
+    ("released_b1", 0, 0.5),
+    ("brighter_again", 1 << 14, 0.3),
+    ("released_b2", 0, 0.5),
+    ("dimmer", 1 << 13, 0.3),
+    ("released_d", 0, 0.5),
+]
+
+
+def camera(url):
+    m = mavutil.mavlink_connection(url, source_system=255, source_component=190)
+    wait_vehicle(m, timeout=60)
+    m.mav.request_data_stream_send(
+        m.target_system, m.target_component, M.MAV_DATA_STREAM_ALL, 10, 1
+    )
+    named, counts, out = {}, {}, []
+    next_hb = 0.0
+    for name, buttons, seconds in CAMERA_STEPS:
+        end = time.time() + seconds
+        nxt = 0.0
+        counts = {}
+        while time.time() < end:
+            if time.time() >= nxt:
+                m.mav.manual_control_send(m.target_system, 0, 0, 500, 0, buttons)
+                nxt = time.time() + 0.04
+            if time.time() >= next_hb:
+                gcs_heartbeat(m)
+                next_hb = time.time() + 1.0
+            msg = m.recv_match(type="NAMED_VALUE_FLOAT", blocking=True, timeout=0.01)
+            if msg is not None:
+                named[msg.name] = msg.value
+                counts[msg.name] = counts.get(msg.name, 0) + 1
+        out.append({"step": name, "seconds": seconds, "values": dict(named),
+                    "counts": counts})
+    print(json.dumps({"steps": out}), flush=True)
+
+
 if __name__ == "__main__":
     cmd = sys.argv[1]
+    if cmd == "camera":
+        camera(sys.argv[2])
+        sys.exit(0)
     if cmd == "ground":
         ground(int(sys.argv[2]))
     elif cmd == "signing":

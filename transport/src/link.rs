@@ -158,6 +158,18 @@ pub struct Telemetry {
     /// The umbilical's pull, length and shape: a simulator with a cable knows them (over
     /// Zenoh the pull and length only).
     pub tether: Option<tether_plant::cable::CableSnapshot>,
+    /// The camera mount's tilt and the lights, where the vehicle drives them itself
+    /// (`tether sim --mavlink`: ArduSub's camera buttons).
+    pub camera_mount: Option<CameraMount>,
+}
+
+/// A vehicle's camera mount and lights as it sets them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraMount {
+    /// Tilt, rad, positive up.
+    pub tilt_rad: f64,
+    /// Lights' level, 0 (off) .. 1 (full).
+    pub lights: f32,
 }
 
 /// Changes only a simulator can make (mission steps `current`, `uncertainty`, link outages).

@@ -55,7 +55,7 @@ pub struct SimCmd {
         requires = "ardupilot_json"
     )]
     instance: u16,
-    /// With --ardupilot-json: write the plant's truth as CSV (t, η, ν, PWM 1..8), one line per
+    /// With --ardupilot-json: write the plant's truth as CSV (t, η, ν, PWM 1..16), one line per
     /// --trace-every physics steps.
     #[arg(long, value_name = "FILE", requires = "ardupilot_json")]
     trace: Option<PathBuf>,
@@ -74,9 +74,27 @@ pub struct SimCmd {
     /// Send the vehicle's simulated forward camera here (repeatable): `udp:HOST:PORT`
     /// (RTP/H.264, payload type 96, as a BlueROV2's camera sends to QGroundControl's port 5600)
     /// or `zenoh:video/<name>/stream` (BlueOS's `foxglove.CompressedVideo`, over this
-    /// simulator's Zenoh settings). With --zenoh or --mavlink.
+    /// simulator's Zenoh settings). Its mount looks 15° down with the lights at half; with
+    /// --mavlink ArduSub's camera buttons move it (`mount_tilt_up/down` at MNT1_RC_RATE while
+    /// held, `mount_center`, `lights1_brighter/dimmer`), with --ardupilot-json ArduSub's
+    /// mount servo does (--camera-tilt-servo).
     #[arg(long = "camera", value_name = "SINK")]
     camera: Vec<tether_transport::video::VideoSinkSpec>,
+    /// With --ardupilot-json --camera: the servo channel of ArduSub's camera tilt (its
+    /// SERVOn_FUNCTION 7; SERVO10 on ArduSub SITL), 9…16.
+    #[arg(long, value_name = "N", default_value_t = 10, requires = "ardupilot_json",
+          value_parser = clap::value_parser!(u8).range(9..=16))]
+    camera_tilt_servo: u8,
+    /// With --ardupilot-json --camera: the tilt range that servo's 1100…1900 µs spans, degrees
+    /// (ArduSub's MNT1_PITCH_MIN,MNT1_PITCH_MAX: −90,20 by default, as SITL reports).
+    #[arg(long, value_name = "MIN,MAX", default_value = "-90,20", requires = "ardupilot_json",
+          value_parser = parse_tilt_range, allow_hyphen_values = true)]
+    camera_tilt_range: (f64, f64),
+    /// With --ardupilot-json --camera: the servo channel of the lights (SERVOn_FUNCTION 59,
+    /// RCIN9; none on ArduSub SITL's defaults: the lights stay at half), 9…16.
+    #[arg(long, value_name = "N", requires = "ardupilot_json",
+          value_parser = clap::value_parser!(u8).range(9..=16))]
+    camera_lights_servo: Option<u8>,
     #[command(flatten)]
     camera_args: crate::camera::CameraArgs,
     #[command(flatten)]
@@ -280,12 +298,49 @@ fn observe(
 }
 
 /// With --camera: the simulated camera (`tether-camera`) on the served vehicle's pose (the
-/// observer publishes it beside whatever it already does), its pictures to every sink.
+/// observer publishes it beside whatever it already does, with the mount the vehicle drives:
+/// ArduSub's buttons on the MAVLink vehicle), its pictures to every sink.
 fn start_camera(
     cmd: &SimCmd,
     sim: &mut SimConfig,
     zenoh: &ZenohOptions,
 ) -> anyhow::Result<Option<crate::camera::SimCamera>> {
+    use std::sync::Arc;
+    let Some((camera, cell)) = open_camera(cmd, &sim.initial, zenoh)? else {
+        return Ok(None);
+    };
+    let before = sim.observer.take();
+    sim.observer = Some(tether_transport::Observer(Arc::new(move |t| {
+        if let Some(o) = &before {
+            (o.0)(t);
+        }
+        let mount = t.camera_mount.unwrap_or(tether_transport::CameraMount {
+            tilt_rad: SIM_TILT_RAD,
+            lights: SIM_LIGHTS,
+        });
+        cell.publish(crate::camera::CameraPose {
+            eta: t.eta.into(),
+            t_s: t.t_s,
+            tilt_rad: mount.tilt_rad,
+            lights: mount.lights,
+        });
+    })));
+    Ok(Some(camera))
+}
+
+/// The camera and the cell its pose is published to (None without --camera). Until the plant
+/// steps (a MAVLink vehicle waits for its ground station, SITL for its first packet), the
+/// camera looks from the initial pose.
+fn open_camera(
+    cmd: &SimCmd,
+    initial: &State,
+    zenoh: &ZenohOptions,
+) -> anyhow::Result<
+    Option<(
+        crate::camera::SimCamera,
+        std::sync::Arc<crate::camera::PoseCell>,
+    )>,
+> {
     use std::sync::Arc;
     if cmd.camera.is_empty() {
         return Ok(None);
@@ -305,34 +360,19 @@ fn start_camera(
         sinks.push(sink);
     }
     let pose = Arc::new(crate::camera::PoseCell::default());
-    // Until the plant steps (a MAVLink vehicle waits for its ground station), the camera looks
-    // from the initial pose.
     pose.publish(crate::camera::CameraPose {
-        eta: sim.initial.eta().into(),
+        eta: initial.eta().into(),
         t_s: 0.0,
         tilt_rad: SIM_TILT_RAD,
         lights: SIM_LIGHTS,
     });
-    let before = sim.observer.take();
-    let cell = pose.clone();
-    sim.observer = Some(tether_transport::Observer(Arc::new(move |t| {
-        if let Some(o) = &before {
-            (o.0)(t);
-        }
-        cell.publish(crate::camera::CameraPose {
-            eta: t.eta.into(),
-            t_s: t.t_s,
-            tilt_rad: SIM_TILT_RAD,
-            lights: SIM_LIGHTS,
-        });
-    })));
-    let camera = crate::camera::SimCamera::start(spec, pose, move |shot| {
+    let camera = crate::camera::SimCamera::start(spec, pose.clone(), move |shot| {
         for s in &mut sinks {
             // A sink that fails (a Zenoh session closing) costs this picture only.
             let _ = s.send(&shot.frame.data, shot.frame.keyframe, shot.capture_s);
         }
     })?;
-    Ok(Some(camera))
+    Ok(Some((camera, pose)))
 }
 
 /// The served vehicle's camera mount looks 15° down, its lights at half.
@@ -395,6 +435,23 @@ fn telemetry_frame(
         // No link, estimate or controller on the vehicle's side.
         ..tether_recordings::Frame::default()
     }
+}
+
+/// `MIN,MAX` degrees with −90 ≤ MIN < MAX ≤ 90.
+fn parse_tilt_range(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("{s:?}: expected MIN,MAX in degrees"))?;
+    let num = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("{v:?} is not a number of degrees"))
+    };
+    let (lo, hi) = (num(a)?, num(b)?);
+    if !(-90.0..=90.0).contains(&lo) || !(-90.0..=90.0).contains(&hi) || lo >= hi {
+        return Err(format!("{s:?}: expected -90 <= MIN < MAX <= 90 degrees"));
+    }
+    Ok((lo, hi))
 }
 
 fn parse_param(s: &str) -> anyhow::Result<(String, f32)> {
@@ -478,6 +535,10 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
         Some(r) => Some(Logger::spawn(r, 4096).context("starting the logger thread")?),
         None => None,
     };
+    let camera = open_camera(cmd, &sim.initial, &cmd.zenoh_options())?;
+    let (tilt_lo, tilt_hi) = cmd.camera_tilt_range;
+    let tilt_at = usize::from(cmd.camera_tilt_servo - 9);
+    let lights_at = cmd.camera_lights_servo.map(|n| usize::from(n - 9));
     let cfg = JsonSitlConfig {
         bind: std::net::SocketAddr::from(([127, 0, 0, 1], port)),
         sim,
@@ -506,6 +567,21 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
         }
     };
     let mut observe = |s: &PhysicsSample<'_>| {
+        if let Some((_, cell)) = &camera {
+            use tether_transport::ardusub::{lights_from_pwm, tilt_deg_from_pwm};
+            // A servo SITL does not drive (PWM 0) leaves the mount as it is served.
+            let tilt = tilt_deg_from_pwm(s.aux_pwm[tilt_at], tilt_lo, tilt_hi)
+                .map_or(SIM_TILT_RAD, f64::to_radians);
+            let lights = lights_at
+                .and_then(|k| lights_from_pwm(s.aux_pwm[k]))
+                .unwrap_or(SIM_LIGHTS);
+            cell.publish(crate::camera::CameraPose {
+                eta: s.state.eta().into(),
+                t_s: s.t_s,
+                tilt_rad: tilt,
+                lights,
+            });
+        }
         let Some(l) = &logger else { return };
         let tick = last.get().0 + 1;
         last.set((tick, s.t_s));
@@ -539,6 +615,7 @@ fn run_ardupilot_json(cmd: &SimCmd, cancel: &CancelToken) -> anyhow::Result<Exit
         });
     };
     let res = serve_ardupilot_json(&cfg, cancel, &mut log, &mut observe);
+    stop_camera(camera.map(|(c, _)| c));
     if let Some(l) = logger {
         let st = l.shutdown().context("finishing the recording")?;
         eprintln!(

@@ -75,6 +75,8 @@ pub struct PhysicsSample<'a> {
     pub state: &'a State,
     /// ArduSub's PWM of thrusters T1..T8 (the channel of each through the motor map), µs.
     pub pwm_by_thruster: [u16; 8],
+    /// ArduSub's PWM of channels 9..16 (SERVO10 the camera mount's tilt), µs; 0: not driven.
+    pub aux_pwm: [u16; 8],
     /// The thesis thruster commands T1..T8 they map to (−1..1).
     pub u: Vector8,
     /// Thruster forces T1..T8, N.
@@ -125,13 +127,15 @@ pub struct ServoPacket {
     pub frame_count: u32,
     /// PWM of channels 1..8, µs.
     pub pwm: [u16; 8],
+    /// PWM of channels 9..16 (the camera mount's SERVO10, lights), µs; 0 where not driven.
+    pub aux_pwm: [u16; 8],
 }
 
 /// Parses SITL's servo packet (16 or 32 channels); None for anything else.
 pub fn parse_servo_packet(b: &[u8]) -> Option<ServoPacket> {
     let u16_at = |i: usize| b.get(i..i + 2).map(|s| u16::from_le_bytes([s[0], s[1]]));
     let magic = u16_at(0)?;
-    // 16 channels (40 bytes) or, with SERVO_32_ENABLE, 32 (72 bytes); tether reads 1..8.
+    // 16 channels (40 bytes) or, with SERVO_32_ENABLE, 32 (72 bytes); tether reads 1..16.
     if !matches!((magic, b.len()), (MAGIC_16, 40) | (MAGIC_32, 72)) {
         return None;
     }
@@ -141,10 +145,15 @@ pub fn parse_servo_packet(b: &[u8]) -> Option<ServoPacket> {
     for (k, p) in pwm.iter_mut().enumerate() {
         *p = u16_at(8 + 2 * k)?;
     }
+    let mut aux_pwm = [0u16; 8];
+    for (k, p) in aux_pwm.iter_mut().enumerate() {
+        *p = u16_at(24 + 2 * k)?;
+    }
     (frame_rate > 0).then_some(ServoPacket {
         frame_rate,
         frame_count,
         pwm,
+        aux_pwm,
     })
 }
 

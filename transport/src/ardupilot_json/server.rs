@@ -340,7 +340,7 @@ impl Server {
             for x in eta.iter().chain(nu.iter()) {
                 write!(t, ",{x:.6}")?;
             }
-            for p in pkt.pwm {
+            for p in pkt.pwm.iter().chain(pkt.aux_pwm.iter()) {
                 write!(t, ",{p}")?;
             }
             writeln!(t)?;
@@ -381,7 +381,8 @@ fn open_trace(p: &std::path::Path) -> Result<std::io::BufWriter<std::fs::File>, 
     let mut w = std::io::BufWriter::new(f);
     writeln!(
         w,
-        "t_s,x,y,z,roll,pitch,yaw,u,v,w,p,q,r,pwm1,pwm2,pwm3,pwm4,pwm5,pwm6,pwm7,pwm8"
+        "t_s,x,y,z,roll,pitch,yaw,u,v,w,p,q,r,pwm1,pwm2,pwm3,pwm4,pwm5,pwm6,pwm7,pwm8,\
+         pwm9,pwm10,pwm11,pwm12,pwm13,pwm14,pwm15,pwm16"
     )
     .and_then(|()| w.flush())
     .map_err(|e| LinkError::Mavlink {
@@ -433,6 +434,7 @@ fn sample<'a>(
         t_s,
         state: s.state(),
         pwm_by_thruster,
+        aux_pwm: pkt.aux_pwm,
         u: *u,
         thrust_n,
         tau: tau.into(),

@@ -20,11 +20,15 @@ fn packet(magic: u16, rate: u16, frame: u32, pwm: &[u16]) -> Vec<u8> {
 fn servo_packets_parse_and_anything_else_is_refused() {
     let mut pwm = [1500u16; 16];
     pwm[0] = 1400;
+    // SERVO10 is the camera mount's tilt on ArduSub SITL (1754 µs level, as observed).
+    pwm[9] = 1754;
+    pwm[15] = 0;
     let p = parse_servo_packet(&packet(MAGIC_16, 1200, 7, &pwm)).unwrap();
     assert_eq!(
         (p.frame_rate, p.frame_count, p.pwm[0], p.pwm[7]),
         (1200, 7, 1400, 1500)
     );
+    assert_eq!(p.aux_pwm, [1500, 1754, 1500, 1500, 1500, 1500, 1500, 0]);
     let p32 = parse_servo_packet(&packet(MAGIC_32, 400, 1, &[1600u16; 32])).unwrap();
     assert_eq!(p32.pwm, [1600; 8]);
     assert!(parse_servo_packet(&packet(MAGIC_16, 1200, 7, &[1500u16; 15])).is_none());

@@ -54,7 +54,11 @@ pub enum JsEffect {
     Gain(f64),
     /// Say this (ArduSub's STATUSTEXT for the function).
     Say(&'static str),
-    /// A function the simulator has no hardware for (camera mount, lights).
+    /// `mount_center`: the camera level.
+    MountCenter,
+    /// `lights1_brighter` (true) or `lights1_dimmer`.
+    Lights1(bool),
+    /// A function the simulator has no hardware for (the mount's pan: the BlueROV2 has none).
     NoHardware(ButtonFunction),
 }
 
@@ -108,21 +112,9 @@ impl Joystick {
         gains: &PilotGain,
         armed: bool,
     ) -> Vec<(u8, ButtonFunction, JsEffect)> {
-        let layout = |i: usize| {
-            DEFAULT_BUTTONS
-                .get(i)
-                .copied()
-                .unwrap_or((ButtonFunction::None, ButtonFunction::None))
-        };
-        let shift = (0..32).any(|i| all & (1 << i) != 0 && layout(i).0 == ButtonFunction::Shift);
         let mut out = Vec::new();
-        for i in 0..32u8 {
-            if all & (1 << i) == 0 {
-                continue;
-            }
+        for (i, f) in functions(all) {
             let held = self.buttons_prev & (1 << i) != 0;
-            let (f, sf) = layout(usize::from(i));
-            let f = if shift { sf } else { f };
             let e = self.press(f, held, gain, gains, armed);
             if !held {
                 out.push((i, f, e));
@@ -194,7 +186,45 @@ impl Joystick {
             }
             // tether's own functions are not in ArduSub's layout; a custom one would land here.
             F::RollPitchHold | F::StationKeep | F::NextController => JsEffect::None,
+            F::MountCenter if held => JsEffect::None,
+            F::MountCenter => JsEffect::MountCenter,
+            // The tilt moves while held: see [`Joystick::tilt_drive`].
+            F::MountTiltUp | F::MountTiltDown => JsEffect::None,
+            F::Lights1Brighter | F::Lights1Dimmer if held => JsEffect::None,
+            F::Lights1Brighter | F::Lights1Dimmer => JsEffect::Lights1(f == F::Lights1Brighter),
             other => JsEffect::NoHardware(other),
         }
     }
+
+    /// Which way the buttons held now drive the camera mount (ArduSub's `cam_tilt` override:
+    /// 1900 while `mount_tilt_up` is held, 1100 while `mount_tilt_down` is, else 1500).
+    pub fn tilt_drive(&self) -> TiltDrive {
+        let mut drive = TiltDrive::Still;
+        for (_, f) in functions(self.buttons_prev) {
+            match f {
+                ButtonFunction::MountTiltUp => drive = TiltDrive::Up,
+                ButtonFunction::MountTiltDown => drive = TiltDrive::Down,
+                _ => {}
+            }
+        }
+        drive
+    }
+}
+
+/// The buttons down in `all` (`buttons | buttons2 << 16`) with the function each runs in
+/// ArduSub's default layout (the shifted one while a shift button is down).
+fn functions(all: u32) -> impl Iterator<Item = (u8, ButtonFunction)> {
+    let layout = |i: usize| {
+        DEFAULT_BUTTONS
+            .get(i)
+            .copied()
+            .unwrap_or((ButtonFunction::None, ButtonFunction::None))
+    };
+    let shift = (0..32).any(|i| all & (1 << i) != 0 && layout(i).0 == ButtonFunction::Shift);
+    (0..32u8)
+        .filter(move |i| all & (1 << i) != 0)
+        .map(move |i| {
+            let (f, sf) = layout(usize::from(i));
+            (i, if shift { sf } else { f })
+        })
 }

@@ -176,6 +176,7 @@ pub mod axis {
 
 mod joystick;
 mod mixer;
+mod mount;
 mod params;
 mod sticks;
 #[cfg(test)]
@@ -183,5 +184,6 @@ mod tests;
 
 pub use joystick::*;
 pub use mixer::*;
+pub use mount::*;
 pub use params::*;
 pub use sticks::*;

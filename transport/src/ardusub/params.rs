@@ -32,7 +32,7 @@ pub struct ParamDef {
 }
 
 /// The parameters of `tether sim --mavlink`, with ArduSub's defaults (ArduSub/Parameters.cpp).
-pub const PARAMS: [ParamDef; 11] = [
+pub const PARAMS: [ParamDef; 15] = [
     ParamDef {
         name: "FS_GCS_ENABLE",
         default: 2.0,
@@ -96,6 +96,41 @@ pub const PARAMS: [ParamDef; 11] = [
         max: 10.0,
         kind: ParamKind::Int8,
         doc: "steps from the smallest to the largest pilot gain",
+    },
+    ParamDef {
+        name: "JS_LIGHTS_STEPS",
+        default: 8.0,
+        min: 1.0,
+        max: 10.0,
+        kind: ParamKind::Int8,
+        doc: "steps of lights1_brighter/dimmer from off to full",
+    },
+    ParamDef {
+        name: "MNT1_PITCH_MIN",
+        // ArduPilot's default is −90 (real ArduSub SITL reports it); the BlueROV2's tilt servo
+        // turns ±45°, and that is the vehicle served.
+        default: -45.0,
+        min: -90.0,
+        max: -1.0,
+        kind: ParamKind::Int16,
+        doc: "camera mount's lowest tilt, degrees (the BlueROV2's servo: -45)",
+    },
+    ParamDef {
+        name: "MNT1_PITCH_MAX",
+        // ArduPilot's default is 20 (ArduSub SITL); the BlueROV2's servo: +45.
+        default: 45.0,
+        min: 1.0,
+        max: 90.0,
+        kind: ParamKind::Int16,
+        doc: "camera mount's highest tilt, degrees (the BlueROV2's servo: 45)",
+    },
+    ParamDef {
+        name: "MNT1_RC_RATE",
+        default: 30.0,
+        min: 1.0,
+        max: 90.0,
+        kind: ParamKind::Real32,
+        doc: "camera tilt rate while mount_tilt_up/down is held, degrees/s",
     },
     ParamDef {
         name: "MAV_GCS_SYSID",

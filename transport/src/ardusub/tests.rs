@@ -288,10 +288,38 @@ fn ardusubs_default_buttons_do_what_its_joystick_cpp_says() {
         JsEffect::Say("#Input Hold Disabled")
     );
     assert_eq!(js.rc_channels(&Sticks::NEUTRAL, 0.5), [1500; 6]);
-    // Camera tilt on LB: no hardware here.
+    // Camera tilt down on LB: it moves while held, and stops when let go.
     assert_eq!(
-        press(&mut js, &mut gain, 1 << 9)[0].2,
-        JsEffect::NoHardware(ButtonFunction::MountTiltDown)
+        js.buttons(1 << 9, &mut gain, gains, true)[0].2,
+        JsEffect::None
+    );
+    assert_eq!(js.tilt_drive(), TiltDrive::Down);
+    js.buttons(0, &mut gain, gains, true);
+    assert_eq!(js.tilt_drive(), TiltDrive::Still);
+    // Shift + LB is the mount's pan: the BlueROV2 has none.
+    let effects: Vec<_> = js
+        .buttons((1 << 5) | (1 << 9), &mut gain, gains, true)
+        .iter()
+        .map(|e| e.2)
+        .collect();
+    assert_eq!(
+        effects,
+        vec![
+            JsEffect::None,
+            JsEffect::NoHardware(ButtonFunction::MountPanLeft)
+        ]
+    );
+    assert_eq!(js.tilt_drive(), TiltDrive::Still);
+    js.buttons(0, &mut gain, gains, true);
+    // Lights and centre once a press, not again while held.
+    assert_eq!(
+        js.buttons(1 << 14, &mut gain, gains, true)[0].2,
+        JsEffect::Lights1(true)
+    );
+    assert!(js.buttons(1 << 14, &mut gain, gains, true).is_empty());
+    assert_eq!(
+        press(&mut js, &mut gain, 1 << 7)[0].2,
+        JsEffect::MountCenter
     );
 }
 

@@ -225,6 +225,8 @@ impl Vehicle {
             command_timeout: self.timed_out,
             current_ned_m_s: Some(self.sim.env().current_ned_m_s),
             tether: self.sim.tether().map(|t| t.snapshot(self.sim.env())),
+            // The console sets the embedded simulator's camera (its buttons, `PilotCore`).
+            camera_mount: None,
         }
     }
 

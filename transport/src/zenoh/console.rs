@@ -272,6 +272,8 @@ pub(super) fn telemetry_of(m: &TelemetryMsg) -> Telemetry {
                 payout_m: m.tether_payout_m.unwrap_or(f64::NAN),
                 ..Default::default()
             }),
+        // tether's Zenoh telemetry has no camera mount.
+        camera_mount: None,
     }
 }
 

@@ -378,6 +378,8 @@ pub(super) fn telemetry(
         command_timeout: g.self_disarmed,
         current_ned_m_s: None,
         tether: None,
+        // ArduSub's CamTilt is a fraction of a mount range the console is not told.
+        camera_mount: None,
     }
 }
 

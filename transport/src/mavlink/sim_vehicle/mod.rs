@@ -19,6 +19,10 @@
 //! - Parameters of [`crate::ardusub::PARAMS`] over PARAM_REQUEST_LIST / _READ / PARAM_SET.
 //! - Failsafes: FS_GCS (no HEARTBEAT or MANUAL_CONTROL from the GCS for FS_GCS_TIMEOUT) and
 //!   FS_PILOT_INPUT (no MANUAL_CONTROL for FS_PILOT_TIMEOUT: sticks neutral, then disarm).
+//! - The camera mount and lights on ArduSub's buttons (`mount_tilt_up/down` move the tilt at
+//!   MNT1_RC_RATE while held, `mount_center`, `lights1_brighter/dimmer`), reported as
+//!   ArduSub does in NAMED_VALUE_FLOAT `CamTilt`, `Lights1` and the rest in the
+//!   EXTENDED_STATUS stream ([`crate::ardusub::Mount`]), and to the observer (the camera).
 //! - TIMESYNC answered at once (a round-trip probe).
 //! - With a signing key only validly signed MAVLink 2 frames are read (RADIO_STATUS may come
 //!   unsigned); MAVLink 1 and 2 are read otherwise.
@@ -39,11 +43,11 @@ use tether_plant::{Actuation, Simulator, Vector8};
 use super::frame::{Parser, Received, RxCounters, SigningKey, Writer};
 use super::socket::{Address, Endpoint, PeerId};
 use crate::ardusub::{
-    self, Joystick, JsEffect, MotorMap, PARAMS, ParamKind, ParamSet, Sticks, SubMode, axis_inputs,
-    mix, motor_pwm_us,
+    self, Joystick, JsEffect, MotorMap, Mount, PARAMS, ParamKind, ParamSet, Sticks, SubMode,
+    TiltDrive, axis_inputs, mix, motor_pwm_us,
 };
-use crate::embedded::SimConfig;
-use crate::link::{CancelToken, LinkError};
+use crate::embedded::{Observer, SimConfig};
+use crate::link::{CameraMount, CancelToken, LinkError, Telemetry};
 
 mod receive;
 mod telemetry;
@@ -192,20 +196,24 @@ impl Group {
 }
 
 /// Message ids the vehicle streams, their group (None: HEARTBEAT, always 1 Hz).
-const STREAMED: [(u32, Option<Group>); 12] = [
-    (0, None),                   // HEARTBEAT
-    (1, Some(Group::ExtStat)),   // SYS_STATUS
-    (2, Some(Group::Extra3)),    // SYSTEM_TIME
-    (29, Some(Group::RawSens)),  // SCALED_PRESSURE
-    (137, Some(Group::RawSens)), // SCALED_PRESSURE2
-    (36, Some(Group::RcChan)),   // SERVO_OUTPUT_RAW
-    (65, Some(Group::RcChan)),   // RC_CHANNELS
-    (33, Some(Group::Position)), // GLOBAL_POSITION_INT
-    (32, Some(Group::Position)), // LOCAL_POSITION_NED
-    (30, Some(Group::Extra1)),   // ATTITUDE
-    (74, Some(Group::Extra2)),   // VFR_HUD
-    (148, None),                 // AUTOPILOT_VERSION (on request only)
+const STREAMED: [(u32, Option<Group>); 13] = [
+    (0, None),                                    // HEARTBEAT
+    (1, Some(Group::ExtStat)),                    // SYS_STATUS
+    (NAMED_VALUE_FLOAT_ID, Some(Group::ExtStat)), // CamTilt, Lights1, ... (a batch)
+    (2, Some(Group::Extra3)),                     // SYSTEM_TIME
+    (29, Some(Group::RawSens)),                   // SCALED_PRESSURE
+    (137, Some(Group::RawSens)),                  // SCALED_PRESSURE2
+    (36, Some(Group::RcChan)),                    // SERVO_OUTPUT_RAW
+    (65, Some(Group::RcChan)),                    // RC_CHANNELS
+    (33, Some(Group::Position)),                  // GLOBAL_POSITION_INT
+    (32, Some(Group::Position)),                  // LOCAL_POSITION_NED
+    (30, Some(Group::Extra1)),                    // ATTITUDE
+    (74, Some(Group::Extra2)),                    // VFR_HUD
+    (148, None),                                  // AUTOPILOT_VERSION (on request only)
 ];
+
+/// NAMED_VALUE_FLOAT's id: its stream sends ArduSub's batch of named values.
+const NAMED_VALUE_FLOAT_ID: u32 = 251;
 
 #[derive(Debug, Clone, Copy)]
 struct Stream {
@@ -232,6 +240,11 @@ struct Sub<'a> {
     pilot_failsafe: bool,
     autopilot: Autopilot,
     motor_out: [f64; 8],
+    /// The thruster commands of the last period.
+    u: Vector8,
+    mount: Mount,
+    observer: Option<Observer>,
+    telemetry_seq: u64,
     streams: Vec<Stream>,
     writer: Writer,
     parser: Parser,
@@ -360,6 +373,10 @@ pub fn serve_mavlink(
         pilot_failsafe: false,
         autopilot,
         motor_out: [0.0; 8],
+        u: Vector8::zeros(),
+        mount: Mount::default(),
+        observer: cfg.sim.observer.clone(),
+        telemetry_seq: 0,
         streams,
         writer: Writer::new(sysid, COMPONENT_AUTOPILOT, cfg.key.as_ref()),
         parser: Parser::new(cfg.key.as_ref()),
@@ -487,11 +504,43 @@ impl Sub<'_> {
             self.failsafes(t);
         }
         let u = self.thruster_commands();
+        self.u = u;
         self.sim
             .advance(&Actuation::Thrusters(u), self.substeps)
             .map_err(LinkError::Vehicle)?;
+        if self.pilot_failsafe {
+            // ArduSub's RC overrides lapse with the pilot's input: the mount stops.
+            self.mount.drive = TiltDrive::Still;
+        }
+        self.mount.advance(PERIOD_S, &self.params);
+        if let Some(o) = &self.observer {
+            self.telemetry_seq += 1;
+            (o.0)(&self.telemetry());
+        }
         self.emit_streams();
         Ok(())
+    }
+
+    /// What the observer sees: the truth, the thrusters and the camera mount.
+    fn telemetry(&self) -> Telemetry {
+        let s = self.sim.state();
+        let q = s.ned_from_body.coords;
+        Telemetry {
+            t_s: self.t_s(),
+            seq: self.telemetry_seq,
+            eta: s.eta(),
+            quaternion_xyzw: [q[0], q[1], q[2], q[3]],
+            nu: s.nu,
+            armed: self.armed,
+            u: self.u,
+            command_timeout: self.pilot_failsafe || self.gcs_failsafe,
+            current_ned_m_s: Some(self.sim.env().current_ned_m_s),
+            tether: self.sim.tether().map(|t| t.snapshot(self.sim.env())),
+            camera_mount: Some(CameraMount {
+                tilt_rad: self.mount.tilt_deg.to_radians(),
+                lights: self.mount.lights1(),
+            }),
+        }
     }
 
     /// The thesis thruster commands of this period (and the motor outputs they are).
@@ -641,7 +690,11 @@ impl Sub<'_> {
             } else {
                 s.next_s + interval
             };
-            if let Some(m) = self.message(s.id) {
+            if s.id == NAMED_VALUE_FLOAT_ID {
+                for m in self.named_floats() {
+                    self.send(&m);
+                }
+            } else if let Some(m) = self.message(s.id) {
                 self.send(&m);
             }
         }

@@ -216,6 +216,7 @@ impl Sub<'_> {
         let mut gain = self.gain;
         let effects = self.js.buttons(all, &mut gain, &gains, self.armed);
         self.gain = gain;
+        self.mount.drive = self.js.tilt_drive();
         for (i, f, e) in effects {
             self.stats.button_presses += 1;
             (self.log)(&format!("button {i}: {}", f.ardusub_name()));
@@ -245,6 +246,8 @@ impl Sub<'_> {
                     &format!("#Gain is {:.0}%", g * 100.0),
                 ),
                 JsEffect::Say(text) => self.status(apm::MavSeverity::MAV_SEVERITY_INFO, text),
+                JsEffect::MountCenter => self.mount.center(),
+                JsEffect::Lights1(up) => self.mount.step_lights(up, &self.params),
                 JsEffect::NoHardware(f) => {
                     (self.log)(&format!(
                         "{}: no such hardware on the simulator",

@@ -102,6 +102,35 @@ impl Sub<'_> {
         })
     }
 
+    /// ArduSub's NAMED_VALUE_FLOATs (GCS_MAVLink_Sub.cpp send_info), in its order: the camera
+    /// mount's tilt (0 up .. 1 down) and pan (none: 0.5), tether turns (not counted: 0), lights
+    /// 1 and 2 (0..1), the pilot gain, input hold and roll/pitch flags, the rangefinder target
+    /// (none: −0.01, as SITL sends it).
+    pub(super) fn named_floats(&self) -> Vec<MavMessage> {
+        let boot = self.time_boot_ms();
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        [
+            ("CamTilt", self.mount.cam_tilt(&self.params)),
+            ("CamPan", 0.5),
+            ("TetherTrn", 0.0),
+            ("Lights1", self.mount.lights1()),
+            ("Lights2", 0.5),
+            ("PilotGain", self.gain as f32),
+            ("InputHold", flag(self.js.hold.engaged().is_some())),
+            ("RollPitch", flag(self.js.roll_pitch)),
+            ("RFTarget", -0.01),
+        ]
+        .into_iter()
+        .map(|(name, value)| {
+            MavMessage::NAMED_VALUE_FLOAT(apm::NAMED_VALUE_FLOAT_DATA {
+                time_boot_ms: boot,
+                value,
+                name: name10(name),
+            })
+        })
+        .collect()
+    }
+
     /// HEARTBEAT: mode, arming, stabilised, failsafe state.
     fn heartbeat(&self) -> MavMessage {
         let mut base = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -179,6 +208,14 @@ impl Sub<'_> {
 }
 
 /// The pose of ATTITUDE (roll, pitch, yaw) as a BODY → NED quaternion [x y z w].
+fn name10(s: &str) -> mavlink::types::CharArray<10> {
+    let mut b = [0u8; 10];
+    for (d, c) in b.iter_mut().zip(s.bytes()) {
+        *d = c;
+    }
+    mavlink::types::CharArray::from(b)
+}
+
 pub(crate) fn quaternion_xyzw(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
     let q = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
     let c = q.coords;
