@@ -824,7 +824,10 @@ fn tethers_simulated_vehicle_moves_its_camera_mount_as_ardusub_firmware_does() {
     // The firmware's mount servo (SERVO10) reached tether's physics, which drives its camera
     // from it: level 1754 µs, fully up 1900, lower after the tilt-down.
     let pwm10: Vec<f64> = trace.iter().map(|r| r["pwm10"]).collect();
-    let up = pwm10.iter().position(|&p| p == 1900.0).expect("SERVO10 fully up");
+    let up = pwm10
+        .iter()
+        .position(|&p| p == 1900.0)
+        .expect("SERVO10 fully up");
     // (Before the mount starts, SITL's channel sits at 0 or 1000 µs.)
     assert!(
         pwm10[..up].contains(&1754.0),

@@ -1,6 +1,7 @@
 //! `--rerun web`: tether serves Rerun's web viewer and the stream itself; real headless Chromium
 //! (Debian's `chromium`, software WebGL) opens the printed URL and must draw the vehicle in the
-//! 3D view and lines in a time-series panel (tests/peers/web_screenshot.py checks the pixels).
+//! 3D view and lines in a time-series panel, or the simulated camera's decoded picture on the
+//! pilot tab (tests/peers/web_screenshot.py checks the pixels).
 //! Every process is in its own process group, stopped by PID also when a test fails.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -64,10 +65,22 @@ fn viewer_url(port: u16) -> String {
 
 /// Starts a browser peer on `url` that screenshots into `out`.
 fn open_browser(chromium: &Path, url: &str, out: &Path) -> Proc {
+    open_browser_checking(chromium, url, out, "telemetry")
+}
+
+/// The same, checking the default view (`telemetry`) or the pilot tab's camera (`camera`).
+fn open_browser_checking(chromium: &Path, url: &str, out: &Path, check: &str) -> Proc {
     Proc::spawn(
         Command::new(python())
             .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/web_screenshot.py"))
-            .args([url, out.to_str().unwrap(), "--timeout", "150"])
+            .args([
+                url,
+                out.to_str().unwrap(),
+                "--timeout",
+                "150",
+                "--check",
+                check,
+            ])
             .arg("--chromium")
             .arg(chromium)
             .stdout(Stdio::piped())
@@ -77,7 +90,17 @@ fn open_browser(chromium: &Path, url: &str, out: &Path) -> Proc {
 }
 
 /// The peer's verdict: the vehicle's hull in the 3D view, lines in the series panel.
-fn drawn(mut peer: Proc, out: &Path) -> Value {
+fn drawn(peer: Proc, out: &Path) -> Value {
+    let v = verdict(peer, out);
+    let hull = v["hull_share"].as_f64().unwrap();
+    let series = v["series_share"].as_f64().unwrap();
+    assert!((0.001..=0.10).contains(&hull), "hull share {hull}: {v}");
+    assert!(series >= 0.0005, "series share {series}: {v}");
+    v
+}
+
+/// The peer's JSON once it passed its check (its screenshot at `out`).
+fn verdict(mut peer: Proc, out: &Path) -> Value {
     let status = peer
         .wait_timeout(Duration::from_secs(180))
         .expect("the browser peer did not finish");
@@ -103,10 +126,6 @@ fn drawn(mut peer: Proc, out: &Path) -> Value {
         "the view was not drawn: {v} (last screenshot {})",
         out.display()
     );
-    let hull = v["hull_share"].as_f64().unwrap();
-    let series = v["series_share"].as_f64().unwrap();
-    assert!((0.001..=0.10).contains(&hull), "hull share {hull}: {v}");
-    assert!(series >= 0.0005, "series share {series}: {v}");
     assert!(out.is_file(), "no screenshot at {}", out.display());
     v
 }
@@ -173,6 +192,45 @@ fn two_browsers_at_once_watch_a_lockstep_mission_served_by_tether() {
     assert!(r["complete"].as_bool().unwrap(), "{r}");
     let d = r["duration_s"].as_f64().unwrap();
     assert!((d - 135.0).abs() < 0.5, "duration {d}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_web_viewer_plays_the_simulated_camera_on_the_pilot_tab() {
+    let chromium = match browser() {
+        Ok(c) => c,
+        Err(why) => return skip_unless_ci(&why),
+    };
+    let dir = temp_dir("web-camera");
+    let port = free_port_pair();
+    // 2 m above the seabed, the mooring ahead: the camera (on by default on the embedded
+    // simulator when the session is viewed) sees lit sand, the block and its line.
+    let mut pilot = common::headless_pilot(
+        &dir,
+        &[
+            "--rerun",
+            &format!("web:{port}"),
+            "--camera-size",
+            "640x360",
+            "--seabed-depth",
+            "12",
+        ],
+        Stdio::null(),
+    );
+    wait_listening(port, &mut pilot, "tether pilot --rerun web");
+    let shot = dir.join("camera.png");
+    let v = verdict(
+        open_browser_checking(&chromium, &viewer_url(port), &shot, "camera"),
+        &shot,
+    );
+    // The browser decoded the H.264 stream (WebCodecs) and drew it: coloured water and sand
+    // over most of the panel (an undecoded view stays grey), with texture, not a flat fill.
+    let share = v["camera_share"].as_f64().unwrap();
+    let std = v["camera_std"].as_f64().unwrap();
+    assert!(share >= 0.4, "camera share {share}: {v}");
+    assert!(std >= 4.0, "camera brightness spread {std}: {v}");
+    let st = interrupt(&mut pilot, "tether pilot");
+    assert_eq!(st.code(), Some(0));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -2,6 +2,11 @@
 until the view is drawn: the vehicle's hull in the 3D view and a time-series panel with lines.
 
     web_screenshot.py URL OUT.png [--timeout S] [--settle S] [--hold S] [--chromium PATH]
+                      [--check camera]
+
+--check camera: the pilot tab instead (a recording with a camera opens on it): the camera
+panel must show a decoded picture, not the viewer's empty dark grey: a share of its pixels
+away from the background and a spread of brightness (JSON adds "camera_share", "camera_std").
 
 --settle waits that long after the view was first drawn (the history still streaming in) and
 takes the screenshot again, which must pass the same checks.
@@ -37,6 +42,29 @@ VIEW_3D = (0.13, 0.06, 0.46, 0.71)
 SERIES = (0.49, 0.10, 0.80, 0.58)
 HULL_LOW, HULL_HIGH = 0.001, 0.10
 SERIES_LOW = 0.0005
+# The pilot tab: the camera in the left three quarters of the content, below the tab bar.
+CAMERA = (0.16, 0.12, 0.56, 0.62)
+CAMERA_SHARE_LOW, CAMERA_STD_LOW = 0.4, 4.0
+
+
+def picture_mask(px: np.ndarray) -> np.ndarray:
+    """Coloured, unlit pixels: the picture's water and sand (the viewer's chrome, an empty view
+    and a panel that failed to decode are white, grey or black, in either theme; the HUD's
+    bright green is left out)."""
+    return ((px.max(axis=-1) - px.min(axis=-1)) > 20) & (px.max(axis=-1) < 170)
+
+
+def camera_share(img: Image.Image) -> float:
+    """Share of the camera panel covered by the picture's colours."""
+    return float(picture_mask(crop(img, CAMERA)).mean())
+
+
+def camera_std(img: Image.Image) -> float:
+    """Spread of brightness over the picture's pixels: the seabed's texture and its light
+    falling off (a flat fill has none)."""
+    px = crop(img, CAMERA)
+    m = picture_mask(px)
+    return float(px.mean(axis=-1)[m].std()) if m.any() else 0.0
 
 
 def hull_share(img: Image.Image) -> float:
@@ -135,6 +163,7 @@ def main() -> int:
     ap.add_argument("--size", default="1600,1000")
     ap.add_argument("--hold", type=float, default=0.0)
     ap.add_argument("--settle", type=float, default=0.0)
+    ap.add_argument("--check", choices=["telemetry", "camera"], default="telemetry")
     a = ap.parse_args()
     t0 = time.monotonic()
     deadline = t0 + a.timeout
@@ -153,6 +182,10 @@ def main() -> int:
             shot = cdp.call("Page.captureScreenshot", format="png")
             img = Image.open(io.BytesIO(base64.b64decode(shot["data"]))).convert("RGB")
             result["shots"] += 1
+            if a.check == "camera":
+                share, std = camera_share(img), camera_std(img)
+                result.update(camera_share=share, camera_std=std)
+                return img, share >= CAMERA_SHARE_LOW and std >= CAMERA_STD_LOW
             hull, series = hull_share(img), series_share(img)
             result.update(hull_share=hull, series_share=series)
             return img, HULL_LOW <= hull <= HULL_HIGH and series >= SERIES_LOW
