@@ -2,10 +2,13 @@
 //! bundled source), Constrained Baseline, no B-frames (Rerun's `VideoStream` needs decode order
 //! = presentation order), real-time camera mode, SPS/PPS before every IDR.
 //!
-//! Picked over the pure-Rust encoders measured (`tether bench video` and the README's table):
-//! `less-avc` writes only lossless I_PCM/intra frames (≈ 1.3 MB per 720p frame, 300 Mbit/s at
-//! 30 fps: no link to a topside carries it) and `rusty_h264` is young; openh264 is what
-//! WebRTC stacks and GStreamer's `openh264enc` ship.
+//! Picked over the pure-Rust encoder measured beside it ([`crate::pure_rust`], `tether bench
+//! video`, 150 pictures of the 720p site on this 2-core machine, 2026-12-23): openh264 coded a
+//! picture in 6.6 ms p50 / 31.2 ms p99 (0.34 Mbit/s, luma PSNR 55.7 dB: the scene is smooth and
+//! it stays far below the 4 Mbit/s asked), rusty_h264 0.17 (safe Rust, its real-time baseline
+//! configuration) in 37.0 / 67.5 ms (2.51 Mbit/s, 63.9 dB): better pictures for 7× the bits,
+//! but over the 33 ms a 30 fps camera has, before the 25 ms the renderer needs on the same two
+//! cores. openh264 is also what WebRTC stacks and GStreamer's `openh264enc` ship.
 
 use openh264::OpenH264API;
 use openh264::encoder::{

@@ -1,6 +1,7 @@
 //! tether's video: H.264/H.265 access units ([`annexb`]), RTP in and out ([`rtp`]), BlueOS's
 //! camera messages ([`compressed`]), the simulated camera ([`scene`], [`render`]) and its
-//! encoder ([`encoder`]), camera statistics ([`stats`]) and MP4 export ([`mp4_export`]).
+//! encoder ([`encoder`], and the pure-Rust one it was measured against, [`pure_rust`]) and MP4
+//! export ([`mp4_export`]).
 //!
 //! No sockets and no threads: the transport crate moves the bytes, the console runs the loops.
 
@@ -8,6 +9,7 @@ pub mod annexb;
 pub mod compressed;
 pub mod encoder;
 pub mod mp4_export;
+pub mod pure_rust;
 pub mod render;
 pub mod rtp;
 pub mod scene;

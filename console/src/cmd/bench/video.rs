@@ -2,7 +2,9 @@
 //! encode time per picture at 720p and 1080p (p50/p99), the process's CPU per camera while it
 //! does that at its frame rate, and glass-to-glass latency — from the end of rendering to the
 //! picture's arrival at a console's receiver on this machine — over RTP/UDP and over Zenoh
-//! (`foxglove.CompressedVideo`) on loopback.
+//! (`foxglove.CompressedVideo`) on loopback. And the two H.264 encoders side by side on the
+//! same 720p pictures: openh264 (the camera's) and the pure-Rust rusty_h264 — encode time,
+//! bitrate, keyframes and luma PSNR (both streams decoded by openh264's decoder).
 
 use std::time::{Duration, Instant};
 
@@ -11,7 +13,8 @@ use clap::Args;
 use serde_json::json;
 use tether_transport::video::{VideoInput, VideoSinkSpec, VideoSource, open_sink};
 use tether_transport::{CancelToken, ZenohOptions};
-use tether_video::encoder::{EncoderSettings, H264Encoder};
+use tether_video::encoder::{EncodedFrame, EncoderSettings, H264Encoder};
+use tether_video::pure_rust::{LumaPsnr, PureRustEncoder};
 use tether_video::render::{Image, render_into};
 use tether_video::scene::{Camera, Scene};
 
@@ -24,7 +27,8 @@ pub struct VideoBench {
     #[arg(long, default_value_t = 150)]
     pub(super) frames: usize,
     /// Print JSON: {"sizes": [{"width", "height", "render_ms", "encode_ms", "cpu_cores"}],
-    /// "glass_to_glass": {"udp": {"p50_us", "p99_us", "max_us", "n"}, "zenoh": {..}}}.
+    /// "glass_to_glass": {"udp": {"p50_us", "p99_us", "max_us", "n"}, "zenoh": {..}},
+    /// "encoders": [{"name", "encode_ms", "mbit_s", "keyframes", "luma_psnr_db"}]}.
     #[arg(long)]
     json: bool,
 }
@@ -98,6 +102,72 @@ fn size(width: u32, height: u32, n: usize, cancel: &CancelToken) -> anyhow::Resu
         encode_ms: Percentiles::of(encode),
         cpu_cores: (cpu_s() - cpu0) / wall,
     })
+}
+
+/// One encoder's figures on the comparison's pictures.
+struct EncoderFigures {
+    name: &'static str,
+    encode_ms: Percentiles,
+    bytes: usize,
+    keyframes: usize,
+    psnr: LumaPsnr,
+}
+
+impl EncoderFigures {
+    fn new(name: &'static str, w: u32, h: u32) -> anyhow::Result<EncoderFigures> {
+        Ok(EncoderFigures {
+            name,
+            encode_ms: Percentiles::of(Vec::new()),
+            bytes: 0,
+            keyframes: 0,
+            psnr: LumaPsnr::new(w, h)?,
+        })
+    }
+
+    /// Bitrate at 30 fps over `n` pictures, Mbit/s.
+    fn mbit_s(&self, n: usize) -> f64 {
+        self.bytes as f64 * 8.0 * 30.0 / n.max(1) as f64 / 1e6
+    }
+}
+
+/// openh264 and rusty_h264 on the same `n` 720p pictures at the camera's settings (4 Mbit/s,
+/// a keyframe a second), unpaced: each picture is rendered once and coded by both.
+fn encoders(n: usize, cancel: &CancelToken) -> anyhow::Result<[EncoderFigures; 2]> {
+    let (w, h) = (1280, 720);
+    let scene = Scene::site(30.0);
+    let mut cam = Camera::bluerov2(w, h, 80.0);
+    cam.tilt_rad = -15f64.to_radians();
+    cam.lights = 0.5;
+    let mut img = Image::new(w, h);
+    let mut open = H264Encoder::new(EncoderSettings::HD720)?;
+    let mut pure = PureRustEncoder::new(EncoderSettings::HD720)?;
+    let mut figs = [
+        EncoderFigures::new("openh264", w, h)?,
+        EncoderFigures::new("rusty_h264 (pure Rust)", w, h)?,
+    ];
+    let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    for k in 0..n {
+        if cancel.is_cancelled() {
+            break;
+        }
+        render_into(&pose(k), &scene, &cam, &mut img);
+        for (i, f) in figs.iter_mut().enumerate() {
+            let t0 = Instant::now();
+            let out: EncodedFrame = if i == 0 {
+                open.encode_rgb(&img.rgb)?
+            } else {
+                pure.encode_rgb(&img.rgb)?
+            };
+            times[i].push(t0.elapsed().as_secs_f64() * 1e6);
+            f.bytes += out.data.len();
+            f.keyframes += usize::from(out.keyframe);
+            f.psnr.add(&out.data, &img.rgb)?;
+        }
+    }
+    for (f, t) in figs.iter_mut().zip(times) {
+        f.encode_ms = Percentiles::of(t);
+    }
+    Ok(figs)
 }
 
 /// Glass to glass over `sink` → `source` on loopback: each picture's render end to its arrival
@@ -189,6 +259,7 @@ pub(super) fn run(b: &VideoBench, cancel: &CancelToken) -> anyhow::Result<()> {
         (&VideoSource::Zenoh(key), &listen),
         b.frames,
     )?;
+    let coders = encoders(b.frames, cancel)?;
     let ms = |p: &Percentiles| json!({"p50": p.p50_us / 1e3, "p99": p.p99_us / 1e3, "max": p.max_us / 1e3});
     if b.json {
         let j = json!({
@@ -199,6 +270,12 @@ pub(super) fn run(b: &VideoBench, cancel: &CancelToken) -> anyhow::Result<()> {
                 "cpu_cores": s.cpu_cores,
             })).collect::<Vec<_>>(),
             "glass_to_glass": {"udp": udp, "zenoh": z},
+            "encoders": coders.iter().map(|c| json!({
+                "name": c.name, "width": 1280, "height": 720,
+                "encode_ms": ms(&c.encode_ms), "mbit_s": c.mbit_s(b.frames),
+                "keyframes": c.keyframes, "luma_psnr_db": c.psnr.db(),
+                "undecoded": c.psnr.undecoded,
+            })).collect::<Vec<_>>(),
         });
         println!("{}", serde_json::to_string_pretty(&j)?);
         return Ok(());
@@ -222,6 +299,18 @@ pub(super) fn run(b: &VideoBench, cancel: &CancelToken) -> anyhow::Result<()> {
             p.p99_us / 1e3,
             p.max_us / 1e3,
             p.n
+        );
+    }
+    for c in &coders {
+        println!(
+            "encoder {} (720p, 4 Mbit/s asked, a keyframe a second): encode p50 {:.1} ms p99 {:.1} ms, {:.2} Mbit/s at 30 fps, {} keyframes, luma PSNR {} ({} undecoded)",
+            c.name,
+            c.encode_ms.p50_us / 1e3,
+            c.encode_ms.p99_us / 1e3,
+            c.mbit_s(b.frames),
+            c.keyframes,
+            c.psnr.db().map_or("–".into(), |d| format!("{d:.1} dB")),
+            c.psnr.undecoded
         );
     }
     Ok(())
