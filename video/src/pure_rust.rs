@@ -218,7 +218,8 @@ mod tests {
         for i in 0..15 {
             let rgb = picture(320, 240, i * 5);
             pg.add(&good.encode_rgb(&rgb).unwrap().data, &rgb).unwrap();
-            ps.add(&starved.encode_rgb(&rgb).unwrap().data, &rgb).unwrap();
+            ps.add(&starved.encode_rgb(&rgb).unwrap().data, &rgb)
+                .unwrap();
         }
         let (g, s) = (pg.db().unwrap(), ps.db().unwrap());
         assert!(g > s + 3.0, "1 Mbit/s {g} dB vs 20 kbit/s {s} dB");
