@@ -30,7 +30,15 @@ fn run_lockstep(m: &file::Mission) -> runner::MissionRun {
     cfg.sensors = tether_console::pilot::session::sensors_for(&m.navigation);
     cfg.tether = m.tether.map(|t| t.spec_on(&plant));
     let mut link = EmbeddedSim::lockstep(&cfg).unwrap();
-    runner::run(m, &plant, &mut link, None, &CancelToken::new(), |_| {}).unwrap()
+    runner::run(
+        m,
+        &plant,
+        &mut link,
+        (None, None),
+        &CancelToken::new(),
+        |_| {},
+    )
+    .unwrap()
 }
 
 /// Runs a shipped mission through the library (lock-step, embedded simulator) and asserts

@@ -503,3 +503,62 @@ fn an_rtsp_camera_is_recorded_and_decodes() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_mission_records_the_simulated_camera_stepped_with_the_plant() {
+    let _serial = serial();
+    let dir = temp_dir("video-mission");
+    let rrd = dir.join("mission.rrd");
+    let mission =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../missions/failsafe-commands-stop.toml");
+    let out = tether_cmd()
+        .arg("run")
+        .arg(&mission)
+        .args(["--camera", "--camera-size", "320x180", "--camera-fps", "10"])
+        .arg("--rrd")
+        .arg(&rrd)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let cam = &report["cameras"][0];
+    assert_eq!(cam["name"], "front", "{report}");
+    // 15 s of simulated time at 10 fps: a picture at 0 s and every 0.1 s after.
+    let frames = cam["frames"].as_u64().unwrap();
+    assert!((150..=151).contains(&frames), "{cam}");
+    let got = run_peer(
+        "video_peer.py",
+        &["rrd", rrd.to_str().unwrap(), "/camera/front"],
+    );
+    assert_eq!(got["samples"].as_u64(), Some(frames), "{got}");
+    assert_eq!(got["decoded"].as_u64(), Some(frames), "{got}");
+    assert_eq!(
+        (got["width"].as_u64(), got["height"].as_u64()),
+        (Some(320), Some(180))
+    );
+    // On the run's sim_time, from its start to its end; a keyframe a second.
+    let span = got["sim_time"].as_array().unwrap();
+    assert!(span[0].as_f64().unwrap() < 0.05, "{got}");
+    assert!((span[1].as_f64().unwrap() - 15.0).abs() < 0.11, "{got}");
+    let keys = got["keyframes"].as_u64().unwrap();
+    assert!((15..=16).contains(&keys), "{got}");
+    // Without a recording there is nowhere to put the pictures: refused, by name.
+    let bare = tether_cmd()
+        .arg("run")
+        .arg(&mission)
+        .arg("--camera")
+        .output()
+        .unwrap();
+    assert_eq!(bare.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&bare.stderr).contains("--camera records into the run's recording"),
+        "{}",
+        String::from_utf8_lossy(&bare.stderr)
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

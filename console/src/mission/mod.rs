@@ -1,6 +1,7 @@
 //! `tether run MISSION.toml`: scripted headless missions with a pass/fail answer, a report and
 //! a recording. Schema in [`file`] and the README ("Missions"); the run in [`runner`].
 
+pub mod cameras;
 pub mod file;
 mod nav_keys;
 pub mod runner;
@@ -53,6 +54,18 @@ pub struct RunCmd {
     /// Run in real time (the simulator on its own thread) instead of lock-step simulated time.
     #[arg(long)]
     realtime: bool,
+    /// Record the embedded simulator's forward camera (`camera/front`; link sim, with --rrd
+    /// or --rerun): in lock-step a picture every 1/fps of simulated time, rendered from the
+    /// truth's pose and encoded before the run goes on (≈ 30 ms of wall time a 720p picture:
+    /// a smaller --camera-size runs faster), in real time the camera thread's pictures.
+    #[arg(long)]
+    camera: bool,
+    #[command(flatten)]
+    camera_args: crate::camera::CameraArgs,
+    /// A camera to record beside the run (repeatable; `camera/<name>`), as `tether pilot
+    /// --video`: `udp:PORT`, `udp:ADDR:PORT`, `rtsp://HOST[:PORT]/PATH`, `zenoh:KEY`.
+    #[arg(long = "video", value_name = "SOURCE")]
+    video: Vec<tether_transport::video::VideoSource>,
     /// Embedded simulator's RK4 step, ms: `auto` (default) sizes it to accuracy in lock-step
     /// (10 ms for the thesis vehicle, see `tether experiment step --help`) and keeps 1 ms in
     /// real time; or a number that divides the 10 ms command period.
@@ -154,6 +167,29 @@ fn run_one(
             LinkClock::Lockstep
         },
     ))?;
+    let seabed = opts
+        .sim
+        .sensors
+        .as_ref()
+        .map_or(tether_plant::sensors::DEFAULT_SEABED_DEPTH_M, |s| {
+            s.seabed_depth_m
+        });
+    // The camera's options are checked whether or not --camera is given.
+    let camera_spec = cmd.camera_args.spec(seabed)?;
+    if cmd.camera {
+        if !matches!(spec, LinkSpec::Sim) {
+            return Ok(Outcome::Invalid(format!(
+                "{}: --camera is the embedded simulator's camera (link sim); over {spec} record the vehicle's own with --video",
+                path.display()
+            )));
+        }
+        if rrd.is_none() && cmd.rerun.is_none() {
+            anyhow::bail!("--camera records into the run's recording: give --rrd or --rerun");
+        }
+    }
+    if !cmd.video.is_empty() && rrd.is_none() && cmd.rerun.is_none() {
+        anyhow::bail!("--video records into the run's recording: give --rrd or --rerun");
+    }
     if crate::cli::stop_after_checks() {
         return Ok(Outcome::Checked);
     }
@@ -195,11 +231,27 @@ fn run_one(
     };
     let mut recorder = record.start(&format!("tether run {}", m.name), &plant)?;
     let bar = crate::cmd::experiment::progress(m.duration_s.ceil() as u64, &m.name, !show_progress);
+    let mut cameras = if cmd.camera || !cmd.video.is_empty() {
+        Some(cameras::MissionCameras::start(
+            cmd.camera.then_some(camera_spec),
+            link.clock() == LinkClock::Lockstep,
+            &cmd.video,
+            &cmd.link_args.zenoh_options(),
+        )?)
+    } else {
+        None
+    };
     let promoted = tether_transport::realtime::promote_scoped(rt, "the mission runner");
-    let run = runner::run(&m, &plant, link.as_mut(), recorder.as_mut(), cancel, |t| {
-        bar.set_position(t as u64)
-    });
+    let run = runner::run(
+        &m,
+        &plant,
+        link.as_mut(),
+        (recorder.as_mut(), cameras.as_mut()),
+        cancel,
+        |t| bar.set_position(t as u64),
+    );
     drop(promoted);
+    let recorded = cameras.map(cameras::MissionCameras::finish);
     let run = run?;
     bar.finish_and_clear();
     // A web viewer's recording is kept open: the caller prints the report, then serves it.
@@ -208,7 +260,16 @@ fn run_one(
         None => None,
     };
     let rec = rrd.map(|p| p.display().to_string());
-    let j = runner::report_json(&m, &run, &spec, rec.as_deref());
+    let mut j = runner::report_json(&m, &run, &spec, rec.as_deref());
+    if let Some(cams) = recorded {
+        for c in &cams {
+            eprintln!(
+                "camera {} ({}): {} pictures recorded",
+                c.name, c.source, c.frames
+            );
+        }
+        j["cameras"] = serde_json::to_value(&cams).context("the cameras' report")?;
+    }
     Ok(Outcome::Ran(Box::new(run), j, serving))
 }
 

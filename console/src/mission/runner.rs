@@ -95,13 +95,17 @@ struct PathSeg {
     path: PathReference,
 }
 
-/// Runs `m` over `link` (vehicle `plant` as the topside's model), logging to `recorder`, with
-/// `progress(t_s)` called every simulated second, until its duration or `cancel`.
+/// Runs `m` over `link` (vehicle `plant` as the topside's model), logging to `recorder` (with
+/// `cameras`' pictures), with `progress(t_s)` called every simulated second, until its
+/// duration or `cancel`.
 pub fn run(
     m: &Mission,
     plant: &Params,
     link: &mut dyn Link,
-    mut recorder: Option<&mut Recorder>,
+    (mut recorder, mut cameras): (
+        Option<&mut Recorder>,
+        Option<&mut super::cameras::MissionCameras>,
+    ),
     cancel: &CancelToken,
     mut progress: impl FnMut(f64),
 ) -> anyhow::Result<MissionRun> {
@@ -164,6 +168,10 @@ pub fn run(
         }
         samples.push(sample_now(&core, now - start));
         crate::pilot::session::log_tick(&mut core, recorder.as_deref_mut(), &mut events)?;
+        if let (Some(c), Some(r)) = (cameras.as_deref_mut(), recorder.as_deref_mut()) {
+            let eta = core.telemetry().map(|t| t.eta.into());
+            c.tick(now, eta, core.camera(), r)?;
+        }
         if now - start - last_progress >= 1.0 {
             last_progress = now - start;
             progress(last_progress);

@@ -87,9 +87,10 @@ fn run_over_link(
     let (m, step_times) = step_mission(a, s, dofs, spec_link, &p0);
     let at = m.duration_s;
     let bar = progress(at.ceil() as u64, "steps", a.json);
-    let run = crate::mission::runner::run(&m, &s.plant, link.as_mut(), None, cancel, |t| {
-        bar.set_position(t as u64)
-    })?;
+    let run =
+        crate::mission::runner::run(&m, &s.plant, link.as_mut(), (None, None), cancel, |t| {
+            bar.set_position(t as u64)
+        })?;
     bar.finish_and_clear();
     let dofs_json = link_step_metrics(s, &run.metrics, &step_times);
     let doc = json!({
