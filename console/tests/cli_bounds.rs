@@ -88,6 +88,9 @@ fn classify(arg: &clap::Arg) -> Result<Option<Numeric>, String> {
         // `--camera-size WxH`: checked by its parser (even, 16…3840 × 16…2160, named:
         // console/src/camera.rs).
         TypeId::of::<(u32, u32)>(),
+        // `--camera-tilt-range MIN,MAX` degrees: checked by its parser (−90 ≤ MIN < MAX ≤ 90,
+        // the value named: console/src/cmd/sim.rs).
+        TypeId::of::<(f64, f64)>(),
         TypeId::of::<tether_recordings::SinkSpec>(),
         TypeId::of::<tether_console::cmd::bench::pilot::BenchViewer>(),
         TypeId::of::<std::net::SocketAddr>(),
