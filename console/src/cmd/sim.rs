@@ -639,8 +639,16 @@ mod tests {
     fn tilt_ranges_parse_and_bad_ones_are_named() {
         assert_eq!(parse_tilt_range("-90,20"), Ok((-90.0, 20.0)));
         assert_eq!(parse_tilt_range(" -45 , 45 "), Ok((-45.0, 45.0)));
-        assert!(parse_tilt_range("20,-90").unwrap_err().contains("MIN < MAX"));
-        assert!(parse_tilt_range("-91,0").unwrap_err().contains("-90 <= MIN"));
+        assert!(
+            parse_tilt_range("20,-90")
+                .unwrap_err()
+                .contains("MIN < MAX")
+        );
+        assert!(
+            parse_tilt_range("-91,0")
+                .unwrap_err()
+                .contains("-90 <= MIN")
+        );
         assert!(parse_tilt_range("-45").unwrap_err().contains("MIN,MAX"));
         assert!(parse_tilt_range("a,1").unwrap_err().contains("\"a\""));
         assert!(parse_tilt_range("NaN,1").is_err());
