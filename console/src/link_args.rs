@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::Args;
 use tether_transport::zenoh::DEFAULT_ENDPOINT;
 use tether_transport::{ConnectOptions, SigningKey, ZenohOptions};
@@ -72,8 +71,9 @@ pub struct MavlinkArgs {
 
 /// Loads a MAVLink signing key file, naming the file in errors.
 pub fn load_key(path: &std::path::Path) -> anyhow::Result<SigningKey> {
-    let bytes = std::fs::read(path)
-        .with_context(|| format!("--mavlink-key {}: cannot read", path.display()))?;
+    use tether_plant::input_file::{cap, read_bytes};
+    let bytes = read_bytes(path, "signing key file", cap::KEY)
+        .map_err(|e| anyhow::anyhow!("--mavlink-key: {e}"))?;
     SigningKey::from_file_bytes(&bytes)
         .map_err(|e| anyhow::anyhow!("--mavlink-key {}: {e}", path.display()))
 }

@@ -111,9 +111,9 @@ impl CableParams {
                 CableParams::fathom(l)
             }
             path => {
-                let text = std::fs::read_to_string(path).map_err(|e| {
-                    TetherError::File(format!("{path}: cannot read cable file: {e}"))
-                })?;
+                use crate::input_file::{cap, read_text};
+                let text = read_text(std::path::Path::new(path), "cable file", cap::CONFIG)
+                    .map_err(|e| TetherError::File(e.to_string()))?;
                 crate::vehicle::parse_toml::<CableParams>(&text, path)
                     .map_err(|e| TetherError::File(e.to_string()))?
             }

@@ -9,6 +9,7 @@
 
 pub mod cable;
 pub mod dof;
+pub mod input_file;
 pub mod kinematics;
 pub mod model;
 pub mod sensors;

@@ -21,14 +21,9 @@ pub const EMBEDDED_NAME: &str = "<embedded bluerov2_heavy.toml>";
 /// Errors loading or validating a vehicle file. Each names the file, the key and the problem.
 #[derive(Debug, thiserror::Error)]
 pub enum VehicleError {
-    /// The file could not be read.
-    #[error("{file}: cannot read vehicle file")]
-    Io {
-        /// File path.
-        file: String,
-        /// Underlying error.
-        source: std::io::Error,
-    },
+    /// The file could not be read (missing, a directory, over its size cap, not text).
+    #[error(transparent)]
+    Read(#[from] crate::input_file::InputFileError),
     /// TOML syntax error, or a key with the wrong type, missing or unknown.
     #[error("{file}: {key}: {message}")]
     Parse {
@@ -272,11 +267,9 @@ pub const QUADRATIC_DAMPING_KEYS: [&str; 6] = ["X_uu", "Y_vv", "Z_ww", "K_pp", "
 
 /// Reads and validates a vehicle file from disk.
 pub fn load_vehicle_file(path: &Path) -> Result<Params, VehicleError> {
+    use crate::input_file::{cap, read_text};
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| VehicleError::Io {
-        file: file.clone(),
-        source,
-    })?;
+    let text = read_text(path, "vehicle file", cap::CONFIG)?;
     Params::new(VehicleFile::from_toml_str(&text, &file)?, &file)
 }
 

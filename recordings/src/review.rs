@@ -121,14 +121,33 @@ pub struct Review {
 
 type Series = BTreeMap<i64, f64>;
 
+/// A recording opened for reading: a regular file (read streaming, whatever its size); a
+/// directory, a FIFO or a device is refused by name before anything waits on it.
+pub fn open_recording(path: &Path) -> Result<std::fs::File, ReviewError> {
+    let file = path.display().to_string();
+    let io = |source| ReviewError::Io {
+        file: file.clone(),
+        source,
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(ReviewError::NotRrd {
+            file: file.clone(),
+            reason: if meta.is_dir() {
+                "a directory, not a recording".into()
+            } else {
+                "not a regular file (a recording is read from a file, not a pipe or device)".into()
+            },
+        });
+    }
+    std::fs::File::open(path).map_err(io)
+}
+
 /// Reads and analyses a recording. With `partial`, a file that ends early (the writer was killed)
 /// is reviewed up to its last complete message instead of being an error.
 pub fn review_file(path: &Path, partial: bool) -> Result<Review, ReviewError> {
     let file = path.display().to_string();
-    let f = std::fs::File::open(path).map_err(|source| ReviewError::Io {
-        file: file.clone(),
-        source,
-    })?;
+    let f = open_recording(path)?;
     let mut it = DecoderApp::decode_eager(BufReader::new(f)).map_err(|e| ReviewError::NotRrd {
         file: file.clone(),
         reason: e.to_string(),
@@ -217,10 +236,7 @@ pub fn camera_pictures(
     to_s: f64,
 ) -> Result<Vec<CameraPicture>, ReviewError> {
     let file = path.display().to_string();
-    let f = std::fs::File::open(path).map_err(|source| ReviewError::Io {
-        file: file.clone(),
-        source,
-    })?;
+    let f = open_recording(path)?;
     let it = DecoderApp::decode_eager(BufReader::new(f)).map_err(|e| ReviewError::NotRrd {
         file: file.clone(),
         reason: e.to_string(),

@@ -473,6 +473,12 @@ fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Res
         .iter()
         .map(|p| parse_param(p))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    // The key file is read with the options (a bad one is refused under --check-args too).
+    let key = cmd
+        .mavlink_key
+        .as_deref()
+        .map(crate::link_args::load_key)
+        .transpose()?;
     if crate::cli::stop_after_checks() {
         return Ok(ExitCode::SUCCESS);
     }
@@ -481,11 +487,7 @@ fn run_mavlink(cmd: &SimCmd, address: &str, cancel: &CancelToken) -> anyhow::Res
     let cfg = MavSimConfig {
         address: address.to_owned(),
         sim,
-        key: cmd
-            .mavlink_key
-            .as_deref()
-            .map(crate::link_args::load_key)
-            .transpose()?,
+        key,
         params,
         position: !cmd.no_position,
     };

@@ -76,8 +76,11 @@ each level's measured scatter and m̂ is corrected for the accelerometer noise (
 
 /// Reads the documented CSV: `t_s,X,Y,Z,K,M,N,u,v,w,p,q,r` (any column order, all required).
 pub fn read_csv(path: &Path) -> anyhow::Result<Vec<LoggedDof>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = tether_plant::input_file::read_text(
+        path,
+        "system-identification CSV",
+        tether_plant::input_file::cap::DATA,
+    )?;
     let file = path.display();
     let mut lines = text
         .lines()
@@ -251,11 +254,16 @@ pub fn run(cmd: &SysidCmd, cancel: &tether_transport::CancelToken) -> anyhow::Re
     if cmd.from.is_some() && nav.is_some() {
         bail!("--from with --sensors: logged data carry their own measurements");
     }
+    // Logged data are read with the options (a bad file is refused under --check-args too).
+    let logs = match &cmd.from {
+        Some(from) => Some((from, read_logs(from, &plant)?)),
+        None => None,
+    };
     if crate::cli::stop_after_checks() {
         return Ok(ExitCode::SUCCESS);
     }
-    let (params, skipped, source) = match &cmd.from {
-        Some(from) => from_logs(cmd, from, &plant, &dofs)?,
+    let (params, skipped, source) = match logs {
+        Some((from, (logs, source))) => from_logs(from, logs, source, (&dofs, &cmd.dof))?,
         None => {
             let source = format!(
                 "simulated {} rig{}",
@@ -359,22 +367,26 @@ fn rig(cmd: &SysidCmd, nav: Option<&sysid::SysidNavigation>) -> anyhow::Result<R
 
 /// `--from`: the parameters of the excited DoFs of `dofs` in a recording or CSV; the DoFs not
 /// excited; the source's name.
+/// The logs of `from` (a recording `.rrd`, else the documented CSV) and what they are.
+fn read_logs(from: &Path, plant: &Params) -> anyhow::Result<(Vec<LoggedDof>, String)> {
+    Ok(if from.extension().is_some_and(|e| e == "rrd") {
+        (
+            read_rrd(from, plant)?,
+            format!("recording {}", from.display()),
+        )
+    } else {
+        (read_csv(from)?, format!("CSV {}", from.display()))
+    })
+}
+
 fn from_logs(
-    cmd: &SysidCmd,
     from: &Path,
-    plant: &Params,
-    dofs: &[Dof],
+    logs: Vec<LoggedDof>,
+    source: String,
+    (dofs, dof_arg): (&[Dof], &str),
 ) -> anyhow::Result<(Vec<Parameter>, Vec<String>, String)> {
     let mut params = Vec::new();
     let mut skipped = Vec::new();
-    let source;
-    let logs = if from.extension().is_some_and(|e| e == "rrd") {
-        source = format!("recording {}", from.display());
-        read_rrd(from, plant)?
-    } else {
-        source = format!("CSV {}", from.display());
-        read_csv(from)?
-    };
     for log in logs.iter().filter(|l| dofs.contains(&l.dof)) {
         let excited =
             log.tau.iter().any(|f| f.abs() > 1e-9) && log.nu.iter().any(|v| v.abs() > 1e-9);
@@ -391,7 +403,7 @@ fn from_logs(
         bail!(
             "{}: no DoF of --dof {} is excited (force and velocity both non-zero)",
             from.display(),
-            cmd.dof
+            dof_arg
         );
     }
     Ok((params, skipped, source))

@@ -283,12 +283,13 @@ fn finite(v: &[f64]) -> bool {
 
 /// Reads and validates a mission file.
 pub fn load(path: &Path) -> Result<Mission, MissionError> {
+    use tether_plant::input_file::{cap, read_text};
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| MissionError {
+    let text = read_text(path, "mission file", cap::CONFIG).map_err(|e| MissionError {
         file: file.clone(),
         line: None,
         key: "(file)".into(),
-        reason: format!("cannot read: {e}"),
+        reason: e.reason(),
     })?;
     parse(&text, path)
 }

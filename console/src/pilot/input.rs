@@ -6,7 +6,6 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use tether_autopilot::joystick::{
     ButtonFunction, HoldChange, InputHold, TRIM_HALF_RANGE_US, TRIM_MAX_US, TRIM_STEP_US,

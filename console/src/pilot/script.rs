@@ -9,6 +9,7 @@ use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
 use super::input::InputEvent;
+use tether_plant::input_file::cap;
 
 /// Latest event time a script may hold (24 h), s.
 pub const MAX_T_S: f64 = 86_400.0;
@@ -23,11 +24,20 @@ pub struct TimedEvent {
     pub event: InputEvent,
 }
 
-/// Reads a script; errors name the file, the line and the reason.
+/// Reads a script a line at a time through the bounded reader (at most
+/// [`cap::SCRIPT`], a line at most [`cap::SCRIPT_LINE`]); errors name the file, the line and
+/// the reason.
 pub fn load(path: &Path) -> anyhow::Result<Vec<TimedEvent>> {
-    let f = std::fs::File::open(path)
-        .with_context(|| format!("opening the input script {}", path.display()))?;
-    parse(std::io::BufReader::new(f), &path.display().to_string())
+    use tether_plant::input_file::for_each_line;
+    let file = path.display().to_string();
+    let mut out = Vec::new();
+    for_each_line::<anyhow::Error>(
+        path,
+        "input script",
+        (cap::SCRIPT, cap::SCRIPT_LINE),
+        |n, line| push_line(&mut out, &file, n, line),
+    )?;
+    Ok(out)
 }
 
 /// Parses a script from `reader` (named `file` in errors).
@@ -36,29 +46,35 @@ pub fn parse(reader: impl BufRead, file: &str) -> anyhow::Result<Vec<TimedEvent>
     for (i, line) in reader.lines().enumerate() {
         let n = i + 1;
         let line = line.with_context(|| format!("{file}:{n}: reading"))?;
-        let text = line.trim();
-        if text.is_empty() || text.starts_with('#') {
-            continue;
-        }
-        let ev = event_of(text).map_err(|why| anyhow::anyhow!("{file}:{n}: {why}"))?;
-        if !(ev.t_s.is_finite() && (0.0..=MAX_T_S).contains(&ev.t_s)) {
-            bail!(
-                "{file}:{n}: t_s = {}: expected a time in 0..{MAX_T_S} s",
-                ev.t_s
-            );
-        }
-        if let Some(prev) = out.last()
-            && ev.t_s < prev.t_s
-        {
-            bail!(
-                "{file}:{n}: t_s = {} goes back in time (previous event at {} s)",
-                ev.t_s,
-                prev.t_s
-            );
-        }
-        out.push(ev);
+        push_line(&mut out, file, n, &line)?;
     }
     Ok(out)
+}
+
+/// Line `n` of a script: an event appended to `out`, or nothing (blank, a comment), or why not.
+fn push_line(out: &mut Vec<TimedEvent>, file: &str, n: usize, line: &str) -> anyhow::Result<()> {
+    let text = line.trim();
+    if text.is_empty() || text.starts_with('#') {
+        return Ok(());
+    }
+    let ev = event_of(text).map_err(|why| anyhow::anyhow!("{file}:{n}: {why}"))?;
+    if !(ev.t_s.is_finite() && (0.0..=MAX_T_S).contains(&ev.t_s)) {
+        bail!(
+            "{file}:{n}: t_s = {}: expected a time in 0..{MAX_T_S} s",
+            ev.t_s
+        );
+    }
+    if let Some(prev) = out.last()
+        && ev.t_s < prev.t_s
+    {
+        bail!(
+            "{file}:{n}: t_s = {} goes back in time (previous event at {} s)",
+            ev.t_s,
+            prev.t_s
+        );
+    }
+    out.push(ev);
+    Ok(())
 }
 
 /// One line's event, or why not, naming the key at fault where there is one (serde cannot:

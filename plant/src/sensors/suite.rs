@@ -147,14 +147,9 @@ pub struct SensorSuite {
 /// A sensors file that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum SensorsError {
-    /// The file could not be read.
-    #[error("{file}: cannot read sensors file")]
-    Io {
-        /// File path.
-        file: String,
-        /// Underlying error.
-        source: std::io::Error,
-    },
+    /// The file could not be read (missing, a directory, over its size cap, not text).
+    #[error(transparent)]
+    Read(#[from] crate::input_file::InputFileError),
     /// A syntax error, an unknown key or an impossible value (file, key and value named).
     #[error(transparent)]
     File(#[from] VehicleError),
@@ -300,10 +295,12 @@ impl SensorSuite {
         if let Some(s) = SensorSuite::builtin(name_or_path) {
             return Ok(s);
         }
-        let text = std::fs::read_to_string(name_or_path).map_err(|source| SensorsError::Io {
-            file: name_or_path.to_owned(),
-            source,
-        })?;
+        use crate::input_file::{cap, read_text};
+        let text = read_text(
+            std::path::Path::new(name_or_path),
+            "sensors file",
+            cap::CONFIG,
+        )?;
         Ok(SensorSuite::from_toml_str(&text, name_or_path)?)
     }
 

@@ -83,10 +83,18 @@ pub(crate) fn open_session_with(
     extra: &[(&str, String)],
 ) -> Result<zenoh::Session, LinkError> {
     let mut cfg = match &opts.config_file {
-        Some(p) => zenoh::Config::from_file(p).map_err(|e| LinkError::Zenoh {
-            what: "reading the zenoh configuration",
-            why: format!("{}: {e}", p.display()),
-        })?,
+        Some(p) => {
+            use tether_plant::input_file::{cap, read_text};
+            let text =
+                read_text(p, "zenoh configuration", cap::CONFIG).map_err(|e| LinkError::Zenoh {
+                    what: "reading the zenoh configuration",
+                    why: e.to_string(),
+                })?;
+            zenoh::Config::from_json5(&text).map_err(|e| LinkError::Zenoh {
+                what: "reading the zenoh configuration",
+                why: format!("{}: {e}", p.display()),
+            })?
+        }
         None => zenoh::Config::default(),
     };
     let set = |cfg: &mut zenoh::Config, key: &str, value: String| {
@@ -178,4 +186,39 @@ pub fn list_vehicles(
         .wait()
         .map_err(zerr("closing the session"))?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_endless_or_missing_zenoh_configuration_is_refused_by_name_at_once() {
+        let t = Instant::now();
+        let opts = ZenohOptions {
+            config_file: Some(PathBuf::from("/dev/zero")),
+            ..ZenohOptions::default()
+        };
+        let e = match open_session(&opts) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("a session opened"),
+        };
+        assert!(
+            e.contains("/dev/zero is larger than the 1 MiB a zenoh configuration may be"),
+            "{e}"
+        );
+        assert!(t.elapsed() < Duration::from_secs(1));
+        let opts = ZenohOptions {
+            config_file: Some(PathBuf::from("/no/such/zenoh.json5")),
+            ..ZenohOptions::default()
+        };
+        let e = match open_session(&opts) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("a session opened"),
+        };
+        assert!(
+            e.contains("/no/such/zenoh.json5: cannot read zenoh configuration"),
+            "{e}"
+        );
+    }
 }

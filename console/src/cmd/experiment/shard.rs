@@ -33,8 +33,11 @@ pub struct MergeArgs {
 fn load(paths: &[PathBuf]) -> anyhow::Result<Parts> {
     let mut parts = Vec::with_capacity(paths.len());
     for p in paths {
-        let text =
-            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        let text = tether_plant::input_file::read_text(
+            p,
+            "part file",
+            tether_plant::input_file::cap::DATA,
+        )?;
         let name = p.display().to_string();
         let part = PartFile::from_json(&text, &name)?;
         parts.push((name, part));

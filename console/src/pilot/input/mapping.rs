@@ -280,8 +280,8 @@ pub struct MappingError(pub String);
 impl Mapping {
     /// Reads and validates a mapping file (unknown keys are errors; the file and key named).
     pub fn load(path: &Path) -> anyhow::Result<Mapping> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading the mapping file {}", path.display()))?;
+        use tether_plant::input_file::{cap, read_text};
+        let text = read_text(path, "mapping file", cap::CONFIG)?;
         Mapping::from_toml(&text, &path.display().to_string())
     }
 
