@@ -61,6 +61,18 @@ pub struct CameraSpec {
 }
 
 impl CameraSpec {
+    /// Its encoder's settings: ~0.15 bit a pixel a picture (4 Mbit/s at 720p30), a keyframe a
+    /// second.
+    pub fn encoder_settings(&self) -> EncoderSettings {
+        EncoderSettings {
+            width: self.width,
+            height: self.height,
+            fps: self.fps as f32,
+            bitrate_bps: (0.145 * f64::from(self.width * self.height) * self.fps) as u32,
+            keyframe_every: self.fps.round().max(1.0) as u32,
+        }
+    }
+
     /// 1280×720 at 30 fps, 80° across, the seabed where the instruments have it by default.
     pub const DEFAULT: CameraSpec = CameraSpec {
         width: 1280,
@@ -132,15 +144,8 @@ impl SimCamera {
         pose: Arc<PoseCell>,
         mut out: impl FnMut(Shot) + Send + 'static,
     ) -> anyhow::Result<SimCamera> {
-        let mut encoder = H264Encoder::new(EncoderSettings {
-            width: spec.width,
-            height: spec.height,
-            fps: spec.fps as f32,
-            // ~0.15 bit per pixel per frame: 4 Mbit/s at 720p30.
-            bitrate_bps: (0.145 * f64::from(spec.width * spec.height) * spec.fps) as u32,
-            keyframe_every: spec.fps.round().max(1.0) as u32,
-        })
-        .context("the simulated camera's encoder")?;
+        let mut encoder =
+            H264Encoder::new(spec.encoder_settings()).context("the simulated camera's encoder")?;
         let stop = Arc::new(AtomicBool::new(false));
         let counters = Arc::new(CameraCounters::default());
         let (st, c) = (stop.clone(), counters.clone());
@@ -193,6 +198,27 @@ impl SimCamera {
             counters,
             handle: Some(handle),
         })
+    }
+
+    /// Starts the camera feeding a local video input named `name` (its pictures arrive like a
+    /// received stream's, in a bounded queue): the camera and that input.
+    pub fn start_local(
+        spec: CameraSpec,
+        pose: Arc<PoseCell>,
+        name: &str,
+    ) -> anyhow::Result<(SimCamera, tether_transport::video::VideoInput)> {
+        use tether_transport::video::{VideoInput, VideoSample};
+        let (input, feed) = VideoInput::local(name);
+        let cam = SimCamera::start(spec, pose, move |shot| {
+            feed.put(VideoSample {
+                codec: tether_video::Codec::H264,
+                keyframe: shot.frame.keyframe,
+                data: shot.frame.data,
+                arrival: Instant::now(),
+                sender_time_s: shot.t_s,
+            });
+        })?;
+        Ok((cam, input))
     }
 
     /// Its counters.

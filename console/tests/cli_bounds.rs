@@ -13,10 +13,12 @@
 mod bounds_files;
 mod common;
 
+use common::repo;
+
 use bounds_files::{FileCase, jsonl_variants, toml_variants};
 
 use std::any::TypeId;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Stdio;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
@@ -233,15 +235,6 @@ fn succeeded(out: &std::process::Output) {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-}
-
-fn repo(rel: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join(rel)
-        .to_str()
-        .unwrap()
-        .to_owned()
 }
 
 /// How one bounded run ended.

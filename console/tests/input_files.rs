@@ -7,6 +7,8 @@
 
 mod common;
 
+use common::repo;
+
 use std::any::TypeId;
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -100,15 +102,6 @@ fn inputs() -> Vec<(&'static [&'static str], &'static str, Vec<String>)> {
             ]),
         ),
     ]
-}
-
-fn repo(rel: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join(rel)
-        .to_str()
-        .unwrap()
-        .to_owned()
 }
 
 /// Every (command words, option or `""`) of the command line whose value is a path.

@@ -2,20 +2,12 @@
 //! pilot session's modes, and two step recordings side by side against `experiment compare`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
-use std::path::Path;
-
 use serde_json::Value;
 
 mod common;
-use common::{ok_json, review, temp_dir, tether};
 
-fn repo(p: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join(p)
-        .display()
-        .to_string()
-}
+use common::repo;
+use common::{ok_json, review, temp_dir, tether};
 
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))

@@ -25,8 +25,9 @@ pub mod cap {
     pub const SCRIPT: u64 = 256 << 20;
     /// One line of an input script.
     pub const SCRIPT_LINE: u64 = 64 << 10;
-    /// A study's part file or a system-identification CSV.
-    pub const DATA: u64 = 256 << 20;
+    /// A study's part file or a system-identification CSV (an hour of 100 Hz logs is ≈ 70 MB
+    /// of CSV: longer logs are split or given as a recording, which is streamed).
+    pub const DATA: u64 = 128 << 20;
 }
 
 /// Why an input file was not read.

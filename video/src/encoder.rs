@@ -34,6 +34,32 @@ pub struct EncoderSettings {
 }
 
 impl EncoderSettings {
+    /// The size checked: even, 16…3840 × 16…2160.
+    pub fn check_size(&self) -> Result<(), EncodeError> {
+        let (w, h) = (self.width, self.height);
+        if w % 2 != 0 || h % 2 != 0 || !(16..=3840).contains(&w) || !(16..=2160).contains(&h) {
+            return Err(EncodeError::Size {
+                width: w,
+                height: h,
+            });
+        }
+        Ok(())
+    }
+
+    /// `rgb` checked to be one picture of this size (row-major, 3 bytes a pixel).
+    pub fn check_rgb(&self, rgb: &[u8]) -> Result<(), EncodeError> {
+        let expected = self.width as usize * self.height as usize * 3;
+        if rgb.len() != expected {
+            return Err(EncodeError::Buffer {
+                got: rgb.len(),
+                expected,
+                width: self.width,
+                height: self.height,
+            });
+        }
+        Ok(())
+    }
+
     /// 1280×720 at 30 fps, 4 Mbit/s, a keyframe a second (mavlink-camera-manager's BlueROV
     /// preset sends 1080p30 H.264 at a few Mbit/s).
     pub const HD720: EncoderSettings = EncoderSettings {
@@ -102,13 +128,8 @@ impl std::fmt::Debug for H264Encoder {
 impl H264Encoder {
     /// An encoder for pictures of `settings`' size.
     pub fn new(settings: EncoderSettings) -> Result<H264Encoder, EncodeError> {
+        settings.check_size()?;
         let (w, h) = (settings.width, settings.height);
-        if w % 2 != 0 || h % 2 != 0 || !(16..=3840).contains(&w) || !(16..=2160).contains(&h) {
-            return Err(EncodeError::Size {
-                width: w,
-                height: h,
-            });
-        }
         let config = EncoderConfig::new()
             .bitrate(BitRate::from_bps(settings.bitrate_bps))
             .max_frame_rate(FrameRate::from_hz(settings.fps))
@@ -134,16 +155,8 @@ impl H264Encoder {
 
     /// Encodes one RGB picture (row-major, 3 bytes a pixel, width × height).
     pub fn encode_rgb(&mut self, rgb: &[u8]) -> Result<EncodedFrame, EncodeError> {
+        self.settings.check_rgb(rgb)?;
         let (w, h) = (self.settings.width, self.settings.height);
-        let expected = w as usize * h as usize * 3;
-        if rgb.len() != expected {
-            return Err(EncodeError::Buffer {
-                got: rgb.len(),
-                expected,
-                width: w,
-                height: h,
-            });
-        }
         self.yuv
             .read_rgb8(RgbSliceU8::new(rgb, (w as usize, h as usize)));
         let ms = (self.frames as f64 * 1000.0 / f64::from(self.settings.fps)) as u64;

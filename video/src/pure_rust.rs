@@ -30,13 +30,8 @@ impl std::fmt::Debug for PureRustEncoder {
 impl PureRustEncoder {
     /// An encoder for pictures of `settings`' size, bitrate and keyframe interval.
     pub fn new(settings: EncoderSettings) -> Result<PureRustEncoder, EncodeError> {
+        settings.check_size()?;
         let (w, h) = (settings.width as usize, settings.height as usize);
-        if w % 2 != 0 || h % 2 != 0 || !(16..=3840).contains(&w) || !(16..=2160).contains(&h) {
-            return Err(EncodeError::Size {
-                width: settings.width,
-                height: settings.height,
-            });
-        }
         let mut cfg = rusty_h264::EncoderConfig::baseline(w, h);
         cfg.bitrate = settings.bitrate_bps;
         cfg.framerate = settings.fps;
@@ -61,16 +56,8 @@ impl PureRustEncoder {
 
     /// Encodes one RGB picture (row-major, 3 bytes a pixel, width × height).
     pub fn encode_rgb(&mut self, rgb: &[u8]) -> Result<EncodedFrame, EncodeError> {
+        self.settings.check_rgb(rgb)?;
         let (w, h) = (self.settings.width, self.settings.height);
-        let expected = w as usize * h as usize * 3;
-        if rgb.len() != expected {
-            return Err(EncodeError::Buffer {
-                got: rgb.len(),
-                expected,
-                width: w,
-                height: h,
-            });
-        }
         self.yuv
             .read_rgb8(RgbSliceU8::new(rgb, (w as usize, h as usize)));
         self.frame.y.copy_from_slice(self.yuv.y());

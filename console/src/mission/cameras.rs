@@ -9,13 +9,12 @@
 //! queue every tick, stamped with the tick's time.
 
 use std::sync::Arc;
-use std::time::Instant;
 
 use anyhow::Context;
 use tether_recordings::{Recorder, VideoFrame};
 use tether_transport::ZenohOptions;
-use tether_transport::video::{VideoCounts, VideoInput, VideoSample, VideoSource};
-use tether_video::encoder::{EncoderSettings, H264Encoder};
+use tether_transport::video::{VideoCounts, VideoInput, VideoSource};
+use tether_video::encoder::H264Encoder;
 use tether_video::render::{Image, render_into};
 use tether_video::scene::{Camera, Scene, TILT_LIMIT_RAD};
 
@@ -74,18 +73,6 @@ impl std::fmt::Debug for MissionCameras {
 /// The simulated camera's picture name.
 const SIM_CAMERA: &str = "front";
 
-/// The encoder settings of a camera spec (~0.15 bit a pixel a picture, a keyframe a second),
-/// as `tether-camera`'s.
-fn encoder_settings(spec: &CameraSpec) -> EncoderSettings {
-    EncoderSettings {
-        width: spec.width,
-        height: spec.height,
-        fps: spec.fps as f32,
-        bitrate_bps: (0.145 * f64::from(spec.width * spec.height) * spec.fps) as u32,
-        keyframe_every: spec.fps.round().max(1.0) as u32,
-    }
-}
-
 impl MissionCameras {
     /// The simulated camera (`camera`: stepped when `lockstep`, else its thread) and the
     /// received `sources`.
@@ -103,7 +90,7 @@ impl MissionCameras {
                     scene: Scene::site(spec.seabed_depth_m),
                     camera: Camera::bluerov2(spec.width, spec.height, spec.hfov_deg),
                     image: Image::new(spec.width, spec.height),
-                    encoder: H264Encoder::new(encoder_settings(&spec))
+                    encoder: H264Encoder::new(spec.encoder_settings())
                         .context("the simulated camera's encoder")?,
                     next_t_s: None,
                     frames: 0,
@@ -111,16 +98,7 @@ impl MissionCameras {
             }
             Some(spec) => {
                 let pose = Arc::new(PoseCell::default());
-                let (input, feed) = VideoInput::local(SIM_CAMERA);
-                let cam = SimCamera::start(spec, pose.clone(), move |shot| {
-                    feed.put(VideoSample {
-                        codec: tether_video::Codec::H264,
-                        keyframe: shot.frame.keyframe,
-                        data: shot.frame.data,
-                        arrival: Instant::now(),
-                        sender_time_s: shot.t_s,
-                    });
-                })?;
+                let (cam, input) = SimCamera::start_local(spec, pose.clone(), SIM_CAMERA)?;
                 cams.thread = Some((cam, pose));
                 cams.queued.push(Queued {
                     name: SIM_CAMERA.into(),

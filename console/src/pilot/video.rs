@@ -14,7 +14,7 @@ use anyhow::Context;
 use crossbeam_channel::Select;
 use tether_recordings::{Event, Frame, Level, Logger, VideoFrame};
 use tether_transport::ZenohOptions;
-use tether_transport::video::{VideoCounts, VideoInput, VideoSample, VideoSource};
+use tether_transport::video::{VideoCounts, VideoInput, VideoSource};
 
 use super::core::CameraSetting;
 use crate::camera::{CameraPose, CameraSpec, PoseCell, SimCamera};
@@ -109,16 +109,8 @@ impl Cameras {
         let mut sim = None;
         if let (Some(spec), Some(_)) = (camera, logger) {
             let pose = Arc::new(PoseCell::default());
-            let (input, feed) = VideoInput::local("front");
-            sim = Some(SimCamera::start(spec, pose.clone(), move |shot| {
-                feed.put(VideoSample {
-                    codec: tether_video::Codec::H264,
-                    keyframe: shot.frame.keyframe,
-                    data: shot.frame.data,
-                    arrival: Instant::now(),
-                    sender_time_s: shot.t_s,
-                });
-            })?);
+            let (cam, input) = SimCamera::start_local(spec, pose.clone(), "front")?;
+            sim = Some(cam);
             stamping.pose = Some(pose);
             locals.push(input);
         }

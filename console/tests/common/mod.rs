@@ -71,6 +71,15 @@ pub fn python() -> PathBuf {
     p
 }
 
+/// A path inside the repository (`missions/…`, `plant/vehicles/…`), as text.
+pub fn repo(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(rel)
+        .display()
+        .to_string()
+}
+
 /// A test peer script in tests/peers/.
 pub fn peer_script(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
