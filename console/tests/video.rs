@@ -562,3 +562,63 @@ fn a_mission_records_the_simulated_camera_stepped_with_the_plant() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_realtime_mission_records_a_received_stream_beside_its_run() {
+    let _serial = serial();
+    let Some(gst) = gstreamer("a_realtime_mission_records_a_received_stream") else {
+        return;
+    };
+    let dir = temp_dir("video-mission-udp");
+    let rrd = dir.join("mission.rrd");
+    let port = free_port();
+    let mission =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../missions/failsafe-commands-stop.toml");
+    let mut run = Proc::spawn(
+        tether_cmd()
+            .arg("run")
+            .arg(&mission)
+            .args(["--realtime", "--video", &format!("udp:{port}"), "--rrd"])
+            .arg(&rrd)
+            .arg("--json")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+        "tether run --realtime --video",
+    );
+    // The mission listens before the sender starts; 90 pictures (3 s) well inside its 15 s.
+    std::thread::sleep(Duration::from_millis(1500));
+    let n = 90;
+    let mut sender = gst_sender(gst, n, 320, 240, port);
+    sender
+        .wait_timeout(Duration::from_secs(30))
+        .expect("gst-launch ended");
+    let status = run
+        .wait_timeout(Duration::from_secs(60))
+        .expect("the mission ended");
+    let mut out = String::new();
+    use std::io::Read;
+    run.child()
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    assert!(status.success(), "tether run: {status:?} {out}");
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let cam = &report["cameras"][0];
+    assert_eq!(cam["name"], format!("udp{port}"), "{report}");
+    let frames = cam["frames"].as_u64().unwrap();
+    // On loopback nothing is lost: every picture sent, recorded.
+    assert!(frames.abs_diff(u64::from(n)) <= u64::from(n) / 50, "{cam}");
+    let got = run_peer(
+        "video_peer.py",
+        &["rrd", rrd.to_str().unwrap(), &format!("/camera/udp{port}")],
+    );
+    assert_eq!(got["samples"].as_u64(), Some(frames), "{got}");
+    assert_eq!(got["decoded"].as_u64(), Some(frames), "{got}");
+    assert_eq!(
+        (got["width"].as_u64(), got["height"].as_u64()),
+        (Some(320), Some(240))
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

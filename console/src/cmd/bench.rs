@@ -541,6 +541,9 @@ fn mavlink_link(b: &LinkBench) -> anyhow::Result<()> {
     opts.timeout = Duration::from_secs(5);
     let mut l = tether_transport::connect_ground_station(&b.link, &opts)
         .map_err(|e| anyhow::anyhow!("--link {}: {e}", b.link))?;
+    // Telemetry rate: a second of listening once the streams asked at connect are flowing (a
+    // request lost to a router that has just started is asked again a second later).
+    std::thread::sleep(Duration::from_millis(1500));
     let h0 = l.health().unwrap_or_default();
     std::thread::sleep(Duration::from_secs(1));
     let h1 = l.health().unwrap_or_default();
