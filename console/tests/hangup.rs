@@ -70,11 +70,13 @@ fn child_of(pid: i32) -> i32 {
 }
 
 /// `tether pilot --rrd FILE` in a tmux pane, through a wrapper shell that survives the
-/// hang-up and writes tether's exit status to `status`. Armed (manual) when it returns.
+/// hang-up and writes tether's exit status to `status`. Armed (manual) when it returns. No
+/// simulated camera: its picture in progress (≈ 50 ms of CPU on two threads) is work, not the
+/// spin [`exits_without_spinning`] looks for, and on a 0.1 s exit it alone crossed the bound.
 fn armed_pilot_in_tmux(tag: &str, dir: &Path) -> (Tmux, i32) {
     let tmux = Tmux::new(tag, 130, 42);
     let cmd = format!(
-        "sh -c \"trap '' HUP; {} pilot --no-gamepad --no-viewer --rrd {} 2>{}; echo \\$? > {}\"",
+        "sh -c \"trap '' HUP; {} pilot --no-gamepad --no-viewer --no-camera --rrd {} 2>{}; echo \\$? > {}\"",
         env!("CARGO_BIN_EXE_tether"),
         dir.join("dive.rrd").display(),
         dir.join("stderr").display(),
@@ -166,7 +168,12 @@ fn sighup_to_the_console_disarms_closes_the_recording_and_exits() {
 fn sighup_ends_a_headless_realtime_session_like_a_hang_up() {
     let dir = temp_dir("hangup-headless");
     let rrd = dir.join("headless.rrd");
-    let mut p = common::headless_pilot(&dir, &["--rrd", rrd.to_str().unwrap()], Stdio::piped());
+    // No simulated camera, as in `armed_pilot_in_tmux`.
+    let mut p = common::headless_pilot(
+        &dir,
+        &["--rrd", rrd.to_str().unwrap(), "--no-camera"],
+        Stdio::piped(),
+    );
     // Armed once the recording has the arming in it (the logger flushes as it goes).
     std::thread::sleep(Duration::from_millis(800));
     let pid = i32::try_from(p.id()).unwrap();
