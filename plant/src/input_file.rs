@@ -265,19 +265,10 @@ impl Read for InputReader {
 
 /// The [`InputFileError`] a read error carries, or the OS error as one.
 fn classify(e: std::io::Error, name: &str, what: &'static str) -> InputFileError {
-    if e.get_ref()
-        .is_some_and(|inner| inner.is::<InputFileError>())
-    {
-        if let Some(inner) = e.into_inner()
-            && let Ok(ours) = inner.downcast::<InputFileError>()
-        {
-            return *ours;
-        }
-        // (`is` said it was one.)
-        return InputFileError::Stalled {
-            file: name.to_owned(),
-        };
-    }
+    let e = match e.downcast::<InputFileError>() {
+        Ok(ours) => return ours,
+        Err(e) => e,
+    };
     if e.raw_os_error() == Some(EISDIR) {
         return InputFileError::Directory {
             file: name.to_owned(),

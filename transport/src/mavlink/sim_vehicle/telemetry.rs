@@ -3,6 +3,28 @@
 use super::*;
 
 impl Sub<'_> {
+    /// What the observer sees: the truth, the thrusters and the camera mount.
+    pub(super) fn telemetry(&self) -> Telemetry {
+        let s = self.sim.state();
+        let q = s.ned_from_body.coords;
+        Telemetry {
+            t_s: self.t_s(),
+            seq: self.telemetry_seq,
+            eta: s.eta(),
+            quaternion_xyzw: [q[0], q[1], q[2], q[3]],
+            nu: s.nu,
+            armed: self.armed,
+            u: self.u,
+            command_timeout: self.pilot_failsafe || self.gcs_failsafe,
+            current_ned_m_s: Some(self.sim.env().current_ned_m_s),
+            tether: self.sim.tether().map(|t| t.snapshot(self.sim.env())),
+            camera_mount: Some(CameraMount {
+                tilt_rad: self.mount.tilt_deg.to_radians(),
+                lights: self.mount.lights1(),
+            }),
+        }
+    }
+
     /// The message `id` as the vehicle would send it now (None: not one it sends).
     pub(super) fn message(&self, id: u32) -> Option<MavMessage> {
         let s = self.sim.state();
