@@ -92,7 +92,8 @@ pub struct NavResult {
     pub mean_nees: [f64; 3],
     /// 95 % bounds of a mean of N χ²(3) draws.
     pub nees_bounds: (f64, f64),
-    /// Per stream: mean NIS over trials (NaN if not fitted), its dimension and 95 % bounds.
+    /// Per stream: mean NIS over trials (NaN if not fitted, and for the gyro, the filter's input), its
+    /// dimension and 95 % bounds.
     pub mean_nis: [(f64, usize, (f64, f64)); 6],
     /// Samples rejected by the gate over all trials, per stream.
     pub rejected: [u64; 6],
@@ -287,7 +288,7 @@ pub fn run_nav_consistency(
             .map(|t| t.nis[i].0)
             .collect();
         let dof = k.dof();
-        if used.is_empty() || !suite.has(k.sensor()) {
+        if used.is_empty() || !suite.has(k.sensor()) || k.is_input() {
             (f64::NAN, dof, (f64::NAN, f64::NAN))
         } else {
             (

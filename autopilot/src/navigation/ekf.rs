@@ -1,26 +1,36 @@
 //! An error-state extended Kalman filter for the BlueROV2: attitude as a unit quaternion with a
-//! three-component error (no Euler singularity), position, ν, the water current and the sensor
-//! biases the filter can see, predicted with the controller's own model copy.
+//! three-component error (no Euler singularity), position, linear velocity, the water current and
+//! the sensor biases the filter can see, the velocity predicted with the controller's own model
+//! copy and the attitude with the gyro.
 //!
-//! Nominal state x̂ = (p̂ NED, q̂ BODY→NED, ν̂ BODY, v̂_c NED, b̂_g, b̂_a, b̂_ψ); error state
-//! δx = [δp δθ δν δv_c δb_g δb_a δb_ψ] (22), with the true attitude q = q̂ ⊗ Exp(δθ) (δθ in
-//! BODY).
+//! Nominal state x̂ = (p̂ NED, q̂ BODY→NED, v̂ BODY, v̂_c NED, b̂_g, b̂_a, b̂_ψ); error state
+//! δx = [δp δθ δv δv_c δb_g δb_a δb_ψ] (19), with the true attitude q = q̂ ⊗ Exp(δθ) (δθ in
+//! BODY). The body rate is not a state: ω̂ = ω_gyro − b̂_g, the gyro an *input* (a model-aided
+//! inertial navigation system). Issue #46 measured why: with ω a state predicted by the ±20 %
+//! model, the gyro's innovations carried no information (mean NIS 0.07 of 3) and the model's
+//! Munk-moment error, through ∂ω̇/∂θ, tilted the estimate by up to 0.12 rad in strong currents.
 //!
 //! **Predict** over dt with the commanded wrench τ (Euler step of the model, 4.36):
-//! ν̂⁺ = ν̂ + f(q̂, ν̂, v̂_c, τ) dt, p̂⁺ = p̂ + R(q̂) v̂ dt, q̂⁺ = q̂ ⊗ Exp(ω̂ dt), biases and current
+//! v̂⁺ = v̂ + f_v(q̂, ν̂, v̂_c, τ) dt, p̂⁺ = p̂ + R(q̂) v̂ dt, q̂⁺ = q̂ ⊗ Exp(ω̂ dt), biases and current
 //! constant; P⁺ = Φ P Φᵀ + Q dt with Φ = I + A dt and the error dynamics
-//! δṗ = R δv − R [v̂]× δθ, δθ̇ = −[ω̂]× δθ + δω, δν̇ = ∂f/∂ν δν + ∂f/∂θ δθ + ∂f/∂v_c δv_c
-//! (the ν rows by forward differences of the model, 12 evaluations, refreshed at 12.5 Hz). Q carries the model's
-//! error (the ±10 % the controller's copy has) as white acceleration noise, random walks on the
-//! current and the biases, and on b_ψ a variance growth per radian turned (the hard-iron error
-//! changes with heading).
+//! δṗ = R δv − R [v̂]× δθ, δθ̇ = −[ω̂]× δθ − δb_g − n_g,
+//! δv̇ = ∂f_v/∂θ δθ + ∂f_v/∂v δv − ∂f_v/∂ω δb_g + ∂f_v/∂v_c δv_c (forward differences of the
+//! model, 12 evaluations, refreshed at 12.5 Hz). Q ([`process`]) carries the gyro's white noise on
+//! the attitude and, on the velocity, the model's error sized by the *gross* forces it adds up —
+//! the drag, the added-mass Coriolis and inertia terms and the thrust, each uncertain — not by the
+//! net acceleration (a vehicle holding in a current has a net of zero and the largest error);
+//! random walks on the current (faster while the vehicle turns: the model error the current
+//! estimate absorbs is fixed in BODY, so it moves in NED as the vehicle turns) and on the biases,
+//! and on b_ψ a variance growth per radian turned (the hard-iron error changes with heading).
 //!
 //! **Update** with each sample: innovation r = z − h(x̂), S = H P Hᵀ + R, NIS = rᵀ S⁻¹ r; a
 //! sample with NIS above the χ² 99.99 % quantile of its dimension is rejected and counted;
 //! otherwise K = P Hᵀ S⁻¹, δx = K r, P ← P − K S Kᵀ (symmetrised), δx injected into x̂ (the
 //! reset Jacobian taken as I). Measurement models:
-//! - depth: h = p_z; gyro: h = ω + b_g; accelerometer: h = v̇_model + ω × v − Rᵀ[0 0 g]ᵀ + b_a
-//!   (H_θ = −[Rᵀ g]×, H_v = [ω]× + ∂v̇/∂v, H_c = ∂v̇/∂v_c); compass: h = ψ(q̂) + b_ψ (H_θ = [0, sin φ/cos θ, cos φ/cos θ]);
+//! - depth: h = p_z; accelerometer: h = v̇_model + ω × v − Rᵀ[0 0 g]ᵀ + b_a
+//!   (H_θ = −[Rᵀ g]×, H_v = [ω]× + ∂v̇/∂v, H_c = ∂v̇/∂v_c, H_bg = [v]× − ∂v̇/∂ω, R with the
+//!   model's gross acceleration error); compass: h = ψ(q̂) + b_ψ
+//!   (H_θ = [0, sin φ/cos θ, cos φ/cos θ]);
 //!   DVL: h = v, R = σ² + (s |v̂|)² for its scale error s (a DVL over ground reads zero at rest;
 //!   a constant velocity *bias* state was tried and dropped: learnt only through the USBL, it
 //!   soaked up the model's error and offset a holding vehicle's position by up to 10 cm);
@@ -40,6 +50,7 @@ use tether_plant::sensors::SensorSuite;
 use tether_plant::simulator::derivative;
 use tether_plant::{Environment, Eta, Params, State};
 
+mod process;
 mod types;
 mod update;
 
@@ -49,7 +60,7 @@ pub use types::{
 };
 
 /// Error-state dimension.
-pub const N: usize = 22;
+pub const N: usize = 19;
 /// The error-state covariance P.
 pub type Covariance = SMatrix<f64, N, N>;
 
@@ -59,20 +70,18 @@ pub const I_POSITION: usize = 0;
 pub const I_ATTITUDE: usize = 3;
 /// Index of δv (linear ν).
 pub const I_VELOCITY: usize = 6;
-/// Index of δω (angular ν).
-pub const I_RATE: usize = 9;
 /// Index of δv_c (NED current).
-pub const I_CURRENT: usize = 12;
+pub const I_CURRENT: usize = 9;
 /// Index of δb_g.
-pub const I_GYRO_BIAS: usize = 15;
+pub const I_GYRO_BIAS: usize = 12;
 /// Index of δb_a.
-pub const I_ACCEL_BIAS: usize = 18;
+pub const I_ACCEL_BIAS: usize = 15;
 /// Index of δb_ψ.
-pub const I_HEADING_BIAS: usize = 21;
+pub const I_HEADING_BIAS: usize = 18;
 
-/// The motion states p, θ, ν (the first 12): the only rows of the error dynamics A that are
+/// The motion states p, θ, v (the first 9): the only rows of the error dynamics A that are
 /// not zero.
-const MOTION: usize = 12;
+const MOTION: usize = 9;
 /// Largest step of the current initialisation's Newton iteration, m/s.
 const MAX_NEWTON_STEP_M_S: f64 = 0.5;
 
@@ -89,17 +98,25 @@ fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
 }
 
+/// ∂v̇/∂[δθ, v, ω, v_c] of the model (3 × 12).
+type LinearJacobian = SMatrix<f64, 3, 12>;
+
 /// The navigation filter. Pure: `predict` and `update` change only it.
 #[derive(Debug, Clone)]
 pub struct Ekf {
     model: Params,
+    /// The model's uncertain terms, for the process noise (from `model`, once).
+    uncertain: process::UncertainTerms,
     suite: SensorSuite,
     tuning: EkfTuning,
     gravity_m_s2: f64,
     t_s: f64,
     p_ned: Vector3<f64>,
     q: UnitQuaternion<f64>,
+    /// [v̂; ω̂]: ω̂ = the last gyro sample − b̂_g.
     nu: Vector6<f64>,
+    /// The last gyro sample, rad/s (None: none yet; ω̂ is then the start's).
+    last_gyro: Option<Vector3<f64>>,
     current_ned: Vector3<f64>,
     gyro_bias: Vector3<f64>,
     accel_bias: Vector3<f64>,
@@ -108,17 +125,13 @@ pub struct Ekf {
     heading_bias_sigma: f64,
     cov: Covariance,
     nu_dot: Vector6<f64>,
-    last_tau: Vector6<f64>,
-    /// ∂ν̇/∂[δθ, ν, v_c] of the model, and the predicts done (for its refresh).
-    model_jacobian: SMatrix<f64, 6, 12>,
+    /// ∂v̇/∂[δθ, v, ω, v_c] of the model, and the predicts done (for its refresh).
+    model_jacobian: LinearJacobian,
     predicts: u64,
     /// When a DVL velocity was last fused, s (None: never).
     last_dvl_s: Option<f64>,
     /// When the DVL came back after dead reckoning, s.
     dvl_reentry_s: Option<f64>,
-    /// ∂v̇/∂v and ∂v̇/∂v_c of the model at the last predict.
-    dvdot_dv: Matrix3<f64>,
-    dvdot_dc: Matrix3<f64>,
     /// (t, Σ predicted displacement R v̂ dt, Σ predicted Δv̂ f dt) at each predict: what the
     /// prediction alone moved the estimate since then (measurement corrections excluded).
     history: [(f64, Vector3<f64>, Vector3<f64>); HISTORY],
@@ -145,7 +158,6 @@ impl Ekf {
         for i in 0..3 {
             d[I_POSITION + i] = sq(t.initial_position_m);
             d[I_VELOCITY + i] = sq(t.initial_velocity_m_s);
-            d[I_RATE + i] = sq(t.initial_rate_rad_s);
             d[I_CURRENT + i] = sq(t.initial_current_m_s);
             d[I_GYRO_BIAS + i] = sq(suite.imu.map_or(1e-3, |s| s.gyro_bias_rad_s.max(1e-5)));
             d[I_ACCEL_BIAS + i] = sq(suite.imu.map_or(1e-3, |s| s.accel_bias_m_s2.max(1e-5)));
@@ -158,6 +170,7 @@ impl Ekf {
         d[I_HEADING_BIAS] = sq(hb.max(1e-5));
         Ekf {
             gravity_m_s2: model.gravity_m_s2(),
+            uncertain: process::UncertainTerms::of(&model),
             model,
             suite,
             tuning,
@@ -165,6 +178,7 @@ impl Ekf {
             p_ned: initial.position_ned_m,
             q: initial.ned_from_body,
             nu: initial.nu,
+            last_gyro: None,
             current_ned: Vector3::zeros(),
             gyro_bias: Vector3::zeros(),
             accel_bias: Vector3::zeros(),
@@ -172,13 +186,10 @@ impl Ekf {
             heading_bias_sigma: hb,
             cov: Covariance::from_diagonal(&d),
             nu_dot: Vector6::zeros(),
-            last_tau: Vector6::zeros(),
-            model_jacobian: SMatrix::zeros(),
+            model_jacobian: LinearJacobian::zeros(),
             predicts: 0,
             last_dvl_s: None,
             dvl_reentry_s: None,
-            dvdot_dv: Matrix3::zeros(),
-            dvdot_dc: Matrix3::zeros(),
             history: [(t_s, Vector3::zeros(), Vector3::zeros()); HISTORY],
             dr_position: Vector3::zeros(),
             dr_velocity: Vector3::zeros(),
@@ -205,98 +216,100 @@ impl Ekf {
         derivative(q.quaternion(), nu, tau, &self.model, &env).nu
     }
 
-    /// ∂ν̇/∂[δθ, ν, v_c] of the model at the estimate, by forward differences (12 model
+    /// ∂v̇/∂[δθ, v, ω, v_c] of the model at the estimate, by forward differences (12 model
     /// evaluations; `f0` is ν̇ there).
-    fn model_jacobian_at(&self, f0: &Vector6<f64>, tau: &Vector6<f64>) -> SMatrix<f64, 6, 12> {
-        let mut jac = SMatrix::<f64, 6, 12>::zeros();
+    fn model_jacobian_at(&self, f0: &Vector6<f64>, tau: &Vector6<f64>) -> LinearJacobian {
+        let mut jac = LinearJacobian::zeros();
+        let lin = |x: Vector6<f64>| x.fixed_rows::<3>(0).into_owned();
+        let f0 = lin(*f0);
         for j in 0..3 {
             let h = 1e-6;
             let mut e = Vector3::zeros();
             e[j] = h;
             let q = self.q * UnitQuaternion::from_scaled_axis(e);
-            let col = (self.model_nu_dot(&q, &self.nu, &self.current_ned, tau) - f0) / h;
+            let col = (lin(self.model_nu_dot(&q, &self.nu, &self.current_ned, tau)) - f0) / h;
             jac.set_column(j, &col);
             let mut c = self.current_ned;
             c[j] += h;
-            let col = (self.model_nu_dot(&self.q, &self.nu, &c, tau) - f0) / h;
+            let col = (lin(self.model_nu_dot(&self.q, &self.nu, &c, tau)) - f0) / h;
             jac.set_column(9 + j, &col);
         }
         for j in 0..6 {
             let h = 1e-6 * (1.0 + self.nu[j].abs());
             let mut nu = self.nu;
             nu[j] += h;
-            let col = (self.model_nu_dot(&self.q, &nu, &self.current_ned, tau) - f0) / h;
+            let col = (lin(self.model_nu_dot(&self.q, &nu, &self.current_ned, tau)) - f0) / h;
             jac.set_column(3 + j, &col);
         }
         jac
     }
 
-    /// Φ P Φᵀ for Φ = I + A dt, using A's block structure: only its first 12 rows (p, θ, ν)
-    /// are non-zero, each with at most four 3-wide blocks (δṗ = R δv − R[v]× δθ,
-    /// δθ̇ = −[ω]× δθ + δω, δν̇ = J [δθ δv δω δv_c]), so Φ P Φᵀ = P + dt (AP + (AP)ᵀ) +
-    /// dt² A P Aᵀ costs 4·10³ multiply-adds instead of the dense product's 2·10⁴.
-    fn propagated_covariance(
-        &self,
+    /// P ← Φ P Φᵀ for Φ = I + A dt, in place, using A's block structure: only its first 9 rows
+    /// (p, θ, v) are non-zero, each with at most four 3-wide blocks (δṗ = R δv − R[v]× δθ,
+    /// δθ̇ = −[ω]× δθ − δb_g, δv̇ = J_θ δθ + J_v δv − J_ω δb_g + J_c δv_c), so
+    /// Φ P Φᵀ = P + dt (AP + (AP)ᵀ) + dt² A P Aᵀ touches only the 9 motion rows and columns; the
+    /// 9 × 9 corner is symmetrised (the rest is symmetric by construction).
+    fn propagate_covariance(
+        &mut self,
         r: &Matrix3<f64>,
         v: &Vector3<f64>,
         w: &Vector3<f64>,
         dt_s: f64,
-    ) -> Covariance {
+    ) {
         let jac = &self.model_jacobian;
         let a_pth = -r * skew(v);
         let a_thth = -skew(w);
         let j_th = jac.fixed_columns::<3>(0).into_owned();
         let j_v = jac.fixed_columns::<3>(3).into_owned();
         let j_w = jac.fixed_columns::<3>(6).into_owned();
-        // The current is seen through the linear force balance only: its Munk and damping
-        // moments are left out of the error dynamics, so the rotational model's error is not
-        // explained as current (the nominal prediction keeps them).
-        let mut j_c = jac.fixed_columns::<3>(9).into_owned();
-        j_c.fixed_rows_mut::<3>(3).fill(0.0);
+        let j_c = jac.fixed_columns::<3>(9).into_owned();
         let pc = &self.cov;
         let p_th = pc.fixed_rows::<3>(I_ATTITUDE);
         let p_v = pc.fixed_rows::<3>(I_VELOCITY);
-        let p_w = pc.fixed_rows::<3>(I_RATE);
         let p_c = pc.fixed_rows::<3>(I_CURRENT);
+        let p_bg = pc.fixed_rows::<3>(I_GYRO_BIAS);
         let mut ap = SMatrix::<f64, MOTION, N>::zeros();
         ap.fixed_rows_mut::<3>(I_POSITION)
             .copy_from(&(a_pth * p_th + r * p_v));
         ap.fixed_rows_mut::<3>(I_ATTITUDE)
-            .copy_from(&(a_thth * p_th + p_w));
-        ap.fixed_rows_mut::<6>(I_VELOCITY)
-            .copy_from(&(j_th * p_th + j_v * p_v + j_w * p_w + j_c * p_c));
-        // A's columns per state block (12 × 3): A P Aᵀ = Σ_b (AP)[:, b] A[:, b]ᵀ.
-        let mut b_th = SMatrix::<f64, MOTION, 3>::zeros();
-        b_th.fixed_rows_mut::<3>(I_POSITION).copy_from(&a_pth);
-        b_th.fixed_rows_mut::<3>(I_ATTITUDE).copy_from(&a_thth);
-        b_th.fixed_rows_mut::<6>(I_VELOCITY).copy_from(&j_th);
-        let mut b_v = SMatrix::<f64, MOTION, 3>::zeros();
-        b_v.fixed_rows_mut::<3>(I_POSITION).copy_from(r);
-        b_v.fixed_rows_mut::<6>(I_VELOCITY).copy_from(&j_v);
-        let mut b_w = SMatrix::<f64, MOTION, 3>::zeros();
-        b_w.fixed_rows_mut::<3>(I_ATTITUDE)
-            .copy_from(&Matrix3::identity());
-        b_w.fixed_rows_mut::<6>(I_VELOCITY).copy_from(&j_w);
-        let mut b_c = SMatrix::<f64, MOTION, 3>::zeros();
-        b_c.fixed_rows_mut::<6>(I_VELOCITY).copy_from(&j_c);
+            .copy_from(&(a_thth * p_th - p_bg));
+        ap.fixed_rows_mut::<3>(I_VELOCITY)
+            .copy_from(&(j_th * p_th + j_v * p_v - j_w * p_bg + j_c * p_c));
+        // A P Aᵀ = Σ_b (AP)[:, b] A[:, b]ᵀ over A's column blocks θ, v, v_c, b_g (9 × 3 each).
+        let col = |p: Matrix3<f64>, th: Matrix3<f64>, vel: Matrix3<f64>| {
+            let mut b = SMatrix::<f64, MOTION, 3>::zeros();
+            b.fixed_rows_mut::<3>(I_POSITION).copy_from(&p);
+            b.fixed_rows_mut::<3>(I_ATTITUDE).copy_from(&th);
+            b.fixed_rows_mut::<3>(I_VELOCITY).copy_from(&vel);
+            b
+        };
+        let z = Matrix3::zeros();
+        let b_th = col(a_pth, a_thth, j_th);
+        let b_v = col(*r, z, j_v);
+        let b_c = col(z, z, j_c);
+        let b_bg = col(z, -Matrix3::identity(), -j_w);
         let apat = ap.fixed_columns::<3>(I_ATTITUDE) * b_th.transpose()
             + ap.fixed_columns::<3>(I_VELOCITY) * b_v.transpose()
-            + ap.fixed_columns::<3>(I_RATE) * b_w.transpose()
-            + ap.fixed_columns::<3>(I_CURRENT) * b_c.transpose();
-        let mut p = *pc;
-        {
-            let mut top = p.fixed_rows_mut::<MOTION>(0);
-            top += ap * dt_s;
+            + ap.fixed_columns::<3>(I_CURRENT) * b_c.transpose()
+            + ap.fixed_columns::<3>(I_GYRO_BIAS) * b_bg.transpose();
+        let p = &mut self.cov;
+        for row in 0..MOTION {
+            for c in MOTION..N {
+                let x = p[(row, c)] + ap[(row, c)] * dt_s;
+                p[(row, c)] = x;
+                p[(c, row)] = x;
+            }
         }
-        {
-            let mut left = p.fixed_columns_mut::<MOTION>(0);
-            left += ap.transpose() * dt_s;
+        let dt2 = dt_s * dt_s;
+        for row in 0..MOTION {
+            for c in row..MOTION {
+                let x = p[(row, c)]
+                    + (ap[(row, c)] + ap[(c, row)]) * dt_s
+                    + 0.5 * (apat[(row, c)] + apat[(c, row)]) * dt2;
+                p[(row, c)] = x;
+                p[(c, row)] = x;
+            }
         }
-        {
-            let mut corner = p.fixed_view_mut::<MOTION, MOTION>(0, 0);
-            corner += apat * (dt_s * dt_s);
-        }
-        p
     }
 
     /// Sets the current estimate to the one that explains a vehicle held still by `tau`: the
@@ -340,7 +353,7 @@ impl Ekf {
     }
 
     /// Propagates the estimate and its covariance over `dt_s` under the commanded BODY wrench
-    /// `tau` (N, N·m).
+    /// `tau` (N, N·m). The attitude turns at ω̂ (the gyro's, held since its last sample).
     pub fn predict(&mut self, dt_s: f64, tau: &Vector6<f64>) {
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return;
@@ -356,57 +369,36 @@ impl Ekf {
             self.model_jacobian = self.model_jacobian_at(&f0, tau);
         }
         self.predicts += 1;
-        // The model acceleration's sensitivities, for the accelerometer's H.
-        self.dvdot_dv = self.model_jacobian.fixed_view::<3, 3>(0, 3).into_owned();
-        self.dvdot_dc = self.model_jacobian.fixed_view::<3, 3>(0, 9).into_owned();
         // Nominal state.
-        self.dr_position += r * v * dt_s;
+        let dp = r * v * dt_s;
+        self.dr_position += dp;
         self.dr_velocity += f0.fixed_rows::<3>(0) * dt_s;
-        self.p_ned += r * v * dt_s;
+        self.p_ned += dp;
         self.q *= UnitQuaternion::from_scaled_axis(w * dt_s);
-        self.nu += f0 * dt_s;
+        for i in 0..3 {
+            self.nu[i] += f0[i] * dt_s;
+        }
         self.nu_dot = f0;
         self.t_s += dt_s;
-        // Covariance: Φ P Φᵀ + Q dt with Φ = I + A dt.
-        let mut p = self.propagated_covariance(&r, &v, &w, dt_s);
-        let t = &self.tuning;
-        let hb = self.heading_bias_sigma;
-        // The model's error grows with what it is asked: the net acceleration it predicts, and
-        // how fast the wrench changes (the response to a changing wrench goes through the added
-        // mass, ±10 % wrong; a steady wrench's error is a force the current estimate absorbs).
-        let dtau_accel = self.model.m_inv() * (tau - self.last_tau);
-        self.last_tau = *tau;
-        let model_only = if self.dead_reckoning_on_model() {
-            t.model_only_accel_noise
-        } else {
-            0.0
-        };
-        let q_lin = t.linear_accel_noise
-            + model_only
-            + t.model_error_fraction * f0.fixed_rows::<3>(0).norm()
-            + t.wrench_change_fraction * dtau_accel.fixed_rows::<3>(0).norm();
-        let q_ang =
-            t.angular_accel_noise + t.angular_model_error_fraction * f0.fixed_rows::<3>(3).norm();
-        for i in 0..3 {
-            p[(I_POSITION + i, I_POSITION + i)] += 1e-8 * dt_s;
-            p[(I_ATTITUDE + i, I_ATTITUDE + i)] += 1e-10 * dt_s;
-            p[(I_VELOCITY + i, I_VELOCITY + i)] += q_lin * q_lin * dt_s;
-            p[(I_RATE + i, I_RATE + i)] += q_ang * q_ang * dt_s;
-            p[(I_CURRENT + i, I_CURRENT + i)] += t.current_walk.powi(2) * dt_s;
-            p[(I_GYRO_BIAS + i, I_GYRO_BIAS + i)] += t.gyro_bias_walk.powi(2) * dt_s;
-            p[(I_ACCEL_BIAS + i, I_ACCEL_BIAS + i)] += t.accel_bias_walk.powi(2) * dt_s;
+        self.propagate_covariance(&r, &v, &w, dt_s);
+        let model_sigma = self
+            .uncertain
+            .gross_linear_accel(&r, &v, &w, &self.current_ned, tau, &f0)
+            .sigma(&self.tuning);
+        let q = process::noise(
+            &self.tuning,
+            &self.suite,
+            &process::NoiseInputs {
+                model_sigma: &model_sigma,
+                rate: &w,
+                current_speed_m_s: self.current_ned.norm(),
+                heading_bias_sigma: self.heading_bias_sigma,
+                model_only: self.dead_reckoning_on_model(),
+            },
+        );
+        for (i, qi) in q.iter().enumerate() {
+            self.cov[(i, i)] += qi * dt_s;
         }
-        // The hard-iron heading error moves by up to b/H per radian turned.
-        p[(I_HEADING_BIAS, I_HEADING_BIAS)] += hb * hb * w.z.abs() * dt_s + 1e-12 * dt_s;
-        // Symmetric again once per tick (Φ P Φᵀ's two sides round differently), in place.
-        for row in 0..N {
-            for col in row + 1..N {
-                let m = 0.5 * (p[(row, col)] + p[(col, row)]);
-                p[(row, col)] = m;
-                p[(col, row)] = m;
-            }
-        }
-        self.cov = p;
         self.head = (self.head + 1) % HISTORY;
         self.history[self.head] = (self.t_s, self.dr_position, self.dr_velocity);
     }
@@ -476,6 +468,10 @@ impl Ekf {
     /// b̂_g, rad/s.
     pub fn gyro_bias(&self) -> &Vector3<f64> {
         &self.gyro_bias
+    }
+    /// b̂_a, m/s².
+    pub fn accel_bias(&self) -> &Vector3<f64> {
+        &self.accel_bias
     }
     /// The error-state covariance P (order: see the `I_*` indices).
     pub fn covariance(&self) -> &Covariance {

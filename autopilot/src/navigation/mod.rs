@@ -190,7 +190,6 @@ impl Navigator {
         let mut nu = truth.nu;
         for i in 0..3 {
             nu[i] += n(t.initial_velocity_m_s);
-            nu[3 + i] += n(t.initial_rate_rad_s);
         }
         // q = q̂ ⊗ Exp(δθ): the guess is the truth turned back by δθ.
         let q = truth.ned_from_body * UnitQuaternion::from_scaled_axis(-dth);

@@ -131,15 +131,14 @@ pub struct SysidNavigation {
 
 /// The filter's tuning for identification: the a priori model is what is being corrected, so
 /// the filter must not lean on it. Its unexplained linear acceleration is raised from the
-/// navigation tuning's 5·10⁻⁵ to 0.05 m/s² per √Hz (and the angular one's model share to 1):
-/// ν̂ then follows the DVL and the gyro, and the model only bridges the pings. With the
+/// navigation tuning's 5·10⁻⁵ to 0.05 m/s² per √Hz and its hydrodynamic error to 20 %: v̂ then
+/// follows the DVL (ω̂ is the gyro's in any tuning), and the model only bridges the pings. With the
 /// navigation tuning, a 10 % damping error of the model showed as a velocity bias the current
 /// estimate takes tens of seconds to absorb (X_u 50 % off at the slow static levels).
 pub fn identification_tuning(t: crate::navigation::EkfTuning) -> crate::navigation::EkfTuning {
     crate::navigation::EkfTuning {
         linear_accel_noise: 0.05,
-        model_error_fraction: 0.2,
-        angular_model_error_fraction: 1.0,
+        hydrodynamic_error_fraction: 0.2,
         ..t
     }
 }

@@ -3,38 +3,40 @@
 use tether_plant::sensors::SensorKind;
 
 /// The filter's noise and initial uncertainty. Defaults are tuned on the thesis vehicle with
-/// the controller's ±10 % model copy: over the 50-trial navigation Monte Carlo
-/// ([`crate::experiments::navigation`]) the mean NEES of position, attitude and velocity and the
-/// NIS of depth, accelerometer, compass, DVL and USBL fall inside their 95 % χ² bounds (the
-/// tests hold them). The model's linear prediction is trusted (its ±10 % error shows as a
-/// slowly varying force the current estimate absorbs); its angular prediction is not, so the
-/// gyro sets ω.
+/// the controller's model copy: over the 50-trial navigation Monte Carlo
+/// ([`crate::experiments::navigation`], ±10 %, currents up to 0.3 and 1.0 m/s) the mean NEES of
+/// position, attitude and velocity and the NIS of depth, accelerometer, compass, DVL and USBL
+/// fall inside their 95 % χ² bounds, and the moves study (±20 %, currents up to 1.4 m/s)
+/// settles on the estimate as on the truth (the tests hold both).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EkfTuning {
-    /// White linear acceleration the model does not explain, m/s² per √Hz.
+    /// White linear acceleration nothing in the model explains, m/s² per √Hz.
     pub linear_accel_noise: f64,
-    /// White angular acceleration the model does not explain, rad/s² per √Hz.
-    pub angular_accel_noise: f64,
-    /// Share of the model's predicted linear acceleration added to the process noise's σ: a
-    /// ±10 % model errs most when it predicts the most.
-    pub model_error_fraction: f64,
-    /// The same for the angular acceleration (larger: the gyro, not the model, should set ω).
-    pub angular_model_error_fraction: f64,
+    /// Fraction of each gross hydrodynamic force (drag, added-mass Coriolis and inertia) taken as
+    /// the σ of the model's error on it (the `process` module's equation).
+    pub hydrodynamic_error_fraction: f64,
+    /// Fraction of the commanded thrust taken as the σ of the thrust's error (the allocation's
+    /// and the thrusters' mismatch).
+    pub thrust_error_fraction: f64,
     /// White linear acceleration added while no DVL velocity has been fused for
     /// [`DVL_STALE_S`] (bottom lock lost, or no DVL fitted), m/s² per √Hz: the model alone then
-    /// carries the velocity, and its ±10 % error is no longer corrected every ping.
+    /// carries the velocity, and its error is no longer corrected every ping.
     pub model_only_accel_noise: f64,
-    /// Share of the acceleration change a tick's wrench change asks for (M⁻¹ Δτ) added to the
-    /// linear process noise's σ: the model's added mass is ±10 % wrong.
-    pub wrench_change_fraction: f64,
     /// Random walk of the current, m/s per √s.
     pub current_walk: f64,
+    /// Random walk of the current while the vehicle turns, as a fraction of |v̂_c| per √rad: the
+    /// model error the current absorbs is fixed in BODY and turns with the vehicle.
+    pub current_turn_fraction: f64,
     /// Random walk of the gyro bias, rad/s per √s.
     pub gyro_bias_walk: f64,
     /// Random walk of the accelerometer bias, m/s² per √s.
     pub accel_bias_walk: f64,
     /// σ of the model's acceleration in the accelerometer's prediction, m/s² (added to R):
-    /// this floor plus [`EkfTuning::accel_model_fraction`] of the predicted acceleration.
+    /// this floor plus [`EkfTuning::accel_model_fraction`] of the predicted acceleration. (Issue
+    /// #46 tried adding the process noise's gross σ, or a share of it: the accelerometer's NIS
+    /// fell below its bound at 1 m/s, and at a 10 % share one strong-current move lost its
+    /// attitude altogether, 2.5 m off — the current estimate absorbs that error, so the model's
+    /// acceleration at a hold errs far less than the forces it adds up.)
     pub accel_model_sigma: f64,
     /// Fraction of the predicted acceleration |v̇ + ω × v| taken as its σ (the model's error
     /// is largest when it is asked for the most).
@@ -57,8 +59,6 @@ pub struct EkfTuning {
     pub initial_heading_rad: f64,
     /// Initial σ of each linear velocity, m/s.
     pub initial_velocity_m_s: f64,
-    /// Initial σ of each body rate, rad/s.
-    pub initial_rate_rad_s: f64,
     /// Initial σ of each horizontal current component, m/s (the filter starts at zero current).
     pub initial_current_m_s: f64,
     /// Initial σ of the vertical current, m/s (currents are mostly horizontal).
@@ -69,12 +69,11 @@ impl Default for EkfTuning {
     fn default() -> Self {
         EkfTuning {
             linear_accel_noise: 5e-5,
-            angular_accel_noise: 0.04,
-            model_error_fraction: 0.005,
-            angular_model_error_fraction: 0.3,
-            wrench_change_fraction: 0.01,
+            hydrodynamic_error_fraction: 0.02,
+            thrust_error_fraction: 0.0,
             model_only_accel_noise: 0.02,
             current_walk: 0.002,
+            current_turn_fraction: 0.1,
             gyro_bias_walk: 1e-5,
             accel_bias_walk: 1e-5,
             accel_model_sigma: 0.002,
@@ -86,7 +85,6 @@ impl Default for EkfTuning {
             initial_tilt_rad: 0.005,
             initial_heading_rad: 0.01,
             initial_velocity_m_s: 0.005,
-            initial_rate_rad_s: 0.002,
             initial_current_m_s: 0.3,
             initial_vertical_current_m_s: 0.1,
         }
@@ -110,13 +108,16 @@ pub enum Fusion {
         /// Dimension.
         dof: usize,
     },
+    /// Used as an input, not a measurement (the gyro: ω̂ is its reading less the bias), and the
+    /// rest of its sample (the accelerometer) counted on its own stream.
+    Input,
     /// Not used (its sensor is not in the filter's suite, or S was singular).
     Ignored,
 }
 
-/// An innovation stream: one per sensor, the IMU's two parts apart (gyro and accelerometer are
-/// gated and counted separately, so a maneuver that makes the model's acceleration doubtful does
-/// not cost the gyro).
+/// An innovation stream: one per sensor, the IMU's two parts apart (the gyro is the filter's
+/// input, counted but with no innovation; the accelerometer is gated and counted on its own, so
+/// a maneuver that makes the model's acceleration doubtful does not cost the gyro).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Channel {
     /// Pressure depth (1).
@@ -170,6 +171,10 @@ impl Channel {
             Channel::Dvl => SensorKind::Dvl,
             Channel::Usbl => SensorKind::Usbl,
         }
+    }
+    /// True for the gyro, the filter's input (its samples are counted, it has no NIS).
+    pub fn is_input(self) -> bool {
+        self == Channel::Gyro
     }
     /// Position in [`Channel::ALL`].
     pub fn index(self) -> usize {

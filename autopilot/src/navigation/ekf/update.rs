@@ -7,7 +7,7 @@ use tether_plant::sensors::{Reading, Sample, wrap_pi};
 
 use super::{
     Channel, DVL_REENTRY_S, Ekf, Fusion, I_ACCEL_BIAS, I_ATTITUDE, I_CURRENT, I_GYRO_BIAS,
-    I_HEADING_BIAS, I_POSITION, I_RATE, I_VELOCITY, N, REJECTIONS_BEFORE_RESET, chi2_gate, skew,
+    I_HEADING_BIAS, I_POSITION, I_VELOCITY, N, REJECTIONS_BEFORE_RESET, chi2_gate, skew,
 };
 
 impl Ekf {
@@ -89,8 +89,8 @@ impl Ekf {
         }
     }
 
-    /// The IMU sample: the gyro (every sample), then the accelerometer (every
-    /// `accel_every`-th, only while quasi-static).
+    /// The IMU sample: the gyro sets ω̂ = ω_gyro − b̂_g (an input, counted as used), then the
+    /// accelerometer (every `accel_every`-th, only while quasi-static).
     fn fuse_imu(
         &mut self,
         gyro_rad_s: &Vector3<f64>,
@@ -99,21 +99,17 @@ impl Ekf {
         let Some(s) = self.suite.imu else {
             return Fusion::Ignored;
         };
-        let w = self.nu.fixed_rows::<3>(3).into_owned();
-        let mut h = SMatrix::<f64, 3, N>::zeros();
-        h.fixed_view_mut::<3, 3>(0, I_RATE)
-            .copy_from(&Matrix3::identity());
-        h.fixed_view_mut::<3, 3>(0, I_GYRO_BIAS)
-            .copy_from(&Matrix3::identity());
-        let r = gyro_rad_s - w - self.gyro_bias;
-        let sg = s.gyro_noise_rad_s.powi(2) + 1e-12;
-        let gyro = self.fuse(Channel::Gyro, &r, &h, &SVector::<f64, 3>::new(sg, sg, sg));
+        self.last_gyro = Some(*gyro_rad_s);
+        self.set_rate_from_gyro();
+        let st = &mut self.stats[Channel::Gyro.index()];
+        st.fused += 1;
+        st.dof = 3;
         self.accel_samples += 1;
         if !self
             .accel_samples
             .is_multiple_of(self.tuning.accel_every.max(1))
         {
-            return gyro;
+            return Fusion::Input;
         }
         let v = self.nu.fixed_rows::<3>(0).into_owned();
         let w = self.nu.fixed_rows::<3>(3).into_owned();
@@ -129,28 +125,41 @@ impl Ekf {
         if kinematic.norm() > self.tuning.accel_quasi_static_m_s2
             || w.norm() > self.tuning.accel_quasi_static_rad_s
         {
-            return gyro;
+            return Fusion::Input;
         }
         let f_hat = kinematic - g_b + self.accel_bias;
+        let jac = &self.model_jacobian;
         let mut h = SMatrix::<f64, 3, N>::zeros();
         h.fixed_view_mut::<3, 3>(0, I_ATTITUDE)
             .copy_from(&(-skew(&g_b)));
         // v̇ is the model's: it depends on v and on the current (an unconverged current
-        // shows as acceleration, not as tilt).
+        // shows as acceleration, not as tilt), and through ω = ω_gyro − b_g on the gyro bias.
         h.fixed_view_mut::<3, 3>(0, I_VELOCITY)
-            .copy_from(&(skew(&w) + self.dvdot_dv));
+            .copy_from(&(skew(&w) + jac.fixed_columns::<3>(3)));
         h.fixed_view_mut::<3, 3>(0, I_CURRENT)
-            .copy_from(&self.dvdot_dc);
-        h.fixed_view_mut::<3, 3>(0, I_RATE).copy_from(&(-skew(&v)));
+            .copy_from(&jac.fixed_columns::<3>(9));
+        h.fixed_view_mut::<3, 3>(0, I_GYRO_BIAS)
+            .copy_from(&(skew(&v) - jac.fixed_columns::<3>(6)));
         h.fixed_view_mut::<3, 3>(0, I_ACCEL_BIAS)
             .copy_from(&Matrix3::identity());
         let r = specific_force_m_s2 - f_hat;
-        let model_sigma =
+        let floor =
             self.tuning.accel_model_sigma + self.tuning.accel_model_fraction * kinematic.norm();
-        let sa = s.accel_noise_m_s2.powi(2) + model_sigma.powi(2);
+        let sa = s.accel_noise_m_s2.powi(2) + floor.powi(2);
+        let rd = SVector::<f64, 3>::new(sa, sa, sa);
         // The gyro's outcome stands for the sample; the accelerometer's is counted.
-        let _accel = self.fuse(Channel::Accel, &r, &h, &SVector::<f64, 3>::new(sa, sa, sa));
-        gyro
+        let _accel = self.fuse(Channel::Accel, &r, &h, &rd);
+        Fusion::Input
+    }
+
+    /// ω̂ = the last gyro sample − b̂_g (nothing before the first sample).
+    fn set_rate_from_gyro(&mut self) {
+        if let Some(g) = self.last_gyro {
+            let w = g - self.gyro_bias;
+            for i in 0..3 {
+                self.nu[3 + i] = w[i];
+            }
+        }
     }
 
     /// P Hᵀ over the columns of H that are not zero (a sample sees few states: one for the
@@ -301,11 +310,12 @@ impl Ekf {
     fn inject(&mut self, dx: &SVector<f64, N>) {
         self.p_ned += dx.fixed_rows::<3>(I_POSITION);
         self.q *= UnitQuaternion::from_scaled_axis(dx.fixed_rows::<3>(I_ATTITUDE).into_owned());
-        for i in 0..6 {
+        for i in 0..3 {
             self.nu[i] += dx[I_VELOCITY + i];
         }
         self.current_ned += dx.fixed_rows::<3>(I_CURRENT);
         self.gyro_bias += dx.fixed_rows::<3>(I_GYRO_BIAS);
+        self.set_rate_from_gyro();
         self.accel_bias += dx.fixed_rows::<3>(I_ACCEL_BIAS);
         self.heading_bias += dx[I_HEADING_BIAS];
     }

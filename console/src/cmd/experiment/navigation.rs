@@ -133,15 +133,19 @@ pub fn print_nav(r: &NavResult) {
     println!("  mean NIS per stream (its dimension when consistent):");
     for k in Channel::ALL {
         let (x, dof, b) = r.mean_nis[k.index()];
+        if k.is_input() {
+            println!(
+                "    {:8} the filter's input (ω̂ = gyro − b̂_g; no innovation): {} samples",
+                k.name(),
+                r.trials.iter().map(|t| t.nis[k.index()].1).sum::<u64>()
+            );
+            continue;
+        }
         if x.is_nan() {
             println!("    {:8} not fitted", k.name());
             continue;
         }
-        let note = if k == Channel::Gyro {
-            "(by design: the model's angular prediction is left loose, the gyro sets ω)"
-        } else {
-            verdict(x, b)
-        };
+        let note = verdict(x, b);
         println!(
             "    {:8} {x:6.2} of {dof}  [{:.2}, {:.2}]  {note}; rejected {}, resets {}",
             k.name(),
