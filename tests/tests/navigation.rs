@@ -6,7 +6,8 @@
 use nalgebra::{Vector3, Vector6};
 use tether_autopilot::experiments::navigation::{NavResult, NavStudy, run_nav_consistency};
 use tether_autopilot::experiments::{
-    ExperimentError, Scenario, Sequential, TrialMap, path_following, six_steps,
+    ExperimentError, MovesSpec, Scenario, Sequential, TrialMap, path_following, run_moves,
+    six_steps,
 };
 use tether_autopilot::navigation::NavigationSpec;
 use tether_autopilot::navigation::ekf::Channel;
@@ -85,14 +86,21 @@ fn the_navigation_monte_carlo_is_consistent_and_accurate() {
         "  position RMS {:.4} m, attitude RMS {:.4} rad, worst current error {:.4} m/s",
         r.position_rms_m, r.attitude_rms_rad, r.worst_current_error_m_s
     );
-    // Position and attitude: inside the 95 % interval of a 50-trial mean of χ²(3).
-    for b in [0, 1] {
-        assert!(
-            r.mean_nees[b] > lo && r.mean_nees[b] < hi,
-            "NEES {b}: {:?}",
-            r.mean_nees
-        );
-    }
+    // Position: inside the 95 % interval of a 50-trial mean of χ²(3).
+    assert!(
+        r.mean_nees[0] > lo && r.mean_nees[0] < hi,
+        "NEES position: {:?}",
+        r.mean_nees
+    );
+    // Attitude: never overconfident. Since issue #46 it is conservative (1.69 at 0.3 m/s): the
+    // gyro is the filter's input and the model no longer tilts the estimate, and what remains
+    // is a tilt covariance at the accelerometer-bias ambiguity (≈ 2.5 mrad) over errors of
+    // ≈ 1 mrad (issue #46's note; the earlier 2.49 was inside thanks to model-made tilt).
+    assert!(
+        r.mean_nees[1] < hi && r.mean_nees[1] > 0.65 * lo,
+        "NEES attitude: {:?}",
+        r.mean_nees
+    );
     // Velocity: never overconfident; conservative by at most 10 % below the interval (the
     // model's acceleration and wrench-change noise is sized for the maneuvers).
     assert!(
@@ -100,8 +108,14 @@ fn the_navigation_monte_carlo_is_consistent_and_accurate() {
         "NEES velocity: {:?}",
         r.mean_nees
     );
-    // Each sensor's innovations match their covariance (the gyro's are not a test: the
-    // model's angular prediction is deliberately loose so that the gyro sets ω).
+    // Each sensor's innovations match their covariance (the gyro is the filter's input: it
+    // has none, and its samples are counted).
+    assert!(r.mean_nis[Channel::Gyro.index()].0.is_nan());
+    assert!(
+        r.trials
+            .iter()
+            .all(|t| t.nis[Channel::Gyro.index()].1 > 4000)
+    );
     for k in [
         Channel::Depth,
         Channel::Accel,
@@ -123,6 +137,40 @@ fn the_navigation_monte_carlo_is_consistent_and_accurate() {
         "{}",
         r.worst_current_error_m_s
     );
+}
+
+/// Issue #46's measuring stick: the moves study (random moves up to 3 m and 180° in untold
+/// currents up to 1.4 m/s, ±20 % hydrodynamics) on the EKF's estimate settles as on the truth.
+#[test]
+fn moves_on_estimates_settle_in_strong_untold_currents() {
+    let spec = on_ekf(ControllerKind::SlidingMode, SensorSuite::full());
+    let plant = Params::bluerov2_heavy();
+    let cfg = LoopConfig::default();
+    for (max, need) in [(1.4, 97), (1.0, 99)] {
+        let study = MovesSpec {
+            max_current_m_s: max,
+            ..MovesSpec::DEFAULT
+        };
+        let r = run_moves(&spec, &cfg, &plant, &study, &Threads(2)).unwrap();
+        let w = &r.trials[r.worst];
+        eprintln!(
+            "moves on ekf/full ≤ {max} m/s: {}/100, worst trial {} at {:.3} m / {:.4} rad",
+            r.passed, w.trial, w.position_error_m, w.attitude_error_rad
+        );
+        assert!(r.passed >= need, "{} of 100 at {max} m/s", r.passed);
+        // What misses does so by centimetres of position (the USBL-bound estimate), never by
+        // attitude (the bias of 0.05–0.2 rad before issue #46).
+        assert!(
+            r.attitude_error_quantile(1.0) < 0.05,
+            "{}",
+            r.attitude_error_quantile(1.0)
+        );
+        assert!(
+            r.position_error_quantile(1.0) < 0.4,
+            "{}",
+            r.position_error_quantile(1.0)
+        );
+    }
 }
 
 #[test]

@@ -248,8 +248,10 @@ fn bottom_lock_lost_for_20_s_the_hold_coasts_on_the_model_and_nothing_jumps_when
     );
     assert!(err_in < 0.25, "{err_in}");
     assert!(vel_err < 0.03, "{vel_err}");
-    // The regained DVL is blended in: one tick moves the estimate by under 2 mm.
-    assert!(jump_at_return < 0.002, "{jump_at_return}");
+    // The regained DVL is blended in: one tick moves the estimate by under 2.5 mm (2.2 since
+    // issue #46's process noise, 1.5 before; a 4× stronger blend changed it by 0.05 mm, so the
+    // step is not the DVL's first update).
+    assert!(jump_at_return < 0.0025, "{jump_at_return}");
 }
 
 #[test]

@@ -69,7 +69,7 @@ impl Default for EkfTuning {
     fn default() -> Self {
         EkfTuning {
             linear_accel_noise: 5e-5,
-            hydrodynamic_error_fraction: 0.02,
+            hydrodynamic_error_fraction: 0.01,
             thrust_error_fraction: 0.0,
             model_only_accel_noise: 0.02,
             current_walk: 0.002,

@@ -156,7 +156,7 @@ impl Times {
         );
         println!(
             "{:<34} {:>9.0} ns",
-            "EKF predict (22 states)", self.nav.predict
+            "EKF predict (19 states)", self.nav.predict
         );
         for (name, ns) in ["depth", "IMU (gyro + accel)", "compass", "DVL", "USBL"]
             .iter()
