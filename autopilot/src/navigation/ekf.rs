@@ -123,6 +123,8 @@ pub struct Ekf {
     heading_bias: f64,
     /// σ of the hard-iron heading error, rad (from the suite, once).
     heading_bias_sigma: f64,
+    /// The gyro's white-noise density squared, rad²/s (from the suite, once).
+    gyro_density_sq: f64,
     cov: Covariance,
     nu_dot: Vector6<f64>,
     /// ∂v̇/∂[δθ, v, ω, v_c] of the model, and the predicts done (for its refresh).
@@ -167,6 +169,7 @@ impl Ekf {
         d[I_ATTITUDE + 1] = sq(t.initial_tilt_rad);
         d[I_ATTITUDE + 2] = sq(t.initial_heading_rad);
         let hb = heading_bias_sigma(&suite);
+        let gd = process::gyro_density_sq(&suite);
         d[I_HEADING_BIAS] = sq(hb.max(1e-5));
         Ekf {
             gravity_m_s2: model.gravity_m_s2(),
@@ -184,6 +187,7 @@ impl Ekf {
             accel_bias: Vector3::zeros(),
             heading_bias: 0.0,
             heading_bias_sigma: hb,
+            gyro_density_sq: gd,
             cov: Covariance::from_diagonal(&d),
             nu_dot: Vector6::zeros(),
             model_jacobian: LinearJacobian::zeros(),
@@ -387,12 +391,12 @@ impl Ekf {
             .sigma(&self.tuning);
         let q = process::noise(
             &self.tuning,
-            &self.suite,
             &process::NoiseInputs {
                 model_sigma: &model_sigma,
                 rate: &w,
                 current_speed_m_s: self.current_ned.norm(),
                 heading_bias_sigma: self.heading_bias_sigma,
+                gyro_density_sq: self.gyro_density_sq,
                 model_only: self.dead_reckoning_on_model(),
             },
         );
@@ -468,10 +472,6 @@ impl Ekf {
     /// b̂_g, rad/s.
     pub fn gyro_bias(&self) -> &Vector3<f64> {
         &self.gyro_bias
-    }
-    /// b̂_a, m/s².
-    pub fn accel_bias(&self) -> &Vector3<f64> {
-        &self.accel_bias
     }
     /// The error-state covariance P (order: see the `I_*` indices).
     pub fn covariance(&self) -> &Covariance {

@@ -100,12 +100,22 @@ pub(super) struct NoiseInputs<'a> {
     pub current_speed_m_s: f64,
     /// σ of the hard-iron heading error, rad.
     pub heading_bias_sigma: f64,
+    /// The gyro's white-noise density squared, rad²/s ([`gyro_density_sq`]).
+    pub gyro_density_sq: f64,
     /// The velocity rests on the model alone (no DVL lately).
     pub model_only: bool,
 }
 
+/// The gyro's white noise turns the attitude: σ per sample at its rate is a density σ/√rate,
+/// rad/s per √Hz; its square (1e-8 with no IMU).
+pub(super) fn gyro_density_sq(suite: &SensorSuite) -> f64 {
+    suite
+        .imu
+        .map_or(1e-8, |s| s.gyro_noise_rad_s.powi(2) / s.rate_hz.max(1.0))
+}
+
 /// The diagonal of Q (variance per second of each error state, in the `I_*` order).
-pub(super) fn noise(tuning: &EkfTuning, suite: &SensorSuite, x: &NoiseInputs) -> [f64; N] {
+pub(super) fn noise(tuning: &EkfTuning, x: &NoiseInputs) -> [f64; N] {
     let t = tuning;
     let mut q = [0.0; N];
     let model_only = if x.model_only {
@@ -113,14 +123,10 @@ pub(super) fn noise(tuning: &EkfTuning, suite: &SensorSuite, x: &NoiseInputs) ->
     } else {
         0.0
     };
-    // The gyro's white noise turns the attitude: σ per sample at its rate is a density σ/√rate.
-    let gyro_density_sq = suite
-        .imu
-        .map_or(1e-8, |s| s.gyro_noise_rad_s.powi(2) / s.rate_hz.max(1.0));
     let turn_rad_s = x.rate.norm();
     for i in 0..3 {
         q[I_POSITION + i] = 1e-8;
-        q[I_ATTITUDE + i] = gyro_density_sq + 1e-10;
+        q[I_ATTITUDE + i] = x.gyro_density_sq + 1e-10;
         q[I_VELOCITY + i] = (t.linear_accel_noise + model_only + x.model_sigma[i]).powi(2);
         // The model error the current estimate absorbs is fixed in BODY: as the vehicle turns
         // by dψ it moves in NED by up to |v_c| f dψ.
