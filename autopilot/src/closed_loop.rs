@@ -127,6 +127,44 @@ impl ClosedLoop {
         cfg: &LoopConfig,
         current_estimate_ned_m_s: Vector3<f64>,
     ) -> Result<ClosedLoop, LoopError> {
+        let mut lp =
+            Self::without_navigation(plant, env, state, spec, cfg, current_estimate_ned_m_s)?;
+        if spec.navigation.is_ekf() {
+            lp.navigate(&spec.navigation, &spec.model, spec.navigation.seed);
+        }
+        Ok(lp)
+    }
+
+    /// [`ClosedLoop::new`] flying on (a copy of) `navigator` instead of a new, freshly aligned
+    /// one: the loops of a study that start from one pose in one water with one seed would
+    /// each align the same filter the same way (the six Monte Carlo steps: a third of their
+    /// filter ticks), so the first loop's navigator serves them all. `navigator` must be one
+    /// built for this start (`spec.navigation`, `state`, `env`); a truth-fed `spec` ignores it.
+    pub fn with_navigator(
+        plant: Params,
+        env: Environment,
+        state: State,
+        spec: &ControllerSpec,
+        cfg: &LoopConfig,
+        current_estimate_ned_m_s: Vector3<f64>,
+        navigator: &Navigator,
+    ) -> Result<ClosedLoop, LoopError> {
+        let mut lp =
+            Self::without_navigation(plant, env, state, spec, cfg, current_estimate_ned_m_s)?;
+        if spec.navigation.is_ekf() {
+            lp.navigator = Some(Box::new(navigator.clone()));
+        }
+        Ok(lp)
+    }
+
+    fn without_navigation(
+        plant: Params,
+        env: Environment,
+        state: State,
+        spec: &ControllerSpec,
+        cfg: &LoopConfig,
+        current_estimate_ned_m_s: Vector3<f64>,
+    ) -> Result<ClosedLoop, LoopError> {
         let substeps = cfg.substeps()?;
         let allocator = Allocator::new(&spec.model, cfg.allocation);
         let last = allocator.allocate(&Vector6::zeros());
@@ -134,7 +172,7 @@ impl ClosedLoop {
         if let Some(t) = &cfg.tether {
             sim.set_tether(Some(t.lay(&state, &env)?));
         }
-        let mut lp = ClosedLoop {
+        Ok(ClosedLoop {
             eta: state.eta(),
             same_thrusters: allocator.actuates_like(sim.params()),
             sim,
@@ -147,11 +185,7 @@ impl ClosedLoop {
             last,
             navigator: None,
             solver_fallbacks: 0,
-        };
-        if spec.navigation.is_ekf() {
-            lp.navigate(&spec.navigation, &spec.model, spec.navigation.seed);
-        }
-        Ok(lp)
+        })
     }
 
     /// Draws the instruments' noise and the filter's initial error again from `seed` (a Monte

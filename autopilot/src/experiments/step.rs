@@ -8,6 +8,7 @@ use super::{ExperimentError, Flow, Scenario, TickView, thesis_eta0, thesis_step_
 use crate::closed_loop::{ClosedLoop, LoopConfig};
 use crate::controller_spec::ControllerSpec;
 use crate::metrics::{SETTLING_BAND, StepMetrics, step_metrics};
+use crate::navigation::Navigator;
 use crate::reference::{GoalRamp, HoldMask, Reference};
 
 /// One step response.
@@ -90,6 +91,21 @@ pub fn step_response_observed(
     trace: bool,
     observer: &mut dyn FnMut(&TickView<'_>) -> Flow,
 ) -> Result<StepRun, ExperimentError> {
+    step_run(spec, cfg, scenario, goal_spec, trace, &mut None, observer)
+}
+
+/// [`step_response_observed`] flying on a copy of `aligned` when it holds a navigator (one
+/// aligned for this scenario's start), and leaving the new loop's freshly aligned one there when
+/// it holds none (truth-fed loops: nothing either way).
+fn step_run(
+    spec: &ControllerSpec,
+    cfg: &LoopConfig,
+    scenario: &Scenario,
+    goal_spec: &StepGoal,
+    trace: bool,
+    aligned: &mut Option<Navigator>,
+    observer: &mut dyn FnMut(&TickView<'_>) -> Flow,
+) -> Result<StepRun, ExperimentError> {
     let StepGoal {
         eta0,
         dof,
@@ -103,14 +119,29 @@ pub fn step_response_observed(
     let ramp = ramp.map(|[v, w]| GoalRamp::new(eta0, &goal, 0.0, v, w));
     let reference_at = |t_s: f64| ramp.as_ref().map_or(Reference::hold(goal), |r| r.at(t_s));
     let mut reference = reference_at(0.0);
-    let mut lp = ClosedLoop::new(
-        scenario.plant.clone(),
-        scenario.env,
-        State::at_rest(eta0),
-        spec,
-        cfg,
-        scenario.current_estimate_ned_m_s,
-    )?;
+    let mut lp = match aligned {
+        Some(nav) => ClosedLoop::with_navigator(
+            scenario.plant.clone(),
+            scenario.env,
+            State::at_rest(eta0),
+            spec,
+            cfg,
+            scenario.current_estimate_ned_m_s,
+            nav,
+        )?,
+        None => {
+            let lp = ClosedLoop::new(
+                scenario.plant.clone(),
+                scenario.env,
+                State::at_rest(eta0),
+                spec,
+                cfg,
+                scenario.current_estimate_ned_m_s,
+            )?;
+            *aligned = lp.navigator().cloned();
+            lp
+        }
+    };
     let ticks = (seconds * cfg.controller_rate_hz).round() as usize;
     let mut times = Vec::with_capacity(ticks + 1);
     let mut values = Vec::with_capacity(ticks + 1);
@@ -167,7 +198,9 @@ pub fn step_response_observed(
     })
 }
 
-/// The six thesis step responses (one DoF at a time, 1 m / 0.5 rad from 6.12).
+/// The six thesis step responses (one DoF at a time, 1 m / 0.5 rad from 6.12). On estimates the
+/// six start from one pose in one water with one seed: the filter is aligned once and each
+/// loop flies on a copy (bit for bit what six alignments give).
 pub fn six_steps(
     spec: &ControllerSpec,
     cfg: &LoopConfig,
@@ -175,9 +208,15 @@ pub fn six_steps(
     seconds: f64,
     trace: bool,
 ) -> Result<Vec<StepRun>, ExperimentError> {
+    let mut aligned = None;
     Dof::ALL
         .iter()
-        .map(|&d| step_response(spec, cfg, scenario, &StepGoal::thesis(d, seconds), trace))
+        .map(|&d| {
+            let goal = StepGoal::thesis(d, seconds);
+            step_run(spec, cfg, scenario, &goal, trace, &mut aligned, &mut |_| {
+                Flow::Continue
+            })
+        })
         .collect()
 }
 

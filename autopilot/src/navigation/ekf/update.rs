@@ -162,41 +162,17 @@ impl Ekf {
         }
     }
 
-    /// P Hᵀ over the columns of H that are not zero (a sample sees few states: one for the
-    /// depth, six for the gyro), and S = H P Hᵀ + R from it.
+    /// P Hᵀ and S = H P Hᵀ + R, as dense fixed-size products: at 19 states nalgebra's
+    /// vectorised 19 × 19 · 19 × M is cheaper than the loop over H's non-zero columns it
+    /// replaced (issue #46: that loop was 16 % of an estimate-fed Monte Carlo's time).
     fn innovation_covariance<const M: usize>(
         &self,
         h: &SMatrix<f64, M, N>,
         r_diag: &SVector<f64, M>,
     ) -> (SMatrix<f64, N, M>, SMatrix<f64, M, M>) {
-        let mut cols = [0usize; N];
-        let mut n = 0;
-        for c in 0..N {
-            if (0..M).any(|i| h[(i, c)] != 0.0) {
-                cols[n] = c;
-                n += 1;
-            }
-        }
-        let cols = &cols[..n];
-        let mut ph = SMatrix::<f64, N, M>::zeros();
+        let ph = &self.cov * h.transpose();
+        let mut s = h * &ph;
         for i in 0..M {
-            for row in 0..N {
-                let mut acc = 0.0;
-                for &c in cols {
-                    acc += self.cov[(row, c)] * h[(i, c)];
-                }
-                ph[(row, i)] = acc;
-            }
-        }
-        let mut s = SMatrix::<f64, M, M>::zeros();
-        for i in 0..M {
-            for j in 0..M {
-                let mut acc = 0.0;
-                for &c in cols {
-                    acc += h[(i, c)] * ph[(c, j)];
-                }
-                s[(i, j)] = acc;
-            }
             s[(i, i)] += r_diag[i];
         }
         (ph, s)
