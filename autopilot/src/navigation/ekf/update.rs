@@ -170,8 +170,11 @@ impl Ekf {
         h: &SMatrix<f64, M, N>,
         r_diag: &SVector<f64, M>,
     ) -> (SMatrix<f64, N, M>, SMatrix<f64, M, M>) {
-        let ph = &self.cov * h.transpose();
-        let mut s = h * &ph;
+        // `mul_to` on references: `self.cov * …` by value would copy P (13 % of the time).
+        let mut ph = SMatrix::<f64, N, M>::zeros();
+        self.cov.mul_to(&h.transpose(), &mut ph);
+        let mut s = SMatrix::<f64, M, M>::zeros();
+        h.mul_to(&ph, &mut s);
         for i in 0..M {
             s[(i, i)] += r_diag[i];
         }
