@@ -205,6 +205,7 @@ pub fn frame_of(
         current_ned_m_s: [c.x, c.y, c.z],
         link_rtt_s: None,
         link_lost: None,
+        samples_dropped: None,
         integral_body: Some(view.internals.integral.into()),
         tau_feedforward: Some(view.internals.feedforward.into()),
         tau_feedback: Some(view.internals.feedback.into()),
@@ -237,8 +238,8 @@ pub fn frame_of(
 pub fn nav_frame(
     ekf: &tether_autopilot::navigation::Ekf,
     state: &tether_plant::State,
-    age_s: [Option<f64>; 5],
-    delivered: &[Option<tether_plant::sensors::Sample>; 5],
+    age_s: tether_plant::sensors::PerSensor<Option<f64>>,
+    delivered: &tether_plant::sensors::PerSensor<Option<tether_plant::sensors::Sample>>,
 ) -> NavFrame {
     use tether_autopilot::navigation::ekf::{I_ATTITUDE, I_POSITION};
     use tether_plant::sensors::Reading;
@@ -265,7 +266,7 @@ pub fn nav_frame(
         }),
         ..NavFrame::default()
     };
-    for s in delivered.iter().flatten() {
+    for s in delivered.iter().filter_map(|(_, s)| s.as_ref()) {
         match s.reading {
             Reading::Depth { depth_m } => f.depth_m = Some(depth_m),
             Reading::Compass { heading_rad } => f.heading_rad = Some(heading_rad),

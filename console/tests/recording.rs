@@ -660,3 +660,121 @@ fn a_recording_on_estimates_carries_the_filter_beside_the_truth() {
             .all(|s| s.get("estimate").is_none())
     );
 }
+
+/// Issue #46: a console that stops draining its sensor queue (a stalled consumer on the
+/// real-time simulator, its queue cut to 16) sees the drops per instrument in the link's
+/// health, warns once per instrument whose drop goes on, and records both; rerun-sdk reads
+/// them back.
+#[test]
+fn a_stalled_sensor_queue_is_seen_in_link_health_an_event_and_the_recording() {
+    use tether_autopilot::navigation::NavigationSpec;
+    use tether_autopilot::{ControllerKind, ControllerSpec, LoopConfig};
+    use tether_console::pilot::input::Mapping;
+    use tether_console::pilot::session::{attach_navigation, build_core, sensors_for};
+    use tether_plant::sensors::{SensorKind, SensorSuite};
+    use tether_plant::{Params, State};
+    use tether_recordings::{EventKind, Level};
+    use tether_transport::{EmbeddedSim, Link, SimConfig};
+
+    let eta0 = nalgebra::Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.3);
+    let model = Params::bluerov2_heavy();
+    let nav = NavigationSpec::ekf(SensorSuite::full()).unwrap();
+    let mut sensors = sensors_for(&nav);
+    sensors.as_mut().unwrap().queue = 16;
+    let mut link = EmbeddedSim::realtime(&SimConfig {
+        sensors,
+        ..SimConfig::new(model.clone(), State::at_rest(&eta0))
+    })
+    .unwrap();
+    let mut core = build_core(
+        &model,
+        &ControllerSpec::thesis(ControllerKind::SlidingMode),
+        &LoopConfig::default(),
+        Mapping::default(),
+        "sim".into(),
+        link.capabilities(),
+    )
+    .unwrap();
+    attach_navigation(&mut core, &nav, &model, &eta0, "sim", link.capabilities()).unwrap();
+    let d = temp_dir("stalled-sensors");
+    let rrd = d.join("stalled.rrd");
+    let mut rec = tether_recordings::Recorder::start(
+        &[tether_recordings::SinkSpec::Rrd(rrd.clone())],
+        "stalled sensor queue",
+        &model,
+        tether_recordings::recorder::SeriesMode::Rows,
+    )
+    .unwrap();
+    // 2.6 s: telemetry taken and the core ticking, the samples never drained.
+    let mut events = Vec::new();
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_millis(2600) {
+        if let Some(t) = link.recv(Duration::from_millis(20)).unwrap() {
+            core.on_telemetry(t, t.t_s);
+            // The command is not sent: the vehicle stays disarmed at rest.
+            let _command = core.tick(t.t_s);
+            core.set_link_health(link.health());
+            if let Some(f) = core.frame() {
+                rec.log_frame(&f).unwrap();
+            }
+            for e in core.drain_events() {
+                rec.log_event(&e).unwrap();
+                events.push(e);
+            }
+        }
+    }
+    let frame = core.frame().unwrap();
+    rec.finish().unwrap();
+    let h = link.health().unwrap();
+    drop(link);
+    // LinkHealth: ≥ 2.4 s of the IMU at 100 Hz less the 16 the queue held, per instrument.
+    let imu = h.samples_dropped[SensorKind::Imu];
+    assert!(imu >= 200, "{h:?}");
+    assert!(h.samples_dropped[SensorKind::Depth] >= 30, "{h:?}");
+    assert_eq!(frame.samples_dropped.map(|d| d.imu > 0), Some(true));
+    // One warning per instrument whose drop went on (the IMU's, the depth's at least), none
+    // twice: typed, with the instrument as a field.
+    let warned: Vec<SensorKind> = events
+        .iter()
+        .filter_map(|e| match e.kind {
+            EventKind::SamplesDropped(k) => {
+                assert_eq!(e.level, Level::Warn);
+                Some(k)
+            }
+            _ => None,
+        })
+        .collect();
+    assert!(warned.contains(&SensorKind::Imu) && warned.contains(&SensorKind::Depth));
+    let mut unique = warned.clone();
+    unique.dedup();
+    assert_eq!(unique.len(), warned.len(), "{warned:?}");
+    // The recording, read by rerun-sdk: the IMU's drop count rises to the frame's, and the
+    // events carry their kind and instrument.
+    let py = python_read(
+        &rrd,
+        &["/link/samples_dropped#1", "/link/samples_dropped#0"],
+    );
+    let last_imu = py["final"]["/link/samples_dropped#1"].as_f64().unwrap();
+    assert_eq!(last_imu, frame.samples_dropped.unwrap().imu as f64, "{py}");
+    assert!(
+        py["final"]["/link/samples_dropped#0"].as_f64().unwrap() >= 30.0,
+        "{py}"
+    );
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/rrd_check.py");
+    let out = Command::new(venv_bin("python"))
+        .arg(script)
+        .arg(&rrd)
+        .arg("--events")
+        .output()
+        .unwrap();
+    let ev = ok_json(&out);
+    let recorded: Vec<&Value> = ev["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["kind"] == "samples-dropped")
+        .collect();
+    assert_eq!(recorded.len(), warned.len(), "{ev}");
+    assert!(recorded.iter().any(|e| e["sensor"] == "imu"), "{ev}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

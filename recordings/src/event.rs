@@ -158,6 +158,8 @@ pub enum EventKind {
     SensorLost(SensorKind),
     /// An instrument delivers again.
     SensorBack(SensorKind),
+    /// The console's queue keeps dropping an instrument's samples (it is not draining them).
+    SamplesDropped(SensorKind),
     /// The navigation estimate lost the position with no mode needing it.
     PositionLost,
     /// The navigation estimate has the position again.
@@ -191,6 +193,7 @@ impl EventKind {
             EventKind::HoldCaptured(_) => "hold-captured",
             EventKind::SensorLost(_) => "sensor-lost",
             EventKind::SensorBack(_) => "sensor-back",
+            EventKind::SamplesDropped(_) => "samples-dropped",
             EventKind::PositionLost => "position-lost",
             EventKind::PositionBack => "position-back",
             EventKind::LinkBack => "link-back",
@@ -240,7 +243,7 @@ impl EventKind {
                 f.failsafe = Some(failsafe.name().to_owned());
             }
             EventKind::HoldCaptured(h) => f.hold = Some(h.name().to_owned()),
-            EventKind::SensorLost(s) | EventKind::SensorBack(s) => {
+            EventKind::SensorLost(s) | EventKind::SensorBack(s) | EventKind::SamplesDropped(s) => {
                 f.sensor = Some(s.name().to_owned());
             }
             _ => {}
@@ -295,6 +298,7 @@ impl EventKind {
             }
             "sensor-lost" => EventKind::SensorLost(sensor.ok_or_else(|| need("sensor"))?),
             "sensor-back" => EventKind::SensorBack(sensor.ok_or_else(|| need("sensor"))?),
+            "samples-dropped" => EventKind::SamplesDropped(sensor.ok_or_else(|| need("sensor"))?),
             "position-lost" => EventKind::PositionLost,
             "position-back" => EventKind::PositionBack,
             "link-back" => EventKind::LinkBack,
@@ -472,6 +476,7 @@ mod tests {
         v.extend(HoldTarget::ALL.map(EventKind::HoldCaptured));
         v.extend(SensorKind::ALL.map(EventKind::SensorLost));
         v.extend(SensorKind::ALL.map(EventKind::SensorBack));
+        v.extend(SensorKind::ALL.map(EventKind::SamplesDropped));
         v
     }
 

@@ -37,6 +37,8 @@ pub struct Frame {
     pub link_rtt_s: Option<f64>,
     /// A remote link's telemetry lost so far (sequence gaps).
     pub link_lost: Option<u64>,
+    /// Sensor samples the console's queue dropped so far, per instrument (None: no queue).
+    pub samples_dropped: Option<tether_plant::sensors::PerSensor<u64>>,
     /// The controller's disturbance estimate d̂ (BODY, N, N·m), if it keeps one
     /// (model-based-dob).
     pub disturbance_body: Option<[f64; 6]>,
@@ -127,7 +129,7 @@ pub struct NavFrame {
     pub nees: [f64; 3],
     /// Age of each instrument's newest sample (depth, IMU, compass, DVL, USBL), s; None: not
     /// fitted or nothing yet.
-    pub age_s: [Option<f64>; 5],
+    pub age_s: tether_plant::sensors::PerSensor<Option<f64>>,
     /// The depth reading delivered at this tick, m.
     pub depth_m: Option<f64>,
     /// The compass heading delivered at this tick, rad.

@@ -4,6 +4,8 @@
 //! its eight thrust arrows, the goal, a decimated trail and the current live under it. Time series
 //! are one scalar entity each so the viewer plots and names them individually.
 
+use tether_plant::sensors::SensorKind;
+
 /// Rerun application id of every tether recording.
 pub const APP_ID: &str = "tether";
 
@@ -55,6 +57,19 @@ pub const SATURATION: &str = "saturation/thrusters";
 pub const LINK_RTT: &str = "link/rtt_ms";
 /// A remote link's telemetry lost so far (sequence gaps).
 pub const LINK_LOST: &str = "link/lost";
+/// Sensor samples the console's queue dropped, per instrument (`…/depth` … `…/usbl`).
+pub const LINK_SAMPLES_DROPPED: &str = "link/samples_dropped";
+/// The instruments' names in [`SensorKind::ALL`] order (the series under
+/// [`LINK_SAMPLES_DROPPED`]).
+pub const SENSOR_NAMES: [&str; SensorKind::ALL.len()] = {
+    let mut n = [""; SensorKind::ALL.len()];
+    let mut i = 0;
+    while i < SensorKind::ALL.len() {
+        n[i] = SensorKind::ALL[i].name();
+        i += 1;
+    }
+    n
+};
 
 /// Hull size (length, beam, height), m.
 pub const HULL_SIZE_M: [f32; 3] = [0.457, 0.575, 0.254];
@@ -70,14 +85,17 @@ pub const TAU_NAMES: [&str; 6] = ["X", "Y", "Z", "K", "M", "N"];
 /// Thruster names used under `thrust/` and `pwm/`.
 pub const THRUSTER_NAMES: [&str; 8] = ["T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8"];
 
-/// Each instrument's sample age, s (depth, IMU, compass, DVL, USBL).
-pub const NAV_AGE: [&str; 5] = [
-    "navigation/age/depth",
-    "navigation/age/imu",
-    "navigation/age/compass",
-    "navigation/age/dvl",
-    "navigation/age/usbl",
-];
+/// Where an instrument's sample age is logged, s (a kind added to `SensorKind` is a compile
+/// error here).
+pub const fn nav_age(kind: SensorKind) -> &'static str {
+    match kind {
+        SensorKind::Depth => "navigation/age/depth",
+        SensorKind::Imu => "navigation/age/imu",
+        SensorKind::Compass => "navigation/age/compass",
+        SensorKind::Dvl => "navigation/age/dvl",
+        SensorKind::Usbl => "navigation/age/usbl",
+    }
+}
 /// The depth readings, m.
 pub const NAV_SAMPLE_DEPTH: &str = "navigation/sample/depth";
 /// The compass readings, rad.

@@ -6,12 +6,13 @@
 //! added here is logged, named and reviewed without another list to keep in step.
 
 use tether_plant::kinematics::wrap_angle;
+use tether_plant::sensors::SensorKind;
 
 use crate::frame::Frame;
 use crate::layout::{
-    DOF_NAMES, INTERNALS_EVERY_TICKS, LINK_LOST, LINK_RTT, NAV_AGE, NAV_SAMPLE_DEPTH,
-    NAV_SAMPLE_HEADING, NIS_NAMES, NU_NAMES, SATURATION, SATURATION_MASK, TAU_NAMES,
-    TETHER_TENSION, THRUSTER_NAMES,
+    DOF_NAMES, INTERNALS_EVERY_TICKS, LINK_LOST, LINK_RTT, LINK_SAMPLES_DROPPED, NAV_SAMPLE_DEPTH,
+    NAV_SAMPLE_HEADING, NIS_NAMES, NU_NAMES, SATURATION, SATURATION_MASK, SENSOR_NAMES, TAU_NAMES,
+    TETHER_TENSION, THRUSTER_NAMES, nav_age,
 };
 
 /// The most series in one group (the eight thrusters).
@@ -126,13 +127,13 @@ fn single(x: Option<f64>) -> Option<GroupValues> {
 }
 
 macro_rules! age {
-    ($i:expr) => {
+    ($kind:expr) => {
         SeriesGroup {
-            entity: NAV_AGE[$i],
-            prefix: NAV_AGE[$i],
+            entity: nav_age($kind),
+            prefix: nav_age($kind),
             names: &[],
             legend: Legend::Single("sample age (s)"),
-            values: |f| single(f.navigation.as_ref()?.age_s[$i]),
+            values: |f| single(f.navigation.as_ref()?.age_s[$kind]),
         }
     };
 }
@@ -145,7 +146,7 @@ macro_rules! age {
 /// against the truth, its 1σ, its current and NEES 6 + 6 + 6 + 3 + 3, each instrument's sample
 /// age 5, the depth, compass, DVL and USBL readings when one arrives 1 + 1 + 3 + 3, and the
 /// mean NIS of the six streams 6 (at 10 Hz) (only when the autopilot flies on estimates).
-pub const SERIES_GROUPS: [SeriesGroup; 43] = [
+pub const SERIES_GROUPS: [SeriesGroup; 44] = [
     SeriesGroup {
         entity: "pose/position",
         prefix: "pose",
@@ -345,11 +346,11 @@ pub const SERIES_GROUPS: [SeriesGroup; 43] = [
         legend: Legend::Names,
         values: |f| Some(put(f.navigation.as_ref()?.nees)),
     },
-    age!(0),
-    age!(1),
-    age!(2),
-    age!(3),
-    age!(4),
+    age!(SensorKind::Depth),
+    age!(SensorKind::Imu),
+    age!(SensorKind::Compass),
+    age!(SensorKind::Dvl),
+    age!(SensorKind::Usbl),
     SeriesGroup {
         entity: NAV_SAMPLE_DEPTH,
         prefix: NAV_SAMPLE_DEPTH,
@@ -419,6 +420,16 @@ pub const SERIES_GROUPS: [SeriesGroup; 43] = [
         names: &[],
         legend: Legend::Single("battery charge (%)"),
         values: |f| single(f.battery.map(|b| b.charge_pct).filter(|x| x.is_finite())),
+    },
+    SeriesGroup {
+        entity: LINK_SAMPLES_DROPPED,
+        prefix: LINK_SAMPLES_DROPPED,
+        names: &SENSOR_NAMES,
+        legend: Legend::Names,
+        values: |f| {
+            let d = f.samples_dropped?;
+            Some(put(SensorKind::ALL.map(|k| d[k] as f64)))
+        },
     },
 ];
 

@@ -23,7 +23,7 @@ pub mod zenoh;
 
 pub use self::zenoh::{ServeConfig, VehicleInfo, ZenohLink, ZenohOptions};
 pub use address::{Address, AddressError};
-pub use embedded::{EmbeddedSim, OBSERVE_PERIOD_S, Observer, SensorSetup, SimConfig};
+pub use embedded::{EmbeddedSim, OBSERVE_PERIOD_S, Observer, SAMPLE_QUEUE, SensorSetup, SimConfig};
 pub use link::{
     Battery, CameraMount, CancelToken, Capabilities, Command, Heard, HeardHeartbeat, Link,
     LinkClock, LinkError, LinkHealth, LinkNotice, Setpoint, SimControl, StopReason, Telemetry,

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::Duration;
 
 use nalgebra::{Vector3, Vector6};
-use tether_plant::sensors::{Sample, SensorKind};
+use tether_plant::sensors::{PerSensor, Sample, SensorKind};
 use tether_plant::{Eta, SimError, Vector8};
 
 /// What a command asks the thrusters for.
@@ -290,10 +290,10 @@ impl Capabilities {
     };
 }
 
-/// What a remote link measures of itself: shown in the console and recorded.
+/// What a link measures of itself: shown in the console and recorded.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct LinkHealth {
-    /// Telemetry messages received.
+    /// Telemetry messages received (0 on the embedded simulator: no wire).
     pub received: u64,
     /// Telemetry messages lost (sequence gaps).
     pub lost: u64,
@@ -301,6 +301,20 @@ pub struct LinkHealth {
     pub malformed: u64,
     /// The last command → its echo in telemetry, s.
     pub last_rtt_s: Option<f64>,
+    /// Sensor samples dropped per instrument because the console's queue was full (the
+    /// real-time simulator's queue, the Zenoh inbox): the console fell behind draining them.
+    pub samples_dropped: PerSensor<u64>,
+}
+
+impl LinkHealth {
+    /// Telemetry was received over a wire (a remote link, not the embedded simulator).
+    pub fn has_wire(&self) -> bool {
+        self.received > 0
+    }
+    /// Sensor samples dropped, all instruments.
+    pub fn samples_dropped_total(&self) -> u64 {
+        self.samples_dropped.iter().map(|(_, n)| n).sum()
+    }
 }
 
 /// What a MAVLink ground station heard on its link while it waited for a vehicle: how many
@@ -516,7 +530,8 @@ pub trait Link: Send {
     /// came. A lock-step link gives the initial state on the first call and advances the vehicle
     /// one period on every later call, ignoring `timeout`.
     fn recv(&mut self, timeout: Duration) -> Result<Option<Telemetry>, LinkError>;
-    /// Loss and round trip of a remote link (None for the embedded simulator).
+    /// Loss and round trip of a remote link, and the sensor samples its queue dropped (None for
+    /// the embedded simulator without sensors, or lock-step: it has no queue).
     fn health(&self) -> Option<LinkHealth> {
         None
     }

@@ -9,7 +9,7 @@ use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use tether_plant::sensors::{Sample, SensorBank, SensorKind, SensorSuite};
+use tether_plant::sensors::{PerSensor, Sample, SensorBank, SensorKind, SensorSuite};
 use tether_plant::{Environment, Params, State};
 
 pub use ekf::{Ekf, EkfTuning, Fusion, InnovationStats, Nees};
@@ -152,7 +152,7 @@ pub struct Navigator {
     bank: SensorBank,
     ekf: Ekf,
     /// The newest sample of each instrument delivered at the last tick.
-    delivered: [Option<Sample>; 5],
+    delivered: PerSensor<Option<Sample>>,
 }
 
 impl Navigator {
@@ -201,7 +201,7 @@ impl Navigator {
         Navigator {
             bank,
             ekf: Ekf::new(model.clone(), spec.suite.clone(), spec.tuning, &guess, t_s),
-            delivered: [None; 5],
+            delivered: PerSensor::default(),
         }
     }
 
@@ -217,24 +217,24 @@ impl Navigator {
     ) {
         self.ekf.predict(dt_s, tau);
         let samples = self.bank.sample(t_s, truth, env);
-        self.delivered = [None; 5];
+        self.delivered = PerSensor::default();
         for s in samples.as_slice() {
             // The outcome is counted in the filter's statistics.
             let _fusion = self.ekf.update(s);
-            self.delivered[s.reading.kind().index()] = Some(*s);
+            self.delivered[s.reading.kind()] = Some(*s);
         }
     }
 
-    /// The newest sample of each instrument delivered at the last tick (by
-    /// [`SensorKind::index`]).
-    pub fn delivered(&self) -> &[Option<Sample>; 5] {
+    /// The newest sample of each instrument delivered at the last tick.
+    pub fn delivered(&self) -> &PerSensor<Option<Sample>> {
         &self.delivered
     }
 
     /// Age of each instrument's newest sample at `t_s`, s (None: not fitted or none yet).
-    pub fn sample_ages(&self, t_s: f64) -> [Option<f64>; 5] {
-        let h = self.bank.health();
-        std::array::from_fn(|i| h[i].last_taken_s.map(|x| t_s - x))
+    pub fn sample_ages(&self, t_s: f64) -> PerSensor<Option<f64>> {
+        self.bank
+            .health()
+            .map(|_, h| h.last_taken_s.map(|x| t_s - x))
     }
 
     /// Runs the filter from its start time to `until_s` on a vehicle held at rest at `truth`

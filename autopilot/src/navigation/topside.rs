@@ -17,7 +17,7 @@
 //! [`POSITION_BACK_SIGMA_M`].
 
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
-use tether_plant::sensors::{Reading, Sample, SensorKind, SensorSuite};
+use tether_plant::sensors::{PerSensor, Reading, Sample, SensorKind, SensorSuite};
 use tether_plant::{Params, State};
 
 use super::{Ekf, NavigationSpec};
@@ -73,8 +73,8 @@ pub struct InstrumentStatus {
 pub struct NavStatus {
     /// The filter has started (see the module's alignment).
     pub aligned: bool,
-    /// Per instrument, indexed by [`SensorKind::index`].
-    pub instruments: [InstrumentStatus; 5],
+    /// Per instrument.
+    pub instruments: PerSensor<InstrumentStatus>,
     /// The horizontal position is held (a fresh fix or DVL, σ_h within bounds).
     pub position_ok: bool,
     /// The depth sensor delivers.
@@ -145,12 +145,12 @@ pub struct TopsideNavigator {
     launch_ned_m: Vector3<f64>,
     ekf: Option<Box<Ekf>>,
     first: FirstReadings,
-    instruments: [InstrumentStatus; 5],
-    stale_s: [f64; 5],
+    instruments: PerSensor<InstrumentStatus>,
+    stale_s: PerSensor<f64>,
     position_ok: bool,
     ever_positioned: bool,
     now_s: f64,
-    delivered: [Option<Sample>; 5],
+    delivered: PerSensor<Option<Sample>>,
 }
 
 impl TopsideNavigator {
@@ -158,12 +158,11 @@ impl TopsideNavigator {
     /// `launch_ned_m` is where the topside was told the vehicle starts (used only without a
     /// USBL fix).
     pub fn new(spec: &NavigationSpec, model: Params, launch_ned_m: Vector3<f64>) -> Self {
-        let mut instruments = [InstrumentStatus::default(); 5];
-        let mut stale_s = [f64::INFINITY; 5];
-        for k in SensorKind::ALL {
-            instruments[k.index()].fitted = spec.suite.has(k);
-            stale_s[k.index()] = stale_after_s(&spec.suite, k);
-        }
+        let instruments = PerSensor::from_fn(|k| InstrumentStatus {
+            fitted: spec.suite.has(k),
+            ..InstrumentStatus::default()
+        });
+        let stale_s = PerSensor::from_fn(|k| stale_after_s(&spec.suite, k));
         TopsideNavigator {
             spec: spec.clone(),
             model,
@@ -175,7 +174,7 @@ impl TopsideNavigator {
             position_ok: false,
             ever_positioned: false,
             now_s: 0.0,
-            delivered: [None; 5],
+            delivered: PerSensor::default(),
         }
     }
 
@@ -219,11 +218,11 @@ impl TopsideNavigator {
         let newest_sample = samples.iter().map(|s| s.taken_s).fold(f64::MIN, f64::max);
         let t = vehicle_t_s.max(newest_sample).max(self.now_s);
         self.now_s = t;
-        self.delivered = [None; 5];
+        self.delivered = PerSensor::default();
         for s in samples {
-            self.delivered[s.reading.kind().index()] = Some(*s);
-            let i = s.reading.kind().index();
-            let st = &mut self.instruments[i];
+            let kind = s.reading.kind();
+            self.delivered[kind] = Some(*s);
+            let st = &mut self.instruments[kind];
             st.received += 1;
             st.last_taken_s = Some(st.last_taken_s.map_or(s.taken_s, |x| x.max(s.taken_s)));
         }
@@ -309,13 +308,12 @@ impl TopsideNavigator {
 
     fn health(&mut self, t: f64, changes: &mut NavChanges) {
         for k in SensorKind::ALL {
-            let i = k.index();
-            let st = &mut self.instruments[i];
+            let st = &mut self.instruments[k];
             if !st.fitted {
                 continue;
             }
             st.age_s = st.last_taken_s.map(|x| t - x);
-            let fresh = st.age_s.is_some_and(|a| a <= self.stale_s[i]);
+            let fresh = st.age_s.is_some_and(|a| a <= self.stale_s[k]);
             // Only a sensor that delivered once can be lost (not one still starting).
             if st.fresh && !fresh {
                 changes.push(NavChange::SensorLost(k));
@@ -325,8 +323,8 @@ impl TopsideNavigator {
             st.fresh = fresh;
         }
         let sigma = self.sigma_horizontal_m();
-        let source = self.instruments[SensorKind::Usbl.index()].fresh
-            || self.instruments[SensorKind::Dvl.index()].fresh;
+        let source =
+            self.instruments[SensorKind::Usbl].fresh || self.instruments[SensorKind::Dvl].fresh;
         let ok = if self.position_ok {
             source && sigma <= POSITION_LOST_SIGMA_M
         } else {
@@ -348,9 +346,8 @@ impl TopsideNavigator {
             .map_or(f64::INFINITY, |e| e.horizontal_sigma_m())
     }
 
-    /// The newest sample of each instrument received at the last step (by
-    /// [`SensorKind::index`]).
-    pub fn delivered(&self) -> &[Option<Sample>; 5] {
+    /// The newest sample of each instrument received at the last step.
+    pub fn delivered(&self) -> &PerSensor<Option<Sample>> {
         &self.delivered
     }
 
@@ -360,7 +357,7 @@ impl TopsideNavigator {
             aligned: self.ekf.is_some(),
             instruments: self.instruments,
             position_ok: self.position_ok,
-            depth_ok: self.instruments[SensorKind::Depth.index()].fresh,
+            depth_ok: self.instruments[SensorKind::Depth].fresh,
             dead_reckoning_on_model: self
                 .ekf
                 .as_ref()
@@ -447,7 +444,7 @@ mod tests {
         assert!((0.4..=1.6).contains(&t0), "started at {t0} s");
         let st = nav.status();
         assert!(st.aligned && st.position_ok && st.depth_ok);
-        assert!(st.instruments.iter().all(|i| i.fitted && i.fresh));
+        assert!(st.instruments.iter().all(|(_, i)| i.fitted && i.fresh));
         assert!(st.sigma_horizontal_m < 0.2, "σ_h {}", st.sigma_horizontal_m);
     }
 

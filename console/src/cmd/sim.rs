@@ -215,6 +215,7 @@ pub fn plan(cmd: &SimCmd) -> anyhow::Result<crate::plan::Plan<'_>> {
             suite,
             seed: cmd.sensor_seed,
             seabed_depth_m: cmd.seabed_depth,
+            queue: tether_transport::SAMPLE_QUEUE,
         });
     }
     Ok(crate::plan::Plan::new(move |cancel: &CancelToken| {

@@ -101,6 +101,7 @@ fn frame(
         current_ned_m_s: [c.x, c.y, c.z],
         link_rtt_s: None,
         link_lost: None,
+        samples_dropped: None,
         disturbance_body: None,
         current_estimate_ned_m_s: None,
         integral_body: None,

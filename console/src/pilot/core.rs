@@ -19,6 +19,7 @@ pub use super::view::{CoreStats, NavView, Snapshot};
 
 mod battery;
 mod camera;
+mod drops;
 mod modes;
 mod nav;
 mod output;
@@ -84,6 +85,8 @@ pub struct PilotCore {
     nav: Option<Box<nav::ConsoleNav>>,
     /// The battery failsafe's state.
     battery: battery::BatteryWatch,
+    /// The link's dropped sensor samples, for their warning.
+    drops: drops::DropWatch,
 }
 
 const RECENT: usize = 8;
@@ -132,6 +135,7 @@ impl PilotCore {
             vehicle_mode: None,
             nav: None,
             battery: battery::BatteryWatch::default(),
+            drops: drops::DropWatch::default(),
         }
     }
 
@@ -175,6 +179,9 @@ impl PilotCore {
 
     /// The link's own measure of its health (remote links), for the UI and the recording.
     pub fn set_link_health(&mut self, h: Option<LinkHealth>) {
+        if let Some(h) = &h {
+            self.watch_drops(h);
+        }
         self.link_health = h;
     }
 

@@ -63,6 +63,7 @@ pub fn sensors_for(nav: &NavigationSpec) -> Option<SensorSetup> {
         suite: nav.suite.clone(),
         seed: nav.seed,
         seabed_depth_m: nav.seabed_depth_m,
+        queue: tether_transport::SAMPLE_QUEUE,
     })
 }
 

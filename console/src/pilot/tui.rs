@@ -479,12 +479,17 @@ fn head_line(ui: &Ui, s: &Snapshot) -> Line<'static> {
             .telemetry_age_s
             .map_or("-".into(), |a| format!("{:.0} ms", a * 1e3));
         let remote = s.link_health.map_or(String::new(), |h| {
-            format!(
-                ", lost {}, rtt {}",
-                h.lost,
-                h.last_rtt_s
-                    .map_or("-".into(), |r| format!("{:.1} ms", r * 1e3))
-            )
+            let wire = if h.has_wire() {
+                format!(
+                    ", lost {}, rtt {}",
+                    h.lost,
+                    h.last_rtt_s
+                        .map_or("-".into(), |r| format!("{:.1} ms", r * 1e3))
+                )
+            } else {
+                String::new()
+            };
+            format!("{wire}{}", lines::dropped_words(&h))
         });
         Span::raw(format!(" link {} ok, age {age}{remote}", s.link))
     };

@@ -22,6 +22,7 @@
 //!   The EKF takes either as the one position channel, [`SensorKind::Usbl`].
 
 pub mod acoustic;
+mod per_sensor;
 mod suite;
 
 use nalgebra::{Vector2, Vector3, Vector6};
@@ -30,6 +31,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 pub use acoustic::UsblSpec;
+pub use per_sensor::PerSensor;
 pub use suite::{
     CompassSpec, DepthSpec, DvlSpec, ImuSpec, SUITE_NAMES, SensorSuite, SensorsError,
     dvl_ping_rate_hz,
@@ -40,7 +42,8 @@ use crate::simulator::{Environment, State};
 /// Readings in flight per sensor (latency × rate must stay below this).
 pub const PENDING: usize = 4;
 
-/// The instruments, in a fixed order (recordings, tables, health arrays index by it).
+/// The instruments, in a fixed order (recordings and tables list them so; values per
+/// instrument are a [`PerSensor`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum SensorKind {
     /// Pressure depth (Bar30).
@@ -66,7 +69,7 @@ impl SensorKind {
         SensorKind::Usbl,
     ];
     /// Name in files, flags and recordings.
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             SensorKind::Depth => "depth",
             SensorKind::Imu => "imu",
@@ -78,10 +81,6 @@ impl SensorKind {
     /// The kind of a name.
     pub fn parse(name: &str) -> Option<SensorKind> {
         SensorKind::ALL.into_iter().find(|k| k.name() == name)
-    }
-    /// Position in [`SensorKind::ALL`].
-    pub fn index(self) -> usize {
-        self as usize
     }
 }
 
@@ -146,7 +145,7 @@ pub struct Sample {
 /// Up to all sensors' deliveries of one tick, without allocating.
 #[derive(Debug, Clone, Copy)]
 pub struct Samples {
-    buf: [Sample; 5 * PENDING],
+    buf: [Sample; SensorKind::ALL.len() * PENDING],
     len: usize,
 }
 
@@ -156,7 +155,7 @@ impl Samples {
             buf: [Sample {
                 taken_s: 0.0,
                 reading: Reading::Depth { depth_m: 0.0 },
-            }; 5 * PENDING],
+            }; SensorKind::ALL.len() * PENDING],
             len: 0,
         }
     }
@@ -215,10 +214,10 @@ pub struct SensorBank {
     rng: ChaCha8Rng,
     gravity_m_s2: f64,
     biases: SensorBiases,
-    next_due_s: [f64; 5],
-    pending: [[Option<Sample>; PENDING]; 5],
-    outage_s: [(f64, f64); 5],
-    health: [SensorHealth; 5],
+    next_due_s: PerSensor<f64>,
+    pending: PerSensor<[Option<Sample>; PENDING]>,
+    outage_s: PerSensor<(f64, f64)>,
+    health: PerSensor<SensorHealth>,
     last_nu: Option<(f64, Vector6<f64>)>,
     seabed_depth_m: f64,
 }
@@ -256,10 +255,10 @@ impl SensorBank {
         let hard_iron_ut =
             Vector2::new(alpha.cos(), alpha.sin()) * z(suite.compass.map(|s| s.hard_iron_ut));
         let dvl_scale = gauss(&mut rng, z(suite.dvl.map(|s| s.scale_error)));
-        let mut health = [SensorHealth::default(); 5];
-        for k in SensorKind::ALL {
-            health[k.index()].fitted = suite.has(k);
-        }
+        let health = PerSensor::from_fn(|k| SensorHealth {
+            fitted: suite.has(k),
+            ..SensorHealth::default()
+        });
         SensorBank {
             suite,
             rng,
@@ -271,9 +270,9 @@ impl SensorBank {
                 hard_iron_ut,
                 dvl_scale,
             },
-            next_due_s: [0.0; 5],
-            pending: [[None; PENDING]; 5],
-            outage_s: [(0.0, 0.0); 5],
+            next_due_s: PerSensor::splat(0.0),
+            pending: PerSensor::splat([None; PENDING]),
+            outage_s: PerSensor::splat((0.0, 0.0)),
             health,
             last_nu: None,
             seabed_depth_m: DEFAULT_SEABED_DEPTH_M,
@@ -289,7 +288,7 @@ impl SensorBank {
     /// Starts every instrument's schedule at `t_s` (default 0): the first readings are taken
     /// then.
     pub fn start_at(&mut self, t_s: f64) {
-        self.next_due_s = [t_s; 5];
+        self.next_due_s = PerSensor::splat(t_s);
     }
 
     /// The suite.
@@ -300,19 +299,19 @@ impl SensorBank {
     pub fn biases(&self) -> &SensorBiases {
         &self.biases
     }
-    /// Each instrument's health, indexed by [`SensorKind::index`].
-    pub fn health(&self) -> &[SensorHealth; 5] {
+    /// Each instrument's health.
+    pub fn health(&self) -> &PerSensor<SensorHealth> {
         &self.health
     }
 
     /// The instrument delivers nothing from `from_s` for `duration_s` (an acoustic shadow, a
     /// lost lock, a cable fault). Readings already in flight still arrive.
     pub fn set_outage(&mut self, kind: SensorKind, from_s: f64, duration_s: f64) {
-        self.outage_s[kind.index()] = (from_s, from_s + duration_s.max(0.0));
+        self.outage_s[kind] = (from_s, from_s + duration_s.max(0.0));
     }
 
     fn in_outage(&self, kind: SensorKind, t_s: f64) -> bool {
-        let (a, b) = self.outage_s[kind.index()];
+        let (a, b) = self.outage_s[kind];
         t_s >= a && t_s < b
     }
 
@@ -327,7 +326,7 @@ impl SensorBank {
         };
         self.last_nu = Some((t_s, state.nu));
         for kind in SensorKind::ALL {
-            let i = kind.index();
+            let i = kind;
             self.health[i].in_outage = self.in_outage(kind, t_s);
             if !self.suite.has(kind) || t_s + EPS < self.next_due_s[i] {
                 continue;
@@ -351,7 +350,7 @@ impl SensorBank {
         }
         let mut out = Samples::new();
         for kind in SensorKind::ALL {
-            let i = kind.index();
+            let i = kind;
             let latency = self.latency_s(kind);
             // Oldest first.
             self.pending[i].sort_by(|a, b| match (a, b) {
@@ -456,7 +455,7 @@ impl SensorBank {
                 let lock = altitude_m >= s.min_altitude_m
                     && altitude_m <= s.max_altitude_m
                     && v.norm() <= s.max_speed_m_s;
-                self.health[SensorKind::Dvl.index()].bottom_lock = Some(lock);
+                self.health[SensorKind::Dvl].bottom_lock = Some(lock);
                 let period = 1.0 / dvl_ping_rate_hz(altitude_m.max(0.0));
                 if !lock {
                     return (None, period, s.dropout);

@@ -206,10 +206,7 @@ fn the_dvl_has_bottom_lock_only_within_its_altitude_range() {
     let mut bank = SensorBank::new(suite.clone(), G, 4);
     let got = run(&mut bank, &high, &env, 2.0);
     assert!(got.iter().all(|x| x.reading.kind() != SensorKind::Dvl));
-    assert_eq!(
-        bank.health()[SensorKind::Dvl.index()].bottom_lock,
-        Some(false)
-    );
+    assert_eq!(bank.health()[SensorKind::Dvl].bottom_lock, Some(false));
     // 10 m above it: locks, reports the altitude.
     let low = at(
         [0.0, 0.0, 50.0, 0.0, 0.0, 0.0],
@@ -225,10 +222,7 @@ fn the_dvl_has_bottom_lock_only_within_its_altitude_range() {
         })
         .collect();
     assert!(!alt.is_empty() && alt.iter().all(|a| (a - 10.0).abs() < 1e-12));
-    assert_eq!(
-        bank.health()[SensorKind::Dvl.index()].bottom_lock,
-        Some(true)
-    );
+    assert_eq!(bank.health()[SensorKind::Dvl].bottom_lock, Some(true));
 }
 
 #[test]
@@ -259,7 +253,7 @@ fn an_outage_silences_a_sensor_for_its_duration() {
         .filter(|x| x.reading.kind() == SensorKind::Depth && (1.0..1.5).contains(&x.taken_s))
         .count();
     assert_eq!(depth_in, 0);
-    assert_eq!(bank.health()[SensorKind::Usbl.index()].lost, 10);
+    assert_eq!(bank.health()[SensorKind::Usbl].lost, 10);
 }
 
 #[test]
@@ -269,7 +263,7 @@ fn dropouts_lose_about_their_fraction() {
     let s = at([0.0, 0.0, 10.0, 0.0, 0.0, 0.0], [0.0; 6]);
     let mut bank = SensorBank::new(suite, G, 12);
     run(&mut bank, &s, &Environment::default(), 100.0);
-    let h = bank.health()[SensorKind::Imu.index()];
+    let h = bank.health()[SensorKind::Imu];
     let frac = h.lost as f64 / (h.lost + h.delivered) as f64;
     assert!((frac - 0.2).abs() < 0.015, "{frac}");
 }
@@ -303,10 +297,7 @@ fn the_default_seabed_can_be_moved_out_of_the_dvls_reach() {
     bank.set_default_seabed_depth(100.0);
     let got = run(&mut bank, &s, &env, 2.0);
     assert!(got.iter().all(|x| x.reading.kind() != SensorKind::Dvl));
-    assert_eq!(
-        bank.health()[SensorKind::Dvl.index()].bottom_lock,
-        Some(false)
-    );
+    assert_eq!(bank.health()[SensorKind::Dvl].bottom_lock, Some(false));
     // The environment's own seabed wins over the default.
     let env = Environment {
         seabed_depth_m: Some(20.0),

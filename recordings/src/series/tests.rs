@@ -3,13 +3,21 @@
 
 use super::*;
 use crate::layout;
+use tether_plant::sensors::PerSensor;
 
 #[test]
 fn the_groups_name_the_flat_series_in_order() {
     let flat = flat_paths();
-    assert_eq!(flat.len(), 133);
-    assert_eq!(SERIES, 133);
-    assert_eq!(flat[107], NAV_AGE[0]);
+    assert_eq!(flat.len(), 138);
+    assert_eq!(SERIES, 138);
+    // The link's dropped sensor samples (issue #46), one per instrument.
+    assert_eq!(flat[133], "link/samples_dropped/depth");
+    assert_eq!(flat[137], "link/samples_dropped/usbl");
+    assert_eq!(flat[107], nav_age(SensorKind::Depth));
+    // Every instrument's age is logged, in SensorKind::ALL order.
+    for (k, kind) in SensorKind::ALL.into_iter().enumerate() {
+        assert_eq!(flat[107 + k], nav_age(kind));
+    }
     assert_eq!(flat[125], "navigation/nis/usbl");
     // The umbilical's: the tension at the vehicle, then its pull NED.
     assert_eq!(flat[126], TETHER_TENSION);
@@ -71,7 +79,13 @@ fn series_cover_the_layout() {
             sigma: [0.02; 6],
             current_ned_m_s: [0.3, 0.0, 0.0],
             nees: [2.0, 3.0, 4.0],
-            age_s: [Some(0.01), Some(0.0), Some(0.05), None, Some(0.7)],
+            age_s: PerSensor {
+                depth: Some(0.01),
+                imu: Some(0.0),
+                compass: Some(0.05),
+                dvl: None,
+                usbl: Some(0.7),
+            },
             usbl_ned_m: Some([0.1, -0.2, 10.0]),
             nis: [1.0, 3.0, 3.0, 1.0, 3.0, 3.0],
             ..crate::NavFrame::default()

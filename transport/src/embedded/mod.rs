@@ -5,6 +5,9 @@
 //! Like ArduSub, the simulated vehicle has its own failsafe: armed, and no command for
 //! [`SimConfig::command_timeout_s`], it disarms (thrusters neutral) and says so in telemetry.
 
+use crate::LinkHealth;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -12,7 +15,7 @@ use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
 use nalgebra::Vector6;
 use tether_autopilot::pilot::max_pure_wrench;
 use tether_autopilot::{AllocationMethod, Allocator};
-use tether_plant::sensors::{Sample, SensorBank, SensorSuite};
+use tether_plant::sensors::{PerSensor, Sample, SensorBank, SensorSuite};
 use tether_plant::{Actuation, Environment, Params, Simulator, State, Vector8};
 
 use crate::link::{
@@ -54,7 +57,7 @@ pub const OBSERVE_PERIOD_S: f64 = 0.01;
 /// A watcher of the simulated vehicle's truth, called on the plant thread: it must not block
 /// (hand the telemetry to a bounded channel with `try_send`).
 #[derive(Clone)]
-pub struct Observer(pub std::sync::Arc<dyn Fn(&Telemetry) + Send + Sync>);
+pub struct Observer(pub Arc<dyn Fn(&Telemetry) + Send + Sync>);
 
 impl std::fmt::Debug for Observer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -71,11 +74,19 @@ pub struct SensorSetup {
     pub seed: u64,
     /// Depth of the seabed the DVL locks on when the environment sets none, m.
     pub seabed_depth_m: f64,
+    /// Samples a real-time simulator holds for the topside before it drops the newest (and
+    /// counts them, per instrument, in [`crate::LinkHealth::samples_dropped`]); default
+    /// [`SAMPLE_QUEUE`].
+    pub queue: usize,
 }
 
-/// Samples a real-time simulator holds for the topside before it drops the newest: 4 s of
-/// every instrument at its rate (the topside drains them every tick).
-const SAMPLE_QUEUE: usize = 1024;
+/// Samples a real-time simulator holds for the topside by default: 4 s of every instrument at
+/// its rate (the topside drains them every tick).
+pub const SAMPLE_QUEUE: usize = 1024;
+
+/// Sensor samples the real-time simulator dropped, per instrument: written by its thread,
+/// read by the link's `health` (lock-free: the simulator's tick never waits on it).
+type DropCounts = Arc<PerSensor<AtomicU64>>;
 
 impl SimConfig {
     /// The umbilical laid from the initial state (None without one); an error names why it
@@ -129,8 +140,6 @@ pub(crate) struct Vehicle {
     /// The instruments, and what they delivered since the topside last took it.
     bank: Option<SensorBank>,
     samples: Vec<Sample>,
-    /// Samples dropped because the topside did not take them (a real-time queue full).
-    samples_dropped: u64,
     observer: Option<Observer>,
     /// The observation period the last observation fell in (`t_s / OBSERVE_PERIOD_S`).
     observed: Option<i64>,
@@ -168,7 +177,6 @@ impl Vehicle {
         Ok(Vehicle {
             bank,
             samples: Vec::with_capacity(64),
-            samples_dropped: 0,
             nominal: cfg.plant.clone(),
             allocator: Allocator::new(&cfg.plant, AllocationMethod::Pinv),
             wrench_max: max_pure_wrench(&cfg.plant),
@@ -375,6 +383,7 @@ struct Realtime {
     telemetry: Receiver<Telemetry>,
     errors: Receiver<LinkError>,
     samples: Receiver<Sample>,
+    dropped: DropCounts,
     thread: Option<JoinHandle<()>>,
 }
 
@@ -416,7 +425,13 @@ impl EmbeddedSim {
         let (to_vehicle, from_topside) = bounded::<ToVehicle>(256);
         let (tel_tx, telemetry) = bounded::<Telemetry>(8);
         let (err_tx, errors) = bounded::<LinkError>(1);
-        let (sample_tx, samples) = bounded::<Sample>(SAMPLE_QUEUE);
+        let queue = cfg
+            .sensors
+            .as_ref()
+            .map_or(SAMPLE_QUEUE, |s| s.queue.max(1));
+        let (sample_tx, samples) = bounded::<Sample>(queue);
+        let dropped: DropCounts = Arc::new(PerSensor::from_fn(|_| AtomicU64::new(0)));
+        let drops = dropped.clone();
         let drain = telemetry.clone();
         let mut delivered = Vec::with_capacity(64);
         let rt = cfg.rt_priority;
@@ -449,7 +464,7 @@ impl EmbeddedSim {
                         // A full queue: the topside stopped draining; the newest is dropped
                         // and counted (every sample is stamped, so the rest stay usable).
                         if sample_tx.try_send(s).is_err() {
-                            vehicle.samples_dropped += 1;
+                            drops[s.reading.kind()].fetch_add(1, Ordering::Relaxed);
                         }
                     }
                     match advanced {
@@ -494,6 +509,7 @@ impl EmbeddedSim {
                 telemetry,
                 errors,
                 samples,
+                dropped,
                 thread: Some(thread),
             }),
         })
@@ -531,6 +547,18 @@ impl Link for EmbeddedSim {
         Capabilities {
             sensors: self.has_sensors,
             ..Capabilities::SIMULATOR
+        }
+    }
+
+    /// The real-time simulator with sensors: the samples its queue dropped (nothing else: it
+    /// has no wire). Lock-step and sensorless: None.
+    fn health(&self) -> Option<LinkHealth> {
+        match &self.inner {
+            Inner::Realtime(rt) if self.has_sensors => Some(LinkHealth {
+                samples_dropped: rt.dropped.map(|_, n| n.load(Ordering::Relaxed)),
+                ..LinkHealth::default()
+            }),
+            _ => None,
         }
     }
 

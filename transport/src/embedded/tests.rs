@@ -191,9 +191,49 @@ fn with_sensors(suite: SensorSuite) -> SimConfig {
             suite,
             seed: 4,
             seabed_depth_m: 30.0,
+            queue: SAMPLE_QUEUE,
         }),
         ..cfg()
     }
+}
+
+/// Issue #46: a console that stops draining its sensor queue loses samples, and the link says
+/// which instrument's and how many, not just that telemetry is late.
+#[test]
+fn a_stalled_consumer_sees_its_dropped_samples_per_sensor_in_link_health() {
+    use tether_plant::sensors::SensorKind;
+    let mut small = with_sensors(SensorSuite::full());
+    if let Some(s) = small.sensors.as_mut() {
+        s.queue = 8;
+    }
+    let mut link = EmbeddedSim::realtime(&small).unwrap();
+    assert_eq!(
+        link.health().map(|h| h.samples_dropped_total()),
+        Some(0),
+        "nothing dropped at the start"
+    );
+    // Telemetry is taken, the samples are not: 8 fit, the rest of 0.3 s is dropped.
+    let mut samples = Vec::new();
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_millis(300) {
+        link.recv(Duration::from_millis(20)).unwrap();
+    }
+    let h = link.health().unwrap();
+    let imu = h.samples_dropped[SensorKind::Imu];
+    // 100 Hz for ≥ 0.3 s less the 8 the queue held (the thread may lag the wall clock a little).
+    assert!(imu >= 15, "{h:?}");
+    assert!(h.samples_dropped[SensorKind::Depth] >= 1, "{h:?}");
+    assert_eq!(
+        h.samples_dropped_total(),
+        h.samples_dropped.iter().map(|(_, n)| n).sum::<u64>()
+    );
+    assert!(!h.has_wire());
+    // Drained, the queue holds exactly its 8.
+    link.sensor_samples(&mut samples);
+    assert_eq!(samples.len(), 8);
+    // Lock-step and sensorless simulators have no queue, so no health.
+    assert!(EmbeddedSim::lockstep(&small).unwrap().health().is_none());
+    assert!(EmbeddedSim::realtime(&cfg()).unwrap().health().is_none());
 }
 
 #[test]
@@ -208,7 +248,7 @@ fn a_simulator_with_sensors_delivers_stamped_samples_and_takes_sensor_outages() 
             .sensors
     );
     let mut samples = Vec::new();
-    let mut per = [0usize; 5];
+    let mut per = PerSensor::splat(0usize);
     let mut newest_t = 0.0;
     for _ in 0..300 {
         let t = link.recv(Duration::ZERO).unwrap().unwrap();
@@ -217,7 +257,7 @@ fn a_simulator_with_sensors_delivers_stamped_samples_and_takes_sensor_outages() 
         for s in samples.drain(..) {
             // Taken at or before the telemetry's time; the USBL's 0.5 s late.
             assert!(s.taken_s <= t.t_s + 1e-9, "{s:?} at {}", t.t_s);
-            per[s.reading.kind().index()] += 1;
+            per[s.reading.kind()] += 1;
             // The disarmed vehicle rises slowly: the reading follows the true depth.
             if let Reading::Depth { depth_m } = s.reading {
                 assert!(
@@ -229,12 +269,9 @@ fn a_simulator_with_sensors_delivers_stamped_samples_and_takes_sensor_outages() 
         }
     }
     // 3 s: the IMU at 100 Hz, the USBL at 1 Hz (its first fix arrives at 0.5 s).
-    assert!(
-        (295..=301).contains(&per[SensorKind::Imu.index()]),
-        "{per:?}"
-    );
-    assert!((2..=4).contains(&per[SensorKind::Usbl.index()]), "{per:?}");
-    assert!(per.iter().all(|n| *n > 0), "{per:?}");
+    assert!((295..=301).contains(&per[SensorKind::Imu]), "{per:?}");
+    assert!((2..=4).contains(&per[SensorKind::Usbl]), "{per:?}");
+    assert!(per.iter().all(|(_, n)| *n > 0), "{per:?}");
     // A 1 s DVL outage: nothing from it, the others go on.
     link.sim_control(&SimControl::SensorOutage {
         sensor: SensorKind::Dvl,

@@ -15,8 +15,6 @@ pub(super) struct Inbox {
     /// Sent commands awaiting their echo: seq → send instant (bounded).
     in_flight: VecDeque<(u64, Instant)>,
     rtts_s: Vec<f64>,
-    /// Sensor samples dropped because the console's queue was full.
-    samples_dropped: u64,
 }
 
 /// The console's link to a Zenoh vehicle (`zenoh:<vehicle-id>`).
@@ -164,9 +162,11 @@ impl ZenohLink {
                     move |s| match SensorsMsg::parse(&s.payload().to_bytes(), &id) {
                         Ok(m) => {
                             for x in &m.samples {
-                                if sample_tx.try_send(x.sample()).is_err() {
-                                    // The console stopped draining: counted as lost.
-                                    inbox_lock(&inbox.0).samples_dropped += 1;
+                                let sample = x.sample();
+                                if sample_tx.try_send(sample).is_err() {
+                                    // The console stopped draining: counted per instrument.
+                                    inbox_lock(&inbox.0).health.samples_dropped
+                                        [sample.reading.kind()] += 1;
                                 }
                             }
                         }

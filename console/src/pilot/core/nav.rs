@@ -275,7 +275,7 @@ impl PilotCore {
     }
 
     fn sensor_lost(&mut self, k: SensorKind, mode: Mode, st: &NavStatus) {
-        let age = st.instruments[k.index()].age_s.unwrap_or_default();
+        let age = st.instruments[k].age_s.unwrap_or_default();
         match k {
             SensorKind::Depth | SensorKind::Imu => {
                 let what = if k == SensorKind::Depth {
@@ -316,7 +316,7 @@ impl PilotCore {
                 ),
             ),
             SensorKind::Usbl => {
-                let on = if st.instruments[SensorKind::Dvl.index()].fresh {
+                let on = if st.instruments[SensorKind::Dvl].fresh {
                     "the DVL"
                 } else {
                     "the model"
@@ -399,7 +399,7 @@ impl PilotCore {
             nu: t.nu,
         };
         let st = filter.status();
-        let ages = std::array::from_fn(|i| st.instruments[i].age_s);
+        let ages = st.instruments.map(|_, i| i.age_s);
         Some(crate::record::nav_frame(
             ekf,
             &truth,

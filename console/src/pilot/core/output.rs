@@ -37,7 +37,8 @@ impl PilotCore {
             saturated_mask: a.saturated_mask,
             current_ned_m_s: [c.x, c.y, c.z],
             link_rtt_s: self.link_health.and_then(|h| h.last_rtt_s),
-            link_lost: self.link_health.map(|h| h.lost),
+            link_lost: self.link_health.filter(|h| h.has_wire()).map(|h| h.lost),
+            samples_dropped: self.link_health.map(|h| h.samples_dropped),
             disturbance_body: self
                 .autopilot
                 .disturbance_estimate()

@@ -41,7 +41,7 @@ pub(super) fn nav_lines(s: &Snapshot) -> Vec<Line<'static>> {
     }
     let mut ages = vec![Span::raw("sensors")];
     for k in tether_plant::sensors::SensorKind::ALL {
-        let i = &st.instruments[k.index()];
+        let i = &st.instruments[k];
         if !i.fitted {
             continue;
         }
@@ -181,6 +181,22 @@ pub(super) fn tether_line(s: &Snapshot) -> Option<Line<'static>> {
         t.tension_at_vehicle_n(),
         z.abs()
     )))
+}
+
+/// The sensor samples the link's queue dropped, for the status line: empty when none, else
+/// ", dropped 37 (imu 30, dvl 7)".
+pub(crate) fn dropped_words(h: &tether_transport::LinkHealth) -> String {
+    let total = h.samples_dropped_total();
+    if total == 0 {
+        return String::new();
+    }
+    let per: Vec<String> = h
+        .samples_dropped
+        .iter()
+        .filter(|(_, n)| **n > 0)
+        .map(|(k, n)| format!("{} {n}", k.name()))
+        .collect();
+    format!(", dropped {total} ({})", per.join(", "))
 }
 
 #[cfg(test)]

@@ -439,6 +439,8 @@ impl Link for MavlinkLink {
             lost: g.lost,
             malformed: g.malformed,
             last_rtt_s: g.rtt_s,
+            // Its frames are counted as lost or malformed; no sensor queue of its own drops.
+            ..LinkHealth::default()
         })
     }
 
