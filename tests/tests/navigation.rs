@@ -92,10 +92,11 @@ fn the_navigation_monte_carlo_is_consistent_and_accurate() {
         "NEES position: {:?}",
         r.mean_nees
     );
-    // Attitude: never overconfident. Since issue #46 it is conservative (1.69 at 0.3 m/s): the
-    // gyro is the filter's input and the model no longer tilts the estimate, and what remains
-    // is a tilt covariance at the accelerometer-bias ambiguity (≈ 2.5 mrad) over errors of
-    // ≈ 1 mrad (issue #46's note; the earlier 2.49 was inside thanks to model-made tilt).
+    // Attitude: never overconfident. Since issue #46 it is conservative (1.69 at 0.3 m/s), in
+    // this loop only: flown by the thesis model-based PID the true tilt error is half what it
+    // is with the filter riding along on the truth (2.0 against 4.1 mrad RMS at a still-water
+    // hold, σ ≈ 3.4 either way; with the sliding mode flying, 3.46 against 3.51), information
+    // the loop adds that the filter does not model (issue #46's note).
     assert!(
         r.mean_nees[1] < hi && r.mean_nees[1] > 0.65 * lo,
         "NEES attitude: {:?}",
