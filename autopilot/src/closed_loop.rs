@@ -127,16 +127,11 @@ impl ClosedLoop {
         cfg: &LoopConfig,
         current_estimate_ned_m_s: Vector3<f64>,
     ) -> Result<ClosedLoop, LoopError> {
-        let mut lp =
-            Self::without_navigation(plant, env, state, spec, cfg, current_estimate_ned_m_s)?;
-        if spec.navigation.is_ekf() {
-            lp.navigate(&spec.navigation, &spec.model, spec.navigation.seed);
-        }
-        Ok(lp)
+        Self::with_navigator(plant, env, state, spec, cfg, current_estimate_ned_m_s, None)
     }
 
-    /// [`ClosedLoop::new`] flying on (a copy of) `navigator` instead of a new, freshly aligned
-    /// one: the loops of a study that start from one pose in one water with one seed would
+    /// [`ClosedLoop::new`] flying on (a copy of) `navigator` when one is given, instead of a
+    /// new, freshly aligned one: the loops of a study that start from one pose in one water with one seed would
     /// each align the same filter the same way (the six Monte Carlo steps: a third of their
     /// filter ticks), so the first loop's navigator serves them all. `navigator` must be one
     /// built for this start (`spec.navigation`, `state`, `env`); a truth-fed `spec` ignores it.
@@ -147,12 +142,15 @@ impl ClosedLoop {
         spec: &ControllerSpec,
         cfg: &LoopConfig,
         current_estimate_ned_m_s: Vector3<f64>,
-        navigator: &Navigator,
+        navigator: Option<&Navigator>,
     ) -> Result<ClosedLoop, LoopError> {
         let mut lp =
             Self::without_navigation(plant, env, state, spec, cfg, current_estimate_ned_m_s)?;
         if spec.navigation.is_ekf() {
-            lp.navigator = Some(Box::new(navigator.clone()));
+            match navigator {
+                Some(n) => lp.navigator = Some(Box::new(n.clone())),
+                None => lp.navigate(&spec.navigation, &spec.model, spec.navigation.seed),
+            }
         }
         Ok(lp)
     }

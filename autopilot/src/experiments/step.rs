@@ -119,29 +119,18 @@ fn step_run(
     let ramp = ramp.map(|[v, w]| GoalRamp::new(eta0, &goal, 0.0, v, w));
     let reference_at = |t_s: f64| ramp.as_ref().map_or(Reference::hold(goal), |r| r.at(t_s));
     let mut reference = reference_at(0.0);
-    let mut lp = match aligned {
-        Some(nav) => ClosedLoop::with_navigator(
-            scenario.plant.clone(),
-            scenario.env,
-            State::at_rest(eta0),
-            spec,
-            cfg,
-            scenario.current_estimate_ned_m_s,
-            nav,
-        )?,
-        None => {
-            let lp = ClosedLoop::new(
-                scenario.plant.clone(),
-                scenario.env,
-                State::at_rest(eta0),
-                spec,
-                cfg,
-                scenario.current_estimate_ned_m_s,
-            )?;
-            *aligned = lp.navigator().cloned();
-            lp
-        }
-    };
+    let mut lp = ClosedLoop::with_navigator(
+        scenario.plant.clone(),
+        scenario.env,
+        State::at_rest(eta0),
+        spec,
+        cfg,
+        scenario.current_estimate_ned_m_s,
+        aligned.as_ref(),
+    )?;
+    if aligned.is_none() {
+        *aligned = lp.navigator().cloned();
+    }
     let ticks = (seconds * cfg.controller_rate_hz).round() as usize;
     let mut times = Vec::with_capacity(ticks + 1);
     let mut values = Vec::with_capacity(ticks + 1);
